@@ -1,0 +1,72 @@
+"""``sarr-viz``: the command line.  Argument parsing only: each subcommand calls one
+library function.  Every subcommand lives in its own module here and exposes
+``register(subparsers)``, which adds its parser and sets ``func`` (``args -> exit code``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+# Subcommand modules, in --help order.
+COMMANDS = (
+    "serve",
+    "plot",
+    "map",
+    "eval",
+    "check",
+    "detect",
+    "primitives",
+    "render_dataset",
+    "train",
+    "predict",
+    "compare",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sarr-viz",
+        description=(
+            "Interactive 3D symmetry visualisation toolkit for SARR, the Symmetry-Aware Rotation "
+            "Representation (Kriegler, Beleznai, Gelautz, IJCV 2026). Angles on the command line "
+            "are in degrees; kappa is written like 1,1,inf; a bare class name such as II means T-LESS."
+        ),
+    )
+    from .. import __version__
+
+    parser.add_argument("--version", action="version", version=f"sarr-viz {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            mod = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:  # a subcommand not yet shipped in this build
+            if exc.name == f"{__name__}.{name}":
+                continue
+            raise
+        mod.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from ..errors import SarrVizError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except SarrVizError as exc:
+        print(f"sarr-viz {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
