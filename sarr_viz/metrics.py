@@ -1,0 +1,256 @@
+"""Rotation-estimation metrics: rotational error, recalls, AR_C / AR_S, SiSo / ViVo matching.
+
+Pure numpy on arrays (no files); :mod:`sarr_viz.evaluate` applies them to BOP tables.
+
+* ``e(R_pred, R_gt)``: the angle of ``R_pred R_gt^T`` in degrees, in [0, 180] (paper eq. 11),
+  computed as ``2 asin(|R_pred - R_gt|_F / sqrt(8))``, which equals the ``arccos`` of the
+  trace for rotations but keeps full precision near 0 and 180 deg.  Missing or non-finite
+  rotations give :data:`MISSING_ERROR_DEG` (180 deg).
+* AR = 100 x the mean over :data:`THRESHOLDS_DEG` of the recall ``mean(e < th)``.  AR_C uses
+  ``e`` against the canonic ground truth; AR_S uses the visual distance ``d_G`` of the
+  object's symmetry group instead (symmetry-invariant, needs no CAD model).
+* Grouping is by ``(scene_id, im_id, obj_id)`` keys, vectorised with numpy; the minimum-cost
+  assignment (``scipy.optimize.linear_sum_assignment``) runs only for groups with more than
+  one ground-truth instance (a single instance simply takes its cheapest prediction).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .symmetry import SymLike, visual_distance
+
+__all__ = [
+    "THRESHOLDS_DEG",
+    "MISSING_ERROR_DEG",
+    "rotation_error_deg",
+    "visual_error_deg",
+    "recalls",
+    "average_recall",
+    "group_keys",
+    "best_per_group",
+    "assign_min_cost",
+]
+
+THRESHOLDS_DEG: tuple[float, ...] = (2.0, 5.0, 10.0, 15.0, 25.0, 40.0)
+MISSING_ERROR_DEG = 180.0
+
+PairCost = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def _check_rotations(R_pred: np.ndarray, R_gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    A = np.asarray(R_pred, dtype=np.float64)
+    B = np.asarray(R_gt, dtype=np.float64)
+    if A.shape[-2:] != (3, 3) or B.shape[-2:] != (3, 3):
+        raise ValueError(f"expected (..., 3, 3) rotations, got shapes {A.shape} and {B.shape}")
+    return A, B
+
+
+def rotation_error_deg(R_pred: np.ndarray, R_gt: np.ndarray) -> np.ndarray:
+    """Rotational error ``e`` in degrees (paper eq. 11), batched over ``...``.
+
+    Args:
+        R_pred: ``(..., 3, 3)`` estimated rotations (nan rows allowed).
+        R_gt: ``(..., 3, 3)`` ground-truth rotations (broadcast against ``R_pred``).
+
+    Returns:
+        ``(...)`` float64 errors in [0, 180]; 180 wherever either rotation is not finite.
+    """
+    A, B = _check_rotations(R_pred, R_gt)
+    diff = (A - B).reshape(*np.broadcast_shapes(A.shape, B.shape)[:-2], 9)
+    # |A - B|_F^2 = 6 - 2 tr(A B^T) = 8 sin^2(e / 2) for rotations.
+    half = np.sqrt(np.einsum("...i,...i->...", diff, diff)) / math.sqrt(8.0)
+    err = np.degrees(2.0 * np.arcsin(np.minimum(half, 1.0)))
+    return np.where(np.isfinite(err), err, MISSING_ERROR_DEG)
+
+
+def visual_error_deg(R_pred: np.ndarray, R_gt: np.ndarray, sym: SymLike) -> np.ndarray:
+    """Symmetry-invariant error ``d_G(R_pred, R_gt)`` in degrees for one symmetry class.
+
+    Args:
+        R_pred, R_gt: ``(..., 3, 3)`` rotations (broadcast; nan rows allowed).
+        sym: kappa, class name or :class:`~sarr_viz.symmetry.SymmetryClass`.
+
+    Returns:
+        ``(...)`` float64 in [0, 180]; 180 wherever either rotation is not finite.
+    """
+    A, B = _check_rotations(R_pred, R_gt)
+    finite = np.isfinite(A).all(axis=(-2, -1)) & np.isfinite(B).all(axis=(-2, -1))
+    err = np.degrees(visual_distance(np.nan_to_num(A), np.nan_to_num(B), sym))
+    return np.where(finite, err, MISSING_ERROR_DEG)
+
+
+def recalls(errors_deg: np.ndarray, thresholds_deg: Sequence[float] = THRESHOLDS_DEG) -> np.ndarray:
+    """Fraction of errors strictly below each threshold.
+
+    Args:
+        errors_deg: ``(N,)`` errors in degrees (nan counts as a miss).
+        thresholds_deg: ``(T,)`` thresholds in degrees.
+
+    Returns:
+        ``(T,)`` recalls in [0, 1]; nan for every threshold when ``N == 0``.
+    """
+    e = np.asarray(errors_deg, dtype=np.float64).reshape(-1)
+    th = np.asarray(thresholds_deg, dtype=np.float64)
+    if e.size == 0:
+        return np.full(th.shape, np.nan)
+    # Sorted search instead of an (N, T) comparison: O(N log N), no temporary of N x T.
+    e_sorted = np.sort(np.where(np.isnan(e), np.inf, e))
+    return np.searchsorted(e_sorted, th, side="left") / e.size
+
+
+def average_recall(errors_deg: np.ndarray, thresholds_deg: Sequence[float] = THRESHOLDS_DEG) -> float:
+    """AR in percent: 100 x the mean of :func:`recalls` (nan for no errors)."""
+    return float(100.0 * np.mean(recalls(errors_deg, thresholds_deg)))
+
+
+def _key_codes(keys: np.ndarray) -> np.ndarray:
+    """``(N, 3)`` int keys -> ``(N,)`` dense ids of the distinct rows (sorted key order)."""
+    if len(keys) == 0:
+        return np.zeros(0, dtype=np.int64)
+    lo = keys.min(axis=0)
+    span = keys.max(axis=0) - lo + 1
+    if float(span[0]) * float(span[1]) * float(span[2]) < 2.0**62:
+        # Mixed-radix code: one 1-D unique is several times faster than a row-wise unique.
+        k = keys - lo
+        code = (k[:, 0] * span[1] + k[:, 1]) * span[2] + k[:, 2]
+        _, inv = np.unique(code, return_inverse=True)
+    else:
+        _, inv = np.unique(keys, axis=0, return_inverse=True)
+    return inv.reshape(-1).astype(np.int64)
+
+
+def group_keys(gt_keys: np.ndarray, pred_keys: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Number the ground-truth groups ``(scene_id, im_id, obj_id)``; map predictions onto them.
+
+    Args:
+        gt_keys: ``(N, 3)`` integer keys of the ground-truth rows.
+        pred_keys: ``(M, 3)`` integer keys of the prediction rows.
+
+    Returns:
+        ``(gt_group (N,), pred_group (M,), n_groups)``: group ids in ``[0, n_groups)`` in
+        sorted key order; ``pred_group`` is -1 for a key without ground truth.
+    """
+    g = np.asarray(gt_keys, dtype=np.int64).reshape(-1, 3)
+    p = np.asarray(pred_keys, dtype=np.int64).reshape(-1, 3)
+    inv = _key_codes(np.concatenate([g, p]))
+    present = np.zeros(int(inv.max()) + 1 if inv.size else 0, dtype=bool)
+    present[inv[: len(g)]] = True
+    # Renumber so that only keys with ground truth get a group id.
+    remap = np.where(present, np.cumsum(present) - 1, -1)
+    return remap[inv[: len(g)]], remap[inv[len(g) :]], int(present.sum())
+
+
+def best_per_group(group: np.ndarray, n_groups: int, priority: np.ndarray | None = None) -> np.ndarray:
+    """One row per group: the first in file order, or the highest ``priority`` (ties: first).
+
+    Args:
+        group: ``(N,)`` group id per row, -1 for rows to ignore.
+        n_groups: number of groups.
+        priority: optional ``(N,)`` values; nan ranks lowest.
+
+    Returns:
+        ``(n_groups,)`` int64 row indices, -1 for a group without rows.
+    """
+    group = np.asarray(group, dtype=np.int64).reshape(-1)
+    out = np.full(n_groups, -1, dtype=np.int64)
+    rows = np.flatnonzero(group >= 0)
+    if rows.size == 0:
+        return out
+    if priority is None:
+        order = rows[np.argsort(group[rows], kind="stable")]
+    else:
+        pr = np.asarray(priority, dtype=np.float64).reshape(-1)[rows]
+        pr = np.where(np.isnan(pr), -np.inf, pr)
+        order = rows[np.lexsort((rows, -pr, group[rows]))]
+    g = group[order]
+    first = np.ones(len(order), bool)
+    first[1:] = g[1:] != g[:-1]
+    out[g[first]] = order[first]
+    return out
+
+
+def _segments(group: np.ndarray, n_groups: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows sorted by group (stable) with each group's start and count."""
+    valid = np.flatnonzero(group >= 0)
+    order = valid[np.argsort(group[valid], kind="stable")]
+    count = np.bincount(group[valid], minlength=n_groups)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    return order, start, count
+
+
+def _ranges(start: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """Concatenated ``arange(s, s + c)`` for every (s, c), vectorised."""
+    total = int(count.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64)
+    offs = np.repeat(np.cumsum(count) - count, count)
+    return np.repeat(start, count) + (np.arange(total) - offs)
+
+
+def assign_min_cost(
+    gt_group: np.ndarray,
+    pred_group: np.ndarray,
+    n_groups: int,
+    pair_cost: PairCost,
+) -> np.ndarray:
+    """Minimum-cost one-to-one matching of predictions to ground truths within each group.
+
+    Args:
+        gt_group: ``(N,)`` group id of each ground-truth row (from :func:`group_keys`).
+        pred_group: ``(M,)`` group id of each prediction row, -1 to ignore it.
+        n_groups: number of groups.
+        pair_cost: ``pair_cost(gt_idx (P,), pred_idx (P,)) -> (P,)`` finite costs (degrees),
+            called at most twice with all needed pairs at once.
+
+    Returns:
+        ``(N,)`` int64: the matched prediction row of each ground truth, -1 where its group
+        has fewer predictions than instances (or none).  A group with one instance takes its
+        cheapest prediction (first in file order on ties); larger groups are solved with
+        ``scipy.optimize.linear_sum_assignment``.
+    """
+    gt_group = np.asarray(gt_group, dtype=np.int64).reshape(-1)
+    pred_group = np.asarray(pred_group, dtype=np.int64).reshape(-1)
+    match = np.full(len(gt_group), -1, dtype=np.int64)
+    g_order, g_start, g_count = _segments(gt_group, n_groups)
+    p_order, p_start, p_count = _segments(pred_group, n_groups)
+    has_pred = p_count > 0
+
+    # Single instance: argmin over its group's predictions.
+    single = np.flatnonzero((g_count == 1) & has_pred)
+    if single.size:
+        gi = g_order[g_start[single]]
+        n_p = p_count[single]
+        pi = p_order[_ranges(p_start[single], n_p)]
+        seg = np.repeat(np.arange(single.size), n_p)
+        cost = np.asarray(pair_cost(np.repeat(gi, n_p), pi), dtype=np.float64)
+        best = np.lexsort((pi, cost, seg))  # per segment: lowest cost, then earliest row
+        first = np.ones(best.size, bool)
+        first[1:] = seg[best[1:]] != seg[best[:-1]]
+        match[gi] = pi[best[first]]
+
+    # Several instances: one cost evaluation for all blocks, then an assignment per group.
+    multi = np.flatnonzero((g_count > 1) & has_pred)
+    if multi.size:
+        from scipy.optimize import linear_sum_assignment
+
+        n_g, n_p = g_count[multi], p_count[multi]
+        sizes = n_g * n_p
+        gi_all = np.repeat(g_order[_ranges(g_start[multi], n_g)], np.repeat(n_p, n_g))
+        # Predictions of each group, tiled once per instance of the group (row-major blocks).
+        pred_rows = p_order[_ranges(p_start[multi], n_p)]
+        p_off = np.concatenate([[0], np.cumsum(n_p)[:-1]])
+        tile = _ranges(np.repeat(p_off, n_g), np.repeat(n_p, n_g))
+        pi_all = pred_rows[tile]
+        cost = np.asarray(pair_cost(gi_all, pi_all), dtype=np.float64)
+        offs = np.concatenate([[0], np.cumsum(sizes)])
+        for k in range(multi.size):
+            a, b = int(n_g[k]), int(n_p[k])
+            lo = int(offs[k])
+            block = cost[lo : lo + a * b].reshape(a, b)
+            r, c = linear_sum_assignment(block)
+            match[gi_all[lo + r * b]] = pi_all[lo + r * b + c]
+    return match
