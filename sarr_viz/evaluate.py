@@ -1,0 +1,605 @@
+"""``sarr-viz eval``: score rotation estimates against a (canonic) BOP ground truth.
+
+:func:`evaluate` is the library call behind the CLI.  The semantics (they reproduce the
+paper's published T-LESS figures, see ``docs/eval.md``):
+
+* Ground-truth instances are the rows of the ground-truth table (after ``targets``: the
+  first ``inst_count`` rows per target key in file order).  Predictions are matched to
+  them per ``(scene_id, im_id, obj_id)``; a prediction whose key has no ground truth is
+  skipped (a warning).
+* **SiSo**: one instance per key -- the first ground-truth row in file order
+  (``siso="first"``) or the most visible one (``siso="most-visible"``) -- scored against
+  the first prediction row of that key in file order.
+* **ViVo**: every instance; per key, predictions and instances are matched by minimum-cost
+  assignment on the error being scored (``e`` for AR_C, ``d_G`` for AR_S).  Instances left
+  without a prediction, missing predictions and ``nan`` rotations count 180 deg.
+* AR_C is computed on the rotations as given; ``canonicalize_gt`` / ``canonicalize_pred``
+  first map them to their canonic poses with the object's class.  AR_S uses ``d_G`` of the
+  object's class and is computed whenever a class map is given.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Literal, Mapping, Sequence, Union
+
+import numpy as np
+
+from .errors import InputError
+from .io.atomic import atomic_path
+from .io.bop import PoseTable, filter_targets, read_results, read_targets
+from .metrics import (
+    MISSING_ERROR_DEG,
+    THRESHOLDS_DEG,
+    assign_min_cost,
+    average_recall,
+    best_per_group,
+    group_keys,
+    recalls,
+    rotation_error_deg,
+    visual_error_deg,
+)
+from .symmetry import SymmetryClass
+
+__all__ = ["TaskResult", "EvalResult", "evaluate", "load_visibility", "TASKS"]
+
+Task = Literal["siso", "vivo"]
+TaskChoice = Literal["siso", "vivo", "both"]
+SisoChoice = Literal["first", "most-visible"]
+TASKS: tuple[Task, ...] = ("siso", "vivo")
+TASK_TITLES = {"siso": "SiSo", "vivo": "ViVo"}
+
+TableLike = Union[PoseTable, str, os.PathLike]
+Targets = Union[str, os.PathLike, Iterable[Sequence[int]]]
+
+
+def _threshold_key(th: float) -> str:
+    return f"{th:g}"
+
+
+def _mean(x: np.ndarray) -> float:
+    return float(np.mean(x)) if len(x) else math.nan
+
+
+@dataclass
+class TaskResult:
+    """Per-instance results of one task (SiSo or ViVo), in ground-truth file order.
+
+    Attributes:
+        task: ``"siso"`` or ``"vivo"``.
+        gt_index: ``(K,)`` rows of :attr:`EvalResult.gt` that count as instances.
+        scene_id, im_id, obj_id: ``(K,)`` keys of the instances.
+        gt_line: ``(K,)`` 1-based line of each instance in the ground-truth file.
+        pred_index: ``(K,)`` matched prediction row (for AR_C), -1 where none.
+        error_deg: ``(K,)`` rotational error ``e`` in degrees (180 where missing).
+        class_name: ``(K,)`` symmetry class of each instance (None without a class map).
+        pred_index_s: ``(K,)`` matched prediction row for AR_S (ViVo matches on ``d_G``).
+        visual_error_deg: ``(K,)`` ``d_G`` in degrees (None without a class map).
+        thresholds_deg: the recall thresholds.
+    """
+
+    task: str
+    gt_index: np.ndarray
+    scene_id: np.ndarray
+    im_id: np.ndarray
+    obj_id: np.ndarray
+    gt_line: np.ndarray
+    pred_index: np.ndarray
+    error_deg: np.ndarray
+    class_name: np.ndarray | None = None
+    class_kappa: dict[str, str] = field(default_factory=dict)
+    pred_index_s: np.ndarray | None = None
+    visual_error_deg: np.ndarray | None = None
+    thresholds_deg: tuple[float, ...] = THRESHOLDS_DEG
+
+    def __len__(self) -> int:
+        return int(len(self.gt_index))
+
+    @property
+    def n_missing(self) -> int:
+        """Instances without a matched prediction (for AR_C)."""
+        return int((self.pred_index < 0).sum())
+
+    @property
+    def ar_c(self) -> float:
+        """AR_C in percent."""
+        return average_recall(self.error_deg, self.thresholds_deg)
+
+    @property
+    def ar_s(self) -> float | None:
+        """AR_S (recalls on ``d_G``) in percent, None without a class map."""
+        if self.visual_error_deg is None:
+            return None
+        return average_recall(self.visual_error_deg, self.thresholds_deg)
+
+    @property
+    def mean_error_deg(self) -> float:
+        return _mean(self.error_deg)
+
+    def recalls(self, score: Literal["c", "s"] = "c") -> np.ndarray:
+        """``(T,)`` recalls in [0, 1] at :attr:`thresholds_deg` on ``e`` (``"c"``) or ``d_G`` (``"s"``)."""
+        return recalls(self._errors(score), self.thresholds_deg)
+
+    def ranking(self, score: Literal["c", "s"] = "c") -> np.ndarray:
+        """Instance positions sorted by error, worst first (ties in file order)."""
+        e = self._errors(score)
+        return np.argsort(-e, kind="stable")
+
+    def _errors(self, score: str) -> np.ndarray:
+        if score == "c":
+            return self.error_deg
+        if score == "s":
+            if self.visual_error_deg is None:
+                raise InputError("AR_S needs symmetry classes (give --dataset or --classes)")
+            return self.visual_error_deg
+        raise ValueError(f"score must be 'c' or 's', got {score!r}")
+
+    def _summary(self, sel: np.ndarray | slice) -> dict[str, Any]:
+        e = self.error_deg[sel]
+        out: dict[str, Any] = {
+            "n": int(len(e)),
+            "ar_c": average_recall(e, self.thresholds_deg),
+            "mean_error_deg": _mean(e),
+        }
+        if self.visual_error_deg is not None:
+            es = self.visual_error_deg[sel]
+            out["ar_s"] = average_recall(es, self.thresholds_deg)
+            out["mean_visual_error_deg"] = _mean(es)
+        return out
+
+    def per_object(self) -> dict[int, dict[str, Any]]:
+        """``{obj_id: {"n", "ar_c", "mean_error_deg", ["ar_s", "mean_visual_error_deg", "class"]}}``."""
+        out: dict[int, dict[str, Any]] = {}
+        for oid in np.unique(self.obj_id).tolist():
+            sel = self.obj_id == oid
+            d = self._summary(sel)
+            if self.class_name is not None:
+                d["class"] = str(self.class_name[np.flatnonzero(sel)[0]])
+            out[int(oid)] = d
+        return out
+
+    def per_class(self) -> dict[str, dict[str, Any]]:
+        """``{class name: {"kappa", "objects", "n", "ar_c", "ar_s", ...}}`` ({} without a class map)."""
+        if self.class_name is None:
+            return {}
+        out: dict[str, dict[str, Any]] = {}
+        for name in sorted(set(self.class_name.tolist()), key=_class_sort_key):
+            sel = self.class_name == name
+            d = {"kappa": self.class_kappa.get(name, ""), "objects": sorted(set(self.obj_id[sel].tolist()))}
+            d.update(self._summary(sel))
+            out[name] = d
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The task's JSON object (AR and recalls in percent, unrounded; errors in degrees)."""
+        d: dict[str, Any] = {
+            "ar_c": self.ar_c,
+            "mean_error_deg": self.mean_error_deg,
+            "recalls": {_threshold_key(t): 100.0 * r for t, r in zip(self.thresholds_deg, self.recalls("c").tolist())},
+        }
+        if self.visual_error_deg is not None:
+            d["ar_s"] = self.ar_s
+            d["mean_visual_error_deg"] = _mean(self.visual_error_deg)
+            d["recalls_s"] = {
+                _threshold_key(t): 100.0 * r for t, r in zip(self.thresholds_deg, self.recalls("s").tolist())
+            }
+        d["n_instances"] = len(self)
+        d["n_missing"] = self.n_missing
+        d["thresholds_deg"] = list(self.thresholds_deg)
+        d["per_object"] = {str(k): v for k, v in self.per_object().items()}
+        d["per_class"] = self.per_class()
+        return d
+
+
+_ROMAN = {"I": 1, "II": 2, "III": 3, "IV": 4, "V": 5, "VI": 6, "VII": 7, "VIII": 8, "IX": 9, "X": 10}
+
+
+def _class_sort_key(name: str) -> tuple[str, int, str]:
+    prefix, _, short = name.rpartition(":")
+    return (prefix, _ROMAN.get(short, 99), short)
+
+
+@dataclass
+class EvalResult:
+    """What :func:`evaluate` returns.
+
+    Attributes:
+        tasks: ``{"siso": TaskResult, "vivo": TaskResult}`` (those asked for).
+        gt: the ground-truth table scored (after targets and canonicalization).
+        pred: the prediction table scored (after canonicalization).
+        warnings: one line per thing skipped or counted as missing.
+    """
+
+    tasks: dict[str, TaskResult]
+    gt: PoseTable
+    pred: PoseTable
+    warnings: list[str] = field(default_factory=list)
+
+    def __getitem__(self, task: str) -> TaskResult:
+        if task not in self.tasks:
+            raise KeyError(f"task {task!r} was not evaluated; have {', '.join(self.tasks)}")
+        return self.tasks[task]
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"siso": {...}, "vivo": {...}}`` as documented in ``docs/eval.md``."""
+        return {name: res.to_dict() for name, res in self.tasks.items()}
+
+    def write_json(self, path: str | os.PathLike) -> None:
+        """Write :meth:`to_dict` as JSON, atomically (nan becomes null)."""
+        with atomic_path(path) as tmp:
+            Path(tmp).write_text(json.dumps(_json_safe(self.to_dict()), indent=2) + "\n", encoding="utf-8")
+
+    def format_table(self, per_object: bool = True) -> str:
+        """The human-readable report: overall figures, per class and per object, for each task."""
+        lines: list[str] = []
+        for name, res in self.tasks.items():
+            has_s = res.visual_error_deg is not None
+            head = f"{TASK_TITLES[name]}: {len(res)} instances"
+            if res.n_missing:
+                head += f", {res.n_missing} without a prediction (180 deg)"
+            lines.append(head)
+            ar = f"  AR_C {res.ar_c:6.2f}"
+            if has_s:
+                ar += f"   AR_S {res.ar_s:6.2f}"
+            ar += f"   mean error {res.mean_error_deg:6.2f} deg"
+            if has_s:
+                ar += f"   mean d_G {_mean(res.visual_error_deg):6.2f} deg"  # type: ignore[arg-type]
+            lines.append(ar)
+            ths = "  ".join(f"{_threshold_key(t):>5}" for t in res.thresholds_deg)
+            lines.append(f"  recall (%) at   {ths}  deg")
+            lines.append("  e        " + "  ".join(f"{100 * r:5.1f}" for r in res.recalls("c")))
+            if has_s:
+                lines.append("  d_G      " + "  ".join(f"{100 * r:5.1f}" for r in res.recalls("s")))
+            cols = f"{'n':>6} {'AR_C':>7}" + (f" {'AR_S':>7}" if has_s else "") + f" {'mean e':>8}"
+
+            def row(label: str, d: dict[str, Any]) -> str:
+                s = f"  {label:<22}{d['n']:>6} {d['ar_c']:7.2f}"
+                if has_s:
+                    s += f" {d['ar_s']:7.2f}"
+                return s + f" {d['mean_error_deg']:8.2f}"
+
+            classes = res.per_class()
+            if classes:
+                lines.append(f"  {'class (kappa)':<22}{cols}")
+                for cname, d in classes.items():
+                    lines.append(row(f"{cname} ({d['kappa']})", d))
+            if per_object:
+                lines.append(f"  {'object':<22}{cols}")
+                for oid, d in res.per_object().items():
+                    label = f"obj {oid}" + (f" {d['class']}" if "class" in d else "")
+                    lines.append(row(label, d))
+            lines.append("")
+        return "\n".join(lines).rstrip() + "\n"
+
+
+def _json_safe(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+# --------------------------------------------------------------------------------------
+# Inputs
+
+
+def _as_table(x: TableLike, what: str) -> PoseTable:
+    if isinstance(x, PoseTable):
+        return x
+    if isinstance(x, (str, os.PathLike)):
+        return read_results(x)
+    raise TypeError(f"{what} must be a PoseTable or a path, got {type(x).__name__}")
+
+
+def _as_class_map(class_map: Any) -> Any:
+    """ClassMap, ``{obj_id: class or kappa}``, a dataset name, or None."""
+    from .mapping import ClassMap
+
+    if class_map is None or isinstance(class_map, ClassMap):
+        return class_map
+    if isinstance(class_map, str):
+        return ClassMap.from_args(dataset=class_map)
+    if isinstance(class_map, Mapping):
+        from .symmetry import load_class_map
+
+        return ClassMap(load_class_map(class_map, "<class map>"), None, "<class map>")
+    raise TypeError(f"class_map must be a ClassMap, a mapping, a dataset name or None, got {type(class_map).__name__}")
+
+
+def _classes_of(table: PoseTable, cmap: Any, what: str) -> dict[int, SymmetryClass]:
+    """Resolve the class of every object id in ``table``; unknown ids name the first row."""
+    out: dict[int, SymmetryClass] = {}
+    for oid in np.unique(table.obj_id).tolist():
+        try:
+            out[int(oid)] = cmap(oid)
+        except InputError as exc:
+            row = int(np.flatnonzero(table.obj_id == oid)[0])
+            raise InputError(f"{table.where(row)}: {what} {exc}") from None
+    return out
+
+
+def _targets_list(targets: Targets) -> list[tuple[int, int, int, int]]:
+    if isinstance(targets, (str, os.PathLike)):
+        return read_targets(targets)
+    out = []
+    for t in targets:
+        vals = [int(v) for v in t]
+        if len(vals) == 3:
+            vals.append(1)
+        if len(vals) != 4:
+            raise InputError(f"target {t!r}: expected (scene_id, im_id, obj_id[, inst_count])")
+        out.append((vals[0], vals[1], vals[2], vals[3]))
+    return out
+
+
+def load_visibility(gt: PoseTable, gt_info: str | os.PathLike | np.ndarray | None) -> np.ndarray:
+    """Visible fraction ``(N,)`` of every ground-truth row, for ``siso="most-visible"``.
+
+    Args:
+        gt: the ground-truth table.
+        gt_info: ``(N,)`` values; a BOP ``scene_gt_info.json`` (its scene id from the parent
+            folder name ``000001``, or the table's only scene); a folder searched for
+            ``*/scene_gt_info.json``; or None to use the table's ``score`` column (BOP ground
+            truth CSVs such as ``gt_tless-test.csv`` carry ``visib_fract`` there).
+            Rows are aligned with ``scene_gt_info`` entries through the ``scene_gt.json``
+            beside it (same ``obj_id``, nearest ``cam_t_m2c``), else by position within the
+            image (then the table must hold every instance of the image).
+
+    Returns:
+        ``(N,)`` float64 visible fractions.
+    """
+    n = len(gt)
+    if gt_info is None:
+        v = gt.score
+        if not (np.isfinite(v).all() and (v >= 0).all() and (v <= 1).all()):
+            raise InputError(
+                f"{gt.path or '<ground truth>'}: --siso most-visible needs --gt-info scene_gt_info.json "
+                f"(the ground truth's score column is not a visible fraction in [0, 1])"
+            )
+        return v.astype(np.float64)
+    if isinstance(gt_info, np.ndarray) or (isinstance(gt_info, Sequence) and not isinstance(gt_info, str)):
+        v = np.asarray(gt_info, dtype=np.float64).reshape(-1)
+        if v.shape != (n,):
+            raise ValueError(f"visibility must have shape ({n},), got {v.shape}")
+        return v
+    p = Path(gt_info)
+    if p.is_dir():
+        files = sorted(p.glob("*/scene_gt_info.json")) or sorted(p.glob("scene_gt_info.json"))
+        if not files:
+            raise InputError(f"{p}: no scene_gt_info.json found (expected {p}/<scene_id>/scene_gt_info.json)")
+    elif p.is_file():
+        files = [p]
+    else:
+        raise InputError(f"{p}: no such file or folder")
+    scenes = np.unique(gt.scene_id)
+    vis = np.full(n, np.nan)
+    for f in files:
+        try:
+            sid = int(f.parent.name)
+        except ValueError:
+            if len(files) == 1 and len(scenes) == 1:
+                sid = int(scenes[0])
+            else:
+                raise InputError(f"{f}: cannot tell its scene id (put it in a folder named like 000001)") from None
+        info = _read_json(f)
+        scene_gt = _read_json(f.with_name("scene_gt.json")) if f.with_name("scene_gt.json").is_file() else None
+        in_scene = np.flatnonzero(gt.scene_id == sid)
+        for im in np.unique(gt.im_id[in_scene]).tolist():
+            rows = in_scene[gt.im_id[in_scene] == im]
+            entries = info.get(str(im))
+            if not isinstance(entries, list):
+                raise InputError(f"{f}: no entry for im_id {im} (needed by {gt.where(int(rows[0]))})")
+            vis[rows] = _align_visibility(gt, rows, entries, scene_gt.get(str(im)) if scene_gt else None, f)
+    missing = np.flatnonzero(np.isnan(vis))
+    if missing.size:
+        raise InputError(f"{gt.where(int(missing[0]))}: no visibility for this row in {gt_info} (scene not found)")
+    return vis
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not a JSON file ({exc})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected a JSON object keyed by im_id")
+    return data
+
+
+def _visib(entry: Any, f: Path) -> float:
+    try:
+        return float(entry["visib_fract"])
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{f}: entry without a numeric visib_fract: {str(entry)[:80]}") from None
+
+
+def _align_visibility(gt: PoseTable, rows: np.ndarray, entries: list, gt_entries: list | None, f: Path) -> np.ndarray:
+    if gt_entries is None:
+        if len(entries) != len(rows):
+            raise InputError(
+                f"{f}: image {int(gt.im_id[rows[0]])} has {len(entries)} instances but the ground truth "
+                f"{len(rows)} rows ({gt.where(int(rows[0]))}); put scene_gt.json beside it to match by object and translation"
+            )
+        return np.array([_visib(e, f) for e in entries])
+    out = np.empty(len(rows))
+    used: set[int] = set()
+    for k, r in enumerate(rows.tolist()):
+        cands = [j for j, e in enumerate(gt_entries) if int(e.get("obj_id", -1)) == int(gt.obj_id[r]) and j not in used]
+        if not cands:
+            raise InputError(f"{gt.where(r)}: no instance of obj_id {int(gt.obj_id[r])} in {f.with_name('scene_gt.json')}")
+        t = gt.t[r]
+        if np.isfinite(t).all():
+            d = [float(np.linalg.norm(np.asarray(gt_entries[j].get("cam_t_m2c", [np.inf] * 3), float) - t)) for j in cands]
+            j = cands[int(np.argmin(d))]
+        else:
+            j = cands[0]
+        used.add(j)
+        out[k] = _visib(entries[j], f)
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# The evaluation
+
+
+def _first_row_where(table: PoseTable, mask: np.ndarray) -> str:
+    return table.where(int(np.flatnonzero(mask)[0]))
+
+
+def evaluate(
+    gt: TableLike,
+    pred: TableLike,
+    class_map: Any = None,
+    task: TaskChoice = "both",
+    siso: SisoChoice = "first",
+    gt_info: str | os.PathLike | np.ndarray | None = None,
+    canonicalize_gt: bool = False,
+    canonicalize_pred: bool = False,
+    targets: Targets | None = None,
+    strict: bool = False,
+    thresholds_deg: Sequence[float] = THRESHOLDS_DEG,
+) -> EvalResult:
+    """Score rotation estimates against a ground truth (SiSo and/or ViVo; AR_C and AR_S).
+
+    Args:
+        gt: ground-truth :class:`PoseTable` or CSV path (canonic, or raw with ``canonicalize_gt``).
+        pred: predictions :class:`PoseTable` or CSV path (BOP results format).
+        class_map: :class:`~sarr_viz.mapping.ClassMap`, ``{obj_id: class or kappa}``, a dataset
+            name (``"tless"``) or None.  Needed for AR_S, the per-class breakdown and the
+            ``canonicalize_*`` options; every object id in both tables must be known.
+        task: ``"siso"``, ``"vivo"`` or ``"both"``.
+        siso: SiSo instance per key: ``"first"`` in file order, or ``"most-visible"``.
+        gt_info: visibility source for ``siso="most-visible"`` (see :func:`load_visibility`).
+        canonicalize_gt: canonicalize the ground truth first (a raw BOP ground truth).
+        canonicalize_pred: canonicalize the predictions first (scores a method that ignores
+            symmetry by its canonic pose).
+        targets: BOP targets (path or ``(scene_id, im_id, obj_id, inst_count)`` tuples): keep the
+            first ``inst_count`` ground-truth rows per target key, drop the others.
+        strict: raise :class:`InputError` instead of warning (skipped predictions, ``nan``
+            rotations, instances without a prediction).
+        thresholds_deg: recall thresholds in degrees.
+
+    Returns:
+        :class:`EvalResult` with per-instance errors per task.
+
+    Raises:
+        InputError: bad files, unknown object ids (naming file and line), or any warning
+            under ``strict``.
+    """
+    if task not in ("siso", "vivo", "both"):
+        raise InputError(f"unknown task {task!r}; choose siso, vivo or both")
+    if siso not in ("first", "most-visible"):
+        raise InputError(f"unknown SiSo choice {siso!r}; choose first or most-visible")
+    ths = tuple(float(t) for t in thresholds_deg)
+    gt_t = _as_table(gt, "gt")
+    pred_t = _as_table(pred, "pred")
+    cmap = _as_class_map(class_map)
+    if cmap is None and (canonicalize_gt or canonicalize_pred):
+        raise InputError("--canonicalize-gt/--canonicalize-pred need symmetry classes: give --dataset or --classes")
+    if targets is not None:
+        gt_t = filter_targets(gt_t, _targets_list(targets), order="file")
+    if len(gt_t) == 0:
+        raise InputError(f"{gt_t.path or '<ground truth>'}: no ground-truth rows to evaluate" + (" in the targets" if targets is not None else ""))
+
+    classes: dict[int, SymmetryClass] | None = None
+    if cmap is not None:
+        classes = _classes_of(gt_t, cmap, "ground truth:")
+        classes.update(_classes_of(pred_t, cmap, "prediction:"))
+        from .mapping import canonicalize_table
+
+        if canonicalize_gt:
+            gt_t, _ = canonicalize_table(gt_t, cmap)
+        if canonicalize_pred:
+            pred_t, _ = canonicalize_table(pred_t, cmap)
+
+    warn: list[str] = []
+
+    def warning(msg: str) -> None:
+        if strict:
+            raise InputError(f"{msg} (--strict)")
+        warn.append(msg)
+
+    gt_group, pred_group, n_groups = group_keys(gt_t.keys(), pred_t.keys())
+    gt_bad = ~np.isfinite(gt_t.R).all(axis=(1, 2))
+    if gt_bad.any():
+        warning(f"{int(gt_bad.sum())} ground-truth rows have no finite rotation (first {_first_row_where(gt_t, gt_bad)}); scored 180 deg")
+    pred_bad = ~np.isfinite(pred_t.R).all(axis=(1, 2))
+    if (pred_bad & (pred_group >= 0)).any():
+        m = pred_bad & (pred_group >= 0)
+        warning(f"{int(m.sum())} predictions have nan rotations (first {_first_row_where(pred_t, m)}); scored 180 deg")
+    skipped = pred_group < 0
+    if skipped.any():
+        warning(
+            f"{int(skipped.sum())} predictions have no ground truth for their (scene_id, im_id, obj_id) "
+            f"(first {_first_row_where(pred_t, skipped)}); skipped"
+        )
+
+    # Per-row class codes for d_G, computed once per distinct class.
+    sym_list: list[SymmetryClass] = []
+    gt_code = np.zeros(len(gt_t), dtype=np.int64)
+    if classes is not None:
+        objs, inv = np.unique(gt_t.obj_id, return_inverse=True)
+        sym_list = list(dict.fromkeys(classes[o] for o in objs.tolist()))
+        gt_code = np.array([sym_list.index(classes[o]) for o in objs.tolist()], dtype=np.int64)[inv.reshape(-1)]
+
+    def cost_c(gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+        return rotation_error_deg(pred_t.R[pi], gt_t.R[gi])
+
+    def cost_s(gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+        out = np.empty(len(gi))
+        codes = gt_code[gi]
+        for c in np.unique(codes).tolist():
+            sel = codes == c
+            out[sel] = visual_error_deg(pred_t.R[pi[sel]], gt_t.R[gi[sel]], sym_list[c])
+        return out
+
+    def errors(cost: Any, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+        e = np.full(len(gi), MISSING_ERROR_DEG)
+        ok = pi >= 0
+        if ok.any():
+            e[ok] = cost(gi[ok], pi[ok])
+        return e
+
+    names = np.array([s.name for s in sym_list], dtype=object) if classes is not None else None
+    kappas = {s.name: s.kappa_str for s in sym_list}
+    results: dict[str, TaskResult] = {}
+    for name in (TASKS if task == "both" else (task,)):
+        if name == "siso":
+            prio = load_visibility(gt_t, gt_info) if siso == "most-visible" else None
+            gi = best_per_group(gt_group, n_groups, prio)
+            pi = best_per_group(pred_group, n_groups)
+            pi_s = pi if classes is not None else None
+        else:
+            gi = np.arange(len(gt_t))
+            pi = assign_min_cost(gt_group, pred_group, n_groups, cost_c)
+            pi_s = assign_min_cost(gt_group, pred_group, n_groups, cost_s) if classes is not None else None
+        res = TaskResult(
+            task=name,
+            gt_index=gi,
+            scene_id=gt_t.scene_id[gi],
+            im_id=gt_t.im_id[gi],
+            obj_id=gt_t.obj_id[gi],
+            gt_line=gt_t.lines[gi],
+            pred_index=pi,
+            error_deg=errors(cost_c, gi, pi),
+            class_name=names[gt_code[gi]] if names is not None else None,
+            class_kappa=kappas,
+            pred_index_s=pi_s,
+            visual_error_deg=errors(cost_s, gi, pi_s) if pi_s is not None else None,
+            thresholds_deg=ths,
+        )
+        if res.n_missing:
+            first = int(res.gt_index[np.flatnonzero(res.pred_index < 0)[0]])
+            warning(
+                f"{TASK_TITLES[name]}: {res.n_missing} of {len(res)} ground-truth instances have no prediction "
+                f"(first {gt_t.where(first)}); scored 180 deg"
+            )
+        results[name] = res
+    return EvalResult(tasks=results, gt=gt_t, pred=pred_t, warnings=warn)
