@@ -103,11 +103,13 @@ class _Torch:
 
     def where(self, c, a, b):
         t = self.t
-        ref = c if not isinstance(a, t.Tensor) and not isinstance(b, t.Tensor) else (a if isinstance(a, t.Tensor) else b)
+        # Python scalars take the dtype of the tensor branch (or the default float dtype).
+        ref = a if isinstance(a, t.Tensor) else b if isinstance(b, t.Tensor) else None
+        dtype = ref.dtype if ref is not None else t.get_default_dtype()
         if not isinstance(a, t.Tensor):
-            a = t.as_tensor(a, dtype=ref.dtype, device=ref.device)
+            a = t.as_tensor(a, dtype=dtype, device=c.device)
         if not isinstance(b, t.Tensor):
-            b = t.as_tensor(b, dtype=ref.dtype, device=ref.device)
+            b = t.as_tensor(b, dtype=dtype, device=c.device)
         return t.where(c, a, b)
 
     def clip(self, x, lo, hi):
