@@ -1,0 +1,81 @@
+"""``sarr-viz eval --gt GT.csv --pred PRED.csv``: AR_C / AR_S for SiSo and ViVo."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .common import add_class_map_args
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "eval",
+        help="score rotation estimates: AR_C (symmetry-sensitive) and AR_S (d_G), SiSo and ViVo",
+        description=(
+            "Rotational error e of every ground-truth instance and AR_C = mean recall at 2, 5, 10, 15, 25, 40 deg "
+            "against the (canonic) ground truth; missing, nan or unmatched predictions count 180 deg. SiSo scores "
+            "one instance per (scene_id, im_id, obj_id) against the first prediction of that key; ViVo matches all "
+            "instances to the predictions of their key by minimum-cost assignment. With symmetry classes "
+            "(--dataset/--classes/--kappa) it also reports AR_S, the same recalls on the symmetry-invariant visual "
+            "distance d_G, and a per-class breakdown. Predictions are scored as given unless --canonicalize-pred."
+        ),
+        epilog=(
+            "example (the paper's T-LESS figures, AR_C 22.6 / 19.5): sarr-viz eval "
+            "--gt tless_gt_bop19_canonic-test.csv --pred vidal-sensors18_tless-test.csv --dataset tless; "
+            "from the raw BOP ground truth: sarr-viz eval --gt gt_tless-test.csv --canonicalize-gt "
+            "--targets test_targets_bop19.json --pred vidal-sensors18_tless-test.csv --dataset tless"
+        ),
+    )
+    p.add_argument("--gt", required=True, metavar="GT.csv", help="ground truth, BOP results CSV (canonic, or raw with --canonicalize-gt)")
+    p.add_argument("--pred", required=True, metavar="PRED.csv", help="predictions, BOP results CSV")
+    add_class_map_args(p, required=False)
+    p.add_argument("--task", choices=("siso", "vivo", "both"), default="both", help="which task(s) to score (default both)")
+    p.add_argument(
+        "--siso",
+        choices=("first", "most-visible"),
+        default="first",
+        help="SiSo instance per key: the first ground-truth row in file order (default; the published figures) "
+        "or the most visible one (visib_fract from --gt-info, else the ground truth's score column)",
+    )
+    p.add_argument("--gt-info", metavar="PATH", help="scene_gt_info.json, or a BOP split folder holding <scene>/scene_gt_info.json")
+    p.add_argument("--targets", metavar="FILE.json", help="BOP targets: keep the first inst_count ground-truth rows per target")
+    p.add_argument("--canonicalize-gt", action="store_true", help="canonicalize the ground truth first (a raw BOP ground truth)")
+    p.add_argument(
+        "--canonicalize-pred",
+        action="store_true",
+        help="canonicalize the predictions first (scores a method that ignores symmetry by its canonic pose)",
+    )
+    p.add_argument("--strict", action="store_true", help="fail on skipped predictions, nan rotations or instances without a prediction")
+    p.add_argument("--json", metavar="OUT.json", help="also write the figures as JSON (AR values in percent, unrounded)")
+    p.add_argument("--no-per-object", action="store_true", help="leave the per-object rows out of the printed table")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..evaluate import evaluate
+
+    cmap = None
+    if args.dataset or args.classes or args.kappa:
+        from .common import class_map_from_args
+
+        cmap = class_map_from_args(args)
+    result = evaluate(
+        args.gt,
+        args.pred,
+        cmap,
+        task=args.task,
+        siso=args.siso,
+        gt_info=args.gt_info,
+        canonicalize_gt=args.canonicalize_gt,
+        canonicalize_pred=args.canonicalize_pred,
+        targets=args.targets,
+        strict=args.strict,
+    )
+    for w in result.warnings:
+        print(f"sarr-viz eval: warning: {w}", file=sys.stderr)
+    sys.stdout.write(result.format_table(per_object=not args.no_per_object))
+    if args.json:
+        result.write_json(args.json)
+        print(f"wrote {args.json}")
+    return 0
