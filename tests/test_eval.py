@@ -1,0 +1,284 @@
+"""sarr_viz.evaluate and ``sarr-viz eval``: hand-made cases with known answers, bad input, the
+published T-LESS figures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from sarr_viz.cli import main
+from sarr_viz.errors import InputError
+from sarr_viz.evaluate import evaluate, load_visibility
+from sarr_viz.io.bop import PoseTable, read_results, write_results
+from sarr_viz.metrics import average_recall
+from sarr_viz.sarr import canonicalize
+
+from .conftest import random_rotations
+
+
+def rot(axis: str, deg: float) -> np.ndarray:
+    return Rotation.from_euler(axis, deg, degrees=True).as_matrix()
+
+
+def table(keys, R, path: str = "", t=None, score=None) -> PoseTable:
+    keys = np.asarray(keys, dtype=np.int64).reshape(-1, 3)
+    return PoseTable(
+        scene_id=keys[:, 0], im_id=keys[:, 1], obj_id=keys[:, 2], R=np.asarray(R, float), t=t, score=score, path=path
+    )
+
+
+CLASSES = {18: "tless:I", 5: "tless:II", 1: "tless:IV"}
+
+
+@pytest.fixture
+def case():
+    """Image (1,1) holds two instances of object 18 (A, B) and one of object 5; image (1,2)
+    one of object 18 with no prediction.  Predictions list B's estimate first."""
+    A, B, C, D = np.eye(3), rot("x", 90.0), rot("y", 30.0), rot("z", 45.0)
+    gt = table([[1, 1, 18], [1, 1, 18], [1, 1, 5], [1, 2, 18]], [A, B, C, D], "gt.csv")
+    pred = table(
+        [[1, 1, 18], [1, 1, 18], [1, 1, 5]],
+        [B @ rot("z", 1.0), A @ rot("y", 3.0), C @ rot("z", 180.0) @ rot("x", 12.0)],
+        "pred.csv",
+    )
+    return gt, pred
+
+
+def test_vivo_matches_swapped_instances_and_scores_missing_180(case):
+    gt, pred = case
+    res = evaluate(gt, pred, CLASSES, task="vivo")
+    v = res["vivo"]
+    assert v.pred_index.tolist() == [1, 0, 2, -1]
+    # obj 5: flipped about z (its 2-fold axis) then 12 deg about x: e ~ 180, d_G = 12.
+    np.testing.assert_allclose(v.error_deg[[0, 1, 3]], [3.0, 1.0, 180.0], atol=1e-9)
+    assert v.error_deg[2] > 160
+    np.testing.assert_allclose(v.visual_error_deg, [3.0, 1.0, 12.0, 180.0], atol=1e-9)
+    # recalls on e: thresholds 2 5 10 15 25 40 -> [1, 2, 2, 2, 2, 2] of 4
+    np.testing.assert_allclose(v.recalls("c"), np.array([1, 2, 2, 2, 2, 2]) / 4)
+    assert v.ar_c == pytest.approx(100 * 11 / 24)
+    np.testing.assert_allclose(v.recalls("s"), np.array([1, 2, 2, 3, 3, 3]) / 4)
+    assert v.ar_s == pytest.approx(100 * 14 / 24)
+    assert any("no prediction" in w and "gt.csv:5" in w for w in res.warnings)
+
+
+def test_siso_takes_first_instance_and_first_prediction(case):
+    gt, pred = case
+    s = evaluate(gt, pred, CLASSES, task="siso")["siso"]
+    # groups: (1,1,5), (1,1,18), (1,2,18); SiSo instance of (1,1,18) is A (first), scored against
+    # the first prediction listed (B's estimate): ~90 deg off.
+    assert sorted(s.gt_index.tolist()) == [0, 2, 3]
+    e = dict(zip(s.gt_index.tolist(), s.error_deg.tolist()))
+    assert e[0] == pytest.approx(np.degrees(Rotation.from_matrix(rot("x", 90.0) @ rot("z", 1.0)).magnitude()))
+    assert e[3] == 180.0
+    assert s.n_missing == 1
+
+
+def test_siso_most_visible_uses_visibility(case):
+    gt, pred = case
+    res = evaluate(gt, pred, CLASSES, task="siso", siso="most-visible", gt_info=np.array([0.3, 0.9, 0.5, 0.5]))
+    s = res["siso"]
+    assert 1 in s.gt_index.tolist() and 0 not in s.gt_index.tolist()
+    e = dict(zip(s.gt_index.tolist(), s.error_deg.tolist()))
+    assert e[1] == pytest.approx(1.0)
+
+
+def test_most_visible_from_scene_gt_info_files(tmp_path, case):
+    gt, pred = case
+    gt = gt.replace(t=np.array([[0, 0, 500.0], [10, 0, 600.0], [0, 5, 700.0], [1, 1, 800.0]]))
+    scene = tmp_path / "000001"
+    scene.mkdir()
+    # scene_gt order differs from the CSV: B's entry comes first; matched by obj_id and translation.
+    scene_gt = {
+        "1": [
+            {"obj_id": 18, "cam_R_m2c": np.eye(3).ravel().tolist(), "cam_t_m2c": [10, 0, 600.0]},
+            {"obj_id": 5, "cam_R_m2c": np.eye(3).ravel().tolist(), "cam_t_m2c": [0, 5, 700.0]},
+            {"obj_id": 18, "cam_R_m2c": np.eye(3).ravel().tolist(), "cam_t_m2c": [0, 0, 500.0]},
+        ],
+        "2": [{"obj_id": 18, "cam_R_m2c": np.eye(3).ravel().tolist(), "cam_t_m2c": [1, 1, 800.0]}],
+    }
+    info = {"1": [{"visib_fract": 0.8}, {"visib_fract": 0.4}, {"visib_fract": 0.2}], "2": [{"visib_fract": 1.0}]}
+    (scene / "scene_gt.json").write_text(json.dumps(scene_gt))
+    (scene / "scene_gt_info.json").write_text(json.dumps(info))
+    np.testing.assert_allclose(load_visibility(gt, tmp_path), [0.2, 0.8, 0.4, 1.0])
+    s = evaluate(gt, pred, CLASSES, task="siso", siso="most-visible", gt_info=scene / "scene_gt_info.json")["siso"]
+    assert 1 in s.gt_index.tolist()
+    # Without scene_gt.json, the entries align by position and the counts must agree.
+    (scene / "scene_gt.json").unlink()
+    np.testing.assert_allclose(load_visibility(gt, tmp_path), [0.8, 0.4, 0.2, 1.0])
+    with pytest.raises(InputError, match="has 1 instances but the ground truth 2 rows"):
+        load_visibility(gt.subset([0, 1, 2, 3, 3]), tmp_path)
+
+
+def test_most_visible_without_info_needs_a_visibility_score(case):
+    gt, pred = case
+    with pytest.raises(InputError, match="needs --gt-info"):
+        evaluate(gt, pred, CLASSES, siso="most-visible")
+    gt = gt.replace(score=np.array([0.1, 0.7, 1.0, 1.0]))
+    s = evaluate(gt, pred, CLASSES, task="siso", siso="most-visible")["siso"]
+    assert 1 in s.gt_index.tolist()
+
+
+def test_nan_and_unknown_key_predictions_warn_or_fail_under_strict(case):
+    gt, pred = case
+    R = pred.R.copy()
+    R[1] = np.nan
+    extra = table([[7, 7, 18]], [np.eye(3)], "pred.csv")
+    bad = table(np.concatenate([pred.keys(), extra.keys()]), np.concatenate([R, extra.R]), "pred.csv")
+    res = evaluate(gt, bad, CLASSES, task="vivo")
+    v = res["vivo"]
+    # A's best finite prediction is gone: B takes its own, A is left with the nan row (180).
+    assert v.error_deg[1] == pytest.approx(1.0)
+    assert v.error_deg[0] == 180.0
+    assert any("nan rotations" in w and "pred.csv:3" in w for w in res.warnings)
+    assert any("no ground truth" in w and "pred.csv:5" in w for w in res.warnings)
+    with pytest.raises(InputError, match=r"pred.csv:3.*--strict"):
+        evaluate(gt, bad, CLASSES, strict=True)
+
+
+def test_symmetric_flip_fails_ar_c_passes_ar_s_and_canonicalize_pred_fixes_it():
+    R = random_rotations(50, seed=11)
+    keys = [[1, i, 5] for i in range(50)]
+    gt_c = canonicalize(R, "tless:II")
+    gt = table(keys, gt_c)
+    flipped = table(keys, gt_c @ rot("z", 180.0))
+    res = evaluate(gt, flipped, CLASSES)
+    for name in ("siso", "vivo"):
+        assert res[name].ar_c == 0.0
+        assert res[name].ar_s == pytest.approx(100.0)
+    fixed = evaluate(gt, flipped, CLASSES, canonicalize_pred=True)
+    assert fixed["siso"].ar_c == pytest.approx(100.0) and fixed["vivo"].ar_c == pytest.approx(100.0)
+
+
+def test_canonicalize_gt_and_targets():
+    R = random_rotations(6, seed=12)
+    keys = [[1, 1, 1], [1, 1, 1], [1, 1, 1], [1, 2, 5], [1, 3, 5], [1, 3, 5]]
+    raw = table(keys, R)
+    canon = np.stack([canonicalize(R[i], CLASSES[k[2]]) for i, k in enumerate(keys)])
+    pred = table(keys, canon)
+    targets = [(1, 1, 1, 2), (1, 3, 5, 1)]
+    res = evaluate(raw, pred, CLASSES, canonicalize_gt=True, targets=targets)
+    assert len(res["vivo"]) == 3 and res["vivo"].gt_index.tolist() == [0, 1, 2]
+    assert res.gt.keys().tolist() == [[1, 1, 1], [1, 1, 1], [1, 3, 5]]
+    assert res["vivo"].ar_c == pytest.approx(100.0)
+    assert res["siso"].ar_c == pytest.approx(100.0)
+    # Scored on the raw rotations instead, the z-symmetric objects mostly miss.
+    assert evaluate(raw, pred, CLASSES, targets=targets)["vivo"].ar_c < 100.0
+    with pytest.raises(InputError, match="need symmetry classes"):
+        evaluate(raw, pred, None, canonicalize_gt=True)
+
+
+def test_breakdown_ranking_and_json_shape(case, tmp_path):
+    gt, pred = case
+    res = evaluate(gt, pred, CLASSES)
+    d = res.to_dict()
+    assert list(d) == ["siso", "vivo"]
+    for task in d.values():
+        for key in ("ar_c", "mean_error_deg", "recalls", "per_object", "per_class", "ar_s"):
+            assert key in task
+        assert list(task["recalls"]) == ["2", "5", "10", "15", "25", "40"]
+    v = res["vivo"]
+    assert d["vivo"]["ar_c"] == v.ar_c
+    assert d["vivo"]["mean_error_deg"] == pytest.approx(v.error_deg.mean())
+    assert set(d["vivo"]["per_object"]) == {"5", "18"}
+    assert d["vivo"]["per_object"]["18"]["n"] == 3
+    assert d["vivo"]["per_object"]["18"]["ar_c"] == pytest.approx(average_recall(v.error_deg[v.obj_id == 18]))
+    assert d["vivo"]["per_class"]["tless:II"]["kappa"] == "1,1,2"
+    assert d["vivo"]["per_class"]["tless:I"]["objects"] == [18]
+    order = v.ranking()
+    assert np.all(np.diff(v.error_deg[order]) <= 0)
+    assert "AR_C" in res.format_table() and "obj 18" in res.format_table()
+    out = tmp_path / "r.json"
+    res.write_json(out)
+    assert json.loads(out.read_text())["vivo"]["ar_c"] == pytest.approx(v.ar_c)
+
+
+def test_without_class_map_only_ar_c():
+    R = random_rotations(3, seed=13)
+    res = evaluate(table([[1, 1, 1], [1, 2, 1], [1, 3, 1]], R), table([[1, 1, 1], [1, 2, 1]], R[:2]), None)
+    assert res["siso"].ar_s is None and res["siso"].per_class() == {}
+    assert res["siso"].ar_c == pytest.approx(100 * 2 / 3)
+
+
+# ---------------------------------------------------------------- CLI and bad input
+
+
+def write_csv(path: Path, text: str) -> Path:
+    path.write_bytes(text.replace("\n", "\r\n").encode())
+    return path
+
+
+HEADER = "scene_id,im_id,obj_id,score,R,t,time\n"
+I9 = "1 0 0 0 1 0 0 0 1"
+
+
+def test_cli_prints_table_and_writes_json(tmp_path, capsys):
+    gt = write_csv(tmp_path / "gt.csv", HEADER + f"1,1,5,1,{I9},0 0 500,-1\n1,2,5,1,{I9},,-1\n")
+    Rf = " ".join(f"{v:.9f}" for v in rot("z", 180.0).ravel())
+    pred = write_csv(tmp_path / "pred.csv", HEADER.rstrip("\n") + ',pred_sym_cls\n' + f'1,1,5,0.5,{Rf},,1.0,"II"\n')
+    out = tmp_path / "res.json"
+    rc = main(["eval", "--gt", str(gt), "--pred", str(pred), "--dataset", "tless", "--json", str(out)])
+    cap = capsys.readouterr()
+    assert rc == 0
+    assert "SiSo: 2 instances" in cap.out and "ViVo: 2 instances" in cap.out
+    assert "no prediction" in cap.err
+    data = json.loads(out.read_text())
+    assert data["siso"]["ar_c"] == 0.0 and data["siso"]["ar_s"] == pytest.approx(50.0)
+    assert main(["eval", "--gt", str(gt), "--pred", str(pred), "--dataset", "tless", "--strict"]) == 2
+    assert "gt.csv:3" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "text, where",
+    [
+        ("a,b,c\n1,2,3\n", ":1: not a BOP results CSV"),
+        ("scene_id,im_id,obj_id,score,t,time\n1,1,5,1,0 0 0,1\n", "missing column(s) R"),
+        (HEADER + f"1,1,5,1,{I9},0 0 1,-1\n1,1,5,1,{I9}\n", ":3: row has 5 fields"),
+    ],
+)
+def test_cli_bad_csv_one_line_error_exit_2(tmp_path, capsys, text, where):
+    good = write_csv(tmp_path / "gt.csv", HEADER + f"1,1,5,1,{I9},0 0 500,-1\n")
+    bad = write_csv(tmp_path / "bad.csv", text)
+    assert main(["eval", "--gt", str(good), "--pred", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bad.csv" in err and where in err and "Traceback" not in err and len(err.splitlines()) == 1
+
+
+def test_cli_unknown_object_names_file_and_line(tmp_path, capsys):
+    gt = write_csv(tmp_path / "gt.csv", HEADER + f"1,1,5,1,{I9},0 0 500,-1\n")
+    pred = write_csv(tmp_path / "pred.csv", HEADER + f"1,1,5,1,{I9},,-1\n1,1,99,1,{I9},,-1\n")
+    assert main(["eval", "--gt", str(gt), "--pred", str(pred), "--dataset", "tless"]) == 2
+    err = capsys.readouterr().err
+    assert "pred.csv:3" in err and "unknown obj_id 99" in err
+
+
+# ---------------------------------------------------------------- the published case
+
+
+def test_published_vidal_figures(reference_dir):
+    pred = read_results(reference_dir / "predictions" / "vidal-sensors18_tless-test.csv")
+    canonic = evaluate(reference_dir / "tless_gt_bop19_canonic-test.csv", pred, "tless")
+    assert len(canonic["vivo"]) == 6423 and len(canonic["siso"]) == 4904
+    assert round(canonic["siso"].ar_c, 1) == 22.6
+    assert round(canonic["vivo"].ar_c, 1) == 19.5
+    assert canonic.warnings == []
+    ours = evaluate(
+        reference_dir / "gt_tless-test.csv",
+        pred,
+        "tless",
+        canonicalize_gt=True,
+        targets=reference_dir / "test_targets_bop19.json",
+    )
+    assert round(ours["siso"].ar_c, 1) == 22.6
+    assert round(ours["vivo"].ar_c, 1) == 19.5
+    # Our canonic ground truth agrees with the authors' row by row, so every SiSo error does too.
+    assert np.abs(ours["siso"].error_deg - canonic["siso"].error_deg).max() < 0.01
+    # ViVo: upright instances of a z-continuous object share one canonic pose, so the matching
+    # may pair them either way; the errors agree as a set.
+    assert np.abs(np.sort(ours["vivo"].error_deg) - np.sort(canonic["vivo"].error_deg)).max() < 0.01
+    # Scoring the raw (ambiguous) ground truth instead gives different figures: the choice matters.
+    raw = evaluate(reference_dir / "gt_tless-test.csv", pred, "tless", targets=reference_dir / "test_targets_bop19.json")
+    assert round(raw["siso"].ar_c, 1) != 22.6
