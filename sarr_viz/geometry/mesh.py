@@ -1,0 +1,155 @@
+"""Loading CAD meshes (PLY/OBJ/STL/GLB/OFF) through trimesh, with clear errors.
+
+BOP models are in millimetres; every mesh in sarr-viz is too.  ``load_mesh`` returns one
+``trimesh.Trimesh`` (a multi-part scene is concatenated), optionally centred, scaled and
+decimated for display.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["load_mesh", "surface_centroid", "mesh_diameter", "MESH_FORMATS"]
+
+MESH_FORMATS = ("ply", "obj", "stl", "glb", "gltf", "off")
+
+
+def load_mesh(
+    path: str | os.PathLike,
+    center: bool = False,
+    scale: float | None = None,
+    max_faces: int | None = None,
+):
+    """Read a triangle mesh.
+
+    Args:
+        path: a PLY, OBJ, STL, GLB/glTF or OFF file (units as stored: BOP models are mm).
+        center: move the area-weighted surface centroid to the origin (for a symmetric
+            object that is its symmetry centre).
+        scale: multiply coordinates by this (e.g. 1000 for a model stored in metres).
+        max_faces: decimate to about this many faces (for display; needs a quadric
+            decimation backend, else the mesh is returned as is).
+
+    Returns:
+        ``trimesh.Trimesh`` with float64 vertices ``(V, 3)`` and faces ``(F, 3)``.
+
+    Raises:
+        InputError: one line naming the file: missing, empty, unreadable/corrupt, or
+            containing no triangles (a point cloud or lines only).
+    """
+    import trimesh
+
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"{p}: mesh file not found")
+    if p.is_dir():
+        raise InputError(f"{p}: is a folder, not a mesh file")
+    if p.stat().st_size == 0:
+        raise InputError(f"{p}: mesh file is empty")
+    ext = p.suffix.lower().lstrip(".")
+    if ext not in MESH_FORMATS:
+        raise InputError(f"{p}: unsupported mesh format {p.suffix!r}; use one of {', '.join(MESH_FORMATS)}")
+    try:
+        loaded = trimesh.load(str(p), force=None, process=False)
+    except Exception as exc:  # trimesh raises many types for corrupt files
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"{p}: cannot read mesh ({reason[:160]})") from None
+    mesh = _as_trimesh(loaded, p)
+    if scale is not None:
+        if not np.isfinite(scale) or scale <= 0:
+            raise InputError(f"mesh scale must be a positive number, got {scale}")
+        mesh.apply_scale(float(scale))
+    if center:
+        mesh.apply_translation(-surface_centroid(mesh))
+    if max_faces is not None and len(mesh.faces) > max_faces:
+        mesh = decimate(mesh, max_faces)
+    return mesh
+
+
+def _as_trimesh(loaded, p: Path):
+    import trimesh
+
+    if isinstance(loaded, trimesh.Scene):
+        geoms = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh) and len(g.faces)]
+        others = [g for g in loaded.geometry.values() if not isinstance(g, trimesh.Trimesh)]
+        if not geoms:
+            if others and all(isinstance(g, trimesh.PointCloud) for g in others):
+                raise InputError(f"{p}: holds a point cloud only, no triangles")
+            if others:
+                raise InputError(f"{p}: holds no triangles (only {type(others[0]).__name__} geometry, e.g. lines)")
+            raise InputError(f"{p}: holds no triangles (empty scene)")
+        mesh = trimesh.util.concatenate(geoms) if len(geoms) > 1 else geoms[0]
+    elif isinstance(loaded, trimesh.PointCloud):
+        raise InputError(f"{p}: holds a point cloud only, no triangles")
+    elif isinstance(loaded, trimesh.Trimesh):
+        mesh = loaded
+    else:
+        raise InputError(f"{p}: holds no triangles (only {type(loaded).__name__} geometry, e.g. lines)")
+    if len(mesh.faces) == 0:
+        if len(mesh.vertices):
+            raise InputError(f"{p}: holds a point cloud only ({len(mesh.vertices)} vertices, no faces)")
+        raise InputError(f"{p}: mesh has no vertices and no faces")
+    faces = np.asarray(mesh.faces)
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise InputError(f"{p}: faces are not triangles (shape {faces.shape})")
+    verts = np.asarray(mesh.vertices, dtype=np.float64)
+    if not np.isfinite(verts).all():
+        raise InputError(f"{p}: vertex coordinates contain NaN or infinity")
+    if faces.min() < 0 or faces.max() >= len(verts):
+        raise InputError(f"{p}: face indices out of range (0..{len(verts) - 1})")
+    # Drop degenerate faces so areas (centroid, sampling) are meaningful; keep vertex order.
+    out = trimesh.Trimesh(vertices=verts, faces=faces, process=False)
+    area = out.area_faces
+    if not np.any(area > 0):
+        raise InputError(f"{p}: all {len(faces)} triangles are degenerate (zero area)")
+    return out
+
+
+def decimate(mesh, max_faces: int):
+    """Quadric decimation to about ``max_faces`` faces (display only); unchanged if no backend."""
+    try:
+        return mesh.simplify_quadric_decimation(face_count=int(max_faces))
+    except Exception:  # backend (fast_simplification) missing: fall back to the full mesh
+        return mesh
+
+
+def surface_centroid(mesh) -> np.ndarray:
+    """Area-weighted centroid of the surface, ``(3,)`` mm.
+
+    Every rotation symmetry of the surface fixes it, whatever the triangulation, so it is
+    the natural symmetry centre (also for non-watertight or self-overlapping meshes).
+    """
+    area = np.asarray(mesh.area_faces, dtype=np.float64)
+    centres = np.asarray(mesh.triangles_center, dtype=np.float64)
+    total = area.sum()
+    if total <= 0:
+        return np.asarray(mesh.vertices, dtype=np.float64).mean(axis=0)
+    return (centres * area[:, None]).sum(axis=0) / total
+
+
+def mesh_diameter(vertices: np.ndarray) -> float:
+    """Largest distance between two vertices (BOP's ``diameter``), in the mesh's units.
+
+    Exact: the farthest pair lies on the convex hull, so only hull vertices are compared.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    v = np.asarray(vertices, dtype=np.float64)
+    if len(v) < 2:
+        return 0.0
+    try:
+        hv = v[ConvexHull(v).vertices]
+    except (QhullError, ValueError):  # flat or degenerate: fall back to all points
+        hv = v
+    if len(hv) > 4000:  # bounded memory: chunked max
+        best = 0.0
+        for i in range(0, len(hv), 1000):
+            d = np.linalg.norm(hv[i : i + 1000, None, :] - hv[None, :, :], axis=-1)
+            best = max(best, float(d.max()))
+        return best
+    return float(np.linalg.norm(hv[:, None, :] - hv[None, :, :], axis=-1).max())
