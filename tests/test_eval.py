@@ -153,6 +153,23 @@ def test_symmetric_flip_fails_ar_c_passes_ar_s_and_canonicalize_pred_fixes_it():
     assert fixed["siso"].ar_c == pytest.approx(100.0) and fixed["vivo"].ar_c == pytest.approx(100.0)
 
 
+def test_ar_s_does_not_depend_on_canonicalization():
+    # d_G is invariant under the symmetry group, so mapping either side to its canonic pose
+    # must leave every visual error unchanged (AR_C changes).
+    rng = np.random.default_rng(14)
+    objs = rng.choice([18, 5, 1, 19], size=400)
+    keys = np.stack([np.ones(400), np.arange(400) // 2, objs], 1)
+    gt = table(keys, random_rotations(400, seed=15))
+    noise = Rotation.from_rotvec(rng.normal(0, 0.1, (400, 3))).as_matrix()
+    pred = table(keys, gt.R @ noise)
+    cmap = {18: "tless:I", 5: "tless:II", 1: "tless:IV", 19: "tless:V"}
+    base = evaluate(gt, pred, cmap)
+    both = evaluate(gt, pred, cmap, canonicalize_gt=True, canonicalize_pred=True)
+    for name in ("siso", "vivo"):
+        np.testing.assert_allclose(both[name].visual_error_deg, base[name].visual_error_deg, atol=1e-6)
+    assert both["vivo"].ar_c != base["vivo"].ar_c
+
+
 def test_canonicalize_gt_and_targets():
     R = random_rotations(6, seed=12)
     keys = [[1, 1, 1], [1, 1, 1], [1, 1, 1], [1, 2, 5], [1, 3, 5], [1, 3, 5]]
