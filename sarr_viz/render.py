@@ -1,0 +1,487 @@
+"""THE offscreen renderer of the project: depth, masks and colour images of meshes at BOP poses.
+
+Every module that renders (the web app's inspect panel, the plot overlays, the synthetic
+dataset generator) goes through :func:`get_renderer`, which wraps the one
+``pyrender.OffscreenRenderer`` a process may hold (a second EGL renderer fails with EGL
+error 12296).  The handle it returns is cheap; all handles share that renderer, and every
+render call holds a process-wide lock, so threads may render concurrently.
+
+Conventions (SPEC §1, BOP):
+
+* A pose ``(R, t)`` maps model to camera coordinates: ``x_cam = R @ x_model + t``, ``t``
+  in millimetres (mesh units are taken to be mm).
+* The camera looks down ``+z`` with ``x`` right and ``y`` down (OpenCV/BOP); pixel
+  ``(u, v)`` = column, row, with pixel centres at integer coordinates, so a point projects
+  to ``u = fx x / z + cx``, ``v = fy y / z + cy``.  pyrender/OpenGL looks down ``-z`` with
+  ``y`` up and puts pixel centres at ``+0.5``; both conversions happen here, once.
+* Depth images hold the z coordinate in the camera frame (mm), 0 where no surface is
+  seen (BOP's depth convention).
+
+pyrender is imported lazily: ``PYOPENGL_PLATFORM`` defaults to ``egl`` (headless) and
+numpy 2's missing ``np.infty`` is restored first.  Where EGL cannot start, the first
+render call raises :class:`RenderError` naming the packages to install.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import weakref
+from collections import OrderedDict
+from typing import TYPE_CHECKING, Any, Sequence
+
+import numpy as np
+
+from .errors import SarrVizError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import trimesh
+
+__all__ = [
+    "RenderError",
+    "Renderer",
+    "get_renderer",
+    "default_intrinsics",
+    "fit_distance",
+    "INSTALL_HINT",
+]
+
+INSTALL_HINT = (
+    "offscreen rendering needs EGL and OpenGL: on Debian/Ubuntu `apt-get install libegl1 libgl1 "
+    "libegl-mesa0` (plus `pip install pyrender PyOpenGL==3.1.0`), or set PYOPENGL_PLATFORM=osmesa "
+    "with libosmesa6 installed"
+)
+
+# OpenGL's camera looks down -z with y up; BOP's looks down +z with y down.  With the
+# scene expressed in BOP camera coordinates, the pyrender camera pose is this flip.
+_CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
+_MESH_CACHE_SIZE = 64
+
+
+class RenderError(SarrVizError, RuntimeError):
+    """Offscreen rendering is unavailable or failed; the message says what to install."""
+
+
+def default_intrinsics(width: int = 128, height: int = 128, fov_deg: float = 30.0) -> np.ndarray:
+    """A pinhole ``K`` with square pixels and the principal point at the image centre.
+
+    Args:
+        width, height: image size in pixels.
+        fov_deg: horizontal field of view in degrees.
+
+    Returns:
+        ``(3, 3)`` float64 ``[[f, 0, cx], [0, f, cy], [0, 0, 1]]`` with
+        ``f = (width / 2) / tan(fov / 2)``, ``cx = (width - 1) / 2``, ``cy = (height - 1) / 2``
+        (pixel centres at integer coordinates).
+    """
+    if width < 1 or height < 1:
+        raise ValueError(f"image size must be positive, got {width}x{height}")
+    if not 0.0 < fov_deg < 180.0:
+        raise ValueError(f"field of view must lie in (0, 180) degrees, got {fov_deg}")
+    f = (width / 2.0) / math.tan(math.radians(fov_deg) / 2.0)
+    return np.array([[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
+
+
+def _check_K(K: Any) -> np.ndarray:
+    K = np.asarray(K, dtype=np.float64)
+    if K.shape != (3, 3):
+        raise ValueError(f"expected a (3, 3) camera matrix K, got shape {K.shape}")
+    return K
+
+
+def _mesh_radius(mesh: "trimesh.Trimesh") -> float:
+    """Radius of the sphere about the model origin that holds every vertex (mm)."""
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    if v.size == 0:
+        raise ValueError("cannot render an empty mesh (no vertices)")
+    return float(np.sqrt((v * v).sum(axis=1).max()))
+
+
+def fit_distance(mesh: "trimesh.Trimesh", K: Any, size: tuple[int, int] | int, fill: float = 0.8) -> float:
+    """Camera distance (mm) at which the mesh fills ``fill`` of the image in any pose.
+
+    The mesh's bounding sphere about its model origin (the point the pose's ``t``
+    places) is made to project to a disc whose radius is ``fill`` times the distance from
+    the principal point to the nearest image border.  Use it as ``t = (0, 0, d)``.
+
+    Args:
+        mesh: the mesh (mm).
+        K: ``(3, 3)`` intrinsics.
+        size: ``(width, height)`` in pixels, or one int for a square image.
+        fill: fraction of the half-image the object spans, in (0, 1].
+
+    Returns:
+        The distance along the optical axis, mm.
+    """
+    K = _check_K(K)
+    w, h = (size, size) if isinstance(size, (int, np.integer)) else size
+    if not 0.0 < fill <= 1.0:
+        raise ValueError(f"fill must lie in (0, 1], got {fill}")
+    r = _mesh_radius(mesh)
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    # Pixels from the principal point to the nearest border, converted to a tangent.
+    half = min(cx + 0.5, w - 0.5 - cx, cy + 0.5, h - 0.5 - cy)
+    tan_half = fill * half / max(fx, fy)
+    if tan_half <= 0:
+        raise ValueError(f"the principal point ({cx}, {cy}) lies outside the {w}x{h} image")
+    # A sphere of radius r at distance d subtends a cone of half-angle asin(r / d).
+    return float(r / math.sin(math.atan(tan_half)))
+
+
+def _pose_matrix(R: Any, t_mm: Any) -> np.ndarray:
+    R = np.asarray(R, dtype=np.float64)
+    t = np.asarray(t_mm, dtype=np.float64).reshape(-1)
+    if R.shape != (3, 3):
+        raise ValueError(f"expected a (3, 3) rotation R, got shape {R.shape}")
+    if t.shape != (3,):
+        raise ValueError(f"expected a translation t of 3 numbers (mm), got shape {np.asarray(t_mm).shape}")
+    if not (np.isfinite(R).all() and np.isfinite(t).all()):
+        raise ValueError("cannot render a pose with non-finite R or t")
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = t
+    return T
+
+
+class _Entry:
+    """A cached pyrender mesh and the scene nodes that currently show it."""
+
+    __slots__ = ("ref", "hash", "mesh", "nodes")
+
+    def __init__(self, ref: Any, mesh_hash: int, mesh: Any) -> None:
+        self.ref = ref
+        self.hash = mesh_hash
+        self.mesh = mesh
+        self.nodes: list[Any] = []
+
+
+class _Backend:
+    """The process-wide pyrender state: one OffscreenRenderer, one scene, a mesh cache."""
+
+    def __init__(self) -> None:
+        self.lock = threading.RLock()
+        self.pid = os.getpid()
+        self._pyrender: Any = None
+        self._renderer: Any = None
+        self._scene: Any = None
+        self._camera: Any = None
+        self._camera_node: Any = None
+        self._light_node: Any = None
+        self._cache: "OrderedDict[tuple, _Entry]" = OrderedDict()
+        self._error: RenderError | None = None
+
+    # -- set-up --------------------------------------------------------------------------
+    def _import(self) -> Any:
+        os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+        if not hasattr(np, "infty"):  # pyrender still uses np.infty, removed in numpy 2
+            np.infty = np.inf  # type: ignore[attr-defined]
+        try:
+            import pyrender
+        except Exception as exc:  # ImportError, or OpenGL failing to load libEGL
+            raise RenderError(f"cannot import pyrender ({type(exc).__name__}: {exc}); {INSTALL_HINT}") from exc
+        return pyrender
+
+    def _start(self, width: int, height: int) -> None:
+        if self._error is not None:
+            raise self._error
+        pyrender = self._import()
+        try:
+            self._renderer = pyrender.OffscreenRenderer(width, height)
+        except Exception as exc:
+            platform = os.environ.get("PYOPENGL_PLATFORM", "")
+            self._error = RenderError(
+                f"cannot start the offscreen renderer (PYOPENGL_PLATFORM={platform}; "
+                f"{type(exc).__name__}: {exc}); {INSTALL_HINT}"
+            )
+            raise self._error from exc
+        self._pyrender = pyrender
+        self._release()
+        self._scene = pyrender.Scene(bg_color=np.zeros(4), ambient_light=np.zeros(3))
+        self._camera = pyrender.IntrinsicsCamera(fx=100.0, fy=100.0, cx=64.0, cy=64.0, znear=1.0, zfar=1000.0)
+        self._camera_node = self._scene.add(self._camera, pose=_CV_TO_GL)
+        light = pyrender.DirectionalLight(color=np.ones(3), intensity=0.0)
+        # A head-light: attached at the camera, shining along its view direction.
+        self._light_node = self._scene.add(light, pose=_CV_TO_GL)
+
+    def _release(self) -> None:
+        """Make the GL context not current, so that the next call may come from another thread.
+
+        pyrender's EGL platform leaves its context current on the rendering thread (its
+        ``make_uncurrent`` does nothing), and EGL refuses to make a context current on a
+        second thread while a first holds it (EGL_BAD_ACCESS, 12290).
+        """
+        platform = getattr(self._renderer, "_platform", None)
+        display = getattr(platform, "_egl_display", None)
+        if display is not None:
+            from OpenGL.EGL import EGL_NO_CONTEXT, EGL_NO_SURFACE, eglMakeCurrent
+
+            eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT)
+
+    def ensure(self, width: int, height: int) -> None:
+        if self.pid != os.getpid():
+            # A forked child cannot use the parent's GL context; start afresh (the parent's
+            # objects are abandoned, not deleted: deleting them would touch a dead context).
+            self.__init__()  # type: ignore[misc]
+        if self._renderer is None:
+            self._start(width, height)
+        r = self._renderer
+        if r.viewport_width != width or r.viewport_height != height:
+            r.viewport_width = width
+            r.viewport_height = height
+
+    # -- meshes --------------------------------------------------------------------------
+    def _entry(self, mesh: "trimesh.Trimesh", rgba: tuple[float, ...] | None, smooth: bool) -> _Entry:
+        try:
+            mesh_hash = hash(mesh)
+        except TypeError:
+            mesh_hash = id(mesh)
+        key = (id(mesh), rgba, smooth)
+        entry = self._cache.get(key)
+        if entry is not None and entry.ref() is mesh and entry.hash == mesh_hash:
+            self._cache.move_to_end(key)
+            return entry
+        if entry is not None:  # a different (or changed) mesh under a recycled id
+            self._drop(key)
+        pyrender = self._pyrender
+        material = None
+        if rgba is not None:
+            material = pyrender.MetallicRoughnessMaterial(
+                baseColorFactor=list(rgba),
+                metallicFactor=0.0,
+                roughnessFactor=0.8,
+                alphaMode="BLEND" if rgba[3] < 1.0 else "OPAQUE",
+                doubleSided=True,
+            )
+        pmesh = pyrender.Mesh.from_trimesh(mesh, material=material, smooth=smooth)
+        try:
+            ref = weakref.ref(mesh)
+        except TypeError:
+            ref = lambda m=mesh: m  # noqa: E731 - objects without weakref support stay alive
+        entry = _Entry(ref, mesh_hash, pmesh)
+        self._cache[key] = entry
+        while len(self._cache) > _MESH_CACHE_SIZE:
+            self._drop(next(iter(self._cache)))
+        return entry
+
+    def _drop(self, key: tuple) -> None:
+        entry = self._cache.pop(key)
+        for node in entry.nodes:
+            self._scene.remove_node(node)
+        entry.nodes.clear()  # pyrender frees the GL buffers at the next render
+
+    def _place(self, items: Sequence[tuple[Any, np.ndarray, tuple[float, ...] | None]], smooth: bool) -> None:
+        """Show exactly ``items`` (mesh, 4x4 pose, rgba) in the scene; hide every other mesh."""
+        wanted: dict[int, tuple[_Entry, list[np.ndarray]]] = {}
+        for mesh, pose, rgba in items:
+            entry = self._entry(mesh, rgba, smooth)
+            wanted.setdefault(id(entry), (entry, []))[1].append(pose)
+        shown = {id(e) for e, _ in wanted.values()}
+        for entry in self._cache.values():
+            if id(entry) not in shown:
+                entry.mesh.is_visible = False
+        for entry, poses in wanted.values():
+            entry.mesh.is_visible = True
+            while len(entry.nodes) < len(poses):
+                entry.nodes.append(self._scene.add(entry.mesh, pose=np.eye(4)))
+            # Keep one node (so the GL buffers stay uploaded); drop the extras.
+            while len(entry.nodes) > len(poses):
+                self._scene.remove_node(entry.nodes.pop())
+            for node, pose in zip(entry.nodes, poses):
+                self._scene.set_pose(node, pose)
+
+    # -- rendering -----------------------------------------------------------------------
+    def _set_camera(self, K: np.ndarray, near: float, far: float) -> None:
+        cam = self._camera
+        cam.fx, cam.fy = float(K[0, 0]), float(K[1, 1])
+        # OpenGL puts pixel centres at +0.5; BOP/OpenCV at integer coordinates.
+        cam.cx, cam.cy = float(K[0, 2]) + 0.5, float(K[1, 2]) + 0.5
+        cam.znear, cam.zfar = near, far
+
+    def render(
+        self,
+        width: int,
+        height: int,
+        K: np.ndarray,
+        items: Sequence[tuple[Any, np.ndarray, tuple[float, ...] | None]],
+        depth_only: bool,
+        light: float = 0.0,
+        ambient: float = 0.0,
+        background: Sequence[float] = (0.0, 0.0, 0.0),
+        smooth: bool = False,
+    ) -> Any:
+        with self.lock:
+            self.ensure(width, height)
+            # Near/far planes hugging the meshes: depth-buffer precision where it matters.
+            near, far = math.inf, 0.0
+            for mesh, pose, _ in items:
+                r = _mesh_radius(mesh)
+                z = float(pose[2, 3])
+                near, far = min(near, z - 1.01 * r), max(far, z + 1.01 * r)
+            far = max(far, 2.0)
+            near = min(max(near, far * 1e-4, 1e-3), far * 0.5)
+            self._set_camera(K, near, far)
+            self._place(items, smooth)
+            pyrender = self._pyrender
+            flags = pyrender.RenderFlags.DEPTH_ONLY if depth_only else pyrender.RenderFlags.RGBA
+            if not depth_only:
+                self._light_node.light.intensity = float(light)
+                self._scene.ambient_light = np.full(3, float(ambient))
+                self._scene.bg_color = np.array([*background[:3], 1.0], dtype=np.float64)
+            try:
+                return self._renderer.render(self._scene, flags=flags)
+            except Exception as exc:
+                raise RenderError(f"offscreen rendering failed ({type(exc).__name__}: {exc}); {INSTALL_HINT}") from exc
+            finally:
+                self._release()
+
+
+_BACKEND = _Backend()
+_HANDLES: dict[tuple[int, int], "Renderer"] = {}
+_HANDLES_LOCK = threading.Lock()
+
+
+class Renderer:
+    """A handle on the process's one offscreen renderer, with its image size.
+
+    Get it with :func:`get_renderer`; never construct ``pyrender.OffscreenRenderer``
+    yourself.  Methods are thread-safe (they serialise on one lock).
+
+    Attributes:
+        width, height: image size in pixels.
+        K: the default intrinsics, :func:`default_intrinsics` ``(width, height)``.
+    """
+
+    def __init__(self, width: int, height: int) -> None:
+        if int(width) < 1 or int(height) < 1:
+            raise ValueError(f"image size must be positive, got {width}x{height}")
+        self.width = int(width)
+        self.height = int(height)
+        self.K = default_intrinsics(self.width, self.height)
+
+    def __repr__(self) -> str:
+        return f"Renderer({self.width}x{self.height})"
+
+    def _K(self, K: Any) -> np.ndarray:
+        return self.K if K is None else _check_K(K)
+
+    def render_depth(self, mesh: "trimesh.Trimesh", R: Any, t_mm: Any, K: Any = None) -> np.ndarray:
+        """Depth image of one mesh at pose ``(R, t)``.
+
+        Args:
+            mesh: a ``trimesh.Trimesh`` in mm (cached by identity; do not mutate it between
+                calls without changing its content hash, which trimesh tracks).
+            R: ``(3, 3)`` model-to-camera rotation.
+            t_mm: ``(3,)`` translation, mm; the camera looks down ``+z``.
+            K: ``(3, 3)`` intrinsics (default :attr:`K`).
+
+        Returns:
+            ``(height, width)`` float32: camera-frame z in mm, 0 where the background shows.
+        """
+        return self.render_depth_items([(mesh, R, t_mm)], K)
+
+    def render_depth_items(self, items: Sequence[tuple[Any, Any, Any]], K: Any = None) -> np.ndarray:
+        """Depth image of several ``(mesh, R, t_mm)`` together (nearest surface wins)."""
+        placed = [(m, _pose_matrix(R, t), None) for m, R, t in items]
+        if not placed:
+            return np.zeros((self.height, self.width), np.float32)
+        depth = _BACKEND.render(self.width, self.height, self._K(K), placed, depth_only=True)
+        return np.ascontiguousarray(depth, dtype=np.float32)
+
+    def render_mask(self, mesh: "trimesh.Trimesh", R: Any, t_mm: Any, K: Any = None) -> np.ndarray:
+        """Silhouette of one mesh: ``(height, width)`` bool, True where the mesh is seen."""
+        return self.render_depth(mesh, R, t_mm, K) > 0
+
+    def render_labels(self, items: Sequence[tuple[Any, Any, Any]], K: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Depth of a scene of several meshes and which one is seen at each pixel.
+
+        Each item is rendered alone and the results are composed (exact z-buffering, one
+        pass per item), which also gives every item's full, unoccluded silhouette.
+
+        Args:
+            items: ``(mesh, R, t_mm)`` per object.
+            K: intrinsics (default :attr:`K`).
+
+        Returns:
+            ``(depth, labels, depths)``: the scene's ``(H, W)`` float32 depth in mm (0 =
+            background); ``(H, W)`` int16 index of the visible item (-1 = background); and
+            ``(n, H, W)`` float32 depth of each item alone (its full silhouette is ``> 0``).
+        """
+        Kc = self._K(K)
+        if not items:
+            empty = np.zeros((self.height, self.width), np.float32)
+            return empty, np.full(empty.shape, -1, np.int16), np.zeros((0, *empty.shape), np.float32)
+        depths = np.stack([self.render_depth(m, R, t, Kc) for m, R, t in items])
+        z = np.where(depths > 0, depths, np.inf)
+        labels = np.argmin(z, axis=0).astype(np.int16)
+        scene = np.min(z, axis=0)
+        labels[~np.isfinite(scene)] = -1
+        scene[~np.isfinite(scene)] = 0.0
+        return scene.astype(np.float32), labels, depths
+
+    def render_color(
+        self,
+        items: Sequence[tuple[Any, Any, Any, Sequence[float]]],
+        K: Any = None,
+        light: float = 3.0,
+        ambient: float = 0.35,
+        background: Sequence[float] = (1.0, 1.0, 1.0),
+        smooth: bool = False,
+    ) -> np.ndarray:
+        """Shaded colour image of several meshes, each in its own colour.
+
+        Args:
+            items: ``(mesh, R, t_mm, rgba)`` per object; ``rgba`` four numbers in [0, 1] or
+                [0, 255] (alpha < 1 blends), e.g. ground truth green and prediction blue.
+            K: intrinsics (default :attr:`K`).
+            light: intensity of a directional head-light at the camera.
+            ambient: ambient light level in [0, 1].
+            background: RGB in [0, 1].
+            smooth: smooth vertex normals (default flat faces, which read better for CAD).
+
+        Returns:
+            ``(height, width, 3)`` uint8 RGB.
+        """
+        placed = []
+        for item in items:
+            if len(item) != 4:
+                raise ValueError(f"render_color items are (mesh, R, t_mm, rgba); got {len(item)} fields")
+            mesh, R, t, rgba = item
+            c = np.asarray(rgba, dtype=np.float64).reshape(-1)
+            if c.shape not in ((3,), (4,)):
+                raise ValueError(f"rgba must have 3 or 4 entries, got {np.asarray(rgba).shape}")
+            if c.max() > 1.0:
+                c = c / 255.0
+            if c.shape == (3,):
+                c = np.append(c, 1.0)
+            placed.append((mesh, _pose_matrix(R, t), tuple(float(x) for x in np.clip(c, 0.0, 1.0))))
+        if not placed:
+            bg = (np.clip(np.asarray(background[:3], float), 0, 1) * 255).round().astype(np.uint8)
+            return np.broadcast_to(bg, (self.height, self.width, 3)).copy()
+        color, _ = _BACKEND.render(
+            self.width, self.height, self._K(K), placed, depth_only=False, light=light,
+            ambient=ambient, background=background, smooth=smooth,
+        )
+        return np.ascontiguousarray(color[..., :3], dtype=np.uint8)
+
+    def render_gray(self, mesh: "trimesh.Trimesh", R: Any, t_mm: Any, K: Any = None, light: float = 3.0, ambient: float = 0.35) -> np.ndarray:
+        """Shaded grayscale image of one mesh on black: ``(height, width)`` uint8."""
+        rgb = self.render_color([(mesh, R, t_mm, (1.0, 1.0, 1.0, 1.0))], K, light=light, ambient=ambient, background=(0, 0, 0))
+        # ITU-R 601 luma, as cv2.COLOR_RGB2GRAY (the paper's conversion).
+        gray = rgb[..., 0] * 0.299 + rgb[..., 1] * 0.587 + rgb[..., 2] * 0.114
+        return np.clip(np.rint(gray), 0, 255).astype(np.uint8)
+
+
+def get_renderer(width: int = 128, height: int = 128) -> Renderer:
+    """The renderer handle for ``width x height`` images (one shared pyrender renderer).
+
+    The GL context starts on the first render call, not here, so calling this is cheap;
+    :class:`RenderError` (what to install) is raised from the first render where EGL is
+    missing.
+    """
+    key = (int(width), int(height))
+    with _HANDLES_LOCK:
+        handle = _HANDLES.get(key)
+        if handle is None:
+            handle = _HANDLES[key] = Renderer(*key)
+        return handle
