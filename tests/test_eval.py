@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from sarr_viz.cli import main
 from sarr_viz.errors import InputError
 from sarr_viz.evaluate import evaluate, load_visibility
-from sarr_viz.io.bop import PoseTable, read_results, write_results
+from sarr_viz.io.bop import PoseTable, read_results
 from sarr_viz.metrics import average_recall
 from sarr_viz.sarr import canonicalize
 
