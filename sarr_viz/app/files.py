@@ -1,0 +1,180 @@
+"""Which files the explorer may read: an allow-list, and checks on uploads from the browser.
+
+The browser can name a file (a results CSV, a class map, a mesh) only inside the allowed
+roots (``--data-root``, the shipped assets folder) or as one of the files given on the
+command line (``--mesh``).  Paths are resolved (symlinks and ``..`` included) before the
+check, so ``../../etc/passwd`` or a link pointing out of a root is refused.  Uploaded
+meshes are size-capped, their names sanitised, and parsed with trimesh before use.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from ..errors import InputError
+
+__all__ = [
+    "FileAccess",
+    "MAX_UPLOAD_BYTES",
+    "MESH_SUFFIXES",
+    "check_upload",
+    "load_uploaded_mesh",
+]
+
+# A CAD model of a few 100k faces is a few MB; 32 MB leaves room without letting a
+# browser fill the server's memory (viser's websocket limit is 50 MB per message).
+MAX_UPLOAD_BYTES = 32 * 1024 * 1024
+# Formats trimesh reads on its own (no extra packages needed).
+MESH_SUFFIXES = (".ply", ".obj", ".stl", ".off", ".glb", ".gltf")
+
+
+@dataclass
+class FileAccess:
+    """The allow-list of readable paths.
+
+    Attributes:
+        roots: folders whose files (recursively) may be read; the first is where relative
+            paths typed in the browser are resolved (``--data-root``).
+        files: single files that may be read (``--mesh`` arguments).
+    """
+
+    roots: list[Path] = field(default_factory=list)
+    files: list[Path] = field(default_factory=list)
+
+    @classmethod
+    def build(
+        cls,
+        data_root: str | os.PathLike | None = None,
+        extra_roots: Iterable[str | os.PathLike] = (),
+        files: Iterable[str | os.PathLike] = (),
+    ) -> "FileAccess":
+        """Resolve and check the roots (they must exist) and the single files."""
+        roots: list[Path] = []
+        if data_root is not None:
+            root = Path(data_root).expanduser()
+            if not root.is_dir():
+                raise InputError(f"--data-root {data_root}: not a folder")
+            roots.append(root.resolve())
+        for r in extra_roots:
+            p = Path(r)
+            if p.is_dir():
+                roots.append(p.resolve())
+        singles: list[Path] = []
+        for f in files:
+            p = Path(f).expanduser()
+            if not p.is_file():
+                raise InputError(f"{f}: no such file")
+            singles.append(p.resolve())
+        return cls(roots, singles)
+
+    @property
+    def data_root(self) -> Path | None:
+        return self.roots[0] if self.roots else None
+
+    def resolve(self, user_path: str | os.PathLike, kind: str = "file") -> Path:
+        """Turn a path typed in the browser into an allowed, existing file.
+
+        Relative paths are taken relative to the data root.  Raises :class:`InputError`
+        naming the path when it is empty, outside every allowed root, or missing.
+        """
+        text = str(user_path).strip()
+        if not text:
+            raise InputError(f"no {kind} path given")
+        if "\x00" in text:
+            raise InputError(f"{kind} path {text!r} contains a NUL byte")
+        p = Path(text).expanduser()
+        if not p.is_absolute():
+            if self.data_root is None:
+                raise InputError(f"{kind} {text!r}: relative paths need --data-root (none was given)")
+            p = self.data_root / p
+        resolved = p.resolve()
+        if not self.allowed(resolved):
+            raise InputError(
+                f"{kind} {text!r} is outside the readable folders ({self.describe()}); "
+                "start the server with --data-root DIR to read files there"
+            )
+        if not resolved.is_file():
+            raise InputError(f"{kind} {text!r}: no such file")
+        return resolved
+
+    def allowed(self, resolved: Path) -> bool:
+        """Whether an already resolved path lies in a root or is a listed file."""
+        if resolved in self.files:
+            return True
+        return any(resolved == r or resolved.is_relative_to(r) for r in self.roots)
+
+    def describe(self) -> str:
+        parts = [str(r) for r in self.roots] + [str(f) for f in self.files]
+        return ", ".join(parts) if parts else "none"
+
+    def resolve_dir(self, user_path: str | os.PathLike, kind: str = "folder") -> Path:
+        """Like :meth:`resolve` for a folder (e.g. a BOP ``models`` directory)."""
+        text = str(user_path).strip()
+        if not text:
+            raise InputError(f"no {kind} given")
+        p = Path(text).expanduser()
+        if not p.is_absolute():
+            if self.data_root is None:
+                raise InputError(f"{kind} {text!r}: relative paths need --data-root (none was given)")
+            p = self.data_root / p
+        resolved = p.resolve()
+        if not any(resolved == r or resolved.is_relative_to(r) for r in self.roots):
+            raise InputError(f"{kind} {text!r} is outside the readable folders ({self.describe()})")
+        if not resolved.is_dir():
+            raise InputError(f"{kind} {text!r}: not a folder")
+        return resolved
+
+
+_SAFE_NAME = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def check_upload(
+    name: str,
+    content: bytes,
+    max_bytes: int = MAX_UPLOAD_BYTES,
+    suffixes: Sequence[str] = MESH_SUFFIXES,
+) -> str:
+    """Validate an uploaded file's name and size; return a safe base name.
+
+    Raises:
+        InputError: empty or oversized content, or a suffix not in ``suffixes``.
+    """
+    base = Path(str(name).replace("\\", "/")).name
+    safe = _SAFE_NAME.sub("_", base).lstrip(".") or "upload"
+    suffix = Path(safe).suffix.lower()
+    if suffix not in suffixes:
+        raise InputError(f"upload {base!r}: unsupported file type {suffix or '(none)'}; use one of {', '.join(suffixes)}")
+    size = len(content)
+    if size == 0:
+        raise InputError(f"upload {base!r} is empty")
+    if size > max_bytes:
+        raise InputError(f"upload {base!r} is {size / 1e6:.1f} MB; the limit is {max_bytes / 1e6:.0f} MB")
+    return safe
+
+
+def load_uploaded_mesh(name: str, content: bytes, max_faces: int | None = 20000, max_bytes: int = MAX_UPLOAD_BYTES):
+    """Check and parse an uploaded mesh with :func:`sarr_viz.geometry.load_mesh`.
+
+    The bytes are written to a private temporary folder (removed afterwards) so that the
+    one mesh loader the project has does the parsing and validation.
+
+    Returns:
+        ``(safe_name, trimesh.Trimesh)`` in millimetres, centred.
+    """
+    from ..geometry import load_mesh
+
+    safe = check_upload(name, content, max_bytes)
+    with tempfile.TemporaryDirectory(prefix="sarr-viz-upload-") as tmp:
+        path = Path(tmp) / safe
+        path.write_bytes(content)
+        try:
+            mesh = load_mesh(path, center=True, max_faces=max_faces)
+        except InputError as exc:
+            # The temporary path means nothing to the user: name the upload instead.
+            raise InputError(str(exc).replace(str(path), f"upload {safe}")) from None
+    return safe, mesh

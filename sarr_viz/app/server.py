@@ -1,0 +1,276 @@
+"""Start and stop the explorer: a viser server with one :class:`Session` per browser tab.
+
+``sarr-viz serve`` calls :func:`serve`.  The server binds ``127.0.0.1`` unless told otherwise
+(viser's own default is every interface), moves to the next free port when the asked one
+is taken, and prints one flushed line ``sarr-viz explorer ready: http://HOST:PORT`` once a
+client could connect.  :meth:`ExplorerServer.wait` blocks until Ctrl-C and then stops
+cleanly.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, Sequence, TextIO
+
+from ..errors import InputError
+from .files import FileAccess
+from .session import Model, Session
+from .state import ViewSettings
+
+__all__ = ["ExplorerServer", "serve", "READY_PREFIX"]
+
+READY_PREFIX = "sarr-viz explorer ready: "
+
+
+def _assets_dir() -> Path | None:
+    try:
+        from ..geometry import ASSETS_DIR
+    except ImportError:
+        return None
+    return Path(ASSETS_DIR)
+
+
+class ExplorerServer:
+    """A running explorer.
+
+    Attributes:
+        viser: the ``viser.ViserServer``.
+        model: what the sessions share.
+        sessions: ``{client_id: Session}`` of the connected clients.
+        host, port, url: where it listens (``port`` is the one actually bound).
+    """
+
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        meshes: Sequence[str | os.PathLike] = (),
+        data_root: str | os.PathLike | None = None,
+        environment_map: bool = True,
+        settings: ViewSettings | None = None,
+        verbose: bool = False,
+    ) -> None:
+        import viser
+
+        if not 0 <= int(port) <= 65535:
+            raise InputError(f"--port {port}: must lie in 0..65535")
+        assets = _assets_dir()
+        files = FileAccess.build(data_root, [assets] if assets else [], meshes)
+        self.model = Model(files, meshes, environment_map=environment_map)
+        self.settings = settings or ViewSettings()
+        self.sessions: dict[int, Session] = {}
+        self.preloaded: Any = None
+        self._lock = threading.Lock()
+        self._connected = threading.Condition(self._lock)
+        # viser prints a banner with its own URL; ours is the one line users and scripts read.
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.viser = viser.ViserServer(host=host, port=int(port), verbose=verbose)
+        self.host = host
+        self.port = int(self.viser.get_port())
+        self.viser.scene.world_axes.visible = False
+        self.viser.gui.configure_theme(control_width="large", show_logo=False, show_share_button=False)
+        self.viser.on_client_connect(self._on_connect)
+        self.viser.on_client_disconnect(self._on_disconnect)
+        self.viser.scene.on_click()(self._on_scene_click)
+        self._stopped = False
+
+    @property
+    def url(self) -> str:
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
+        if ":" in host and not host.startswith("["):
+            host = f"[{host}]"
+        return f"http://{host}:{self.port}"
+
+    # -- clients ---------------------------------------------------------------------------
+    def _on_connect(self, client: Any) -> None:
+        # A plain def: viser runs it in its thread pool, so a slow first build for one
+        # tab never stalls the others.
+        try:
+            session = Session(self.model, client.scene, client.gui, client=client, settings=self.settings)
+        except Exception as exc:  # keep serving the other tabs
+            import traceback
+
+            traceback.print_exc()
+            try:
+                client.add_notification("sarr-viz", f"could not build the scene: {exc}", color="red")
+            except Exception:
+                pass
+            return
+        if self.preloaded is not None:
+            session.guarded(lambda: session.show_prediction_set(self.preloaded))
+        with self._connected:
+            self.sessions[client.client_id] = session
+            self._connected.notify_all()
+
+    def _on_disconnect(self, client: Any) -> None:
+        with self._lock:
+            session = self.sessions.pop(client.client_id, None)
+        if session is not None:
+            session.close()
+
+    def _on_scene_click(self, event: Any) -> None:
+        session = self.sessions.get(event.client_id)
+        if session is None or event.ray_origin is None:
+            return
+        session.guarded(lambda: session.select_ray(event.ray_origin, event.ray_direction))
+
+    def preload_predictions(self, gt: str, pred: str, dataset: str | None = None, classes: str | None = None, models: str | None = None) -> None:
+        """Open these files in the predictions panel of every client (checked now)."""
+        from .predictions import load_prediction_set
+
+        files = self.model.files
+        paths = [Path(p).resolve() for p in (gt, pred, classes) if p]
+        for p in paths:
+            if not p.is_file():
+                raise InputError(f"{p}: no such file")
+            if not files.allowed(p):
+                files.files.append(p)
+        if models:
+            mdir = Path(models).resolve()
+            if not mdir.is_dir():
+                raise InputError(f"--models {models}: not a folder")
+            if not any(mdir == r or mdir.is_relative_to(r) for r in files.roots):
+                files.roots.append(mdir)
+        # Score once now: a bad file is a start-up error, and each tab reuses the result.
+        self.preloaded = load_prediction_set(
+            files.resolve(str(Path(gt).resolve())), files.resolve(str(Path(pred).resolve())), dataset=dataset,
+            classes=files.resolve(str(Path(classes).resolve())) if classes else None,
+            models=Path(models).resolve() if models else None,
+        )
+
+    def wait_for_session(self, timeout: float = 30.0, count: int = 1) -> list[Session]:
+        """Block until ``count`` clients have their scene built (tests use this)."""
+        deadline = time.monotonic() + timeout
+        with self._connected:
+            while len(self.sessions) < count:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError(f"{len(self.sessions)} of {count} client(s) connected within {timeout:.0f} s")
+                self._connected.wait(left)
+            return list(self.sessions.values())
+
+    def headless_session(self, settings: ViewSettings | None = None, build_gui: bool = True) -> Session:
+        """A session on the server-wide scene and GUI (no browser needed): for tests,
+        benchmarks and scripts; every client that connects also sees it."""
+        return Session(self.model, self.viser.scene, self.viser.gui, client=None, settings=settings or self.settings, build_gui=build_gui)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def announce(self, stream: TextIO | None = None) -> None:
+        """Print the one ready line (flushed)."""
+        out = stream or sys.stdout
+        print(f"{READY_PREFIX}{self.url}", file=out, flush=True)
+
+    def stop(self) -> None:
+        if self._stopped:
+            return
+        self._stopped = True
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.viser.stop()
+
+    def wait(self) -> None:
+        """Serve until Ctrl-C (KeyboardInterrupt), then stop."""
+        try:
+            while not self._stopped:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.stop()
+
+    def __enter__(self) -> "ExplorerServer":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()
+
+
+def serve(
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    meshes: Sequence[str | os.PathLike] = (),
+    data_root: str | os.PathLike | None = None,
+    environment_map: bool = True,
+    settings: ViewSettings | None = None,
+    block: bool = True,
+    stream: TextIO | None = None,
+) -> ExplorerServer:
+    """Start the explorer and print its ready line; with ``block`` serve until Ctrl-C.
+
+    Args:
+        host: interface to bind (``127.0.0.1``: this machine only; ``0.0.0.0``: all).
+        port: port to try first; the next free one is used when it is taken.
+        meshes: mesh files offered as glyphs (``--mesh``).
+        data_root: folder the browser may read CSVs, class maps and models from.
+        environment_map: viser's image-based lighting (turn off for software WebGL).
+        settings: the first view (default T-LESS class II on ``T``).
+        block: wait for Ctrl-C (False returns the running server).
+
+    Returns:
+        The :class:`ExplorerServer` (already stopped when ``block``).
+    """
+    server = ExplorerServer(host, port, meshes, data_root, environment_map, settings)
+    server.announce(stream)
+    if block:
+        server.wait()
+    return server
+
+
+def initial_settings(sym: str = "tless:II", space: str | None = None, step: float | None = None, component: str = "s_gamma") -> ViewSettings:
+    """The first view from command-line style options (validated: InputError on bad values)."""
+    from ..sarr import COMPONENTS
+    from ..symmetry import resolve
+    from .state import SPACE_STEPS, default_sparsity, default_step
+
+    cls = resolve(sym)
+    if space is None:
+        space = "T" if cls.name.startswith("tless:") and cls.space == "T" else ("T1" if cls.space == "T1" else "so3")
+    if space not in SPACE_STEPS:
+        raise InputError(f"unknown space {space!r}; choose from {', '.join(SPACE_STEPS)}")
+    st = float(step) if step is not None else default_step(space)
+    if st not in SPACE_STEPS[space]:
+        raise InputError(f"--step {step:g} is not offered for {space}; choose from {', '.join(f'{s:g}' for s in SPACE_STEPS[space])}")
+    if component not in COMPONENTS:
+        raise InputError(f"unknown component {component!r}; choose from {', '.join(COMPONENTS)}")
+    return ViewSettings(sym=cls.name, space=space, step=st, component=component, sparsity=default_sparsity(space, st))
+
+
+def serve_from_options(
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    meshes: Sequence[str] = (),
+    data_root: str | None = None,
+    sym: str = "tless:II",
+    space: str | None = None,
+    step: float | None = None,
+    component: str = "s_gamma",
+    gt: str | None = None,
+    pred: str | None = None,
+    dataset: str | None = None,
+    classes: str | None = None,
+    models: str | None = None,
+    environment_map: bool = True,
+    block: bool = True,
+) -> ExplorerServer:
+    """What ``sarr-viz serve`` does: validate the options, start, print the ready line, wait."""
+    settings = initial_settings(sym, space, step, component)
+    if (gt is None) != (pred is None):
+        raise InputError("--gt and --pred go together")
+    if gt is not None and dataset is None and classes is None:
+        raise InputError("--gt/--pred need the objects' classes: --dataset tless|itodd or --classes FILE.json")
+    server = ExplorerServer(host, port, meshes, data_root, environment_map, settings)
+    if gt is not None:
+        try:
+            server.preload_predictions(gt, pred, dataset=dataset, classes=classes, models=models)  # type: ignore[arg-type]
+        except Exception:
+            server.stop()
+            raise
+    server.announce()
+    if block:
+        server.wait()
+    return server

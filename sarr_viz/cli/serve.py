@@ -1,0 +1,60 @@
+"""``sarr-viz serve``: the interactive explorer in the browser."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "serve",
+        help="start the interactive 3D explorer (a viser web app) and print its URL",
+        description=(
+            "Start the SARR explorer: the rotation grid as points in Euler-angle space (degrees), coloured by a "
+            "SARR component, with the object drawn at sparse grid poses, symmetry boundaries, the P2/P4 check, a "
+            "click-to-inspect panel with a rendered depth image, and a predictions panel. It binds 127.0.0.1 "
+            "(this machine only) unless --host says otherwise, moves to the next free port when --port is taken, "
+            "prints one line 'sarr-viz explorer ready: URL' when ready, and stops cleanly on Ctrl-C."
+        ),
+        epilog=(
+            "examples: sarr-viz serve   |   sarr-viz serve --class itodd:IX --space so3 --mesh part.ply   |   "
+            "sarr-viz serve --data-root ../data --gt gt.csv --pred pred.csv --dataset tless"
+        ),
+    )
+    p.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; 0.0.0.0 exposes it to the network)")
+    p.add_argument("--port", type=int, default=8080, help="port to try first (default 8080; the next free port is used if taken)")
+    p.add_argument("--mesh", action="append", default=[], metavar="FILE", help="a mesh (PLY/OBJ/STL/OFF/GLB) offered as a glyph; repeatable")
+    p.add_argument("--data-root", metavar="DIR", help="folder the browser may read CSVs, class maps and models from")
+    p.add_argument("--class", dest="sym", default="tless:II", metavar="CLASS", help="first class shown: a name (II, itodd:IX, CUBOID) or a kappa such as 1,1,6 (default tless:II)")
+    p.add_argument("--space", choices=("T", "T1", "T2", "so3"), help="first rotation grid (default: T for T-LESS classes, the class's own space otherwise)")
+    p.add_argument("--step", type=float, help="grid step in degrees (T spaces: 5 or 10; so3: 5, 10, 15, 20, 30)")
+    p.add_argument("--component", default="s_gamma", help="SARR component that colours the points (default s_gamma)")
+    p.add_argument("--gt", metavar="CSV", help="ground-truth CSV to open in the predictions panel (needs --pred)")
+    p.add_argument("--pred", metavar="CSV", help="prediction CSV to open in the predictions panel (needs --gt)")
+    p.add_argument("--dataset", choices=("tless", "itodd"), help="classes of the objects in --gt/--pred")
+    p.add_argument("--classes", metavar="FILE.json", help="class map of the objects in --gt/--pred (instead of --dataset)")
+    p.add_argument("--models", metavar="DIR", help="BOP models folder (obj_XXXXXX.ply) for the predictions panel")
+    p.add_argument("--no-envmap", action="store_true", help="turn viser's environment lighting off (faster under software WebGL)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..app import serve_from_options
+
+    serve_from_options(
+        host=args.host,
+        port=args.port,
+        meshes=args.mesh,
+        data_root=args.data_root,
+        sym=args.sym,
+        space=args.space,
+        step=args.step,
+        component=args.component,
+        gt=args.gt,
+        pred=args.pred,
+        dataset=args.dataset,
+        classes=args.classes,
+        models=args.models,
+        environment_map=not args.no_envmap,
+    )
+    return 0
