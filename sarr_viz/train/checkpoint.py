@@ -1,0 +1,125 @@
+"""Training checkpoints: written atomically, complete enough to resume a run exactly.
+
+A checkpoint (a ``torch.save`` dict, ``.pt``) holds the model, optimiser, scheduler and
+AMP-scaler states, the python / numpy / torch (and CUDA) RNG states, the epoch, the
+position inside the epoch and the global step, the run's config, the representation and
+the model spec, the data normalisation and class list (what ``predict`` needs), and the
+metric history.  Files are written through :func:`sarr_viz.io.atomic.atomic_path`
+(temporary file beside the target, fsync, rename): a run killed while saving leaves the
+previous checkpoint intact.
+
+:func:`check_compatible` turns a checkpoint from another representation or model size into
+one clear line before any training starts.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+
+from ..errors import InputError
+from ..io.atomic import atomic_path
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "save_checkpoint",
+    "load_checkpoint",
+    "check_compatible",
+    "rng_state",
+    "set_rng_state",
+    "seed_everything",
+]
+
+FORMAT = "sarr-viz-checkpoint"
+VERSION = 1
+
+
+def rng_state() -> dict[str, Any]:
+    """The python, numpy and torch (CPU and CUDA) generator states."""
+    state: dict[str, Any] = {
+        "python": random.getstate(),
+        "numpy": np.random.get_state(),
+        "torch": torch.get_rng_state(),
+    }
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def set_rng_state(state: Mapping[str, Any]) -> None:
+    """Restore what :func:`rng_state` captured."""
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    torch.set_rng_state(state["torch"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def seed_everything(seed: int) -> None:
+    """Seed python, numpy and torch (all devices)."""
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+
+
+def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any]) -> Path:
+    """Write ``state`` (plus format tags) atomically to ``path``; returns the path."""
+    p = Path(path)
+    payload = {"format": FORMAT, "version": VERSION, **state}
+    with atomic_path(p) as tmp:
+        torch.save(payload, tmp)
+    return p
+
+
+def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Read a checkpoint written by :func:`save_checkpoint`.
+
+    Raises:
+        InputError: missing file, not a torch file, or not a sarr-viz checkpoint.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such checkpoint")
+    try:
+        # The file holds numpy RNG states and plain python objects, so the full unpickler
+        # is needed; only load checkpoints you (or this tool) wrote.
+        data = torch.load(p, map_location=map_location, weights_only=False)
+    except Exception as exc:  # torch raises many types for a bad file
+        raise InputError(f"{p}: not a readable checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0][:120]})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise InputError(f"{p}: not a sarr-viz training checkpoint")
+    if int(data.get("version", 0)) > VERSION:
+        raise InputError(f"{p}: checkpoint format version {data['version']} is newer than this sarr-viz ({VERSION})")
+    data["path"] = str(p)
+    return data
+
+
+def check_compatible(ckpt: Mapping[str, Any], representation: str, model: Mapping[str, Any], what: str = "the config") -> None:
+    """Refuse a checkpoint made for another representation or network size.
+
+    Args:
+        ckpt: from :func:`load_checkpoint`.
+        representation: the label the run uses (``Representation.label``, e.g. ``"trig|C"``).
+        model: the run's :class:`~sarr_viz.train.model.ModelSpec` as a dict.
+        what: how to name the other side in the message.
+
+    Raises:
+        InputError: one line naming the checkpoint and the first difference.
+    """
+    where = ckpt.get("path", "checkpoint")
+    theirs = ckpt.get("representation")
+    if theirs != representation:
+        raise InputError(f"{where}: checkpoint was trained with representation {theirs!r}, but {what} asks for {representation!r}")
+    spec = ckpt.get("model_spec", {})
+    for key, value in model.items():
+        if spec.get(key) != value:
+            raise InputError(
+                f"{where}: checkpoint model has {key} = {spec.get(key)!r}, but {what} gives {key} = {value!r} "
+                f"(a checkpoint only resumes the same network size)"
+            )
