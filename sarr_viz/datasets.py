@@ -7,7 +7,7 @@ layout of :mod:`sarr_viz.io.bop_dataset` (one scene per object, scene id = obj i
 
     OUT/models/obj_000001.ply, models_info.json     (diameter, bounds, BOP symmetries)
     OUT/classes.json                                {obj_id: class}: what the loader reads
-    OUT/render_config.json                          the settings (checked on resume)
+    OUT/<split>/render_config.json                  the settings (checked on resume)
     OUT/<split>/000001/scene_gt.json, scene_gt_info.json, scene_camera.json
     OUT/<split>/000001/depth/, mask/, mask_visib/ [, gray/]
 
@@ -247,8 +247,10 @@ def render_dataset(
     if root.exists() and not root.is_dir():
         raise InputError(f"{root}: exists and is not a folder")
     root.mkdir(parents=True, exist_ok=True)
-    cfg_path = root / CONFIG_NAME
+    split_dir = root / config.split
+    cfg_path = split_dir / CONFIG_NAME
     cfg = config.to_json()
+    resume_ok = True
     if cfg_path.is_file():
         try:
             old = json.loads(cfg_path.read_text(encoding="utf-8"))
@@ -257,35 +259,39 @@ def render_dataset(
         if old != cfg and not overwrite:
             diff = sorted(k for k in set(cfg) | set(old or {}) if (old or {}).get(k) != cfg.get(k))
             raise InputError(
-                f"{root}: holds a dataset rendered with other settings ({', '.join(diff)} differ); "
-                "use another --out, the same settings to resume, or --overwrite"
+                f"{split_dir}: holds images rendered with other settings ({', '.join(diff)} differ); "
+                "use another --out or --split, the same settings to resume, or --overwrite"
             )
-        if old != cfg:  # overwrite: nothing already there can be trusted
-            resume_ok = False
-        else:
-            resume_ok = True
-    else:
-        resume_ok = True
-    atomic_write_text(cfg_path, json.dumps(cfg, indent=2, sort_keys=True) + "\n")
-
+        resume_ok = old == cfg  # after --overwrite with new settings nothing there can be trusted
     classes = [resolve(o.cls) for o in config.objects]
+    class_map = {str(oid): cls.name for oid, cls in enumerate(classes, start=1)}
+    classes_path = root / "classes.json"
+    if classes_path.is_file() and not overwrite:
+        try:
+            old_map = json.loads(classes_path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            old_map = None
+        if old_map != class_map:
+            raise InputError(
+                f"{classes_path}: the dataset's other splits hold other objects ({old_map}); "
+                "render every split with the same classes, or use --overwrite"
+            )
     meshes = [_load_object(o) for o in config.objects]
     size = config.size
     K = default_intrinsics(size, size, config.fov_deg)
     renderer = get_renderer(size, size)
-    split_dir = root / config.split
 
-    # Models and the class map first: the dataset is usable (and inspectable) while rendering.
+    # Settings, models and the class map first: the dataset is inspectable while rendering.
+    split_dir.mkdir(exist_ok=True)
+    atomic_write_text(cfg_path, json.dumps(cfg, indent=2, sort_keys=True) + "\n")
     (root / "models").mkdir(exist_ok=True)
     info = {}
     for oid, (mesh, cls) in enumerate(zip(meshes, classes), start=1):
-        ply = root / "models" / f"obj_{oid:06d}.ply"
-        with atomic_path(ply) as tmp:
+        with atomic_path(root / "models" / f"obj_{oid:06d}.ply") as tmp:
             mesh.export(tmp, file_type="ply")
         info[oid] = models_info_entry(mesh, cls.kappa)
     write_models_info(root / "models" / "models_info.json", info)
-    class_map = {str(oid): cls.name for oid, cls in enumerate(classes, start=1)}
-    atomic_write_text(root / "classes.json", json.dumps(class_map, indent=2) + "\n")
+    atomic_write_text(classes_path, json.dumps(class_map, indent=2) + "\n")
 
     total = config.n * len(meshes)
     rendered = skipped = 0

@@ -1,0 +1,72 @@
+"""``sarr-viz render-dataset``: render a synthetic depth dataset in the BOP layout."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "render-dataset",
+        help="render depth (and gray) images of class glyphs or CAD meshes at sampled poses, in the BOP layout",
+        description=(
+            "Render each object (the shipped glyph of a symmetry class, or your mesh in mm) at --n poses sampled "
+            "from a rotation space, camera on the optical axis at a fixed distance, and write a BOP dataset "
+            "(scene_gt.json, scene_gt_info.json, scene_camera.json, depth/, mask/, mask_visib/, models/ with "
+            "models_info.json, plus classes.json) that `sarr-viz train` and the BOP loader read. Resumable: run the "
+            "same command again to continue after an interruption. Needs offscreen OpenGL (EGL)."
+        ),
+        epilog=(
+            "example: sarr-viz render-dataset --classes II,III,IV --space T --n 2000 --size 128 --out data/glyphs\n"
+            "         sarr-viz render-dataset --classes 1,1,6 --mesh gear.ply --space random --n 500 --out data/gear"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--classes", required=True, metavar="LIST",
+                   help="comma-separated symmetry classes, one object each: II,III,IV, itodd:IX, or a kappa like 1,1,6")
+    p.add_argument("--mesh", action="append", metavar="FILE",
+                   help="mesh file (mm) for the objects instead of the glyphs; repeat once per class, in order")
+    p.add_argument("--space", default="auto",
+                   help="rotation space: T, T1, T2, so3 (Euler grid), random (uniform) or auto (each class's own: "
+                        "T1 for class V, T for T-LESS classes, random otherwise) [auto]")
+    p.add_argument("--n", type=int, default=1000, help="images per object [1000]")
+    p.add_argument("--size", type=int, default=128, help="image width and height in pixels [128]")
+    p.add_argument("--out", "-o", required=True, metavar="DIR", help="dataset root folder")
+    p.add_argument("--split", default="train", help="split folder name [train]")
+    p.add_argument("--val-n", type=int, default=0, metavar="N",
+                   help="also render a 'val' split with N images per object (another seed) [0]")
+    p.add_argument("--fov", type=float, default=30.0, help="horizontal field of view in degrees [30]")
+    p.add_argument("--fill", type=float, default=0.8, help="fraction of the half-image the object spans [0.8]")
+    p.add_argument("--distance", type=float, default=None, metavar="MM", help="fixed camera distance in mm (overrides --fill)")
+    p.add_argument("--inplane", type=float, default=0.0, metavar="DEG", help="in-plane jitter about the optical axis, +-DEG [0]")
+    p.add_argument("--noise", type=float, default=0.0, metavar="MM", help="Gaussian depth noise std in mm [0]")
+    p.add_argument("--occluders", type=int, default=0, metavar="K", help="up to K random occluding boxes per image [0]")
+    p.add_argument("--gray", action="store_true", help="also render shaded grayscale images (gray/)")
+    p.add_argument("--seed", type=int, default=0, help="random seed [0]")
+    p.add_argument("--depth-scale", type=float, default=0.1, help="mm per depth PNG unit (BOP depth_scale) [0.1]")
+    p.add_argument("--overwrite", action="store_true", help="re-render a folder made with other settings")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from ..datasets import RenderConfig, parse_objects, render_dataset
+
+    cfg = RenderConfig(
+        objects=parse_objects(args.classes, args.mesh), space=args.space, n=args.n, size=args.size,
+        fov_deg=args.fov, fill=args.fill, distance_mm=args.distance, inplane_deg=args.inplane,
+        depth_noise_mm=args.noise, occluders=args.occluders, gray=args.gray, seed=args.seed,
+        split=args.split, depth_scale=args.depth_scale,
+    )
+    runs = [cfg]
+    if args.val_n:
+        runs.append(dataclasses.replace(cfg, n=args.val_n, split="val", seed=args.seed + 1))
+    for c in runs:
+        s = render_dataset(args.out, c, overwrite=args.overwrite, progress=not args.no_progress)
+        objs = ", ".join(f"{k}={v}" for k, v in s.obj_ids.items())
+        rate = f", {s.images_per_second:.0f} images/s" if s.rendered else ""
+        print(f"{s.split_dir}: {s.rendered} images rendered, {s.skipped} already there, {s.total} in all "
+              f"({s.seconds:.1f} s{rate}); objects {objs}")
+    return 0
