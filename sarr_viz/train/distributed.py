@@ -135,7 +135,7 @@ def broadcast_object(obj: object, info: DistInfo) -> object:
 
 
 def check_in_sync(model: torch.nn.Module, info: DistInfo) -> float:
-    """Verify that every rank holds the same weights; returns rank 0's checksum.
+    """Verify that every rank holds the same weights; returns this rank's checksum.
 
     Raises:
         RuntimeError: the replicas drifted apart (which DDP should never allow).
@@ -157,4 +157,4 @@ def check_in_sync(model: torch.nn.Module, info: DistInfo) -> float:
     vals = [float(g) for g in gathered]
     if max(vals) - min(vals) > 1e-9 * max(1.0, abs(vals[0])):
         raise RuntimeError(f"DDP replicas are out of sync: parameter checksums per rank {vals}")
-    return vals[0]
+    return float(total)

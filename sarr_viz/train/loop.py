@@ -442,6 +442,9 @@ def _train(cfg: TrainConfig, data: TrainData | None, resume: bool | str, info: D
             t_epoch = time.perf_counter()
             for batch in loader:
                 t0 = time.perf_counter()
+                # Batch-norm statistics change in the forward pass: keep a copy so that a
+                # skipped (non-finite) step leaves no trace in the model.
+                saved_buffers = [b.detach().clone() for b in model.buffers()]
                 x = batch["image"].to(info.device, non_blocking=True)
                 obj = batch["obj_id"].numpy()
                 _, gt_idx = batch_classes(obj, data.object_class, data.classes)
@@ -472,6 +475,9 @@ def _train(cfg: TrainConfig, data: TrainData | None, resume: bool | str, info: D
                     accum["consecutive"] = 0
                 else:
                     optimizer.zero_grad(set_to_none=True)
+                    with torch.no_grad():
+                        for b, v in zip(model.buffers(), saved_buffers):
+                            b.copy_(v)
                     accum["nonfinite"] += 1
                     accum["consecutive"] += 1
                     nonfinite_total += 1

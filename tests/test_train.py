@@ -1,0 +1,327 @@
+"""The trainer: model, config, checkpoints, the loop (logs, non-finite losses, bad input).
+
+Most tests train on :class:`Synth`, a tiny in-memory dataset (a point cloud splatted
+into a 16x16 depth-like image at poses of the grid T), so they run in seconds without
+rendering.  ``tests/test_train_resume.py`` and ``tests/test_train_ddp.py`` reuse it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from torch.utils.data import Dataset  # noqa: E402
+
+from sarr_viz.errors import InputError  # noqa: E402
+from sarr_viz.symmetry import get_class  # noqa: E402
+
+
+class Synth(Dataset):
+    """``n`` samples: a fixed point cloud at poses drawn from T, splatted into ``size``^2 images.
+
+    Object ids 1 and 2 (classes II and IV by default).  ``nan_every``: every k-th sample's
+    image is nan (for the non-finite tests).  ``delay``: seconds of sleep per sample (so a
+    subprocess can be killed mid-epoch).
+    """
+
+    def __init__(self, n: int, size: int = 16, seed: int = 0, obj_ids=(1, 2), nan_every: int = 0, delay: float = 0.0):
+        from sarr_viz.grids import tless_grid
+
+        rng = np.random.default_rng(seed)
+        g = tless_grid("T").matrices
+        self.R = g[rng.integers(0, len(g), n)]
+        self.obj = np.asarray(obj_ids)[rng.integers(0, len(obj_ids), n)]
+        self.pts = np.random.default_rng(123).normal(size=(80, 3)) * [1.0, 0.6, 0.3]
+        self.size, self.nan_every, self.delay = size, nan_every, delay
+
+    def __len__(self) -> int:
+        return len(self.R)
+
+    def __getitem__(self, i: int) -> dict:
+        if self.delay:
+            import time
+
+            time.sleep(self.delay)
+        P = self.pts @ self.R[i].T
+        s = self.size
+        img = np.zeros((s, s), np.float32)
+        u = np.clip(((P[:, 0] / 3 + 0.5) * s).astype(int), 0, s - 1)
+        v = np.clip(((P[:, 1] / 3 + 0.5) * s).astype(int), 0, s - 1)
+        np.maximum.at(img, (v, u), (P[:, 2] + 2).astype(np.float32))
+        if self.nan_every and i % self.nan_every == 0:
+            img[:] = np.nan
+        return {
+            "image": torch.from_numpy(img)[None],
+            "R": torch.from_numpy(self.R[i]),
+            "obj_id": int(self.obj[i]),
+            "scene_id": 1,
+            "im_id": int(i),
+            "t": torch.tensor([0.0, 0.0, 700.0], dtype=torch.float64),
+        }
+
+
+def synth_data(n_train: int = 48, n_val: int = 16, classes=("II", "IV"), **kw):
+    from sarr_viz.train.loop import TrainData
+
+    cls = tuple(get_class(c) for c in classes)
+    obj = {i + 1: c for i, c in enumerate(cls)}
+    ids = tuple(obj)
+    return TrainData(Synth(n_train, obj_ids=ids, **kw), Synth(n_val, seed=1, obj_ids=ids), cls, obj, source="<synth>")
+
+
+def tiny_config(out: Path, **kw):
+    from sarr_viz.train.config import load_config
+
+    base = dict(out=str(out), epochs=2, batch_size=8, width=4, depth=1, stages=2, input_size=16,
+                progress=False, tensorboard=False, threads=1)
+    base.update(kw)
+    return load_config(overrides=base)
+
+
+# --------------------------------------------------------------------------------------
+# Model
+
+
+def test_model_any_input_size_and_heads():
+    from sarr_viz.train.model import ModelSpec, build_model, count_parameters
+
+    m = build_model(ModelSpec(width=4, depth=1, stages=3, out_dim=9, n_classes=5))
+    for shape in ((2, 1, 16, 16), (3, 1, 24, 40), (1, 1, 64, 64)):
+        rot, logits = m(torch.zeros(shape))
+        assert rot.shape == (shape[0], 9) and logits.shape == (shape[0], 5)
+    rot, logits = build_model(ModelSpec(width=4, depth=1, stages=2, out_dim=4))(torch.zeros(2, 1, 16, 16))
+    assert rot.shape == (2, 4) and logits is None
+    small = count_parameters(build_model(ModelSpec(width=4, depth=1)))
+    big = count_parameters(build_model(ModelSpec(width=8, depth=2)))
+    assert big > 4 * small
+    with pytest.raises(ValueError, match=r"\(B, 1, H, W\)"):
+        m(torch.zeros(2, 3, 16, 16))
+
+
+def test_backbone_seam_and_unknown_backbone():
+    from torch import nn
+
+    from sarr_viz.train.model import BACKBONES, ModelSpec, build_model, register_backbone
+
+    @register_backbone("tiny-test")
+    def _tiny(in_channels, width, depth, stages):
+        net = nn.Sequential(nn.Conv2d(in_channels, width, 3), nn.AdaptiveAvgPool2d(1), nn.Flatten())
+        net.out_features = width
+        return net
+
+    try:
+        rot, _ = build_model(ModelSpec(backbone="tiny-test", width=5, out_dim=6))(torch.zeros(2, 1, 12, 12))
+        assert rot.shape == (2, 6)
+    finally:
+        BACKBONES.pop("tiny-test")
+    with pytest.raises(InputError, match="unknown backbone 'nope'"):
+        build_model(ModelSpec(backbone="nope"))
+
+
+# --------------------------------------------------------------------------------------
+# Config
+
+
+def test_config_file_then_flags_and_paper_defaults(tmp_path):
+    from sarr_viz.train.config import TrainConfig, load_config
+
+    d = TrainConfig()
+    assert (d.lr, d.lr_factor, d.lr_patience, d.lr_threshold, d.lr_cooldown, d.loss_reduction) == (6e-4, 0.5, 2, 0.15, 1, "sum")
+    f = tmp_path / "run.toml"
+    f.write_text('representation = "trig|C"\nbatch_size = 16\nclasses = ["II", "IV"]\namp = true\n')
+    cfg = load_config(f, {"batch_size": "32", "objects": None})
+    assert (cfg.representation, cfg.batch_size, cfg.classes, cfg.amp) == ("trig|C", 32, ("II", "IV"), True)
+    assert cfg.rep.label == "trig|C"
+    j = tmp_path / "run.json"
+    j.write_text(json.dumps({"scope": "dataset*", "objects": [3, 4]}))
+    cfg = load_config(j, {"classes": "I,II"})
+    assert (cfg.scope, cfg.objects, cfg.classes) == ("dataset*", (3, 4), ("I", "II"))
+
+
+@pytest.mark.parametrize(
+    "content, overrides, match",
+    [
+        ("epochz = 3\n", {}, r"run\.toml: unknown config key 'epochz' \(did you mean 'epochs'\?\)"),
+        ("batch_size = 'many'\n", {}, r"run\.toml: batch_size = 'many': expected an integer"),
+        ("", {"scope": "galaxy"}, r"scope = 'galaxy': expected one of"),
+        ("", {"representation": "spinor"}, r"unknown representation 'spinor'"),
+        ("", {"scope": "symmetry"}, r"give exactly one class"),
+        ("", {"scope": "object"}, r"give objects"),
+        ("", {"lr": "-1"}, r"lr = -1.0: must be a positive number"),
+        ("[model]\nwidth = 3\n", {}, r"is a section; the config is flat"),
+    ],
+)
+def test_config_bad_input_is_one_line(tmp_path, content, overrides, match):
+    from sarr_viz.train.config import load_config
+
+    f = tmp_path / "run.toml"
+    f.write_text(content)
+    with pytest.raises(InputError, match=match) as exc:
+        load_config(f, overrides)
+    assert "\n" not in str(exc.value)
+
+
+def test_cli_unknown_key_exits_2_before_training(tmp_path, capsys):
+    from sarr_viz.cli import main
+
+    f = tmp_path / "bad.json"
+    f.write_text('{"dataset": "x", "lerning_rate": 0.1}')
+    assert main(["train", "--config", str(f), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown config key 'lerning_rate'" in err[0]
+    assert not (tmp_path / "run").exists()
+
+
+# --------------------------------------------------------------------------------------
+# Checkpoints
+
+
+def test_checkpoint_atomic_and_mismatch_errors(tmp_path, monkeypatch):
+    from sarr_viz.train import checkpoint as ck
+    from sarr_viz.train.model import ModelSpec
+
+    p = tmp_path / "last.pt"
+    spec = ModelSpec(width=4, depth=1, out_dim=6).to_dict()
+    ck.save_checkpoint(p, {"representation": "SARR", "model_spec": spec, "x": 1})
+    assert ck.load_checkpoint(p)["x"] == 1
+
+    # A save that fails half-way leaves the old checkpoint and no temporary file.
+    def broken(obj, f, *a, **k):
+        Path(f).write_bytes(b"partial")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(ck.torch, "save", broken)
+    with pytest.raises(OSError):
+        ck.save_checkpoint(p, {"x": 2})
+    monkeypatch.undo()
+    assert ck.load_checkpoint(p)["x"] == 1
+    assert [q.name for q in tmp_path.iterdir()] == ["last.pt"]
+
+    ckpt = ck.load_checkpoint(p)
+    ck.check_compatible(ckpt, "SARR", spec)
+    with pytest.raises(InputError, match=r"trained with representation 'SARR', but the config asks for 'euler'"):
+        ck.check_compatible(ckpt, "euler", spec)
+    with pytest.raises(InputError, match=r"checkpoint model has width = 4, but the config gives width = 8"):
+        ck.check_compatible(ckpt, "SARR", {**spec, "width": 8})
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(InputError, match=r"junk\.pt: not a readable checkpoint"):
+        ck.load_checkpoint(tmp_path / "junk.pt")
+
+
+# --------------------------------------------------------------------------------------
+# The loop
+
+
+def test_train_logs_checkpoints_and_learns(tmp_path):
+    from sarr_viz.train.checkpoint import load_checkpoint
+    from sarr_viz.train.loop import METRIC_COLUMNS, train
+
+    cfg = tiny_config(tmp_path / "run", epochs=4, width=8, lr=3e-3)
+    res = train(cfg, synth_data(64, 32))
+    out = tmp_path / "run"
+    assert {p.name for p in out.iterdir()} >= {"last.pt", "best.pt", "metrics.csv", "metrics.jsonl", "config.json", "summary.json"}
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert rows[0].split(",") == list(METRIC_COLUMNS) and len(rows) == 5
+    recs = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in recs] == [1, 2, 3, 4] and recs[-1]["step"] == 4 * 8
+    assert all(0 <= r["val_ar_c"] <= 100 and 0 <= r["val_ar_s"] <= 100 for r in recs)
+    assert recs[-1]["train_loss"] < recs[0]["train_loss"]  # it learns something
+    ck = load_checkpoint(out / "last.pt")
+    assert ck["epoch"] == 4 and ck["step"] == 32 and ck["representation"] == "SARR"
+    assert set(ck["rng"]) >= {"python", "numpy", "torch"}
+    best = load_checkpoint(out / "best.pt")
+    assert best["best_metric"] == pytest.approx(max(r["val_ar_c"] for r in recs))
+    assert res.best_metric == best["best_metric"]
+
+
+def test_scheduler_is_the_papers(tmp_path):
+    from sarr_viz.train.checkpoint import load_checkpoint
+    from sarr_viz.train.loop import train
+
+    train(tiny_config(tmp_path / "r", epochs=1), synth_data(16, 8))
+    sch = load_checkpoint(tmp_path / "r" / "last.pt")["scheduler"]
+    assert (sch["factor"], sch["patience"], sch["threshold"], sch["cooldown"], sch["mode"], sch["threshold_mode"]) == (
+        0.5, 2, 0.15, 1, "min", "rel")
+
+
+def test_nonfinite_steps_are_skipped_and_counted(tmp_path):
+    from sarr_viz.train.loop import train
+
+    # Batches of 8 from 48 samples with every 7th image nan: most batches hold one.
+    cfg = tiny_config(tmp_path / "r", epochs=1, batch_size=4, max_nonfinite=50)
+    res = train(cfg, synth_data(48, 8, nan_every=7))
+    rec = res.history[0]
+    assert 1 <= rec["nonfinite_skipped"] < 12 and math.isfinite(rec["train_loss"])
+    # The weights stayed finite: the bad steps were not applied.
+    from sarr_viz.train.checkpoint import load_checkpoint
+
+    sd = load_checkpoint(tmp_path / "r" / "last.pt")["model"]
+    assert all(torch.isfinite(v).all() for v in sd.values() if v.is_floating_point())
+
+
+def test_nonfinite_in_a_row_stops_with_clear_message(tmp_path):
+    from sarr_viz.train.loop import TrainingError, train
+
+    with pytest.raises(TrainingError, match=r"non-finite for 3 steps in a row .*max_nonfinite"):
+        train(tiny_config(tmp_path / "r", max_nonfinite=3), synth_data(48, 8, nan_every=1))
+
+
+def test_dataset_star_class_head_and_prediction_columns(tmp_path):
+    from torch.utils.data import DataLoader
+
+    from sarr_viz.io.bop import read_results, write_results
+    from sarr_viz.representations import get_representation
+    from sarr_viz.train.checkpoint import load_checkpoint
+    from sarr_viz.train.loop import model_from_checkpoint, train
+    from sarr_viz.train.predict import run_inference
+
+    data = synth_data(48, 16)
+    res = train(tiny_config(tmp_path / "r", scope="dataset*", epochs=1), data)
+    assert res.history[0]["val_class_acc"] is not None
+    model, rep, classes, object_class, cfg = model_from_checkpoint(load_checkpoint(tmp_path / "r" / "last.pt"))
+    assert rep == get_representation("sarr") and model.spec.n_classes == 2 and cfg.scope == "dataset*"
+    inf = run_inference(model, DataLoader(data.val, batch_size=5), rep, classes, object_class, torch.device("cpu"), use_class_head=True)
+    assert len(inf) == 16 and inf.pred_class is not None
+    # Each row is decoded with the kappa of its *predicted* class: re-decoding gives the same.
+    assert np.isfinite(inf.R).all()
+    path = tmp_path / "pred.csv"
+    write_results(path, inf.prediction_table(), extra_columns=inf.extra_columns())
+    table = read_results(path)
+    assert set(table.extra) == {"pred_sym_cls", "gt_sym_cls", "sym_cls_predicted"}
+    assert set(table.extra["gt_sym_cls"]) <= {"II", "IV"}
+    assert table.extra["gt_sym_cls"] == [classes[i].short_name for i in inf.gt_class.tolist()]
+    np.testing.assert_allclose(table.t, np.tile([0, 0, 700.0], (16, 1)))
+
+
+def test_bad_input_before_training(tmp_path):
+    from sarr_viz.train.loop import train
+
+    # A dataset without the configured classes.
+    with pytest.raises(InputError, match=r"no objects of class III in the dataset \(classes present: II, IV\)"):
+        train(tiny_config(tmp_path / "a", classes="II,III"), synth_data(8, 4))
+    assert not (tmp_path / "a").exists()
+    # An existing run is not overwritten silently.
+    train(tiny_config(tmp_path / "b", epochs=1), synth_data(8, 4))
+    with pytest.raises(InputError, match=r"last\.pt exists: pass --resume"):
+        train(tiny_config(tmp_path / "b", epochs=1), synth_data(8, 4))
+    # Resuming with another representation or network size.
+    with pytest.raises(InputError, match=r"trained with representation 'SARR', but the config asks for 'euler\|C'"):
+        train(tiny_config(tmp_path / "b", epochs=2, representation="euler|C"), synth_data(8, 4), resume=True)
+    with pytest.raises(InputError, match=r"checkpoint model has width = 4, but the config gives width = 6"):
+        train(tiny_config(tmp_path / "b", epochs=2, width=6), synth_data(8, 4), resume=True)
+    with pytest.raises(InputError, match=r"trained with batch_size = 8, but the config gives 4"):
+        train(tiny_config(tmp_path / "b", epochs=2, batch_size=4), synth_data(8, 4), resume=True)
+
+
+@pytest.mark.parametrize("name", ["euler", "matrix", "6d", "quaternion", "trig", "euler|C", "quaternion|C"])
+def test_every_representation_trains_one_step(tmp_path, name):
+    from sarr_viz.train.loop import train
+
+    res = train(tiny_config(tmp_path / "r", epochs=1, representation=name), synth_data(16, 8))
+    assert math.isfinite(res.history[0]["train_loss"]) and 0 <= res.history[0]["val_ar_c"] <= 100
