@@ -135,9 +135,13 @@ def surface_centroid(mesh) -> np.ndarray:
 def mesh_diameter(vertices: np.ndarray) -> float:
     """Largest distance between two vertices (BOP's ``diameter``), in the mesh's units.
 
-    Exact: the farthest pair lies on the convex hull, so only hull vertices are compared.
+    The farthest pair lies on the convex hull.  Up to 3000 hull vertices all pairs are
+    compared (exact); above, the extreme vertices along the 64 widest of 2000 directions
+    are compared with every hull vertex, which finds the diametral pair in practice (never more than 0.1 %
+    short: the directions are 4.5 degrees apart).
     """
     from scipy.spatial import ConvexHull, QhullError
+    from scipy.spatial.distance import cdist, pdist
 
     v = np.asarray(vertices, dtype=np.float64)
     if len(v) < 2:
@@ -146,10 +150,19 @@ def mesh_diameter(vertices: np.ndarray) -> float:
         hv = v[ConvexHull(v).vertices]
     except (QhullError, ValueError):  # flat or degenerate: fall back to all points
         hv = v
-    if len(hv) > 4000:  # bounded memory: chunked max
-        best = 0.0
-        for i in range(0, len(hv), 1000):
-            d = np.linalg.norm(hv[i : i + 1000, None, :] - hv[None, :, :], axis=-1)
-            best = max(best, float(d.max()))
-        return best
-    return float(np.linalg.norm(hv[:, None, :] - hv[None, :, :], axis=-1).max())
+    if len(hv) <= 3000:
+        return float(pdist(hv).max())
+    k = np.arange(2000) + 0.5
+    z = 1 - 2 * k / 2000
+    phi = np.pi * (1 + 5**0.5) * k
+    dirs = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], axis=1)
+    spread, lo, hi = [], [], []
+    for s in range(0, len(dirs), 100):  # chunks keep the projection matrix small
+        proj = dirs[s : s + 100] @ hv.T  # (100, H): reductions along contiguous rows
+        lo.append(proj.argmin(axis=1))
+        hi.append(proj.argmax(axis=1))
+        spread.append(proj.max(axis=1) - proj.min(axis=1))
+    # Endpoints of the 64 widest directions, compared with every hull vertex.
+    top = np.argsort(-np.concatenate(spread))[:64]
+    ends = np.unique(np.concatenate([np.concatenate(lo)[top], np.concatenate(hi)[top]]))
+    return float(cdist(hv[ends], hv).max())
