@@ -107,7 +107,7 @@ class GridLayout:
     def point_size(self) -> float:
         """Scene size of one point: a bit under the smallest grid spacing."""
         s = self.spacing[~self.flat]
-        return float(0.75 * (s.min() if s.size else 5.0) * SCENE_UNITS_PER_DEG)
+        return float(0.7 * (s.min() if s.size else 5.0) * SCENE_UNITS_PER_DEG)
 
     def __len__(self) -> int:
         return len(self.grid)
@@ -354,7 +354,7 @@ class GridView:
                 h.remove()
         self.glyph_index = np.asarray(index, np.int64)
         self.glyph_radius = float(scale * np.max(np.linalg.norm(vertices, axis=1))) if len(vertices) else 0.0
-        pos = self.layout.positions[self.glyph_index]
+        pos = self.glyph_positions()
         self.glyphs = self.scene.add_batched_meshes_simple(
             f"{self.ROOT}/glyphs/mesh",
             np.asarray(vertices, np.float32) * np.float32(scale),
@@ -377,6 +377,16 @@ class GridView:
             axes_radius=max(self.glyph_radius, 1e-3) * 0.06,
             visible=self.visible["glyph_axes"],
         )
+
+    def glyph_positions(self) -> np.ndarray:
+        """Where the glyphs sit: at their grid points; on a flat sheet (``T``: beta = 0)
+        just in front of it (towards -beta, where the camera is) so the points do not
+        cut them in half."""
+        assert self.layout is not None
+        pos = self.layout.positions[self.glyph_index].copy()
+        for axis in np.flatnonzero(self.layout.flat):
+            pos[:, axis] -= np.float32(1.1 * self.glyph_radius)
+        return pos
 
     def set_glyph_poses(self, wxyz: np.ndarray) -> None:
         if self.glyphs is not None:
@@ -582,11 +592,12 @@ class GridView:
                     thickness_units="screen",
                 )
             )
-        size = 0.35 * max(lay.extent, 1.0)
+        # Left of the grid: the control panel covers the right of the view.
+        size = 0.22 * max(lay.extent, 1.0)
         r = float(np.max(np.linalg.norm(vertices, axis=1))) or 1.0
         k = size / (2 * r)
-        x = lay.hi[0] * SCENE_UNITS_PER_DEG + 0.9 * size
-        zc = lay.center[2]
+        x = lay.lo[0] * SCENE_UNITS_PER_DEG - 1.1 * size
+        zc = lay.center[2] + 0.8 * size
         yc = lay.center[1]
         for name, R, color, dz in (("raw", R_raw, SELECT_COLOR, +0.6 * size), ("canonic", R_canonic, CANONIC_COLOR, -0.6 * size)):
             q = matrix_to_wxyz(R)

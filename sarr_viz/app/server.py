@@ -158,7 +158,10 @@ class ExplorerServer:
     def headless_session(self, settings: ViewSettings | None = None, build_gui: bool = True) -> Session:
         """A session on the server-wide scene and GUI (no browser needed): for tests,
         benchmarks and scripts; every client that connects also sees it."""
-        return Session(self.model, self.viser.scene, self.viser.gui, client=None, settings=settings or self.settings, build_gui=build_gui)
+        return Session(
+            self.model, self.viser.scene, self.viser.gui, client=None, settings=settings or self.settings,
+            build_gui=build_gui, initial_camera=self.viser.initial_camera,
+        )
 
     # -- lifecycle ---------------------------------------------------------------------------
     def announce(self, stream: TextIO | None = None) -> None:

@@ -14,6 +14,7 @@ what the API tests and the benchmark use, with no browser attached.
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 import time
 from pathlib import Path
@@ -184,8 +185,10 @@ class Session:
         client: Any = None,
         settings: ViewSettings | None = None,
         build_gui: bool = True,
+        initial_camera: Any = None,
     ) -> None:
         self.model = model
+        self.initial_camera = initial_camera
         self.client = client
         self.scene_api = scene
         self.lock = threading.RLock()
@@ -210,7 +213,10 @@ class Session:
             self.gui = ExplorerGui(self, gui)
         with self.lock:
             if not model.environment_map:
+                # Without image-based light, a hemisphere light keeps the shaded sides of
+                # the glyphs readable (the default lights alone leave them black).
                 scene.configure_environment_map(None)
+                scene.add_light_hemisphere("/sarr/lights/hemisphere", sky_color=(255, 255, 255), ground_color=(120, 120, 130), intensity=1.6)
             self._rebuild_all()
             self._point_camera()
             if self.gui is not None:
@@ -314,26 +320,35 @@ class Session:
             self.view.set_visible(part, on)  # type: ignore[arg-type]
 
     def _point_camera(self) -> None:
+        """Frame the grid in the part of the view the control panel leaves free."""
         lay = self.layout
         c = lay.center
-        d = 1.6 * max(lay.extent, 1.0)
-        if lay.flat[1]:  # a sheet in alpha-gamma: look at it face on, a little from above
-            pos = (c[0] + 0.25 * d, c[1] - 1.05 * d, c[2] + 0.35 * d)
+        half = np.array([(lay.hi[i] - lay.lo[i]) / 2 * sc.SCENE_UNITS_PER_DEG for i in range(3)])
+        fov = 0.9  # viser's default vertical field of view is about 50 degrees
+        if self.client is not None:
+            fov = float(self.client.camera.fov) or fov
+        if lay.flat[1]:  # a sheet in alpha-gamma: face on, from a little above
+            d = 1.4 * max(half[2], 0.6 * half[0] + 0.5) / math.tan(fov / 2)
+            direction = np.array([0.18, -1.0, 0.22])
         else:
-            pos = (c[0] + 0.9 * d, c[1] - 1.1 * d, c[2] + 0.8 * d)
-        look = (c[0] + 0.15 * lay.extent, c[1], c[2])
+            d = 1.7 * float(np.linalg.norm(half)) / math.tan(fov / 2)
+            direction = np.array([0.85, -1.1, 0.7])
+        direction = direction / np.linalg.norm(direction)
+        # Shift the target right so the grid sits left of centre, clear of the panel.
+        right = np.cross(direction * -1.0, np.array([0.0, 0.0, 1.0]))
+        right = right / (np.linalg.norm(right) or 1.0)
+        look = c + right * 0.12 * d * math.tan(fov / 2)
+        pos = look + direction * d
         if self.client is not None:
             cam = self.client.camera
             with self.client.atomic():
                 cam.up_direction = (0.0, 0.0, 1.0)
-                cam.position = pos
-                cam.look_at = look
-        else:
-            ic = getattr(self.model, "initial_camera", None)
-            if ic is not None:
-                ic.position = pos
-                ic.look_at = look
-                ic.up = (0.0, 0.0, 1.0)
+                cam.position = tuple(float(x) for x in pos)
+                cam.look_at = tuple(float(x) for x in look)
+        elif self.initial_camera is not None:
+            self.initial_camera.position = tuple(float(x) for x in pos)
+            self.initial_camera.look_at = tuple(float(x) for x in look)
+            self.initial_camera.up = (0.0, 0.0, 1.0)
 
     def _send_colors(self, what: str) -> None:
         t0 = time.perf_counter()
@@ -523,7 +538,7 @@ class Session:
         with self.lock:
             lay = self.layout
             if self.settings.show_glyphs and len(self.view.glyph_index):
-                gi = sc.pick_along_ray(origin, direction, lay.positions[self.view.glyph_index], self.view.glyph_radius)
+                gi = sc.pick_along_ray(origin, direction, self.view.glyph_positions(), self.view.glyph_radius)
                 if gi is not None:
                     self.select_glyph(gi)
                     return self.selected
@@ -607,8 +622,9 @@ class Session:
             inst = ps.instance(int(rank))
             mesh = ps.mesh_for(inst.obj_id, self.model, self)
             lay = self.layout
-            size = 0.3 * max(lay.extent, 1.0)
-            anchor = np.array([lay.lo[0] * sc.SCENE_UNITS_PER_DEG - 1.2 * size, lay.center[1], lay.hi[2] * sc.SCENE_UNITS_PER_DEG])
+            size = 0.22 * max(lay.extent, 1.0)
+            # Further left than the inspected poses, top down: GT, canonic GT, prediction.
+            anchor = np.array([lay.lo[0] * sc.SCENE_UNITS_PER_DEG - 2.6 * size, lay.center[1], lay.center[2] + 1.3 * size])
             self.view.show_prediction(mesh.vertices, mesh.faces, inst.poses(), anchor, size)
             if self.gui is not None:
                 self.gui.show_instance(inst)
