@@ -93,6 +93,22 @@ class Inference:
         """The ground truth as a BOP table (raw rotations; canonicalize to score AR_C)."""
         return PoseTable(scene_id=self.scene_id, im_id=self.im_id, obj_id=self.obj_id, R=self.R_gt, score=np.ones(len(self)), t=self.t_gt)
 
+    def canonic_ground_truth_table(self) -> PoseTable:
+        """The ground truth with each rotation canonicalized by its object's class (what
+        AR_C is scored against, like the authors' canonic T-LESS files)."""
+        import warnings
+
+        from ..sarr import canonicalize
+
+        R = self.R_gt.copy()
+        for ci, c in enumerate(self.classes):
+            rows = self.gt_class == ci
+            if rows.any():
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    R[rows] = canonicalize(self.R_gt[rows], c.kappa)
+        return self.ground_truth_table().replace(R=R)
+
     def extra_columns(self) -> dict[str, list[str]]:
         """The ``dataset*`` columns (empty without a class head)."""
         if self.pred_class is None:
@@ -239,6 +255,7 @@ def predict(
     dataset: str | os.PathLike | None = None,
     split: str = "test",
     out: str | os.PathLike = "predictions.csv",
+    gt_out: str | os.PathLike | None = None,
     batch_size: int = 32,
     device: str = "auto",
     workers: int = 0,
@@ -253,6 +270,7 @@ def predict(
         dataset: BOP dataset root (default: the one each checkpoint was trained on).
         split: split folder to predict.
         out: the results CSV (written atomically).
+        gt_out: also write the split's canonic ground truth as a BOP CSV (for ``sarr-viz eval``).
         batch_size, device, workers, progress: inference settings.
 
     Returns:
@@ -296,6 +314,8 @@ def predict(
     inf = parts[0] if len(parts) == 1 else _concat(parts)
     table = inf.prediction_table()
     write_results(out, table, extra_columns=inf.extra_columns() or None)
+    if gt_out is not None:
+        write_results(gt_out, inf.canonic_ground_truth_table())
     return PredictResult(Path(out), table, inf, inf.class_accuracy)
 
 
