@@ -96,7 +96,7 @@ class Preprocessing:
         depth_range: ``(lo, hi)`` mm to clamp to; None until fitted (from ``t_z`` and diameters).
         divide_center_depth: divide depth by the class's mean centre depth (step 3).
         center_depth: obj_id -> mean ``t_z`` (mm) of its training instances.
-        center_depth_all: mean ``t_z`` over all training instances.
+        center_depth_all: mean ``t_z`` over all training instances (0 until fitted).
         standardize: subtract ``mean``, divide by ``std`` (step 7).
         mean, std: statistics of the training patches (before standardising).
         fitted: whether the statistics are set.
@@ -108,7 +108,7 @@ class Preprocessing:
     depth_range: tuple[float, float] | None = None
     divide_center_depth: bool = False
     center_depth: dict[int, float] = field(default_factory=dict)
-    center_depth_all: float = math.nan
+    center_depth_all: float = 0.0
     standardize: bool = True
     mean: float = 0.0
     std: float = 1.0
