@@ -82,6 +82,9 @@ class CheckResult:
         holds_outside_gimbal: the same with gimbal poses left out.
         expected: property -> why its failure is expected (SPEC §3/§4), or None.
         p4_worst: the poses with the largest Lipschitz estimate (non-gimbal first).
+        mesh_report: with ``mesh``: the geometry's verdict (``kappa_mesh``, ``p1_max_mm``,
+            ``p2_violations``, ``fits``, ``why``); ``holds`` then also has ``P1_mesh``/``P2_mesh``.
+        mesh_p1_mm: with ``mesh``: per pose, how far (mm) the canonic pose looks from ``R``.
         seconds: wall time of the check.
     """
 
@@ -109,12 +112,13 @@ class CheckResult:
     expected: dict[str, str | None]
     p4_worst: list[dict] = field(default_factory=list)
     mesh_report: dict | None = None
+    mesh_p1_mm: np.ndarray | None = None
     seconds: float = 0.0
 
     @property
     def ok(self) -> bool:
         """Every property holds, or fails only where SPEC says it is expected to."""
-        return all(self.holds[p] or self.expected.get(p) for p in PROPERTIES)
+        return all(v or self.expected.get(p) for p, v in self.holds.items())
 
     @property
     def all_hold(self) -> bool:
@@ -179,6 +183,8 @@ class CheckResult:
                 "jump": self.jump.tolist(),
                 "gimbal": self.gimbal.tolist(),
             }
+            if self.mesh_p1_mm is not None:
+                d["per_pose"]["mesh_p1_mm"] = _list(self.mesh_p1_mm)
         return d
 
 
@@ -483,12 +489,17 @@ def check(
     ]
 
     mesh_report = None
+    mesh_p1_mm = None
     if mesh is not None:
         from .geometry.detect import mesh_fit
 
         mesh_report = mesh_fit(mesh, cls, R, C, tol_mm=mesh_tol_mm)
-        if not mesh_report["fits"]:
-            holds = dict(holds)
+        mesh_p1_mm = np.asarray(mesh_report.pop("p1_mm"), dtype=np.float64)
+        # Judged by the geometry: the canonic pose must look like R (P1), and the mesh's own
+        # symmetries must not change SARR (P2).
+        holds["P1_mesh"] = holds_out["P1_mesh"] = mesh_report["p1_bad_poses"] == 0
+        holds["P2_mesh"] = holds_out["P2_mesh"] = mesh_report["p2_violations"] == 0
+        expected["P1_mesh"] = expected["P2_mesh"] = None
 
     return CheckResult(
         sym=cls,
@@ -515,6 +526,7 @@ def check(
         expected=expected,
         p4_worst=p4_worst,
         mesh_report=mesh_report,
+        mesh_p1_mm=mesh_p1_mm,
         seconds=time.perf_counter() - t0,
     )
 
@@ -556,6 +568,9 @@ def check_all(
 def format_table(results: Sequence[CheckResult]) -> str:
     """The human-readable "where SARR holds" table."""
     head = ["class", "kappa", "space", "poses", "P1 max deg", "P2 viol.", "P3 max deg", "P4 L max", "L lim", "gimbal L", "P1", "P2", "P3", "P4"]
+    with_mesh = any(r.mesh_report is not None for r in results)
+    if with_mesh:
+        head += ["mesh fits"]
     rows = []
     mark = {"holds": "yes", "fails (expected)": "no*", "FAILS": "NO!"}
     for r in results:
@@ -573,6 +588,7 @@ def format_table(results: Sequence[CheckResult]) -> str:
                 "-" if math.isnan(r.lipschitz_gimbal_max) else f"{r.lipschitz_gimbal_max:.3g}",
             ]
             + [mark[r.status(p)] for p in PROPERTIES]
+            + ([("yes" if r.mesh_report["fits"] else "NO!") if r.mesh_report else "-"] if with_mesh else [])
         )
     widths = [max(len(h), *(len(row[i]) for row in rows)) if rows else len(h) for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)), "  ".join("-" * w for w in widths)]
@@ -582,6 +598,14 @@ def format_table(results: Sequence[CheckResult]) -> str:
         for p in PROPERTIES:
             if not r.holds[p] and r.expected.get(p):
                 notes.append(f"* {r.sym.name} {r.space} {p}: {r.expected[p]}")
+    for r in results:
+        if r.mesh_report is not None:
+            m = r.mesh_report
+            notes.append(
+                f"mesh: kappa of the mesh {','.join(str(k) for k in m['kappa_mesh'])}; canonic poses up to {m['p1_max_mm']:.3g} mm "
+                f"off (tolerance {m['tolerance_mm']:.3g} mm); {m['p2_violations']} SARR changes under the mesh's symmetries"
+                + (f": {m['why']}" if m["why"] else ": the kappa fits the mesh")
+            )
     lines.append("")
     lines.append("yes = holds on every pose; no* = fails where expected (reason below); NO! = fails unexpectedly")
     lines += notes

@@ -427,7 +427,7 @@ def mesh_fit(mesh: Any, sym: SymLike, R: np.ndarray, C: np.ndarray | None = None
 
     Returns:
         dict with ``kappa_mesh``, ``tolerance_mm``, ``p1_max_mm``, ``p1_bad_poses``,
-        ``p2_violations``, ``p2_bad_poses``, ``fits``, ``why`` and per-pose ``p1_mm`` (list).
+        ``p2_violations``, ``p2_bad_poses``, ``fits``, ``why`` and per-pose ``p1_mm`` ((N,) array).
     """
     import warnings
 
@@ -446,11 +446,10 @@ def mesh_fit(mesh: Any, sym: SymLike, R: np.ndarray, C: np.ndarray | None = None
             C = sarr.canonicalize(R, cls)
         Q = np.einsum("nji,njk->nik", R, C)  # object-frame turn from R to C(R)
         # Few distinct turns (group elements for a fitting kappa): evaluate each once.
-        keys = np.round(Q.reshape(len(Q), 9), 6)
+        keys = np.round(Q.reshape(len(Q), 9), 4)
         uniq, inv = np.unique(keys, axis=0, return_inverse=True)
         inv = inv.reshape(-1)
         d_u = np.zeros(len(uniq))
-        # Cap the number of distinct turns evaluated exactly (continuous kappa gives many).
         for u in range(len(uniq)):
             Qu = Q[np.flatnonzero(inv == u)[0]]
             d_u[u] = surf.distance(Qu, surf.all, "surface", tol)
@@ -482,5 +481,5 @@ def mesh_fit(mesh: Any, sym: SymLike, R: np.ndarray, C: np.ndarray | None = None
         "p2_bad_poses": int(p2_bad.sum()),
         "fits": not why,
         "why": "; ".join(why) if why else None,
-        "p1_mm": [round(float(v), 6) for v in p1_mm],
+        "p1_mm": p1_mm,
     }

@@ -1,0 +1,78 @@
+"""``sarr-viz check``: where SARR holds (P1-P4 on a rotation grid), per class and space."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "check",
+        help="measure SARR's properties P1-P4 on a rotation grid (the 'where SARR holds' table)",
+        description=(
+            "For a class (or kappa, or mesh) and a rotation space, measure on the grid: P1 worst d_G(R, R|C) in degrees; "
+            "P2 pairs of visually identical poses (R and R @ g for g in G, and grid poses that look the same) whose "
+            "SARR differs; P3 worst idempotence error; P4 the local Lipschitz constant of SARR w.r.t. d_G at every pose "
+            "(grid neighbours with wrap-around and small turns across the symmetry boundary) with a jump test; "
+            "gimbal-lock neighbourhoods reported separately. --mesh judges P1/P2 from the geometry too (does the kappa "
+            "fit the mesh?). Exit 0 when every property holds or fails only where SPEC/the paper say it must "
+            "(table: no*), 1 when one fails unexpectedly (NO!) or, with --strict, at all."
+        ),
+        epilog="examples: sarr-viz check --class II --space T | sarr-viz check --all --json --out holds.json | "
+        "sarr-viz check --kappa 1,1,6 --mesh gear.ply --space so3",
+    )
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--class", "--kappa", dest="sym", metavar="C", help="class name (II, tless:II, itodd:IX, CUB_XY) or kappa (1,1,inf)")
+    what.add_argument("--all", action="store_true", help="every shipped class on T and SO(3) (10 deg grid unless --step)")
+    p.add_argument("--mesh", metavar="MESH", help="also judge from this mesh's geometry whether the kappa fits (kappa detected if no --class)")
+    p.add_argument("--mesh-tol-mm", type=float, metavar="X", help="distance tolerance for --mesh (default: strict detection tolerance)")
+    p.add_argument("--space", action="append", metavar="S", help="T, T1, T2, so3 or random (repeatable; default T, or T and so3 with --all)")
+    p.add_argument("--step", type=float, metavar="DEG", help="grid step in degrees (SO(3): default 10; T: gamma step, default 5)")
+    p.add_argument("-n", type=int, default=5000, metavar="N", help="poses of a random grid (default 5000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of a random grid")
+    p.add_argument("--json", action="store_true", help="print JSON: one record per class and space")
+    p.add_argument("--out", metavar="FILE.json", help="also write the JSON records to this file (atomic)")
+    p.add_argument("--per-pose", action="store_true", help="include the per-pose arrays in the JSON")
+    p.add_argument("--strict", action="store_true", help="exit 1 on any failure, expected or not")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..analysis import DEFAULT_SPACES, check, check_all, format_table
+    from ..errors import InputError
+
+    progress = sys.stderr.isatty()
+    if args.all:
+        if args.mesh:
+            raise InputError("--mesh checks one kappa; give --class with it, not --all")
+        spaces = tuple(args.space) if args.space else DEFAULT_SPACES
+        results = check_all(spaces=spaces, step=args.step or 10, n=args.n, seed=args.seed, progress=progress)
+    else:
+        sym = args.sym
+        if sym is None:
+            if not args.mesh:
+                raise InputError("give --class C (or a kappa), --all, or --mesh MESH")
+            from ..geometry.detect import detect_symmetry
+
+            det = detect_symmetry(args.mesh)
+            sym = det.kappa
+            print(f"{args.mesh}: detected kappa {det.kappa_str}", file=sys.stderr)
+        spaces = tuple(args.space) if args.space else ("T",)
+        results = [
+            check(sym, s, step=args.step, n=args.n, seed=args.seed, mesh=args.mesh, mesh_tol_mm=args.mesh_tol_mm) for s in spaces
+        ]
+    records = [r.to_dict(per_pose=args.per_pose) for r in results]
+    if args.out:
+        from ..io.atomic import atomic_write_text
+
+        atomic_write_text(args.out, json.dumps(records, indent=1) + "\n")
+    if args.json:
+        print(json.dumps(records))
+    else:
+        print(format_table(results))
+        if args.out:
+            print(f"\n{args.out}: wrote {len(records)} records")
+    failed = any(not r.all_hold for r in results) if args.strict else any(not r.ok for r in results)
+    return 1 if failed else 0
