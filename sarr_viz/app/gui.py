@@ -103,6 +103,7 @@ class ExplorerGui:
             self.classes = gui.add_text("Class map JSON", "", visible=False)
             self.models = gui.add_text("Models folder", "", hint="BOP models/ with obj_XXXXXX.ply (optional)")
             self.load = gui.add_button("Load")
+            self.rank = gui.add_number("Rank (1 = worst)", 1, min=1, max=1, step=1, disabled=True)
             self.instances = gui.add_dropdown("Instance", ["(none)"], initial_value="(none)", disabled=True)
             self.all_points = gui.add_checkbox("All instances in Euler space", False)
             self.pred_note = gui.add_markdown("")
@@ -148,6 +149,7 @@ class ExplorerGui:
         self._on(self.dataset, self._dataset_changed)
         self.load.on_click(lambda _e: s.guarded(self._load_predictions))
         self._on(self.instances, self._instance_changed)
+        self._on(self.rank, lambda: s.select_instance(int(self.rank.value) - 1))
         self._on(self.all_points, lambda: s.show_all_instances(self.all_points.value))
 
     def _dataset_changed(self) -> None:
@@ -170,8 +172,8 @@ class ExplorerGui:
 
     def _instance_changed(self) -> None:
         label = self.instances.value
-        if label in self._instance_rank:
-            self.session.select_instance(self._instance_rank[label])
+        if label.startswith("#"):
+            self.session.select_instance(int(label[1:].split(":", 1)[0]) - 1)
 
     # ------------------------------------------------------------------------------------
     def add_class_option(self, name: str) -> None:
@@ -272,22 +274,30 @@ class ExplorerGui:
 
     # -- predictions -----------------------------------------------------------------------
     def show_predictions(self, ps: Any) -> None:
-        labels = ps.labels()
-        self._instance_rank = {lab: i for i, lab in enumerate(labels)}
+        labels = ps.labels(0)
+
         def apply() -> None:
             self.instances.options = labels if labels else ["(none)"]
             self.instances.value = labels[0] if labels else "(none)"
             self.instances.disabled = not labels
+            self.rank.max = max(1, len(ps))
+            self.rank.value = 1
+            self.rank.disabled = not labels
+
         self._set_quiet(apply)
         self.pred_note.content = ps.summary_markdown()
 
     def show_instance(self, inst: Any) -> None:
+        ps = self.session.predictions
+
         def apply() -> None:
             lab = inst.label
-            if lab in self.instances.options:
-                self.instances.value = lab
+            if lab not in self.instances.options and ps is not None:
+                self.instances.options = ps.labels(inst.rank)
+            self.instances.value = lab
+            self.rank.value = inst.rank + 1
+
         self._set_quiet(apply)
-        ps = self.session.predictions
         self.pred_note.content = (ps.summary_markdown() + "\n\n" if ps is not None else "") + inst.markdown()
 
 

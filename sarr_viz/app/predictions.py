@@ -114,9 +114,10 @@ class PredictionSet:
             R_pred=np.asarray(R_pred, np.float64),
         )
 
-    def labels(self, limit: int = 500) -> list[str]:
-        """Dropdown labels of the first ``limit`` instances (the worst ones)."""
-        return [self.instance(r).label for r in range(min(limit, len(self)))]
+    def labels(self, around: int = 0, window: int = 200) -> list[str]:
+        """Dropdown labels of up to ``window`` instances around rank ``around``."""
+        lo = max(0, min(int(around) - window // 2, len(self) - window))
+        return [self.instance(r).label for r in range(lo, min(lo + window, len(self)))]
 
     def summary_markdown(self) -> str:
         t = self.task

@@ -159,10 +159,17 @@ def _torch_single_thread(x: Any) -> Iterator[None]:
 
 
 def _violation_masks(result: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(P2 mask, P4 mask) of a ``check`` result, both ``(N,)`` bool."""
+    """(P2 mask, P4 mask) of a :class:`sarr_viz.analysis.CheckResult`, both ``(N,)`` bool.
+
+    P4 fails at a pose where the jump test finds a discontinuity or the local Lipschitz
+    estimate exceeds the result's limit; poses at gimbal lock (where every Euler-based
+    representation is discontinuous) are left out of the P4 mask and counted apart.
+    """
     p2 = np.asarray(result.p2_bad, bool)
-    p4 = getattr(result, "p4_bad", None)
-    p4 = np.zeros_like(p2) if p4 is None else np.asarray(p4, bool)
+    lip = np.asarray(result.lipschitz, np.float64)
+    with np.errstate(invalid="ignore"):
+        over = np.isinf(lip) | (np.nan_to_num(lip, nan=0.0, posinf=np.inf) > result.lipschitz_limit)
+    p4 = (np.asarray(result.jump, bool) | over) & ~np.asarray(result.gimbal, bool)
     return p2, p4
 
 
