@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -296,6 +297,10 @@ def render_dataset(
     total = config.n * len(meshes)
     rendered = skipped = 0
     t0 = time.perf_counter()
+    # PNGs are written (atomically, with fsync) by two threads while the next image renders;
+    # the JSON records are written only after every image they list is on disk.
+    pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="sarr-viz-png")
+    pending: list[Future] = []
     bar = tqdm(total=total, desc=f"render {root.name}", unit="img", disable=not progress, dynamic_ncols=True)
     try:
         for oid, (mesh, cls, spec) in enumerate(zip(meshes, classes, config.objects), start=1):
@@ -337,14 +342,14 @@ def render_dataset(
                 if config.depth_noise_mm > 0:
                     noise = rng.normal(0.0, config.depth_noise_mm, depth.shape).astype(np.float32)
                     depth = np.where(depth > 0, np.maximum(depth + noise, 1e-3), 0.0).astype(np.float32)
-                write_depth(image_path(scene, "depth", im), depth, config.depth_scale)
-                write_mask(mask_path(scene, "mask", im, 0), mask)
-                write_mask(mask_path(scene, "mask_visib", im, 0), mask_visib)
+                pending.append(pool.submit(write_depth, image_path(scene, "depth", im), depth, config.depth_scale))
+                pending.append(pool.submit(write_mask, mask_path(scene, "mask", im, 0), mask))
+                pending.append(pool.submit(write_mask, mask_path(scene, "mask_visib", im, 0), mask_visib))
                 if config.gray:
                     white = (1.0, 1.0, 1.0, 1.0)
                     rgb = renderer.render_color([(m, Ri, ti, white) for m, Ri, ti in items], K, light=2.0, ambient=0.1, background=(0, 0, 0))
                     gray = np.rint(rgb[..., 0] * 0.299 + rgb[..., 1] * 0.587 + rgb[..., 2] * 0.114)
-                    write_image(image_path(scene, "gray", im), np.clip(gray, 0, 255).astype(np.uint8))
+                    pending.append(pool.submit(write_image, image_path(scene, "gray", im), np.clip(gray, 0, 255).astype(np.uint8)))
                 gt[im] = [{"R": R, "t": t, "obj_id": oid}]
                 gt_info[im] = [gt_info_from_masks(mask, mask_visib, depth)]
                 cams[im] = {"K": K, "depth_scale": config.depth_scale}
@@ -352,15 +357,27 @@ def render_dataset(
                 since += 1
                 bar.update(1)
                 if since >= checkpoint_every:
+                    _flush(pending)
                     _write_scene(scene, gt, gt_info, cams)
                     since = 0
+            _flush(pending)
             _write_scene(scene, gt, gt_info, cams)
     finally:
         bar.close()
+        pool.shutdown(wait=True)
     return RenderSummary(
         out=root, split_dir=split_dir, rendered=rendered, skipped=skipped, total=total,
         seconds=time.perf_counter() - t0, obj_ids={int(k): v for k, v in class_map.items()},
     )
+
+
+def _flush(pending: list[Future]) -> None:
+    """Wait for the queued image writes; re-raise the first failure."""
+    try:
+        for f in pending:
+            f.result()
+    finally:
+        pending.clear()
 
 
 def _write_scene(scene: Path, gt: dict, gt_info: dict, cams: dict) -> None:
