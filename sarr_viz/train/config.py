@@ -51,6 +51,7 @@ class TrainConfig:
     input_size: int = field(default=64, metadata={"help": "square network input in pixels (the paper: 384)"})
     min_visib: float = field(default=0.1, metadata={"help": "keep instances with at least this visible fraction"})
     max_samples: int = field(default=0, metadata={"help": "use at most this many training instances (0 = all)"})
+    cache_data: bool = field(default=False, metadata={"help": "preprocess every sample once and keep it in memory (deterministic preprocessing only)"})
     # -- what to learn ---------------------------------------------------------------
     representation: str = field(default="sarr", metadata={"help": "sarr, euler, matrix, 6d, quaternion or trig; add |C for the canonic form (trig|C)"})
     scope: Scope = field(default="dataset", metadata={"help": "object, symmetry, dataset or dataset* (adds a symmetry-class head that picks kappa)"})

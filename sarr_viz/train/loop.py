@@ -47,6 +47,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from ..errors import InputError, SarrVizError
+from ..evaluate import _json_safe
 from ..io.atomic import atomic_path, atomic_write_text
 from ..symmetry import SymmetryClass
 from .checkpoint import check_compatible, load_checkpoint, rng_state, save_checkpoint, seed_everything, set_rng_state
@@ -58,6 +59,8 @@ from .predict import Inference, batch_classes, class_loss, kappa_array, run_infe
 __all__ = [
     "TrainData",
     "TrainResult",
+    "MemoryDataset",
+    "cache_in_memory",
     "TrainingError",
     "TrainingInterrupted",
     "train",
@@ -174,6 +177,42 @@ def _class_from_dict(d: Mapping[str, Any]) -> SymmetryClass:
                          description=d.get("description", ""), object_ids=tuple(d.get("object_ids", ())))
 
 
+class MemoryDataset(Dataset):
+    """Every item of a dataset, collated once into tensors and kept in memory.
+
+    Exact only for deterministic items (no random augmentation in ``__getitem__``), which is
+    what :class:`sarr_viz.train.data.BopDataset` serves; it saves re-reading and
+    re-preprocessing images every epoch (CPU training, the comparison's repeated runs).
+    """
+
+    def __init__(self, dataset: Dataset, batch_size: int = 256, progress: bool = False, desc: str = "cache") -> None:
+        from torch.utils.data import default_collate
+        from tqdm import tqdm
+
+        n = len(dataset)  # type: ignore[arg-type]
+        parts: list[dict[str, Any]] = []
+        for lo in tqdm(range(0, n, batch_size), desc=desc, disable=not progress, leave=False, unit="batch"):
+            parts.append(default_collate([dataset[i] for i in range(lo, min(n, lo + batch_size))]))
+        self.n = n
+        self.items: dict[str, torch.Tensor] = {k: torch.cat([p[k] for p in parts]) for k in (parts[0] if parts else {})}
+        self.source = dataset
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        return {k: v[i] for k, v in self.items.items()}
+
+
+def cache_in_memory(data: TrainData, progress: bool = False) -> TrainData:
+    """``data`` with its train and val datasets held in memory (:class:`MemoryDataset`)."""
+    train = data.train if isinstance(data.train, MemoryDataset) else MemoryDataset(data.train, progress=progress, desc="cache train")
+    val = data.val
+    if val is not None and not isinstance(val, MemoryDataset):
+        val = MemoryDataset(val, progress=progress, desc="cache val")
+    return TrainData(train, val, data.classes, data.object_class, data.in_channels, data.meta, data.source)
+
+
 # --------------------------------------------------------------------------------------
 # Scoring
 
@@ -203,16 +242,6 @@ def _write_logs(out: Path, history: Sequence[Mapping[str, Any]]) -> None:
         w.writerow({k: ("" if rec.get(k) is None else rec.get(k)) for k in METRIC_COLUMNS})
     atomic_write_text(out / "metrics.csv", buf.getvalue())
     atomic_write_text(out / "metrics.jsonl", "".join(json.dumps(_json_safe(dict(r))) + "\n" for r in history))
-
-
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 class _TensorBoard:
@@ -355,6 +384,8 @@ def _train(cfg: TrainConfig, data: TrainData | None, resume: bool | str, info: D
     cfg, ckpt = _resolve_resume(cfg, resume)
     if data is None:
         data = build_train_data(cfg)
+        if cfg.cache_data:
+            data = cache_in_memory(data, progress=cfg.progress and info.is_main)
     _check_data(cfg, data)
     dataset_star = cfg.scope == "dataset*"
     spec = ModelSpec(cfg.backbone, data.in_channels, cfg.width, cfg.depth, cfg.stages, rep.size,
