@@ -25,7 +25,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -124,17 +124,30 @@ def _numbers(value: Any, n: int, what: str, where: str) -> np.ndarray:
     return arr
 
 
-def read_scene_gt(path: str | os.PathLike) -> dict[int, list[dict]]:
-    """``scene_gt.json`` -> ``{im_id: [{"R": (3,3), "t": (3,) mm, "obj_id": int}, ...]}`` (file order)."""
-    p = Path(path)
+def _instance_lists(p: Path) -> dict[int, list[tuple[Any, str]]]:
+    """A per-image JSON file of instance lists -> ``{im_id: [(instance, "FILE: image I, instance G")]}``."""
     data = _int_keys(_load_json(p), p)
-    out: dict[int, list[dict]] = {}
+    out: dict[int, list[tuple[Any, str]]] = {}
     for im_id, insts in data.items():
         if not isinstance(insts, list):
             raise InputError(f"{p}: image {im_id}: expected a list of instances")
+        out[im_id] = [(inst, f"{p}: image {im_id}, instance {gi}") for gi, inst in enumerate(insts)]
+    return out
+
+
+def _number(value: Any, what: str, where: str) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: {what} {value!r} is not a number") from None
+
+
+def read_scene_gt(path: str | os.PathLike) -> dict[int, list[dict]]:
+    """``scene_gt.json`` -> ``{im_id: [{"R": (3,3), "t": (3,) mm, "obj_id": int}, ...]}`` (file order)."""
+    out: dict[int, list[dict]] = {}
+    for im_id, insts in _instance_lists(Path(path)).items():
         rows = []
-        for gi, inst in enumerate(insts):
-            where = f"{p}: image {im_id}, instance {gi}"
+        for inst, where in insts:
             if not isinstance(inst, dict) or not {"cam_R_m2c", "cam_t_m2c", "obj_id"} <= set(inst):
                 raise InputError(f"{where}: needs cam_R_m2c, cam_t_m2c and obj_id")
             try:
@@ -165,15 +178,10 @@ def write_scene_gt(path: str | os.PathLike, gt: Mapping[int, Sequence[Mapping[st
 
 def read_scene_gt_info(path: str | os.PathLike) -> dict[int, list[dict]]:
     """``scene_gt_info.json`` -> ``{im_id: [{"bbox_obj": [x, y, w, h], "bbox_visib", "visib_fract", px_count_*}]}``."""
-    p = Path(path)
-    data = _int_keys(_load_json(p), p)
     out: dict[int, list[dict]] = {}
-    for im_id, insts in data.items():
-        if not isinstance(insts, list):
-            raise InputError(f"{p}: image {im_id}: expected a list of instances")
+    for im_id, insts in _instance_lists(Path(path)).items():
         rows = []
-        for gi, inst in enumerate(insts):
-            where = f"{p}: image {im_id}, instance {gi}"
+        for inst, where in insts:
             if not isinstance(inst, dict):
                 raise InputError(f"{where}: expected an object")
             row = dict(inst)
@@ -181,10 +189,7 @@ def read_scene_gt_info(path: str | os.PathLike) -> dict[int, list[dict]]:
                 if key in row:
                     row[key] = [int(round(v)) for v in _numbers(row[key], 4, key, where)]
             if "visib_fract" in row:
-                try:
-                    row["visib_fract"] = float(row["visib_fract"])
-                except (TypeError, ValueError):
-                    raise InputError(f"{where}: visib_fract {row['visib_fract']!r} is not a number") from None
+                row["visib_fract"] = _number(row["visib_fract"], "visib_fract", where)
             rows.append(row)
         out[im_id] = rows
     return out
@@ -208,10 +213,7 @@ def read_scene_camera(path: str | os.PathLike) -> dict[int, dict]:
             raise InputError(f"{where}: needs cam_K")
         row = dict(cam)
         row["K"] = _numbers(cam["cam_K"], 9, "cam_K", where).reshape(3, 3)
-        try:
-            row["depth_scale"] = float(cam.get("depth_scale", 1.0))
-        except (TypeError, ValueError):
-            raise InputError(f"{where}: depth_scale {cam.get('depth_scale')!r} is not a number") from None
+        row["depth_scale"] = _number(cam.get("depth_scale", 1.0), "depth_scale", where)
         if not row["depth_scale"] > 0:
             raise InputError(f"{where}: depth_scale must be positive, got {row['depth_scale']}")
         out[im_id] = row
@@ -249,10 +251,7 @@ def read_models_info(path: str | os.PathLike) -> dict[int, dict]:
         if not isinstance(entry, dict) or "diameter" not in entry:
             raise InputError(f"{where}: needs a diameter (mm)")
         row = dict(entry)
-        try:
-            row["diameter"] = float(entry["diameter"])
-        except (TypeError, ValueError):
-            raise InputError(f"{where}: diameter {entry['diameter']!r} is not a number") from None
+        row["diameter"] = _number(entry["diameter"], "diameter", where)
         if "symmetries_discrete" in entry:
             mats = [_numbers(m, 16, "symmetries_discrete entry", where).reshape(4, 4) for m in entry["symmetries_discrete"]]
             row["symmetries_discrete"] = np.stack(mats) if mats else np.zeros((0, 4, 4))
@@ -626,14 +625,3 @@ def read_split(path: str | os.PathLike, split: str | None = None) -> SplitIndex:
         has_info=has_info,
         sources=sources,
     )
-
-
-def iter_images(index: SplitIndex) -> Iterable[tuple[int, int, np.ndarray]]:
-    """``(scene_id, im_id, rows)`` for each image of an index (rows: its instance indices)."""
-    keys = index.scene_id * 10_000_000 + index.im_id
-    order = np.argsort(keys, kind="stable")
-    uniq, starts = np.unique(keys[order], return_index=True)
-    ends = list(starts[1:]) + [len(order)]
-    for s, e in zip(starts, ends):
-        rows = order[s:e]
-        yield int(index.scene_id[rows[0]]), int(index.im_id[rows[0]]), rows
