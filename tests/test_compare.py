@@ -1,0 +1,134 @@
+"""``sarr-viz compare`` and ``predict`` end to end on a tiny rendered glyph dataset:
+render -> train -> predict -> the CSV ``sarr-viz eval`` scores -> compare.json / compare.md."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from sarr_viz.errors import InputError  # noqa: E402
+
+pytestmark = pytest.mark.render
+
+TRAIN = dict(input_size=16, width=4, depth=1, stages=2, epochs=1, batch_size=8, threads=1, tensorboard=False)
+
+
+def _tiny_preset():
+    from sarr_viz.train.compare import ComparePreset
+
+    return ComparePreset(classes=("II", "IV"), n_train=12, n_val=4, n_test=6, render_size=32, inplane_deg=10.0, train=dict(TRAIN))
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    from sarr_viz.render import RenderError
+    from sarr_viz.train.compare import compare
+
+    out = tmp_path_factory.mktemp("cmp")
+    try:
+        res = compare(out, preset=_tiny_preset(), seeds=2, representations=["sarr", "trig|C"], device="cpu", progress=False)
+    except RenderError as exc:  # pragma: no cover - machines without EGL
+        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    return out, res
+
+
+def test_compare_json_shape_and_table(compared):
+    out, res = compared
+    doc = json.loads((out / "compare.json").read_text())
+    assert set(doc) == {"rows", "config"}
+    rows = doc["rows"]
+    # The paper's order: default forms, canonic forms, SARR last.
+    assert [(r["representation"], r["form"]) for r in rows] == [("trig", "canonic"), ("sarr", "canonic")]
+    for r in rows:
+        assert {"representation", "form", "ar_c", "ar_s", "seeds"} <= set(r)
+        assert [s["seed"] for s in r["seeds"]] == [0, 1]
+        assert 0 <= r["ar_c"] <= 100 and 0 <= r["ar_s"] <= 100 and r["ar_c_std"] >= 0
+        assert r["ar_c"] == pytest.approx(sum(s["ar_c"] for s in r["seeds"]) / 2)
+        assert set(r["per_class"]) == {"II", "IV"}
+    assert doc["config"]["classes"] == ["II", "IV"] and doc["config"]["train"]["epochs"] == 1
+    assert doc["config"]["n_test_instances"] == 2 * 6
+    md = (out / "compare.md").read_text()
+    assert md == res.markdown
+    lines = md.splitlines()
+    assert lines[0].startswith("| Representation | AR_C | AR_S |")
+    assert lines[2].startswith("| trig\\|C | ") and "±" in lines[2]  # escaped pipe, mean ± std
+    assert lines[3].startswith("| **SARR** | ")
+    assert all(line.count(" | ") == lines[0].count(" | ") for line in lines[2:4])
+
+
+def test_predictions_are_scored_by_sarr_viz_eval(compared, tmp_path):
+    from sarr_viz.cli import main
+    from sarr_viz.io.bop import read_results
+
+    out, res = compared
+    pred = out / "runs" / "trig_C" / "seed1" / "pred_test.csv"
+    table = read_results(pred)
+    assert len(table) == 12 and set(table.obj_id.tolist()) == {1, 2}
+    gt = read_results(out / "gt_test.csv")
+    assert (table.t == gt.t).all()  # the ground-truth translation
+    js = tmp_path / "eval.json"
+    rc = main(["eval", "--gt", str(out / "gt_test.csv"), "--pred", str(pred), "--classes", str(out / "data" / "classes.json"),
+               "--task", "siso", "--json", str(js)])
+    assert rc == 0
+    siso = json.loads(js.read_text())["siso"]
+    row = next(r for r in res.rows if r["label"] == "trig|C")
+    assert siso["ar_c"] == pytest.approx(row["seeds"][1]["ar_c"])
+    assert siso["ar_s"] == pytest.approx(row["seeds"][1]["ar_s"])
+
+
+def test_compare_resumes_without_retraining(compared):
+    from sarr_viz.train.compare import compare
+
+    out, res = compared
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/seed*/best.pt")}
+    again = compare(out, preset=_tiny_preset(), seeds=2, representations=["sarr", "trig|C"], device="cpu", progress=False)
+    assert [r["ar_c"] for r in again.rows] == [r["ar_c"] for r in res.rows]
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    # Other settings in the same folder are refused rather than mixed in.
+    with pytest.raises(InputError, match=r"result\.json: made with other settings"):
+        compare(out, preset=_tiny_preset(), seeds=1, representations=["sarr"], train_overrides={"epochs": 2}, progress=False)
+
+
+def test_predict_cli_dataset_star_columns(compared, tmp_path):
+    from sarr_viz.cli import main
+    from sarr_viz.io.bop import read_results
+    from sarr_viz.train.config import load_config
+    from sarr_viz.train.loop import train
+
+    out, _ = compared
+    cfg = load_config(overrides={**TRAIN, "dataset": str(out / "data"), "scope": "dataset*", "out": str(tmp_path / "star"),
+                                 "progress": False})
+    train(cfg)
+    pred = tmp_path / "p.csv"
+    assert main(["predict", "-c", str(tmp_path / "star" / "last.pt"), "--split", "test", "--out", str(pred), "--no-progress"]) == 0
+    t = read_results(pred)
+    assert len(t) == 12 and set(t.extra) == {"pred_sym_cls", "gt_sym_cls", "sym_cls_predicted"}
+    assert set(t.extra["pred_sym_cls"]) <= {"II", "IV"} and t.extra["gt_sym_cls"] == ["II"] * 6 + ["IV"] * 6
+    assert all(0 < s <= 1 for s in t.score.tolist())  # the predicted class's probability
+
+
+def test_bad_input_is_refused_before_rendering(tmp_path, capsys):
+    from sarr_viz.cli import main
+    from sarr_viz.train.compare import compare
+
+    with pytest.raises(InputError, match="unknown representation 'spin'"):
+        compare(tmp_path / "a", preset=_tiny_preset(), representations=["sarr", "spin"])
+    with pytest.raises(InputError, match="unknown config key 'epoch'"):
+        compare(tmp_path / "b", preset=_tiny_preset(), train_overrides={"epoch": 3})
+    assert not (tmp_path / "a" / "data").exists() and not (tmp_path / "b" / "data").exists()
+    assert main(["compare", "--out", str(tmp_path / "c"), "--seeds", "0"]) == 2
+    assert "seeds must be >= 1" in capsys.readouterr().err
+
+
+def test_train_cli_on_a_dataset_without_the_classes(compared, capsys):
+    from sarr_viz.cli import main
+
+    out, _ = compared
+    rc = main(["train", "--dataset", str(out / "data"), "--classes", "II,III", "--out", str(out / "nope"), "--no-progress"])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no objects of class III" in err[0] and "classes present: II" in err[0]
+    assert not (out / "nope").exists()
