@@ -137,6 +137,7 @@ class GridView:
         xticks, xticklabels: alpha ticks (labels are the true angles in [0, 360)).
         beta: the slice's beta in degrees (None for ``T``).
         x_step, y_step: grid spacing in degrees.
+        index: ``(N,)`` rows of the grid shown (to look up per-pose arrays).
     """
 
     title: str
@@ -151,6 +152,7 @@ class GridView:
     beta: float | None
     x_step: float
     y_step: float
+    index: np.ndarray
 
     def __len__(self) -> int:
         return int(len(self.x))
@@ -207,7 +209,7 @@ def grid_view(grid: RotationGrid, sym: SymLike, beta: float | None = None) -> Gr
     y = e[:, 2] % 360.0
     ys = _step(y)
     title = grid.name if beta is None else f"$\\beta$ = {b:g}°"
-    return GridView(title, x, y, values, R, xlim, (-ys / 2, 360.0 - ys / 2), ticks, labels, None if beta is None else b, xs, ys)
+    return GridView(title, x, y, values, R, xlim, (-ys / 2, 360.0 - ys / 2), ticks, labels, None if beta is None else b, xs, ys, sel)
 
 
 # --------------------------------------------------------------------------------------

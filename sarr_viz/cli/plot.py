@@ -1,0 +1,302 @@
+"""``sarr-viz plot``: headless figures (matplotlib, Agg), deterministic PNG/PDF/SVG.
+
+``sarr-viz plot --class II --out fig.png`` draws the paper's Fig. 2; the subcommands draw
+the other figures: ``curves``, ``check``, ``recall``, ``confusion``, ``overlay``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .common import add_class_map_args
+
+_FORMATS = "The format follows the extension of --out: .png, .pdf or .svg (byte-identical on every run)."
+
+
+def _add_figure_args(p: argparse.ArgumentParser, kind: str) -> None:
+    p.add_argument("--out", "-o", metavar="FILE", help=f"output file (.png, .pdf, .svg); default sarr_{kind}_<class>.png in the current folder")
+    p.add_argument("--dpi", type=float, default=150, help="resolution of raster output (default 150)")
+    p.add_argument("--size", metavar="WxH", help="figure size in inches (10x4.6) or pixels (1500x690px); default depends on the figure")
+
+
+def _add_class_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--class", dest="sym", metavar="CLASS", help="symmetry class: II (= tless:II, the default), tless:V, itodd:IX, CUB_XY ...")
+    g.add_argument("--kappa", metavar="K", help="a kappa instead of a class, e.g. 1,1,6 or 2,2,inf")
+
+
+def _betas(text: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.replace(" ", "").split(",") if v]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid beta list {text!r}: write degrees like -60,0,60") from None
+    if not vals:
+        raise argparse.ArgumentTypeError("the beta list is empty")
+    return vals
+
+
+def _triple(text: str) -> tuple[float, float, float]:
+    try:
+        vals = tuple(float(v) for v in text.replace(" ", "").split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid angles {text!r}: write alpha,beta,gamma in degrees, e.g. 30,0,0") from None
+    if len(vals) != 3:
+        raise argparse.ArgumentTypeError(f"invalid angles {text!r}: need three numbers alpha,beta,gamma (degrees)")
+    return vals  # type: ignore[return-value]
+
+
+def _name(args: argparse.Namespace) -> str:
+    return args.kappa or args.sym or "II"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from ..colors import COLORMAPS, DEFAULT_CMAP
+
+    p = sub.add_parser(
+        "plot",
+        help="headless figures: the Fig. 2 grid (default), curves, check, recall, confusion, overlay",
+        description=(
+            "Without a subcommand: the paper's Fig. 2. (a) every pose of a rotation grid drawn as a dot at its "
+            "Euler angles (degrees), coloured by one SARR component (fixed range -1..1, the web app's colours), "
+            "the symmetry boundaries in orange and the class's glyph drawn in its pose at a sparse subset of "
+            "dots; (b) a zoom on a symmetry boundary, where similar colours on both sides show continuity. "
+            "On T (beta = 0) the view is alpha across, gamma up; on SO(3) it is a set of beta slices. "
+            + _FORMATS
+        ),
+        epilog=(
+            "examples: sarr-viz plot --class II --out fig.png;  sarr-viz plot --class II --component all --out all.png;  "
+            "sarr-viz plot --class itodd:IX --space so3 --out ix.pdf;  sarr-viz plot curves --class II --out curves.png. "
+            "Put a subcommand's options after its name."
+        ),
+    )
+    _add_class_args(p)
+    p.add_argument(
+        "--component",
+        default=None,
+        metavar="NAME",
+        help="SARR component to colour by: s_alpha, s_beta, s_gamma, c_alpha, c_beta, c_gamma, or all (2 x 3 panels); default the sine of the class's symmetry axis "
+        "(s_gamma for II), or the first component that is not constant on the grid",
+    )
+    p.add_argument("--space", help="rotation space: T, T1, T2 or so3 (default the class's own: T for T-LESS, T1 for V, so3 otherwise)")
+    p.add_argument("--step", type=float, help="grid step in degrees (gamma step for T, default 5; SO(3) step, default 10)")
+    p.add_argument("--beta", type=_betas, metavar="B1,B2,...", help="so3 only: the beta slices in degrees (default -60,-30,0,30,60)")
+    p.add_argument("--mesh", metavar="FILE", help="draw this mesh (PLY/OBJ/STL/GLB/OFF) as the glyph instead of the class's asset")
+    p.add_argument("--no-glyphs", action="store_true", help="dots only, no glyphs")
+    p.add_argument("--cmap", default=DEFAULT_CMAP, help=f"colormap (default {DEFAULT_CMAP}; e.g. {', '.join(COLORMAPS)})")
+    _add_figure_args(p, "grid")
+    p.set_defaults(func=run_grid)
+
+    kinds = p.add_subparsers(dest="plot_kind", metavar="FIGURE")
+
+    c = kinds.add_parser(
+        "curves",
+        help="each representation along full turns about x, y, z: where trig|C jumps and SARR does not",
+        description=(
+            "Full turns about the object's x, y and z axis, R = R_base R_axis(theta); rows: the plain "
+            "trigonometric representation, the canonic Euler angles |C, trig|C and SARR. Jumps are marked red "
+            "and each panel says whether it is continuous and unique (two identical-looking poses marked). "
+            + _FORMATS
+        ),
+    )
+    _add_class_args(c)
+    c.add_argument("--base", type=_triple, default=(0.0, 0.0, 0.0), metavar="A,B,G", help="Euler angles (deg) of the start pose (default 0,0,0)")
+    c.add_argument("--sweep-step", type=float, metavar="DEG", help="sample spacing of the sweeps in degrees (default fine enough for jump detection)")
+    _add_figure_args(c, "curves")
+    c.set_defaults(func=run_curves)
+
+    k = kinds.add_parser(
+        "check",
+        help="P2 uniqueness and P4 continuity (sarr-viz check) drawn on the grid",
+        description=(
+            "Runs the P1-P4 check of a class on a grid and draws, per pose, whether SARR is unique (P2) and its "
+            "local Lipschitz estimate with the poses where a jump was found (P4); gimbal-lock poses are grey. "
+            + _FORMATS
+        ),
+        epilog="example: sarr-viz plot check --class V --space so3 --out check_V.png",
+    )
+    _add_class_args(k)
+    k.add_argument("--space", help="T, T1, T2 or so3 (default the class's own)")
+    k.add_argument("--step", type=float, help="grid step in degrees")
+    k.add_argument("--beta", type=_betas, metavar="B1,B2,...", help="so3 only: beta slices (default -90,-45,0,45,90, snapped to the grid)")
+    _add_figure_args(k, "check")
+    k.set_defaults(func=run_check)
+
+    r = kinds.add_parser(
+        "recall",
+        help="recall against the error threshold for several prediction files (SiSo, ViVo)",
+        description=(
+            "Recall (fraction of ground-truth instances with rotational error below the threshold) against the "
+            "threshold, one curve per prediction file, one panel per task; the AR_C thresholds 2, 5, 10, 15, 25, "
+            "40 deg are marked and the legend gives each file's AR_C. Matching as in sarr-viz eval. " + _FORMATS
+        ),
+        epilog="example: sarr-viz plot recall --gt tless_gt_bop19_canonic-test.csv --pred vidal.csv --pred mine.csv --out recall.png",
+    )
+    r.add_argument("--gt", required=True, metavar="GT.csv", help="ground truth, BOP results CSV (canonic, or raw with --canonicalize-gt)")
+    r.add_argument("--pred", required=True, action="append", metavar="PRED.csv", help="predictions (repeat for several files)")
+    r.add_argument("--label", action="append", metavar="NAME", help="legend name of each --pred, in order (default the file name)")
+    add_class_map_args(r, required=False)
+    r.add_argument("--task", choices=("siso", "vivo", "both"), default="both", help="which task(s) to draw (default both)")
+    r.add_argument("--score", choices=("c", "s"), default="c", help="c: error e against the ground truth (AR_C, default); s: d_G (AR_S, needs classes)")
+    r.add_argument("--targets", metavar="FILE.json", help="BOP targets: keep the first inst_count ground-truth rows per target")
+    r.add_argument("--canonicalize-gt", action="store_true", help="canonicalize the ground truth first (needs classes)")
+    r.add_argument("--canonicalize-pred", action="store_true", help="canonicalize the predictions first (needs classes)")
+    r.add_argument("--max-threshold", type=float, default=60.0, metavar="DEG", help="right end of the threshold axis (default 60)")
+    _add_figure_args(r, "recall")
+    r.set_defaults(func=run_recall)
+
+    f = kinds.add_parser(
+        "confusion",
+        help="symmetry-classification confusion matrices from gt_sym_cls / pred_sym_cls columns",
+        description=(
+            "Confusion matrices of a symmetry-class prediction: rows the true class, columns the predicted one, "
+            "normalised per row (percent) and absolute counts, for SiSo (the first row per scene_id, im_id, "
+            "obj_id) and ViVo (every row). " + _FORMATS
+        ),
+        epilog="example: sarr-viz plot confusion --pred sarr-dataset-star_tless-test.csv --out cfm.png",
+    )
+    f.add_argument("--pred", required=True, metavar="PRED.csv", help="BOP results CSV with the class columns")
+    f.add_argument("--gt-column", default="gt_sym_cls", help="column of the true class (default gt_sym_cls)")
+    f.add_argument("--pred-column", default="pred_sym_cls", help="column of the predicted class (default pred_sym_cls)")
+    f.add_argument("--task", choices=("siso", "vivo", "both"), default="both", help="which task(s) to draw (default both)")
+    f.add_argument("--cmap", default="Blues", help="colormap of the matrices (default Blues)")
+    _add_figure_args(f, "confusion")
+    f.set_defaults(func=run_confusion)
+
+    o = kinds.add_parser(
+        "overlay",
+        help="rendered instances: ground truth (green), canonic ground truth, prediction (blue), error in the title",
+        description=(
+            "A grid of ground-truth instances, each rendered offscreen (pyrender) at its ground-truth rotation "
+            "(green), its canonic ground-truth rotation (orange) and the matched prediction (blue), plus the "
+            "ground truth and prediction overlaid; the title gives e and d_G in degrees. Objects are centred "
+            "in the view (rotation only). " + _FORMATS
+        ),
+        epilog="example: sarr-viz plot overlay --gt gt.csv --pred pred.csv --dataset tless --models tless/models --out overlay.png",
+    )
+    o.add_argument("--gt", required=True, metavar="GT.csv", help="ground truth, BOP results CSV")
+    o.add_argument("--pred", required=True, metavar="PRED.csv", help="predictions, BOP results CSV")
+    add_class_map_args(o, required=False)
+    src = o.add_mutually_exclusive_group()
+    src.add_argument("--models", metavar="DIR", help="BOP models folder with obj_XXXXXX.ply (mm)")
+    src.add_argument("--primitive", metavar="NAME", help="draw this shipped asset for every object (e.g. tless_II, CUBOID)")
+    o.add_argument("--task", choices=("siso", "vivo"), default="vivo", help="matching of predictions to instances (default vivo)")
+    o.add_argument("--select", choices=("worst", "best", "first", "random"), default="worst", help="which instances to show (default the worst)")
+    o.add_argument("-n", "--count", type=int, default=6, help="how many instances (default 6)")
+    o.add_argument("--obj", type=int, action="append", metavar="ID", help="only these object ids (repeatable)")
+    o.add_argument("--seed", type=int, default=0, help="seed of --select random")
+    o.add_argument("--tile", type=int, default=160, metavar="PX", help="rendered tile size in pixels (default 160)")
+    _add_figure_args(o, "overlay")
+    o.set_defaults(func=run_overlay)
+
+
+def _report(path) -> int:
+    print(f"wrote {path}")
+    return 0
+
+
+def run_grid(args: argparse.Namespace) -> int:
+    from ..plot.common import default_output
+    from ..plot.grid import plot_grid
+
+    out = args.out or default_output("grid", _name(args), args.component or "")
+    return _report(
+        plot_grid(
+            out,
+            sym=args.sym,
+            kappa=args.kappa,
+            component=args.component,
+            space=args.space,
+            step=args.step,
+            mesh=args.mesh,
+            cmap=args.cmap,
+            size=args.size,
+            dpi=args.dpi,
+            glyphs=not args.no_glyphs,
+            betas=args.beta,
+        )
+    )
+
+
+def run_curves(args: argparse.Namespace) -> int:
+    from ..plot.common import default_output
+    from ..plot.curves import plot_curves
+
+    out = args.out or default_output("curves", _name(args))
+    return _report(plot_curves(out, sym=args.sym, kappa=args.kappa, base_deg=args.base, step_deg=args.sweep_step, size=args.size, dpi=args.dpi))
+
+
+def run_check(args: argparse.Namespace) -> int:
+    from ..plot.check import plot_check
+    from ..plot.common import default_output
+
+    out = args.out or default_output("check", _name(args), args.space or "")
+    return _report(plot_check(out, sym=args.sym, kappa=args.kappa, space=args.space, step=args.step, betas=args.beta, size=args.size, dpi=args.dpi))
+
+
+def _class_map(args: argparse.Namespace):
+    if args.dataset or args.classes or args.kappa:
+        from .common import class_map_from_args
+
+        return class_map_from_args(args)
+    return None
+
+
+def run_recall(args: argparse.Namespace) -> int:
+    from ..plot.common import default_output
+    from ..plot.recall import plot_recall
+
+    out = args.out or default_output("recall")
+    return _report(
+        plot_recall(
+            out,
+            gt=args.gt,
+            preds=args.pred,
+            labels=args.label,
+            class_map=_class_map(args),
+            task=args.task,
+            score=args.score,
+            targets=args.targets,
+            canonicalize_gt=args.canonicalize_gt,
+            canonicalize_pred=args.canonicalize_pred,
+            max_threshold=args.max_threshold,
+            size=args.size,
+            dpi=args.dpi,
+            log=lambda w: print(f"sarr-viz plot recall: warning: {w}", file=sys.stderr),
+        )
+    )
+
+
+def run_confusion(args: argparse.Namespace) -> int:
+    from ..plot.common import default_output
+    from ..plot.confusion import plot_confusion
+
+    out = args.out or default_output("confusion")
+    return _report(
+        plot_confusion(out, pred=args.pred, gt_column=args.gt_column, pred_column=args.pred_column, task=args.task, cmap=args.cmap, size=args.size, dpi=args.dpi)
+    )
+
+
+def run_overlay(args: argparse.Namespace) -> int:
+    from ..plot.common import default_output
+    from ..plot.overlay import plot_overlay
+
+    out = args.out or default_output("overlay")
+    return _report(
+        plot_overlay(
+            out,
+            gt=args.gt,
+            pred=args.pred,
+            class_map=_class_map(args),
+            models=args.models,
+            primitive=args.primitive,
+            task=args.task,
+            select=args.select,
+            count=args.count,
+            obj_ids=args.obj,
+            seed=args.seed,
+            tile=args.tile,
+            size=args.size,
+            dpi=args.dpi,
+        )
+    )
