@@ -70,6 +70,7 @@ class CheckResult:
         p2_bad: per pose, ``p2_diff > P2_TOL``.
         p2_violations: number of (pose, g) and (pose, pose) pairs with differing SARR.
         p2_pairs_checked: how many such pairs were compared.
+        p2_grid_pairs: how many of them are pairs of grid poses (found geometrically).
         p2_worst: the worst pairs (dicts with poses in degrees and the difference).
         p3_deg: per pose, ``angle(C(C(R)), C(R))`` degrees; ``p3_max_deg`` its maximum.
         lipschitz: per pose local Lipschitz estimate w.r.t. ``d_G`` (nan where undefined).
@@ -97,6 +98,7 @@ class CheckResult:
     p2_bad: np.ndarray
     p2_violations: int
     p2_pairs_checked: int
+    p2_grid_pairs: int
     p2_worst: list[dict]
     p3_deg: np.ndarray
     p3_max_deg: float
@@ -146,6 +148,7 @@ class CheckResult:
             "P2": {
                 "violations": int(self.p2_violations),
                 "pairs_checked": int(self.p2_pairs_checked),
+                "grid_pairs": int(self.p2_grid_pairs),
                 "bad_poses": int(self.p2_bad.sum()),
                 "bad_poses_gimbal": int((self.p2_bad & self.gimbal).sum()),
                 "max_diff": _f(float(self.p2_diff.max()) if len(self.p2_diff) else 0.0),
@@ -511,6 +514,7 @@ def check(
         p2_bad=p2_bad,
         p2_violations=violations,
         p2_pairs_checked=checked,
+        p2_grid_pairs=int(len(pairs)),
         p2_worst=worst_pairs,
         p3_deg=p3,
         p3_max_deg=float(p3.max(initial=0.0)),

@@ -148,6 +148,8 @@ class SymmetryDetection:
         candidates: per axis and candidate turn: ``axis``, ``fold`` (int or ``"inf"``),
             ``angle_deg``, ``distance_mm`` (Hausdorff of one turn), ``group_distance_mm``
             (worst over all turns of that order, where checked), ``symmetric``.
+        problem: None when the whole group ``G(kappa)`` maps the mesh onto itself, else why
+            not (per-axis turns accepted by a loose tolerance that do not combine).
         path: the mesh file, if loaded from one.
     """
 
@@ -162,6 +164,7 @@ class SymmetryDetection:
     tolerance_mm: float
     diameter_mm: float
     candidates: list[dict] = field(default_factory=list)
+    problem: str | None = None
     n_vertices: int = 0
     n_faces: int = 0
     path: str | None = None
@@ -196,6 +199,8 @@ class SymmetryDetection:
             "diameter_mm": round(float(self.diameter_mm), 6),
             "vertices": int(self.n_vertices),
             "faces": int(self.n_faces),
+            "consistent": self.problem is None,
+            "problem": self.problem,
             "candidates": self.candidates,
             "seconds": round(self.seconds, 3),
         }
@@ -214,6 +219,8 @@ class SymmetryDetection:
                 f"(kappa there: {format_kappa(self.kappa_at_origin)}); re-centre it (load_mesh(center=True)) or "
                 f"use the offset in models_info.json"
             )
+        if self.problem:
+            lines.append(f"warning: {self.problem}")
         lines.append("")
         lines.append("distance per candidate turn (mm; * = symmetric: every turn of that order passes):")
         for ax in AXES:
@@ -308,7 +315,7 @@ def _axis_kappa(
     return float(best), rows
 
 
-def _kappa_about(mesh: Any, centre: np.ndarray, metric: Metric, tol: float, max_fold: int) -> tuple[tuple[float, float, float], list[dict]]:
+def _kappa_about(mesh: Any, centre: np.ndarray, metric: Metric, tol: float, max_fold: int) -> tuple[tuple[float, float, float], list[dict], str | None]:
     surf = _Surface(mesh, centre)
     kappa = []
     rows: list[dict] = []
@@ -316,7 +323,34 @@ def _kappa_about(mesh: Any, centre: np.ndarray, metric: Metric, tol: float, max_
         k, r = _axis_kappa(surf, axis, metric, tol, max_fold)
         kappa.append(k)
         rows.extend(r)
-    return (kappa[0], kappa[1], kappa[2]), rows
+    kap = (kappa[0], kappa[1], kappa[2])
+    return kap, rows, _group_problem(surf, kap, metric, tol)
+
+
+def _group_problem(surf: _Surface, kappa: tuple[float, float, float], metric: Metric, tol: float) -> str | None:
+    """Check the whole group ``G(kappa)``, not just each axis: products of per-axis turns
+    must be symmetries too.  A loose tolerance can accept axis turns whose products are not."""
+    G = symmetry_group(kappa)
+    if G.is_so3:
+        if all(math.isinf(k) for k in kappa):
+            return None
+        return (f"the per-axis symmetries {format_kappa(kappa)} generate a group dense in SO(3), which the mesh "
+                f"does not have: the tolerance ({tol:.3g} mm) is too loose for this mesh")
+    els = G.elements if G.is_finite else G.sample(8)
+    worst, bad = 0.0, None
+    for g in els:
+        if float(np.abs(g - np.eye(3)).max()) < 1e-9:
+            continue
+        d = surf.distance(g, surf.all, metric, tol)
+        if d > worst:
+            worst, bad = d, g
+    if worst > tol:
+        from ..symmetry import rotation_angle
+
+        return (f"the per-axis symmetries {format_kappa(kappa)} combine into a turn of "
+                f"{math.degrees(float(rotation_angle(bad))):.4g} deg that is {worst:.3g} mm off: the tolerance "
+                f"({tol:.3g} mm) is too loose for this mesh")
+    return None
 
 
 def _group_size(kappa: Sequence[float]) -> float:
@@ -383,15 +417,15 @@ def detect_symmetry(
     origin = np.zeros(3)
     same = float(np.linalg.norm(centroid)) <= 1e-6 * diameter
     if centre == "centroid":
-        k_c, rows = _kappa_about(mesh, centroid, met, tol, max_fold)
+        k_c, rows, problem = _kappa_about(mesh, centroid, met, tol, max_fold)
         k_o, c_used, off = k_c, centroid, False
     else:
-        k_o, rows_o = _kappa_about(mesh, origin, met, tol, max_fold)
-        k_c, rows, c_used, off = k_o, rows_o, origin, False
+        k_o, rows_o, prob_o = _kappa_about(mesh, origin, met, tol, max_fold)
+        k_c, rows, c_used, off, problem = k_o, rows_o, origin, False, prob_o
         if centre == "auto" and not same:
-            k_cent, rows_c = _kappa_about(mesh, centroid, met, tol, max_fold)
+            k_cent, rows_c, prob_c = _kappa_about(mesh, centroid, met, tol, max_fold)
             if _more_symmetric(k_cent, k_o):
-                k_c, rows, c_used, off = k_cent, rows_c, centroid, True
+                k_c, rows, c_used, off, problem = k_cent, rows_c, centroid, True, prob_c
     return SymmetryDetection(
         kappa=k_c,
         kappa_at_origin=k_o,
@@ -404,6 +438,7 @@ def detect_symmetry(
         tolerance_mm=tol,
         diameter_mm=diameter,
         candidates=rows,
+        problem=problem,
         n_vertices=len(vertices),
         n_faces=len(mesh.faces),
         path=path,
