@@ -55,12 +55,15 @@ class ExplorerGui:
         tabs = gui.add_tab_group()
         with tabs.add_tab("View"):
             with gui.add_folder("Symmetry class"):
-                self.cls = gui.add_dropdown("Class", CLASS_OPTIONS, initial_value=st.sym, hint="T-LESS, ITODD and primitive classes")
+                classes = CLASS_OPTIONS if st.sym in CLASS_OPTIONS else (*CLASS_OPTIONS, st.sym)
+                self.cls = gui.add_dropdown("Class", classes, initial_value=st.sym, hint="T-LESS, ITODD and primitive classes")
                 self.kappa = gui.add_text("Custom κ", "1,1,6", hint="kappa_x,kappa_y,kappa_z: integers >= 1 or inf")
                 self.kappa_apply = gui.add_button("Use custom κ")
                 self.cls_note = gui.add_markdown("")
             with gui.add_folder("Object"):
-                self.obj = gui.add_dropdown("Glyph", model.object_names(), initial_value=st.obj, hint="auto: the class's own glyph")
+                objects = model.object_names()
+                objects = objects if st.obj in objects else [*objects, st.obj]
+                self.obj = gui.add_dropdown("Glyph", objects, initial_value=st.obj, hint="auto: the class's own glyph")
                 self.upload = gui.add_upload_button("Upload mesh", hint="PLY, OBJ, STL, OFF, GLB (max 32 MB)", icon=None)
                 self.obj_note = gui.add_markdown("")
             with gui.add_folder("Grid and colours"):

@@ -64,6 +64,7 @@ class ExplorerServer:
         files = FileAccess.build(data_root, [assets] if assets else [], meshes)
         self.model = Model(files, meshes, environment_map=environment_map)
         self.settings = settings or ViewSettings()
+        self.model.warm(self.settings)
         self.sessions: dict[int, Session] = {}
         self.preloaded: Any = None
         self._lock = threading.Lock()

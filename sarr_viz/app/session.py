@@ -65,6 +65,14 @@ class Model:
         for key in self.mesh_paths:
             self.glyph(key, "tless:II")
 
+    def warm(self, settings: ViewSettings) -> None:
+        """Compute what the first page needs (grid, colours, glyph; imports torch), so
+        the first client does not wait for it."""
+        sym = resolve(settings.sym)
+        self.colors(sym.kappa, settings.space, settings.step, settings.component, settings.cmap)
+        if not settings.obj.startswith("upload:"):
+            self.glyph(settings.obj, sym)
+
     # -- grids and colours ---------------------------------------------------------------
     def layout(self, space: str, step: float) -> sc.GridLayout:
         return self.layouts.get((space, float(step)), lambda: sc.layout_grid(space, step))
@@ -210,6 +218,7 @@ class Session:
         self.custom: SymmetryClass | None = None
         self.check_counts: dict[str, int] = {}
         self.predictions: Any = None
+        self.planes: list[tuple[int, float]] = []
         self.prediction_selected: int | None = None
         self._glyph: Glyph | None = None
         self._glyph_key: tuple | None = None
@@ -300,7 +309,8 @@ class Session:
         lay = self.layout
         self.view.show_grid(lay, self.point_colors())
         self._rebuild_glyphs()
-        self.view.show_boundaries(sc.boundary_planes(self.sym.kappa, lay))
+        self.planes = sc.boundary_planes(self.sym.kappa, lay)
+        self.view.show_boundaries(self.planes)
         self._apply_visibility()
 
     def _rebuild_glyphs(self) -> None:
@@ -387,7 +397,8 @@ class Session:
                     self.view.set_glyph_poses(sc.matrix_to_wxyz(self.glyph_rotations()))
                 if self.settings.check:
                     self.view.set_glyph_colors(self.glyph_colors())
-            self.view.show_boundaries(sc.boundary_planes(cls.kappa, self.layout))
+            self.planes = sc.boundary_planes(cls.kappa, self.layout)
+            self.view.show_boundaries(self.planes)
             self._refresh_selection()
             self.timings.record("class", time.perf_counter() - t0)
             self._sync_gui()
