@@ -1,0 +1,120 @@
+"""Training throughput (samples/s) at 64x64 and 128x128, and whether data loading keeps up.
+
+For each input size it measures, side by side in one run:
+
+* ``compute``: training steps (forward, loss, backward, Adam) of the network on ready tensors;
+* ``loader``:  :class:`sarr_viz.train.data.BopDataset` items per second read from a rendered
+  BOP dataset (PNG decode + crop + mask + resize-pad + standardise), 0 and 2 workers;
+* ``loop``:    the trainer's own figure (``samples_per_s`` of :func:`sarr_viz.train.loop.train`)
+  reading from disk, and with ``cache_data`` (preprocessed once, in memory).
+
+``loader / compute`` above 1 means data loading is not the bottleneck.  On a machine with
+CUDA the compute and loop figures are repeated on the GPU (with bfloat16 autocast too).
+
+    python benchmarks/bench_train.py            # about a minute on 2 CPU cores
+    python benchmarks/bench_train.py --quick    # fewer steps
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+
+def _compute(size: int, width: int, depth: int, batch: int, steps: int, device: str, amp: bool = False) -> float:
+    from sarr_viz.representations import get_representation
+    from sarr_viz.train.model import ModelSpec, build_model
+
+    rep = get_representation("sarr")
+    m = build_model(ModelSpec(width=width, depth=depth, stages=4, out_dim=rep.size)).to(device)
+    opt = torch.optim.Adam(m.parameters(), lr=6e-4)
+    x = torch.randn(batch, 1, size, size, device=device)
+    target = torch.nn.functional.normalize(torch.randn(batch, 6, device=device), dim=-1)
+
+    def step() -> None:
+        with torch.autocast(device_type=device.split(":")[0], dtype=torch.bfloat16, enabled=amp):
+            rot, _ = m(x)
+        loss = rep.loss(rot.float(), target)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    for _ in range(2):
+        step()
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        step()
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+    return steps * batch / (time.perf_counter() - t0)
+
+
+def _loader(root: Path, size: int, workers: int, n: int) -> float:
+    from torch.utils.data import DataLoader
+
+    from sarr_viz.train.data import BopDataset
+
+    ds = BopDataset(root, "train", size=size, min_visib=0.1)
+    loader = DataLoader(ds, batch_size=32, shuffle=True, num_workers=workers, generator=torch.Generator().manual_seed(0))
+    seen, t0 = 0, None
+    for k, batch in enumerate(loader):
+        if k == 1:  # the first batch pays for worker start-up
+            t0, seen = time.perf_counter(), 0
+        seen += len(batch["image"])
+        if seen >= n and t0 is not None:
+            break
+    return seen / (time.perf_counter() - t0) if t0 else float("nan")
+
+
+def _loop(root: Path, size: int, width: int, depth: int, cache: bool, device: str, epochs: int) -> float:
+    from sarr_viz.train.config import load_config
+    from sarr_viz.train.loop import train
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = load_config(overrides=dict(dataset=str(root), input_size=size, width=width, depth=depth, epochs=epochs, batch_size=32,
+                                         val_split="", val_fraction=0.05, out=str(Path(tmp) / "run"), progress=False,
+                                         tensorboard=False, cache_data=cache, device=device))
+        res = train(cfg)
+    return float(res.history[-1]["samples_per_s"])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer steps")
+    ap.add_argument("--width", type=int, default=16, help="network width (the cpu compare preset: 16)")
+    ap.add_argument("--depth", type=int, default=1, help="blocks per stage (the cpu compare preset: 1)")
+    args = ap.parse_args()
+    steps = 4 if args.quick else 10
+    from sarr_viz.datasets import RenderConfig, parse_objects, render_dataset
+
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads, CUDA: {torch.cuda.is_available()}")
+    print(f"network: resnet width {args.width} depth {args.depth} stages 4, batch 32, SARR head")
+    with tempfile.TemporaryDirectory() as tmp:
+        for size in (64, 128):
+            root = Path(tmp) / f"glyphs{size}"
+            n_img = 100 if args.quick else 200
+            render_dataset(root, RenderConfig(objects=parse_objects("II,IV"), space="T", n=n_img, size=int(size * 1.5), inplane_deg=10), progress=False)
+            comp = _compute(size, args.width, args.depth, 32, steps, "cpu")
+            l0 = _loader(root, size, 0, 256)
+            l2 = _loader(root, size, 2, 256)
+            loop_disk = _loop(root, size, args.width, args.depth, False, "cpu", 2)
+            loop_mem = _loop(root, size, args.width, args.depth, True, "cpu", 2)
+            print(f"{size}x{size} CPU: compute {comp:7.0f} samples/s | loader {l0:7.0f} items/s (0 workers), {l2:7.0f} (2 workers) "
+                  f"| loader/compute {l0 / comp:5.2f} (0 workers) | train loop {loop_disk:6.0f} samples/s from disk, "
+                  f"{loop_mem:6.0f} cached ({loop_mem / loop_disk:4.2f}x)")
+            if torch.cuda.is_available():
+                g = _compute(size, args.width, args.depth, 32, steps * 5, "cuda")
+                ga = _compute(size, args.width, args.depth, 32, steps * 5, "cuda", amp=True)
+                gl = _loop(root, size, args.width, args.depth, True, "cuda", 2)
+                print(f"{size}x{size} GPU: compute {g:7.0f} samples/s, {ga:7.0f} with bf16 autocast "
+                      f"({g / comp:5.1f}x the CPU) | train loop cached {gl:6.0f} samples/s | loader/GPU compute {l2 / g:5.2f} (2 workers)")
+
+
+if __name__ == "__main__":
+    main()
