@@ -304,13 +304,15 @@ def _visually_identical_pairs(R: np.ndarray, sym: SymmetryClass, max_pairs: int)
 def _expected_failures(sym: SymmetryClass, space: str, holds: dict, holds_out: dict, jump_out: bool) -> dict:
     """Why each failing property is expected to fail (SPEC §3, §4, paper §3.7), or None."""
     exp: dict[str, str | None] = {p: None for p in PROPERTIES}
-    on_so3 = space.lower() in ("so3", "so(3)", "random")
+    on_so3 = space.lower().startswith("so") or space.lower().startswith("random")
     why = known_failure(sym.kappa)
     for p in PROPERTIES:
         if holds[p]:
             continue
-        if why and on_so3:
-            exp[p] = f"SPEC §3: {why}"
+        if why:
+            # The per-axis fold cannot express G(kappa); in T it shows too, since the turns g
+            # of P2 take T poses to identical-looking poses elsewhere in SO(3).
+            exp[p] = f"SPEC §3 (known failure for this kappa): {why}"
         elif holds_out.get(p, False):
             exp[p] = "only at gimbal lock (beta = +-90 deg), where Euler-based representations are discontinuous (SPEC §4)"
         elif p == "P4" and on_so3 and needs_y_fold(sym.kappa) and holds_out["P1"] and holds_out["P2"]:

@@ -23,6 +23,7 @@ __all__ = [
     "random_so3",
     "euler_grid",
     "make_grid",
+    "parse_euler_space",
     "SPACES",
 ]
 
@@ -95,7 +96,8 @@ def _product(axes: Sequence[np.ndarray]) -> np.ndarray:
 def _deg_range(start: float, stop: float, step: float) -> np.ndarray:
     if step <= 0:
         raise InputError(f"grid step must be positive, got {step}")
-    n = int(math.floor((stop - start) / step + 1e-9))
+    # Values start, start + step, ... below stop (like range): ceil, with slack for float noise.
+    n = int(math.ceil((stop - start) / step - 1e-9))
     return np.radians(start + step * np.arange(max(n, 0)))
 
 
@@ -172,7 +174,8 @@ def euler_grid(
 
 def make_grid(space: str = "T", step: float | None = None, n: int = 5000, seed: int = 0) -> RotationGrid:
     """A grid by name: ``T``, ``T1``, ``T2`` (step = gamma step, default 5), ``so3``
-    (Euler grid, default step 10) or ``random`` (``n`` samples)."""
+    (Euler grid, default step 10), ``random`` (``n`` samples) or a custom product
+    ``euler:A0:A1:AS,B0:B1:BS,G0:G1:GS`` (degrees, stop exclusive)."""
     key = space.strip()
     low = key.lower()
     if key in ("T", "T1", "T2"):
@@ -181,4 +184,29 @@ def make_grid(space: str = "T", step: float | None = None, n: int = 5000, seed: 
         return so3_grid(step or 10.0)
     if low == "random":
         return random_so3(n, seed)
-    raise InputError(f"unknown rotation space {space!r}; choose one of {', '.join(SPACES)}")
+    if low.startswith("euler:"):
+        return parse_euler_space(key)
+    raise InputError(
+        f"unknown rotation space {space!r}; choose one of {', '.join(SPACES)} or "
+        "euler:A0:A1:AS,B0:B1:BS,G0:G1:GS (degrees, stop exclusive)"
+    )
+
+
+def parse_euler_space(text: str) -> RotationGrid:
+    """``"euler:0:90:5,0:1:1,0:360:5"`` -> :func:`euler_grid` with those (start, stop, step)
+    ranges in degrees for alpha, beta, gamma (stop exclusive)."""
+    body = text.split(":", 1)[1] if ":" in text else text
+    parts = body.split(",")
+    if len(parts) != 3:
+        raise InputError(f"custom space {text!r}: needs three ranges start:stop:step (alpha, beta, gamma)")
+    ranges = []
+    for label, part in zip(("alpha", "beta", "gamma"), parts):
+        nums = part.split(":")
+        try:
+            vals = tuple(float(v) for v in nums)
+        except ValueError:
+            raise InputError(f"custom space {text!r}: {label} range {part!r} is not start:stop:step numbers") from None
+        if len(vals) != 3:
+            raise InputError(f"custom space {text!r}: {label} range {part!r} needs start:stop:step")
+        ranges.append(vals)
+    return euler_grid(ranges[0], ranges[1], ranges[2], name=text)

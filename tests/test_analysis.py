@@ -1,0 +1,147 @@
+"""sarr-viz check: P1-P4 measured on grids, where SARR holds and where it does not."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from sarr_viz import analysis, sarr
+from sarr_viz.analysis import check, check_all
+from sarr_viz.cli import main
+from sarr_viz.symmetry import TLESS_CLASSES, visual_distance
+
+
+@pytest.mark.parametrize("name", list(TLESS_CLASSES))
+def test_tless_classes_hold_on_T_with_lipschitz_about_largest_kappa(name):
+    cls = TLESS_CLASSES[name]
+    r = check(cls, "T")
+    assert r.all_hold and r.ok, r.to_dict()
+    kmax = max([int(k) for k in cls.kappa if not math.isinf(k)])
+    # SPEC §4: in T the P4 constant is about the largest finite kappa
+    assert kmax * 0.95 <= r.lipschitz_max <= kmax * 1.05
+    N = len(r.grid)
+    for arr in (r.p1_deg, r.p2_bad, r.p3_deg, r.lipschitz, r.gimbal, r.jump):
+        assert arr.shape == (N,)  # aligned with grid.euler for the plots and the app
+    assert not r.gimbal.any()  # T has beta = 0
+
+
+def test_visually_identical_grid_poses_are_paired():
+    # T: (a, 0, g) and (a, 0, g + 180) look identical for class II (1296 / 2 pairs); for IV
+    # all 72 gammas of one alpha do (18 x C(72, 2) pairs).
+    assert check("II", "T").p2_grid_pairs == 648
+    assert check("III", "T").p2_grid_pairs == 324 * 6
+    assert check("IV", "T").p2_grid_pairs == 18 * 72 * 71 // 2
+
+
+def test_known_failure_cube_is_found_between_visually_identical_poses():
+    r = check("CUBE", "so3", step=30)
+    assert r.p2_violations > 0 and r.p2_bad.any()
+    assert not r.holds["P1"] and not r.holds["P2"]
+    assert r.expected["P1"] and r.expected["P2"]  # SPEC §3 says so: expected
+    assert r.ok and not r.all_hold
+    R = r.grid.matrices
+    S = sarr.forward(R, "CUBE")
+    for w in r.p2_worst:
+        if w["partner"] == "grid pose":
+            i, j = w["pose"], w["partner_pose"]
+            assert float(visual_distance(R[i], R[j], "CUBE")) < 1e-6  # really identical
+            assert np.abs(S[i] - S[j]).max() == pytest.approx(w["diff"], abs=1e-6)
+            assert r.p2_bad[i] and r.p2_bad[j]
+
+
+def test_a_representation_that_ignores_the_symmetry_fails_P2(monkeypatch):
+    real = sarr.forward
+    monkeypatch.setattr(sarr, "forward", lambda R, sym: real(R, (1, 1, 1)))
+    r = check("II", "T")
+    assert not r.holds["P2"] and r.expected["P2"] is None and not r.ok
+    assert r.p2_bad.all()  # every pose has a twin R @ Rz(pi) with another value
+    assert r.p2_violations >= 1296 + 648
+
+
+def test_a_discontinuous_representation_fails_P4(monkeypatch):
+    # The canonic gamma angle itself is unique but jumps at the boundary (gamma 180 -> 0).
+    real = sarr.forward
+
+    def with_raw_gamma(R, sym):
+        S = real(R, sym).copy()
+        S[..., 0, 2] = sarr.canonical_euler(sarr.matrix_to_euler(R), sym)[..., 2] / np.pi
+        S[..., 1, 2] = 0.0
+        return S
+
+    monkeypatch.setattr(sarr, "forward", with_raw_gamma)
+    r = check("II", "T")
+    assert r.holds["P1"] and r.holds["P2"]
+    assert not r.holds["P4"] and r.expected["P4"] is None and not r.ok
+    bad = r.grid.euler_deg[r.jump]
+    assert np.all(np.isclose(bad[:, 2] % 180, 0))  # exactly the poses on the boundary
+
+
+def test_so3_gimbal_lock_reported_separately():
+    r = check("I", "so3", step=30)
+    beta = r.grid.euler_deg[:, 1]
+    assert r.gimbal[np.isclose(np.abs(beta), 90)].all()
+    assert r.holds["P1"] and r.holds["P2"] and r.holds["P3"]
+    assert not r.holds["P4"] and r.holds_outside_gimbal["P4"]
+    assert "gimbal" in r.expected["P4"]
+    assert (r.jump & ~r.gimbal).sum() == 0 and r.jump.any()
+    assert r.lipschitz_gimbal_max > r.lipschitz_max
+
+
+def test_class_V_fold_is_discontinuous_on_so3_as_the_paper_warns():
+    r = check("V", "so3", step=30)
+    assert r.holds["P1"] and r.holds["P2"]
+    assert not r.holds_outside_gimbal["P4"]
+    assert "fold" in r.expected["P4"]
+    jumps = r.grid.euler_deg[r.jump & ~r.gimbal]
+    assert len(jumps) and np.all(np.isclose(jumps[:, 0] % 180, 0))  # alpha = 0 / 180
+
+
+def test_custom_kappa_failure_is_unexpected():
+    r = check("1,3,1", "T")
+    assert not r.holds["P2"] and r.expected["P2"] is None and not r.ok
+
+
+def test_random_space_and_to_dict_json():
+    r = check("II", "random", n=1500, seed=3)
+    assert len(r.grid) == 1500 and r.p2_grid_pairs == 0
+    d = r.to_dict(per_pose=True)
+    text = json.dumps(d)  # strictly JSON (no NaN)
+    assert "NaN" not in text
+    assert d["class"] == "tless:II" and d["kappa"] == [1, 1, 2] and d["space"] == "random"
+    assert len(d["per_pose"]["lipschitz"]) == 1500
+
+
+def test_check_all_covers_classes_and_spaces():
+    rs = check_all(classes=["II", "CUBE"], spaces=("T", "so3"), step=30)
+    assert [(r.sym.name, r.space) for r in rs] == [("tless:II", "T"), ("tless:II", "so3"), ("CUBE", "T"), ("CUBE", "so3")]
+    table = analysis.format_table(rs)
+    assert "tless:II" in table and "no*" in table
+
+
+def test_check_cli_exit_codes_and_json(tmp_path, capsys):
+    assert main(["check", "--class", "II", "--space", "T"]) == 0
+    assert "tless:II" in capsys.readouterr().out
+    assert main(["check", "--class", "1,3,1", "--space", "T"]) == 1  # fails: exit 1
+    assert "NO!" in capsys.readouterr().out
+    assert main(["check", "--class", "CUBE", "--space", "so3", "--step", "30"]) == 0  # expected failures only
+    assert main(["check", "--class", "CUBE", "--space", "so3", "--step", "30", "--strict"]) == 1
+    capsys.readouterr()
+    out = tmp_path / "holds.json"
+    assert main(["check", "--all", "--space", "T", "--json", "--out", str(out)]) == 0
+    recs = json.loads(capsys.readouterr().out)
+    assert recs == json.loads(out.read_text())
+    assert {r["space"] for r in recs} == {"T"} and len(recs) == 22
+    assert all({"class", "kappa", "space", "P1", "P2", "P3", "P4"} <= set(r) for r in recs)
+
+
+def test_check_cli_mesh_mode(capsys):
+    from sarr_viz.geometry import ASSETS_DIR
+
+    mesh = str(ASSETS_DIR / "tless_II.ply")
+    assert main(["check", "--class", "II", "--mesh", mesh]) == 0
+    assert main(["check", "--class", "III", "--mesh", mesh]) == 1
+    assert "claims turns the mesh does not have" in capsys.readouterr().out
+    assert main(["check", "--mesh", mesh]) == 0  # kappa detected from the mesh
