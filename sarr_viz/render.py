@@ -220,8 +220,14 @@ class _Backend:
 
     def ensure(self, width: int, height: int) -> None:
         if self.pid != os.getpid():
-            # A forked child cannot use the parent's GL context; start afresh (the parent's
-            # objects are abandoned, not deleted: deleting them would touch a dead context).
+            if self._renderer is not None:
+                # Mesa's render threads do not survive fork(): a child of a process that has
+                # rendered hangs in its first glReadPixels, even with a new context.
+                raise RenderError(
+                    "cannot render in a process forked after its parent started the offscreen renderer "
+                    "(EGL/Mesa hang there); use the 'spawn' start method (e.g. DataLoader(..., "
+                    "multiprocessing_context='spawn')) or render only in the children"
+                )
             self.__init__()  # type: ignore[misc]
         if self._renderer is None:
             self._start(width, height)

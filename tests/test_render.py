@@ -224,3 +224,26 @@ def test_missing_egl_says_what_to_install():
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert "RENDER-ERROR" in out.stdout, out.stdout + out.stderr
     assert "apt-get install libegl1 libgl1 libegl-mesa0" in out.stdout
+
+
+@pytest.mark.slow
+def test_forked_child_gets_a_clear_error_not_a_hang(rnd):
+    """Mesa cannot render in a child forked after the parent rendered: say so instead of hanging."""
+    import multiprocessing as mp
+
+    box = trimesh.creation.box((10.0, 10.0, 10.0))
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+
+    def child(queue):
+        try:
+            get_renderer(32, 32).render_depth(box, np.eye(3), [0, 0, 100])
+            queue.put("rendered")
+        except RenderError as exc:
+            queue.put(str(exc))
+
+    p = ctx.Process(target=child, args=(q,))
+    p.start()
+    msg = q.get(timeout=60)
+    p.join(30)
+    assert "spawn" in msg and "forked" in msg
