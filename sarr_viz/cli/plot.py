@@ -80,7 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--space", help="rotation space: T, T1, T2 or so3 (default the class's own: T for T-LESS, T1 for V, so3 otherwise)")
     p.add_argument("--step", type=float, help="grid step in degrees (gamma step for T, default 5; SO(3) step, default 10)")
-    p.add_argument("--beta", type=_betas, metavar="B1,B2,...", help="so3 only: the beta slices in degrees (default -60,-30,0,30,60)")
+    p.add_argument("--beta", type=_betas, metavar="B1,B2,...", help="so3 only: the beta slices in degrees, written --beta=-60,0,60 (default -60,-30,0,30,60)")
     p.add_argument("--mesh", metavar="FILE", help="draw this mesh (PLY/OBJ/STL/GLB/OFF) as the glyph instead of the class's asset")
     p.add_argument("--no-glyphs", action="store_true", help="dots only, no glyphs")
     p.add_argument("--cmap", default=DEFAULT_CMAP, help=f"colormap (default {DEFAULT_CMAP}; e.g. {', '.join(COLORMAPS)})")
@@ -118,7 +118,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_class_args(k)
     k.add_argument("--space", help="T, T1, T2 or so3 (default the class's own)")
     k.add_argument("--step", type=float, help="grid step in degrees")
-    k.add_argument("--beta", type=_betas, metavar="B1,B2,...", help="so3 only: beta slices (default -90,-45,0,45,90, snapped to the grid)")
+    k.add_argument("--beta", type=_betas, metavar="B1,B2,...", help="so3 only: beta slices, written --beta=-90,0,90 (default -90,-45,0,45,90, snapped to the grid)")
     _add_figure_args(k, "check")
     k.set_defaults(func=run_check)
 

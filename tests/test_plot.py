@@ -1,0 +1,409 @@
+"""``sarr-viz plot``: figures of the requested size and format, not blank, deterministic, and
+the bad-input contract (one line, exit 2, no file).  Set ``SARR_UPDATE_GOLDEN=1`` to rewrite
+the golden image after an intended change of the class II figure (then look at it)."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sarr_viz.cli import main
+from sarr_viz.colors import values_to_rgb
+from sarr_viz.io.bop import PoseTable, write_results
+from sarr_viz.plot import default_component, plot_grid, symmetry_boundaries
+from sarr_viz.plot.common import output_format, parse_size
+from sarr_viz.plot.curves import find_jumps, sweep
+from sarr_viz.sarr import euler_to_matrix
+
+from .conftest import REFERENCE
+
+GOLDEN = Path(__file__).resolve().parent / "golden" / "grid_II_small.png"
+
+
+def _png(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return np.asarray(im.convert("RGB"))
+
+
+def _run(capsys, *argv: str) -> tuple[int, str, str]:
+    rc = main(list(argv))
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
+
+
+def _colour_present(img: np.ndarray, rgb: np.ndarray, tol: int = 12, min_pixels: int = 20) -> bool:
+    d = np.abs(img.astype(int) - np.asarray(rgb, dtype=int)[None, None, :]).max(axis=-1)
+    return int((d <= tol).sum()) >= min_pixels
+
+
+# --------------------------------------------------------------------------------------
+# Fig. 2 semantics
+
+
+def test_default_component_follows_the_symmetry_axis_unless_constant():
+    from sarr_viz.grids import make_grid
+    from sarr_viz.sarr import forward
+
+    assert default_component("II") == "s_gamma"
+    assert default_component("III") == "s_gamma"
+    assert default_component("V") == "s_beta"
+    t1 = make_grid("T1")
+    # On T1 beta = 0, so s_beta is constant 0: the figure falls back to a component that varies.
+    assert default_component("V", forward(t1.matrices, "V")) == "s_gamma"
+    t = make_grid("T")
+    assert default_component("IV", forward(t.matrices, "IV")) == "s_alpha"  # s_gamma = 0 for a continuous z
+
+
+def test_symmetry_boundaries():
+    assert symmetry_boundaries("II") == {0: [], 1: [], 2: [180.0]}
+    assert symmetry_boundaries("III")[2] == [90.0, 180.0, 270.0]
+    assert symmetry_boundaries("IV") == {0: [], 1: [], 2: []}
+    b = symmetry_boundaries("itodd:II")  # 2,2,2
+    assert b[0] == [180.0] and b[1] == [0.0] and b[2] == [180.0]
+    assert symmetry_boundaries("V")[0] == [180.0]  # the class-V fold of alpha
+
+
+@pytest.mark.parametrize("size,dpi,expected", [("8x4", 100, (8.0, 4.0)), ("1200x600px", 150, (8.0, 4.0)), ("6,3", 72, (6.0, 3.0))])
+def test_parse_size(size, dpi, expected):
+    assert parse_size(size, dpi, (1, 1)) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("bad", ["8", "ax4", "0x4", "-3x2", "100000x2"])
+def test_parse_size_rejects(bad):
+    from sarr_viz.errors import InputError
+
+    with pytest.raises(InputError):
+        parse_size(bad, 100, (1, 1))
+
+
+def test_grid_png_has_requested_size_colours_and_colour_bar(tmp_path):
+    out = tmp_path / "fig.png"
+    plot_grid(out, sym="II", size="6x3", dpi=100)
+    img = _png(out)
+    assert img.shape == (300, 600, 3)
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 200
+    # The colour bar spans the whole fixed range: both ends of turbo are in the image.
+    lo, hi = values_to_rgb(np.array([-1.0, 1.0]))
+    assert _colour_present(img, lo) and _colour_present(img, hi)
+    # The symmetry boundary (orange) is drawn.
+    from sarr_viz.colors import BOUNDARY_COLOR
+
+    assert _colour_present(img, np.array(BOUNDARY_COLOR), tol=20)
+
+
+def test_grid_colours_are_the_sarr_values(tmp_path):
+    """Dots carry the shared colour mapping of the component: s_gamma of II at gamma=45 deg is +1."""
+    from sarr_viz.plot.grid import grid_view
+    from sarr_viz.grids import make_grid
+
+    view = grid_view(make_grid("T"), "II")
+    i45 = np.flatnonzero(np.isclose(view.y, 45.0))
+    i225 = np.flatnonzero(np.isclose(view.y, 225.0))
+    s = view.values[:, 0, 2]
+    assert np.allclose(s[i45], 1.0) and np.allclose(s[i225], 1.0)  # uniqueness: gamma and gamma+180
+    assert view.x.min() == pytest.approx(-85.0) and view.x.max() == pytest.approx(85.0)  # T2 left of T1
+
+
+@pytest.mark.parametrize("ext,magic", [("png", b"\x89PNG"), ("pdf", b"%PDF"), ("svg", b"<?xml")])
+def test_two_runs_give_identical_bytes(tmp_path, ext, magic):
+    a, b = tmp_path / f"a.{ext}", tmp_path / f"b.{ext}"
+    for p in (a, b):
+        plot_grid(p, sym="II", size="4x2", dpi=60, glyphs=(ext == "png"))
+    data = a.read_bytes()
+    assert data.startswith(magic)
+    assert data == b.read_bytes()
+    assert b"Matplotlib" not in data and b"matplotlib.org" not in data  # no software version
+    assert b"CreationDate" not in data and b"<dc:date>" not in data
+
+
+def test_golden_class_II_figure(tmp_path):
+    out = tmp_path / "small.png"
+    plot_grid(out, sym="II", dpi=32)  # the default layout, at low resolution
+    if os.environ.get("SARR_UPDATE_GOLDEN") == "1":
+        GOLDEN.parent.mkdir(exist_ok=True)
+        GOLDEN.write_bytes(out.read_bytes())
+    if not GOLDEN.is_file():
+        pytest.fail(f"golden image {GOLDEN} missing: run with SARR_UPDATE_GOLDEN=1 and inspect it")
+    new, ref = _png(out).astype(int), _png(GOLDEN).astype(int)
+    assert new.shape == ref.shape
+    diff = np.abs(new - ref).max(axis=-1)
+    # Tolerance for font rasterisation differences between freetype builds.
+    assert diff.mean() < 3.0, f"mean difference {diff.mean():.2f}"
+    assert (diff > 60).mean() < 0.02, f"{100 * (diff > 60).mean():.2f}% of pixels differ strongly"
+
+
+def test_so3_and_all_components(tmp_path, capsys):
+    rc, out, _ = _run(capsys, "plot", "--class", "itodd:II", "--step", "30", "--beta=-30,30", "--out", str(tmp_path / "s.png"), "--size", "6x4", "--dpi", "50")
+    assert rc == 0 and "wrote" in out
+    assert _png(tmp_path / "s.png").shape == (200, 300, 3)
+    rc, _, _ = _run(capsys, "plot", "--class", "II", "--component", "all", "--no-glyphs", "--out", str(tmp_path / "all.svg"))
+    assert rc == 0 and (tmp_path / "all.svg").read_bytes().lstrip().startswith(b"<?xml")
+    assert output_format(tmp_path / "all.svg") == "svg"
+
+
+def test_mesh_glyph_from_file(tmp_path, capsys):
+    import trimesh
+
+    mesh = trimesh.creation.box((30.0, 20.0, 10.0))
+    mesh.export(tmp_path / "box.ply")
+    rc, _, err = _run(capsys, "plot", "--class", "II", "--mesh", str(tmp_path / "box.ply"), "--size", "5x2.5", "--dpi", "50", "--out", str(tmp_path / "m.png"))
+    assert rc == 0, err
+    (tmp_path / "bad.ply").write_text("not a mesh")
+    rc, _, err = _run(capsys, "plot", "--class", "II", "--mesh", str(tmp_path / "bad.ply"), "--out", str(tmp_path / "m2.png"))
+    assert rc == 2 and "bad.ply" in err and not (tmp_path / "m2.png").exists()
+
+
+def test_glyph_simplification_keeps_a_dense_mesh_drawable(tmp_path):
+    import trimesh
+
+    from sarr_viz.plot.glyphs import MAX_GLYPH_FACES, glyph_polygons, load_glyph
+
+    sphere = trimesh.creation.icosphere(subdivisions=6, radius=40.0)  # 81920 faces
+    sphere.export(tmp_path / "dense.ply")
+    g = load_glyph(mesh=tmp_path / "dense.ply")
+    assert len(g.faces) <= MAX_GLYPH_FACES
+    assert np.sqrt((g.vertices**2).sum(axis=1)).max() == pytest.approx(1.0)
+    tri, shade, owner = glyph_polygons(g, euler_to_matrix(np.zeros((2, 3))))
+    assert len(tri) > 50 and np.all((shade >= 0) & (shade <= 1)) and set(owner.tolist()) == {0, 1}
+    # The projected outline of a sphere is a disc of radius ~1 whatever the pose.
+    assert np.abs(tri).max() == pytest.approx(1.0, abs=0.05)
+
+
+# --------------------------------------------------------------------------------------
+# Bad input: one line, exit 2, nothing written
+
+
+def _no_files(folder: Path) -> bool:
+    return not any(folder.iterdir())
+
+
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["plot", "--class", "XIV"], "unknown symmetry class 'XIV'"),
+        (["plot", "--class", "II", "--component", "s_delta"], "unknown component 's_delta'"),
+        (["plot", "--class", "II", "--cmap", "nosuchmap"], "unknown colormap"),
+        (["plot", "--class", "II", "--space", "Q"], "unknown rotation space"),
+        (["plot", "--kappa", "1,1,0"], "invalid kappa"),
+        (["plot", "curves", "--class", "XIV"], "unknown symmetry class"),
+    ],
+)
+def test_bad_values_fail_in_one_line(tmp_path, capsys, argv, needle):
+    out = tmp_path / "x.png"
+    rc, _, err = _run(capsys, *argv, "--out", str(out))
+    assert rc == 2
+    assert needle in err and len(err.strip().splitlines()) == 1
+    assert _no_files(tmp_path)
+
+
+def test_bad_output_paths(tmp_path, capsys):
+    for target, needle in ((tmp_path / "fig.jpg", "unsupported figure format"), (tmp_path / "nodir" / "fig.png", "does not exist"), (tmp_path / "fig", "unsupported figure format")):
+        rc, _, err = _run(capsys, "plot", "--class", "II", "--out", str(target))
+        assert rc == 2 and needle in err and len(err.strip().splitlines()) == 1
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        if os.access(ro, os.W_OK):  # running as root: permissions are not enforced
+            pytest.skip("cannot make a read-only folder as this user")
+        rc, _, err = _run(capsys, "plot", "--class", "II", "--out", str(ro / "fig.png"))
+        assert rc == 2 and "not writable" in err
+    finally:
+        ro.chmod(0o755)
+    assert not any(p.is_file() for p in tmp_path.rglob("*"))
+
+
+def test_failure_while_saving_leaves_no_partial_file(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    def boom(self, *a, **k):
+        Path(a[0]).write_bytes(b"partial")
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(Figure, "savefig", boom)
+    with pytest.raises(RuntimeError):
+        plot_grid(tmp_path / "fig.png", sym="II", size="3x2", dpi=40, glyphs=False)
+    assert _no_files(tmp_path)
+
+
+@pytest.mark.parametrize("kind", ["recall", "confusion", "overlay"])
+def test_empty_csv(tmp_path, capsys, kind):
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    header = tmp_path / "header.csv"
+    header.write_text("scene_id,im_id,obj_id,score,R,t,time\n")
+    for f in (empty, header):
+        argv = {"recall": ["--gt", str(f), "--pred", str(f)], "confusion": ["--pred", str(f)], "overlay": ["--gt", str(f), "--pred", str(f), "--primitive", "CUBOID"]}[kind]
+        rc, _, err = _run(capsys, "plot", kind, *argv, "--out", str(tmp_path / "o.png"))
+        assert rc == 2 and str(f) in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o.png").exists()
+
+
+# --------------------------------------------------------------------------------------
+# curves
+
+
+def test_find_jumps():
+    y = np.array([0.0, 0.1, 0.2, 0.9, 1.0, np.nan, 1.0])
+    assert find_jumps(y, 0.35).tolist() == [2]
+
+
+def test_sweep_about_the_symmetry_axis():
+    """Class II, turn about z: SARR continuous and 180-periodic; trig|C jumps at 180; plain trig is not unique."""
+    sw = sweep("II", axis=2, step_deg=0.5)
+    th = sw.theta_deg
+    S = sw.curves["sarr"]
+    assert all(len(find_jumps(S[:, j], 0.35)) == 0 for j in range(6))
+    i, j = np.searchsorted(th, [40.0, 220.0])
+    assert np.allclose(S[i], S[j])  # unique: identical-looking poses give one value
+    trig = sw.curves["trig"]
+    assert not np.allclose(trig[i], trig[j])  # the plain representation is not unique
+    jumps = find_jumps(sw.curves["trig_c"][:, 5], 0.35)  # cos(gamma|C): -1 -> +1
+    assert th[jumps].tolist() == [179.5]
+    assert th[find_jumps(sw.curves["euler_c"][:, 2], 45.0)].tolist() == [179.5]
+    assert not sw.gimbal.any()
+
+
+def test_curves_cli(tmp_path, capsys):
+    rc, _, err = _run(capsys, "plot", "curves", "--class", "III", "--base", "30,0,0", "--size", "9x7", "--dpi", "60", "--out", str(tmp_path / "c.png"))
+    assert rc == 0, err
+    img = _png(tmp_path / "c.png")
+    assert img.shape == (420, 540, 3) and len(np.unique(img.reshape(-1, 3), axis=0)) > 50
+
+
+# --------------------------------------------------------------------------------------
+# check
+
+
+def test_check_figure(tmp_path, capsys):
+    rc, _, err = _run(capsys, "plot", "check", "--class", "V", "--space", "so3", "--step", "30", "--size", "10x5", "--dpi", "50", "--out", str(tmp_path / "k.png"))
+    assert rc == 0, err
+    img = _png(tmp_path / "k.png")
+    assert img.shape == (250, 500, 3)
+    from sarr_viz.plot.check import _BAD, _OK
+
+    def hexrgb(h: str) -> np.ndarray:
+        return np.array([int(h[i : i + 2], 16) for i in (1, 3, 5)])
+
+    # Class V on SO(3): unique everywhere (green) but with jumps (red crosses) at the fold.
+    assert _colour_present(img, hexrgb(_OK)) and _colour_present(img, hexrgb(_BAD), tol=30, min_pixels=5)
+
+
+# --------------------------------------------------------------------------------------
+# recall and confusion on synthetic tables with known answers
+
+
+def _table(R: np.ndarray, keys: np.ndarray, extra: dict | None = None) -> PoseTable:
+    n = len(R)
+    return PoseTable(scene_id=keys[:, 0], im_id=keys[:, 1], obj_id=keys[:, 2], R=R, t=np.tile([0.0, 0.0, 500.0], (n, 1)), extra=extra or {})
+
+
+def _about_z(deg) -> np.ndarray:
+    deg = np.asarray(deg, dtype=float)
+    return euler_to_matrix(np.stack([np.zeros_like(deg), np.zeros_like(deg), np.radians(deg)], axis=1))
+
+
+@pytest.fixture
+def synthetic(tmp_path):
+    """Ten instances (one per image) and predictions off by known angles about z."""
+    errs = np.array([1.0, 3.0, 4.0, 7.0, 12.0, 20.0, 30.0, 50.0, 90.0, 179.0])
+    keys = np.stack([np.ones(10, int), np.arange(10), np.full(10, 5)], axis=1)
+    base = euler_to_matrix(np.radians(np.stack([np.full(10, 30.0), np.zeros(10), np.linspace(0, 90, 10)], axis=1)))
+    gt = tmp_path / "gt.csv"
+    pred = tmp_path / "pred.csv"
+    write_results(gt, _table(base, keys))
+    write_results(pred, _table(base @ _about_z(errs), keys))
+    return gt, pred, errs
+
+
+def test_recall_curves_match_the_known_errors(synthetic, tmp_path, capsys):
+    from sarr_viz.metrics import THRESHOLDS_DEG
+    from sarr_viz.plot.recall import recall_curves
+
+    gt, pred, errs = synthetic
+    curves = recall_curves(gt, [pred, gt], labels=["pred", "perfect"])
+    for task in ("siso", "vivo"):
+        assert np.allclose(np.sort(curves.errors[task][0]), errs, atol=1e-6)
+        expected_ar = 100.0 * np.mean([np.mean(errs < t) for t in THRESHOLDS_DEG])
+        assert curves.ar[task][0] == pytest.approx(expected_ar)
+        assert curves.ar[task][1] == pytest.approx(100.0)
+    rc, _, err = _run(capsys, "plot", "recall", "--gt", str(gt), "--pred", str(pred), "--pred", str(gt), "--task", "vivo", "--size", "6x4", "--dpi", "50", "--out", str(tmp_path / "r.pdf"))
+    assert rc == 0, err
+    assert (tmp_path / "r.pdf").read_bytes().startswith(b"%PDF")
+    rc, _, err = _run(capsys, "plot", "recall", "--gt", str(gt), "--pred", str(pred), "--label", "a", "--label", "b", "--out", str(tmp_path / "r2.png"))
+    assert rc == 2 and "2 --label for 1 --pred" in err
+
+
+def test_recall_on_the_published_predictions(tmp_path):
+    """The legend's AR_C is the paper's: Vidal et al. 22.6 (SiSo) / 19.5 (ViVo) on the canonic T-LESS ground truth."""
+    if not (REFERENCE / "tless_gt_bop19_canonic-test.csv").is_file():
+        pytest.skip(f"reference data not found at {REFERENCE}")
+    from sarr_viz.plot.recall import recall_curves
+
+    c = recall_curves(REFERENCE / "tless_gt_bop19_canonic-test.csv", [REFERENCE / "predictions" / "vidal-sensors18_tless-test.csv"])
+    assert round(c.ar["siso"][0], 1) == 22.6 and round(c.ar["vivo"][0], 1) == 19.5
+
+
+def test_confusion_counts_and_siso(tmp_path, capsys):
+    from sarr_viz.plot.confusion import confusion_from_csv
+
+    # Keys: image 0 has two rows (SiSo keeps the first), images 1-4 one each; one row has no class.
+    keys = np.array([[1, 0, 5], [1, 0, 5], [1, 1, 5], [1, 2, 5], [1, 3, 9], [1, 4, 9]])
+    gt_c = ["II", "II", "II", "I", "IV", "IV"]
+    pr_c = ["II", "I", "I", "I", "IV", ""]
+    f = tmp_path / "cls.csv"
+    write_results(f, _table(_about_z(np.zeros(6)), keys), extra_columns={"gt_sym_cls": gt_c, "pred_sym_cls": pr_c})
+    siso, vivo = confusion_from_csv(f)
+    assert vivo.labels == ["I", "II", "IV"]
+    assert vivo.counts.tolist() == [[1, 0, 0], [2, 1, 0], [0, 0, 1]] and vivo.skipped == 1
+    assert siso.counts.tolist() == [[1, 0, 0], [1, 1, 0], [0, 0, 1]]  # image 0: the first row (II -> II)
+    assert vivo.accuracy == pytest.approx(3 / 5)
+    assert vivo.mean_class_accuracy == pytest.approx((1 + 1 / 3 + 1) / 3)
+    rc, _, err = _run(capsys, "plot", "confusion", "--pred", str(f), "--dpi", "50", "--out", str(tmp_path / "cfm.png"))
+    assert rc == 0, err
+    rc, _, err = _run(capsys, "plot", "confusion", "--pred", str(f), "--gt-column", "nope", "--out", str(tmp_path / "cfm2.png"))
+    assert rc == 2 and "no column 'nope'" in err and not (tmp_path / "cfm2.png").exists()
+
+
+# --------------------------------------------------------------------------------------
+# overlay (offscreen rendering)
+
+
+@pytest.mark.render
+def test_overlay_renders_gt_green_and_prediction_blue(synthetic, tmp_path, capsys):
+    from sarr_viz.colors import GT_COLOR, PRED_COLOR
+    from sarr_viz.render import RenderError, get_renderer
+
+    try:
+        import trimesh
+
+        get_renderer(32, 32).render_depth(trimesh.creation.box((1.0, 1.0, 1.0)), np.eye(3), [0, 0, 10])
+    except RenderError as exc:  # pragma: no cover - machines without EGL
+        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    gt, pred, errs = synthetic
+    out = tmp_path / "ov.png"
+    rc, _, err = _run(capsys, "plot", "overlay", "--gt", str(gt), "--pred", str(pred), "--kappa", "1,1,2", "-n", "2", "--tile", "64", "--dpi", "60", "--out", str(out))
+    assert rc == 0, err
+    img = _png(out)
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 30
+    # Shaded renders change brightness, not hue: look for each object's hue.
+    from matplotlib.colors import rgb_to_hsv
+
+    hsv = rgb_to_hsv(img.reshape(-1, 3) / 255.0)
+
+    def hue_present(rgb) -> bool:
+        h = rgb_to_hsv(np.asarray(rgb, float)[None] / 255.0)[0, 0]
+        d = np.abs((hsv[:, 0] - h + 0.5) % 1.0 - 0.5)
+        return int(((d < 0.03) & (hsv[:, 1] > 0.3)).sum()) > 100
+
+    assert hue_present(GT_COLOR) and hue_present(PRED_COLOR)
+    from sarr_viz.plot.overlay import select_instances
+
+    inst, missing = select_instances(gt, pred, None, select="worst", count=3)
+    assert missing == 0 and [round(i.e_deg) for i in inst] == [179, 90, 50]
