@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import InputError
 from ..symmetry import SymLike, format_kappa
 from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
-from .grid import GridView, _boundary_lines, _class_title, _dot_size, _resolve_class, _style_axes, _y_every, grid_view, symmetry_boundaries
+from .grid import GridView, _boundary_lines, boundary_text, _class_title, _dot_size, _resolve_class, _style_axes, _y_every, grid_view, symmetry_boundaries
 
 __all__ = ["check_figure", "plot_check", "DEFAULT_CHECK_BETAS"]
 
@@ -185,7 +185,7 @@ def _draw(res: Any, views: list[GridView], so3: bool, size: Any, dpi: float) -> 
     ]
     if drawn:
         handles.append(Line2D([], [], color="#ff8c00", lw=1.6))
-        labels.append("symmetry boundary")
+        labels.append(f"symmetry boundary {boundary_text(cls, list(dict.fromkeys(drawn)))}")
     fig.legend(handles, labels, loc="outside lower center", ncols=3 if so3 else 2, frameon=False)
     return fig
 

@@ -222,13 +222,36 @@ def _axes_size_pt(ax: Any) -> tuple[float, float]:
     return pos.width * w * 72.0, pos.height * h * 72.0
 
 
+def _pitch_pt(ax: Any, view: GridView, xlim: tuple[float, float], ylim: tuple[float, float]) -> tuple[float, float]:
+    """Distance between neighbouring grid poses in points, across and up."""
+    w_pt, h_pt = _axes_size_pt(ax)
+    return w_pt * view.x_step / (xlim[1] - xlim[0]), h_pt * view.y_step / (ylim[1] - ylim[0])
+
+
 def _dot_size(ax: Any, view: GridView, xlim: tuple[float, float], ylim: tuple[float, float], fill: float = 0.8) -> float:
     """Scatter marker area (pt^2) so neighbouring dots almost touch along the tighter axis."""
-    w_pt, h_pt = _axes_size_pt(ax)
-    px = w_pt * view.x_step / (xlim[1] - xlim[0])
-    py = h_pt * view.y_step / (ylim[1] - ylim[0])
-    d = fill * min(px, py)
+    d = fill * min(_pitch_pt(ax, view, xlim, ylim))
     return float(max(d, 1.0) ** 2)
+
+
+def _scatter_poses(ax: Any, view: GridView, x: np.ndarray, y: np.ndarray, rgb: np.ndarray, xlim: tuple[float, float], ylim: tuple[float, float], fill: float) -> float:
+    """One marker per pose: round dots, or cells filling the grid where dots would be specks.
+
+    Returns:
+        The dot area in pt^2 (what glyph markers are sized from).
+    """
+    px, py = _pitch_pt(ax, view, xlim, ylim)
+    size = _dot_size(ax, view, xlim, ylim, fill)
+    if min(px, py) >= 3.0 or max(px, py) < 3.0 * min(px, py):
+        ax.scatter(x, y, s=size, c=rgb, marker="o", linewidths=0, zorder=2)
+        return size
+    # A dense, anisotropic grid (e.g. gamma every 3 deg): rectangles of the cell's shape.
+    w, h = 0.92 * px, 0.92 * py
+    from matplotlib.path import Path as MplPath
+
+    rect = MplPath([(-w / 2, -h / 2), (w / 2, -h / 2), (w / 2, h / 2), (-w / 2, h / 2), (-w / 2, -h / 2)], closed=True)
+    ax.scatter(x, y, s=max(w, h) ** 2, c=rgb, marker=rect, linewidths=0, zorder=2)
+    return size
 
 
 def _pick(values: np.ndarray, want: int, prefer: float, margin: float = 0.0) -> np.ndarray:
@@ -317,19 +340,20 @@ def _y_every(cls: SymmetryClass, span: float) -> float:
 
 
 def _boundary_lines(ax: Any, bounds: dict[int, list[float]], xlim: tuple[float, float], ylim: tuple[float, float], view: GridView) -> list[str]:
-    """Draw boundary lines inside the limits; return legend texts of what was drawn."""
+    """Draw boundary lines inside the limits; return the axes (``"alpha"``, ``"gamma"``) drawn.
+
+    Many boundaries (a high kappa) get thin lines so they do not hide the dots.
+    """
     drawn: list[str] = []
-    for g in bounds[2]:
-        for yy in (g, g - 360.0, g + 360.0):
-            if ylim[0] < yy < ylim[1]:
-                ax.axhline(yy, color=_BOUNDARY, lw=1.6, zorder=2.5)
-                drawn.append(f"$\\gamma$ = {g:g}°")
-    for a in bounds[0]:
-        for xx in (a, a - 360.0, a + 360.0):
-            if xlim[0] < xx < xlim[1]:
-                ax.axvline(xx, color=_BOUNDARY, lw=1.6, zorder=2.5)
-                drawn.append(f"$\\alpha$ = {a:g}°")
-    return list(dict.fromkeys(drawn))
+    ys = [yy for g in bounds[2] for yy in (g, g - 360.0, g + 360.0) if ylim[0] < yy < ylim[1]]
+    xs = [xx for a in bounds[0] for xx in (a, a - 360.0, a + 360.0) if xlim[0] < xx < xlim[1]]
+    for vals, line, name in ((ys, ax.axhline, "gamma"), (xs, ax.axvline, "alpha")):
+        lw = 1.6 if len(vals) <= 6 else 0.6
+        for v in vals:
+            line(v, color=_BOUNDARY, lw=lw, zorder=2.5)
+        if vals:
+            drawn.append(name)
+    return drawn
 
 
 def _draw_view(
@@ -357,8 +381,7 @@ def _draw_view(
     v = component_values(view.values, comp)
     rgb = values_to_rgb(v[inside], cmap) / 255.0
     _style_axes(ax, view, xlim, ylim, _y_every(cls, ylim[1] - ylim[0]))
-    size = _dot_size(ax, view, xlim, ylim, dot_fill)
-    ax.scatter(view.x[inside], y_disp[inside], s=size, c=rgb, marker="o", linewidths=0, zorder=2)
+    size = _scatter_poses(ax, view, view.x[inside], y_disp[inside], rgb, xlim, ylim, dot_fill)
     drawn = _boundary_lines(ax, symmetry_boundaries(cls), xlim, ylim, view)
     if np.ptp(v) <= _CONST_TOL:
         ax.text(
@@ -423,20 +446,21 @@ def _zoom_panel(ax: Any, view: GridView, cls: SymmetryClass, comp: str, cmap: st
     ys, xs = view.y_step, view.x_step
     g = b[2][0] if b[2] else 0.0
     ylim = (g - 6 * ys - ys / 2, g + 6 * ys + ys / 2)
-    where = [f"$\\gamma$ = {g:g}°" if b[2] else "$\\gamma$ = 0° = 360°"]
+    where = [f"$\\gamma$ = {g:.4g}°" if b[2] else "$\\gamma$ = 0° = 360°"]
     full_turn = view.xlim[1] - view.xlim[0] > 300
     if full_turn:
         a_in = [a for a in b[0] if view.xlim[0] < a < view.xlim[1]]
         a = a_in[0] if a_in else 90.0
         xlim = (a - 6 * xs - xs / 2, a + 6 * xs + xs / 2)
         if a_in:
-            where.append(f"$\\alpha$ = {a:g}°")
+            where.append(f"$\\alpha$ = {a:.4g}°")
     else:
         xlim = view.xlim
     cols = np.unique(np.round(view.x[(view.x >= xlim[0]) & (view.x <= xlim[1])], 6))
     gx = cols[np.linspace(1, len(cols) - 2, 3).round().astype(int)] if len(cols) >= 5 else cols
-    rows = np.array([g - 3 * ys, g + 3 * ys])
-    gy = np.where(rows < 0, rows + 360.0, rows)
+    rows = np.array([g - 3 * ys, g + 3 * ys]) % 360.0
+    avail = np.unique(view.y)
+    gy = avail[np.argmin(np.abs(avail[None, :] - rows[:, None]), axis=1)]  # boundaries off the grid (kappa 23)
     _draw_view(
         ax, view, comp, cmap, cls, glyph, xlim=xlim, ylim=ylim, glyph_xy=(gx, gy),
         dot_fill=0.75, glyph_max_dots=1.5, label_glyphs=True,
@@ -489,58 +513,116 @@ def grid_figure(
     get_cmap(cmap)
     if component is not None and component != "all" and component not in COMPONENTS:
         raise InputError(f"unknown component {component!r}; choose from {', '.join(COMPONENTS)} or all")
-    space = space or cls.space
-    grid = make_grid(space, step)
-    if not grid.blocks:
-        raise InputError(f"space {space!r} is not a structured grid; choose T, T1, T2 or so3")
-    so3 = grid.name.startswith("so3")
+    space = (space or cls.space).strip()
+    so3 = space.lower() in ("so3", "so(3)")
     glyph = load_glyph(cls, mesh) if glyphs else None
+    gstep = step or _fine_gamma_step(cls, 10.0 if so3 else 5.0)
     if so3:
+        astep = step or 10.0
+        if astep <= 0 or abs(360.0 / astep - round(360.0 / astep)) > 1e-9:
+            raise InputError(f"SO(3) grid step must divide 360 degrees, got {astep:g}")
         slices = list(betas) if betas else list(DEFAULT_BETAS)
-        views = [grid_view(grid, cls, b) for b in slices]
+        for b in slices:
+            if not (math.isfinite(b) and -180.0 <= b < 180.0):
+                raise InputError(f"beta slice {b:g} deg is outside [-180, 180)")
+        views = [grid_view(_beta_slice(b, astep, gstep), cls, b) for b in slices]
+        steps = f"every {astep:g}°" if gstep == astep else f"$\\alpha$ every {astep:g}°, $\\gamma$ every {gstep:g}°"
+        where = f"SO(3) (Euler grid {steps})"
+        grid_name = "SO(3)"
     else:
         if betas:
             raise InputError("--beta applies to the so3 space only")
+        grid = make_grid(space, gstep)
+        if not grid.blocks or grid.name not in ("T", "T1", "T2"):
+            raise InputError(f"unknown rotation space {space!r} for this figure; choose T, T1, T2 or so3")
         views = [grid_view(grid, cls)]
+        where = f"the rotation grid {grid.name} ({len(grid)} poses" + (f", $\\gamma$ every {gstep:g}°)" if gstep != 5.0 else ")")
+        grid_name = grid.name
+    note = _alias_note(cls, gstep)
     comp = component or default_component(cls, np.concatenate([v.values for v in views]))
     with plot_style():
         if comp == "all":
-            fig = _all_components(cls, views, cmap, glyph, size, dpi, grid)
+            fig = _all_components(cls, views, cmap, glyph, size, dpi, where, note)
         elif so3:
-            fig = _so3_figure(cls, views, comp, cmap, glyph, size, dpi, grid)
+            fig = _so3_figure(cls, views, comp, cmap, glyph, size, dpi, where, note)
         else:
-            fig = _t_figure(cls, views[0], comp, cmap, glyph, size, dpi, grid)
+            fig = _t_figure(cls, views[0], comp, cmap, glyph, size, dpi, where, grid_name, note)
     return fig
 
 
-def _t_figure(cls: SymmetryClass, view: GridView, comp: str, cmap: str, glyph: Glyph | None, size: Any, dpi: float, grid: RotationGrid) -> Any:
+def _fine_gamma_step(cls: SymmetryClass, default: float) -> float:
+    """The default gamma step, refined so a symmetry period spans at least four rows (no aliasing)."""
+    kz = cls.kappa[2]
+    if not math.isfinite(kz) or kz <= 1:
+        return default
+    quarter = 360.0 / kz / 4.0
+    for s in (10.0, 5.0, 3.0, 2.0, 1.0, 0.5):
+        if s <= default and s <= quarter + 1e-9:
+            return s
+    return 0.5
+
+
+def _alias_note(cls: SymmetryClass, gamma_step: float) -> str:
+    """A warning for the title when the grid cannot resolve the gamma period (Nyquist)."""
+    kz = cls.kappa[2]
+    if math.isfinite(kz) and kz > 1 and gamma_step > 360.0 / kz / 2.0:
+        return f"grid step {gamma_step:g}° is coarser than half the symmetry period {360.0 / kz:.4g}°: colours alias (use a smaller --step)"
+    return ""
+
+
+def _beta_slice(beta: float, step: float, gamma_step: float) -> RotationGrid:
+    """One beta slice of the SO(3) Euler grid: alpha every ``step``, gamma every ``gamma_step``."""
+    from ..grids import euler_grid
+
+    return euler_grid(alpha=(0.0, 360.0, step), beta=(beta, beta + step, step), gamma=(0.0, 360.0, gamma_step), name=f"so3 beta={beta:g}")
+
+
+def _t_figure(cls: SymmetryClass, view: GridView, comp: str, cmap: str, glyph: Glyph | None, size: Any, dpi: float, where: str, grid_name: str, note: str) -> Any:
     fig = new_figure(parse_size(size, dpi, (10.0, 4.6)), dpi)
     ax_a, ax_b = fig.subplots(1, 2, width_ratios=[1.35, 1.0])
     label = COMPONENT_LABELS[comp]
-    fig.suptitle(f"SARR component {label} of {_class_title(cls)} on the rotation grid {grid.name} ({len(grid)} poses)")
+    fig.suptitle(f"SARR component {label} of {_class_title(cls)} on {where}" + (f"\n{note}" if note else ""))
     _colorbar(fig, [ax_a, ax_b], cmap, f"{label}  (same colour = same value)")
     fig.get_layout_engine().execute(fig)  # fix the axes' size before sizing dots and glyphs
     gx = _pick(view.x, 6, 15.0)
     gy = _glyph_values(cls.kappa[2], view.y, 7, margin=20.0)
     drawn = _draw_view(ax_a, view, comp, cmap, cls, glyph, glyph_xy=(gx, gy))
-    ax_a.set_title(f"(a) {label} at every pose of {grid.name}")
+    ax_a.set_title(f"(a) {label} at every pose of {grid_name}")
     if view.xlim[0] < 0 < view.xlim[1]:
         for text, xx in (("$T_2$", view.xlim[0] + 0.25 * (0 - view.xlim[0])), ("$T_1$", 0.5 * view.xlim[1])):
             ax_a.text(xx, 1.005, text, transform=ax_a.get_xaxis_transform(), ha="center", va="bottom", fontsize=8, color="0.35")
         ax_a.axvline(0.0, color="0.55", lw=0.6, ls=":", zorder=1)
     where = _zoom_panel(ax_b, view, cls, comp, cmap, glyph)
     ax_b.set_title(f"(b) zoom {where}: colours change smoothly")
-    _legend(fig, ax_a, drawn, glyph is not None)
+    _legend(fig, cls, drawn, glyph is not None)
     return fig
 
 
-def _legend(fig: Any, ax: Any, drawn: list[str], glyphs: bool) -> None:
+def boundary_text(sym: SymLike, axes: Sequence[str] = ("alpha", "gamma")) -> str:
+    """Legend text for the boundaries on the given axes, e.g. ``γ = 90°, 180°, 270°`` or ``γ = k·15.65°``."""
+    b = symmetry_boundaries(sym)
+    parts = []
+    for name in axes:
+        axis = ("alpha", "beta", "gamma").index(name)
+        vals = b[axis]
+        if not vals:
+            continue
+        sym_tex = f"$\\{name}$"
+        if len(vals) <= 3:
+            parts.append(f"{sym_tex} = " + ", ".join(f"{v:.4g}°" for v in vals))
+        else:
+            parts.append(f"{sym_tex} = k·{vals[0]:.4g}°")
+    return "; ".join(parts)
+
+
+def _legend(fig: Any, cls: SymmetryClass, drawn: list[str], glyphs: bool) -> None:
     from matplotlib.lines import Line2D
 
     handles, labels = [], []
-    if drawn:
+    text = boundary_text(cls, list(dict.fromkeys(drawn)))
+    if text:
         handles.append(Line2D([], [], color=_BOUNDARY, lw=1.6))
-        labels.append("symmetry boundary " + ", ".join(drawn[:3]) + (" ..." if len(drawn) > 3 else ""))
+        labels.append(f"symmetry boundary {text}")
     if glyphs:
         handles.append(Line2D([], [], ls="", marker="o", mfc="0.7", mec="black", mew=0.6, ms=6))
         labels.append("object drawn in that pose (camera view)")
@@ -555,17 +637,14 @@ def _middle_view(views: list[GridView], cls: SymmetryClass) -> GridView:
     return min(off, key=lambda v: abs((v.beta or 0.0) - 30.0))
 
 
-def _so3_figure(cls: SymmetryClass, views: list[GridView], comp: str, cmap: str, glyph: Glyph | None, size: Any, dpi: float, grid: RotationGrid) -> Any:
+def _so3_figure(cls: SymmetryClass, views: list[GridView], comp: str, cmap: str, glyph: Glyph | None, size: Any, dpi: float, where: str, note: str) -> Any:
     n = len(views)
     ncols = min(3, n + 1)
     nrows = math.ceil((n + 1) / ncols)
     fig = new_figure(parse_size(size, dpi, (4.0 * ncols + 0.8, 3.6 * nrows + 0.6)), dpi)
     axes = np.atleast_1d(fig.subplots(nrows, ncols)).ravel()
     label = COMPONENT_LABELS[comp]
-    fig.suptitle(
-        f"SARR component {label} of {_class_title(cls)} on SO(3) (Euler grid every {grid.name.split('@')[-1]}°), "
-        "slices of constant $\\beta$"
-    )
+    fig.suptitle(f"SARR component {label} of {_class_title(cls)} on {where}, slices of constant $\\beta$" + (f"\n{note}" if note else ""))
     for ax in axes[n + 1 :]:
         ax.set_visible(False)
     _colorbar(fig, list(axes[: n + 1]), cmap, f"{label}  (same colour = same value)")
@@ -583,17 +662,18 @@ def _so3_figure(cls: SymmetryClass, views: list[GridView], comp: str, cmap: str,
     ax = axes[n]
     where = _zoom_panel(ax, zv, cls, comp, cmap, glyph)
     ax.set_title(f"({letters[n]}) {zv.title}, zoom {where}")
-    _legend(fig, axes[0], list(dict.fromkeys(drawn)), glyph is not None)
+    _legend(fig, cls, drawn, glyph is not None)
     return fig
 
 
-def _all_components(cls: SymmetryClass, views: list[GridView], cmap: str, glyph: Glyph | None, size: Any, dpi: float, grid: RotationGrid) -> Any:
+def _all_components(cls: SymmetryClass, views: list[GridView], cmap: str, glyph: Glyph | None, size: Any, dpi: float, where: str, note: str) -> Any:
     so3 = views[0].beta is not None
     view = _middle_view(views, cls) if so3 else views[0]
     fig = new_figure(parse_size(size, dpi, (12.0, 7.6)), dpi)
     axes = fig.subplots(2, 3, sharex=True, sharey=True)
-    where = f"SO(3) slice $\\beta$ = {view.beta:g}°" if so3 else f"{grid.name} ({len(grid)} poses)"
-    fig.suptitle(f"All six SARR components of {_class_title(cls)} on {where}")
+    if so3:
+        where = f"{where}, slice $\\beta$ = {view.beta:g}°"
+    fig.suptitle(f"All six SARR components of {_class_title(cls)} on {where}" + (f"\n{note}" if note else ""))
     _colorbar(fig, axes.ravel().tolist(), cmap, "component value")
     fig.get_layout_engine().execute(fig)
     gx = _pick(view.x, 4, 30.0, margin=10.0) if not so3 else _glyph_values(cls.kappa[0], view.x, 3, margin=30.0)
@@ -609,7 +689,7 @@ def _all_components(cls: SymmetryClass, views: list[GridView], cmap: str, glyph:
                 ax.set_xlabel("")
             if c > 0:
                 ax.set_ylabel("")
-    _legend(fig, axes[0, 0], list(dict.fromkeys(drawn)), glyph is not None)
+    _legend(fig, cls, drawn, glyph is not None)
     return fig
 
 
