@@ -44,11 +44,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     from ..train.compare import compare
+    from ..train.loop import TrainingInterrupted
 
     reps = [r.strip() for r in args.representations.split(",") if r.strip()] if args.representations else None
-    res = compare(args.out, preset=args.preset, seeds=args.seeds, representations=reps, scope=args.scope,
-                  device=args.device, train_overrides=dict(args.train), progress=not args.no_progress)
+    try:
+        res = compare(args.out, preset=args.preset, seeds=args.seeds, representations=reps, scope=args.scope,
+                      device=args.device, train_overrides=dict(args.train), progress=not args.no_progress)
+    except TrainingInterrupted as exc:
+        print(f"sarr-viz compare: {exc}", file=sys.stderr)
+        return exc.exit_code
     print(res.markdown, end="")
     print(f"wrote {res.out / 'compare.md'} and {res.out / 'compare.json'} ({res.config['seconds'] / 60:.1f} min)")
     return 0

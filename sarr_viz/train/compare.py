@@ -80,7 +80,9 @@ PRESETS: dict[str, ComparePreset] = {
     # Two CPU cores: ~2-3 minutes per representation, the 11-row table in about half an hour.
     "cpu": ComparePreset(
         n_train=800, n_val=60, n_test=200, render_size=96,
-        train=dict(input_size=64, epochs=16, batch_size=32, width=16, depth=1, stages=4, workers=0),
+        # One torch thread: on a shared 2-core machine OpenMP's spinning worker threads
+        # collapse under contention (measured 250 vs 107 samples/s with other jobs running).
+        train=dict(input_size=64, epochs=16, batch_size=32, width=16, depth=1, stages=4, workers=0, threads=1),
     ),
     # The paper's settings (appendix C.2) on a GPU: 384 input, 40 epochs, batch 4.
     "paper": ComparePreset(
@@ -88,6 +90,11 @@ PRESETS: dict[str, ComparePreset] = {
         train=dict(input_size=384, epochs=40, batch_size=4, width=64, depth=2, stages=4, workers=4),
     ),
 }
+
+
+# Config keys that do not change what a run computes (left out of the run signature).
+_NOT_SETTINGS = ("out", "progress", "device", "seed", "representation", "dataset", "threads", "workers", "cache_data",
+                 "tensorboard", "checkpoint_every")
 
 
 def run_slug(label: str) -> str:
@@ -219,7 +226,7 @@ def compare(
     """
     from ..representations import all_representations, get_representation
     from .config import load_config
-    from .loop import cache_in_memory, build_train_data, train
+    from .loop import TrainingInterrupted, build_train_data, cache_in_memory, train
     from .predict import predict
 
     if isinstance(preset, str):
@@ -250,7 +257,7 @@ def compare(
     config = {
         "preset": preset_name,
         **preset.to_dict(),
-        "train": {k: v for k, v in base.to_dict().items() if k not in ("out", "progress", "device", "seed", "representation", "dataset")},
+        "train": {k: v for k, v in base.to_dict().items() if k not in _NOT_SETTINGS},
         "seeds": list(range(seeds)),
         "representations": [r.label for r in reps],
         "dataset": str(root),
@@ -274,7 +281,12 @@ def compare(
                 raise InputError(f"{res_path}: made with other settings; use another --out (or delete {run_dir})")
             cfg = base.replace(representation=rep.label, seed=seed, out=str(run_dir))
             t0 = time.perf_counter()
-            train(cfg, data, resume=(run_dir / "last.pt").is_file())
+            try:
+                train(cfg, data, resume=(run_dir / "last.pt").is_file())
+            except TrainingInterrupted as exc:
+                raise TrainingInterrupted(
+                    f"stopped during {rep.label} seed {seed}; finished runs are kept and this one resumes from its "
+                    f"last.pt: run the same compare command again", exc.exit_code) from None
             t_train = time.perf_counter() - t0
             pred_csv = run_dir / "pred_test.csv"
             predict(run_dir / "best.pt", dataset=str(root), split="test", out=pred_csv,
