@@ -70,7 +70,8 @@ class CheckResult:
         p2_bad: per pose, ``p2_diff > P2_TOL``.
         p2_violations: number of (pose, g) and (pose, pose) pairs with differing SARR.
         p2_pairs_checked: how many such pairs were compared.
-        p2_grid_pairs: how many of them are pairs of grid poses (found geometrically).
+        p2_grid_pairs: how many of them pair a grid pose with the first grid pose that looks
+            identical to it (found geometrically; one pair per pose that has a twin).
         p2_worst: the worst pairs (dicts with poses in degrees and the difference).
         p3_deg: per pose, ``angle(C(C(R)), C(R))`` degrees; ``p3_max_deg`` its maximum.
         lipschitz: per pose local Lipschitz estimate w.r.t. ``d_G`` (nan where undefined).
@@ -264,41 +265,51 @@ def _gimbal_mask(grid: RotationGrid, R: np.ndarray, gimbal_deg: float) -> np.nda
     return mask
 
 
-def _visually_identical_pairs(R: np.ndarray, sym: SymmetryClass, max_pairs: int) -> np.ndarray:
-    """``(M, 2)`` index pairs ``i < j`` of grid poses with ``d_G = 0`` (found geometrically)."""
+def _visually_identical_pairs(R: np.ndarray, sym: SymmetryClass) -> np.ndarray:
+    """``(M, 2)`` pairs ``(rep, i)``: every grid pose ``i`` that looks identical (``d_G = 0``)
+    to an earlier one, paired with the first pose ``rep`` of its group of identical poses.
+
+    Found geometrically, not by canonicalizing: for a finite group the poses ``R @ g`` are
+    looked up among the grid's matrices (KD-tree); for a continuous axis the axis direction
+    in camera coordinates (up to sign where the group flips it) identifies a pose's orbit.
+    Star pairs keep the work linear in the grid size (an orbit of 72 poses gives 71 pairs).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
     N = len(R)
     G = symmetry_group(sym.kappa)
-    if G.is_so3:  # every pose looks the same: compare all with the first
-        j = np.arange(1, N)
-        return np.stack([np.zeros_like(j), j], axis=1)
-    if G.is_finite:
+    if G.is_so3:  # every pose looks the same
+        labels = np.zeros(N, dtype=np.int64)
+    elif G.is_finite:
         tree = cKDTree(R.reshape(N, 9))
-        out = []
+        ii, jj = [], []
         for g in G.elements:  # identity included: the SO(3) grid covers SO(3) twice
-            q = (R @ g).reshape(N, 9)
-            d, j = tree.query(q, k=8, distance_upper_bound=1e-7)
-            i = np.repeat(np.arange(N)[:, None], j.shape[1], axis=1)
+            d, j = tree.query((R @ g).reshape(N, 9), k=4, distance_upper_bound=1e-7)
             ok = np.isfinite(d) & (j < N)
-            i, j = i[ok], j[ok]
-            keep = i < j
-            out.append(np.stack([i[keep], j[keep]], axis=1))
-        pairs = np.unique(np.concatenate(out), axis=0) if out else np.zeros((0, 2), np.int64)
+            ii.append(np.repeat(np.arange(N)[:, None], j.shape[1], axis=1)[ok])
+            jj.append(j[ok])
+        a, b = np.concatenate(ii), np.concatenate(jj)
+        graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(N, N))
+        _, labels = connected_components(graph, directed=False)
     else:
         ax = G.continuous_axis
         key = R[:, :, ax].copy()  # the symmetry axis in camera coordinates
         if len(G.elements) > 1:  # flips: the axis only up to sign
-            flip = np.zeros(N, dtype=bool)
-            for c in range(3):
-                undecided = ~flip & (np.abs(key[:, c]) > 1e-9)
-                first = undecided & ~np.any(np.abs(key[:, :c]) > 1e-9, axis=1)
-                flip |= first & (key[:, c] < 0)
-            key[flip] *= -1
-        pairs = cKDTree(key).query_pairs(1e-7, output_type="ndarray")
-    if len(pairs) > max_pairs:  # bounded memory: keep an even subsample
-        pairs = pairs[np.linspace(0, len(pairs) - 1, max_pairs).astype(np.int64)]
-    return pairs.astype(np.int64)
+            lead = np.argmax(np.abs(key) > 1e-9, axis=1)
+            key *= np.where(key[np.arange(N), lead] < 0, -1.0, 1.0)[:, None]
+        _, labels = np.unique(np.round(key, 7) + 0.0, axis=0, return_inverse=True)
+        labels = labels.reshape(-1)
+    # Representative: the first pose of each group.
+    order = np.argsort(labels, kind="stable")
+    first = np.ones(N, dtype=bool)
+    first[1:] = labels[order][1:] != labels[order][:-1]
+    rep_of_label = np.empty(labels.max() + 1 if N else 0, dtype=np.int64)
+    rep_of_label[labels[order][first]] = order[first]
+    rep = rep_of_label[labels]
+    others = np.flatnonzero(rep != np.arange(N))
+    return np.stack([rep[others], others], axis=1).astype(np.int64)
 
 
 def _expected_failures(sym: SymmetryClass, space: str, holds: dict, holds_out: dict, jump_out: bool) -> dict:
@@ -339,7 +350,6 @@ def check(
     h_deg: float = 1.0,
     gimbal_deg: float | None = None,
     max_worst: int = 10,
-    max_pairs: int = 4_000_000,
     mesh_tol_mm: float | None = None,
 ) -> CheckResult:
     """Measure P1-P4 for a class on a rotation space.
@@ -358,7 +368,6 @@ def check(
         gimbal_deg: poses with ``|beta|`` this close to 90 deg count as gimbal (default:
             half the grid step, at least 1 deg; the locked poses' grid neighbours always do).
         max_worst: how many worst pairs/poses to list.
-        max_pairs: cap on visually identical grid pairs compared (even subsample above).
         mesh_tol_mm: tolerance for ``mesh`` mode (default: strict detection tolerance).
 
     Returns:
@@ -407,15 +416,15 @@ def check(
         checked = N * len(els)
 
         # P2 (b): pairs of grid poses that are visually identical to each other
-        pairs = _visually_identical_pairs(R, cls, max_pairs)
+        pairs = _visually_identical_pairs(R, cls)
         pair_worst: list[tuple[float, int, int]] = []
         if len(pairs):
             dpair = _sarr_diff(S[pairs[:, 0]], S[pairs[:, 1]])
             bad = dpair > P2_TOL
             violations += int(bad.sum())
             checked += len(pairs)
-            np.maximum.at(p2_diff, pairs[:, 0], dpair)
-            np.maximum.at(p2_diff, pairs[:, 1], dpair)
+            p2_diff[pairs[:, 1]] = np.maximum(p2_diff[pairs[:, 1]], dpair)  # each pose once
+            np.maximum.at(p2_diff, pairs[bad, 0], dpair[bad])
             if bad.any():
                 top = np.argsort(-dpair)[:max_worst]
                 pair_worst = [(float(dpair[k]), int(pairs[k, 0]), int(pairs[k, 1])) for k in top if bad[k]]

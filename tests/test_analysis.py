@@ -29,11 +29,14 @@ def test_tless_classes_hold_on_T_with_lipschitz_about_largest_kappa(name):
 
 
 def test_visually_identical_grid_poses_are_paired():
-    # T: (a, 0, g) and (a, 0, g + 180) look identical for class II (1296 / 2 pairs); for IV
-    # all 72 gammas of one alpha do (18 x C(72, 2) pairs).
+    # T: (a, 0, g) and (a, 0, g + 180) look identical for class II (1296 / 2 twins); for IV
+    # all 72 gammas of one alpha do (each paired with the first: 18 x 71 pairs).
     assert check("II", "T").p2_grid_pairs == 648
-    assert check("III", "T").p2_grid_pairs == 324 * 6
-    assert check("IV", "T").p2_grid_pairs == 18 * 72 * 71 // 2
+    assert check("III", "T").p2_grid_pairs == 324 * 3
+    assert check("IV", "T").p2_grid_pairs == 18 * 71
+    assert check("I", "T").p2_grid_pairs == 0
+    # The SO(3) Euler grid covers SO(3) twice: even class I has identical grid poses there.
+    assert check("I", "so3", step=30).p2_grid_pairs > 0
 
 
 def test_known_failure_cube_is_found_between_visually_identical_poses():

@@ -106,8 +106,10 @@ class _Surface:
         """Max over ``vertices[idx] @ R.T`` of the distance to the original mesh (mm).
 
         ``surface``: exact point-triangle distances where the nearest vertex is farther
-        than ``tol`` (or farther than 1e-9 for small meshes, to report exact figures);
-        elsewhere the nearest-vertex distance, an upper bound.
+        than ``tol`` (for meshes up to 20,000 vertices: farther than 1e-9, so the figures
+        are exact); elsewhere the nearest-vertex distance, an upper bound.  The 64 points
+        farthest from any vertex are refined first: if one of them is off the surface by
+        more than ``tol`` the turn fails at once and that distance is returned.
         """
         P = self.vertices[idx] @ R.T
         d, _ = self.vtree.query(P)
@@ -115,8 +117,16 @@ class _Surface:
             return float(d.max(initial=0.0))
         floor = 1e-9 if self.exact else tol
         need = np.flatnonzero(d > floor)
-        if len(need):
-            d[need] = self._to_surface(P[need])
+        if len(need) == 0:
+            return float(d.max(initial=0.0))
+        need = need[np.argsort(-d[need], kind="stable")]
+        head, rest = need[:64], need[64:]
+        d[head] = self._to_surface(P[head])
+        worst_head = float(d[head].max())
+        if worst_head > tol:
+            return worst_head
+        if len(rest):
+            d[rest] = self._to_surface(P[rest])
         return float(d.max(initial=0.0))
 
     def _to_surface(self, P: np.ndarray, k: int = 8) -> np.ndarray:
@@ -262,8 +272,10 @@ def _axis_kappa(
             break
     continuous = max(cont) <= tol
     if continuous and len(surf.screen) < len(surf.all):
+        # All vertices, three of the angles: a small detail fails any irregular turn (the
+        # subset above already ruled out discrete orders with all eight).
         cont = []
-        for deg in CONTINUOUS_TEST_DEG:
+        for deg in CONTINUOUS_TEST_DEG[:3]:
             d = surf.distance(_axis_rotation(axis, math.radians(deg)), surf.all, metric, tol)
             cont.append(d)
             if d > tol:
@@ -336,14 +348,17 @@ def _group_problem(surf: _Surface, kappa: tuple[float, float, float], metric: Me
             return None
         return (f"the per-axis symmetries {format_kappa(kappa)} generate a group dense in SO(3), which the mesh "
                 f"does not have: the tolerance ({tol:.3g} mm) is too loose for this mesh")
-    els = G.elements if G.is_finite else G.sample(8)
+    els = [g for g in (G.elements if G.is_finite else G.sample(8)) if float(np.abs(g - np.eye(3)).max()) > 1e-9]
     worst, bad = 0.0, None
-    for g in els:
-        if float(np.abs(g - np.eye(3)).max()) < 1e-9:
-            continue
-        d = surf.distance(g, surf.all, metric, tol)
-        if d > worst:
-            worst, bad = d, g
+    for idx in (surf.screen, surf.all):  # the subset first: a failing product fails fast
+        for g in els:
+            d = surf.distance(g, idx, metric, tol)
+            if d > worst:
+                worst, bad = d, g
+            if worst > tol:
+                break
+        if worst > tol or len(surf.screen) == len(surf.all):
+            break
     if worst > tol:
         from ..symmetry import rotation_angle
 
