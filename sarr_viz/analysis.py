@@ -116,6 +116,7 @@ class CheckResult:
     p4_worst: list[dict] = field(default_factory=list)
     mesh_report: dict | None = None
     mesh_p1_mm: np.ndarray | None = None
+    frame_change: bool = False
     seconds: float = 0.0
 
     @property
@@ -144,6 +145,7 @@ class CheckResult:
             "kappa": [("inf" if math.isinf(k) else int(k)) for k in self.sym.kappa],
             "space": self.space,
             "grid": self.grid.name,
+            "frame_change": self.frame_change,
             "poses": len(self.grid),
             "P1": {"max_deg": _f(self.p1_max_deg), "holds": self.holds["P1"]},
             "P2": {
@@ -312,20 +314,20 @@ def _visually_identical_pairs(R: np.ndarray, sym: SymmetryClass) -> np.ndarray:
     return np.stack([rep[others], others], axis=1).astype(np.int64)
 
 
-def _expected_failures(sym: SymmetryClass, space: str, holds: dict, holds_out: dict, jump_out: bool) -> dict:
+def _expected_failures(sym: SymmetryClass, space: str, holds: dict, holds_out: dict, frame_changed: bool = False) -> dict:
     """Why each failing property is expected to fail (SPEC §3, §4, paper §3.7), or None."""
     exp: dict[str, str | None] = {p: None for p in PROPERTIES}
     on_so3 = space.lower().startswith("so") or space.lower().startswith("random")
-    why = known_failure(sym.kappa)
+    why = None if frame_changed else known_failure(sym.kappa)  # the frame change is the fix
     for p in PROPERTIES:
         if holds[p]:
             continue
-        if why:
+        if holds_out.get(p, False):
+            exp[p] = "only at gimbal lock (beta = +-90 deg), where Euler-based representations are discontinuous (SPEC §4)"
+        elif why:
             # The per-axis fold cannot express G(kappa); in T it shows too, since the turns g
             # of P2 take T poses to identical-looking poses elsewhere in SO(3).
             exp[p] = f"SPEC §3 (known failure for this kappa): {why}"
-        elif holds_out.get(p, False):
-            exp[p] = "only at gimbal lock (beta = +-90 deg), where Euler-based representations are discontinuous (SPEC §4)"
         elif p == "P4" and on_so3 and needs_y_fold(sym.kappa) and holds_out["P1"] and holds_out["P2"]:
             exp[p] = (
                 "the class-V fold makes SARR discontinuous at the fold boundary alpha = 0/180 deg on SO(3) "
@@ -351,6 +353,7 @@ def check(
     gimbal_deg: float | None = None,
     max_worst: int = 10,
     mesh_tol_mm: float | None = None,
+    frame_change: bool = False,
 ) -> CheckResult:
     """Measure P1-P4 for a class on a rotation space.
 
@@ -369,6 +372,9 @@ def check(
             half the grid step, at least 1 deg; the locked poses' grid neighbours always do).
         max_worst: how many worst pairs/poses to list.
         mesh_tol_mm: tolerance for ``mesh`` mode (default: strict detection tolerance).
+        frame_change: for kappa with a known frame change (CUB_XZ, CUB_YZ, SPEC §3) measure
+            SARR in the frame that puts the 4-fold axis on z: ``SARR(R @ F.T)`` with the
+            changed kappa, and ``canonicalize(R, frame_change=True)``.
 
     Returns:
         :class:`CheckResult`.
@@ -383,15 +389,27 @@ def check(
     N = len(R)
     if gimbal_deg is None:
         gimbal_deg = max(1.0, 0.5 * (step or (10.0 if space.lower().startswith("so") else 5.0)))
-    gimbal = _gimbal_mask(g_, R, gimbal_deg)
 
     import warnings
 
+    fc = sarr.frame_change_for(cls) if frame_change else None
+    if fc is not None:
+        F_T, sym_f = fc.F.T, fc.after
+
+        def fwd(M: np.ndarray) -> np.ndarray:
+            return sarr.forward(M @ F_T, sym_f)
+    else:
+
+        def fwd(M: np.ndarray) -> np.ndarray:
+            return sarr.forward(M, cls)
+
+    # Gimbal lock of the Euler angles SARR is computed from (in the changed frame, if any).
+    gimbal = _gimbal_mask(g_, R if fc is None else R @ fc.F.T, gimbal_deg)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # known failures are measured, not warned
-        S = sarr.forward(R, cls)
-        C = sarr.canonicalize(R, cls)
-        CC = sarr.canonicalize(C, cls)
+        S = fwd(R)
+        C = sarr.canonicalize(R, cls, frame_change=fc is not None)
+        CC = sarr.canonicalize(C, cls, frame_change=fc is not None)
 
         # P1, P3
         p1 = np.degrees(visual_distance(R, C, cls))
@@ -404,7 +422,7 @@ def check(
         violations = 0
         per_g_worst: list[tuple[float, int, int]] = []  # (diff, pose, g index)
         for gi, g in enumerate(els):
-            d = _sarr_diff(sarr.forward(R @ g, cls), S)
+            d = _sarr_diff(fwd(R @ g), S)
             bad = d > P2_TOL
             violations += int(bad.sum())
             upd = d > p2_diff
@@ -435,7 +453,7 @@ def check(
         turns = _axis_turns(math.radians(h_deg))
         for dR in turns:
             Rp = R @ dR
-            num = np.linalg.norm((sarr.forward(Rp, cls) - S).reshape(N, 6), axis=1)
+            num = np.linalg.norm((fwd(Rp) - S).reshape(N, 6), axis=1)
             den = visual_distance(R, Rp, cls)
             L = _ratio(num, den)
             lip = np.fmax(lip, L)
@@ -448,7 +466,7 @@ def check(
             np.fmax.at(lip, nb[:, 1], L)
         jump = np.zeros(N, dtype=bool)
         for dR in _axis_turns(JUMP_H):
-            d = np.abs(sarr.forward(R @ dR, cls) - S).reshape(N, 6).max(axis=1)
+            d = np.abs(fwd(R @ dR) - S).reshape(N, 6).max(axis=1)
             jump |= d > JUMP_TOL
 
     # Summaries
@@ -459,7 +477,8 @@ def check(
     lip_gmax = float(lip_g.max()) if len(lip_g) else float("nan")
     q = {f"q{int(p)}": float(np.quantile(lip_out, p / 100)) if len(lip_out) else float("nan") for p in (50, 90, 99)}
     infinite_out = bool(np.any(np.isinf(lip[out])))
-    cos_b = np.hypot(R[:, 0, 0], R[:, 0, 1])
+    Re = R if fc is None else R @ fc.F.T
+    cos_b = np.hypot(Re[:, 0, 0], Re[:, 0, 1])
     cmin = float(cos_b[out].min()) if out.any() else 1.0
     limit = P4_SLACK * _largest_finite(cls.kappa) / max(cmin, 1e-3)
 
@@ -479,7 +498,7 @@ def check(
         "P3": bool(p3[out].max(initial=0.0) <= P3_TOL_DEG),
         "P4": p4_ok(out) and not infinite_out,
     }
-    expected = _expected_failures(cls, space_name, holds, holds_out, bool(jump[out].any()))
+    expected = _expected_failures(cls, space_name, holds, holds_out, fc is not None)
 
     eul = g_.euler_deg
 
@@ -542,6 +561,7 @@ def check(
         p4_worst=p4_worst,
         mesh_report=mesh_report,
         mesh_p1_mm=mesh_p1_mm,
+        frame_change=fc is not None,
         seconds=time.perf_counter() - t0,
     )
 
@@ -591,14 +611,14 @@ def format_table(results: Sequence[CheckResult]) -> str:
     for r in results:
         rows.append(
             [
-                r.sym.name,
+                r.sym.name + (" (frame change)" if r.frame_change else ""),
                 format_kappa(r.sym.kappa),
                 r.space,
                 str(len(r.grid)),
                 f"{r.p1_max_deg:.3g}",
                 str(r.p2_violations),
                 f"{r.p3_max_deg:.3g}",
-                "nan" if math.isnan(r.lipschitz_max) else f"{r.lipschitz_max:.3g}",
+                "const" if math.isnan(r.lipschitz_max) else f"{r.lipschitz_max:.3g}",
                 f"{r.lipschitz_limit:.3g}",
                 "-" if math.isnan(r.lipschitz_gimbal_max) else f"{r.lipschitz_gimbal_max:.3g}",
             ]
@@ -608,11 +628,12 @@ def format_table(results: Sequence[CheckResult]) -> str:
     widths = [max(len(h), *(len(row[i]) for row in rows)) if rows else len(h) for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)), "  ".join("-" * w for w in widths)]
     lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths)) for row in rows]
-    notes = []
+    by_reason: dict[str, list[str]] = {}
     for r in results:
         for p in PROPERTIES:
             if not r.holds[p] and r.expected.get(p):
-                notes.append(f"* {r.sym.name} {r.space} {p}: {r.expected[p]}")
+                by_reason.setdefault(r.expected[p], []).append(f"{r.sym.name} {r.space} {p}")  # type: ignore[index]
+    notes = [f"* {reason}: {', '.join(where)}" for reason, where in by_reason.items()]
     for r in results:
         if r.mesh_report is not None:
             m = r.mesh_report

@@ -148,3 +148,12 @@ def test_check_cli_mesh_mode(capsys):
     assert main(["check", "--class", "III", "--mesh", mesh]) == 1
     assert "claims turns the mesh does not have" in capsys.readouterr().out
     assert main(["check", "--mesh", mesh]) == 0  # kappa detected from the mesh
+
+
+def test_frame_change_fixes_P1_P2_for_cub_xz_and_moves_gimbal_lock():
+    plain = check("CUB_XZ", "so3", step=30)
+    fixed = check("CUB_XZ", "so3", step=30, frame_change=True)
+    assert not plain.holds["P2"] and fixed.holds["P1"] and fixed.holds["P2"] and fixed.holds["P3"]
+    # the changed frame's gimbal lock is where the 4-fold axis is at beta' = +-90 deg
+    assert fixed.holds_outside_gimbal["P4"] and not np.array_equal(fixed.gimbal, plain.gimbal)
+    assert fixed.ok and fixed.to_dict()["frame_change"] is True

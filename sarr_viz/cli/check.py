@@ -35,6 +35,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print JSON: one record per class and space")
     p.add_argument("--out", metavar="FILE.json", help="also write the JSON records to this file (atomic)")
     p.add_argument("--per-pose", action="store_true", help="include the per-pose arrays in the JSON")
+    p.add_argument(
+        "--frame-change",
+        action="store_true",
+        help="CUB_XZ / CUB_YZ: compute SARR in the frame that puts the 4-fold axis on z (SPEC §3's fix)",
+    )
     p.add_argument("--strict", action="store_true", help="exit 1 on any failure, expected or not")
     p.set_defaults(func=run)
 
@@ -48,7 +53,9 @@ def run(args: argparse.Namespace) -> int:
         if args.mesh:
             raise InputError("--mesh checks one kappa; give --class with it, not --all")
         spaces = tuple(args.space) if args.space else DEFAULT_SPACES
-        results = check_all(spaces=spaces, step=args.step or 10, n=args.n, seed=args.seed, progress=progress)
+        results = check_all(
+            spaces=spaces, step=args.step or 10, n=args.n, seed=args.seed, progress=progress, frame_change=args.frame_change
+        )
     else:
         sym = args.sym
         if sym is None:
@@ -61,7 +68,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"{args.mesh}: detected kappa {det.kappa_str}", file=sys.stderr)
         spaces = tuple(args.space) if args.space else ("T",)
         results = [
-            check(sym, s, step=args.step, n=args.n, seed=args.seed, mesh=args.mesh, mesh_tol_mm=args.mesh_tol_mm) for s in spaces
+            check(
+                sym, s, step=args.step, n=args.n, seed=args.seed, mesh=args.mesh, mesh_tol_mm=args.mesh_tol_mm,
+                frame_change=args.frame_change,
+            )
+            for s in spaces
         ]
     records = [r.to_dict(per_pose=args.per_pose) for r in results]
     if args.out:
