@@ -8,7 +8,6 @@ Python side holds (the client's session) and what the canvas shows (pixel colour
 from __future__ import annotations
 
 import io
-import shutil
 import socket
 import time
 from pathlib import Path
@@ -18,37 +17,16 @@ import pytest
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
-VIEW = {"width": 1280, "height": 800}
-PANEL_LEFT = 860  # the control panel covers x >= ~880 px at this width
+from sarr_viz.app.screenshot import CHROMIUM, PANEL_LEFT, VIEWPORT as VIEW
+from sarr_viz.app.screenshot import canvas_colours as _n_colours
+from sarr_viz.app.screenshot import canvas_image as _shot
+from sarr_viz.app.screenshot import launch_browser
 
 
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def _shot(page) -> np.ndarray:
-    import imageio.v3 as iio
-
-    img = iio.imread(io.BytesIO(page.screenshot()), extension=".png")[..., :3]
-    return img[:, :PANEL_LEFT]
-
-
-def _n_colours(img: np.ndarray) -> int:
-    q = (img // 8).reshape(-1, 3).astype(np.int32)
-    return int(len(np.unique(q[:, 0] * 1024 + q[:, 1] * 32 + q[:, 2])))
 
 
 def _wait(pred, timeout: float, what: str, interval: float = 0.1):
@@ -86,7 +64,7 @@ def browser():
         pytest.skip(f"{CHROMIUM} not installed (apt-get install chromium)")
     sync_api = pytest.importorskip("playwright.sync_api")
     with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        b = launch_browser(p)
         yield b
         b.close()
 
@@ -212,19 +190,3 @@ def test_bad_kappa_shows_error_and_server_keeps_running(page_and_session):
     _wait(lambda: session.settings.sym == "custom:1,1,6" and session.error is None, 10, "the custom class, error cleared")
     _wait(lambda: page.get_by_text("Error:").count() == 0, 10, "the error to leave the panel")
     assert session.sym.kappa == (1.0, 1.0, 6.0)
-
-
-def test_screenshot_copy_for_docs(page_and_session):
-    """Keep a screenshot of the default view for docs/img/explorer.png when asked to."""
-    import os
-
-    target = os.environ.get("SARR_VIZ_SCREENSHOT")
-    if not target:
-        pytest.skip("set SARR_VIZ_SCREENSHOT=docs/img/explorer.png to refresh the README image")
-    page, session, _ = page_and_session
-    session.set_class("tless:II")
-    session.select(int(session.view.glyph_index[len(session.view.glyph_index) // 2]))
-    time.sleep(2.0)
-    Path(target).parent.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=target)
-    shutil.copy(target, target)

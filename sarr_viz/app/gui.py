@@ -108,7 +108,7 @@ class ExplorerGui:
             self.load = gui.add_button("Load")
             self.rank = gui.add_number("Rank (1 = worst)", 1, min=1, max=1, step=1, disabled=True)
             self.instances = gui.add_dropdown("Instance", ["(none)"], initial_value="(none)", disabled=True)
-            self.all_points = gui.add_checkbox("All instances in Euler space", False)
+            self.all_points = gui.add_checkbox("All instances in Euler space", False, hint="they spread over SO(3): the so3 space shows the whole box")
             self.pred_note = gui.add_markdown("")
 
         self._wire()
@@ -280,6 +280,8 @@ class ExplorerGui:
         labels = ps.labels(0)
 
         def apply() -> None:
+            self.gt.value = str(ps.gt_path)
+            self.pred.value = str(ps.pred_path)
             self.instances.options = labels if labels else ["(none)"]
             self.instances.value = labels[0] if labels else "(none)"
             self.instances.disabled = not labels

@@ -150,12 +150,22 @@ def glyph_subset(layout: GridLayout, sparsity: Sequence[int]) -> np.ndarray:
     if not grid.blocks:  # unstructured (random) grid: every n-th point
         return np.arange(0, len(grid), int(np.prod(sp)), dtype=np.int64)
     out = []
+    flat = bool(layout.flat.any())
     for start, axes in grid.blocks:
         shape = tuple(len(a) for a in axes)
         idx = np.arange(int(np.prod(shape))).reshape(shape) + start
-        # Centre the subset in each axis so the glyphs do not all hug one edge.
-        sl = tuple(slice((n - 1) % s // 2 if n > 1 else 0, None, s) for n, s in zip(shape, sp))
-        out.append(idx[sl].ravel())
+        sl = []
+        for axis, (n, s) in enumerate(zip(shape, sp)):
+            if n <= 1:
+                first = 0
+            elif flat:
+                first = (n - 1) % s // 2  # centred: a sheet shows every glyph anyway
+            else:
+                # A solid grid hides inner glyphs: put glyph layers on the faces the default
+                # camera sees (low alpha, low beta, high gamma), so they poke out of them.
+                first = (n - 1) % s if axis == 2 else 0
+            sl.append(slice(first, None, s))
+        out.append(idx[tuple(sl)].ravel())
     return np.concatenate(out).astype(np.int64)
 
 
@@ -383,9 +393,14 @@ class GridView:
         just in front of it (towards -beta, where the camera is) so the points do not
         cut them in half."""
         assert self.layout is not None
-        pos = self.layout.positions[self.glyph_index].copy()
+        return self.lift(self.layout.positions[self.glyph_index])
+
+    def lift(self, positions: np.ndarray) -> np.ndarray:
+        """Scene points moved like the glyphs: in front of a flat sheet (a copy)."""
+        assert self.layout is not None
+        pos = np.array(positions, dtype=np.float32, copy=True)
         for axis in np.flatnonzero(self.layout.flat):
-            pos[:, axis] -= np.float32(1.1 * self.glyph_radius)
+            pos[..., axis] -= np.float32(1.1 * self.glyph_radius)
         return pos
 
     def set_glyph_poses(self, wxyz: np.ndarray) -> None:
@@ -437,14 +452,16 @@ class GridView:
             )
         )
         for q, (axis, value) in enumerate(planes):
-            top = V[4 * q + 2]
+            if not self.layout.lo[axis] + 1e-6 < value < self.layout.hi[axis] - 1e-6:
+                continue  # a plane on the grid's edge: the axis ticks already say where
+            top = V[4 * q + 1]  # the (high, low) corner: front right, clear of the tick labels
             self.boundaries.append(
                 self.scene.add_label(
                     f"{self.ROOT}/boundaries/label_{q}",
                     f"{AXIS_SYMBOLS[axis]} = {value:g}°",
                     position=tuple(float(x) for x in top),
                     font_screen_scale=0.8,
-                    anchor="bottom-center",
+                    anchor="bottom-left",
                     visible=vis,
                 )
             )
@@ -488,12 +505,13 @@ class GridView:
                         f"{t:g}°",
                         position=tuple(float(x) * s for x in p),
                         font_screen_scale=0.75,
-                        anchor="top-center",
+                        # Different anchors keep the three axes' labels apart at the corner.
+                        anchor=("top-center", "top-right", "center-right")[i],
                         visible=vis,
                     )
                 )
             p = origin.copy()
-            p[i] = hi[i] + 2 * pad
+            p[i] = hi[i] + 5 * pad
             self.axes.append(
                 self.scene.add_label(
                     f"{self.ROOT}/axes/{AXIS_NAMES[i]}_name",
@@ -525,7 +543,12 @@ class GridView:
                 if j == i:
                     continue
                 k = 3 - i - j
-                plane_k = lo[k] if not layout.flat[k] else float(layout.lo[k]) + 4 * pad
+                # The faces away from the default camera (which looks from low alpha,
+                # low beta, high gamma), so the lines never cross the data.
+                if layout.flat[k]:
+                    plane_k = float(layout.lo[k]) + 4 * pad
+                else:
+                    plane_k = lo[k] if k == 2 else hi[k]
                 for t in _ticks(layout.lo[j], layout.hi[j]):
                     a = np.zeros(3)
                     a[j], a[k], a[i] = t, plane_k, lo[i]
@@ -559,13 +582,17 @@ class GridView:
         assert self.layout is not None
         self.clear_selection()
         lay = self.layout
-        marker = max(lay.point_size * 2.0, 0.04)
+        position = self.lift(position)
+        if canonic_position is not None:
+            canonic_position = self.lift(canonic_position)
+        # A translucent ball around the glyph (or point): visible through and around it.
+        marker = max(self.glyph_radius * 1.25, lay.point_size * 2.0, 0.04)
         self.selection.append(
             self.scene.add_icosphere(
                 f"{self.ROOT}/selection/marker",
                 radius=marker,
                 color=SELECT_COLOR,
-                opacity=0.8,
+                opacity=0.45,
                 position=tuple(float(x) for x in position),
                 cast_shadow=False,
                 receive_shadow=False,
@@ -577,7 +604,7 @@ class GridView:
                     f"{self.ROOT}/selection/canonic_marker",
                     radius=marker,
                     color=CANONIC_COLOR,
-                    opacity=0.8,
+                    opacity=0.45,
                     position=tuple(float(x) for x in canonic_position),
                     cast_shadow=False,
                     receive_shadow=False,
@@ -690,7 +717,8 @@ class GridView:
         if len(gt_pos) == 0:
             return
         assert self.layout is not None
-        ps = self.layout.point_size * 1.6
+        # Instances spread over all of SO(3), in front of a T sheet too: small fixed dots.
+        ps = 0.025
         self._pred_cloud = [
             self.scene.add_point_cloud(
                 f"{self.ROOT}/prediction/all_gt", np.asarray(gt_pos, np.float32), GT_COLOR,
@@ -705,7 +733,7 @@ class GridView:
             seg = np.stack([gt_pos[ok], pred_pos[ok]], axis=1).astype(np.float32)
             self._pred_cloud.append(
                 self.scene.add_line_segments(
-                    f"{self.ROOT}/prediction/all_lines", seg, (120, 120, 140),
+                    f"{self.ROOT}/prediction/all_lines", seg, (175, 175, 190),
                     thickness=1.0, thickness_units="screen",
                 )
             )

@@ -228,6 +228,9 @@ class Session:
 
             self.gui = ExplorerGui(self, gui)
         with self.lock:
+            # Shadow maps cost extra render passes (slow under software WebGL) and add
+            # nothing to a chart of poses.
+            scene.configure_default_lights(enabled=True, cast_shadow=False)
             if not model.environment_map:
                 # Without image-based light, a hemisphere light keeps the shaded sides of
                 # the glyphs readable (the default lights alone leave them black).
@@ -349,7 +352,9 @@ class Session:
             direction = np.array([0.18, -1.0, 0.22])
         else:
             d = 1.7 * float(np.linalg.norm(half)) / math.tan(fov / 2)
-            direction = np.array([0.85, -1.1, 0.7])
+            # From low alpha, low beta, high gamma: the three axis lines (drawn from the
+            # low corner) lie on the silhouette, in front of the data.
+            direction = np.array([-0.8, -1.1, 0.75])
         direction = direction / np.linalg.norm(direction)
         # Shift the target right so the grid sits left of centre, clear of the panel.
         right = np.cross(direction * -1.0, np.array([0.0, 0.0, 1.0]))
@@ -651,6 +656,8 @@ class Session:
     def show_all_instances(self, on: bool) -> None:
         with self.lock:
             ps = self.predictions
+            if self.gui is not None:
+                self.gui._set_quiet(lambda: setattr(self.gui.all_points, "value", bool(on)))
             if not on or ps is None:
                 self.view.clear_prediction_cloud()
                 return

@@ -1,0 +1,130 @@
+"""Screenshots of the explorer in headless Chromium (for the README and the browser tests).
+
+    python -m sarr_viz.app.screenshot docs/img/explorer.png
+
+Starts the explorer on a free port (environment map off: software WebGL), opens it in the
+system Chromium through Playwright, waits until the grid is drawn, selects one glyph so the
+inspect markers show, and writes the PNG atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["CHROMIUM", "CHROMIUM_ARGS", "launch_browser", "canvas_colours", "take_screenshot"]
+
+CHROMIUM = os.environ.get("SARR_VIZ_CHROMIUM", "/usr/bin/chromium")
+# Software WebGL (SwiftShader) in a sandbox-less container, no background traffic.
+CHROMIUM_ARGS = (
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+)
+VIEWPORT = {"width": 1280, "height": 800}
+PANEL_LEFT = 860  # the control panel covers x >= ~880 px at 1280 px width
+
+
+def launch_browser(playwright: Any) -> Any:
+    """Chromium through Playwright, pointing at the system binary (it cannot download its own)."""
+    if not Path(CHROMIUM).exists():
+        raise InputError(f"{CHROMIUM} not found: install Debian's chromium package or set SARR_VIZ_CHROMIUM")
+    return playwright.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS))
+
+
+def canvas_image(page: Any) -> np.ndarray:
+    """The part of the page left of the control panel, ``(H, W, 3)`` uint8."""
+    import imageio.v3 as iio
+
+    return iio.imread(io.BytesIO(page.screenshot()), extension=".png")[:, :PANEL_LEFT, :3]
+
+
+def canvas_colours(img: np.ndarray) -> int:
+    """Distinct colours (5 bits per channel) in an image: a drawn grid has hundreds."""
+    q = (np.asarray(img) // 8).reshape(-1, 3).astype(np.int32)
+    return int(len(np.unique(q[:, 0] * 1024 + q[:, 1] * 32 + q[:, 2])))
+
+
+def wait_until_drawn(page: Any, timeout: float = 60.0, min_colours: int = 60) -> float:
+    """Block until the canvas shows the coloured grid; returns the seconds waited."""
+    t0 = time.monotonic()
+    while canvas_colours(canvas_image(page)) <= min_colours:
+        if time.monotonic() - t0 > timeout:
+            raise TimeoutError(f"the grid was not drawn within {timeout:.0f} s")
+        time.sleep(0.2)
+    return time.monotonic() - t0
+
+
+def dismiss_notifications(page: Any) -> None:
+    """Close viser's toasts (e.g. "Software WebGL rendering detected")."""
+    for button in page.locator(".mantine-Notification-root button").all():
+        try:
+            button.click(timeout=1000)
+        except Exception:
+            pass
+
+
+def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool = True) -> Path:
+    """Render the default explorer view to ``path`` (PNG, written atomically)."""
+    from playwright.sync_api import sync_playwright
+
+    from ..io.atomic import atomic_path
+    from .server import ExplorerServer, initial_settings
+
+    out = Path(path)
+    server = ExplorerServer(port=0, environment_map=False, settings=initial_settings(sym))
+    try:
+        with sync_playwright() as p:
+            browser = launch_browser(p)
+            try:
+                page = browser.new_page(viewport=VIEWPORT)
+                page.goto(server.url)
+                (session,) = server.wait_for_session(60)
+                wait_until_drawn(page)
+                if select and len(session.view.glyph_index):
+                    lay = session.layout
+                    # A glyph in the lower half, with its canonic twin folded into view.
+                    idx = session.view.glyph_index
+                    pick = idx[np.argmin(np.abs(lay.angles_deg[idx, 2] - 250.0) + np.abs(lay.angles_deg[idx, 0] - 25.0))]
+                    session.select(int(pick))
+                dismiss_notifications(page)
+                time.sleep(2.0)
+                with atomic_path(out) as tmp:
+                    page.screenshot(path=str(tmp))
+            finally:
+                browser.close()
+    finally:
+        server.stop()
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sarr_viz.app.screenshot", description=__doc__.splitlines()[0])
+    ap.add_argument("out", help="PNG to write, e.g. docs/img/explorer.png")
+    ap.add_argument("--class", dest="sym", default="tless:II")
+    args = ap.parse_args(argv)
+    try:
+        print(take_screenshot(args.out, args.sym))
+    except InputError as exc:
+        print(f"screenshot: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
+
