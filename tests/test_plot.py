@@ -219,16 +219,19 @@ def test_bad_output_paths(tmp_path, capsys):
     assert not any(p.is_file() for p in tmp_path.rglob("*"))
 
 
-def test_failure_while_saving_leaves_no_partial_file(tmp_path, monkeypatch):
+@pytest.mark.parametrize("ext", ["png", "svg"])
+def test_failure_while_saving_leaves_no_partial_file(tmp_path, monkeypatch, ext):
     from matplotlib.figure import Figure
+    from PIL import Image
 
-    def boom(self, *a, **k):
-        Path(a[0]).write_bytes(b"partial")
+    def boom(self, target, *a, **k):
+        Path(target).write_bytes(b"partial")
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(Figure, "savefig", boom)
+    monkeypatch.setattr(Image.Image, "save", boom)  # the PNG writer
+    monkeypatch.setattr(Figure, "savefig", boom)  # the PDF/SVG writer
     with pytest.raises(RuntimeError):
-        plot_grid(tmp_path / "fig.png", sym="II", size="3x2", dpi=40, glyphs=False)
+        plot_grid(tmp_path / f"fig.{ext}", sym="II", size="3x2", dpi=40, glyphs=False)
     assert _no_files(tmp_path)
 
 

@@ -41,9 +41,8 @@ __all__ = [
 # Output formats by file extension (matplotlib's format names).
 FORMATS = {"png": "png", "pdf": "pdf", "svg": "svg"}
 DEFAULT_DPI = 150
-# Metadata keys set to None are left out of the file: no date, no software version.
+# Metadata keys set to None are left out of the file: no date, no software version (PDF, SVG).
 _METADATA = {
-    "png": {"Software": None},
     "pdf": {"Creator": None, "Producer": None, "CreationDate": None, "ModDate": None},
     "svg": {"Creator": None, "Date": None, "Format": None, "Type": None},
 }
@@ -165,11 +164,12 @@ def new_figure(size: tuple[float, float], dpi: float = DEFAULT_DPI) -> Any:
     return fig
 
 
-def save_figure(fig: Any, path: str | os.PathLike, dpi: float | None = None) -> Path:
+def save_figure(fig: Any, path: str | os.PathLike) -> Path:
     """Write a figure atomically and deterministically; the format follows the extension.
 
-    The file has exactly the figure's size (no tight bounding box), so ``--size`` and
-    ``--dpi`` give a predictable pixel size.
+    The file has exactly the figure's size at the figure's dpi (no tight bounding box), so
+    ``--size`` and ``--dpi`` give a predictable pixel size.  PNG files are 8-bit RGB (the
+    figure is opaque, an alpha channel would only add bytes) with no text chunks.
 
     Returns:
         The path written.
@@ -177,8 +177,23 @@ def save_figure(fig: Any, path: str | os.PathLike, dpi: float | None = None) -> 
     p = check_output(path)
     fmt = output_format(p)
     with plot_style(), atomic_path(p) as tmp:
-        fig.savefig(tmp, format=fmt, dpi=dpi or fig.dpi, metadata=_METADATA[fmt])
+        if fmt == "png":
+            from PIL import Image
+
+            fig.canvas.draw()
+            rgba = np.asarray(fig.canvas.buffer_rgba())
+            Image.fromarray(np.ascontiguousarray(rgba[..., :3])).save(tmp, format="PNG", dpi=(fig.dpi, fig.dpi))
+        else:
+            fig.savefig(tmp, format=fmt, dpi=fig.dpi, metadata=_METADATA[fmt])
+        # The temporary file is private (mkstemp, 0600); a figure gets the usual umask mode.
+        os.chmod(tmp, 0o666 & ~_umask())
     return p
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def default_output(kind: str, *parts: str) -> str:

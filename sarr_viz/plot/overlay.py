@@ -194,7 +194,7 @@ def overlay_figure(
     rows = math.ceil(len(instances) / blocks_per_row)
     tile_in = 1.45
     with plot_style():
-        fig = new_figure(parse_size(size, dpi, (blocks_per_row * n_tiles * tile_in + 0.4, rows * (tile_in + 0.55) + 0.8)), dpi)
+        fig = new_figure(parse_size(size, dpi, (blocks_per_row * n_tiles * tile_in + 0.4, rows * (tile_in + 0.3) + 0.75)), dpi)
         subs = np.atleast_1d(fig.subfigures(rows, blocks_per_row, wspace=0.04, hspace=0.02)).reshape(rows, blocks_per_row)
         for k, sf in enumerate(subs.ravel()):
             if k >= len(instances):
