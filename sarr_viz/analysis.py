@@ -476,28 +476,22 @@ def check(
     lip_g = lip[gimbal & np.isfinite(lip)]
     lip_gmax = float(lip_g.max()) if len(lip_g) else float("nan")
     q = {f"q{int(p)}": float(np.quantile(lip_out, p / 100)) if len(lip_out) else float("nan") for p in (50, 90, 99)}
-    infinite_out = bool(np.any(np.isinf(lip[out])))
     Re = R if fc is None else R @ fc.F.T
     cos_b = np.hypot(Re[:, 0, 0], Re[:, 0, 1])
     cmin = float(cos_b[out].min()) if out.any() else 1.0
     limit = P4_SLACK * _largest_finite(cls.kappa) / max(cmin, 1e-3)
 
-    def p4_ok(mask: np.ndarray) -> bool:
+    def holds_on(mask: np.ndarray) -> dict[str, bool]:
         lm = lip[mask & np.isfinite(lip)]
-        return not bool(jump[mask].any()) and not bool(np.any(np.isinf(lip[mask]))) and (len(lm) == 0 or float(lm.max()) <= limit)
+        return {
+            "P1": bool(p1[mask].max(initial=0.0) <= P1_TOL_DEG),
+            "P2": bool(not p2_bad[mask].any()),
+            "P3": bool(p3[mask].max(initial=0.0) <= P3_TOL_DEG),
+            "P4": not bool(jump[mask].any()) and not bool(np.isinf(lip[mask]).any()) and (len(lm) == 0 or float(lm.max()) <= limit),
+        }
 
-    holds = {
-        "P1": bool(p1.max(initial=0.0) <= P1_TOL_DEG),
-        "P2": bool(not p2_bad.any()),
-        "P3": bool(p3.max(initial=0.0) <= P3_TOL_DEG),
-        "P4": p4_ok(np.ones(N, dtype=bool)) and not np.any(np.isinf(lip)),
-    }
-    holds_out = {
-        "P1": bool(p1[out].max(initial=0.0) <= P1_TOL_DEG),
-        "P2": bool(not p2_bad[out].any()),
-        "P3": bool(p3[out].max(initial=0.0) <= P3_TOL_DEG),
-        "P4": p4_ok(out) and not infinite_out,
-    }
+    holds = holds_on(np.ones(N, dtype=bool))
+    holds_out = holds_on(out)
     expected = _expected_failures(cls, space_name, holds, holds_out, fc is not None)
 
     eul = g_.euler_deg

@@ -33,6 +33,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..symmetry import ALL_CLASSES, SymLike, format_kappa, resolve, symmetry_group
+from ..symmetry import _axis_rot as _axis_rotation  # Rx/Ry/Rz(angle), one definition
 from .mesh import load_mesh, mesh_diameter, surface_centroid
 
 __all__ = [
@@ -70,17 +71,6 @@ def classes_for_kappa(kappa: Sequence[float]) -> list[str]:
     """Shipped class names with exactly this kappa (T-LESS, then ITODD, then primitives)."""
     key = tuple(float(k) for k in kappa)
     return [c.name for c in ALL_CLASSES.values() if tuple(c.kappa) == key]
-
-
-def _axis_rotation(axis: int, angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    m = np.eye(3)
-    m[i, i] = c
-    m[j, j] = c
-    m[i, j] = -s
-    m[j, i] = s
-    return m
 
 
 class _Surface:

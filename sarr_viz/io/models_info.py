@@ -26,6 +26,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
+from ..symmetry import _axis_rot as _turn  # Rx/Ry/Rz(angle), one definition
 from ..symmetry import format_kappa, symmetry_group
 from .bop_dataset import models_info_entry, read_models_info, write_models_info
 
@@ -309,17 +310,6 @@ def kappa_from_entry(obj_id: int, entry: Mapping[str, Any]) -> KappaFromBop:
     res.kappa = (kappa[0], kappa[1], kappa[2])
     res.classes = classes_for_kappa(res.kappa)
     return res
-
-
-def _turn(axis: int, angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    m = np.eye(3)
-    m[i, i] = c
-    m[j, j] = c
-    m[i, j] = -s
-    m[j, i] = s
-    return m
 
 
 def kappa_from_models_info(path: str | os.PathLike, obj_ids: Sequence[int] | None = None) -> list[KappaFromBop]:
