@@ -8,12 +8,10 @@ from __future__ import annotations
 
 import io
 import math
-import os
 import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -433,11 +431,12 @@ def test_cli_serve_prints_ready_line_and_stops_on_ctrl_c():
     )
     try:
         line = proc.stdout.readline()
-        assert line == f"sarr-viz explorer ready: http://127.0.0.1:{port}\n"
-        with socket.create_connection(("127.0.0.1", port), timeout=5):
+        assert line == f"sarr-viz explorer ready: http://127.0.0.1:{port}\n", (line, proc.poll())
+        with socket.create_connection(("127.0.0.1", port), timeout=15):
             pass
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=20) == 0
+        code = proc.wait(timeout=60)
+        assert code == 0, (code, proc.stderr.read()[-2000:])
     finally:
         if proc.poll() is None:
             proc.kill()

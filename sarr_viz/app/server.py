@@ -106,6 +106,8 @@ class ExplorerServer:
         if self.preloaded is not None:
             session.guarded(lambda: session.show_prediction_set(self.preloaded))
         with self._connected:
+            if client.client_id not in self.viser.get_clients():
+                return  # the tab closed while its scene was being built
             self.sessions[client.client_id] = session
             self._connected.notify_all()
 
@@ -119,7 +121,7 @@ class ExplorerServer:
         session = self.sessions.get(event.client_id)
         if session is None or event.ray_origin is None:
             return
-        session.guarded(lambda: session.select_ray(event.ray_origin, event.ray_direction))
+        session.on_scene_click(event.ray_origin, event.ray_direction)
 
     def preload_predictions(self, gt: str, pred: str, dataset: str | None = None, classes: str | None = None, models: str | None = None) -> None:
         """Open these files in the predictions panel of every client (checked now)."""

@@ -22,7 +22,7 @@ from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
-from ..colors import COLORMAPS, colorbar_image, values_to_rgb
+from ..colors import COLORMAPS, values_to_rgb
 from ..errors import InputError, SarrVizError
 from ..sarr import COMPONENTS, canonical_euler, component_index, euler_to_matrix, forward_from_euler
 from ..symmetry import SymmetryClass, format_kappa, known_failure, resolve
@@ -221,6 +221,7 @@ class Session:
         self.planes: list[tuple[int, float]] = []
         self.prediction_selected: int | None = None
         self._glyph: Glyph | None = None
+        self._glyph_clicked_at = -1e9
         self._glyph_key: tuple | None = None
         self.gui = None
         if build_gui:
@@ -575,7 +576,19 @@ class Session:
     def _on_glyph_click(self, event: Any) -> None:
         if event.instance_index is None:
             return
+        # The same click also reaches the scene-wide handler (select_ray): the instance
+        # index the browser reports wins, whichever callback the thread pool runs first.
+        self._glyph_clicked_at = time.monotonic()
         self.guarded(lambda: self.select_glyph(int(event.instance_index)))
+
+    def on_scene_click(self, origin: Sequence[float], direction: Sequence[float]) -> None:
+        """A click anywhere in this client's scene (viser's scene-wide click event)."""
+        if time.monotonic() - self._glyph_clicked_at < 0.5:
+            return
+        time.sleep(0.05)  # give a glyph click of the same gesture the chance to land first
+        if time.monotonic() - self._glyph_clicked_at < 0.5:
+            return
+        self.guarded(lambda: self.select_ray(origin, direction))
 
     def _refresh_selection(self, scene: bool = True) -> None:
         from .inspect import depth_image, pose_info, side_by_side
