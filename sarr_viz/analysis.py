@@ -72,7 +72,8 @@ class CheckResult:
         p2_pairs_checked: how many such pairs were compared.
         p2_grid_pairs: how many of them pair a grid pose with the first grid pose that looks
             identical to it (found geometrically; one pair per pose that has a twin).
-        p2_worst: the worst pairs (dicts with poses in degrees and the difference).
+        p2_worst: the worst pairs, up to ``max_worst`` of each kind (``partner`` is ``"R @ g"``
+            or ``"grid pose"``), as dicts with poses in degrees and the SARR difference.
         p3_deg: per pose, ``angle(C(C(R)), C(R))`` degrees; ``p3_max_deg`` its maximum.
         lipschitz: per pose local Lipschitz estimate w.r.t. ``d_G`` (nan where undefined).
         lipschitz_max: max over non-gimbal poses; ``lipschitz_quantiles`` 50/90/99 %.
@@ -502,11 +503,19 @@ def check(
     worst_pairs = []
     for d, i, gi in sorted(per_g_worst, reverse=True)[:max_worst]:
         worst_pairs.append(
-            {"pose": i, "euler_deg": pose(i), "partner": "R @ g", "g_angle_deg": round(float(np.degrees(rotation_angle(els[gi]))), 6), "diff": round(d, 9)}
+            {
+                "pose": i,
+                "euler_deg": pose(i),
+                "partner": "R @ g",
+                "partner_euler_deg": [round(float(v), 6) for v in np.degrees(sarr.matrix_to_euler(R[i] @ els[gi]))],
+                "g_angle_deg": round(float(np.degrees(rotation_angle(els[gi]))), 6),
+                "diff": round(d, 9),
+            }
         )
     for d, i, j in pair_worst:
         worst_pairs.append({"pose": i, "euler_deg": pose(i), "partner": "grid pose", "partner_pose": j, "partner_euler_deg": pose(j), "diff": round(d, 9)})
-    worst_pairs = sorted(worst_pairs, key=lambda r: -r["diff"])[:max_worst]
+    # Up to max_worst of each kind (R @ g twins, twin grid poses), worst first.
+    worst_pairs = sorted(worst_pairs, key=lambda r: -r["diff"])
 
     order = np.argsort(-np.where(np.isnan(lip), -np.inf, lip) - np.where(gimbal, 0, 1e12))
     p4_worst = [

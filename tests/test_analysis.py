@@ -47,6 +47,8 @@ def test_known_failure_cube_is_found_between_visually_identical_poses():
     assert r.ok and not r.all_hold
     R = r.grid.matrices
     S = sarr.forward(R, "CUBE")
+    kinds = {w["partner"] for w in r.p2_worst}
+    assert kinds == {"R @ g", "grid pose"}
     for w in r.p2_worst:
         if w["partner"] == "grid pose":
             i, j = w["pose"], w["partner_pose"]
