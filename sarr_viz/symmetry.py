@@ -36,6 +36,7 @@ __all__ = [
     "symmetry_group",
     "visual_distance",
     "rotation_angle",
+    "axis_rotation",
 ]
 
 Kappa = tuple[float, float, float]
@@ -319,7 +320,8 @@ def load_class_map(mapping: Mapping[str, object], source: str = "<class map>") -
 # Groups and the visual distance d_G
 
 
-def _axis_rot(axis: int, angle: float) -> np.ndarray:
+def axis_rotation(axis: int, angle: float) -> np.ndarray:
+    """The 3x3 turn by ``angle`` radians about object axis ``axis`` (0 = x, 1 = y, 2 = z)."""
     c, s = math.cos(angle), math.sin(angle)
     m = np.eye(3)
     i, j = [(1, 2), (2, 0), (0, 1)][axis]
@@ -364,7 +366,7 @@ class SymmetryGroup:
 
             return Rotation.random(n_continuous * 4, random_state=0).as_matrix()
         phis = np.arange(n_continuous) * (2 * np.pi / n_continuous)
-        turns = np.stack([_axis_rot(self.continuous_axis, p) for p in phis])  # type: ignore[arg-type]
+        turns = np.stack([axis_rotation(self.continuous_axis, p) for p in phis])  # type: ignore[arg-type]
         return np.einsum("hij,pjk->hpik", self.elements, turns).reshape(-1, 3, 3)
 
 
@@ -391,7 +393,7 @@ def _closure(gens: list[np.ndarray], cap: int = 5000) -> np.ndarray | None:
 @lru_cache(maxsize=256)
 def _group_cached(kappa: Kappa) -> SymmetryGroup:
     inf_axes = [i for i, k in enumerate(kappa) if math.isinf(k)]
-    gens = [_axis_rot(i, 2 * math.pi / k) for i, k in enumerate(kappa) if not math.isinf(k) and k > 1]
+    gens = [axis_rotation(i, 2 * math.pi / k) for i, k in enumerate(kappa) if not math.isinf(k) and k > 1]
     if len(inf_axes) >= 2:
         return SymmetryGroup(kappa, np.eye(3)[None], None, is_so3=True)
     if len(inf_axes) == 1:

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..symmetry import ALL_CLASSES, SymLike, format_kappa, resolve, symmetry_group
-from ..symmetry import _axis_rot as _axis_rotation  # Rx/Ry/Rz(angle), one definition
+from ..symmetry import axis_rotation as _axis_rotation
 from .mesh import load_mesh, mesh_diameter, surface_centroid
 
 __all__ = [

@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..symmetry import _axis_rot as _turn  # Rx/Ry/Rz(angle), one definition
+from ..symmetry import axis_rotation as _turn
 from ..symmetry import format_kappa, symmetry_group
 from .bop_dataset import models_info_entry, read_models_info, write_models_info
 
