@@ -4,7 +4,6 @@ the golden image after an intended change of the class II figure (then look at i
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 

@@ -19,7 +19,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..symmetry import SymLike, format_kappa
+from ..symmetry import SymLike
 from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
 from .grid import GridView, _boundary_lines, boundary_text, _class_title, _dot_size, _resolve_class, _style_axes, _y_every, grid_view, symmetry_boundaries
 

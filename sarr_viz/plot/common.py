@@ -36,6 +36,7 @@ __all__ = [
     "AXIS_NAMES",
     "AXIS_SYMBOLS",
     "default_output",
+    "read_table",
 ]
 
 # Output formats by file extension (matplotlib's format names).
@@ -209,3 +210,17 @@ def finite_range(values: np.ndarray) -> tuple[float, float]:
     if v.size == 0:
         return 0.0, 0.0
     return float(v.min()), float(v.max())
+
+
+def read_table(path: str | os.PathLike, what: str = "results") -> Any:
+    """A BOP results CSV (:func:`sarr_viz.io.bop.read_results`) that must hold rows.
+
+    Raises:
+        InputError: the reader's errors, or a file with a header but no rows.
+    """
+    from ..io.bop import read_results
+
+    table = read_results(path)
+    if len(table) == 0:
+        raise InputError(f"{path}: {what} file has a header but no rows")
+    return table

@@ -17,7 +17,7 @@ from typing import Any, Literal, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
+from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, read_table, save_figure
 
 __all__ = ["Confusion", "confusion_matrix", "confusion_from_csv", "confusion_figure", "plot_confusion"]
 
@@ -122,12 +122,9 @@ def confusion_from_csv(
         InputError: unreadable or empty file, missing columns (naming the ones present),
             no row with both classes.
     """
-    from ..io.bop import read_results
     from ..metrics import best_per_group, group_keys
 
-    table = read_results(path)
-    if len(table) == 0:
-        raise InputError(f"{path}: the file has a header but no rows")
+    table = read_table(path, "prediction")
     for col in (gt_column, pred_column):
         if col not in table.extra:
             have = ", ".join(table.extra) or "none"

@@ -13,14 +13,16 @@ rows show what each representation makes of them:
 
 Jumps (a sample-to-sample change far above what the curve's smooth part allows) break the
 line and are marked in red; each panel says whether its curves are continuous.  The sweep
-about y passes gimbal lock (beta = +-90 deg), where every Euler-based representation,
-SARR included, is discontinuous: it is shaded grey.
+about y passes gimbal lock (beta = +-90 deg, shaded grey), where the Euler angles jump and
+so, in general, does every representation built on them (SARR too, unless the class's
+symmetry folds the jump away, as for kappa 2,2,inf).
 """
 
 from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -46,6 +48,7 @@ _BOUNDARY = tuple(c / 255.0 for c in BOUNDARY_COLOR)
 _JUMP = "#d62728"
 
 
+@dataclass
 class Sweep:
     """A 1-D sweep about one object axis and its representations.
 
@@ -58,12 +61,11 @@ class Sweep:
         gimbal: ``(M,)`` poses within a degree of gimbal lock.
     """
 
-    def __init__(self, axis: int, theta_deg: np.ndarray, R: np.ndarray, curves: dict[str, np.ndarray], gimbal: np.ndarray) -> None:
-        self.axis = axis
-        self.theta_deg = theta_deg
-        self.R = R
-        self.curves = curves
-        self.gimbal = gimbal
+    axis: int
+    theta_deg: np.ndarray
+    R: np.ndarray
+    curves: dict[str, np.ndarray]
+    gimbal: np.ndarray
 
 
 def _axis_matrices(axis: int, theta: np.ndarray) -> np.ndarray:
@@ -147,7 +149,7 @@ def curves_figure(
     base_deg: Sequence[float] = (0.0, 0.0, 0.0),
     step_deg: float | None = None,
     size: str | tuple[float, float] | None = None,
-    dpi: float = 150,
+    dpi: float = DEFAULT_DPI,
 ) -> Any:
     """Build the curves figure (see the module docstring).
 

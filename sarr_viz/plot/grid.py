@@ -31,7 +31,6 @@ from ..grids import RotationGrid, make_grid
 from ..sarr import COMPONENTS, forward
 from ..symmetry import SymLike, SymmetryClass, format_kappa, resolve
 from .common import (
-    AXIS_SYMBOLS,
     DEFAULT_DPI,
     check_dpi,
     check_output,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Sequence
 
@@ -20,7 +21,7 @@ import numpy as np
 
 from ..colors import CANONIC_COLOR, GT_COLOR, PRED_COLOR
 from ..errors import InputError
-from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
+from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, read_table, save_figure
 
 __all__ = ["OverlayInstance", "select_instances", "overlay_figure", "plot_overlay", "MeshSource"]
 
@@ -70,21 +71,30 @@ class MeshSource:
         return self._cache[obj_id]
 
 
+@dataclass
 class OverlayInstance:
-    """One instance to draw: rows of the tables, rotations and errors."""
+    """One instance to draw.
 
-    def __init__(self, gt_row: int, pred_row: int, obj_id: int, scene_id: int, im_id: int, R_gt: np.ndarray, R_c: np.ndarray | None, R_pred: np.ndarray, e_deg: float, d_deg: float | None, where: str) -> None:
-        self.gt_row = gt_row
-        self.pred_row = pred_row
-        self.obj_id = obj_id
-        self.scene_id = scene_id
-        self.im_id = im_id
-        self.R_gt = R_gt
-        self.R_c = R_c
-        self.R_pred = R_pred
-        self.e_deg = e_deg
-        self.d_deg = d_deg
-        self.where = where
+    Attributes:
+        gt_row, pred_row: rows of the ground-truth and prediction tables.
+        obj_id, scene_id, im_id: the instance's key.
+        R_gt, R_c, R_pred: ``(3, 3)`` ground truth, its canonic pose (None without a class),
+            prediction.
+        e_deg, d_deg: rotational error and ``d_G`` (None without a class), degrees.
+        where: ``"FILE:LINE"`` of the ground-truth row.
+    """
+
+    gt_row: int
+    pred_row: int
+    obj_id: int
+    scene_id: int
+    im_id: int
+    R_gt: np.ndarray
+    R_c: np.ndarray | None
+    R_pred: np.ndarray
+    e_deg: float
+    d_deg: float | None
+    where: str
 
 
 def select_instances(
@@ -107,17 +117,13 @@ def select_instances(
         InputError: empty files, an unknown selection, no instance left to draw.
     """
     from ..evaluate import evaluate
-    from ..io.bop import read_results
     from ..sarr import canonicalize
 
     if select not in ("worst", "best", "first", "random"):
         raise InputError(f"unknown selection {select!r}; choose worst, best, first or random")
     if not 1 <= count <= 64:
         raise InputError(f"instance count must lie in 1..64, got {count}")
-    gt_t, pred_t = read_results(gt), read_results(pred)
-    for t, what in ((gt_t, "ground-truth"), (pred_t, "prediction")):
-        if len(t) == 0:
-            raise InputError(f"{t.path}: {what} file has a header but no rows")
+    gt_t, pred_t = read_table(gt, "ground-truth"), read_table(pred, "prediction")
     res = evaluate(gt_t, pred_t, class_map, task=task)[task]
     ok = res.pred_index >= 0
     ok &= np.isfinite(pred_t.R[np.maximum(res.pred_index, 0)]).all(axis=(1, 2))

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
 
 from ..errors import InputError
-from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
+from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, read_table, save_figure
 
 __all__ = ["RecallCurves", "recall_curves", "recall_figure", "plot_recall"]
 
@@ -25,6 +26,7 @@ _LINE_COLORS = ("#1f5fd6", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b"
 _LINE_STYLES = ("-", "--", "-.", ":")
 
 
+@dataclass
 class RecallCurves:
     """Per-instance errors of several prediction files, per task.
 
@@ -37,22 +39,12 @@ class RecallCurves:
         warnings: what evaluation skipped or counted as missing, one line each.
     """
 
-    def __init__(self, labels: list[str], errors: dict[str, list[np.ndarray]], ar: dict[str, list[float]], thresholds_deg: tuple[float, ...], score: str, warnings: list[str]) -> None:
-        self.labels = labels
-        self.errors = errors
-        self.ar = ar
-        self.thresholds_deg = thresholds_deg
-        self.score = score
-        self.warnings = warnings
-
-
-def _read(path: str | os.PathLike, what: str) -> Any:
-    from ..io.bop import read_results
-
-    table = read_results(path)
-    if len(table) == 0:
-        raise InputError(f"{path}: {what} file has a header but no rows")
-    return table
+    labels: list[str]
+    errors: dict[str, list[np.ndarray]]
+    ar: dict[str, list[float]]
+    thresholds_deg: tuple[float, ...]
+    score: str
+    warnings: list[str]
 
 
 def recall_curves(
@@ -93,7 +85,7 @@ def recall_curves(
         raise InputError(f"unknown score {score!r}; choose c (AR_C) or s (AR_S)")
     if score == "s" and class_map is None:
         raise InputError("--score s (AR_S, d_G) needs symmetry classes: give --dataset, --classes or --kappa")
-    gt_t = _read(gt, "ground-truth")
+    gt_t = read_table(gt, "ground-truth")
     names = list(labels) if labels else [Path(p).stem for p in preds]
     tasks = ("siso", "vivo") if task == "both" else (task,)
     errors: dict[str, list[np.ndarray]] = {t: [] for t in tasks}
@@ -102,7 +94,7 @@ def recall_curves(
     ths: tuple[float, ...] = ()
     for p, name in zip(preds, names):
         res = evaluate(
-            gt_t, _read(p, "prediction"), class_map, task=task, targets=targets,
+            gt_t, read_table(p, "prediction"), class_map, task=task, targets=targets,
             canonicalize_gt=canonicalize_gt, canonicalize_pred=canonicalize_pred,
         )
         warn += [f"{name}: {w}" for w in res.warnings]
