@@ -32,6 +32,7 @@ import numpy as np
 from .errors import InputError
 from .io.atomic import atomic_path
 from .io.bop import PoseTable, filter_targets, read_results, read_targets
+from .io.bop_dataset import read_scene_gt, read_scene_gt_info
 from .metrics import (
     MISSING_ERROR_DEG,
     THRESHOLDS_DEG,
@@ -388,29 +389,19 @@ def load_visibility(gt: PoseTable, gt_info: str | os.PathLike | np.ndarray | Non
                 sid = int(scenes[0])
             else:
                 raise InputError(f"{f}: cannot tell its scene id (put it in a folder named like 000001)") from None
-        info = _read_json(f)
-        scene_gt = _read_json(f.with_name("scene_gt.json")) if f.with_name("scene_gt.json").is_file() else None
+        info = read_scene_gt_info(f)
+        scene_gt = read_scene_gt(f.with_name("scene_gt.json")) if f.with_name("scene_gt.json").is_file() else None
         in_scene = np.flatnonzero(gt.scene_id == sid)
         for im in np.unique(gt.im_id[in_scene]).tolist():
             rows = in_scene[gt.im_id[in_scene] == im]
-            entries = info.get(str(im))
+            entries = info.get(int(im))
             if not isinstance(entries, list):
                 raise InputError(f"{f}: no entry for im_id {im} (needed by {gt.where(int(rows[0]))})")
-            vis[rows] = _align_visibility(gt, rows, entries, scene_gt.get(str(im)) if scene_gt else None, f)
+            vis[rows] = _align_visibility(gt, rows, entries, scene_gt.get(int(im)) if scene_gt else None, f)
     missing = np.flatnonzero(np.isnan(vis))
     if missing.size:
         raise InputError(f"{gt.where(int(missing[0]))}: no visibility for this row in {gt_info} (scene not found)")
     return vis
-
-
-def _read_json(path: Path) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a JSON file ({exc})") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: expected a JSON object keyed by im_id")
-    return data
 
 
 def _visib(entry: Any, f: Path) -> float:
@@ -431,12 +422,12 @@ def _align_visibility(gt: PoseTable, rows: np.ndarray, entries: list, gt_entries
     out = np.empty(len(rows))
     used: set[int] = set()
     for k, r in enumerate(rows.tolist()):
-        cands = [j for j, e in enumerate(gt_entries) if int(e.get("obj_id", -1)) == int(gt.obj_id[r]) and j not in used]
+        cands = [j for j, e in enumerate(gt_entries) if e["obj_id"] == int(gt.obj_id[r]) and j not in used]
         if not cands:
             raise InputError(f"{gt.where(r)}: no instance of obj_id {int(gt.obj_id[r])} in {f.with_name('scene_gt.json')}")
         t = gt.t[r]
         if np.isfinite(t).all():
-            d = [float(np.linalg.norm(np.asarray(gt_entries[j].get("cam_t_m2c", [np.inf] * 3), float) - t)) for j in cands]
+            d = [float(np.linalg.norm(np.asarray(gt_entries[j]["t"], float) - t)) for j in cands]
             j = cands[int(np.argmin(d))]
         else:
             j = cands[0]
