@@ -22,6 +22,21 @@ from sarr_viz.app import ExplorerServer, initial_settings
 from sarr_viz.sarr import COMPONENTS
 
 
+def tour(s) -> None:
+    """What a first look does: every component, then one glyph inspected."""
+    lay = s.layout
+    print(f"{s.sym.name} (kappa {s.sym.kappa_str}) on {lay.grid.name}: {len(lay)} poses, {len(s.view.glyph_index)} glyphs")
+    for comp in COMPONENTS:
+        s.set_component(comp)
+        distinct = len({tuple(c) for c in s.view.points.colors.tolist()})
+        print(f"  {comp}: {distinct} distinct colours, sent in {1e3 * s.timings.last['component']:.1f} ms")
+    info = s.select_glyph(len(s.view.glyph_index) // 2)
+    print(
+        f"  inspect pose #{info.index}: raw {info.euler_deg.round(1).tolist()} deg -> "
+        f"canonic {info.canonic_deg.round(1).tolist()} deg, d_G {info.d_G_deg:.2g} deg"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--class", dest="sym", default="tless:II", help="class name or kappa (default tless:II)")
@@ -34,22 +49,7 @@ def main(argv: list[str] | None = None) -> int:
 
     settings = initial_settings(args.sym, args.space, args.step, args.component)
     server = ExplorerServer(port=0 if args.smoke else args.port, settings=settings, environment_map=not args.smoke)
-    if not args.smoke:
-        server.announce()
-        server.wait()
-        return 0
-    try:
-        s = server.headless_session()
-        lay = s.layout
-        print(f"{s.sym.name} (kappa {s.sym.kappa_str}) on {lay.grid.name}: {len(lay)} poses, {len(s.view.glyph_index)} glyphs")
-        for comp in COMPONENTS:
-            s.set_component(comp)
-            distinct = len({tuple(c) for c in s.view.points.colors.tolist()})
-            print(f"  {comp}: {distinct} distinct colours, sent in {1e3 * s.timings.last['component']:.1f} ms")
-        info = s.select_glyph(len(s.view.glyph_index) // 2)
-        print(f"  inspect pose #{info.index}: raw {info.euler_deg.round(1).tolist()} deg -> canonic {info.canonic_deg.round(1).tolist()} deg, d_G {info.d_G_deg:.2g} deg")
-    finally:
-        server.stop()
+    server.run(tour if args.smoke else None)
     return 0
 
 

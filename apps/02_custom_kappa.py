@@ -30,22 +30,19 @@ def main(argv: list[str] | None = None) -> int:
     # Every browser tab starts on the typed kappa, with the check on.
     settings = initial_settings(args.kappa, "so3", args.step, "s_gamma").with_(check=True)
     server = ExplorerServer(port=0 if args.smoke else args.port, settings=settings, environment_map=not args.smoke)
-    if not args.smoke:
-        server.announce()
-        server.wait()
-        return 0
-    try:
-        s = server.headless_session()
-        for k in (args.kappa, "2,2,4"):
-            s.set_kappa(k)
-            c = s.set_check(True)
-            print(
-                f"kappa {s.sym.kappa_str} on {s.layout.grid.name}: P2 fails at {c['p2']} of {c['n']} poses, "
-                f"P4 at {c['p4']} (gimbal-lock poses: {c['gimbal']})"
-            )
-    finally:
-        server.stop()
+    server.run((lambda s: compare(s, [args.kappa, "2,2,4"])) if args.smoke else None)
     return 0
+
+
+def compare(s, kappas: list[str]) -> None:
+    """Type each kappa into the session and print where P2 and P4 fail."""
+    for k in kappas:
+        s.set_kappa(k)
+        c = s.set_check(True)
+        print(
+            f"kappa {s.sym.kappa_str} on {s.layout.grid.name}: P2 fails at {c['p2']} of {c['n']} poses, "
+            f"P4 at {c['p4']} (gimbal-lock poses: {c['gimbal']})"
+        )
 
 
 if __name__ == "__main__":

@@ -31,23 +31,23 @@ def main(argv: list[str] | None = None) -> int:
 
     found = detect_symmetry(args.mesh, rule=args.rule)
     print(found.summary().splitlines()[2])  # "kappa: ...  class: ..."
-    settings = initial_settings(found.class_name or found.kappa_str, "so3", args.step).with_(obj=f"mesh:{Path(args.mesh).name}", glyph_pose="canonic")
-    server = ExplorerServer(port=0 if args.smoke else args.port, meshes=[args.mesh], settings=settings, environment_map=not args.smoke)
-    if not args.smoke:
-        server.announce()
-        server.wait()
-        return 0
-    try:
-        s = server.headless_session()
-        g = s.glyph()
-        print(
-            f"explorer: {s.sym.name} (kappa {s.sym.kappa_str}) on {s.layout.grid.name}, glyph {g.name} "
-            f"({len(g.faces)} faces), {len(s.view.glyph_index)} glyphs in canonic pose, "
-            f"{len(s.planes)} symmetry boundary planes"
-        )
-    finally:
-        server.stop()
+    settings = initial_settings(found.class_name or found.kappa_str, "so3", args.step)
+    settings = settings.with_(obj=f"mesh:{Path(args.mesh).name}", glyph_pose="canonic")
+    server = ExplorerServer(
+        port=0 if args.smoke else args.port, meshes=[args.mesh], settings=settings, environment_map=not args.smoke
+    )
+    server.run(describe if args.smoke else None)
     return 0
+
+
+def describe(s) -> None:
+    """Print what the explorer shows for the detected class."""
+    g = s.glyph()
+    print(
+        f"explorer: {s.sym.name} (kappa {s.sym.kappa_str}) on {s.layout.grid.name}, glyph {g.name} "
+        f"({len(g.faces)} faces), {len(s.view.glyph_index)} glyphs in canonic pose, "
+        f"{len(s.planes)} symmetry boundary planes"
+    )
 
 
 if __name__ == "__main__":

@@ -38,20 +38,21 @@ def main(argv: list[str] | None = None) -> int:
     server = ExplorerServer(port=0 if args.smoke else args.port, settings=initial_settings("tless:II"), environment_map=not args.smoke)
     try:
         server.preload_predictions(args.gt, args.pred, dataset=args.dataset, models=args.models)
-        if not args.smoke:
-            server.announce()
-            server.wait()
-            return 0
-        s = server.headless_session()
-        ps = s.show_prediction_set(server.preloaded)
-        print(ps.summary_markdown().replace("**", ""))
-        for r in (0, 1, 2, len(ps) - 1):
-            inst = s.select_instance(r)
-            print(f"  {inst.label}  (d_G {inst.visual_error_deg:.1f} deg, class {inst.class_name})")
-        s.show_all_instances(True)
-    finally:
+    except Exception:
         server.stop()
+        raise
+    server.run((lambda s: worst_and_best(s, server.preloaded)) if args.smoke else None)
     return 0
+
+
+def worst_and_best(s, ps) -> None:
+    """Show the scored file in a session; print the worst instances and the best one."""
+    s.show_prediction_set(ps)
+    print(ps.summary_markdown().replace("**", ""))
+    for r in (0, 1, 2, len(ps) - 1):
+        inst = s.select_instance(r)
+        print(f"  {inst.label}  (d_G {inst.visual_error_deg:.1f} deg, class {inst.class_name})")
+    s.show_all_instances(True)
 
 
 if __name__ == "__main__":

@@ -82,6 +82,18 @@ class FileAccess:
         Relative paths are taken relative to the data root.  Raises :class:`InputError`
         naming the path when it is empty, outside every allowed root, or missing.
         """
+        text, resolved = self._absolute(user_path, kind)
+        if not self.allowed(resolved):
+            raise InputError(
+                f"{kind} {text!r} is outside the readable folders ({self.describe()}); "
+                "start the server with --data-root DIR to read files there"
+            )
+        if not resolved.is_file():
+            raise InputError(f"{kind} {text!r}: no such file")
+        return resolved
+
+    def _absolute(self, user_path: str | os.PathLike, kind: str) -> tuple[str, Path]:
+        """The typed text and its resolved absolute path (relative to the data root)."""
         text = str(user_path).strip()
         if not text:
             raise InputError(f"no {kind} path given")
@@ -92,15 +104,7 @@ class FileAccess:
             if self.data_root is None:
                 raise InputError(f"{kind} {text!r}: relative paths need --data-root (none was given)")
             p = self.data_root / p
-        resolved = p.resolve()
-        if not self.allowed(resolved):
-            raise InputError(
-                f"{kind} {text!r} is outside the readable folders ({self.describe()}); "
-                "start the server with --data-root DIR to read files there"
-            )
-        if not resolved.is_file():
-            raise InputError(f"{kind} {text!r}: no such file")
-        return resolved
+        return text, p.resolve()
 
     def allowed(self, resolved: Path) -> bool:
         """Whether an already resolved path lies in a root or is a listed file."""
@@ -114,15 +118,7 @@ class FileAccess:
 
     def resolve_dir(self, user_path: str | os.PathLike, kind: str = "folder") -> Path:
         """Like :meth:`resolve` for a folder (e.g. a BOP ``models`` directory)."""
-        text = str(user_path).strip()
-        if not text:
-            raise InputError(f"no {kind} given")
-        p = Path(text).expanduser()
-        if not p.is_absolute():
-            if self.data_root is None:
-                raise InputError(f"{kind} {text!r}: relative paths need --data-root (none was given)")
-            p = self.data_root / p
-        resolved = p.resolve()
+        text, resolved = self._absolute(user_path, kind)
         if not any(resolved == r or resolved.is_relative_to(r) for r in self.roots):
             raise InputError(f"{kind} {text!r} is outside the readable folders ({self.describe()})")
         if not resolved.is_dir():

@@ -578,7 +578,7 @@ class GridView:
         R_canonic: np.ndarray,
     ) -> None:
         """Mark the selected grid point (and its canonic twin) and show both poses large,
-        side by side, to the right of the grid."""
+        side by side, to the left of the grid (the control panel covers the right)."""
         assert self.layout is not None
         self.clear_selection()
         lay = self.layout
@@ -587,29 +587,21 @@ class GridView:
             canonic_position = self.lift(canonic_position)
         # A translucent ball around the glyph (or point): visible through and around it.
         marker = max(self.glyph_radius * 1.25, lay.point_size * 2.0, 0.04)
-        self.selection.append(
-            self.scene.add_icosphere(
-                f"{self.ROOT}/selection/marker",
-                radius=marker,
-                color=SELECT_COLOR,
-                opacity=0.45,
-                position=tuple(float(x) for x in position),
-                cast_shadow=False,
-                receive_shadow=False,
-            )
-        )
-        if canonic_position is not None:
+        for name, where, color in (("marker", position, SELECT_COLOR), ("canonic_marker", canonic_position, CANONIC_COLOR)):
+            if where is None:
+                continue
             self.selection.append(
                 self.scene.add_icosphere(
-                    f"{self.ROOT}/selection/canonic_marker",
+                    f"{self.ROOT}/selection/{name}",
                     radius=marker,
-                    color=CANONIC_COLOR,
+                    color=color,
                     opacity=0.45,
-                    position=tuple(float(x) for x in canonic_position),
+                    position=tuple(float(x) for x in where),
                     cast_shadow=False,
                     receive_shadow=False,
                 )
             )
+        if canonic_position is not None:
             self.selection.append(
                 self.scene.add_line_segments(
                     f"{self.ROOT}/selection/fold",
@@ -621,43 +613,48 @@ class GridView:
             )
         # Left of the grid: the control panel covers the right of the view.
         size = 0.22 * max(lay.extent, 1.0)
-        r = float(np.max(np.linalg.norm(vertices, axis=1))) or 1.0
-        k = size / (2 * r)
         x = lay.lo[0] * SCENE_UNITS_PER_DEG - 1.1 * size
         zc = lay.center[2] + 0.8 * size
         yc = lay.center[1]
         for name, R, color, dz in (("raw", R_raw, SELECT_COLOR, +0.6 * size), ("canonic", R_canonic, CANONIC_COLOR, -0.6 * size)):
-            q = matrix_to_wxyz(R)
-            pos = (x, yc, zc + dz)
-            self.selection.append(
-                self.scene.add_mesh_simple(
-                    f"{self.ROOT}/selection/{name}_mesh",
-                    np.asarray(vertices, np.float32) * np.float32(k),
-                    np.asarray(faces, np.uint32),
-                    color=color,
-                    wxyz=tuple(q),
-                    position=pos,
-                    cast_shadow=False,
-                    receive_shadow=False,
-                )
+            text = "selected pose" if name == "raw" else "canonic pose"
+            self.selection += self._posed_mesh(
+                f"{self.ROOT}/selection/{name}", vertices, faces, R, (x, yc, zc + dz), size, color,
+                text, (x, yc, zc + dz + 0.6 * size), "bottom-center",
             )
-            self.selection.append(
-                self.scene.add_frame(
-                    f"{self.ROOT}/selection/{name}_axes",
-                    axes_length=size * 0.7,
-                    axes_radius=size * 0.02,
-                    wxyz=tuple(q),
-                    position=pos,
-                )
-            )
-            self.selection.append(
-                self.scene.add_label(
-                    f"{self.ROOT}/selection/{name}_label",
-                    "selected pose" if name == "raw" else "canonic pose",
-                    position=(x, yc, zc + dz + 0.6 * size),
-                    anchor="bottom-center",
-                )
-            )
+
+    def _posed_mesh(
+        self,
+        name: str,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        R: np.ndarray,
+        position: tuple[float, float, float],
+        size: float,
+        color: tuple[int, int, int],
+        text: str,
+        text_position: tuple[float, float, float],
+        anchor: str,
+        opacity: float | None = None,
+    ) -> list[Any]:
+        """A mesh scaled to ``size`` (scene units), its axes and a label, all at pose ``R``."""
+        r = float(np.max(np.linalg.norm(vertices, axis=1))) or 1.0
+        q = tuple(float(x) for x in matrix_to_wxyz(R))
+        return [
+            self.scene.add_mesh_simple(
+                f"{name}_mesh",
+                np.asarray(vertices, np.float32) * np.float32(size / (2 * r)),
+                np.asarray(faces, np.uint32),
+                color=color,
+                opacity=opacity,
+                wxyz=q,
+                position=position,
+                cast_shadow=False,
+                receive_shadow=False,
+            ),
+            self.scene.add_frame(f"{name}_axes", axes_length=size * 0.7, axes_radius=size * 0.02, wxyz=q, position=position),
+            self.scene.add_label(f"{name}_label", text, position=text_position, anchor=anchor),  # type: ignore[arg-type]
+        ]
 
     def clear_selection(self) -> None:
         for h in self.selection:
@@ -676,38 +673,13 @@ class GridView:
         """Meshes with axes for one instance (GT green, canonic GT, prediction blue),
         placed side by side at ``anchor`` (scene units)."""
         self.clear_prediction()
-        r = float(np.max(np.linalg.norm(vertices, axis=1))) or 1.0
-        k = size / (2 * r)
         for n, (name, R, color) in enumerate(poses):
-            q = matrix_to_wxyz(R)
             pos = (float(anchor[0]), float(anchor[1]), float(anchor[2] - n * 1.3 * size))
             slug = name.lower().replace(" ", "_")
-            self.prediction_nodes += [
-                self.scene.add_mesh_simple(
-                    f"{self.ROOT}/prediction/{slug}_mesh",
-                    np.asarray(vertices, np.float32) * np.float32(k),
-                    np.asarray(faces, np.uint32),
-                    color=color,
-                    opacity=0.9,
-                    wxyz=tuple(q),
-                    position=pos,
-                    cast_shadow=False,
-                    receive_shadow=False,
-                ),
-                self.scene.add_frame(
-                    f"{self.ROOT}/prediction/{slug}_axes",
-                    axes_length=size * 0.7,
-                    axes_radius=size * 0.02,
-                    wxyz=tuple(q),
-                    position=pos,
-                ),
-                self.scene.add_label(
-                    f"{self.ROOT}/prediction/{slug}_label",
-                    name,
-                    position=(pos[0] - 0.7 * size, pos[1], pos[2]),
-                    anchor="center-right",
-                ),
-            ]
+            self.prediction_nodes += self._posed_mesh(
+                f"{self.ROOT}/prediction/{slug}", vertices, faces, R, pos, size, color,
+                name, (pos[0] - 0.7 * size, pos[1], pos[2]), "center-right", opacity=0.9,
+            )
 
     def show_prediction_cloud(self, gt_pos: np.ndarray, pred_pos: np.ndarray, ok: np.ndarray) -> None:
         """All instances as points in Euler space (GT green, prediction blue) joined by lines."""

@@ -16,7 +16,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Sequence, TextIO
+from typing import Any, Callable, Sequence, TextIO
 
 from ..errors import InputError
 from .files import FileAccess
@@ -179,6 +179,22 @@ class ExplorerServer:
         with contextlib.redirect_stdout(io.StringIO()):
             self.viser.stop()
 
+    def serve_forever(self) -> None:
+        """Print the ready line, then serve until Ctrl-C (what ``sarr-viz serve`` does)."""
+        self.announce()
+        self.wait()
+
+    def run(self, headless: Callable[[Session], Any] | None = None) -> Any:
+        """Serve browsers until Ctrl-C, or, given ``headless``, call it with a session on
+        the server-wide scene (no browser) and stop: how ``apps/`` run their ``--smoke``."""
+        if headless is None:
+            self.serve_forever()
+            return None
+        try:
+            return headless(self.headless_session())
+        finally:
+            self.stop()
+
     def wait(self) -> None:
         """Serve until Ctrl-C (KeyboardInterrupt), then stop."""
         try:
@@ -221,9 +237,10 @@ def serve(
         The :class:`ExplorerServer` (already stopped when ``block``).
     """
     server = ExplorerServer(host, port, meshes, data_root, environment_map, settings)
-    server.announce(stream)
     if block:
-        server.wait()
+        server.serve_forever()
+    else:
+        server.announce(stream)
     return server
 
 
@@ -276,7 +293,8 @@ def serve_from_options(
         except Exception:
             server.stop()
             raise
-    server.announce()
     if block:
-        server.wait()
+        server.serve_forever()
+    else:
+        server.announce()
     return server
