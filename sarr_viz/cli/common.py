@@ -13,7 +13,10 @@ def add_class_map_args(p: argparse.ArgumentParser, required: bool = True) -> Non
     g.add_argument("--kappa", metavar="K", help="one symmetry class for every row: a kappa such as 1,1,6 or a class name")
 
 
-def class_map_from_args(args: argparse.Namespace):
+def class_map_from_args(args: argparse.Namespace, optional: bool = False):
+    """The :class:`~sarr_viz.mapping.ClassMap` the flags name; None when ``optional`` and none given."""
     from ..mapping import ClassMap
 
+    if optional and not (args.dataset or args.classes or args.kappa):
+        return None
     return ClassMap.from_args(dataset=args.dataset, classes_file=args.classes, kappa=args.kappa)

@@ -55,11 +55,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..evaluate import evaluate
 
-    cmap = None
-    if args.dataset or args.classes or args.kappa:
-        from .common import class_map_from_args
+    from .common import class_map_from_args
 
-        cmap = class_map_from_args(args)
+    cmap = class_map_from_args(args, optional=True)
     result = evaluate(
         args.gt,
         args.pred,

@@ -235,11 +235,9 @@ def run_check(args: argparse.Namespace) -> int:
 
 
 def _class_map(args: argparse.Namespace):
-    if args.dataset or args.classes or args.kappa:
-        from .common import class_map_from_args
+    from .common import class_map_from_args
 
-        return class_map_from_args(args)
-    return None
+    return class_map_from_args(args, optional=True)
 
 
 def run_recall(args: argparse.Namespace) -> int:

@@ -186,15 +186,7 @@ def save_figure(fig: Any, path: str | os.PathLike) -> Path:
             Image.fromarray(np.ascontiguousarray(rgba[..., :3])).save(tmp, format="PNG", dpi=(fig.dpi, fig.dpi))
         else:
             fig.savefig(tmp, format=fmt, dpi=fig.dpi, metadata=_METADATA[fmt])
-        # The temporary file is private (mkstemp, 0600); a figure gets the usual umask mode.
-        os.chmod(tmp, 0o666 & ~_umask())
     return p
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def default_output(kind: str, *parts: str) -> str:
