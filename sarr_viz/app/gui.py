@@ -105,6 +105,10 @@ class ExplorerGui:
             self.dataset = gui.add_dropdown("Classes", ["tless", "itodd", "class map file"], initial_value="tless")
             self.classes = gui.add_text("Class map JSON", "", visible=False)
             self.models = gui.add_text("Models folder", "", hint="BOP models/ with obj_XXXXXX.ply (optional)")
+            self.pred_mesh = gui.add_dropdown(
+                "Mesh without models", ["class glyph", *model.object_names()[1:]], initial_value="class glyph",
+                hint="what to draw for objects not in the models folder",
+            )
             self.load = gui.add_button("Load")
             self.rank = gui.add_number("Rank (1 = worst)", 1, min=1, max=1, step=1, disabled=True)
             self.instances = gui.add_dropdown("Instance", ["(none)"], initial_value="(none)", disabled=True)
@@ -147,13 +151,19 @@ class ExplorerGui:
         self._on(self.glyph_pose, lambda: s.set_glyph_pose(self.glyph_pose.value))
         for part, box in self.toggles.items():
             self._on(box, lambda part=part, box=box: s.set_visible(part, box.value))
-        self._on(self.check, lambda: s.set_check(self.check.value))
+        self._on(self.check, self._check_changed)
         self.clear_sel.on_click(lambda _e: s.guarded(lambda: s.select(None)))
         self._on(self.dataset, self._dataset_changed)
         self.load.on_click(lambda _e: s.guarded(self._load_predictions))
         self._on(self.instances, self._instance_changed)
         self._on(self.rank, lambda: s.select_instance(int(self.rank.value) - 1))
         self._on(self.all_points, lambda: s.show_all_instances(self.all_points.value))
+
+    def _check_changed(self) -> None:
+        if self.check.value:
+            # The check of a 5 deg SO(3) grid takes seconds: say so before it starts.
+            self.check_note.content = f"running the P1-P4 check on {self.session.layout.grid.name}…"
+        self.session.set_check(self.check.value)
 
     def _dataset_changed(self) -> None:
         self.classes.visible = self.dataset.value == "class map file"
@@ -168,6 +178,7 @@ class ExplorerGui:
             dataset=None if use_map else self.dataset.value,
             classes=self.classes.value if use_map else None,
             models=self.models.value or None,
+            obj=None if self.pred_mesh.value == "class glyph" else self.pred_mesh.value,
         )
         if self.all_points.value:
             s.show_all_instances(True)

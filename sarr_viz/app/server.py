@@ -181,8 +181,11 @@ class ExplorerServer:
 
     def serve_forever(self) -> None:
         """Print the ready line, then serve until Ctrl-C (what ``sarr-viz serve`` does)."""
-        self.announce()
-        self.wait()
+        try:
+            self.announce()
+            self.wait()
+        except KeyboardInterrupt:  # Ctrl-C right after the ready line, before wait() began
+            self.stop()
 
     def run(self, headless: Callable[[Session], Any] | None = None) -> Any:
         """Serve browsers until Ctrl-C, or, given ``headless``, call it with a session on
