@@ -132,3 +132,17 @@ def test_train_cli_on_a_dataset_without_the_classes(compared, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no objects of class III" in err[0] and "classes present: II" in err[0]
     assert not (out / "nope").exists()
+
+
+def test_train_cli_resume_takes_the_checkpoints_config(compared, tmp_path):
+    from sarr_viz.cli import main
+
+    out, _ = compared
+    run = tmp_path / "run"
+    flags = ["--dataset", str(out / "data"), "--input-size", "16", "--width", "4", "--depth", "1", "--stages", "2",
+             "--epochs", "1", "--batch-size", "8", "--threads", "1", "--no-progress", "--out", str(run)]
+    assert main(["train", *flags]) == 0
+    assert main(["train", "--out", str(run), "--resume", "--epochs", "2", "--no-progress"]) == 0
+    lines = (run / "metrics.csv").read_text().splitlines()
+    assert [line.split(",")[0] for line in lines[1:]] == ["1", "2"]
+    assert main(["train", "--out", str(run), "--resume", "--epochs", "3", "--batch-size", "4"]) == 2
