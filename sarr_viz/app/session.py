@@ -448,7 +448,14 @@ class Session:
             if space not in SPACES_SHOWN:
                 raise InputError(f"unknown space {space!r}; choose from {', '.join(SPACES_SHOWN)}")
             steps = SPACE_STEPS[space]
-            st = float(step) if step is not None else (self.settings.step if self.settings.step in steps else default_step(space))
+            # A new space starts at its own default step (10 deg on SO(3): 46,656 poses; the
+            # 5 deg grid's 373,248 are there to choose, not to stumble into).
+            if step is not None:
+                st = float(step)
+            elif space == self.settings.space:
+                st = self.settings.step
+            else:
+                st = default_step(space)
             if st not in steps:
                 raise InputError(f"grid step {step} is not offered for {space}; choose from {', '.join(f'{s:g}' for s in steps)}")
             if (space, st) == (self.settings.space, self.settings.step):
