@@ -6,7 +6,6 @@ The class of each row comes from a :class:`ClassMap`: a shipped dataset (``tless
 
 from __future__ import annotations
 
-import json
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -16,6 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from .errors import InputError
+from .io.jsonfile import read_json
 from .io.bop import PoseTable, filter_targets, read_results, read_targets, write_results
 from .sarr import COMPONENTS, canonicalize, forward, project_to_so3
 from .symmetry import DATASET_OBJECTS, SymmetryClass, load_class_map, resolve
@@ -57,12 +57,7 @@ class ClassMap:
             return cls(dict(DATASET_OBJECTS[ds]), None, ds)
         if classes_file is not None:
             p = Path(classes_file)
-            try:
-                data = json.loads(p.read_text(encoding="utf-8"))
-            except FileNotFoundError:
-                raise InputError(f"{p}: no such file") from None
-            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                raise InputError(f"{p}: not a JSON class map ({exc})") from None
+            data = read_json(p)
             if not isinstance(data, dict):
                 raise InputError(f"{p}: expected a JSON object mapping obj_id to a class name or kappa")
             return cls(load_class_map(data, str(p)), None, str(p))

@@ -37,6 +37,7 @@ __all__ = [
     "visual_distance",
     "rotation_angle",
     "axis_rotation",
+    "group_closure",
 ]
 
 Kappa = tuple[float, float, float]
@@ -370,24 +371,32 @@ class SymmetryGroup:
         return np.einsum("hij,pjk->hpik", self.elements, turns).reshape(-1, 3, 3)
 
 
-def _closure(gens: list[np.ndarray], cap: int = 5000) -> np.ndarray | None:
-    elems = [np.eye(3)]
-    keys = {tuple(np.round(np.eye(3), 6).ravel())}
+def group_closure(gens: Sequence[np.ndarray], cap: int = 5000, tol: float = 1e-6) -> np.ndarray | None:
+    """All products of the rotations ``gens``: ``(n, 3, 3)``, identity first, or None past ``cap``.
+
+    Two products are the same element when no entry differs by ``tol`` or more (use a loose
+    ``tol`` such as 1e-2 for the few decimals BOP files carry); each new element is projected
+    back onto SO(3) so rounding does not accumulate.
+    """
+    elems = np.zeros((cap + 1, 3, 3))
+    elems[0] = np.eye(3)
+    n = 1
     frontier = [np.eye(3)]
     while frontier:
         nxt = []
         for a in frontier:
             for g in gens:
                 m = a @ g
-                k = tuple(np.round(m, 6).ravel() + 0.0)
-                if k not in keys:
-                    keys.add(k)
-                    elems.append(m)
-                    nxt.append(m)
-                    if len(elems) > cap:
-                        return None
+                if np.abs(elems[:n] - m).reshape(n, 9).max(axis=1).min() < tol:
+                    continue
+                if n > cap - 1:
+                    return None
+                U, _, Vt = np.linalg.svd(m)
+                elems[n] = U @ Vt
+                n += 1
+                nxt.append(elems[n - 1])
         frontier = nxt
-    return np.stack(elems)
+    return elems[:n].copy()
 
 
 @lru_cache(maxsize=256)
@@ -412,7 +421,7 @@ def _group_cached(kappa: Kappa) -> SymmetryGroup:
                 reps = [np.eye(3), g]
                 break
         return SymmetryGroup(kappa, np.stack(reps), ax)
-    elems = _closure(gens) if gens else np.eye(3)[None]
+    elems = group_closure(gens) if gens else np.eye(3)[None]
     if elems is None:
         return SymmetryGroup(kappa, np.eye(3)[None], None, is_so3=True)
     return SymmetryGroup(kappa, elems, None)

@@ -10,7 +10,6 @@ CRLF line endings, quoted fields containing a line break (the authors' ``time`` 
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -21,6 +20,7 @@ import numpy as np
 
 from ..errors import InputError
 from .atomic import atomic_path
+from .jsonfile import read_json
 
 __all__ = [
     "PoseTable",
@@ -313,12 +313,7 @@ def write_results(
 def read_targets(path: str | os.PathLike) -> list[tuple[int, int, int, int]]:
     """BOP ``test_targets_*.json``: ``[(scene_id, im_id, obj_id, inst_count), ...]``."""
     p = Path(path)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: not a JSON targets file ({exc})") from None
+    data = read_json(p)
     if not isinstance(data, list):
         raise InputError(f"{p}: expected a JSON list of {{scene_id, im_id, obj_id, inst_count}} objects")
     out = []

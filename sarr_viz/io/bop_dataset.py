@@ -30,6 +30,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
+from .jsonfile import read_json
 from .atomic import atomic_path, atomic_write_text
 
 __all__ = [
@@ -65,19 +66,6 @@ MODELS_DIRS = ("models", "models_eval", "models_cad", "models_reconst")
 
 # --------------------------------------------------------------------------------------
 # JSON in the BOP toolkit's layout
-
-
-def _load_json(path: Path) -> Any:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg})") from None
 
 
 def _dump_bop_json(path: str | os.PathLike, content: Mapping[int, Any]) -> None:
@@ -126,7 +114,7 @@ def _numbers(value: Any, n: int, what: str, where: str) -> np.ndarray:
 
 def _instance_lists(p: Path) -> dict[int, list[tuple[Any, str]]]:
     """A per-image JSON file of instance lists -> ``{im_id: [(instance, "FILE: image I, instance G")]}``."""
-    data = _int_keys(_load_json(p), p)
+    data = _int_keys(read_json(p), p)
     out: dict[int, list[tuple[Any, str]]] = {}
     for im_id, insts in data.items():
         if not isinstance(insts, list):
@@ -205,7 +193,7 @@ def read_scene_camera(path: str | os.PathLike) -> dict[int, dict]:
     ``depth_scale`` defaults to 1.0 where absent (depth PNG values are then mm).
     """
     p = Path(path)
-    data = _int_keys(_load_json(p), p)
+    data = _int_keys(read_json(p), p)
     out: dict[int, dict] = {}
     for im_id, cam in data.items():
         where = f"{p}: image {im_id}"
@@ -244,7 +232,7 @@ def read_models_info(path: str | os.PathLike) -> dict[int, dict]:
     of ``{"axis": (3,), "offset": (3,)}`` arrays.
     """
     p = Path(path)
-    data = _int_keys(_load_json(p), p)
+    data = _int_keys(read_json(p), p)
     out: dict[int, dict] = {}
     for oid, entry in data.items():
         where = f"{p}: object {oid}"
