@@ -98,20 +98,20 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for size in (64, 128):
             root = Path(tmp) / f"glyphs{size}"
-            n_img = 100 if args.quick else 200
+            n_img = 100 if args.quick else 300
             render_dataset(root, RenderConfig(objects=parse_objects("II,IV"), space="T", n=n_img, size=int(size * 1.5), inplane_deg=10), progress=False)
             comp = _compute(size, args.width, args.depth, 32, steps, "cpu")
             l0 = _loader(root, size, 0, 256)
             l2 = _loader(root, size, 2, 256)
-            loop_disk = _loop(root, size, args.width, args.depth, False, "cpu", 2)
-            loop_mem = _loop(root, size, args.width, args.depth, True, "cpu", 2)
+            loop_disk = _loop(root, size, args.width, args.depth, False, "cpu", 3)
+            loop_mem = _loop(root, size, args.width, args.depth, True, "cpu", 3)
             print(f"{size}x{size} CPU: compute {comp:7.0f} samples/s | loader {l0:7.0f} items/s (0 workers), {l2:7.0f} (2 workers) "
                   f"| loader/compute {l0 / comp:5.2f} (0 workers) | train loop {loop_disk:6.0f} samples/s from disk, "
                   f"{loop_mem:6.0f} cached ({loop_mem / loop_disk:4.2f}x)")
             if torch.cuda.is_available():
                 g = _compute(size, args.width, args.depth, 32, steps * 5, "cuda")
                 ga = _compute(size, args.width, args.depth, 32, steps * 5, "cuda", amp=True)
-                gl = _loop(root, size, args.width, args.depth, True, "cuda", 2)
+                gl = _loop(root, size, args.width, args.depth, True, "cuda", 3)
                 print(f"{size}x{size} GPU: compute {g:7.0f} samples/s, {ga:7.0f} with bf16 autocast "
                       f"({g / comp:5.1f}x the CPU) | train loop cached {gl:6.0f} samples/s | loader/GPU compute {l2 / g:5.2f} (2 workers)")
 

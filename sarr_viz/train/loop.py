@@ -471,8 +471,9 @@ def _train(cfg: TrainConfig, data: TrainData | None, resume: bool | str, info: D
             bar = tqdm(total=steps_per_epoch, initial=step_in_epoch, desc=f"epoch {epoch + 1}/{cfg.epochs}",
                        disable=not (cfg.progress and info.is_main), unit="step", leave=False, dynamic_ncols=True)
             t_epoch = time.perf_counter()
+            # Throughput counts the wait for data as well as the step itself.
+            t0 = time.perf_counter()
             for batch in loader:
-                t0 = time.perf_counter()
                 # Batch-norm statistics change in the forward pass: keep a copy so that a
                 # skipped (non-finite) step leaves no trace in the model.
                 saved_buffers = [b.detach().clone() for b in model.buffers()]
@@ -514,7 +515,9 @@ def _train(cfg: TrainConfig, data: TrainData | None, resume: bool | str, info: D
                     nonfinite_total += 1
                 step += 1
                 step_in_epoch += 1
-                accum["seconds"] += time.perf_counter() - t0
+                t1 = time.perf_counter()
+                accum["seconds"] += t1 - t0
+                t0 = t1
                 if accum["consecutive"] >= cfg.max_nonfinite:
                     raise TrainingError(
                         f"the loss or its gradient was non-finite for {accum['consecutive']} steps in a row "
