@@ -57,5 +57,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"sarr-viz compare: {exc}", file=sys.stderr)
         return exc.exit_code
     print(res.markdown, end="")
-    print(f"wrote {res.out / 'compare.md'} and {res.out / 'compare.json'} ({res.config['seconds'] / 60:.1f} min)")
+    print(f"wrote {res.out / 'compare.md'} and {res.out / 'compare.json'} ({res.config['seconds'] / 60:.1f} min now, "
+          f"{res.config['train_seconds_total'] / 60:.1f} min of training in all)")
     return 0

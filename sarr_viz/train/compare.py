@@ -314,7 +314,8 @@ def compare(
         row["seeds"] = [{"seed": r["seed"], "ar_c": r["ar_c"], "ar_s": r["ar_s"], "train_seconds": r["train_seconds"]} for r in recs]
         rows.append(row)
     config["n_test_instances"] = results[reps[0].label][0]["n"] if reps and results[reps[0].label] else 0
-    config["seconds"] = time.perf_counter() - t_start
+    config["seconds"] = time.perf_counter() - t_start  # this invocation (finished runs are reused)
+    config["train_seconds_total"] = sum(r["train_seconds"] for recs in results.values() for r in recs)
     md = format_markdown(rows, config)
     atomic_write_text(out / "compare.json", json.dumps(_json_safe({"rows": rows, "config": config}), indent=2) + "\n")
     atomic_write_text(out / "compare.md", md)
