@@ -23,7 +23,7 @@ REPO = Path(__file__).resolve().parents[1]
 N_TRAIN, BATCH, EPOCHS = 40, 4, 2
 
 
-def _worker(out: str) -> None:
+def _worker(out: str, reports: str) -> None:
     from tests.test_train import synth_data
     from sarr_viz.train.config import load_config
     from sarr_viz.train.loop import train
@@ -31,9 +31,11 @@ def _worker(out: str) -> None:
     cfg = load_config(overrides=dict(out=out, epochs=EPOCHS, batch_size=BATCH, width=4, depth=1, stages=2, input_size=16,
                                      progress=False, tensorboard=False, threads=1, device="cpu"))
     res = train(cfg, synth_data(N_TRAIN, 8))
-    # Every rank reports what it ended with; the test compares them.
+    # Every rank reports what it ended with (a file each: stdout lines of two processes can
+    # interleave); the test compares them.
     rank = int(os.environ["RANK"])
-    print(json.dumps({"rank": rank, "world": res.world_size, "steps": res.steps, "checksum": res.checksum}), flush=True)
+    rec = {"rank": rank, "world": res.world_size, "steps": res.steps, "checksum": res.checksum}
+    (Path(reports) / f"rank{rank}.json").write_text(json.dumps(rec))
 
 
 @pytest.mark.slow
@@ -42,11 +44,13 @@ def test_torchrun_two_gloo_processes(tmp_path):
     if torchrun is None:
         pytest.skip("torchrun not on PATH")
     out = tmp_path / "run"
-    cmd = [torchrun, "--standalone", "--nproc-per-node", "2", "-m", "tests.test_train_ddp", str(out)]
+    rep_dir = tmp_path / "reports"
+    rep_dir.mkdir()
+    cmd = [torchrun, "--standalone", "--nproc-per-node", "2", "-m", "tests.test_train_ddp", str(out), str(rep_dir)]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    reports = sorted((json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")), key=lambda r: r["rank"])
+    reports = [json.loads((rep_dir / f"rank{r}.json").read_text()) for r in (0, 1)]
     assert [r["rank"] for r in reports] == [0, 1]
     # In step: each rank took ceil(40 / (2 * 4)) = 5 steps per epoch and holds the same weights.
     steps = EPOCHS * math.ceil(N_TRAIN / (2 * BATCH))
@@ -62,4 +66,4 @@ def test_torchrun_two_gloo_processes(tmp_path):
 
 
 if __name__ == "__main__":
-    _worker(sys.argv[1])
+    _worker(sys.argv[1], sys.argv[2])
