@@ -243,8 +243,13 @@ def _read_file(path: str | os.PathLike) -> dict[str, Any]:
         raise InputError(f"{p}: no such config file")
     text = p.read_text(encoding="utf-8")
     if p.suffix.lower() == ".toml":
-        import tomllib
-
+        try:
+            import tomllib
+        except ImportError:  # Python 3.10
+            try:
+                import tomli as tomllib  # type: ignore[no-redef]
+            except ImportError:
+                raise InputError(f"{p}: reading TOML needs Python 3.11 or `pip install tomli` (or use a .json config)") from None
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
