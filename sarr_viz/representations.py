@@ -62,7 +62,10 @@ from typing import Any, Literal, Sequence
 import numpy as np
 
 from . import sarr
+from ._backend import is_tensor as _is_torch
+from ._backend import namespace
 from .errors import InputError
+from .sarr import _check_rot
 from .symmetry import Kappa, SymmetryClass, parse_kappa
 
 __all__ = [
@@ -91,10 +94,6 @@ _EPS = 1e-12
 
 # --------------------------------------------------------------------------------------
 # numpy / torch helpers (the few operations sarr's shared backend does not cover)
-
-
-def _is_torch(x: Any) -> bool:
-    return type(x).__module__.startswith("torch")
 
 
 def _float(x: Any) -> Any:
@@ -132,14 +131,6 @@ def _unit(x: Any, axis: int = -1) -> Any:
     return x / (n.clamp_min(_EPS) if _is_torch(n) else np.maximum(n, _EPS))
 
 
-def _atan2(y: Any, x: Any) -> Any:
-    if _is_torch(y):
-        import torch
-
-        return torch.atan2(y, x)
-    return np.arctan2(y, x)
-
-
 def _cross(a: Any, b: Any) -> Any:
     if _is_torch(a):
         import torch
@@ -165,12 +156,6 @@ def _check_last(x: Any, size: int, what: str) -> None:
     shape = tuple(x.shape)
     if len(shape) < 1 or shape[-1] != size:
         raise ValueError(f"expected (..., {size}) {what}, got shape {shape}")
-
-
-def _check_rot(R: Any) -> None:
-    shape = tuple(R.shape)
-    if len(shape) < 2 or shape[-2:] != (3, 3):
-        raise ValueError(f"expected (..., 3, 3) rotation matrices, got shape {shape}")
 
 
 # --------------------------------------------------------------------------------------
@@ -460,7 +445,7 @@ class Representation:
             return sarr.euler_to_matrix(out)
         if self.name == "trig":
             pairs = out.reshape(*lead, 2, 3)
-            return sarr.euler_to_matrix(_atan2(pairs[..., 0, :], pairs[..., 1, :]))
+            return sarr.euler_to_matrix(namespace(pairs).atan2(pairs[..., 0, :], pairs[..., 1, :]))
         if self.name == "matrix":
             return sarr.project_to_so3(out.reshape(*lead, 3, 3))
         if self.name == "6d":
