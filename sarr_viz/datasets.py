@@ -31,6 +31,7 @@ import numpy as np
 
 from .errors import InputError
 from .io.atomic import atomic_path, atomic_write_text
+from .io.jsonfile import read_json
 from .io.bop_dataset import (
     gt_info_from_masks,
     image_path,
@@ -254,8 +255,8 @@ def render_dataset(
     resume_ok = True
     if cfg_path.is_file():
         try:
-            old = json.loads(cfg_path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
+            old = read_json(cfg_path)
+        except InputError:  # unreadable: treated as other settings
             old = None
         if old != cfg and not overwrite:
             diff = sorted(k for k in set(cfg) | set(old or {}) if (old or {}).get(k) != cfg.get(k))
@@ -269,8 +270,8 @@ def render_dataset(
     classes_path = root / "classes.json"
     if classes_path.is_file() and not overwrite:
         try:
-            old_map = json.loads(classes_path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
+            old_map = read_json(classes_path)
+        except InputError:
             old_map = None
         if old_map != class_map:
             raise InputError(

@@ -24,6 +24,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InputError
+from ..io.jsonfile import read_json
 from ..symmetry import SymLike, format_kappa, resolve
 
 __all__ = [
@@ -321,11 +322,11 @@ def asset_info(name: str) -> dict:
     path = ASSETS_DIR / "manifest.json"
     if path.is_file():
         try:
-            records = json.loads(path.read_text(encoding="utf-8"))["assets"]
+            records = read_json(path)["assets"]
             for rec in records:
                 if rec.get("name") == spec.name:
                     return dict(rec)
-        except (ValueError, KeyError, TypeError):
+        except (ValueError, KeyError, TypeError):  # InputError (unreadable, not JSON) is a ValueError
             raise InputError(f"{path}: not a valid sarr-viz asset manifest; regenerate it with `sarr-viz primitives`") from None
     return _info(spec, _built(spec.name))
 

@@ -39,6 +39,7 @@ import numpy as np
 from ..errors import InputError
 from ..evaluate import _json_safe
 from ..io.atomic import atomic_write_text
+from ..io.jsonfile import read_json
 from ..metrics import average_recall
 
 __all__ = ["ComparePreset", "PRESETS", "CompareResult", "compare", "format_markdown", "run_slug"]
@@ -273,7 +274,7 @@ def compare(
             run_dir = out / "runs" / run_slug(rep.label) / f"seed{seed}"
             res_path = run_dir / "result.json"
             if res_path.is_file():
-                prev = json.loads(res_path.read_text(encoding="utf-8"))
+                prev = read_json(res_path)
                 if prev.get("signature") == signature:
                     results[rep.label].append(prev)
                     print(f"sarr-viz compare: {rep.label} seed {seed}: done before (AR_C {prev['ar_c']:.1f})", file=sys.stderr)

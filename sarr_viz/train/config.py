@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import json
 import math
 import os
 import typing
@@ -28,6 +27,7 @@ from pathlib import Path
 from typing import Any, Literal, Mapping
 
 from ..errors import InputError
+from ..io.jsonfile import read_json
 
 __all__ = ["TrainConfig", "load_config", "config_fields", "coerce_value", "Scope", "SCOPES"]
 
@@ -241,8 +241,8 @@ def _read_file(path: str | os.PathLike) -> dict[str, Any]:
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: no such config file")
-    text = p.read_text(encoding="utf-8")
     if p.suffix.lower() == ".toml":
+        text = p.read_text(encoding="utf-8")
         try:
             import tomllib
         except ImportError:  # Python 3.10
@@ -255,10 +255,7 @@ def _read_file(path: str | os.PathLike) -> dict[str, Any]:
         except tomllib.TOMLDecodeError as exc:
             raise InputError(f"{p}: not a TOML file ({exc})") from None
     elif p.suffix.lower() == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{p}:{exc.lineno}: not a JSON file ({exc.msg})") from None
+        data = read_json(p)
     else:
         raise InputError(f"{p}: config files are .toml or .json")
     if not isinstance(data, dict):
