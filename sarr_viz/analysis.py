@@ -31,6 +31,7 @@ from .symmetry import (
     ALL_CLASSES,
     SymLike,
     SymmetryClass,
+    axis_rotation,
     format_kappa,
     known_failure,
     needs_y_fold,
@@ -218,11 +219,8 @@ def _largest_finite(kappa: Sequence[float]) -> int:
 
 
 def _axis_turns(h: float) -> np.ndarray:
-    """``(6, 3, 3)``: turns by +-h about the object's x, y, z axes."""
-    from scipy.spatial.transform import Rotation
-
-    vecs = np.concatenate([np.eye(3) * h, -np.eye(3) * h])
-    return Rotation.from_rotvec(vecs).as_matrix()
+    """``(6, 3, 3)``: turns by +h about the object's x, y, z axes, then by -h."""
+    return np.stack([axis_rotation(axis, sign * h) for sign in (1.0, -1.0) for axis in range(3)])
 
 
 def _group_samples(sym: SymmetryClass, n_continuous: int) -> np.ndarray:
@@ -237,11 +235,7 @@ def _group_samples(sym: SymmetryClass, n_continuous: int) -> np.ndarray:
     else:
         # Turns at irregular angles (not multiples of the grid step) about the axis, per coset.
         phis = (np.arange(1, n_continuous + 1) * (2 * math.pi * 0.6180339887498949)) % (2 * math.pi)
-        from scipy.spatial.transform import Rotation
-
-        ax = np.zeros((len(phis), 3))
-        ax[:, G.continuous_axis] = phis  # type: ignore[index]
-        turns = Rotation.from_rotvec(ax).as_matrix()
+        turns = np.stack([axis_rotation(G.continuous_axis, p) for p in phis])  # type: ignore[arg-type]
         els = np.concatenate([np.eye(3)[None], turns])
         els = np.einsum("hij,pjk->hpik", G.elements, els).reshape(-1, 3, 3)
     keep = rotation_angle(els) > 1e-9
