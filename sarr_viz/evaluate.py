@@ -30,7 +30,7 @@ from typing import Any, Iterable, Literal, Mapping, Sequence, Union
 import numpy as np
 
 from .errors import InputError
-from .io.atomic import atomic_path
+from .io.atomic import atomic_write_text
 from .io.bop import PoseTable, filter_targets, read_results, read_targets
 from .io.bop_dataset import read_scene_gt, read_scene_gt_info
 from .metrics import (
@@ -231,8 +231,7 @@ class EvalResult:
 
     def write_json(self, path: str | os.PathLike) -> None:
         """Write :meth:`to_dict` as JSON, atomically (nan becomes null)."""
-        with atomic_path(path) as tmp:
-            Path(tmp).write_text(json.dumps(_json_safe(self.to_dict()), indent=2) + "\n", encoding="utf-8")
+        atomic_write_text(path, json.dumps(_json_safe(self.to_dict()), indent=2) + "\n")
 
     def format_table(self, per_object: bool = True) -> str:
         """The human-readable report: overall figures, per class and per object, for each task."""
