@@ -18,6 +18,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..colors import get_cmap
 from ..errors import InputError
 from ..symmetry import SymLike
 from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
@@ -128,7 +129,7 @@ def _draw(res: Any, views: list[GridView], so3: bool, size: Any, dpi: float) -> 
     vmax = max(float(finite.max()) if finite.size else 1.0, res.lipschitz_limit * 1.5 if math.isfinite(res.lipschitz_limit) else 1.0)
     vmin = max(min(float(finite.min()) if finite.size else 0.1, 0.5), vmax * 1e-3)
     norm = LogNorm(vmin=vmin, vmax=vmax)
-    lcmap = matplotlib.colormaps["viridis"]
+    lcmap = get_cmap("viridis")
     sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=lcmap)
     cb = fig.colorbar(sm, ax=list(axes[1]) if so3 else [axes[1, 0]], shrink=0.95, pad=0.015, aspect=20)
     nice = [v * 10.0**e for e in range(-3, 5) for v in (1.0, 2.0, 5.0)]
