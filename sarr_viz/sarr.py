@@ -37,7 +37,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ._backend import is_single_precision, namespace
-from .symmetry import SymLike, known_failure, needs_y_fold, parse_kappa
+from .symmetry import SymLike, format_kappa, known_failure, needs_y_fold, parse_kappa
 
 __all__ = [
     "matrix_to_euler",
@@ -244,7 +244,7 @@ def _warn_known(plan: _Plan) -> None:
     if why and plan.kappa not in _WARNED:
         _WARNED.add(plan.kappa)
         warnings.warn(
-            f"SARR does not hold on SO(3) for kappa {','.join('inf' if math.isinf(k) else str(int(k)) for k in plan.kappa)}: {why}",
+            f"SARR does not hold on SO(3) for kappa {format_kappa(plan.kappa)}: {why}",
             RuntimeWarning,
             stacklevel=3,
         )
