@@ -33,6 +33,7 @@ from .symmetry import (
     SymmetryClass,
     axis_rotation,
     format_kappa,
+    kappa_to_json,
     known_failure,
     needs_y_fold,
     resolve,
@@ -144,7 +145,7 @@ class CheckResult:
         """
         d: dict[str, Any] = {
             "class": self.sym.name,
-            "kappa": [("inf" if math.isinf(k) else int(k)) for k in self.sym.kappa],
+            "kappa": kappa_to_json(self.sym.kappa),
             "space": self.space,
             "grid": self.grid.name,
             "frame_change": self.frame_change,

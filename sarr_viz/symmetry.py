@@ -32,6 +32,7 @@ __all__ = [
     "resolve",
     "class_for_object",
     "format_kappa",
+    "kappa_to_json",
     "SymmetryGroup",
     "symmetry_group",
     "visual_distance",
@@ -94,6 +95,11 @@ class SymmetryClass:
 def format_kappa(kappa: Sequence[float]) -> str:
     """``(1, 1, inf) -> "1,1,inf"``."""
     return ",".join("inf" if math.isinf(k) else str(int(k)) for k in kappa)
+
+
+def kappa_to_json(kappa: Sequence[float]) -> list[int | str]:
+    """``(1, 1, inf) -> [1, 1, "inf"]``: kappa for a JSON record (JSON has no infinity)."""
+    return ["inf" if math.isinf(k) else int(k) for k in kappa]
 
 
 def needs_y_fold(kappa: Sequence[float]) -> bool:

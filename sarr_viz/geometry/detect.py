@@ -32,7 +32,7 @@ from typing import Any, Literal, Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..symmetry import ALL_CLASSES, SymLike, format_kappa, resolve, symmetry_group
+from ..symmetry import ALL_CLASSES, SymLike, format_kappa, kappa_to_json, resolve, symmetry_group
 from ..symmetry import axis_rotation as _axis_rotation
 from .mesh import load_mesh, mesh_diameter, surface_centroid
 
@@ -180,16 +180,12 @@ class SymmetryDetection:
 
     def to_dict(self) -> dict:
         """JSON record: ``kappa`` (ints, ``"inf"``), ``class`` (or null) and the details."""
-
-        def kap(k):
-            return ["inf" if math.isinf(v) else int(v) for v in k]
-
         return {
             "mesh": self.path,
-            "kappa": kap(self.kappa),
+            "kappa": kappa_to_json(self.kappa),
             "class": self.class_name,
             "classes": list(self.classes),
-            "kappa_at_origin": kap(self.kappa_at_origin),
+            "kappa_at_origin": kappa_to_json(self.kappa_at_origin),
             "off_centre": bool(self.off_centre),
             "centre_mm": [round(float(v), 6) for v in self.centre_mm],
             "centroid_mm": [round(float(v), 6) for v in self.centroid_mm],
@@ -513,7 +509,7 @@ def mesh_fit(mesh: Any, sym: SymLike, R: np.ndarray, C: np.ndarray | None = None
     if viol:
         why.append(f"the mesh has symmetries (kappa {det.kappa_str}) that kappa {cls.kappa_str} does not fold")
     return {
-        "kappa_mesh": ["inf" if math.isinf(k) else int(k) for k in det.kappa],
+        "kappa_mesh": kappa_to_json(det.kappa),
         "tolerance_mm": round(tol, 6),
         "p1_max_mm": round(float(p1_mm.max(initial=0.0)), 6),
         "p1_bad_poses": int((p1_mm > tol).sum()),

@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import InputError
 from ..symmetry import axis_rotation as _turn
 from ..symmetry import group_closure
-from ..symmetry import format_kappa, symmetry_group
+from ..symmetry import format_kappa, kappa_to_json, symmetry_group
 from .bop_dataset import models_info_entry, read_models_info, write_models_info
 
 __all__ = [
@@ -130,7 +130,7 @@ class KappaFromBop:
     def to_dict(self) -> dict:
         return {
             "obj_id": self.obj_id,
-            "kappa": None if self.kappa is None else ["inf" if math.isinf(k) else int(k) for k in self.kappa],
+            "kappa": None if self.kappa is None else kappa_to_json(self.kappa),
             "class": self.classes[0] if self.classes else None,
             "classes": list(self.classes),
             "why": self.why,
