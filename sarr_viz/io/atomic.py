@@ -14,7 +14,7 @@ from typing import Iterator
 
 from ..errors import InputError
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes"]
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "check_writable"]
 
 
 @contextlib.contextmanager
@@ -29,11 +29,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         InputError: the target's folder does not exist or is not writable.
     """
     target = Path(path)
-    folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"cannot write {target}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"cannot write {target}: folder {folder} is not writable")
+    folder = check_writable(target)
     ext = suffix if suffix is not None else target.suffix
     fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".tmp{ext}", dir=folder)
     os.close(fd)
@@ -56,6 +52,21 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
+
+
+def check_writable(path: str | os.PathLike) -> Path:
+    """The folder ``path`` would be written into; checked first so long work fails early.
+
+    Raises:
+        InputError: the folder does not exist or is not writable.
+    """
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"cannot write {target}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"cannot write {target}: folder {folder} is not writable")
+    return folder
 
 
 def _umask() -> int:

@@ -20,7 +20,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..io.atomic import atomic_path
+from ..io.atomic import atomic_path, check_writable
 
 __all__ = [
     "FORMATS",
@@ -106,11 +106,7 @@ def check_output(path: str | os.PathLike) -> Path:
     output_format(p)
     if p.is_dir():
         raise InputError(f"cannot write {p}: it is a folder")
-    folder = p.parent if str(p.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"cannot write {p}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"cannot write {p}: folder {folder} is not writable")
+    check_writable(p)
     return p
 
 
