@@ -46,13 +46,6 @@ class _Numpy:
     def stack(xs: list, axis: int) -> np.ndarray:
         return np.stack(xs, axis=axis)
 
-    @staticmethod
-    def full_like(x: np.ndarray, v: float) -> np.ndarray:
-        return np.full_like(x, v)
-
-    @staticmethod
-    def eps_dtype(like: Any) -> np.dtype:
-        return np.asarray(like).dtype
 
 
 class _Torch:
@@ -118,11 +111,6 @@ class _Torch:
     def stack(self, xs, axis):
         return self.t.stack(xs, dim=axis)
 
-    def full_like(self, x, v):
-        return self.t.full_like(x, v)
-
-    def eps_dtype(self, like):
-        return like.dtype
 
 
 _NP = _Numpy()

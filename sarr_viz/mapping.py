@@ -195,8 +195,6 @@ def map_file(
     n0 = len(table)
     if targets is not None:
         table = filter_targets(table, read_targets(targets), order="file")
-    # Resolve every class first so an unknown obj_id fails before any work.
-    class_map.groups(table.obj_id)
     mapped, report = canonicalize_table(table, class_map, repair=repair, frame_change=frame_change)
     report.dropped_by_targets = n0 - len(table)
     extra = sarr_columns(mapped, class_map) if with_sarr else None

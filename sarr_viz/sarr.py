@@ -400,7 +400,8 @@ def inverse_to_euler(S: Any, sym: SymLike) -> Any:
     Sf = xp.asarray(S)
     tol = _SNAP_TOL[is_single_precision(xp, S)]
     angles = []
-    nu_prod = 1.0
+    # The de-nu'd sine s / (nu_x nu_y) has the sign of s times the signs of the nu so far.
+    nu_sign = 1.0
     for axis in range(3):
         s, c = Sf[..., 0, axis], Sf[..., 1, axis]
         k_axis = plan.kappa[axis]
@@ -408,12 +409,11 @@ def inverse_to_euler(S: Any, sym: SymLike) -> Any:
             theta = 0.0 * c
         else:
             base = xp.arccos(xp.clip(c, -1.0, 1.0))
-            neg = (s * xp.sign(nu_prod) if not isinstance(nu_prod, float) else s * nu_prod) < 0
-            theta = xp.where(neg, TWO_PI - base, base) / k_axis
+            theta = xp.where(s * nu_sign < 0, TWO_PI - base, base) / k_axis
             theta = xp.where(theta > plan.period[axis] - tol, 0.0 * theta, theta)
         angles.append(theta)
         if axis < 2 and plan.nu[axis]:
-            nu_prod = nu_prod * xp.cos(theta)
+            nu_sign = nu_sign * xp.sign(xp.cos(theta))
     return xp.out(xp.stack(angles, -1), S)
 
 
