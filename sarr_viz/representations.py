@@ -65,7 +65,7 @@ from . import sarr
 from ._backend import is_tensor as _is_torch
 from ._backend import namespace
 from .errors import InputError
-from .sarr import _check_rot
+from .sarr import _check_rot, matrix_to_canonical_euler
 from .symmetry import Kappa, SymmetryClass, parse_kappa
 
 __all__ = [
@@ -78,7 +78,6 @@ __all__ = [
     "matrix_to_quaternion",
     "quaternion_to_matrix",
     "sixd_to_matrix",
-    "canonic_euler",
 ]
 
 Name = Literal["euler", "matrix", "6d", "quaternion", "trig", "sarr"]
@@ -227,21 +226,6 @@ def sixd_to_matrix(v: Any) -> Any:
     return _stack([b1, b2, b3], -1)  # columns
 
 
-def _gimbal_for(kappa: Kappa) -> Literal["alpha", "gamma"]:
-    # The same rule sarr.canonicalize uses: at gimbal lock the coupled angle goes to the
-    # axis with the larger kappa (tests check decode(encode(R)) == canonicalize(R) there).
-    return "gamma" if kappa[2] > kappa[0] else "alpha"
-
-
-def canonic_euler(R: Any, sym: Any) -> Any:
-    """Canonic Euler angles of rotations: ``(..., 3, 3) -> (..., 3)``, each in ``[0, 2pi/kappa_i)``.
-
-    ``euler_to_matrix(canonic_euler(R, k)) == canonicalize(R, k)``.
-    """
-    kappa = parse_kappa(sym)
-    return sarr.canonical_euler(sarr.matrix_to_euler(R, gimbal=_gimbal_for(kappa)), kappa)
-
-
 def _trig(angles: Any) -> Any:
     if _is_torch(angles):
         import torch
@@ -387,7 +371,7 @@ class Representation:
             return _per_group(lambda x, k: sarr.forward(x, k).reshape(*x.shape[:-2], 6), R, kappa, 2)
         if self.form == "canonic":
             if self.name in ("euler", "trig"):
-                return _per_group(lambda x, k: self._from_angles(canonic_euler(x, k)), R, kappa, 2)
+                return _per_group(lambda x, k: self._from_angles(matrix_to_canonical_euler(x, k)), R, kappa, 2)
             return _per_group(lambda x, k: self._from_matrix(sarr.canonicalize(x, k)), R, kappa, 2)
         if self.name in ("euler", "trig"):
             return self._from_angles(sarr.matrix_to_euler(R))

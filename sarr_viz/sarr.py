@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, Sequence
 
 import numpy as np
 
@@ -42,14 +42,14 @@ from .symmetry import SymLike, format_kappa, known_failure, needs_y_fold, parse_
 __all__ = [
     "matrix_to_euler",
     "euler_to_matrix",
-    "to_euler",
-    "from_euler",
     "forward",
     "forward_from_euler",
     "inverse",
     "inverse_to_euler",
     "canonicalize",
-    "canonical_euler",
+    "canonicalize_euler",
+    "matrix_to_canonical_euler",
+    "gimbal_axis",
     "project_to_so3",
     "FRAME_CHANGES",
     "COMPONENTS",
@@ -152,10 +152,6 @@ def _euler_to_matrix(xp: Any, a: Any, b: Any, g: Any) -> Any:
     return xp.stack([row0, row1, row2], -2)
 
 
-to_euler = matrix_to_euler
-from_euler = euler_to_matrix
-
-
 def project_to_so3(R: Any) -> Any:
     """Nearest rotation (SVD, det +1) to each ``(..., 3, 3)`` matrix."""
     _check_rot(R)
@@ -189,13 +185,22 @@ class _Plan:
     gimbal_to: Literal["alpha", "gamma"]
 
 
+def gimbal_axis(kappa: Sequence[float]) -> Literal["alpha", "gamma"]:
+    """Where the coupled angle goes at gimbal lock (``beta = +-pi/2``) for ``kappa``.
+
+    Only ``alpha +- gamma`` is defined there; it goes to the axis with the larger kappa
+    (gamma for a z-symmetric object), so that axis's symmetry still folds at gimbal lock.
+    The one rule for canonicalize, forward and every representation built on Euler angles.
+    """
+    return "gamma" if kappa[2] > kappa[0] else "alpha"
+
+
 def _plan(sym: SymLike) -> _Plan:
     kappa = parse_kappa(sym)
     lam = tuple(0.0 if math.isinf(k) else float(k) for k in kappa)
     period = tuple(0.0 if math.isinf(k) else TWO_PI / k for k in kappa)
     nu = (1 < kappa[0] < math.inf, 1 < kappa[1] < math.inf)
-    gimbal_to: Literal["alpha", "gamma"] = "gamma" if kappa[2] > kappa[0] else "alpha"
-    return _Plan(kappa, lam, period, nu, needs_y_fold(kappa), gimbal_to)  # type: ignore[arg-type]
+    return _Plan(kappa, lam, period, nu, needs_y_fold(kappa), gimbal_axis(kappa))  # type: ignore[arg-type]
 
 
 def _mod_snap(xp: Any, x: Any, period: float, tol: float) -> tuple[Any, Any]:
@@ -310,7 +315,7 @@ def _canonical_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, tol: float) 
     return out[0], out[1], out[2]
 
 
-def canonical_euler(angles: Any, sym: SymLike) -> Any:
+def canonicalize_euler(angles: Any, sym: SymLike) -> Any:
     """Canonic Euler angles ``(alpha|C, beta|C, gamma|C)`` of ``(..., 3)`` Euler angles.
 
     Each angle lies in ``[0, 2pi/kappa)`` (0 on a continuous axis); the rotation they
@@ -323,6 +328,16 @@ def canonical_euler(angles: Any, sym: SymLike) -> Any:
     tol = _SNAP_TOL[is_single_precision(xp, angles)]
     a, b, g = _canonical_angles(xp, A[..., 0], A[..., 1], A[..., 2], plan, tol)
     return xp.out(xp.stack([a, b, g], -1), angles)
+
+
+def matrix_to_canonical_euler(R: Any, sym: SymLike) -> Any:
+    """Canonic Euler angles of rotations: ``(..., 3, 3) -> (..., 3)``, each in ``[0, 2pi/kappa_i)``.
+
+    The angles are taken with :func:`gimbal_axis`'s rule, so
+    ``euler_to_matrix(matrix_to_canonical_euler(R, k)) == canonicalize(R, k)``.
+    """
+    kappa = parse_kappa(sym)
+    return canonicalize_euler(matrix_to_euler(R, gimbal=gimbal_axis(kappa)), kappa)
 
 
 # Fixed changes of object frame that put a 4-fold axis on z (SPEC §3): with F below,

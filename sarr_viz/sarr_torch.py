@@ -9,29 +9,27 @@ forward map is differentiable with finite gradients, gimbal lock included.
 from __future__ import annotations
 
 from .sarr import (  # noqa: F401
-    canonical_euler,
+    canonicalize_euler,
+    matrix_to_canonical_euler,
     canonicalize,
     euler_to_matrix,
     forward,
     forward_from_euler,
-    from_euler,
     inverse,
     inverse_to_euler,
     matrix_to_euler,
     project_to_so3,
-    to_euler,
 )
 
 __all__ = [
-    "canonical_euler",
+    "canonicalize_euler",
+    "matrix_to_canonical_euler",
     "canonicalize",
     "euler_to_matrix",
     "forward",
     "forward_from_euler",
-    "from_euler",
     "inverse",
     "inverse_to_euler",
     "matrix_to_euler",
     "project_to_so3",
-    "to_euler",
 ]

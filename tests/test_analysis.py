@@ -72,7 +72,7 @@ def test_a_discontinuous_representation_fails_P4(monkeypatch):
 
     def with_raw_gamma(R, sym):
         S = real(R, sym).copy()
-        S[..., 0, 2] = sarr.canonical_euler(sarr.matrix_to_euler(R), sym)[..., 2] / np.pi
+        S[..., 0, 2] = sarr.canonicalize_euler(sarr.matrix_to_euler(R), sym)[..., 2] / np.pi
         S[..., 1, 2] = 0.0
         return S
 

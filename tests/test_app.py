@@ -284,7 +284,7 @@ def test_glyph_instances_and_rays_select_grid_poses(session):
 
 
 def test_space_sparsity_and_canonic_glyph_poses(session):
-    from sarr_viz.sarr import canonical_euler, euler_to_matrix
+    from sarr_viz.sarr import canonicalize_euler, euler_to_matrix
 
     session.set_space("so3", 20.0)
     lay = session.layout
@@ -296,7 +296,7 @@ def test_space_sparsity_and_canonic_glyph_poses(session):
     session.set_glyph_pose("canonic")
     can = session.view.glyphs.batched_wxyzs
     e = lay.grid.euler[session.view.glyph_index]
-    want = sc.matrix_to_wxyz(euler_to_matrix(canonical_euler(e, "tless:II")))
+    want = sc.matrix_to_wxyz(euler_to_matrix(canonicalize_euler(e, "tless:II")))
     dots = np.abs(np.sum(can * want, axis=1))  # q and -q are the same rotation
     assert np.all(dots > 1 - 1e-5)
     moved = np.abs(np.sum(can * raw, axis=1)) < 1 - 1e-5

@@ -13,10 +13,10 @@ from scipy.spatial.transform import Rotation
 from sarr_viz import sarr
 from sarr_viz import symmetry as S
 from sarr_viz.errors import InputError
+from sarr_viz.sarr import matrix_to_canonical_euler
 from sarr_viz.representations import (
     REPRESENTATIONS,
     all_representations,
-    canonic_euler,
     get_representation,
     matrix_to_quaternion,
     quaternion_to_matrix,
@@ -190,7 +190,7 @@ def test_canonic_euler_ranges_and_gimbal_lock():
     R = random_rotations(300, seed=10)
     for cls in ["tless:II", "tless:III", "tless:IV", "itodd:II"]:
         kappa = S.parse_kappa(cls)
-        ang = canonic_euler(R, cls)
+        ang = matrix_to_canonical_euler(R, cls)
         for i, k in enumerate(kappa):
             hi = 0.0 if math.isinf(k) else 2 * math.pi / k
             assert (ang[:, i] >= 0).all() and (ang[:, i] <= hi + 1e-12).all()

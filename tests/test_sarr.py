@@ -150,7 +150,7 @@ def test_boundary_poses_snap_to_the_lower_end(sym):
     P = 2 * math.pi / k
     g = np.array([P, P - 1e-13, P + 1e-13, 2 * P, 0.0])
     E = np.stack([np.full_like(g, 0.3), np.full_like(g, 0.1), g], -1)
-    Ec = sarr.canonical_euler(E, sym)
+    Ec = sarr.canonicalize_euler(E, sym)
     assert np.allclose(Ec[:, 2], 0.0, atol=1e-12)
     R = sarr.euler_to_matrix(E)
     Rc = sarr.canonicalize(R, sym)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..colors import values_to_rgb
-from ..sarr import COMPONENTS, canonical_euler, component_index, euler_to_matrix, forward_from_euler
+from ..sarr import COMPONENTS, canonicalize_euler, component_index, euler_to_matrix, forward_from_euler
 from ..symmetry import SymLike, resolve, visual_distance
 
 __all__ = ["PoseInfo", "pose_info", "pose_markdown", "depth_image", "depth_to_rgb"]
@@ -47,7 +47,7 @@ def pose_info(euler: np.ndarray, sym: SymLike, index: int = -1) -> PoseInfo:
         raise ValueError(f"expected (3,) Euler angles, got shape {e.shape}")
     cls = resolve(sym)
     S = forward_from_euler(e, cls)
-    ce = canonical_euler(e, cls)
+    ce = canonicalize_euler(e, cls)
     R = euler_to_matrix(e)
     Rc = euler_to_matrix(ce)
     d = float(np.degrees(visual_distance(R, Rc, cls)))

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..colors import COLORMAPS, values_to_rgb
 from ..errors import InputError, SarrVizError
-from ..sarr import COMPONENTS, canonical_euler, component_index, euler_to_matrix, forward_from_euler
+from ..sarr import COMPONENTS, canonicalize_euler, component_index, euler_to_matrix, forward_from_euler
 from ..symmetry import SymmetryClass, format_kappa, known_failure, resolve
 from . import scene as sc
 from .files import FileAccess, load_uploaded_mesh
@@ -294,7 +294,7 @@ class Session:
         lay = self.layout
         e = lay.grid.euler[self.view.glyph_index]
         if self.settings.glyph_pose == "canonic":
-            e = canonical_euler(e, self.sym)
+            e = canonicalize_euler(e, self.sym)
         return euler_to_matrix(e)
 
     def glyph_colors(self) -> np.ndarray:

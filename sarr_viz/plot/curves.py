@@ -30,7 +30,7 @@ import numpy as np
 
 from ..colors import BOUNDARY_COLOR
 from ..errors import InputError
-from ..sarr import canonical_euler, euler_to_matrix, forward, matrix_to_euler
+from ..sarr import canonicalize_euler, euler_to_matrix, forward, matrix_to_euler
 from ..symmetry import SymLike, SymmetryClass
 from .common import AXIS_COLORS, AXIS_SYMBOLS, DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
 from .grid import _class_title, _resolve_class
@@ -98,7 +98,7 @@ def sweep(sym: SymLike, axis: int, base_deg: Sequence[float] = (0.0, 0.0, 0.0), 
     base = euler_to_matrix(np.radians(np.asarray(base_deg, dtype=np.float64)))
     R = base @ _axis_matrices(axis, np.radians(theta))
     e = matrix_to_euler(R)
-    ec = canonical_euler(e, cls)
+    ec = canonicalize_euler(e, cls)
     trig = np.concatenate([np.sin(e), np.cos(e)], axis=1)
     trig_c = np.concatenate([np.sin(ec), np.cos(ec)], axis=1)
     S = forward(R, cls).reshape(-1, 6)
