@@ -20,7 +20,6 @@ paper's published T-LESS figures, see ``docs/eval.md``):
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -30,7 +29,7 @@ from typing import Any, Iterable, Literal, Mapping, Sequence, Union
 import numpy as np
 
 from .errors import InputError
-from .io.atomic import atomic_write_text
+from .io.jsonfile import write_json
 from .io.bop import PoseTable, filter_targets, read_results, read_targets
 from .io.bop_dataset import read_scene_gt, read_scene_gt_info
 from .metrics import (
@@ -231,7 +230,7 @@ class EvalResult:
 
     def write_json(self, path: str | os.PathLike) -> None:
         """Write :meth:`to_dict` as JSON, atomically (nan becomes null)."""
-        atomic_write_text(path, json.dumps(_json_safe(self.to_dict()), indent=2) + "\n")
+        write_json(path, self.to_dict())
 
     def format_table(self, per_object: bool = True) -> str:
         """The human-readable report: overall figures, per class and per object, for each task."""
@@ -274,16 +273,6 @@ class EvalResult:
                     lines.append(row(label, d))
             lines.append("")
         return "\n".join(lines).rstrip() + "\n"
-
-
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 # --------------------------------------------------------------------------------------

@@ -76,9 +76,9 @@ def run(args: argparse.Namespace) -> int:
         ]
     records = [r.to_dict(per_pose=args.per_pose) for r in results]
     if args.out:
-        from ..io.atomic import atomic_write_text
+        from ..io.jsonfile import write_json
 
-        atomic_write_text(args.out, json.dumps(records, indent=1) + "\n")
+        write_json(args.out, records, indent=1)
     if args.json:
         print(json.dumps(records))
     else:

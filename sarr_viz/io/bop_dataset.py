@@ -30,7 +30,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .jsonfile import read_json
+from .jsonfile import read_json, to_jsonable
 from .atomic import atomic_path, atomic_write_text
 
 __all__ = [
@@ -71,23 +71,8 @@ MODELS_DIRS = ("models", "models_eval", "models_cad", "models_reconst")
 def _dump_bop_json(path: str | os.PathLike, content: Mapping[int, Any]) -> None:
     lines = []
     for key in sorted(content, key=int):
-        lines.append(f'  "{int(key)}": {json.dumps(_plain(content[key]), sort_keys=True)}')
+        lines.append(f'  "{int(key)}": {json.dumps(to_jsonable(content[key]), sort_keys=True)}')
     atomic_write_text(path, "{\n" + ",\n".join(lines) + ("\n}" if lines else "}"))
-
-
-def _plain(x: Any) -> Any:
-    """numpy scalars/arrays -> JSON-able Python values."""
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _plain(x.tolist())
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.floating,)):
-        return float(x)
-    return x
 
 
 def _int_keys(data: Any, path: Path) -> dict[int, Any]:

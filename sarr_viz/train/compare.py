@@ -37,9 +37,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
-from ..evaluate import _json_safe
 from ..io.atomic import atomic_write_text
-from ..io.jsonfile import read_json
+from ..io.jsonfile import read_json, write_json
 from ..metrics import average_recall
 
 __all__ = ["ComparePreset", "PRESETS", "CompareResult", "compare", "format_markdown", "run_slug"]
@@ -296,7 +295,7 @@ def compare(
             rec = {"representation": rep.name, "form": rep.form, "label": rep.label, "seed": seed, **scores,
                    "train_seconds": t_train, "signature": signature}
             run_dir.mkdir(parents=True, exist_ok=True)
-            atomic_write_text(res_path, json.dumps(_json_safe(rec), indent=2) + "\n")
+            write_json(res_path, rec)
             results[rep.label].append(rec)
             print(f"sarr-viz compare: {rep.label} seed {seed}: AR_C {scores['ar_c']:.1f}, AR_S {scores['ar_s']:.1f} "
                   f"(trained in {t_train:.0f} s)", file=sys.stderr)
@@ -318,7 +317,7 @@ def compare(
     config["seconds"] = time.perf_counter() - t_start  # this invocation (finished runs are reused)
     config["train_seconds_total"] = sum(r["train_seconds"] for recs in results.values() for r in recs)
     md = format_markdown(rows, config)
-    atomic_write_text(out / "compare.json", json.dumps(_json_safe({"rows": rows, "config": config}), indent=2) + "\n")
+    write_json(out / "compare.json", {"rows": rows, "config": config})
     atomic_write_text(out / "compare.md", md)
     return CompareResult(out, rows, config, md)
 

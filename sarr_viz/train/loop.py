@@ -42,13 +42,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
-import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
 from ..errors import InputError, SarrVizError
-from ..evaluate import _json_safe
-from ..io.atomic import atomic_path, atomic_write_text
+from ..io.atomic import atomic_write_text
+from ..io.jsonfile import to_jsonable, write_json
 from ..symmetry import SymmetryClass
 from .checkpoint import check_compatible, load_checkpoint, rng_state, save_checkpoint, seed_everything, set_rng_state
 from .config import TrainConfig, load_config
@@ -241,7 +240,7 @@ def _write_logs(out: Path, history: Sequence[Mapping[str, Any]]) -> None:
     for rec in history:
         w.writerow({k: ("" if rec.get(k) is None else rec.get(k)) for k in METRIC_COLUMNS})
     atomic_write_text(out / "metrics.csv", buf.getvalue())
-    atomic_write_text(out / "metrics.jsonl", "".join(json.dumps(_json_safe(dict(r))) + "\n" for r in history))
+    atomic_write_text(out / "metrics.jsonl", "".join(json.dumps(to_jsonable(dict(r))) + "\n" for r in history))
 
 
 class _TensorBoard:
@@ -609,7 +608,7 @@ def _train(cfg: TrainConfig, data: TrainData | None, resume: bool | str, info: D
             "representation": rep.label,
             "scope": cfg.scope,
         }
-        atomic_write_text(out / "summary.json", json.dumps(_json_safe(summary), indent=2) + "\n")
+        write_json(out / "summary.json", summary)
     return TrainResult(out, last, best, history, best_metric, step, nonfinite_total, info.world_size, checksum)
 
 
