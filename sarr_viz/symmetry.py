@@ -11,12 +11,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
-from typing import Iterable, Literal, Mapping, Sequence, Union
+from typing import Any, Iterable, Literal, Mapping, Sequence, Union
 
 import numpy as np
 
 from .errors import SymmetryError
+from .groups import (
+    GROUP_SPEC_FORMS,
+    RotationGroup,
+    axis_rotation,
+    group_closure,
+    group_distance,
+    group_from_kappa,
+    is_group_spec,
+    parse_group,
+    rotation_angle,
+)
 
 __all__ = [
     "Kappa",
@@ -35,6 +45,7 @@ __all__ = [
     "kappa_to_json",
     "SymmetryGroup",
     "symmetry_group",
+    "resolve_group",
     "visual_distance",
     "rotation_angle",
     "axis_rotation",
@@ -48,7 +59,7 @@ Space = Literal["T", "T1", "T2", "so3"]
 
 ACCEPTED_FORMS = (
     "three comma-separated entries, each an integer >= 1 or 'inf' (e.g. 1,1,inf), "
-    "a class name (II, tless:II, itodd:IX, CUB_XY)"
+    "a class name (II, tless:II, itodd:IX, CUB_XY), or " + GROUP_SPEC_FORMS
 )
 
 
@@ -85,8 +96,9 @@ class SymmetryClass:
         """Whether the class-V fold of SPEC §3 applies (a 2-fold y axis, no x symmetry)."""
         return needs_y_fold(self.kappa)
 
-    def group(self) -> "SymmetryGroup":
-        return symmetry_group(self.kappa)
+    def group(self) -> RotationGroup:
+        """``G(kappa)`` as a :class:`~sarr_viz.groups.RotationGroup`."""
+        return group_from_kappa(self.kappa)
 
     def __str__(self) -> str:  # pragma: no cover - cosmetic
         return f"{self.name} ({self.kappa_str})"
@@ -231,7 +243,7 @@ def known_failure(kappa: Sequence[float]) -> str | None:
     return KNOWN_FAILURES.get(tuple(float(k) for k in kappa))  # type: ignore[arg-type]
 
 
-SymLike = Union[SymmetryClass, str, Sequence[float]]
+SymLike = Union[SymmetryClass, RotationGroup, str, Sequence[float]]
 
 
 def get_class(name: str) -> SymmetryClass:
@@ -253,7 +265,9 @@ def get_class(name: str) -> SymmetryClass:
         if up in PRIMITIVE_CLASSES:
             return PRIMITIVE_CLASSES[up]
     known = ", ".join(list(TLESS_CLASSES) + [c.name for c in ITODD_CLASSES.values()] + list(PRIMITIVE_CLASSES))
-    raise SymmetryError(f"unknown symmetry class {name!r}; known classes: {known}; or a kappa like 1,1,inf")
+    raise SymmetryError(
+        f"unknown symmetry class {name!r}; known classes: {known}; or a kappa like 1,1,inf; or a group like O, D6, T@0.1,0.2,0.3"
+    )
 
 
 def parse_kappa(value: SymLike) -> Kappa:
@@ -266,27 +280,65 @@ def parse_kappa(value: SymLike) -> Kappa:
 
 
 def resolve(value: SymLike) -> SymmetryClass:
-    """Turn any accepted symmetry spec into a :class:`SymmetryClass`.
+    """Turn any accepted symmetry spec into a :class:`SymmetryClass` (a kappa).
 
     Accepted: a ``SymmetryClass``; a sequence of three numbers; a string with a kappa
-    (``"1,1,inf"``) or a class name (``"II"``, ``"tless:II"``, ``"itodd:IX"``, ``"CUB_XY"``).
+    (``"1,1,inf"``) or a class name (``"II"``, ``"tless:II"``, ``"itodd:IX"``, ``"CUB_XY"``);
+    a group spec (``"D6"``, ``"C4@axis=1,0,0"``, ``"group:FILE.json"``) or a
+    :class:`~sarr_viz.groups.RotationGroup` whose group is exactly some ``G(kappa)``.
+
+    Raises:
+        SymmetryError: naming the value and the accepted forms; for a group no kappa
+            expresses (``T``, ``I``, a tilted frame), saying so and what to use instead.
     """
     if isinstance(value, SymmetryClass):
         return value
+    if isinstance(value, RotationGroup):
+        return class_from_group(value, value.spec())
     if isinstance(value, str):
         text = value.strip()
+        if text.lower().startswith("group:") or "@" in text:
+            return class_from_group(parse_group(text), text)
         if "," in text and ":" not in text:
             kappa = _parse_kappa_tuple(text)
             return SymmetryClass(name=f"custom:{format_kappa(kappa)}", kappa=kappa)
-        return get_class(text)
+        try:
+            return get_class(text)
+        except SymmetryError:
+            if is_group_spec(text):
+                return class_from_group(parse_group(text), text)
+            raise
     if isinstance(value, np.ndarray):
         value = value.tolist()
     try:
-        seq = list(value)  # type: ignore[arg-type]
+        seq = list(value)
     except TypeError:
         raise SymmetryError(f"invalid symmetry {value!r}: expected {ACCEPTED_FORMS}") from None
     kappa = _validate_kappa(seq, value)
     return SymmetryClass(name=f"custom:{format_kappa(kappa)}", kappa=kappa)
+
+
+def class_from_group(group: RotationGroup, shown: str) -> SymmetryClass:
+    """The kappa class of a group that is exactly some ``G(kappa)``.
+
+    Raises:
+        SymmetryError: for a group no per-axis kappa expresses, naming the largest kappa
+            subgroup and what it misses.
+    """
+    kappa = group.exact_kappa()
+    if kappa is None:
+        sub = group.kappa_subgroup()
+        covered = group_from_kappa(sub).order
+        raise SymmetryError(
+            f"group {shown!r} ({group.type_name}, order {_order_text(group.order)}) has no per-axis kappa: the largest, "
+            f"{format_kappa(sub)}, covers {_order_text(covered)} of its {_order_text(group.order)} turns; SARR and the "
+            f"canonic |C forms cannot express it (SPEC §9): use the harmonic representation or d_G"
+        )
+    return SymmetryClass(name=f"group:{shown}", kappa=kappa, description=group.describe())
+
+
+def _order_text(order: float) -> str:
+    return "inf" if math.isinf(order) else str(int(order))
 
 
 def class_for_object(obj_id: int, dataset: str = "tless") -> SymmetryClass:
@@ -324,166 +376,64 @@ def load_class_map(mapping: Mapping[str, object], source: str = "<class map>") -
 
 
 # --------------------------------------------------------------------------------------
-# Groups and the visual distance d_G
+# Groups and the visual distance d_G (the maths lives in sarr_viz.groups)
 
 
-def axis_rotation(axis: int, angle: float) -> np.ndarray:
-    """The 3x3 turn by ``angle`` radians about object axis ``axis`` (0 = x, 1 = y, 2 = z)."""
-    c, s = math.cos(angle), math.sin(angle)
-    m = np.eye(3)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    m[i, i] = c
-    m[j, j] = c
-    m[i, j] = -s
-    m[j, i] = s
-    return m
+SymmetryGroup = RotationGroup  # the group of a kappa class is a RotationGroup with .kappa set
 
 
-@dataclass(frozen=True)
-class SymmetryGroup:
-    """``G(kappa)``: finite elements times, optionally, all turns about one axis.
-
-    Attributes:
-        kappa: the generating kappa.
-        elements: ``(n, 3, 3)`` rotations.  For a finite group, all of it; with a
-            continuous axis, coset representatives ``h`` so that ``G = {h @ R_axis(phi)}``.
-        continuous_axis: 0, 1, 2 for a continuous symmetry about x, y, z, else None.
-        is_so3: True where the generated group is dense in SO(3) (e.g. two infinite entries).
-    """
-
-    kappa: Kappa
-    elements: np.ndarray
-    continuous_axis: int | None
-    is_so3: bool = False
-
-    @property
-    def is_finite(self) -> bool:
-        return self.continuous_axis is None and not self.is_so3
-
-    @property
-    def order(self) -> float:
-        return float(len(self.elements)) if self.is_finite else math.inf
-
-    def sample(self, n_continuous: int = 36) -> np.ndarray:
-        """Explicit elements: all for a finite group, ``n_continuous`` turns per coset otherwise."""
-        if self.is_finite:
-            return self.elements
-        if self.is_so3:
-            from scipy.spatial.transform import Rotation
-
-            return Rotation.random(n_continuous * 4, random_state=0).as_matrix()
-        phis = np.arange(n_continuous) * (2 * np.pi / n_continuous)
-        turns = np.stack([axis_rotation(self.continuous_axis, p) for p in phis])  # type: ignore[arg-type]
-        return np.einsum("hij,pjk->hpik", self.elements, turns).reshape(-1, 3, 3)
-
-
-def group_closure(gens: Sequence[np.ndarray], cap: int = 5000, tol: float = 1e-6) -> np.ndarray | None:
-    """All products of the rotations ``gens``: ``(n, 3, 3)``, identity first, or None past ``cap``.
-
-    Two products are the same element when no entry differs by ``tol`` or more (use a loose
-    ``tol`` such as 1e-2 for the few decimals BOP files carry); each new element is projected
-    back onto SO(3) so rounding does not accumulate.
-    """
-    elems = np.zeros((cap + 1, 3, 3))
-    elems[0] = np.eye(3)
-    n = 1
-    frontier = [np.eye(3)]
-    while frontier:
-        nxt = []
-        for a in frontier:
-            for g in gens:
-                m = a @ g
-                if np.abs(elems[:n] - m).reshape(n, 9).max(axis=1).min() < tol:
-                    continue
-                if n > cap - 1:
-                    return None
-                U, _, Vt = np.linalg.svd(m)
-                elems[n] = U @ Vt
-                n += 1
-                nxt.append(elems[n - 1])
-        frontier = nxt
-    return elems[:n].copy()
-
-
-@lru_cache(maxsize=256)
-def _group_cached(kappa: Kappa) -> SymmetryGroup:
-    inf_axes = [i for i, k in enumerate(kappa) if math.isinf(k)]
-    gens = [axis_rotation(i, 2 * math.pi / k) for i, k in enumerate(kappa) if not math.isinf(k) and k > 1]
-    if len(inf_axes) >= 2:
-        return SymmetryGroup(kappa, np.eye(3)[None], None, is_so3=True)
-    if len(inf_axes) == 1:
-        ax = inf_axes[0]
-        e = np.zeros(3)
-        e[ax] = 1.0
-        # Each finite generator must map the continuous axis to +-itself, else the group is dense.
-        for g in gens:
-            if abs(abs(float((g @ e)[ax])) - 1.0) > 1e-9:
-                return SymmetryGroup(kappa, np.eye(3)[None], None, is_so3=True)
-        # Coset representatives modulo turns about the axis: keep only whether the axis flips.
-        reps = [np.eye(3)]
-        for g in gens:
-            if (g @ e)[ax] < 0:
-                # A flip about the axis perpendicular: the generator itself represents the coset.
-                reps = [np.eye(3), g]
-                break
-        return SymmetryGroup(kappa, np.stack(reps), ax)
-    elems = group_closure(gens) if gens else np.eye(3)[None]
-    if elems is None:
-        return SymmetryGroup(kappa, np.eye(3)[None], None, is_so3=True)
-    return SymmetryGroup(kappa, elems, None)
-
-
-def symmetry_group(sym: SymLike) -> SymmetryGroup:
+def symmetry_group(sym: SymLike) -> RotationGroup:
     """The group ``G(kappa)`` of SPEC §1 (cached).
 
     ``1,1,2`` has 2 elements, ``2,2,2`` 4, ``4,4,4`` 24; ``2,2,inf`` is all turns about z
-    with the flips about x as coset representatives.
+    with the flip about x as second coset representative.
     """
-    return _group_cached(parse_kappa(sym))
+    return group_from_kappa(parse_kappa(sym))
 
 
-def rotation_angle(R: np.ndarray) -> np.ndarray:
-    """Rotation angle of ``(..., 3, 3)`` matrices in radians, in [0, pi], numerically stable.
+def resolve_group(value: SymLike, prefer: Literal["class", "group"] = "class") -> RotationGroup:
+    """Any symmetry spec -> its :class:`~sarr_viz.groups.RotationGroup`.
 
-    Uses ``2 asin(|R - I|_F / sqrt(8))``, exact near 0 where ``arccos`` of the trace is not.
+    Accepted: a ``RotationGroup``; a ``SymmetryClass``; a kappa (tuple or ``"1,1,inf"``); a
+    class name (``"II"``, ``"itodd:IX"``, ``"CUBE"``); a group spec (``"O"``, ``"D6"``,
+    ``"T@0.1,0.2,0.3"``, ``"C4@axis=1,0,0"``, ``"group:FILE.json"``, see
+    :func:`~sarr_viz.groups.parse_group`).
+
+    Args:
+        prefer: which reading wins for a text that is both a class and a group name (only
+            ``"I"``): ``"class"`` (T-LESS class I, for ``--class`` and ``sym`` arguments) or
+            ``"group"`` (the icosahedral group, for ``group`` arguments).
+
+    Raises:
+        SymmetryError: naming the value and both accepted forms.
     """
-    R = np.asarray(R, dtype=np.float64)
-    if R.shape[-2:] != (3, 3):
-        raise ValueError(f"expected (..., 3, 3) rotations, got shape {R.shape}")
-    d = np.linalg.norm((R - np.eye(3)).reshape(*R.shape[:-2], 9), axis=-1)
-    return 2.0 * np.arcsin(np.clip(d / math.sqrt(8.0), 0.0, 1.0))
+    if isinstance(value, RotationGroup):
+        return value
+    if isinstance(value, SymmetryClass):
+        return value.group()
+    if isinstance(value, str):
+        text = value.strip()
+        if text.lower().startswith("group:") or "@" in text or (prefer == "group" and is_group_spec(text)):
+            return parse_group(text)
+        try:
+            return resolve(text).group()
+        except SymmetryError:
+            if is_group_spec(text):
+                return parse_group(text)
+            raise SymmetryError(f"invalid symmetry {value!r}: expected {ACCEPTED_FORMS}") from None
+    return resolve(value).group()
 
 
-def _angle_from_trace(tr: np.ndarray) -> np.ndarray:
-    # |A - B|_F^2 = 6 - 2 tr(A^T B) for rotations, so this is the same stable 2 asin form.
-    return 2.0 * np.arcsin(np.sqrt(np.clip((3.0 - tr) / 4.0, 0.0, 1.0)))
-
-
-def visual_distance(R1: np.ndarray, R2: np.ndarray, sym: SymLike) -> np.ndarray:
+def visual_distance(R1: Any, R2: Any, sym: SymLike) -> Any:
     """``d_G(R1, R2) = min_{g in G} angle(R1, R2 @ g)`` in radians, batched over ``...``.
 
     Args:
-        R1, R2: ``(..., 3, 3)`` rotations (broadcast against each other).
-        sym: kappa, class name or :class:`SymmetryClass`.
+        R1, R2: ``(..., 3, 3)`` rotations (broadcast against each other), numpy arrays or
+            torch tensors (a tensor comes back, with finite gradients).
+        sym: kappa, class name, :class:`SymmetryClass`, group spec or
+            :class:`~sarr_viz.groups.RotationGroup` (see :func:`resolve_group`).
 
     Returns:
         ``(...)`` distances in [0, pi].  Zero everywhere for a group dense in SO(3).
     """
-    R1 = np.asarray(R1, dtype=np.float64)
-    R2 = np.asarray(R2, dtype=np.float64)
-    if R1.shape[-2:] != (3, 3) or R2.shape[-2:] != (3, 3):
-        raise ValueError(f"expected (..., 3, 3) rotations, got shapes {R1.shape} and {R2.shape}")
-    G = symmetry_group(sym)
-    if G.is_so3:
-        return np.zeros(np.broadcast_shapes(R1.shape, R2.shape)[:-2])
-    # M = R1^T R2; angle(R1, R2 g) = angle(M g); tr(M g) = sum_ij M_ij g_ji.
-    M = np.einsum("...ji,...jk->...ik", R1, R2)
-    if G.continuous_axis is None:
-        tr = np.einsum("...ij,gji->...g", M, G.elements)
-        return _angle_from_trace(tr.max(axis=-1))
-    ax = G.continuous_axis
-    i, j = [(1, 2), (2, 0), (0, 1)][ax]
-    # For each coset rep h: N = M h, best turn about `ax` gives tr = N_aa + sqrt((N_ii+N_jj)^2 + (N_ij-N_ji)^2).
-    N = np.einsum("...ij,hjk->...hik", M, G.elements)
-    best = N[..., ax, ax] + np.hypot(N[..., i, i] + N[..., j, j], N[..., i, j] - N[..., j, i])
-    return _angle_from_trace(best.max(axis=-1))
+    return group_distance(R1, R2, resolve_group(sym))
