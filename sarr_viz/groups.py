@@ -187,6 +187,9 @@ class RotationGroup:
     axis: np.ndarray | None = None
     kappa: Kappa | None = None
 
+    def __repr__(self) -> str:
+        return f"RotationGroup({self.spec()!r})"
+
     # -- size ---------------------------------------------------------------------------
     @property
     def is_finite(self) -> bool:
