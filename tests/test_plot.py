@@ -98,10 +98,10 @@ def test_grid_png_has_requested_size_colours_and_colour_bar(tmp_path):
 
 def test_grid_colours_are_the_sarr_values(tmp_path):
     """Dots carry the shared colour mapping of the component: s_gamma of II at gamma=45 deg is +1."""
-    from sarr_viz.plot.grid import grid_view
     from sarr_viz.grids import make_grid
+    from sarr_viz.plot.panels import euler_panel
 
-    view = grid_view(make_grid("T"), "II")
+    view = euler_panel(make_grid("T"), "II")
     i45 = np.flatnonzero(np.isclose(view.y, 45.0))
     i225 = np.flatnonzero(np.isclose(view.y, 225.0))
     s = view.values[:, 0, 2]

@@ -18,11 +18,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..analysis import check
 from ..colors import get_cmap
 from ..errors import InputError
 from ..symmetry import SymLike
 from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
-from .grid import GridView, _boundary_lines, boundary_text, _class_title, _dot_size, _resolve_class, _style_axes, _y_every, grid_view, symmetry_boundaries
+from .grid import draw_boundaries, frame_panel
+from .panels import EulerPanel, boundary_text, class_title, euler_panel, resolve_class
 
 __all__ = ["check_figure", "plot_check", "DEFAULT_CHECK_BETAS"]
 
@@ -71,11 +73,12 @@ def check_figure(
     size: str | tuple[float, float] | None = None,
     dpi: float = DEFAULT_DPI,
     result: Any = None,
+    group: str | None = None,
 ) -> Any:
     """Build the P2/P4 figure.
 
     Args:
-        sym, kappa: the class (default T-LESS II), as for :func:`sarr_viz.plot.grid.grid_figure`.
+        sym, kappa, group: the class (default T-LESS II), as for :func:`sarr_viz.plot.grid.grid_figure`.
         space: ``T``, ``T1``, ``T2`` or ``so3`` (default the class's space).
         step: grid step in degrees.
         betas: SO(3) only: the beta slices (default :data:`DEFAULT_CHECK_BETAS`, snapped to
@@ -86,11 +89,9 @@ def check_figure(
     Returns:
         ``matplotlib.figure.Figure``.
     """
-    from ..analysis import check
-
     dpi = check_dpi(dpi)
     if result is None:
-        cls = _resolve_class(sym, kappa)
+        cls = resolve_class(sym, kappa, group)
         result = check(cls, space or cls.space, step=step)
     cls = result.sym
     grid = result.grid
@@ -99,78 +100,66 @@ def check_figure(
     so3 = grid.name.startswith("so3")
     if so3:
         avail = np.unique(np.round(grid.euler_deg[:, 1], 6))
-        views = [grid_view(grid, cls, b) for b in _snap_betas(avail, betas or DEFAULT_CHECK_BETAS)]
+        panels = [euler_panel(grid, cls, b) for b in _snap_betas(avail, betas or DEFAULT_CHECK_BETAS)]
     else:
         if betas:
             raise InputError("--beta applies to the so3 space only")
-        views = [grid_view(grid, cls)]
+        panels = [euler_panel(grid, cls)]
     with plot_style():
-        return _draw(result, views, so3, size, dpi)
+        return _draw(result, panels, so3, size, dpi)
 
 
-def _draw(res: Any, views: list[GridView], so3: bool, size: Any, dpi: float) -> Any:
+def _lipschitz_norm(res: Any) -> Any:
+    """The log colour scale of the local Lipschitz estimates, wide enough to show the P4 bound."""
     from matplotlib.colors import LogNorm
-    from matplotlib.lines import Line2D
 
-    import matplotlib
-
-    cls, grid = res.sym, res.grid
-    n = len(views)
-    default = (3.0 * n + 1.6, 6.4) if so3 else (10.0, 4.8)
-    fig = new_figure(parse_size(size, dpi, default), dpi)
-    if so3:
-        axes = np.asarray(fig.subplots(2, n, sharex=True, sharey=True)).reshape(2, n)
-    else:
-        axes = np.asarray(fig.subplots(1, 2)).reshape(2, 1)
-    where = f"SO(3) (Euler grid every {grid.name.split('@')[-1]}°)" if so3 else f"{grid.name} ({len(grid)} poses)"
-    fig.suptitle(f"Where SARR holds for {_class_title(cls)} on {where}\n{_summary(res)}", fontsize=10)
     L = np.asarray(res.lipschitz, dtype=np.float64)
     finite = L[np.isfinite(L) & (L > 0)]
     vmax = max(float(finite.max()) if finite.size else 1.0, res.lipschitz_limit * 1.5 if math.isfinite(res.lipschitz_limit) else 1.0)
     vmin = max(min(float(finite.min()) if finite.size else 0.1, 0.5), vmax * 1e-3)
-    norm = LogNorm(vmin=vmin, vmax=vmax)
-    lcmap = get_cmap("viridis")
-    sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=lcmap)
-    cb = fig.colorbar(sm, ax=list(axes[1]) if so3 else [axes[1, 0]], shrink=0.95, pad=0.015, aspect=20)
+    return LogNorm(vmin=vmin, vmax=vmax)
+
+
+def _lipschitz_colorbar(fig: Any, axes: list[Any], norm: Any, limit: float) -> None:
+    import matplotlib
+
+    sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=get_cmap("viridis"))
+    cb = fig.colorbar(sm, ax=axes, shrink=0.95, pad=0.015, aspect=20)
     nice = [v * 10.0**e for e in range(-3, 5) for v in (1.0, 2.0, 5.0)]
-    cb.set_ticks([t for t in nice if vmin <= t <= vmax], labels=[f"{t:g}" for t in nice if vmin <= t <= vmax])
+    shown = [t for t in nice if norm.vmin <= t <= norm.vmax]
+    cb.set_ticks(shown, labels=[f"{t:g}" for t in shown])
     cb.minorticks_off()
     cb.set_label("local Lipschitz |ΔSARR| / $d_G$ (red: the P4 bound)")
-    if math.isfinite(res.lipschitz_limit) and vmin < res.lipschitz_limit < vmax:
-        cb.ax.axhline(res.lipschitz_limit, color="white", lw=2.4)
-        cb.ax.axhline(res.lipschitz_limit, color=_BAD, lw=1.4)
-    fig.get_layout_engine().execute(fig)
-    bounds = symmetry_boundaries(cls)
-    drawn: list[str] = []
-    for j, view in enumerate(views):
-        idx = view.index
-        bad = np.asarray(res.p2_bad)[idx]
-        gim = np.asarray(res.gimbal)[idx]
-        jump = np.asarray(res.jump)[idx]
-        Lv = L[idx]
-        for row in (0, 1):
-            ax = axes[row, j]
-            _style_axes(ax, view, view.xlim, view.ylim, _y_every(cls, 360.0))
-            s = _dot_size(ax, view, view.xlim, view.ylim, 0.8)
-            if row == 0:
-                colors = np.where(bad, _BAD, np.where(gim, _GIMBAL, _OK))
-                ax.scatter(view.x, view.y, s=s, c=list(colors), linewidths=0, zorder=2)
-                title = "P2 uniqueness" + (f", {view.title}" if so3 else "")
-            else:
-                c = lcmap(norm(np.where(np.isfinite(Lv) & (Lv > 0), Lv, vmin)))
-                c[~np.isfinite(Lv)] = (1.0, 1.0, 1.0, 1.0)
-                ax.scatter(view.x, view.y, s=s, c=c, linewidths=0, zorder=2)
-                if gim.any():
-                    ax.scatter(view.x[gim], view.y[gim], s=s * 1.8, facecolors="none", edgecolors=_GIMBAL, linewidths=0.6, zorder=2.2)
-                if jump.any():
-                    ax.scatter(view.x[jump], view.y[jump], s=s * 1.3, marker="x", c=_BAD, linewidths=0.9, zorder=3)
-                title = "P4 continuity" + (f", {view.title}" if so3 else "")
-            drawn += _boundary_lines(ax, bounds, view.xlim, view.ylim, view)
-            ax.set_title(title)
-            if so3 and row == 0:
-                ax.set_xlabel("")
-            if so3 and j > 0:
-                ax.set_ylabel("")
+    if math.isfinite(limit) and norm.vmin < limit < norm.vmax:
+        cb.ax.axhline(limit, color="white", lw=2.4)
+        cb.ax.axhline(limit, color=_BAD, lw=1.4)
+
+
+def _p2_panel(ax: Any, res: Any, panel: EulerPanel, s: float) -> None:
+    """Green where SARR is unique, red where it is not, grey at gimbal lock."""
+    idx = panel.index
+    bad, gim = np.asarray(res.p2_bad)[idx], np.asarray(res.gimbal)[idx]
+    colors = np.where(bad, _BAD, np.where(gim, _GIMBAL, _OK))
+    ax.scatter(panel.x, panel.y, s=s, c=list(colors), linewidths=0, zorder=2)
+
+
+def _p4_panel(ax: Any, res: Any, panel: EulerPanel, s: float, norm: Any) -> None:
+    """The local Lipschitz estimate per pose, gimbal lock ringed grey, jumps crossed red."""
+    idx = panel.index
+    L = np.asarray(res.lipschitz, dtype=np.float64)[idx]
+    gim, jump = np.asarray(res.gimbal)[idx], np.asarray(res.jump)[idx]
+    c = get_cmap("viridis")(norm(np.where(np.isfinite(L) & (L > 0), L, norm.vmin)))
+    c[~np.isfinite(L)] = (1.0, 1.0, 1.0, 1.0)
+    ax.scatter(panel.x, panel.y, s=s, c=c, linewidths=0, zorder=2)
+    if gim.any():
+        ax.scatter(panel.x[gim], panel.y[gim], s=s * 1.8, facecolors="none", edgecolors=_GIMBAL, linewidths=0.6, zorder=2.2)
+    if jump.any():
+        ax.scatter(panel.x[jump], panel.y[jump], s=s * 1.3, marker="x", c=_BAD, linewidths=0.9, zorder=3)
+
+
+def _check_legend(fig: Any, res: Any, drawn: list[str], so3: bool) -> None:
+    from matplotlib.lines import Line2D
+
     n_bad, n_gim, n_jump = int(res.p2_bad.sum()), int(res.gimbal.sum()), int(res.jump.sum())
     handles = [
         Line2D([], [], ls="", marker="o", mfc=_OK, mec="none", ms=6),
@@ -186,8 +175,40 @@ def _draw(res: Any, views: list[GridView], so3: bool, size: Any, dpi: float) -> 
     ]
     if drawn:
         handles.append(Line2D([], [], color="#ff8c00", lw=1.6))
-        labels.append(f"symmetry boundary {boundary_text(cls, list(dict.fromkeys(drawn)))}")
+        labels.append(f"symmetry boundary {boundary_text(res.sym, list(dict.fromkeys(drawn)))}")
     fig.legend(handles, labels, loc="outside lower center", ncols=3 if so3 else 2, frameon=False)
+
+
+def _draw(res: Any, panels: list[EulerPanel], so3: bool, size: Any, dpi: float) -> Any:
+    cls, grid = res.sym, res.grid
+    n = len(panels)
+    default = (3.0 * n + 1.6, 6.4) if so3 else (10.0, 4.8)
+    fig = new_figure(parse_size(size, dpi, default), dpi)
+    if so3:
+        axes = np.asarray(fig.subplots(2, n, sharex=True, sharey=True)).reshape(2, n)
+    else:
+        axes = np.asarray(fig.subplots(1, 2)).reshape(2, 1)
+    where = f"SO(3) (Euler grid every {grid.name.split('@')[-1]}°)" if so3 else f"{grid.name} ({len(grid)} poses)"
+    fig.suptitle(f"Where SARR holds for {class_title(cls)} on {where}\n{_summary(res)}", fontsize=10)
+    norm = _lipschitz_norm(res)
+    _lipschitz_colorbar(fig, list(axes[1]) if so3 else [axes[1, 0]], norm, res.lipschitz_limit)
+    fig.get_layout_engine().execute(fig)
+    drawn: list[str] = []
+    for j, panel in enumerate(panels):
+        for row in (0, 1):
+            ax = axes[row, j]
+            s = frame_panel(ax, panel, cls)
+            if row == 0:
+                _p2_panel(ax, res, panel, s)
+            else:
+                _p4_panel(ax, res, panel, s, norm)
+            drawn += draw_boundaries(ax, cls, panel.xlim, panel.ylim)
+            ax.set_title(("P2 uniqueness" if row == 0 else "P4 continuity") + (f", {panel.title}" if so3 else ""))
+            if so3 and row == 0:
+                ax.set_xlabel("")
+            if so3 and j > 0:
+                ax.set_ylabel("")
+    _check_legend(fig, res, drawn, so3)
     return fig
 
 

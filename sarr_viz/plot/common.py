@@ -52,7 +52,7 @@ AXIS_COLORS = ("#d62728", "#2ca02c", "#1f5fd6")
 AXIS_NAMES = ("alpha", "beta", "gamma")
 AXIS_SYMBOLS = (r"\alpha", r"\beta", r"\gamma")
 
-_STYLE = {
+_STYLE: dict[Any, Any] = {
     "svg.hashsalt": "sarr-viz",  # deterministic ids inside SVG files
     "svg.fonttype": "path",
     "pdf.fonttype": 42,

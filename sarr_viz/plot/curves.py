@@ -28,12 +28,22 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..colors import BOUNDARY_COLOR
 from ..errors import InputError
 from ..sarr import canonicalize_euler, euler_to_matrix, forward, matrix_to_euler
-from ..symmetry import SymLike, SymmetryClass
-from .common import AXIS_COLORS, AXIS_SYMBOLS, DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
-from .grid import _class_title, _resolve_class
+from ..symmetry import SymLike, SymmetryClass, resolve
+from .common import (
+    AXIS_COLORS,
+    AXIS_SYMBOLS,
+    DEFAULT_DPI,
+    check_dpi,
+    check_output,
+    new_figure,
+    parse_size,
+    plot_style,
+    save_figure,
+)
+from .grid import BOUNDARY_RGB as _BOUNDARY
+from .panels import class_title, resolve_class
 
 __all__ = ["Sweep", "sweep", "find_jumps", "curves_figure", "plot_curves", "ROWS"]
 
@@ -44,7 +54,6 @@ _ROW_TITLES = {
     "trig_c": "trigonometric |C (sin, cos of the canonic angles)",
     "sarr": "SARR",
 }
-_BOUNDARY = tuple(c / 255.0 for c in BOUNDARY_COLOR)
 _JUMP = "#d62728"
 
 
@@ -87,8 +96,6 @@ def sweep(sym: SymLike, axis: int, base_deg: Sequence[float] = (0.0, 0.0, 0.0), 
     Returns:
         :class:`Sweep`.
     """
-    from ..symmetry import resolve
-
     cls = resolve(sym)
     kmax = max([k for k in cls.kappa if math.isfinite(k)] + [1.0])
     step = step_deg or min(0.5, 2.0 / kmax)
@@ -143,6 +150,94 @@ def _pair(cls: SymmetryClass, axis: int) -> tuple[float, float] | None:
     return first, first + period
 
 
+def _draw_curves(ax: Any, sw: Sweep, row: str) -> tuple[int, list[float]]:
+    """The six curves of one row with breaks and red dots at jumps; returns the jump count and angles."""
+    vals = sw.curves[row]
+    thr = _jump_threshold(row)
+    n_jumps = 0
+    jump_at: list[float] = []
+    for j in range(6):
+        y = vals[:, j]
+        if not np.isfinite(y).any():
+            continue
+        jumps = find_jumps(y, thr)
+        n_jumps += len(jumps)
+        jump_at += sw.theta_deg[jumps].tolist()
+        xx, yy = _with_breaks(sw.theta_deg, y, jumps)
+        ax.plot(xx, yy, color=AXIS_COLORS[j % 3], ls="-" if j < 3 else "--", lw=1.3, zorder=3)
+        if len(jumps):
+            ax.scatter(sw.theta_deg[jumps], y[jumps], s=14, color=_JUMP, zorder=4)
+            ax.scatter(sw.theta_deg[jumps + 1], y[jumps + 1], s=14, facecolors="white", edgecolors=_JUMP, zorder=4)
+    return n_jumps, jump_at
+
+
+def _draw_marks(ax: Any, sw: Sweep, vals: np.ndarray, cls: SymmetryClass, pair: tuple[float, float] | None) -> None:
+    """Symmetry boundaries (orange), gimbal lock (grey bands) and the two identical-looking poses (diamonds)."""
+    for m in _period_marks(cls, sw.axis):
+        ax.axvline(m, color=_BOUNDARY, lw=1.3, zorder=2)
+    if sw.gimbal.any():
+        g = sw.theta_deg[sw.gimbal]
+        for centre in np.unique(np.round(g / 10.0) * 10.0):
+            ax.axvspan(centre - 2.0, centre + 2.0, color="0.85", zorder=1)
+    if pair is None:
+        return
+    for p in pair:
+        ax.axvline(p, color="0.4", lw=0.8, ls=":", zorder=2)
+        i = int(np.argmin(np.abs(sw.theta_deg - p)))
+        for j in range(6):
+            if np.isfinite(vals[i, j]):
+                ax.scatter([sw.theta_deg[i]], [vals[i, j]], marker="D", s=16, color=AXIS_COLORS[j % 3], edgecolors="black", linewidths=0.5, zorder=5)
+
+
+def _verdict(ax: Any, n_jumps: int, jump_at: list[float], uniq: bool | None) -> None:
+    """The panel's verdict in its lower right corner: continuous or where it jumps, unique or not."""
+    verdict = "continuous" if n_jumps == 0 else f"jumps at θ = {_list_deg(jump_at)}"
+    if uniq is not None:
+        verdict += ", unique" if uniq else ", not unique"
+    ok = n_jumps == 0 and uniq is not False
+    ax.text(
+        0.99, 0.03, verdict, transform=ax.transAxes, ha="right", va="bottom", fontsize=7.5,
+        color="#1b7e1b" if ok else _JUMP, zorder=6,
+        bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.85),
+    )
+
+
+def _style_curve_axes(ax: Any, row: str, r: int, c: int, cls: SymmetryClass) -> None:
+    if row == "euler_c":
+        ax.set_ylim(-10, 370)
+        ax.set_yticks([0, 90, 180, 270, 360])
+    else:
+        ax.set_ylim(-1.15, 1.15)
+        ax.set_yticks([-1, 0, 1])
+    ax.set_xlim(0, 360)
+    ax.set_xticks(range(0, 361, 90))
+    ax.grid(True, color="0.92", lw=0.6, zorder=0)
+    if r == 0:
+        name = "xyz"[c]
+        ax.set_title(f"turn about the object's {name} axis ($\\kappa_{name}$ = {_k(cls.kappa[c])})", fontsize=10)
+    if c == 0:
+        ax.set_ylabel(_ROW_TITLES[row].replace(" (", "\n("), fontsize=8.5)
+    if r == len(ROWS) - 1:
+        ax.set_xlabel(r"$\theta$ (deg)")
+
+
+def _curves_legend(fig: Any) -> None:
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=AXIS_COLORS[i], lw=2.0) for i in range(3)]
+    labels = [f"${AXIS_SYMBOLS[i]}$" for i in range(3)]
+    handles += [Line2D([], [], color="0.2", ls="-", lw=1.3), Line2D([], [], color="0.2", ls="--", lw=1.3)]
+    labels += ["solid: sin, $s$ or the angle", "dashed: cos, $c$"]
+    handles += [
+        Line2D([], [], color=_BOUNDARY, lw=1.3),
+        Line2D([], [], ls="", marker="D", mfc="0.7", mec="black", ms=5),
+        Line2D([], [], ls="", marker="o", mfc=_JUMP, mec=_JUMP, ms=5),
+        Line2D([], [], color="0.85", lw=6),
+    ]
+    labels += ["symmetry boundary θ = k·360/κ", "two identical-looking poses", "jump", "gimbal lock (β = ±90°)"]
+    fig.legend(handles, labels, loc="outside lower center", ncols=5, frameon=False)
+
+
 def curves_figure(
     sym: SymLike | None = None,
     kappa: str | Sequence[float] | None = None,
@@ -150,11 +245,12 @@ def curves_figure(
     step_deg: float | None = None,
     size: str | tuple[float, float] | None = None,
     dpi: float = DEFAULT_DPI,
+    group: str | None = None,
 ) -> Any:
     """Build the curves figure (see the module docstring).
 
     Args:
-        sym, kappa: the class (default T-LESS II).
+        sym, kappa, group: the class (default T-LESS II), as for :func:`sarr_viz.plot.grid.grid_figure`.
         base_deg: Euler angles (degrees) of the pose the sweeps start from.
         step_deg: sample spacing of the sweeps.
         size, dpi: figure size (``"12x10"`` inches or pixels ``"1800x1500px"``) and resolution.
@@ -162,9 +258,7 @@ def curves_figure(
     Returns:
         ``matplotlib.figure.Figure``.
     """
-    from matplotlib.lines import Line2D
-
-    cls = _resolve_class(sym, kappa)
+    cls = resolve_class(sym, kappa, group)
     dpi = check_dpi(dpi)
     base = tuple(float(b) for b in base_deg)
     if len(base) != 3 or not all(math.isfinite(b) for b in base):
@@ -175,80 +269,18 @@ def curves_figure(
         axes = fig.subplots(len(ROWS), 3, sharex=True)
         base_txt = "identity" if not any(base) else f"Euler ({base[0]:g}, {base[1]:g}, {base[2]:g})°"
         fig.suptitle(
-            f"Representations of {_class_title(cls)} along full turns about each object axis "
+            f"Representations of {class_title(cls)} along full turns about each object axis "
             f"(R = R$_{{base}}$ R$_{{axis}}$($\\theta$), R$_{{base}}$ = {base_txt})"
         )
         for c, sw in enumerate(sweeps):
             pair = _pair(cls, c)
             for r, row in enumerate(ROWS):
                 ax = axes[r, c]
-                vals = sw.curves[row]
-                thr = _jump_threshold(row)
-                n_jumps = 0
-                jump_at: list[float] = []
-                for j in range(6):
-                    y = vals[:, j]
-                    if not np.isfinite(y).any():
-                        continue
-                    jumps = find_jumps(y, thr)
-                    n_jumps += len(jumps)
-                    jump_at += sw.theta_deg[jumps].tolist()
-                    xx, yy = _with_breaks(sw.theta_deg, y, jumps)
-                    ax.plot(xx, yy, color=AXIS_COLORS[j % 3], ls="-" if j < 3 else "--", lw=1.3, zorder=3)
-                    if len(jumps):
-                        ax.scatter(sw.theta_deg[jumps], y[jumps], s=14, color=_JUMP, zorder=4)
-                        ax.scatter(sw.theta_deg[jumps + 1], y[jumps + 1], s=14, facecolors="white", edgecolors=_JUMP, zorder=4)
-                for m in _period_marks(cls, c):
-                    ax.axvline(m, color=_BOUNDARY, lw=1.3, zorder=2)
-                if sw.gimbal.any():
-                    g = sw.theta_deg[sw.gimbal]
-                    for centre in np.unique(np.round(g / 10.0) * 10.0):
-                        ax.axvspan(centre - 2.0, centre + 2.0, color="0.85", zorder=1)
-                if pair is not None:
-                    for p in pair:
-                        ax.axvline(p, color="0.4", lw=0.8, ls=":", zorder=2)
-                        i = int(np.argmin(np.abs(sw.theta_deg - p)))
-                        for j in range(6):
-                            if np.isfinite(vals[i, j]):
-                                ax.scatter([sw.theta_deg[i]], [vals[i, j]], marker="D", s=16, color=AXIS_COLORS[j % 3], edgecolors="black", linewidths=0.5, zorder=5)
-                uniq = _unique_at_pair(vals, sw.theta_deg, pair)
-                verdict = "continuous" if n_jumps == 0 else f"jumps at θ = {_list_deg(jump_at)}"
-                if uniq is not None:
-                    verdict += ", unique" if uniq else ", not unique"
-                ok = n_jumps == 0 and uniq is not False
-                ax.text(
-                    0.99, 0.03, verdict, transform=ax.transAxes, ha="right", va="bottom", fontsize=7.5,
-                    color="#1b7e1b" if ok else _JUMP, zorder=6,
-                    bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.85),
-                )
-                if row == "euler_c":
-                    ax.set_ylim(-10, 370)
-                    ax.set_yticks([0, 90, 180, 270, 360])
-                else:
-                    ax.set_ylim(-1.15, 1.15)
-                    ax.set_yticks([-1, 0, 1])
-                ax.set_xlim(0, 360)
-                ax.set_xticks(range(0, 361, 90))
-                ax.grid(True, color="0.92", lw=0.6, zorder=0)
-                if r == 0:
-                    name = "xyz"[c]
-                    ax.set_title(f"turn about the object's {name} axis ($\\kappa_{name}$ = {_k(cls.kappa[c])})", fontsize=10)
-                if c == 0:
-                    ax.set_ylabel(_ROW_TITLES[row].replace(" (", "\n("), fontsize=8.5)
-                if r == len(ROWS) - 1:
-                    ax.set_xlabel(r"$\theta$ (deg)")
-        handles = [Line2D([], [], color=AXIS_COLORS[i], lw=2.0) for i in range(3)]
-        labels = [f"${AXIS_SYMBOLS[i]}$" for i in range(3)]
-        handles += [Line2D([], [], color="0.2", ls="-", lw=1.3), Line2D([], [], color="0.2", ls="--", lw=1.3)]
-        labels += ["solid: sin, $s$ or the angle", "dashed: cos, $c$"]
-        handles += [
-            Line2D([], [], color=_BOUNDARY, lw=1.3),
-            Line2D([], [], ls="", marker="D", mfc="0.7", mec="black", ms=5),
-            Line2D([], [], ls="", marker="o", mfc=_JUMP, mec=_JUMP, ms=5),
-            Line2D([], [], color="0.85", lw=6),
-        ]
-        labels += ["symmetry boundary θ = k·360/κ", "two identical-looking poses", "jump", "gimbal lock (β = ±90°)"]
-        fig.legend(handles, labels, loc="outside lower center", ncols=5, frameon=False)
+                n_jumps, jump_at = _draw_curves(ax, sw, row)
+                _draw_marks(ax, sw, sw.curves[row], cls, pair)
+                _verdict(ax, n_jumps, jump_at, _unique_at_pair(sw.curves[row], sw.theta_deg, pair))
+                _style_curve_axes(ax, row, r, c, cls)
+        _curves_legend(fig)
     return fig
 
 

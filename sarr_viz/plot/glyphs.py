@@ -179,7 +179,7 @@ def draw_glyphs(
     fig = ax.figure
     # Vertices in points (scaled by radius), placed at each triangle's pose centre in data space.
     coll = PolyCollection(
-        tri * radius_pt,
+        list(tri * radius_pt),
         facecolors=colors,
         edgecolors=colors,
         linewidths=0.15,

@@ -102,7 +102,7 @@ def recall_curves(
             tr = res[t]
             e = tr.error_deg if score == "c" else tr.visual_error_deg
             errors[t].append(np.asarray(e, dtype=np.float64))
-            ar[t].append(float(tr.ar_c if score == "c" else tr.ar_s))
+            ar[t].append(tr.ar_c if score == "c" else float(tr.ar_s or 0.0))
             ths = tr.thresholds_deg
     return RecallCurves(names, errors, ar, ths, score, warn)
 
@@ -126,7 +126,7 @@ def recall_figure(curves: RecallCurves, max_threshold: float = 60.0, size: Any =
             for i, (name, e) in enumerate(zip(curves.labels, curves.errors[t])):
                 color = _LINE_COLORS[i % len(_LINE_COLORS)]
                 ls = _LINE_STYLES[(i // len(_LINE_COLORS)) % len(_LINE_STYLES)]
-                ax.plot(th, 100.0 * recalls(e, th), color=color, ls=ls, lw=1.6, label=f"{name}: {metric} {curves.ar[t][i]:.1f}", zorder=3)
+                ax.plot(th, 100.0 * recalls(e, th.tolist()), color=color, ls=ls, lw=1.6, label=f"{name}: {metric} {curves.ar[t][i]:.1f}", zorder=3)
                 at = [x for x in curves.thresholds_deg if x <= max_threshold]
                 ax.scatter(at, 100.0 * recalls(e, at), color=color, s=18, zorder=4, edgecolors="white", linewidths=0.5)
             for x in curves.thresholds_deg:

@@ -1,0 +1,488 @@
+"""What the Euler-angle figures show, computed without matplotlib: panels, boundaries, glyph spots.
+
+The Fig. 2 grid (:mod:`sarr_viz.plot.grid`) and the check figure (:mod:`sarr_viz.plot.check`)
+draw :class:`EulerPanel` objects: one (alpha, gamma) plane of a rotation grid with its poses,
+their SARR values, axis limits and ticks.  This module decides everything such a figure
+shows -- which class, which panels, where the symmetry boundaries are, where glyphs sit,
+where the zoom looks -- and the drawing modules only draw it.
+
+Views by rotation space:
+
+* ``T``, ``T1``, ``T2`` (beta = 0): alpha across, gamma up.  ``T``'s alpha values 275..355 deg
+  sit left of 5..85 deg (the axis runs 270 -> 360 = 0 -> 90), so neighbouring views touch.
+* ``so3``: a row of beta slices (alpha across, gamma up), by default beta = -60, -30, 0, 30,
+  60 deg, the principal Euler branch; values are SARR of the rotation matrices, exactly what
+  :func:`sarr_viz.sarr.forward` gives for a pose read from a file.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal, Sequence
+
+import numpy as np
+
+from ..colors import component_values
+from ..errors import InputError, SymmetryError
+from ..grids import RotationGrid, euler_grid, make_grid
+from ..sarr import COMPONENTS, forward
+from ..symmetry import SymLike, SymmetryClass, format_kappa, resolve, resolve_group
+
+__all__ = [
+    "ComponentChoice",
+    "DEFAULT_BETAS",
+    "EulerPanel",
+    "GridPanels",
+    "ZoomWindow",
+    "resolve_class",
+    "class_title",
+    "default_component",
+    "symmetry_boundaries",
+    "boundary_text",
+    "boundary_positions",
+    "is_constant",
+    "euler_panel",
+    "grid_panels",
+    "middle_panel",
+    "zoom_window",
+    "pick_values",
+    "glyph_values",
+    "glyph_points",
+    "y_tick_step",
+    "check_component",
+]
+
+ComponentChoice = Literal["s_alpha", "s_beta", "s_gamma", "c_alpha", "c_beta", "c_gamma", "all"]
+DEFAULT_BETAS = (-60.0, -30.0, 0.0, 30.0, 60.0)
+_CONST_TOL = 1e-9
+_AXES = ("alpha", "beta", "gamma")
+
+
+# --------------------------------------------------------------------------------------
+# The class
+
+
+def resolve_class(sym: SymLike | None = None, kappa: str | Sequence[float] | None = None, group: str | None = None) -> SymmetryClass:
+    """The kappa class a figure in Euler angles draws: from ``sym``, ``kappa`` or ``group`` (one of them).
+
+    Args:
+        sym: class name or anything :func:`sarr_viz.symmetry.resolve` takes (default T-LESS II).
+        kappa: a kappa such as ``"1,1,6"``.
+        group: a group spec (``"D6"``, ``"C4@axis=1,0,0"``; a bare ``I`` is the icosahedral group).
+
+    Raises:
+        InputError: more than one given.
+        SymmetryError: an unknown class, or a group no kappa expresses (the message says to
+            draw it with ``sarr-viz plot so3``).
+    """
+    if sum(x is not None for x in (sym, kappa, group)) > 1:
+        raise InputError("give one of a class (--class), a kappa (--kappa) or a group (--group)")
+    if group is None:
+        return resolve(kappa if kappa is not None else (sym if sym is not None else "II"))
+    try:
+        return resolve(resolve_group(group, prefer="group"))
+    except SymmetryError as exc:
+        raise SymmetryError(f"{exc}; this figure is in Euler angles and needs a kappa: draw the group's orbits with `sarr-viz plot so3 --group {group}`") from None
+
+
+def class_title(cls: SymmetryClass) -> str:
+    """``"tless:II ($\\kappa$ = 1,1,2)"``, or ``"custom class (...)"`` for a bare kappa."""
+    name = cls.name if not cls.name.startswith("custom:") else "custom class"
+    return f"{name} ($\\kappa$ = {format_kappa(cls.kappa)})"
+
+
+def _symmetry_axis(cls: SymmetryClass) -> int:
+    """The axis with the largest finite kappa > 1 (ties go to z, then y), or -1 if none."""
+    best, axis = 1.0, -1
+    for i in (2, 1, 0):
+        k = cls.kappa[i]
+        if math.isfinite(k) and k > best:
+            best, axis = k, i
+    return axis
+
+
+def is_constant(values: np.ndarray) -> bool:
+    """Whether ``values`` vary by no more than rounding (a component that is constant on a grid)."""
+    return bool(np.ptp(values) <= _CONST_TOL)
+
+
+def default_component(sym: SymLike, values: np.ndarray | None = None) -> str:
+    """The component a figure shows when none is asked for.
+
+    The sine of the class's symmetry axis (the axis with the largest finite kappa > 1:
+    ``s_gamma`` for T-LESS II and III, ``s_beta`` for V, ``s_gamma`` for a class without one).
+    If ``values`` (``(N, 2, 3)`` SARR of the grid) is given and that component is constant on
+    it (``s_beta`` on ``T``, where beta = 0), the first non-constant component of
+    ``s_gamma, s_alpha, s_beta, c_gamma, c_alpha, c_beta`` is used instead.
+    """
+    cls = resolve(sym)
+    axis = _symmetry_axis(cls)
+    first = f"s_{_AXES[axis if axis >= 0 else 2]}"
+    if values is None:
+        return first
+    for name in (first, "s_gamma", "s_alpha", "s_beta", "c_gamma", "c_alpha", "c_beta"):
+        if not is_constant(component_values(values, name)):
+            return name
+    return first
+
+
+def symmetry_boundaries(sym: SymLike) -> dict[int, list[float]]:
+    """Where the canonic interval of each Euler angle ends, in degrees, per axis.
+
+    ``gamma = k 360 / kappa_z`` (``k = 1 .. kappa_z - 1``) and likewise for alpha (in [0, 360))
+    and beta (in (-180, 180)); the class-V fold adds alpha = 180 deg.  Continuous and trivial
+    axes have none.
+
+    Returns:
+        ``{0: [...], 1: [...], 2: [...]}`` degrees for alpha, beta, gamma.
+    """
+    cls = resolve(sym)
+    out: dict[int, list[float]] = {0: [], 1: [], 2: []}
+    for axis, k in enumerate(cls.kappa):
+        if not math.isfinite(k) or k <= 1:
+            continue
+        period = 360.0 / k
+        vals = [j * period for j in range(1, int(k))]
+        if axis == 1:
+            vals = sorted({((v + 180.0) % 360.0) - 180.0 for v in [0.0, *vals]} - {-180.0})
+        out[axis] = vals
+    if cls.folds_y and 180.0 not in out[0]:
+        out[0] = sorted(out[0] + [180.0])
+    return out
+
+
+def boundary_text(sym: SymLike, axes: Sequence[str] = ("alpha", "gamma")) -> str:
+    """Legend text for the boundaries on the given axes, e.g. ``γ = 90°, 180°, 270°`` or ``γ = k·15.65°``."""
+    b = symmetry_boundaries(sym)
+    parts = []
+    for name in axes:
+        vals = b[_AXES.index(name)]
+        if not vals:
+            continue
+        sym_tex = f"$\\{name}$"
+        if len(vals) <= 3:
+            parts.append(f"{sym_tex} = " + ", ".join(f"{v:.4g}°" for v in vals))
+        else:
+            parts.append(f"{sym_tex} = k·{vals[0]:.4g}°")
+    return "; ".join(parts)
+
+
+def boundary_positions(bounds: dict[int, list[float]], xlim: tuple[float, float], ylim: tuple[float, float]) -> dict[str, list[float]]:
+    """The boundary lines inside a panel's limits: ``{"gamma": [y, ...], "alpha": [x, ...]}`` (degrees).
+
+    Each boundary is also tried 360 deg either way, for panels that show an angle past 0 or 360.
+    """
+    ys = [yy for g in bounds[2] for yy in (g, g - 360.0, g + 360.0) if ylim[0] < yy < ylim[1]]
+    xs = [xx for a in bounds[0] for xx in (a, a - 360.0, a + 360.0) if xlim[0] < xx < xlim[1]]
+    return {"gamma": ys, "alpha": xs}
+
+
+# --------------------------------------------------------------------------------------
+# Panels
+
+
+@dataclass
+class EulerPanel:
+    """One (alpha, gamma) plane of a grid, ready to draw.
+
+    Attributes:
+        title: panel title.
+        x, y: ``(N,)`` display coordinates in degrees (alpha across, gamma up).
+        values: ``(N, 2, 3)`` SARR of the poses.
+        R: ``(N, 3, 3)`` the poses.
+        xlim, ylim: axis limits (degrees).
+        xticks, xticklabels: alpha ticks (labels are the true angles in [0, 360)).
+        beta: the slice's beta in degrees (None for ``T``).
+        x_step, y_step: grid spacing in degrees.
+        index: ``(N,)`` rows of the grid shown (to look up per-pose arrays).
+    """
+
+    title: str
+    x: np.ndarray
+    y: np.ndarray
+    values: np.ndarray
+    R: np.ndarray
+    xlim: tuple[float, float]
+    ylim: tuple[float, float]
+    xticks: list[float]
+    xticklabels: list[str]
+    beta: float | None
+    x_step: float
+    y_step: float
+    index: np.ndarray
+
+    def __len__(self) -> int:
+        return int(len(self.x))
+
+
+def _step(values: np.ndarray) -> float:
+    u = np.unique(np.round(values, 6))
+    return float(np.min(np.diff(u))) if len(u) > 1 else 10.0
+
+
+def _alpha_ticks(lo: float, hi: float) -> tuple[list[float], list[str]]:
+    span = hi - lo
+    every = 30.0 if span <= 200 else 60.0
+    start = math.ceil(lo / every) * every
+    ticks = list(np.arange(start, hi + 1e-9, every))
+    return ticks, [f"{t % 360:g}" for t in ticks]
+
+
+def _slice_rows(grid: RotationGrid, beta: float | None) -> tuple[np.ndarray, float]:
+    """The grid rows of one beta value and that value (degrees)."""
+    e = grid.euler_deg
+    betas = np.unique(np.round(e[:, 1], 6))
+    if beta is None:
+        if len(betas) != 1:
+            raise InputError(f"grid {grid.name} has several beta values; choose a slice")
+        return np.arange(len(grid)), float(betas[0])
+    b = float(betas[np.argmin(np.abs(betas - beta))])
+    return np.flatnonzero(np.abs(e[:, 1] - b) < 1e-6), b
+
+
+def euler_panel(grid: RotationGrid, sym: SymLike, beta: float | None = None) -> EulerPanel:
+    """The (alpha, gamma) plane of a T grid, or the beta slice of an SO(3) grid.
+
+    Args:
+        grid: a structured grid (``T``, ``T1``, ``T2`` or ``so3``).
+        sym: the class (for the SARR values).
+        beta: for an SO(3) grid, the slice (degrees; the nearest grid value is used).
+
+    Raises:
+        InputError: a grid with several beta values and no slice chosen.
+    """
+    sel, b = _slice_rows(grid, beta)
+    e = grid.euler_deg[sel]
+    R = grid.matrices[sel]
+    values = forward(R, sym)
+    alpha = e[:, 0] % 360.0
+    # A grid that does not span all of alpha (T, T1, T2) is shown contiguous across 0/360.
+    span_all = np.ptp(alpha) > 300 and len(np.unique(np.round(alpha))) * _step(alpha) >= 359
+    x = alpha if span_all else ((alpha + 180.0) % 360.0) - 180.0
+    xs = _step(x)
+    if span_all:
+        xlim = (-xs / 2, 360.0 - xs / 2)
+    else:
+        lo, hi = float(x.min()), float(x.max())
+        xlim = (math.floor((lo - xs / 2) / 10) * 10, math.ceil((hi + xs / 2) / 10) * 10)
+    ticks, labels = _alpha_ticks(*xlim)
+    y = e[:, 2] % 360.0
+    ys = _step(y)
+    title = grid.name if beta is None else f"$\\beta$ = {b:g}°"
+    return EulerPanel(title, x, y, values, R, xlim, (-ys / 2, 360.0 - ys / 2), ticks, labels, None if beta is None else b, xs, ys, sel)
+
+
+@dataclass
+class GridPanels:
+    """The panels of a Fig. 2 figure and how to describe them.
+
+    Attributes:
+        panels: one :class:`EulerPanel` (``T``, ``T1``, ``T2``) or one per beta slice (SO(3)).
+        so3: whether the panels are SO(3) beta slices.
+        where: the grid, in words, for the title.
+        grid_name: ``"T"``, ``"T1"``, ``"T2"`` or ``"SO(3)"``.
+        note: a warning for the title when the gamma step aliases the symmetry period, else "".
+    """
+
+    panels: list[EulerPanel]
+    so3: bool
+    where: str
+    grid_name: str
+    note: str
+
+
+def grid_panels(cls: SymmetryClass, space: str | None = None, step: float | None = None, betas: Sequence[float] | None = None) -> GridPanels:
+    """The panels the Fig. 2 figure shows for a class (see the module docstring).
+
+    Args:
+        cls: the class.
+        space: ``T``, ``T1``, ``T2`` or ``so3``; default the class's own space.
+        step: grid step in degrees (gamma step for T, default 5; SO(3) step, default 10); the
+            default gamma step is refined so a symmetry period spans at least four rows.
+        betas: SO(3) only: the beta slices in degrees (default :data:`DEFAULT_BETAS`).
+
+    Raises:
+        InputError: an unknown space, a step that does not divide 360, a beta out of range,
+            or betas for a space other than so3.
+    """
+    space = (space or cls.space).strip()
+    so3 = space.lower() in ("so3", "so(3)")
+    gstep = step or _fine_gamma_step(cls, 10.0 if so3 else 5.0)
+    note = _alias_note(cls, gstep)
+    if so3:
+        astep = step or 10.0
+        if astep <= 0 or abs(360.0 / astep - round(360.0 / astep)) > 1e-9:
+            raise InputError(f"SO(3) grid step must divide 360 degrees, got {astep:g}")
+        slices = list(betas) if betas else list(DEFAULT_BETAS)
+        for b in slices:
+            if not (math.isfinite(b) and -180.0 <= b < 180.0):
+                raise InputError(f"beta slice {b:g} deg is outside [-180, 180)")
+        panels = [euler_panel(_beta_slice(b, astep, gstep), cls, b) for b in slices]
+        steps = f"every {astep:g}°" if gstep == astep else f"$\\alpha$ every {astep:g}°, $\\gamma$ every {gstep:g}°"
+        return GridPanels(panels, True, f"SO(3) (Euler grid {steps})", "SO(3)", note)
+    if betas:
+        raise InputError("--beta applies to the so3 space only")
+    grid = make_grid(space, gstep)
+    if not grid.blocks or grid.name not in ("T", "T1", "T2"):
+        raise InputError(f"unknown rotation space {space!r} for this figure; choose T, T1, T2 or so3")
+    where = f"the rotation grid {grid.name} ({len(grid)} poses" + (f", $\\gamma$ every {gstep:g}°)" if gstep != 5.0 else ")")
+    return GridPanels([euler_panel(grid, cls)], False, where, grid.name, note)
+
+
+def _fine_gamma_step(cls: SymmetryClass, default: float) -> float:
+    """The default gamma step, refined so a symmetry period spans at least four rows (no aliasing)."""
+    kz = cls.kappa[2]
+    if not math.isfinite(kz) or kz <= 1:
+        return default
+    quarter = 360.0 / kz / 4.0
+    for s in (10.0, 5.0, 3.0, 2.0, 1.0, 0.5):
+        if s <= default and s <= quarter + 1e-9:
+            return s
+    return 0.5
+
+
+def _alias_note(cls: SymmetryClass, gamma_step: float) -> str:
+    """A warning for the title when the grid cannot resolve the gamma period (Nyquist)."""
+    kz = cls.kappa[2]
+    if math.isfinite(kz) and kz > 1 and gamma_step > 360.0 / kz / 2.0:
+        return f"grid step {gamma_step:g}° is coarser than half the symmetry period {360.0 / kz:.4g}°: colours alias (use a smaller --step)"
+    return ""
+
+
+def _beta_slice(beta: float, step: float, gamma_step: float) -> RotationGrid:
+    """One beta slice of the SO(3) Euler grid: alpha every ``step``, gamma every ``gamma_step``."""
+    return euler_grid(alpha=(0.0, 360.0, step), beta=(beta, beta + step, step), gamma=(0.0, 360.0, gamma_step), name=f"so3 beta={beta:g}")
+
+
+def middle_panel(panels: Sequence[EulerPanel], cls: SymmetryClass) -> EulerPanel:
+    """The slice to zoom into: off any beta boundary, nearest beta = 30 deg."""
+    bb = symmetry_boundaries(cls)[1]
+    off = [v for v in panels if not any(abs((v.beta or 0.0) - b) < 1e-6 for b in bb)] or list(panels)
+    return min(off, key=lambda v: abs((v.beta or 0.0) - 30.0))
+
+
+# --------------------------------------------------------------------------------------
+# Where glyphs sit, where the zoom looks
+
+
+def pick_values(values: np.ndarray, want: int, prefer: float, margin: float = 0.0) -> np.ndarray:
+    """About ``want`` evenly spaced values among the sorted unique ``values``, preferring multiples of ``prefer``.
+
+    Values closer than ``margin`` to the smallest or largest one are left out (a glyph
+    there would be cut by the axes).
+    """
+    u = np.unique(np.round(values, 6))
+    if margin > 0 and len(u) > 2:
+        u = u[(u >= u[0] + margin) & (u <= u[-1] - margin)]
+    if len(u) <= want:
+        return u
+    stride = max(1, int(round(len(u) / want)))
+    best_score, best = -1, u
+    for offset in range(stride):
+        cand = u[offset::stride]
+        score = int(np.sum(np.isclose(np.mod(cand, prefer), 0.0) | np.isclose(np.mod(cand, prefer), prefer)))
+        if score > best_score:
+            best_score, best = score, cand
+    return best
+
+
+def glyph_values(kappa: float, values: np.ndarray, want: int, margin: float, lo: float = 0.0, hi: float = 360.0) -> np.ndarray:
+    """Angles for a row (or column) of glyphs along one periodic axis.
+
+    Evenly spaced grid values that include each one's symmetric copy ``+ 360 / kappa`` (so
+    equal-looking poses can be compared) and are not all where ``sin(kappa angle)``
+    vanishes (which would show one colour only), about ``want`` of them, at least
+    ``margin`` degrees inside ``[lo, hi]``.
+    """
+    period = 360.0 / kappa if math.isfinite(kappa) and kappa > 1 else 360.0
+    lam = kappa if math.isfinite(kappa) else 0.0
+    avail = set(np.round(np.unique(values), 6).tolist())
+    best: tuple[float, np.ndarray] | None = None
+    for d in (45.0, 90.0, 30.0, 60.0, 40.0, 36.0, 72.0, 24.0, 20.0):
+        if period < 360.0 and period % d > 1e-9:
+            continue
+        for off in (0.0, d / 2):
+            rows = np.arange(lo + off, hi + 1e-9, d)
+            rows = np.array([r for r in rows if lo + margin <= r <= hi - margin and round(r, 6) in avail])
+            if len(rows) < 2:
+                continue
+            if lam > 1 and np.all(np.abs(np.sin(np.radians(lam * rows))) < 0.1):
+                continue
+            score = abs(len(rows) - want)
+            if best is None or score < best[0]:
+                best = (score, rows)
+    return best[1] if best is not None else pick_values(values, want, 45.0, margin)
+
+
+def glyph_points(panel: EulerPanel, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Indices of the panel's poses at the chosen (x, y) values."""
+    mx = np.isin(np.round(panel.x, 6), np.round(xs, 6))
+    my = np.isin(np.round(panel.y, 6), np.round(ys, 6))
+    return np.flatnonzero(mx & my)
+
+
+def y_tick_step(cls: SymmetryClass, span: float) -> float:
+    """Gamma tick spacing (degrees) for a panel spanning ``span`` degrees: fine in a zoom, the period where that reads well."""
+    if span <= 70:
+        return 10.0
+    if span <= 100:
+        return 15.0
+    if span <= 200:
+        return 30.0
+    kz = cls.kappa[2]
+    if math.isfinite(kz) and kz in (2, 4):
+        return 90.0
+    return 45.0 if not (math.isfinite(kz) and kz in (3, 6)) else 60.0
+
+
+@dataclass
+class ZoomWindow:
+    """Where the zoom panel looks.
+
+    Attributes:
+        xlim, ylim: the limits (degrees; ``ylim`` may start below 0 across gamma = 0).
+        glyph_x, glyph_y: alpha and gamma values of the labelled glyphs.
+        where: for the title, e.g. ``"near $\\gamma$ = 180°"``.
+    """
+
+    xlim: tuple[float, float]
+    ylim: tuple[float, float]
+    glyph_x: np.ndarray
+    glyph_y: np.ndarray
+    where: str
+
+
+def zoom_window(panel: EulerPanel, cls: SymmetryClass) -> ZoomWindow:
+    """The zoom on a symmetry boundary.
+
+    Gamma is centred on the first gamma boundary (else on the wrap 0 = 360 deg), six grid
+    steps either way; a full-turn alpha axis (SO(3)) is likewise centred on the first alpha
+    boundary (else 90 deg).  Glyphs sit three steps either side of the centre line, so the
+    reader sees near-identical poses with near-identical values.
+    """
+    b = symmetry_boundaries(cls)
+    ys, xs = panel.y_step, panel.x_step
+    g = b[2][0] if b[2] else 0.0
+    ylim = (g - 6 * ys - ys / 2, g + 6 * ys + ys / 2)
+    where = [f"$\\gamma$ = {g:.4g}°" if b[2] else "$\\gamma$ = 0° = 360°"]
+    xlim = panel.xlim
+    if panel.xlim[1] - panel.xlim[0] > 300:  # a full turn of alpha
+        a_in = [a for a in b[0] if panel.xlim[0] < a < panel.xlim[1]]
+        a = a_in[0] if a_in else 90.0
+        xlim = (a - 6 * xs - xs / 2, a + 6 * xs + xs / 2)
+        if a_in:
+            where.append(f"$\\alpha$ = {a:.4g}°")
+    cols = np.unique(np.round(panel.x[(panel.x >= xlim[0]) & (panel.x <= xlim[1])], 6))
+    gx = cols[np.linspace(1, len(cols) - 2, 3).round().astype(int)] if len(cols) >= 5 else cols
+    rows = np.array([g - 3 * ys, g + 3 * ys]) % 360.0
+    avail = np.unique(panel.y)
+    gy = avail[np.argmin(np.abs(avail[None, :] - rows[:, None]), axis=1)]  # boundaries off the grid (kappa 23)
+    text = ("near " if b[2] or len(where) > 1 else "across ") + ", ".join(where)
+    return ZoomWindow(xlim, ylim, gx, gy, text)
+
+
+def check_component(component: str | None) -> None:
+    """Raise :class:`InputError` for a component name that is not a SARR component or ``"all"``."""
+    if component is not None and component != "all" and component not in COMPONENTS:
+        raise InputError(f"unknown component {component!r}; choose from {', '.join(COMPONENTS)} or all")
