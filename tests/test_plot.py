@@ -124,12 +124,17 @@ def test_two_runs_give_identical_bytes(tmp_path, ext, magic):
 def test_golden_class_II_figure(tmp_path):
     out = tmp_path / "small.png"
     plot_grid(out, sym="II", dpi=32)  # the default layout, at low resolution
+    _compare_golden(out, GOLDEN)
+
+
+def _compare_golden(out: Path, golden: Path) -> None:
+    """``out`` looks like the golden image (``SARR_UPDATE_GOLDEN=1`` rewrites it: then look at it)."""
     if os.environ.get("SARR_UPDATE_GOLDEN") == "1":
-        GOLDEN.parent.mkdir(exist_ok=True)
-        GOLDEN.write_bytes(out.read_bytes())
-    if not GOLDEN.is_file():
-        pytest.fail(f"golden image {GOLDEN} missing: run with SARR_UPDATE_GOLDEN=1 and inspect it")
-    new, ref = _png(out).astype(int), _png(GOLDEN).astype(int)
+        golden.parent.mkdir(exist_ok=True)
+        golden.write_bytes(out.read_bytes())
+    if not golden.is_file():
+        pytest.fail(f"golden image {golden} missing: run with SARR_UPDATE_GOLDEN=1 and inspect it")
+    new, ref = _png(out).astype(int), _png(golden).astype(int)
     assert new.shape == ref.shape
     diff = np.abs(new - ref).max(axis=-1)
     # Tolerance for font rasterisation differences between freetype builds.
@@ -409,3 +414,278 @@ def test_overlay_renders_gt_green_and_prediction_blue(synthetic, tmp_path, capsy
 
     inst, missing = select_instances(gt, pred, None, select="worst", count=3)
     assert missing == 0 and [round(i.e_deg) for i in inst] == [179, 90, 50]
+
+
+# --------------------------------------------------------------------------------------
+# so3: orbits on the sphere, ground truth and predictions, the component map
+
+GOLDEN_SO3 = Path(__file__).resolve().parent / "golden" / "so3_cube_II_small.png"
+
+
+def _group(spec: str, prefer: str = "class"):
+    from sarr_viz.symmetry import resolve_group
+
+    return resolve_group(spec, prefer=prefer)
+
+
+def _distinct(points: np.ndarray, inplane: np.ndarray) -> int:
+    key = np.concatenate([points, np.cos(inplane)[..., None], np.sin(inplane)[..., None]], axis=-1)
+    return len(np.unique(np.round(key.reshape(-1, 5), 6), axis=0))
+
+
+@pytest.mark.parametrize("spec,prefer,order", [("CUBE", "class", 24), ("O", "group", 24), ("II", "class", 2), ("III", "class", 4), ("group:I", "group", 60), ("D6", "group", 12), ("T", "group", 12)])
+def test_orbit_of_a_finite_group_has_one_point_per_element(spec, prefer, order):
+    from sarr_viz.plot.orbit import orbit_directions, parse_pose
+
+    pts, psi = orbit_directions(parse_pose("20,30,40"), _group(spec, prefer))
+    assert pts.shape == (order, 3) and psi.shape == (order,)
+    assert _distinct(pts, psi) == order
+    assert np.allclose(np.linalg.norm(pts, axis=-1), 1.0) and np.all((psi >= 0) & (psi < 2 * np.pi))
+
+
+def test_cn_orbit_about_the_shown_axis_is_one_direction_with_n_in_plane_angles():
+    from sarr_viz.plot.orbit import orbit_directions, parse_pose
+
+    R = parse_pose("20,30,40")
+    pts, psi = orbit_directions(R, _group("III"))  # C4 about z, the main axis
+    assert np.allclose(pts, R[:, 2])  # every copy's z axis points where R's does
+    assert np.allclose(np.sort((np.degrees(psi) - np.degrees(psi[0])) % 360.0), [0.0, 90.0, 180.0, 270.0], atol=1e-9)
+
+
+def test_inplane_angle_follows_its_definition():
+    from sarr_viz.plot.orbit import direction_inplane, lonlat, pose_from_direction, shown_axis
+
+    a, b, label = shown_axis(_group("II"), "main")
+    assert label == "z" and np.allclose(a, [0, 0, 1]) and np.allclose(b, [1, 0, 0])
+    # z to the camera's x (longitude 0, latitude 0, north = camera z), model x to camera -y: 90 deg counter-clockwise.
+    Q = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    d, psi = direction_inplane(Q, a, b)
+    assert np.allclose(d, [1, 0, 0]) and np.degrees(psi) == pytest.approx(90.0)
+    assert [float(np.degrees(v)) for v in lonlat(np.array([0.0, 1.0, 0.0]))] == pytest.approx([90.0, 0.0])
+    # At the pole the reference is the camera's x axis: a turn about z by 30 deg has psi = 30 deg.
+    _, psi = direction_inplane(_about_z([30.0])[0], a, b)
+    assert np.degrees(psi) == pytest.approx(30.0)
+    from scipy.spatial.transform import Rotation
+
+    Rs = Rotation.random(500, random_state=3).as_matrix()
+    for axis in ("x", "y", "z"):
+        a, b, _ = shown_axis(_group("II"), axis)
+        assert np.abs(pose_from_direction(*direction_inplane(Rs, a, b), a, b) - Rs).max() < 1e-9
+
+
+def test_continuous_orbit_is_a_closed_curve():
+    from sarr_viz.plot.orbit import orbit_directions, orbit_loops, parse_pose
+
+    R = parse_pose("20,30,40")
+    g = _group("IV")  # all turns about z
+    pts, psi = orbit_directions(R, g, axis="x", n_continuous=360)
+    assert orbit_loops(g) == 1 and pts.shape == (360, 3)
+    assert np.allclose(pts @ R[:, 2], 0.0)  # the x axis sweeps the great circle perpendicular to R's z axis
+    steps = np.degrees(np.arccos(np.clip(np.sum(pts * np.roll(pts, -1, axis=0), axis=-1), -1, 1)))
+    assert np.allclose(steps, 1.0)  # closed: the last sample is one step from the first
+    pts, psi = orbit_directions(R, _group("itodd:IX"), axis="x", n_continuous=90)  # Dinf: two closed curves
+    assert pts.shape == (180, 3) and orbit_loops(_group("itodd:IX")) == 2
+
+
+def test_map_polyline_breaks_at_the_seam_only():
+    from sarr_viz.plot.orbit import map_polyline
+
+    def at(lon_deg):
+        lo = np.radians(np.asarray(lon_deg, float))
+        return np.stack([np.cos(lo), np.sin(lo), np.zeros_like(lo)], axis=-1)
+
+    lon, lat, src = map_polyline(at([160, 175, -175, -160]))
+    assert np.isnan(lon).sum() == 1
+    k = int(np.flatnonzero(np.isnan(lon))[0])
+    assert lon[k - 1] == pytest.approx(np.pi) and lon[k + 1] == pytest.approx(-np.pi) and lat[k - 1] == pytest.approx(0.0, abs=1e-12)
+    assert src.tolist() == [0, 1, 1, -1, 1, 2, 3]
+    lon, _, _ = map_polyline(at([-20, -5, 5, 20]))  # crosses longitude 0, not the seam
+    assert not np.isnan(lon).any()
+    lon, _, _ = map_polyline(at(np.arange(0, 360, 10)), closed=True)  # the equator: one break, first point = last point
+    assert np.isnan(lon).sum() == 1 and lon[0] == pytest.approx(lon[-1])
+
+
+def _collection(fig, gid):
+    found = [c for ax in fig.axes for c in ax.collections if c.get_gid() == gid]
+    assert len(found) == 1, f"{len(found)} artists with gid {gid}"
+    return found[0]
+
+
+def test_plotted_orbits_have_order_points_and_closed_curves():
+    from sarr_viz.plot.so3 import so3_figure
+
+    fig = so3_figure(["CUBE", "II", "IV"], poses=["20,30,40"], axis="main", size="12x8", dpi=40)
+    cube = _collection(fig, "orbit-0-0")
+    assert len(cube.get_offsets()) == 24
+    spokes = _collection(fig, "orbit-0-0-spokes")
+    assert len(np.unique(np.round(spokes.get_colors(), 6), axis=0)) == 24  # one hue per copy
+    assert len(_collection(fig, "orbit-1-0").get_offsets()) == 2
+    assert len(np.unique(np.round(_collection(fig, "orbit-1-0-spokes").get_colors(), 6), axis=0)) == 2
+    # Class IV about its own axis: one direction, the ring of every in-plane angle is a closed curve.
+    segs = [np.asarray(s) for s in _collection(fig, "orbit-2-0-curves").get_segments()]
+    assert len(segs) >= 300
+    assert np.allclose(segs[-1][1], segs[0][0])
+    for s, t in zip(segs[:-1], segs[1:]):  # each segment starts where the last ended, or across the seam
+        assert np.allclose(s[1], t[0]) or (abs(abs(s[1][0]) - np.pi) < 1e-9 and abs(s[1][1] - t[0][1]) < 1e-9)
+
+
+def test_so3_png_size_colours_and_identical_bytes(tmp_path, capsys):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    for p in (a, b):
+        rc, _, err = _run(capsys, "plot", "so3", "--group", "O", "--class", "II", "--size", "12x5", "--dpi", "50", "--out", str(p))
+        assert rc == 0, err
+    assert a.read_bytes() == b.read_bytes()
+    img = _png(a)
+    assert img.shape == (250, 600, 3)
+    # The colour wheel: the cyclic hue map's red (0 deg) and cyan (180 deg) are both there.
+    assert _colour_present(img, np.array([255, 0, 0]), tol=30, min_pixels=10) and _colour_present(img, np.array([0, 255, 255]), tol=40, min_pixels=10)
+    for ext in ("svg", "pdf"):
+        c, d = tmp_path / f"c.{ext}", tmp_path / f"d.{ext}"
+        for p in (c, d):
+            assert _run(capsys, "plot", "so3", "--kappa", "1,1,inf", "--axis", "x", "--pose", "10,20,30", "--size", "6x3", "--out", str(p))[0] == 0
+        assert c.read_bytes() == d.read_bytes()
+
+
+def test_golden_so3_figure(tmp_path):
+    from sarr_viz.plot.so3 import plot_so3
+
+    out = tmp_path / "so3.png"
+    plot_so3(out, symmetries=["CUBE", "II"], dpi=40)
+    _compare_golden(out, GOLDEN_SO3)
+
+
+def test_ground_truth_and_predictions_on_the_sphere(synthetic, tmp_path, capsys):
+    from sarr_viz.plot.orbit import instance_panels
+
+    gt, pred, errs = synthetic  # predictions off by known turns about z
+    (p1,) = instance_panels(gt, pred, sym="1,1,1")
+    assert np.allclose(np.sort(p1.error_deg), errs, atol=1e-6)
+    (p2,) = instance_panels(gt, pred, sym="1,1,2")  # a half-turn about z looks the same: d_G = min(e, 180 - e)
+    assert np.allclose(np.sort(p2.error_deg), np.sort(np.minimum(errs, 180.0 - errs)), atol=1e-6)
+    # SiSo pairing as sarr-viz eval: a second ground-truth row of a key is not an instance.
+    keys = np.array([[1, 0, 5], [1, 0, 5], [1, 1, 5]])
+    R = _about_z([10.0, 50.0, 20.0])
+    write_results(tmp_path / "g.csv", _table(R, keys))
+    write_results(tmp_path / "p.csv", _table(_about_z([10.0, 20.0, 25.0]), keys))
+    (p3,) = instance_panels(tmp_path / "g.csv", tmp_path / "p.csv", sym="1,1,1")
+    assert p3.rows.tolist() == [0, 2] and np.allclose(p3.error_deg, [0.0, 5.0], atol=1e-6)
+    out = tmp_path / "gt.png"
+    rc, _, err = _run(capsys, "plot", "so3", "--gt", str(gt), "--pred", str(pred), "--kappa", "1,1,2", "--size", "6x3", "--dpi", "50", "--out", str(out))
+    assert rc == 0, err
+    assert _png(out).shape == (150, 300, 3)
+
+
+def test_ground_truth_panels_per_class_on_tless():
+    if not (REFERENCE / "tless_gt_bop19_canonic-test.csv").is_file():
+        pytest.skip(f"reference data not found at {REFERENCE}")
+    from sarr_viz.mapping import ClassMap
+    from sarr_viz.plot.orbit import instance_panels
+
+    panels = instance_panels(REFERENCE / "tless_gt_bop19_canonic-test.csv", REFERENCE / "predictions" / "vidal-sensors18_tless-test.csv", ClassMap.from_args(dataset="tless"))
+    assert [p.title.split(" ")[0] for p in panels] == ["tless:I", "tless:II", "tless:III", "tless:IV", "tless:V"]
+    assert sum(len(p.rows) for p in panels) == 4904  # the SiSo instances of sarr-viz eval
+    from sarr_viz.evaluate import evaluate
+
+    ref = evaluate(REFERENCE / "tless_gt_bop19_canonic-test.csv", REFERENCE / "predictions" / "vidal-sensors18_tless-test.csv", "tless", task="siso")["siso"]
+    ours = np.concatenate([p.error_deg for p in panels])
+    assert np.median(ours) == pytest.approx(np.median(ref.visual_error_deg), abs=1e-9)
+
+
+def test_sphere_map_shows_uniqueness_and_boundaries():
+    from scipy.spatial.transform import Rotation
+
+    from sarr_viz.plot.sphere import default_inplane, sphere_map
+
+    g = _group("II")
+    assert default_inplane(g) == (0.0, 180.0)
+    m0, m180 = (sphere_map(g, "sarr", psi, step_deg=3.0) for psi in (0.0, 180.0))
+    assert np.abs(m0.values - m180.values).max() < 1e-9  # symmetric copies: SARR is unique
+    c1 = _group("I")  # no symmetry: the same two slices differ
+    assert np.abs(sphere_map(c1, "sarr", 0.0, step_deg=3.0).values - sphere_map(c1, "sarr", 180.0, step_deg=3.0).values).max() > 0.5
+    assert len(sphere_map(_group("IV"), "sarr", 0.0, step_deg=3.0).boundaries) == 0  # nothing folds on a continuous axis
+    assert len(m0.boundaries) > 50
+    # Each boundary edge of class II lies where gamma (scipy's intrinsic XYZ) passes 0 or 180 deg.
+    lon_c = 0.5 * (m0.lon_edges[1:] + m0.lon_edges[:-1])
+    lat_c = 0.5 * (m0.lat_edges[1:] + m0.lat_edges[:-1])
+    gam = Rotation.from_matrix(m0.R.reshape(-1, 3, 3)).as_euler("XYZ", degrees=True)[:, 2].reshape(m0.R.shape[:2])
+    checked = 0
+    for (x0, y0), (x1, y1) in m0.boundaries:
+        if abs(np.degrees(0.5 * (y0 + y1))) < 10.0 or abs(np.degrees(0.5 * (y0 + y1))) > 75.0:
+            continue  # gimbal lock (latitude 0 here) and the poles: scipy's Euler branch may differ there
+        if np.isclose(x0, x1):  # an edge between two columns of one row
+            i = int(np.argmin(np.abs(lat_c - 0.5 * (y0 + y1))))
+            j = int(np.argmin(np.abs(np.angle(np.exp(1j * (lon_c - x0 - 0.5 * (lon_c[1] - lon_c[0])))))))  # the cell right of the edge
+            pair = (gam[i, (j - 1) % len(lon_c)], gam[i, j % len(lon_c)])
+        else:  # an edge between two rows of one column
+            j = int(np.argmin(np.abs(lon_c - 0.5 * (x0 + x1))))
+            i = int(np.argmin(np.abs(lat_c - y0 - 0.5 * (lat_c[1] - lat_c[0]))))
+            pair = (gam[i, j], gam[i + 1, j])
+        assert np.floor(pair[0] / 180.0) != np.floor(pair[1] / 180.0), (np.degrees([x0, y0]), pair)
+        checked += 1
+    assert checked > 20
+
+
+def test_jump_edges_on_a_ramp():
+    from sarr_viz.plot.sphere import jump_edges
+
+    raw = np.zeros((2, 8, 3))
+    raw[..., 2] = np.linspace(0.1, 2 * np.pi - 0.1, 8)[None, :]  # gamma ramps once around
+    canonic = raw.copy()
+    canonic[..., 2] = np.mod(raw[..., 2], np.pi)  # kappa_z = 2
+    across, up = jump_edges(canonic, raw)
+    crossing = np.flatnonzero(np.floor(raw[0, :, 2] / np.pi) != np.floor(np.roll(raw[0, :, 2], -1) / np.pi))
+    assert np.flatnonzero(across[0]).tolist() == crossing.tolist() and not up.any()
+
+
+def test_sphere_figure_and_a_registered_representation(tmp_path, capsys):
+    from sarr_viz.plot.sphere import Representation, register_representation, representation_names
+
+    out = tmp_path / "s.png"
+    rc, _, err = _run(capsys, "plot", "sphere", "--class", "II", "--step", "5", "--size", "8x3", "--dpi", "50", "--out", str(out))
+    assert rc == 0, err
+    img = _png(out)
+    assert img.shape == (150, 400, 3)
+    from sarr_viz.colors import BOUNDARY_COLOR
+
+    assert _colour_present(img, np.array(BOUNDARY_COLOR), tol=25, min_pixels=10)
+    # The extension point: a representation is an encode function with component names.
+    register_representation("axis_z", lambda group: Representation("axis_z", "axis", ("x", "y", "z"), ("$d_x$", "$d_y$", "$d_z$"), lambda R: np.asarray(R)[..., :, 2]))
+    try:
+        assert "axis_z" in representation_names()
+        rc, _, err = _run(capsys, "plot", "sphere", "--group", "T", "--repr", "axis_z", "--component", "z", "--step", "5", "--dpi", "40", "--out", str(tmp_path / "t.png"))
+        assert rc == 0, err
+    finally:
+        from sarr_viz.plot import sphere
+
+        sphere._REGISTRY.pop("axis_z", None)
+
+
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["plot", "so3", "--group", "Q7"], "invalid group 'Q7'"),
+        (["plot", "so3", "--pose", "30,0"], "invalid pose '30,0'"),
+        (["plot", "so3", "--pose", "a,b,c"], "invalid pose 'a,b,c'"),
+        (["plot", "so3", "--axis", "w"], "unknown axis 'w'"),
+        (["plot", "so3", "--hue-cmap", "viridis"], "not cyclic"),
+        (["plot", "so3", "--gt", "no/such/gt.csv", "--kappa", "1,1,2"], "no/such/gt.csv"),
+        (["plot", "so3", "--gt", "no/such/gt.csv"], "a class map (--dataset/--classes) or one symmetry"),
+        (["plot", "--group", "T"], "plot so3 --group T"),
+        (["plot", "curves", "--group", "I"], "plot so3 --group I"),
+        (["plot", "sphere", "--group", "T"], "no per-axis kappa"),
+        (["plot", "sphere", "--class", "II", "--inplane", "x"], "invalid in-plane angles"),
+        (["plot", "sphere", "--class", "II", "--component", "q"], "unknown SARR component 'q'"),
+    ],
+)
+def test_bad_so3_input_fails_in_one_line(tmp_path, capsys, argv, needle):
+    out = tmp_path / "x.png"
+    rc, _, err = _run(capsys, *argv, "--out", str(out))
+    assert rc == 2
+    assert needle in err and len(err.strip().splitlines()) == 1
+    assert _no_files(tmp_path)
+
+
+def test_so3_missing_prediction_file(synthetic, tmp_path, capsys):
+    gt, _, _ = synthetic
+    rc, _, err = _run(capsys, "plot", "so3", "--gt", str(gt), "--pred", str(tmp_path / "missing.csv"), "--kappa", "1,1,2", "--out", str(tmp_path / "o.png"))
+    assert rc == 2 and "missing.csv" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "o.png").exists()

@@ -1,7 +1,7 @@
 """``sarr-viz plot``: headless figures (matplotlib, Agg), deterministic PNG/PDF/SVG.
 
 ``sarr-viz plot --class II --out fig.png`` draws the paper's Fig. 2; the subcommands draw
-the other figures: ``curves``, ``check``, ``recall``, ``confusion``, ``overlay``.
+the other figures: ``curves``, ``check``, ``so3``, ``sphere``, ``recall``, ``confusion``, ``overlay``.
 """
 
 from __future__ import annotations
@@ -24,6 +24,11 @@ def _add_class_args(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--class", dest="sym", metavar="CLASS", help="symmetry class: II (= tless:II, the default), tless:V, itodd:IX, CUB_XY ...")
     g.add_argument("--kappa", metavar="K", help="a kappa instead of a class, e.g. 1,1,6 or 2,2,inf")
+    g.add_argument(
+        "--group", metavar="SPEC",
+        help="a rotation group instead: C<n>, D<n>, T, O, I, Cinf, Dinf, SO3 with an optional frame (D6, C4@axis=1,0,0, T@0.1,0.2,0.3) "
+        "or group:FILE.json; figures in Euler angles need one that some kappa expresses (else use plot so3)",
+    )
 
 
 def _betas(text: str) -> list[float]:
@@ -38,24 +43,22 @@ def _betas(text: str) -> list[float]:
 
 def _triple(text: str) -> tuple[float, float, float]:
     try:
-        vals = tuple(float(v) for v in text.replace(" ", "").split(","))
+        vals = [float(v) for v in text.replace(" ", "").split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(f"invalid angles {text!r}: write alpha,beta,gamma in degrees, e.g. 30,0,0") from None
     if len(vals) != 3:
         raise argparse.ArgumentTypeError(f"invalid angles {text!r}: need three numbers alpha,beta,gamma (degrees)")
-    return vals  # type: ignore[return-value]
+    return vals[0], vals[1], vals[2]
 
 
 def _name(args: argparse.Namespace) -> str:
-    return args.kappa or args.sym or "II"
+    return args.kappa or args.sym or getattr(args, "group", None) or "II"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from ..colors import COLORMAPS, DEFAULT_CMAP
-
     p = sub.add_parser(
         "plot",
-        help="headless figures: the Fig. 2 grid (default), curves, check, recall, confusion, overlay",
+        help="headless figures: the Fig. 2 grid (default), curves, check, so3, sphere, recall, confusion, overlay",
         description=(
             "Without a subcommand: the paper's Fig. 2. (a) every pose of a rotation grid drawn as a dot at its "
             "Euler angles (degrees), coloured by one SARR component (fixed range -1..1, the web app's colours), "
@@ -66,10 +69,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
         epilog=(
             "examples: sarr-viz plot --class II --out fig.png;  sarr-viz plot --class II --component all --out all.png;  "
-            "sarr-viz plot --class itodd:IX --space so3 --out ix.pdf;  sarr-viz plot curves --class II --out curves.png. "
-            "Put a subcommand's options after its name."
+            "sarr-viz plot --class itodd:IX --space so3 --out ix.pdf;  sarr-viz plot curves --class II --out curves.png;  "
+            "sarr-viz plot so3 --group O --out cube.png. Put a subcommand's options after its name."
         ),
     )
+    _register_grid(p)
+    kinds = p.add_subparsers(dest="plot_kind", metavar="FIGURE")
+    for add in (_register_curves, _register_check, _register_so3, _register_sphere, _register_recall, _register_confusion, _register_overlay):
+        add(kinds)
+
+
+def _register_grid(p: argparse.ArgumentParser) -> None:
+    from ..colors import COLORMAPS, DEFAULT_CMAP
+
     _add_class_args(p)
     p.add_argument(
         "--component",
@@ -87,8 +99,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_figure_args(p, "grid")
     p.set_defaults(func=run_grid)
 
-    kinds = p.add_subparsers(dest="plot_kind", metavar="FIGURE")
 
+def _register_curves(kinds: argparse._SubParsersAction) -> None:
     c = kinds.add_parser(
         "curves",
         help="each representation along full turns about x, y, z: where trig|C jumps and SARR does not",
@@ -105,6 +117,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_figure_args(c, "curves")
     c.set_defaults(func=run_curves)
 
+
+def _register_check(kinds: argparse._SubParsersAction) -> None:
     k = kinds.add_parser(
         "check",
         help="P2 uniqueness and P4 continuity (sarr-viz check) drawn on the grid",
@@ -122,6 +136,73 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_figure_args(k, "check")
     k.set_defaults(func=run_check)
 
+
+def _tagged(kind: str):
+    return lambda text: (kind, text)
+
+
+def _register_so3(kinds: argparse._SubParsersAction) -> None:
+    o = kinds.add_parser(
+        "so3",
+        help="orbits on the sphere (Mollweide): every pose that looks identical, any rotation group; or ground truth and predictions",
+        description=(
+            "Each pose's orbit {R g : g in G} (the poses that look identical) on the Mollweide projection of the sphere: "
+            "position = the direction a model axis points to in the camera frame, hue = the in-plane angle about it (a "
+            "colour wheel), a spoke towards the model's reference axis; continuous symmetries draw closed curves. With "
+            "--gt (and --pred), the ground truth as rings and the SiSo-matched predictions as dots coloured by d_G, one "
+            "panel per class or object. " + _FORMATS
+        ),
+        epilog=(
+            "examples: sarr-viz plot so3 --group O --class II --out orbits.png;  sarr-viz plot so3 --class IV --axis x --out iv.png;  "
+            "sarr-viz plot so3 --gt tless_gt_bop19_canonic-test.csv --pred vidal-sensors18_tless-test.csv --dataset tless --out vidal.png"
+        ),
+    )
+    s = o.add_argument_group("symmetry (repeat --class/--kappa/--group for one panel each; default II)")
+    s.add_argument("--class", dest="syms", action="append", type=_tagged("class"), metavar="CLASS", help="a symmetry class (II, tless:V, itodd:IX, CUBE ...)")
+    s.add_argument("--kappa", dest="syms", action="append", type=_tagged("kappa"), metavar="K", help="a kappa such as 1,1,6")
+    s.add_argument("--group", dest="syms", action="append", type=_tagged("group"), metavar="SPEC", help="a rotation group: O, T, I, D6, C4@axis=1,0,0, Cinf, group:FILE.json ...")
+    s.add_argument("--dataset", choices=("tless", "itodd"), help="with --gt: the shipped classes of a BOP dataset")
+    s.add_argument("--classes", metavar="FILE.json", help='with --gt: JSON object mapping obj_id to a class or kappa, e.g. {"1": "tless:IV"}')
+    o.add_argument("--pose", action="append", metavar="A,B,G", help="a pose as Euler angles in degrees (intrinsic XYZ), repeatable (default three sample poses)")
+    o.add_argument("--axis", default="main", metavar="x|y|z|main", help="the model axis whose direction is drawn (default main: each group's main axis)")
+    o.add_argument("--gt", metavar="GT.csv", help="ground truth (BOP results CSV): draw it instead of orbits")
+    o.add_argument("--pred", metavar="PRED.csv", help="predictions (BOP results CSV), matched to --gt as sarr-viz eval's SiSo")
+    o.add_argument("--panels", choices=("class", "object"), default="class", help="with --gt: one panel per class (default) or per object")
+    o.add_argument("--obj", type=int, action="append", metavar="ID", help="with --gt: only these object ids (repeatable)")
+    o.add_argument("--max-error", type=float, default=45.0, metavar="DEG", help="with --pred: top of the error colour scale (default 45)")
+    o.add_argument("--hue-cmap", default="hsv", metavar="NAME", help="cyclic colormap of the in-plane angle (default hsv; twilight, twilight_shifted)")
+    o.add_argument("--samples", type=int, default=360, metavar="N", help="samples per closed curve of a continuous symmetry (default 360)")
+    _add_figure_args(o, "so3")
+    o.set_defaults(func=run_so3)
+
+
+def _register_sphere(kinds: argparse._SubParsersAction) -> None:
+    from ..colors import COLORMAPS, DEFAULT_CMAP
+    from ..plot.sphere import representation_names
+
+    h = kinds.add_parser(
+        "sphere",
+        help="a representation component over all viewing directions at fixed in-plane angles, with the symmetry boundaries",
+        description=(
+            "For a fixed in-plane angle, every direction of the shown model axis is one pose; the map colours each "
+            "direction by one component of a representation (SARR) and draws where its canonic angles jump (the "
+            "symmetry boundaries, orange) and gimbal lock. The default in-plane angles 0 and 360/n hold symmetric "
+            "copies, so a unique representation draws two equal maps. " + _FORMATS
+        ),
+        epilog="examples: sarr-viz plot sphere --class II --out sphere.png;  sarr-viz plot sphere --class V --inplane=0,90 --component s_alpha",
+    )
+    _add_class_args(h)
+    h.add_argument("--repr", default="sarr", choices=representation_names(), help="the representation (default sarr)")
+    h.add_argument("--component", metavar="NAME", help="the component (default the sine of the symmetry axis for SARR)")
+    h.add_argument("--inplane", metavar="PSI1,PSI2,...", help="in-plane angles in degrees, one panel each, written --inplane=0,90 (default 0 and 360/n)")
+    h.add_argument("--axis", default="main", metavar="x|y|z|main", help="the model axis whose direction is the position (default main)")
+    h.add_argument("--step", type=float, default=1.5, metavar="DEG", help="cell size in degrees (default 1.5)")
+    h.add_argument("--cmap", default=DEFAULT_CMAP, help=f"colormap (default {DEFAULT_CMAP}; e.g. {', '.join(COLORMAPS)})")
+    _add_figure_args(h, "sphere")
+    h.set_defaults(func=run_sphere)
+
+
+def _register_recall(kinds: argparse._SubParsersAction) -> None:
     r = kinds.add_parser(
         "recall",
         help="recall against the error threshold for several prediction files (SiSo, ViVo)",
@@ -145,6 +226,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_figure_args(r, "recall")
     r.set_defaults(func=run_recall)
 
+
+def _register_confusion(kinds: argparse._SubParsersAction) -> None:
     f = kinds.add_parser(
         "confusion",
         help="symmetry-classification confusion matrices from gt_sym_cls / pred_sym_cls columns",
@@ -163,6 +246,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_figure_args(f, "confusion")
     f.set_defaults(func=run_confusion)
 
+
+def _register_overlay(kinds: argparse._SubParsersAction) -> None:
     o = kinds.add_parser(
         "overlay",
         help="rendered instances: ground truth (green), canonic ground truth, prediction (blue), error in the title",
@@ -214,6 +299,7 @@ def run_grid(args: argparse.Namespace) -> int:
             dpi=args.dpi,
             glyphs=not args.no_glyphs,
             betas=args.beta,
+            group=args.group,
         )
     )
 
@@ -223,7 +309,7 @@ def run_curves(args: argparse.Namespace) -> int:
     from ..plot.curves import plot_curves
 
     out = args.out or default_output("curves", _name(args))
-    return _report(plot_curves(out, sym=args.sym, kappa=args.kappa, base_deg=args.base, step_deg=args.sweep_step, size=args.size, dpi=args.dpi))
+    return _report(plot_curves(out, sym=args.sym, kappa=args.kappa, group=args.group, base_deg=args.base, step_deg=args.sweep_step, size=args.size, dpi=args.dpi))
 
 
 def run_check(args: argparse.Namespace) -> int:
@@ -231,7 +317,48 @@ def run_check(args: argparse.Namespace) -> int:
     from ..plot.common import default_output
 
     out = args.out or default_output("check", _name(args), args.space or "")
-    return _report(plot_check(out, sym=args.sym, kappa=args.kappa, space=args.space, step=args.step, betas=args.beta, size=args.size, dpi=args.dpi))
+    return _report(plot_check(out, sym=args.sym, kappa=args.kappa, group=args.group, space=args.space, step=args.step, betas=args.beta, size=args.size, dpi=args.dpi))
+
+
+def _so3_symmetries(args: argparse.Namespace) -> list[str]:
+    """The symmetries in the order given; a --group becomes ``group:SPEC`` (so a bare I is the icosahedral group)."""
+    out = []
+    for kind, text in args.syms or []:
+        out.append(f"group:{text}" if kind == "group" and not text.lower().startswith("group:") else text)
+    return out
+
+
+def run_so3(args: argparse.Namespace) -> int:
+    from ..plot.common import default_output
+    from ..plot.so3 import plot_so3
+    from .common import class_map_from_args
+
+    class_map = None
+    if args.dataset or args.classes:
+        class_map = class_map_from_args(argparse.Namespace(dataset=args.dataset, classes=args.classes, kappa=None))
+    name = "_".join(t for _, t in (args.syms or [])) or ("gt" if args.gt else "II")
+    out = args.out or default_output("so3", name)
+    return _report(
+        plot_so3(
+            out, symmetries=_so3_symmetries(args), poses=args.pose, axis=args.axis, gt=args.gt, pred=args.pred, class_map=class_map,
+            by=args.panels, obj_ids=args.obj, max_error=args.max_error, hue_cmap=args.hue_cmap, n_continuous=args.samples,
+            size=args.size, dpi=args.dpi,
+        )
+    )
+
+
+def run_sphere(args: argparse.Namespace) -> int:
+    from ..plot.common import default_output
+    from ..plot.so3 import plot_sphere
+
+    out = args.out or default_output("sphere", _name(args), args.component or "")
+    sym = args.kappa or args.sym
+    return _report(
+        plot_sphere(
+            out, sym=sym, group=args.group, repr_name=args.repr, component=args.component, inplane=args.inplane, axis=args.axis,
+            step=args.step, cmap=args.cmap, size=args.size, dpi=args.dpi,
+        )
+    )
 
 
 def _class_map(args: argparse.Namespace):

@@ -1,4 +1,4 @@
-"""Headless figures (matplotlib, Agg): the paper's Fig. 2 grid, curves, checks, recalls, overlays.
+"""Headless figures (matplotlib, Agg): the paper's Fig. 2 grid, curves, checks, orbits on the sphere, recalls, overlays.
 
 Every figure has a ``*_figure(...) -> matplotlib.figure.Figure`` builder and a
 ``plot_*(out, ...) -> Path`` that checks the output path first and saves deterministically
