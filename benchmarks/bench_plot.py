@@ -1,7 +1,8 @@
 """Wall time of the figure commands, start-up included, against the issue's targets.
 
 Targets (issue 4): ``sarr-viz plot --class II --out fig.png`` under 5 s, the
-all-components figure under 10 s, on the project machine.  Each command runs in a fresh
+all-components figure under 10 s, on the project machine; (issue 15) ``sarr-viz plot so3``
+"a few seconds": 5 s for the orbit view of the cube and class II.  Each command runs in a fresh
 process (as a user runs it); the best and the median of ``--repeats`` runs are printed with
 their ratio to the target, beside the bare interpreter start-up (``python -c pass``) and the
 import of sarr_viz plus matplotlib measured in the same run.
@@ -21,6 +22,7 @@ import time
 from pathlib import Path
 
 CLI = [sys.executable, "-m", "sarr_viz"]
+REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "reference" / "tless"
 
 
 def wall(cmd: list[str], repeats: int) -> list[float]:
@@ -44,25 +46,37 @@ def main() -> int:
             ("import sarr_viz.cli + matplotlib Agg", [sys.executable, "-c", "import sarr_viz.cli, matplotlib.backends.backend_agg"], None),
             ("sarr-viz plot --class II --out fig.png", CLI + ["plot", "--class", "II", "--out", str(tmp / "fig.png")], 5.0),
             ("sarr-viz plot --class II --component all", CLI + ["plot", "--class", "II", "--component", "all", "--out", str(tmp / "all.png")], 10.0),
+            ("sarr-viz plot so3 --class CUBE --class II", CLI + ["plot", "so3", "--class", "CUBE", "--class", "II", "--out", str(tmp / "so3.png")], 5.0),
         ]
         if args.all:
             rows += [
                 ("sarr-viz plot --class itodd:II (so3 slices)", CLI + ["plot", "--class", "itodd:II", "--out", str(tmp / "so3.png")], None),
                 ("sarr-viz plot curves --class II", CLI + ["plot", "curves", "--class", "II", "--out", str(tmp / "curves.png")], None),
                 ("sarr-viz plot check --class V --space so3", CLI + ["plot", "check", "--class", "V", "--space", "so3", "--out", str(tmp / "check.png")], None),
+                ("sarr-viz plot so3 --class IV --class itodd:IX --axis x", CLI + ["plot", "so3", "--class", "IV", "--class", "itodd:IX", "--axis", "x", "--out", str(tmp / "so3c.png")], None),
+                ("sarr-viz plot sphere --class II", CLI + ["plot", "sphere", "--class", "II", "--out", str(tmp / "sphere.png")], None),
             ]
+            if (REFERENCE / "tless_gt_bop19_canonic-test.csv").is_file():
+                rows.append(
+                    (
+                        "sarr-viz plot so3 --gt ... --pred vidal ... --dataset tless",
+                        CLI + ["plot", "so3", "--gt", str(REFERENCE / "tless_gt_bop19_canonic-test.csv"), "--pred", str(REFERENCE / "predictions" / "vidal-sensors18_tless-test.csv"),
+                               "--dataset", "tless", "--out", str(tmp / "so3v.png")],
+                        None,
+                    )
+                )
         print(f"best / median of {args.repeats} runs, fresh process each, wall seconds")
-        print(f"{'command':48s} {'best':>7s} {'median':>7s} {'target':>7s} {'ratio':>6s}")
+        print(f"{'command':58s} {'best':>7s} {'median':>7s} {'target':>7s} {'ratio':>6s}")
         failed = False
         for name, cmd, target in rows:
             t = wall(cmd, args.repeats)
             best, med = min(t), statistics.median(t)
             if target is None:
-                print(f"{name:48s} {best:7.2f} {med:7.2f}")
+                print(f"{name:58s} {best:7.2f} {med:7.2f}")
             else:
                 ok = med < target
                 failed |= not ok
-                print(f"{name:48s} {best:7.2f} {med:7.2f} {target:7.1f} {med / target:6.2f}  {'ok' if ok else 'OVER TARGET'}")
+                print(f"{name:58s} {best:7.2f} {med:7.2f} {target:7.1f} {med / target:6.2f}  {'ok' if ok else 'OVER TARGET'}")
         return 1 if failed else 0
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

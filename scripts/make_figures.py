@@ -1,7 +1,7 @@
 """Make the README figures in ``docs/img/`` with the ``sarr-viz plot`` library calls.
 
-Every figure is byte-identical on every run (deterministic save).  The recall and overlay
-figures need the reference data in ``../shared/data/reference/tless`` (and EGL for the
+Every figure is byte-identical on every run (deterministic save).  The recall, overlay and
+so3_tless_vidal figures need the reference data in ``../shared/data/reference/tless`` (and EGL for the
 overlay); they are skipped with a message where it is missing.
 
     python scripts/make_figures.py [--out docs/img] [--only NAME ...]
@@ -25,6 +25,7 @@ def figures(out: Path) -> dict[str, tuple[str, object]]:
     from sarr_viz.plot.curves import plot_curves
     from sarr_viz.plot.grid import plot_grid
     from sarr_viz.plot.overlay import plot_overlay
+    from sarr_viz.plot.so3 import plot_so3, plot_sphere
 
     gt_c = REFERENCE / "tless_gt_bop19_canonic-test.csv"
     vidal = REFERENCE / "predictions" / "vidal-sensors18_tless-test.csv"
@@ -42,6 +43,10 @@ def figures(out: Path) -> dict[str, tuple[str, object]]:
         need_data()
         plot_overlay(out / "overlay_tless_vidal.png", gt_c, vidal, class_map=tless, select="random", count=6, seed=1)
 
+    def so3_vidal() -> None:
+        need_data()
+        plot_so3(out / "so3_tless_vidal.png", gt=gt_c, pred=vidal, class_map=tless, dpi=110)
+
     return {
         "fig2_class_II": ("sarr-viz plot --class II --out docs/img/fig2_class_II.png", lambda: plot_grid(out / "fig2_class_II.png", sym="II")),
         "fig2_class_II_all": (
@@ -56,6 +61,27 @@ def figures(out: Path) -> dict[str, tuple[str, object]]:
         "check_V_so3": (
             "sarr-viz plot check --class V --space so3 --dpi 100 --out docs/img/check_V_so3.png",
             lambda: plot_check(out / "check_V_so3.png", sym="V", space="so3", dpi=100),
+        ),
+        "so3_orbits_cube_II": (
+            "sarr-viz plot so3 --class CUBE --class II --out docs/img/so3_orbits_cube_II.png",
+            lambda: plot_so3(out / "so3_orbits_cube_II.png", symmetries=["CUBE", "II"]),
+        ),
+        "so3_orbits_continuous": (
+            "sarr-viz plot so3 --class IV --class itodd:IX --axis x --dpi 110 --out docs/img/so3_orbits_continuous.png",
+            lambda: plot_so3(out / "so3_orbits_continuous.png", symmetries=["IV", "itodd:IX"], axis="x", dpi=110),
+        ),
+        "sphere_class_II": (
+            "sarr-viz plot sphere --class II --dpi 110 --out docs/img/sphere_class_II.png",
+            lambda: plot_sphere(out / "sphere_class_II.png", sym="II", dpi=110),
+        ),
+        "sphere_class_V": (
+            "sarr-viz plot sphere --class V --inplane=0,90 --dpi 110 --out docs/img/sphere_class_V.png",
+            lambda: plot_sphere(out / "sphere_class_V.png", sym="V", inplane=[0.0, 90.0], dpi=110),
+        ),
+        "so3_tless_vidal": (
+            "sarr-viz plot so3 --gt tless_gt_bop19_canonic-test.csv --pred vidal-sensors18_tless-test.csv --dataset tless "
+            "--dpi 110 --out docs/img/so3_tless_vidal.png",
+            so3_vidal,
         ),
         "recall_tless_vidal": (
             "sarr-viz plot recall --gt tless_gt_bop19_canonic-test.csv --pred vidal-sensors18_tless-test.csv "
