@@ -640,9 +640,11 @@ def test_jump_edges_on_a_ramp():
 def test_sphere_figure_and_a_registered_representation(tmp_path, capsys):
     from sarr_viz.plot.sphere import Representation, register_representation, representation_names
 
-    out = tmp_path / "s.png"
-    rc, _, err = _run(capsys, "plot", "sphere", "--class", "II", "--step", "5", "--size", "8x3", "--dpi", "50", "--out", str(out))
-    assert rc == 0, err
+    out, again = tmp_path / "s.png", tmp_path / "s2.png"
+    for p in (out, again):
+        rc, _, err = _run(capsys, "plot", "sphere", "--class", "II", "--step", "5", "--size", "8x3", "--dpi", "50", "--out", str(p))
+        assert rc == 0, err
+    assert out.read_bytes() == again.read_bytes()
     img = _png(out)
     assert img.shape == (150, 400, 3)
     from sarr_viz.colors import BOUNDARY_COLOR
@@ -658,6 +660,14 @@ def test_sphere_figure_and_a_registered_representation(tmp_path, capsys):
         from sarr_viz.plot import sphere
 
         sphere._REGISTRY.pop("axis_z", None)
+
+
+def test_euler_figures_take_a_group_that_a_kappa_expresses(tmp_path, capsys):
+    from sarr_viz.plot.panels import resolve_class
+
+    assert resolve_class(group="D6").kappa == (2.0, 2.0, 6.0)  # C6 about z, Rx(pi), and Ry(pi) = Rz(pi) Rx(pi)
+    rc, _, err = _run(capsys, "plot", "--group", "D6", "--no-glyphs", "--size", "5x2.5", "--dpi", "40", "--out", str(tmp_path / "d6.png"))
+    assert rc == 0, err
 
 
 @pytest.mark.parametrize(
