@@ -17,7 +17,9 @@ Choices documented here (SPEC §3, §4):
   ``s_beta / nu_alpha < 0`` with ``arccos(c_beta) / kappa_beta`` otherwise, the gamma test
   ``s_gamma / (nu_alpha nu_beta) < 0`` with ``(2pi - arccos(c_gamma)) / kappa_gamma``.
 * Kappa of the form ``(1, 2, kz)`` (T-LESS and ITODD class V) first fold alpha into
-  ``[0, pi)`` with the y-symmetry ``R -> R @ Ry(pi)``.
+  ``[0, pi)`` with the y-symmetry ``R -> R @ Ry(pi)``.  Within 1e-4 rad of gimbal lock
+  (1e-2 in single precision) alpha is too ill-conditioned for that test to pick the same
+  twin for ``R`` and ``R @ Ry(pi)``; there the fold keeps the twin with ``sin(beta) >= 0``.
 * ``canonicalize`` is computed from the Euler angles, where the sign information survives
   the ``nu = 0`` singular set, and equals ``inverse(forward(R))`` wherever that is defined.
 * Angles within a tiny tolerance of a canonical interval's upper end snap to its lower end
@@ -60,6 +62,8 @@ TWO_PI = 2.0 * math.pi
 COMPONENTS = ("s_alpha", "s_beta", "s_gamma", "c_alpha", "c_beta", "c_gamma")
 _GIMBAL_TOL = {False: 1e-9, True: 1e-6}
 _SNAP_TOL = {False: 1e-9, True: 1e-5}
+# Within this of gimbal lock (|cos beta| below it) the class-V fold decides by beta, not alpha.
+_FOLD_NEAR_LOCK = {False: 1e-4, True: 1e-2}
 
 
 def component_index(name: str) -> tuple[int, int]:
@@ -223,14 +227,27 @@ def _fold_sign(xp: Any, theta: Any, theta_c: Any, k: Any, kappa: float, period: 
     return xp.where(xp.abs(prod) > 1e-12, xp.sign(prod), ref)
 
 
-def _prepare_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, tol: float) -> tuple[Any, Any, Any]:
-    if plan.fold:
-        am = xp.remainder(a, TWO_PI)
-        # Fold (pi - tol, 2pi - tol) onto [0, pi): R -> R @ Ry(pi) = (a - pi, -b, pi - g).
-        m = (am > math.pi - tol) & (am < TWO_PI - tol)
-        a = xp.where(m, am - math.pi, a)
-        b = xp.where(m, -b, b)
-        g = xp.where(m, math.pi - g, g)
+def _prepare_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, single: bool) -> tuple[Any, Any, Any]:
+    """The class-V fold ``R -> R @ Ry(pi)`` where it applies; other kappa pass through.
+
+    One decision for a pose and its twin ``R @ Ry(pi)`` (issue 13.2): away from gimbal lock
+    fold alpha from ``(pi - tol, 2pi - tol)`` onto ``[0, pi)``; within ``_FOLD_NEAR_LOCK`` of it,
+    where alpha carries ``1e-16 / cos(beta)`` of rounding and the alpha test would pick
+    different twins, keep the twin with ``sin(beta) >= 0`` (the twin's beta is ``-beta``).
+    """
+    if not plan.fold:
+        return a, b, g
+    tol = _SNAP_TOL[single]
+    am = xp.remainder(a, TWO_PI)
+    cos_b = xp.abs(xp.cos(b))
+    by_alpha = (am > math.pi - tol) & (am < TWO_PI - tol)
+    m = xp.where(cos_b < _FOLD_NEAR_LOCK[single], xp.sin(b) < 0, by_alpha)
+    # R @ Ry(pi) = (a - pi, -b, pi - g).  At gimbal lock only a +- g is defined and the
+    # angles have the locked form (a or g zero); (a, -b, -g) is the same turn in that form.
+    lock = cos_b < _GIMBAL_TOL[single]
+    a = xp.where(m & ~lock, am - math.pi, a)
+    g = xp.where(m, xp.where(lock, -g, math.pi - g), g)
+    b = xp.where(m, -b, b)
     return a, b, g
 
 
@@ -278,7 +295,7 @@ def forward(R: Any, sym: SymLike) -> Any:
     xp = namespace(R)
     single = is_single_precision(xp, R)
     a, b, g = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
-    a, b, g = _prepare_angles(xp, a, b, g, plan, _SNAP_TOL[single])
+    a, b, g = _prepare_angles(xp, a, b, g, plan, single)
     return xp.out(_forward_angles(xp, a, b, g, plan), R)
 
 
@@ -293,12 +310,13 @@ def forward_from_euler(angles: Any, sym: SymLike) -> Any:
     xp = namespace(angles)
     A = xp.asarray(angles)
     single = is_single_precision(xp, angles)
-    a, b, g = _prepare_angles(xp, A[..., 0], A[..., 1], A[..., 2], plan, _SNAP_TOL[single])
+    a, b, g = _prepare_angles(xp, A[..., 0], A[..., 1], A[..., 2], plan, single)
     return xp.out(_forward_angles(xp, a, b, g, plan), angles)
 
 
-def _canonical_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, tol: float) -> tuple[Any, Any, Any]:
-    a, b, g = _prepare_angles(xp, a, b, g, plan, tol)
+def _canonical_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, single: bool) -> tuple[Any, Any, Any]:
+    a, b, g = _prepare_angles(xp, a, b, g, plan, single)
+    tol = _SNAP_TOL[single]
     out = []
     sign = 1.0
     for axis, theta in enumerate((a, b, g)):
@@ -325,8 +343,8 @@ def canonicalize_euler(angles: Any, sym: SymLike) -> Any:
     plan = _plan(sym)
     xp = namespace(angles)
     A = xp.asarray(angles)
-    tol = _SNAP_TOL[is_single_precision(xp, angles)]
-    a, b, g = _canonical_angles(xp, A[..., 0], A[..., 1], A[..., 2], plan, tol)
+    single = is_single_precision(xp, angles)
+    a, b, g = _canonical_angles(xp, A[..., 0], A[..., 1], A[..., 2], plan, single)
     return xp.out(xp.stack([a, b, g], -1), angles)
 
 
@@ -390,9 +408,8 @@ def canonicalize(R: Any, sym: SymLike, frame_change: bool = False) -> Any:
         _warn_known(plan)
     xp = namespace(R)
     single = is_single_precision(xp, R)
-    tol = _SNAP_TOL[single]
     a, b, g = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
-    a, b, g = _canonical_angles(xp, a, b, g, plan, tol)
+    a, b, g = _canonical_angles(xp, a, b, g, plan, single)
     return xp.out(_euler_to_matrix(xp, a, b, g), R)
 
 

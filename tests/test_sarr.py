@@ -213,6 +213,90 @@ def test_class_v_fold_resolves_the_paper_counterexample():
     assert S.visual_distance(R[0], R[1], "V") < 1e-9
 
 
+# ---------------------------------------------------------------- edge bands at the tolerances
+
+def _boundary_angles(k: float) -> list[float]:
+    """Where one Euler angle's canonic interval ends, and where the snapping threshold sits."""
+    vals = [0.0, math.pi / 2, math.pi, -math.pi / 2, 2 * math.pi]
+    if math.isfinite(k) and k > 1:
+        P = 2 * math.pi / k
+        vals += [j * P for j in range(-1, int(k) + 1)]
+    return vals
+
+
+_SNAP = sarr._SNAP_TOL[False]
+_LOCK = sarr._GIMBAL_TOL[False]
+_OFFSETS = [1e-10, -1e-10, 1e-8, -1e-8, 1e-6, -1e-6]
+
+
+def _edge_values(k: float, axis: int) -> list[float]:
+    """Boundaries (offset 0 too) and thresholds (offsets only), each +-1e-10, 1e-8, 1e-6 rad."""
+    exact = _boundary_angles(k)
+    thresholds = [v - _SNAP for v in exact]  # the snapping threshold below each boundary's upper end
+    if axis == 0:
+        thresholds += [math.pi - _SNAP, 2 * math.pi - _SNAP]  # the class-V fold's ends
+    if axis == 1:  # gimbal lock, its threshold and where the fold changes its rule next to it
+        for s in (1.0, -1.0):
+            exact.append(s * math.pi / 2)
+            thresholds += [s * (math.pi / 2 - t) for t in (_LOCK, sarr._FOLD_NEAR_LOCK[False])]
+            thresholds += [s * (math.pi / 2 + t) for t in (_LOCK, sarr._FOLD_NEAR_LOCK[False])]
+    return [v + o for v in exact for o in [0.0, *_OFFSETS]] + [v + o for v in thresholds for o in _OFFSETS]
+
+
+# One class per distinct kappa where P1/P2 hold on SO(3).
+_EDGE_CLASSES = list({S.parse_kappa(c): c for c in SO3_CLASSES}.values())
+
+
+@st.composite
+def _edge_pose(draw):
+    sym = draw(st.sampled_from(_EDGE_CLASSES))
+    kappa = S.parse_kappa(sym)
+    angles = []
+    for axis in range(3):
+        if draw(st.integers(0, 3)) > 0:  # an edge value three times in four
+            angles.append(draw(st.sampled_from(_edge_values(kappa[axis], axis))))
+        else:
+            angles.append(draw(st.floats(-math.pi, 2 * math.pi, allow_nan=False)))
+    return sym, np.array(angles)
+
+
+@settings(max_examples=2000, deadline=None, derandomize=True)
+@given(case=_edge_pose())
+def test_p1_p2_p3_on_the_tolerance_bands(case):
+    """Issue 13.2: within 1e-10..1e-6 rad of every boundary, snapping and gimbal threshold,
+    R and R @ g get the same SARR (no flipped signs) and the canonic pose stays equivalent."""
+    sym, E = case
+    R = sarr.euler_to_matrix(E)
+    S0 = sarr.forward(R, sym)
+    assert np.isfinite(S0).all()
+    for g in S.symmetry_group(sym).sample(6)[:24]:
+        # Next to gimbal lock the Euler angles themselves carry 1e-16 / cos(beta) of rounding.
+        assert np.abs(sarr.forward(R @ g, sym) - S0).max() < 1e-6, (sym, np.degrees(E), g.round(3))
+    assert _p1_deg(R, sym) < 1e-4
+    Rc = sarr.canonicalize(R, sym)
+    assert _angle_deg(sarr.canonicalize(Rc, sym), Rc) < 1e-4
+    assert np.abs(sarr.forward(Rc, sym) - S0).max() < 1e-6
+
+
+@pytest.mark.parametrize("sym", ["V", "itodd:V"])
+def test_class_v_fold_next_to_gimbal_lock_is_consistent(sym):
+    """The fold's alpha test is ill-conditioned next to gimbal lock (alpha carries 1e-16 / cos
+    beta of rounding): there R and R @ Ry(pi) must still get one SARR."""
+    Ry_pi = S.axis_rotation(1, math.pi)
+    a = [0.0, math.pi, -math.pi, 0.7, 4.0] + [t + o for t in (math.pi - _SNAP, 2 * math.pi - _SNAP) for o in (1e-10, -1e-10)]
+    # Locked (cos beta < 1e-9), just either side of the lock threshold, and unlocked; not on
+    # the threshold itself, where a 1e-16 rounding of cos(beta) decides (for every class).
+    lock, near = _LOCK, sarr._FOLD_NEAR_LOCK[False]
+    b = np.array([math.pi / 2 - d for d in (1e-10, lock - 1e-10, lock + 1e-10, 3e-9, 1e-8, 1e-7, 1e-6, near - 1e-10, near + 1e-10)])
+    b = np.concatenate([b, -b, math.pi - b, b - math.pi])
+    g = np.radians(np.arange(0.0, 360.0, 30.0))
+    E = np.array(np.meshgrid(a, b, g, indexing="ij")).reshape(3, -1).T
+    R = sarr.euler_to_matrix(E)
+    diff = np.abs(sarr.forward(R @ Ry_pi, sym) - sarr.forward(R, sym)).reshape(len(R), 6).max(axis=1)
+    assert diff.max() < 1e-6, np.degrees(E[np.argmax(diff)])
+    assert _p1_deg(R, sym).max() < 1e-4
+
+
 # ---------------------------------------------------------------- P4 continuity on T
 
 @pytest.mark.parametrize("cls", list(S.TLESS_CLASSES))
