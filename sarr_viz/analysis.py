@@ -1,16 +1,20 @@
-"""Measure where SARR holds: the properties P1-P4 of SPEC §4 on a rotation grid.
+"""Measure where a representation holds: the properties P1-P4 of SPEC §4 on a rotation grid.
 
-``check(sym, space)`` evaluates, at every grid pose ``R``:
+``check(sym, space)`` measures SARR; :func:`measure` does the same for any representation
+given as a :class:`Subject` (an encoder, a decoder to rotations and a distance ``d_G``).
+At every grid pose ``R``:
 
 * **P1** equivalence: ``d_G(R, canonicalize(R))`` (degrees).
-* **P2** uniqueness: ``|SARR(R @ g) - SARR(R)|`` for every ``g`` in ``G`` (sampled for a
+* **P2** uniqueness: ``|encode(R @ g) - encode(R)|`` for every ``g`` in ``G`` (sampled for a
   continuous group), and for every pair of grid poses that are visually identical to each
   other (``d_G = 0``: found with a KD-tree, not by canonicalizing).
 * **P3** idempotence: ``angle(canonicalize(canonicalize(R)), canonicalize(R))`` (degrees).
-* **P4** continuity: a local Lipschitz estimate ``|SARR(R) - SARR(R')| / d_G(R, R')`` over the
-  grid neighbours (with wrap-around) and over small turns ``R' = R @ exp(+-h e_k)`` about
-  each object axis, which cross the symmetry boundary wherever a pose lies on it; a jump
-  test at ``h = 1e-6`` rad finds discontinuities.
+* **P4** continuity: a local Lipschitz estimate ``|encode(R) - encode(R')| / d_G(R, R')`` over
+  the grid's neighbours (found by rotation distance on the whole grid, so pairs straddle
+  every seam: alpha and gamma at 0/360 deg, T's T1/T2 seam, beta across +-90 deg) and over
+  small turns ``R' = R @ exp(+-h e_k)`` about each object axis, which cross the symmetry
+  boundary wherever a pose lies on it; a jump test at ``h = 1e-6`` rad finds
+  discontinuities.
 
 Poses at or next to gimbal lock (``beta = +-90 deg``, where any Euler-based representation is
 discontinuous) are masked in ``gimbal`` and reported separately.  Per-pose arrays are
@@ -21,12 +25,15 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from . import sarr
 from .grids import RotationGrid, make_grid
+from .io.jsonfile import to_jsonable
 from .symmetry import (
     ALL_CLASSES,
     SymLike,
@@ -42,7 +49,17 @@ from .symmetry import (
     visual_distance,
 )
 
-__all__ = ["CheckResult", "check", "check_all", "format_table", "PROPERTIES", "DEFAULT_SPACES"]
+__all__ = [
+    "CheckResult",
+    "Subject",
+    "sarr_subject",
+    "measure",
+    "check",
+    "check_all",
+    "format_table",
+    "PROPERTIES",
+    "DEFAULT_SPACES",
+]
 
 PROPERTIES = ("P1", "P2", "P3", "P4")
 DEFAULT_SPACES = ("T", "so3")
@@ -50,10 +67,16 @@ DEFAULT_SPACES = ("T", "so3")
 # Tolerances: poses closer than these count as equal.
 P1_TOL_DEG = 1e-3
 P3_TOL_DEG = 1e-3
-P2_TOL = 1e-6  # max abs difference of SARR components
+P2_TOL = 1e-6  # max abs difference of representation components
 JUMP_H = 1e-6  # rad, the step of the jump test
-JUMP_TOL = 1e-3  # |dSARR| above this over JUMP_H (an effective L of 1000) is a jump
+JUMP_TOL = 1e-3  # |d encode| above this over JUMP_H (an effective L of 1000) is a jump
 P4_SLACK = 1.5  # L may exceed the largest finite kappa by this factor (nu terms)
+
+GIMBAL_REASON = "only at gimbal lock (beta = +-90 deg), where Euler-based representations are discontinuous (SPEC §4)"
+FOLD_REASON = (
+    "the class-V fold makes SARR discontinuous where alpha crosses 0/180 deg: T crosses it at the T1/T2 seam "
+    "(alpha 355 -> 5 deg; the paper takes T = T1 for class V, SPEC §2), SO(3) all along it (paper §3.7)"
+)
 
 
 @dataclass
@@ -86,7 +109,9 @@ class CheckResult:
         holds: property -> whether it holds on the whole grid.
         holds_outside_gimbal: the same with gimbal poses left out.
         expected: property -> why its failure is expected (SPEC §3/§4), or None.
-        p4_worst: the poses with the largest Lipschitz estimate (non-gimbal first).
+        p4_worst: the poses with the largest Lipschitz estimate (non-gimbal first), each with
+            the neighbour it was measured against where that was a grid pose.
+        p4_pairs: how many pairs of neighbouring grid rotations P4 compared.
         mesh_report: with ``mesh``: the geometry's verdict (``kappa_mesh``, ``p1_max_mm``,
             ``p2_violations``, ``fits``, ``why``); ``holds`` then also has ``P1_mesh``/``P2_mesh``.
         mesh_p1_mm: with ``mesh``: per pose, how far (mm) the canonic pose looks from ``R``.
@@ -117,6 +142,7 @@ class CheckResult:
     holds_outside_gimbal: dict[str, bool]
     expected: dict[str, str | None]
     p4_worst: list[dict] = field(default_factory=list)
+    p4_pairs: int = 0
     mesh_report: dict | None = None
     mesh_p1_mm: np.ndarray | None = None
     frame_change: bool = False
@@ -150,26 +176,27 @@ class CheckResult:
             "grid": self.grid.name,
             "frame_change": self.frame_change,
             "poses": len(self.grid),
-            "P1": {"max_deg": _f(self.p1_max_deg), "holds": self.holds["P1"]},
+            "P1": {"max_deg": self.p1_max_deg, "holds": self.holds["P1"]},
             "P2": {
                 "violations": int(self.p2_violations),
                 "pairs_checked": int(self.p2_pairs_checked),
                 "grid_pairs": int(self.p2_grid_pairs),
                 "bad_poses": int(self.p2_bad.sum()),
                 "bad_poses_gimbal": int((self.p2_bad & self.gimbal).sum()),
-                "max_diff": _f(float(self.p2_diff.max()) if len(self.p2_diff) else 0.0),
+                "max_diff": float(self.p2_diff.max()) if len(self.p2_diff) else 0.0,
                 "worst": self.p2_worst,
                 "holds": self.holds["P2"],
             },
-            "P3": {"max_deg": _f(self.p3_max_deg), "holds": self.holds["P3"]},
+            "P3": {"max_deg": self.p3_max_deg, "holds": self.holds["P3"]},
             "P4": {
-                "lipschitz_max": _f(self.lipschitz_max),
-                "lipschitz_quantiles": {k: _f(v) for k, v in self.lipschitz_quantiles.items()},
-                "lipschitz_limit": _f(self.lipschitz_limit),
+                "lipschitz_max": self.lipschitz_max,
+                "lipschitz_quantiles": self.lipschitz_quantiles,
+                "lipschitz_limit": self.lipschitz_limit,
                 "largest_finite_kappa": _largest_finite(self.sym.kappa),
+                "neighbour_pairs": int(self.p4_pairs),
                 "jumps": int((self.jump & ~self.gimbal).sum()),
                 "jumps_gimbal": int((self.jump & self.gimbal).sum()),
-                "lipschitz_gimbal_max": _f(self.lipschitz_gimbal_max),
+                "lipschitz_gimbal_max": self.lipschitz_gimbal_max,
                 "worst": self.p4_worst,
                 "holds": self.holds["P4"],
             },
@@ -184,30 +211,17 @@ class CheckResult:
             d["mesh"] = self.mesh_report
         if per_pose:
             d["per_pose"] = {
-                "euler_deg": np.round(self.grid.euler_deg, 6).tolist(),
-                "p1_deg": _list(self.p1_deg),
-                "p2_bad": self.p2_bad.tolist(),
-                "p3_deg": _list(self.p3_deg),
-                "lipschitz": _list(self.lipschitz),
-                "jump": self.jump.tolist(),
-                "gimbal": self.gimbal.tolist(),
+                "euler_deg": np.round(self.grid.euler_deg, 6),
+                "p1_deg": self.p1_deg,
+                "p2_bad": self.p2_bad,
+                "p3_deg": self.p3_deg,
+                "lipschitz": self.lipschitz,
+                "jump": self.jump,
+                "gimbal": self.gimbal,
             }
             if self.mesh_p1_mm is not None:
-                d["per_pose"]["mesh_p1_mm"] = _list(self.mesh_p1_mm)
-        return d
-
-
-def _f(x: float) -> float | None:
-    x = float(x)
-    if math.isnan(x):
-        return None
-    if math.isinf(x):
-        return None
-    return round(x, 9)
-
-
-def _list(a: np.ndarray) -> list:
-    return [None if not np.isfinite(v) else round(float(v), 9) for v in a]
+                d["per_pose"]["mesh_p1_mm"] = self.mesh_p1_mm
+        return to_jsonable(d, digits=9)
 
 
 def _largest_finite(kappa: Sequence[float]) -> int:
@@ -216,12 +230,40 @@ def _largest_finite(kappa: Sequence[float]) -> int:
 
 
 # --------------------------------------------------------------------------------------
-# Helpers
+# What is measured: a representation of rotations under a symmetry group
 
 
-def _axis_turns(h: float) -> np.ndarray:
-    """``(6, 3, 3)``: turns by +h about the object's x, y, z axes, then by -h."""
-    return np.stack([axis_rotation(axis, sign * h) for sign in (1.0, -1.0) for axis in range(3)])
+Rotations = np.ndarray  # (N, 3, 3)
+
+
+@dataclass(frozen=True)
+class Subject:
+    """A representation P1-P4 are measured for (SARR here; any encoder/decoder pair fits).
+
+    Attributes:
+        name: a label, e.g. ``"sarr"``.
+        encode: ``(N, 3, 3) -> (N, d)``: the representation's values, flattened.
+        canonicalize: ``(N, 3, 3) -> (N, 3, 3)``: the rotation ``decode(encode(R))``.
+        distance: ``d_G(R1, R2)`` in radians, ``(N, 3, 3), (N, 3, 3) -> (N,)``.
+        group_elements: ``(n, 3, 3)`` turns ``g`` (identity excluded) for P2's
+            ``encode(R @ g) == encode(R)``; a sample where the group is continuous.
+        identical_pairs: ``grid -> (M, 2)`` pairs ``(rep, i)`` of grid poses that look identical.
+        lipschitz_scale: the P4 bound before slack and the ``1 / cos(beta)`` factor.
+        euler_frame: ``F`` such that the representation's Euler angles are those of
+            ``R @ F.T`` (gimbal lock is there); None for a representation without gimbal lock.
+        explain: ``(space, holds, holds_outside_gimbal, p4_bad, R, width_deg) -> {prop: reason}``:
+            why each failing property is expected to fail, or None (a failure then shows NO!).
+    """
+
+    name: str
+    encode: Callable[[Rotations], np.ndarray]
+    canonicalize: Callable[[Rotations], Rotations]
+    distance: Callable[[Rotations, Rotations], np.ndarray]
+    group_elements: np.ndarray
+    identical_pairs: Callable[[RotationGrid], np.ndarray]
+    lipschitz_scale: float = 1.0
+    euler_frame: np.ndarray | None = None
+    explain: Callable[..., dict[str, str | None]] | None = None
 
 
 def _group_samples(sym: SymmetryClass, n_continuous: int) -> np.ndarray:
@@ -243,27 +285,72 @@ def _group_samples(sym: SymmetryClass, n_continuous: int) -> np.ndarray:
     return els[keep]
 
 
-def _sarr_diff(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Max abs component difference of ``(..., 2, 3)`` SARR arrays."""
-    return np.abs(A - B).reshape(*A.shape[:-2], 6).max(axis=-1)
+def sarr_subject(sym: SymLike, frame_change: bool = False, n_continuous: int = 12) -> Subject:
+    """SARR of a class as a :class:`Subject`.
+
+    Args:
+        sym: class name, kappa or :class:`SymmetryClass`.
+        frame_change: for kappa with a known frame change (CUB_XZ, CUB_YZ, SPEC §3) encode
+            ``SARR(R @ F.T)`` with the changed kappa and canonicalize with ``frame_change=True``.
+        n_continuous: group elements sampled per coset of a continuous group for P2.
+    """
+    cls = resolve(sym)
+    fc = sarr.frame_change_for(cls) if frame_change else None
+    F = fc.F if fc is not None else np.eye(3)
+    sym_f = fc.after if fc is not None else cls
+
+    def encode(R: Rotations) -> np.ndarray:
+        # sarr.forward is looked up at call time (tests swap it for broken representations).
+        M = R if fc is None else R @ F.T
+        return np.asarray(sarr.forward(M, sym_f)).reshape(*R.shape[:-2], 6)
+
+    return Subject(
+        name="sarr",
+        encode=encode,
+        canonicalize=lambda R: sarr.canonicalize(R, cls, frame_change=fc is not None),
+        distance=lambda R1, R2: visual_distance(R1, R2, cls),
+        group_elements=_group_samples(cls, n_continuous),
+        identical_pairs=lambda grid: _visually_identical_pairs(grid, cls),
+        lipschitz_scale=float(_largest_finite(cls.kappa)),
+        euler_frame=F,
+        explain=_sarr_explain(cls, fc is not None),
+    )
 
 
-def _gimbal_mask(grid: RotationGrid, R: np.ndarray, gimbal_deg: float) -> np.ndarray:
-    """Poses with ``|beta|`` within ``gimbal_deg`` of 90 deg (at least the locked poses and
-    their grid neighbours)."""
-    cb = np.hypot(R[:, 0, 0], R[:, 0, 1])
-    mask = cb < math.sin(math.radians(gimbal_deg)) + 1e-12
-    lock = cb < 1e-9
-    if lock.any() and len(grid.blocks):
-        pairs = grid.neighbours()
-        if len(pairs):
-            near = lock[pairs[:, 0]] | lock[pairs[:, 1]]
-            mask[pairs[near, 0]] = True
-            mask[pairs[near, 1]] = True
-    return mask
+def _sarr_explain(cls: SymmetryClass, frame_changed: bool) -> Callable[..., dict[str, str | None]]:
+    """Why each failing property of SARR is expected to fail (SPEC §3, §4, paper §3.7), or None."""
+    why = None if frame_changed else known_failure(cls.kappa)  # the frame change is the fix
+
+    def explain(space: str, holds: dict, holds_out: dict, p4_bad: np.ndarray, R: Rotations, width_deg: float) -> dict:
+        exp: dict[str, str | None] = {p: None for p in PROPERTIES}
+        for p in PROPERTIES:
+            if holds[p]:
+                continue
+            if holds_out.get(p, False):
+                exp[p] = GIMBAL_REASON
+            elif why:
+                # The per-axis fold cannot express G(kappa); in T it shows too, since the turns g
+                # of P2 take T poses to identical-looking poses elsewhere in SO(3).
+                exp[p] = f"SPEC §3 (known failure for this kappa): {why}"
+            elif p == "P4" and needs_y_fold(cls.kappa) and holds_out["P1"] and holds_out["P2"]:
+                # Expected only where every violation lies next to the fold boundary (measured).
+                if _next_to_fold_boundary(R[p4_bad], width_deg).all():
+                    exp[p] = FOLD_REASON
+        return exp
+
+    return explain
 
 
-def _visually_identical_pairs(R: np.ndarray, sym: SymmetryClass) -> np.ndarray:
+def _next_to_fold_boundary(R: Rotations, width_deg: float) -> np.ndarray:
+    """Whether each rotation is within ``width_deg`` of the class-V fold boundary alpha = 0/180 deg.
+
+    The boundary is where ``R e_z`` lies in the x-z plane (``R[1, 2] = 0``); the rotation
+    angle to it is ``asin(|R[1, 2]|)``.
+    """
+    return np.degrees(np.arcsin(np.clip(np.abs(R[:, 1, 2]), 0.0, 1.0))) <= width_deg + 1e-6
+
+
+def _visually_identical_pairs(grid: RotationGrid, sym: SymmetryClass) -> np.ndarray:
     """``(M, 2)`` pairs ``(rep, i)``: every grid pose ``i`` that looks identical (``d_G = 0``)
     to an earlier one, paired with the first pose ``rep`` of its group of identical poses.
 
@@ -272,25 +359,13 @@ def _visually_identical_pairs(R: np.ndarray, sym: SymmetryClass) -> np.ndarray:
     in camera coordinates (up to sign where the group flips it) identifies a pose's orbit.
     Star pairs keep the work linear in the grid size (an orbit of 72 poses gives 71 pairs).
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
+    R = grid.matrices
     N = len(R)
     G = symmetry_group(sym.kappa)
     if G.is_so3:  # every pose looks the same
         labels = np.zeros(N, dtype=np.int64)
     elif G.is_finite:
-        tree = cKDTree(R.reshape(N, 9))
-        ii, jj = [], []
-        for g in G.elements:  # identity included: the SO(3) grid covers SO(3) twice
-            d, j = tree.query((R @ g).reshape(N, 9), k=4, distance_upper_bound=1e-7)
-            ok = np.isfinite(d) & (j < N)
-            ii.append(np.repeat(np.arange(N)[:, None], j.shape[1], axis=1)[ok])
-            jj.append(j[ok])
-        a, b = np.concatenate(ii), np.concatenate(jj)
-        graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(N, N))
-        _, labels = connected_components(graph, directed=False)
+        labels = _finite_orbit_labels(grid, G.elements)
     else:
         ax = G.continuous_axis
         key = R[:, :, ax].copy()  # the symmetry axis in camera coordinates
@@ -299,41 +374,366 @@ def _visually_identical_pairs(R: np.ndarray, sym: SymmetryClass) -> np.ndarray:
             key *= np.where(key[np.arange(N), lead] < 0, -1.0, 1.0)[:, None]
         _, labels = np.unique(np.round(key, 7) + 0.0, axis=0, return_inverse=True)
         labels = labels.reshape(-1)
-    # Representative: the first pose of each group.
-    order = np.argsort(labels, kind="stable")
-    first = np.ones(N, dtype=bool)
-    first[1:] = labels[order][1:] != labels[order][:-1]
-    rep_of_label = np.empty(labels.max() + 1 if N else 0, dtype=np.int64)
-    rep_of_label[labels[order][first]] = order[first]
-    rep = rep_of_label[labels]
+    return _star_pairs(labels)
+
+
+def _finite_orbit_labels(grid: RotationGrid, elements: np.ndarray) -> np.ndarray:
+    """Per pose, a label shared by exactly the grid poses ``R @ g`` (``g`` in ``elements``) of its orbit.
+
+    Duplicated rotations share their :attr:`~RotationGrid.distinct` representative; the
+    representatives' turns ``R @ g`` are looked up by quaternion (a KD-tree on both signs).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+    from scipy.spatial.transform import Rotation
+
+    reps = np.flatnonzero(grid.distinct == np.arange(len(grid)))
+    U = len(reps)
+    rot = Rotation.from_matrix(grid.matrices[reps])
+    Q = rot.as_quat()
+    tree = cKDTree(np.concatenate([Q, -Q]))
+    ii, jj = [np.arange(U)], [np.arange(U)]
+    for g in elements:
+        d, j = tree.query((rot * Rotation.from_matrix(g)).as_quat(), k=1, distance_upper_bound=1e-7)
+        ok = np.isfinite(d)
+        ii.append(np.flatnonzero(ok))
+        jj.append(j[ok] % U)
+    a, b = np.concatenate(ii), np.concatenate(jj)
+    _, labels = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(U, U)), directed=False)
+    rep_slot = np.empty(len(grid), dtype=np.int64)
+    rep_slot[reps] = np.arange(U)
+    return labels[rep_slot[grid.distinct]]
+
+
+def _star_pairs(labels: np.ndarray) -> np.ndarray:
+    """``(M, 2)`` pairs ``(first pose of its label, pose)`` for every pose that is not the first."""
+    N = len(labels)
+    if N == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    first = np.full(labels.max() + 1, N, dtype=np.int64)
+    np.minimum.at(first, labels, np.arange(N))
+    rep = first[labels]
     others = np.flatnonzero(rep != np.arange(N))
     return np.stack([rep[others], others], axis=1).astype(np.int64)
 
 
-def _expected_failures(sym: SymmetryClass, space: str, holds: dict, holds_out: dict, frame_changed: bool = False) -> dict:
-    """Why each failing property is expected to fail (SPEC §3, §4, paper §3.7), or None."""
-    exp: dict[str, str | None] = {p: None for p in PROPERTIES}
-    on_so3 = space.lower().startswith("so") or space.lower().startswith("random")
-    why = None if frame_changed else known_failure(sym.kappa)  # the frame change is the fix
-    for p in PROPERTIES:
-        if holds[p]:
+# --------------------------------------------------------------------------------------
+# The measurements, one step each
+
+
+def _sarr_diff(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Max abs component difference of ``(..., d)`` values."""
+    return np.abs(A - B).max(axis=-1)
+
+
+def _axis_turns(h: float) -> np.ndarray:
+    """``(6, 3, 3)``: turns by +h about the object's x, y, z axes, then by -h."""
+    return np.stack([axis_rotation(axis, sign * h) for sign in (1.0, -1.0) for axis in range(3)])
+
+
+def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """``num / den``; nan where both vanish (visually identical, same value), inf where only den does."""
+    out = np.full(num.shape, np.nan)
+    pos = den > 1e-12
+    out[pos] = num[pos] / den[pos]
+    out[~pos & (num > P2_TOL)] = np.inf
+    return out
+
+
+def _gimbal_mask(grid: RotationGrid, Re: Rotations | None, gimbal_deg: float) -> np.ndarray:
+    """Poses with ``|beta|`` (of the Euler rotations ``Re``) within ``gimbal_deg`` of 90 deg,
+    at least the locked poses and their grid neighbours; none where ``Re`` is None."""
+    N = len(grid)
+    if Re is None:
+        return np.zeros(N, dtype=bool)
+    cb = np.hypot(Re[:, 0, 0], Re[:, 0, 1])
+    mask = cb < math.sin(math.radians(gimbal_deg)) + 1e-12
+    lock = cb < 1e-9
+    if lock.any():
+        pairs = grid.neighbours()
+        near = lock[pairs[:, 0]] | lock[pairs[:, 1]]
+        mask[pairs[near].ravel()] = True
+        mask |= mask[grid.distinct]  # duplicates of a masked rotation
+    return mask
+
+
+def _p2_group(subject: Subject, R: Rotations, S: np.ndarray, max_worst: int) -> tuple[np.ndarray, int, list[tuple[float, int, int]]]:
+    """P2 (a): ``encode(R @ g)`` vs ``encode(R)``: per-pose worst difference, violations, worst (diff, pose, g)."""
+    diff = np.zeros(len(R))
+    violations = 0
+    worst: list[tuple[float, int, int]] = []
+    for gi, g in enumerate(subject.group_elements):
+        d = _sarr_diff(subject.encode(R @ g), S)
+        bad = d > P2_TOL
+        violations += int(bad.sum())
+        diff = np.maximum(diff, d)
+        if bad.any():
+            top = np.argsort(-d)[:max_worst]
+            worst.extend((float(d[i]), int(i), gi) for i in top if bad[i])
+    return diff, violations, worst
+
+
+def _p2_grid(S: np.ndarray, pairs: np.ndarray, diff: np.ndarray, max_worst: int) -> tuple[int, list[tuple[float, int, int]]]:
+    """P2 (b): grid poses that look identical; raises ``diff`` in place, returns violations and worst pairs."""
+    if not len(pairs):
+        return 0, []
+    dpair = _sarr_diff(S[pairs[:, 0]], S[pairs[:, 1]])
+    bad = dpair > P2_TOL
+    diff[pairs[:, 1]] = np.maximum(diff[pairs[:, 1]], dpair)  # each pose once
+    np.maximum.at(diff, pairs[bad, 0], dpair[bad])
+    top = np.argsort(-dpair)[:max_worst]
+    return int(bad.sum()), [(float(dpair[k]), int(pairs[k, 0]), int(pairs[k, 1])) for k in top if bad[k]]
+
+
+@dataclass
+class _P2:
+    diff: np.ndarray
+    violations: int
+    checked: int
+    grid_pairs: int
+    worst: list[dict]
+
+
+def _measure_p2(subject: Subject, grid: RotationGrid, S: np.ndarray, max_worst: int) -> _P2:
+    R = grid.matrices
+    diff, violations, per_g = _p2_group(subject, R, S, max_worst)
+    pairs = subject.identical_pairs(grid)
+    v_grid, per_pair = _p2_grid(S, pairs, diff, max_worst)
+    els = subject.group_elements
+    eul = grid.euler_deg
+    worst = [
+        {
+            "pose": i,
+            "euler_deg": _pose(eul, i),
+            "partner": "R @ g",
+            "partner_euler_deg": np.round(np.degrees(sarr.matrix_to_euler(R[i] @ els[gi])), 6).tolist(),
+            "g_angle_deg": round(float(np.degrees(rotation_angle(els[gi]))), 6),
+            "diff": round(d, 9),
+        }
+        for d, i, gi in sorted(per_g, reverse=True)[:max_worst]
+    ]
+    worst += [
+        {"pose": i, "euler_deg": _pose(eul, i), "partner": "grid pose", "partner_pose": j, "partner_euler_deg": _pose(eul, j), "diff": round(d, 9)}
+        for d, i, j in per_pair
+    ]
+    # Up to max_worst of each kind (R @ g twins, twin grid poses), worst first.
+    worst.sort(key=lambda r: -r["diff"])
+    return _P2(diff, violations + v_grid, len(R) * len(els) + len(pairs), len(pairs), worst)
+
+
+def _pose(eul: np.ndarray, i: int) -> list[float]:
+    return [round(float(v), 6) for v in eul[i]]
+
+
+@dataclass
+class _P4:
+    lipschitz: np.ndarray
+    jump: np.ndarray
+    partner: np.ndarray  # per pose, the grid pose of its largest pair estimate (-1: a small turn)
+    pairs: int
+    width_deg: float  # the largest angle between compared poses (degrees)
+
+
+def _pair_lipschitz(subject: Subject, grid: RotationGrid, S: np.ndarray, nb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per pose, the largest ``|dS| / d_G`` over its neighbour pairs (nan: none) and that neighbour (-1: none).
+
+    ``nb`` pairs distinct rotations; a pose that repeats another rotation gets its values.
+    """
+    R = grid.matrices
+    N = len(R)
+    i, j = nb[:, 0], nb[:, 1]
+    L = _ratio(np.linalg.norm(S[i] - S[j], axis=1), subject.distance(R[i], R[j]))
+    pose, other, val = np.concatenate([i, j]), np.concatenate([j, i]), np.concatenate([L, L])
+    order = np.lexsort((-np.nan_to_num(val, nan=-1.0), pose))  # by pose, largest value first
+    first = np.unique(pose[order], return_index=True)[1]
+    lip = np.full(N, np.nan)
+    partner = np.full(N, -1, dtype=np.int64)
+    top = order[first]
+    lip[pose[top]] = val[top]
+    partner[pose[top]] = other[top]
+    return lip[grid.distinct], partner[grid.distinct]
+
+
+def _measure_p4(subject: Subject, grid: RotationGrid, S: np.ndarray, h_deg: float) -> _P4:
+    """Lipschitz estimates over small turns and over the grid's neighbour pairs, and the jump test."""
+    R = grid.matrices
+    N = len(R)
+    lip = np.full(N, np.nan)
+    for dR in _axis_turns(math.radians(h_deg)):
+        Rp = R @ dR
+        lip = np.fmax(lip, _ratio(np.linalg.norm(subject.encode(Rp) - S, axis=1), subject.distance(R, Rp)))
+    partner = np.full(N, -1, dtype=np.int64)
+    nb = grid.neighbours()
+    width = h_deg
+    if len(nb):
+        pair_lip, pair_partner = _pair_lipschitz(subject, grid, S, nb)
+        wins = ~np.isnan(pair_lip) & ~(np.nan_to_num(lip, nan=-1.0) >= pair_lip)
+        partner = np.where(wins, pair_partner, -1)
+        lip = np.fmax(lip, pair_lip)
+        gap = rotation_angle(np.einsum("nji,njk->nik", R[nb[:, 0]], R[nb[:, 1]]))
+        width = max(width, float(np.degrees(gap.max())))
+    jump = np.zeros(N, dtype=bool)
+    for dR in _axis_turns(JUMP_H):
+        jump |= _sarr_diff(subject.encode(R @ dR), S) > JUMP_TOL
+    return _P4(lip, jump, partner, int(len(nb)), width)
+
+
+def _p4_limit(subject: Subject, Re: Rotations | None, out: np.ndarray) -> float:
+    """The bound P4 is held to: scale x slack / the smallest ``cos(beta)`` outside gimbal lock."""
+    cmin = 1.0
+    if Re is not None and out.any():
+        cmin = float(np.hypot(Re[out, 0, 0], Re[out, 0, 1]).min())
+    return P4_SLACK * subject.lipschitz_scale / max(cmin, 1e-3)
+
+
+def _holds_on(mask: np.ndarray, p1: np.ndarray, p2_bad: np.ndarray, p3: np.ndarray, p4: _P4, limit: float) -> dict[str, bool]:
+    lip = p4.lipschitz
+    lm = lip[mask & np.isfinite(lip)]
+    return {
+        "P1": bool(p1[mask].max(initial=0.0) <= P1_TOL_DEG),
+        "P2": bool(not p2_bad[mask].any()),
+        "P3": bool(p3[mask].max(initial=0.0) <= P3_TOL_DEG),
+        "P4": not bool(p4.jump[mask].any()) and not bool(np.isinf(lip[mask]).any()) and (len(lm) == 0 or float(lm.max()) <= limit),
+    }
+
+
+def _p4_bad(p4: _P4, limit: float) -> np.ndarray:
+    """Per pose: a jump, an infinite ratio or a Lipschitz estimate over ``limit``."""
+    with np.errstate(invalid="ignore"):
+        return p4.jump | np.isinf(p4.lipschitz) | (np.nan_to_num(p4.lipschitz, nan=0.0) > limit)
+
+
+def _lipschitz_summary(lip: np.ndarray, gimbal: np.ndarray) -> tuple[float, dict[str, float], float]:
+    """Max outside gimbal lock, its 50/90/99 % quantiles, and the max at gimbal lock (nan where empty)."""
+    lip_out = lip[~gimbal & np.isfinite(lip)]
+    lip_g = lip[gimbal & np.isfinite(lip)]
+    q = {f"q{p}": float(np.quantile(lip_out, p / 100)) if len(lip_out) else float("nan") for p in (50, 90, 99)}
+    return (
+        float(lip_out.max()) if len(lip_out) else float("nan"),
+        q,
+        float(lip_g.max()) if len(lip_g) else float("nan"),
+    )
+
+
+def _p4_worst(grid: RotationGrid, p4: _P4, gimbal: np.ndarray, max_worst: int) -> list[dict]:
+    lip = p4.lipschitz
+    eul = grid.euler_deg
+    order = np.argsort(-np.where(np.isnan(lip), -np.inf, lip) - np.where(gimbal, 0, 1e12))
+    out = []
+    for i in order[:max_worst]:
+        if np.isnan(lip[i]):
             continue
-        if holds_out.get(p, False):
-            exp[p] = "only at gimbal lock (beta = +-90 deg), where Euler-based representations are discontinuous (SPEC §4)"
-        elif why:
-            # The per-axis fold cannot express G(kappa); in T it shows too, since the turns g
-            # of P2 take T poses to identical-looking poses elsewhere in SO(3).
-            exp[p] = f"SPEC §3 (known failure for this kappa): {why}"
-        elif p == "P4" and on_so3 and needs_y_fold(sym.kappa) and holds_out["P1"] and holds_out["P2"]:
-            exp[p] = (
-                "the class-V fold makes SARR discontinuous at the fold boundary alpha = 0/180 deg on SO(3) "
-                "(paper §3.7: SARR is guaranteed inside T only)"
-            )
-    return exp
+        rec: dict[str, Any] = {
+            "pose": int(i),
+            "euler_deg": _pose(eul, int(i)),
+            "lipschitz": float(lip[i]) if np.isfinite(lip[i]) else "inf",
+            "gimbal": bool(gimbal[i]),
+            "jump": bool(p4.jump[i]),
+        }
+        j = int(p4.partner[i])
+        if j >= 0:
+            rec["partner_pose"] = j
+            rec["partner_euler_deg"] = _pose(eul, j)
+        out.append(rec)
+    return out
+
+
+def measure(
+    subject: Subject,
+    grid: RotationGrid,
+    sym: SymmetryClass,
+    space: str,
+    h_deg: float = 1.0,
+    gimbal_deg: float = 5.0,
+    max_worst: int = 10,
+) -> CheckResult:
+    """Measure P1-P4 of ``subject`` on ``grid`` (the generic core of :func:`check`).
+
+    Args:
+        subject: the representation (:func:`sarr_subject` for SARR).
+        grid: the rotations.
+        sym: the class, recorded in the result.
+        space: the space's name, recorded in the result.
+        h_deg: the small turn (degrees) of the P4 Lipschitz estimate.
+        gimbal_deg: poses with ``|beta|`` this close to 90 deg count as gimbal.
+        max_worst: how many worst pairs/poses to list.
+    """
+    t0 = time.perf_counter()
+    R = np.asarray(grid.matrices, dtype=np.float64)
+    N = len(R)
+    Re = None if subject.euler_frame is None else R @ subject.euler_frame.T
+    gimbal = _gimbal_mask(grid, Re, gimbal_deg)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # known failures are measured, not warned
+        S = subject.encode(R)
+        C = subject.canonicalize(R)
+        CC = subject.canonicalize(C)
+        p1 = np.degrees(subject.distance(R, C))
+        p3 = np.degrees(rotation_angle(np.einsum("nji,njk->nik", C, CC)))
+        p2 = _measure_p2(subject, grid, S, max_worst)
+        p4 = _measure_p4(subject, grid, S, h_deg)
+    p2_bad = p2.diff > P2_TOL
+    out = ~gimbal
+    limit = _p4_limit(subject, Re, out)
+    holds = _holds_on(np.ones(N, dtype=bool), p1, p2_bad, p3, p4, limit)
+    holds_out = _holds_on(out, p1, p2_bad, p3, p4, limit)
+    p4_bad = _p4_bad(p4, limit) & out
+    expected = subject.explain(space, holds, holds_out, p4_bad, R, p4.width_deg) if subject.explain else dict.fromkeys(PROPERTIES)
+    lip_max, quantiles, lip_gmax = _lipschitz_summary(p4.lipschitz, gimbal)
+    return CheckResult(
+        sym=sym,
+        space=space,
+        grid=grid,
+        p1_deg=p1,
+        p1_max_deg=float(p1.max(initial=0.0)),
+        p2_diff=p2.diff,
+        p2_bad=p2_bad,
+        p2_violations=p2.violations,
+        p2_pairs_checked=p2.checked,
+        p2_grid_pairs=p2.grid_pairs,
+        p2_worst=p2.worst,
+        p3_deg=p3,
+        p3_max_deg=float(p3.max(initial=0.0)),
+        lipschitz=p4.lipschitz,
+        lipschitz_max=lip_max,
+        lipschitz_quantiles=quantiles,
+        lipschitz_gimbal_max=lip_gmax,
+        lipschitz_limit=limit,
+        jump=p4.jump,
+        gimbal=gimbal,
+        holds=holds,
+        holds_outside_gimbal=holds_out,
+        expected=expected,
+        p4_worst=_p4_worst(grid, p4, gimbal, max_worst),
+        p4_pairs=p4.pairs,
+        seconds=time.perf_counter() - t0,
+    )
 
 
 # --------------------------------------------------------------------------------------
 # The check
+
+
+def _add_mesh_report(res: CheckResult, mesh: Any, mesh_tol_mm: float | None, frame_change: bool) -> None:
+    """Judge P1/P2 from the geometry too (``P1_mesh``, ``P2_mesh``; SPEC §6's distance rule)."""
+    from .geometry.detect import mesh_fit
+
+    R = res.grid.matrices
+    C = sarr.canonicalize(R, res.sym, frame_change=frame_change)
+    report = mesh_fit(mesh, res.sym, R, C, tol_mm=mesh_tol_mm)
+    res.mesh_p1_mm = np.asarray(report.pop("p1_mm"), dtype=np.float64)
+    res.mesh_report = report
+    # Judged by the geometry: the canonic pose must look like R (P1), and the mesh's own
+    # symmetries must not change SARR (P2).
+    res.holds["P1_mesh"] = res.holds_outside_gimbal["P1_mesh"] = report["p1_bad_poses"] == 0
+    res.holds["P2_mesh"] = res.holds_outside_gimbal["P2_mesh"] = report["p2_violations"] == 0
+    res.expected["P1_mesh"] = res.expected["P2_mesh"] = None
+
+
+def _default_gimbal_deg(space: str, step: float | None) -> float:
+    """Half the grid step, at least 1 deg (SO(3) default step 10, else 5)."""
+    return max(1.0, 0.5 * (step or (10.0 if space.lower().startswith("so") else 5.0)))
 
 
 def check(
@@ -351,7 +751,7 @@ def check(
     mesh_tol_mm: float | None = None,
     frame_change: bool = False,
 ) -> CheckResult:
-    """Measure P1-P4 for a class on a rotation space.
+    """Measure P1-P4 of SARR for a class on a rotation space.
 
     Args:
         sym: class name, kappa (``"1,1,inf"``, ``(1, 1, inf)``) or :class:`SymmetryClass`.
@@ -361,7 +761,7 @@ def check(
         mesh: a ``trimesh.Trimesh`` (or path): also measure from the geometry itself
             whether ``sym`` fits the mesh (see :func:`sarr_viz.geometry.detect.mesh_fit`),
             stored in ``result.mesh_report``.
-        grid: use this grid instead of ``space``/``step``.
+        grid: use this grid instead of ``space``/``step`` (the result's space is its name).
         n_continuous: group elements sampled per coset of a continuous group for P2.
         h_deg: the small turn (degrees) of the P4 Lipschitz estimate.
         gimbal_deg: poses with ``|beta|`` this close to 90 deg count as gimbal (default:
@@ -375,202 +775,21 @@ def check(
     Returns:
         :class:`CheckResult`.
     """
-    from . import sarr
-
     t0 = time.perf_counter()
     cls = resolve(sym)
     g_ = grid if grid is not None else make_grid(space, step=step, n=n, seed=seed)
     space_name = space if grid is None else g_.name
-    R = np.asarray(g_.matrices, dtype=np.float64)
-    N = len(R)
-    if gimbal_deg is None:
-        gimbal_deg = max(1.0, 0.5 * (step or (10.0 if space.lower().startswith("so") else 5.0)))
-
-    import warnings
-
-    fc = sarr.frame_change_for(cls) if frame_change else None
-    if fc is not None:
-        F_T, sym_f = fc.F.T, fc.after
-
-        def fwd(M: np.ndarray) -> np.ndarray:
-            return sarr.forward(M @ F_T, sym_f)
-    else:
-
-        def fwd(M: np.ndarray) -> np.ndarray:
-            return sarr.forward(M, cls)
-
-    # Gimbal lock of the Euler angles SARR is computed from (in the changed frame, if any).
-    gimbal = _gimbal_mask(g_, R if fc is None else R @ fc.F.T, gimbal_deg)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # known failures are measured, not warned
-        S = fwd(R)
-        C = sarr.canonicalize(R, cls, frame_change=fc is not None)
-        CC = sarr.canonicalize(C, cls, frame_change=fc is not None)
-
-        # P1, P3
-        p1 = np.degrees(visual_distance(R, C, cls))
-        p3 = np.degrees(rotation_angle(np.einsum("nji,njk->nik", C, CC)))
-
-        # P2 (a): SARR(R @ g) vs SARR(R), for the group's elements
-        els = _group_samples(cls, n_continuous)
-        p2_diff = np.zeros(N)
-        worst_i = np.zeros(N, dtype=np.int64) - 1
-        violations = 0
-        per_g_worst: list[tuple[float, int, int]] = []  # (diff, pose, g index)
-        for gi, g in enumerate(els):
-            d = _sarr_diff(fwd(R @ g), S)
-            bad = d > P2_TOL
-            violations += int(bad.sum())
-            upd = d > p2_diff
-            p2_diff = np.where(upd, d, p2_diff)
-            worst_i = np.where(upd, gi, worst_i)
-            if bad.any():
-                top = np.argsort(-d)[:max_worst]
-                per_g_worst.extend((float(d[i]), int(i), gi) for i in top if bad[i])
-        checked = N * len(els)
-
-        # P2 (b): pairs of grid poses that are visually identical to each other
-        pairs = _visually_identical_pairs(R, cls)
-        pair_worst: list[tuple[float, int, int]] = []
-        if len(pairs):
-            dpair = _sarr_diff(S[pairs[:, 0]], S[pairs[:, 1]])
-            bad = dpair > P2_TOL
-            violations += int(bad.sum())
-            checked += len(pairs)
-            p2_diff[pairs[:, 1]] = np.maximum(p2_diff[pairs[:, 1]], dpair)  # each pose once
-            np.maximum.at(p2_diff, pairs[bad, 0], dpair[bad])
-            if bad.any():
-                top = np.argsort(-dpair)[:max_worst]
-                pair_worst = [(float(dpair[k]), int(pairs[k, 0]), int(pairs[k, 1])) for k in top if bad[k]]
-        p2_bad = p2_diff > P2_TOL
-
-        # P4: Lipschitz over grid neighbours and small turns about each object axis
-        lip = np.full(N, np.nan)
-        turns = _axis_turns(math.radians(h_deg))
-        for dR in turns:
-            Rp = R @ dR
-            num = np.linalg.norm((fwd(Rp) - S).reshape(N, 6), axis=1)
-            den = visual_distance(R, Rp, cls)
-            L = _ratio(num, den)
-            lip = np.fmax(lip, L)
-        nb = g_.neighbours() if g_.blocks else np.zeros((0, 2), np.int64)
-        if len(nb):
-            num = np.linalg.norm((S[nb[:, 0]] - S[nb[:, 1]]).reshape(len(nb), 6), axis=1)
-            den = visual_distance(R[nb[:, 0]], R[nb[:, 1]], cls)
-            L = _ratio(num, den)
-            np.fmax.at(lip, nb[:, 0], L)
-            np.fmax.at(lip, nb[:, 1], L)
-        jump = np.zeros(N, dtype=bool)
-        for dR in _axis_turns(JUMP_H):
-            d = np.abs(fwd(R @ dR) - S).reshape(N, 6).max(axis=1)
-            jump |= d > JUMP_TOL
-
-    # Summaries
-    out = ~gimbal
-    lip_out = lip[out & np.isfinite(lip)]
-    lip_max = float(lip_out.max()) if len(lip_out) else float("nan")
-    lip_g = lip[gimbal & np.isfinite(lip)]
-    lip_gmax = float(lip_g.max()) if len(lip_g) else float("nan")
-    q = {f"q{int(p)}": float(np.quantile(lip_out, p / 100)) if len(lip_out) else float("nan") for p in (50, 90, 99)}
-    Re = R if fc is None else R @ fc.F.T
-    cos_b = np.hypot(Re[:, 0, 0], Re[:, 0, 1])
-    cmin = float(cos_b[out].min()) if out.any() else 1.0
-    limit = P4_SLACK * _largest_finite(cls.kappa) / max(cmin, 1e-3)
-
-    def holds_on(mask: np.ndarray) -> dict[str, bool]:
-        lm = lip[mask & np.isfinite(lip)]
-        return {
-            "P1": bool(p1[mask].max(initial=0.0) <= P1_TOL_DEG),
-            "P2": bool(not p2_bad[mask].any()),
-            "P3": bool(p3[mask].max(initial=0.0) <= P3_TOL_DEG),
-            "P4": not bool(jump[mask].any()) and not bool(np.isinf(lip[mask]).any()) and (len(lm) == 0 or float(lm.max()) <= limit),
-        }
-
-    holds = holds_on(np.ones(N, dtype=bool))
-    holds_out = holds_on(out)
-    expected = _expected_failures(cls, space_name, holds, holds_out, fc is not None)
-
-    eul = g_.euler_deg
-
-    def pose(i: int) -> list[float]:
-        return [round(float(v), 6) for v in eul[i]]
-
-    worst_pairs = []
-    for d, i, gi in sorted(per_g_worst, reverse=True)[:max_worst]:
-        worst_pairs.append(
-            {
-                "pose": i,
-                "euler_deg": pose(i),
-                "partner": "R @ g",
-                "partner_euler_deg": [round(float(v), 6) for v in np.degrees(sarr.matrix_to_euler(R[i] @ els[gi]))],
-                "g_angle_deg": round(float(np.degrees(rotation_angle(els[gi]))), 6),
-                "diff": round(d, 9),
-            }
-        )
-    for d, i, j in pair_worst:
-        worst_pairs.append({"pose": i, "euler_deg": pose(i), "partner": "grid pose", "partner_pose": j, "partner_euler_deg": pose(j), "diff": round(d, 9)})
-    # Up to max_worst of each kind (R @ g twins, twin grid poses), worst first.
-    worst_pairs = sorted(worst_pairs, key=lambda r: -r["diff"])
-
-    order = np.argsort(-np.where(np.isnan(lip), -np.inf, lip) - np.where(gimbal, 0, 1e12))
-    p4_worst = [
-        {"pose": int(i), "euler_deg": pose(int(i)), "lipschitz": _f(lip[i]) if np.isfinite(lip[i]) else "inf", "gimbal": bool(gimbal[i]), "jump": bool(jump[i])}
-        for i in order[:max_worst]
-        if not np.isnan(lip[i])
-    ]
-
-    mesh_report = None
-    mesh_p1_mm = None
-    if mesh is not None:
-        from .geometry.detect import mesh_fit
-
-        mesh_report = mesh_fit(mesh, cls, R, C, tol_mm=mesh_tol_mm)
-        mesh_p1_mm = np.asarray(mesh_report.pop("p1_mm"), dtype=np.float64)
-        # Judged by the geometry: the canonic pose must look like R (P1), and the mesh's own
-        # symmetries must not change SARR (P2).
-        holds["P1_mesh"] = holds_out["P1_mesh"] = mesh_report["p1_bad_poses"] == 0
-        holds["P2_mesh"] = holds_out["P2_mesh"] = mesh_report["p2_violations"] == 0
-        expected["P1_mesh"] = expected["P2_mesh"] = None
-
-    return CheckResult(
-        sym=cls,
-        space=space_name,
-        grid=g_,
-        p1_deg=p1,
-        p1_max_deg=float(p1.max(initial=0.0)),
-        p2_diff=p2_diff,
-        p2_bad=p2_bad,
-        p2_violations=violations,
-        p2_pairs_checked=checked,
-        p2_grid_pairs=int(len(pairs)),
-        p2_worst=worst_pairs,
-        p3_deg=p3,
-        p3_max_deg=float(p3.max(initial=0.0)),
-        lipschitz=lip,
-        lipschitz_max=lip_max,
-        lipschitz_quantiles=q,
-        lipschitz_gimbal_max=lip_gmax,
-        lipschitz_limit=limit,
-        jump=jump,
-        gimbal=gimbal,
-        holds=holds,
-        holds_outside_gimbal=holds_out,
-        expected=expected,
-        p4_worst=p4_worst,
-        mesh_report=mesh_report,
-        mesh_p1_mm=mesh_p1_mm,
-        frame_change=fc is not None,
-        seconds=time.perf_counter() - t0,
+    changed = frame_change and sarr.frame_change_for(cls) is not None
+    subject = sarr_subject(cls, frame_change=changed, n_continuous=n_continuous)
+    res = measure(
+        subject, g_, cls, space_name, h_deg=h_deg,
+        gimbal_deg=gimbal_deg if gimbal_deg is not None else _default_gimbal_deg(space, step), max_worst=max_worst,
     )
-
-
-def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
-    """``num / den``; nan where both vanish (visually identical, same SARR), inf where only den does."""
-    out = np.full(num.shape, np.nan)
-    pos = den > 1e-12
-    out[pos] = num[pos] / den[pos]
-    out[~pos & (num > P2_TOL)] = np.inf
-    return out
+    res.frame_change = changed
+    if mesh is not None:
+        _add_mesh_report(res, mesh, mesh_tol_mm, changed)
+    res.seconds = time.perf_counter() - t0
+    return res
 
 
 def check_all(
@@ -582,7 +801,8 @@ def check_all(
 ) -> list[CheckResult]:
     """:func:`check` for every shipped class (or ``classes``) on every space.
 
-    ``step`` applies to the SO(3) grid (T keeps its own 5 deg gamma step).
+    ``step`` applies to the SO(3) grid (T keeps its own 5 deg gamma step).  Each space's
+    grid (and its neighbour graph) is built once and shared by all classes.
     """
     items = list(classes) if classes is not None else list(ALL_CLASSES.values())
     jobs = [(c, s) for c in items for s in spaces]
@@ -591,10 +811,15 @@ def check_all(
         from tqdm import tqdm
 
         it = tqdm(jobs, desc="check", unit="class-space")
+    grids: dict[str, RotationGrid] = {}
     out = []
     for c, s in it:
         st = step if s.lower().startswith("so") else None
-        out.append(check(c, s, step=st, **kwargs))
+        if s not in grids:
+            grids[s] = make_grid(s, step=st, n=kwargs.get("n", 5000), seed=kwargs.get("seed", 0))
+        res = check(c, s, step=st, grid=grids[s], **{k: v for k, v in kwargs.items() if k not in ("n", "seed")})
+        res.space = s
+        out.append(res)
     return out
 
 
@@ -630,7 +855,7 @@ def format_table(results: Sequence[CheckResult]) -> str:
     for r in results:
         for p in PROPERTIES:
             if not r.holds[p] and r.expected.get(p):
-                by_reason.setdefault(r.expected[p], []).append(f"{r.sym.name} {r.space} {p}")  # type: ignore[index]
+                by_reason.setdefault(str(r.expected[p]), []).append(f"{r.sym.name} {r.space} {p}")
     notes = [f"* {reason}: {', '.join(where)}" for reason, where in by_reason.items()]
     for r in results:
         if r.mesh_report is not None:

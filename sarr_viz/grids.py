@@ -1,8 +1,8 @@
 """Rotation grids: T-LESS's T1, T2, T (SPEC §2), SO(3) Euler grids, random and custom grids.
 
 A :class:`RotationGrid` holds Euler angles (intrinsic XYZ, radians) and, for structured
-grids, the per-axis value lists, so neighbours along each axis can be found by index
-arithmetic (with wrap-around on periodic axes).
+grids, the per-axis value lists.  Neighbours are found by rotation distance on the whole
+grid (a KD-tree of the matrices), so they straddle every seam of the Euler parametrisation.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Literal, Sequence
+from typing import Any, Literal, Sequence
 
 import numpy as np
 
@@ -24,6 +24,7 @@ __all__ = [
     "euler_grid",
     "make_grid",
     "parse_euler_space",
+    "rotation_pairs",
     "SPACES",
 ]
 
@@ -48,6 +49,7 @@ class RotationGrid:
     euler: np.ndarray
     periodic: tuple[bool, bool, bool] = (False, False, False)
     blocks: list[tuple[int, tuple[np.ndarray, np.ndarray, np.ndarray]]] = field(default_factory=list)
+    _neighbour_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __len__(self) -> int:
         return int(self.euler.shape[0])
@@ -63,29 +65,101 @@ class RotationGrid:
 
         return euler_to_matrix(self.euler)
 
-    def neighbours(self) -> np.ndarray:
-        """``(M, 2)`` index pairs of grid neighbours along each axis (structured grids only).
+    @property
+    def step_deg(self) -> float | None:
+        """The widest gap between consecutive values of any axis of a structured grid (deg).
 
-        Periodic axes wrap (so pairs straddle 0/360 degrees); random grids have none.
+        ``T``: 10 (alpha; gamma is 5), ``so3@10``: 10; None for an unstructured grid.
         """
-        pairs = []
-        for start, axes in self.blocks:
-            shape = tuple(len(a) for a in axes)
-            idx = np.arange(int(np.prod(shape))).reshape(shape) + start
-            for ax in range(3):
-                n = shape[ax]
-                if n < 2:
-                    continue
-                a = idx
-                b = np.roll(idx, -1, axis=ax)
-                if not self.periodic[ax]:
-                    sl = [slice(None)] * 3
-                    sl[ax] = slice(0, n - 1)
-                    a, b = a[tuple(sl)], b[tuple(sl)]
-                pairs.append(np.stack([a.ravel(), b.ravel()], axis=1))
-        if not pairs:
-            return np.zeros((0, 2), dtype=np.int64)
-        return np.concatenate(pairs)
+        gaps = [float(np.degrees(np.max(np.diff(np.sort(a))))) for _, axes in self.blocks for a in axes if len(a) > 1]
+        return max(gaps) if gaps else None
+
+    @cached_property
+    def tree(self) -> Any:
+        """A ``scipy.spatial.cKDTree`` of the flattened ``(N, 9)`` matrices (exact look-ups).
+
+        The Euclidean distance of flattened rotations is the chordal distance
+        ``2 sqrt(2) sin(angle / 2)``, monotone in the rotation angle.
+        """
+        from scipy.spatial import cKDTree
+
+        return cKDTree(self.matrices.reshape(len(self), 9))
+
+    @cached_property
+    def distinct(self) -> np.ndarray:
+        """``(N,)`` int64: for each pose, the first pose that is the same rotation (itself if none).
+
+        The SO(3) Euler grid covers SO(3) twice (``(a, b, g) ~ (a + 180, 180 - b, g + 180)``)
+        and collapses whole rows at gimbal lock; T has no duplicates.  Same rotation: the
+        matrices agree to 1e-8 in every entry.
+        """
+        N = len(self)
+        q = np.round(self.matrices.reshape(N, 9) * 1e8).astype(np.int64)
+        keys = np.ascontiguousarray(q).view(np.dtype((np.void, q.dtype.itemsize * 9))).ravel()
+        _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        return first[inverse.reshape(-1)].astype(np.int64)
+
+    def neighbours(self, radius_deg: float | None = None, k: int = 6) -> np.ndarray:
+        """``(M, 2)`` index pairs ``i < j`` of distinct rotations close to each other, on the whole grid.
+
+        Found by rotation angle, not by index, so pairs straddle every seam: alpha and gamma
+        at 0/360 deg, the T1/T2 seam of ``T`` (alpha 355 -> 5 deg), beta across +-90 deg and
+        the two Euler branches of the SO(3) grid.  Poses that are the same rotation appear
+        once, as their :attr:`distinct` representative (the first of them).
+
+        Args:
+            radius_deg: pair rotations at most this far apart (degrees).  Default: the grid's
+                :attr:`step_deg` (axis neighbours, and the seams, are exactly one step apart).
+            k: for an unstructured grid (no step) without ``radius_deg``: each pose's ``k``
+                nearest poses.
+
+        Returns:
+            ``(M, 2)`` int64 grid indices, each pair once, sorted.
+        """
+        key = (radius_deg, k)
+        if key not in self._neighbour_cache:
+            reps = np.flatnonzero(self.distinct == np.arange(len(self)))
+            r = radius_deg if radius_deg is not None else self.step_deg
+            local = rotation_pairs(self.matrices[reps], r, k)
+            self._neighbour_cache[key] = reps[local]  # reps is increasing: still sorted
+        return self._neighbour_cache[key]
+
+
+def rotation_pairs(R: np.ndarray, radius_deg: float | None, k: int = 6) -> np.ndarray:
+    """``(M, 2)`` int64 pairs ``i < j`` of rotations at most ``radius_deg`` apart (by angle).
+
+    A KD-tree on unit quaternions with both signs (``|q1 - q2| = 2 sin(angle / 4)`` for the
+    nearer sign, monotone in the angle).  With ``radius_deg=None``: each rotation's ``k``
+    nearest others instead.
+
+    Args:
+        R: ``(N, 3, 3)`` rotations.
+        radius_deg: the largest angle of a pair in degrees, or None.
+        k: neighbours per rotation when ``radius_deg`` is None.
+    """
+    from scipy.spatial import cKDTree
+    from scipy.spatial.transform import Rotation
+
+    U = len(R)
+    if U < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    Q = Rotation.from_matrix(R).as_quat()
+    tree = cKDTree(np.concatenate([Q, -Q]))
+    if radius_deg is None:
+        _, j = tree.query(Q, k=min(k + 1, U))  # the nearest is the rotation itself (or its other sign's twin)
+        i = np.repeat(np.arange(U)[:, None], j.shape[1], axis=1)
+        pairs = np.stack([i.ravel(), j.ravel() % U], axis=1)
+    else:
+        # Chordal radius of the angle, with slack for the rounding of exact one-step gaps.
+        chord = 2.0 * math.sin(math.radians(min(float(radius_deg), 180.0)) / 4.0) * (1 + 1e-9) + 1e-12
+        p = tree.query_pairs(chord, output_type="ndarray")
+        same = p[(p[:, 0] < U) & (p[:, 1] < U)]  # the copy (-Q, -Q) repeats these pairs
+        cross = p[(p[:, 0] < U) & (p[:, 1] >= U)] % U  # q_i near -q_j: found as (i, j+U) and (j, i+U)
+        pairs = np.concatenate([same, cross])
+    pairs = np.sort(pairs.astype(np.int64), axis=1)
+    key = np.unique(pairs[:, 0] * U + pairs[:, 1])  # each pair once, sorted
+    pairs = np.stack([key // U, key % U], axis=1)
+    return pairs[pairs[:, 0] != pairs[:, 1]]
 
 
 def _product(axes: Sequence[np.ndarray]) -> np.ndarray:

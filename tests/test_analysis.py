@@ -15,9 +15,9 @@ from sarr_viz.symmetry import TLESS_CLASSES, visual_distance
 
 
 @pytest.mark.parametrize("name", list(TLESS_CLASSES))
-def test_tless_classes_hold_on_T_with_lipschitz_about_largest_kappa(name):
+def test_tless_classes_hold_on_their_space_with_lipschitz_about_largest_kappa(name):
     cls = TLESS_CLASSES[name]
-    r = check(cls, "T")
+    r = check(cls, cls.space)  # T, and T1 for class V (SPEC §2)
     assert r.all_hold and r.ok, r.to_dict()
     kmax = max([int(k) for k in cls.kappa if not math.isinf(k)])
     # SPEC §4: in T the P4 constant is about the largest finite kappa
@@ -28,6 +28,50 @@ def test_tless_classes_hold_on_T_with_lipschitz_about_largest_kappa(name):
     assert not r.gimbal.any()  # T has beta = 0
 
 
+@pytest.mark.parametrize("name", ["V", "itodd:V"])
+def test_class_V_jumps_at_the_T1_T2_seam(name):
+    """Issue 13.1: T's neighbours straddle the T1/T2 seam (alpha 355 -> 5 deg), where class V's
+    fold flips c_alpha and c_gamma: L about 15 there, against a bound of 3."""
+    r = check(name, "T")
+    assert not r.holds["P4"] and r.holds["P1"] and r.holds["P2"] and r.holds["P3"]
+    assert "T1/T2 seam" in r.expected["P4"] and r.ok  # the paper takes T = T1 for class V
+    assert 14.0 <= r.lipschitz_max <= 17.0
+    E = r.grid.euler_deg
+    worst = r.p4_worst[0]
+    assert {round(worst["euler_deg"][0]), round(worst["partner_euler_deg"][0])} == {5, 355}
+    # The pair the issue names: Euler (5, 0, 30) and (355, 0, 30) deg.
+    i = int(np.flatnonzero(np.all(np.isclose(E, [5, 0, 30]), axis=1))[0])
+    j = int(np.flatnonzero(np.all(np.isclose(E, [355, 0, 30]), axis=1))[0])
+    R = r.grid.matrices
+    S = sarr.forward(R[[i, j]], name).reshape(2, 6)
+    L = np.linalg.norm(S[0] - S[1]) / float(visual_distance(R[i], R[j], name))
+    assert L == pytest.approx(15.1, abs=0.1) and r.lipschitz[i] >= L - 1e-9 and r.lipschitz[j] >= L - 1e-9
+    bad = r.lipschitz > r.lipschitz_limit
+    assert set(np.round(E[bad, 0]).astype(int)) == {5, 355}  # the seam and nothing else
+    assert check(name, "T1").holds["P4"]
+
+
+def test_neighbours_cross_every_seam_of_the_so3_grid():
+    """P4 compares rotations that are close, wherever they sit in Euler coordinates."""
+    r = check("II", "so3", step=30)
+    E = r.grid.euler_deg
+    nb = r.grid.neighbours()
+    d = np.degrees(visual_distance(r.grid.matrices[nb[:, 0]], r.grid.matrices[nb[:, 1]], (1, 1, 1)))
+    assert d.max() <= 30 + 1e-6 and d.min() > 1e-6
+    linked = {tuple(p) for p in nb.tolist()}
+    rep = r.grid.distinct
+
+    def pose(a, b, g):
+        return int(np.flatnonzero(np.all(np.isclose(E, [a, b, g]), axis=1))[0])
+
+    # Across alpha 330 -> 0, gamma 330 -> 0, beta 60 -> 90 -> 120 and beta 150 -> -180 (wrap).
+    for p, q in [((330, 30, 60), (0, 30, 60)), ((30, 30, 330), (30, 30, 0)), ((30, 60, 60), (30, 90, 60)),
+                 ((30, 90, 60), (30, 120, 60)), ((30, -180, 60), (30, 150, 60))]:
+        i, j = sorted((int(rep[pose(*p)]), int(rep[pose(*q)])))
+        assert i == j or (i, j) in linked, (p, q)
+    assert r.p4_pairs == len(nb) and r.to_dict()["P4"]["neighbour_pairs"] == len(nb)
+
+
 def test_visually_identical_grid_poses_are_paired():
     # T: (a, 0, g) and (a, 0, g + 180) look identical for class II (1296 / 2 twins); for IV
     # all 72 gammas of one alpha do (each paired with the first: 18 x 71 pairs).
@@ -35,8 +79,10 @@ def test_visually_identical_grid_poses_are_paired():
     assert check("III", "T").p2_grid_pairs == 324 * 3
     assert check("IV", "T").p2_grid_pairs == 18 * 71
     assert check("I", "T").p2_grid_pairs == 0
-    # The SO(3) Euler grid covers SO(3) twice: even class I has identical grid poses there.
-    assert check("I", "so3", step=30).p2_grid_pairs > 0
+    # The SO(3) Euler grid covers SO(3) twice: even class I has identical grid poses there,
+    # exactly the grid's duplicated rotations.
+    r = check("I", "so3", step=30)
+    assert r.p2_grid_pairs == len(r.grid) - len(np.unique(r.grid.distinct)) > 0
 
 
 def test_known_failure_cube_is_found_between_visually_identical_poses():

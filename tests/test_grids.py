@@ -39,18 +39,45 @@ def test_so3_grid_sizes_and_singular_poses():
         so3_grid(7)
 
 
-def test_neighbours_wrap_on_periodic_axes():
-    g = tless_grid("T1")
+def _brute_force_pairs(R, radius_deg):
+    """Every pair of distinct rotations within radius_deg, by the angle of R_i^T R_j (an oracle)."""
+    from sarr_viz.symmetry import rotation_angle
+
+    i, j = np.triu_indices(len(R), k=1)
+    ang = np.degrees(rotation_angle(np.einsum("nji,njk->nik", R[i], R[j])))
+    keep = (ang <= radius_deg + 1e-7) & (ang > 1e-6)
+    return {(int(a), int(b)) for a, b in zip(i[keep], j[keep])}
+
+
+@pytest.mark.parametrize("space,step", [("T1", None), ("T", None), ("so3", 30)])
+def test_neighbours_are_every_close_pair_on_the_whole_grid(space, step):
+    g = make_grid(space, step)
     pairs = g.neighbours()
-    d = g.euler_deg[pairs[:, 1]] - g.euler_deg[pairs[:, 0]]
-    # gamma wraps 355 -> 0; alpha does not wrap (85 -> 5 is not a neighbour)
-    assert np.any(np.isclose(d[:, 2], -355))
-    assert not np.any(np.isclose(d[:, 0], -80))
-    # every pair differs along one axis by one step
-    step = np.abs(np.where(np.isclose(d, -355), 5, d))
-    assert np.all((np.isclose(step, 0) | np.isclose(step, 5) | np.isclose(step, 10)).all(axis=1))
-    s = so3_grid(30)
-    assert len(s.neighbours()) == 3 * len(s)  # three axes, all periodic
+    assert pairs.dtype == np.int64 and np.all(pairs[:, 0] < pairs[:, 1])
+    reps = np.flatnonzero(g.distinct == np.arange(len(g)))
+    expect = {(int(reps[a]), int(reps[b])) for a, b in _brute_force_pairs(g.matrices[reps], g.step_deg)}
+    assert {tuple(p) for p in pairs.tolist()} == expect
+
+
+def test_neighbours_wrap_gamma_and_cross_the_t1_t2_seam():
+    for name in ("T1", "T"):
+        g = tless_grid(name)
+        E = g.euler_deg
+        d = E[g.neighbours()[:, 1]] - E[g.neighbours()[:, 0]]
+        assert g.step_deg == pytest.approx(10.0)
+        assert np.any(np.isclose(d[:, 2], 355))  # gamma wraps 355 -> 0
+        assert not np.any(np.isclose(np.abs(d[:, 0]), 80))  # 85 and 5 are 80 deg apart
+        assert np.any(np.isclose(np.abs(d[:, 0]), 350)) == (name == "T")  # the seam 5 <-> 355
+
+
+def test_so3_grid_duplicates_are_one_rotation():
+    g = so3_grid(30)
+    rep = g.distinct
+    assert np.all(rep <= np.arange(len(g))) and np.all(rep[rep] == rep)
+    assert np.allclose(g.matrices, g.matrices[rep], atol=1e-8)
+    # (a, b, g) and (a + 180, 180 - b, g + 180) are one rotation: about half the grid repeats.
+    assert len(np.unique(rep)) < 0.5 * len(g)
+    assert np.all(np.isin(g.neighbours(), np.unique(rep)))
 
 
 def test_random_so3_is_reproducible_and_uniform():
@@ -62,7 +89,8 @@ def test_random_so3_is_reproducible_and_uniform():
 
     w = rotation_angle(a.matrices)
     assert abs(w.mean() - (np.pi / 2 + 2 / np.pi)) < 0.03
-    assert len(a.neighbours()) == 0
+    nb = a.neighbours(k=6)  # no step: each pose's 6 nearest
+    assert np.bincount(nb.ravel(), minlength=len(a)).min() >= 6
     with pytest.raises(InputError):
         random_so3(0)
 

@@ -312,7 +312,8 @@ def test_p4_continuity_on_t(cls):
     L = diff[ok] / d[ok]
     finite_k = [k for k in sym.kappa if math.isfinite(k)]
     # Neighbours straddling the symmetry boundary are among the pairs (gamma 355 -> 0 wraps).
-    assert np.any(np.isclose(grid.euler_deg[pairs[:, 0], 2], 355.0) & np.isclose(grid.euler_deg[pairs[:, 1], 2], 0.0))
+    gam = np.sort(grid.euler_deg[pairs][:, :, 2], axis=1)
+    assert np.any(np.isclose(gam[:, 0], 0.0) & np.isclose(gam[:, 1], 355.0))
     assert L.max() <= 1.05 * max(finite_k)
     # Visually identical poses never get different values (those would be infinite ratios).
     assert np.all(diff[~ok] < 1e-9)
