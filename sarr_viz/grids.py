@@ -25,10 +25,17 @@ __all__ = [
     "make_grid",
     "parse_euler_space",
     "rotation_pairs",
+    "check_step",
     "SPACES",
+    "STEP_RANGES",
 ]
 
 SPACES = ("T", "T1", "T2", "so3", "random")
+
+# Accepted grid steps (degrees, divisors of 360): the SO(3) grid has (360 / step)^3 poses,
+# so 2 deg gives 5.8 million; T's gamma step gives 18 x 360 / step poses.
+STEP_RANGES: dict[str, tuple[float, float]] = {"T": (0.5, 90.0), "so3": (2.0, 90.0)}
+MAX_POSES = 6_000_000  # the most poses a custom or random grid may have (so3 at 2 deg: 5.8 M)
 
 
 @dataclass
@@ -167,15 +174,52 @@ def _product(axes: Sequence[np.ndarray]) -> np.ndarray:
     return np.stack([A.ravel(), B.ravel(), G.ravel()], axis=1)
 
 
+def check_step(space: str, step: float | None) -> float | None:
+    """Validate a grid step for a space: the one rule ``check``, ``plot`` and ``serve`` share.
+
+    Args:
+        space: ``T``, ``T1``, ``T2`` (the step is T's gamma step) or ``so3``; other spaces
+            have no step (custom grids give theirs per axis) and pass.
+        step: degrees, or None for the space's default.
+
+    Returns:
+        ``step`` as a float (None stays None).
+
+    Raises:
+        InputError: one line naming the step and the accepted range, for a step that is not
+            a divisor of 360 degrees within :data:`STEP_RANGES`.
+    """
+    if step is None:
+        return None
+    key = "so3" if space.strip().lower() in ("so3", "so(3)") else "T" if space.strip() in ("T", "T1", "T2") else None
+    if key is None:
+        return float(step)
+    lo, hi = STEP_RANGES[key]
+    ok = math.isfinite(step) and lo <= step <= hi and abs(360.0 / step - round(360.0 / step)) < 1e-9
+    if not ok:
+        what = "the SO(3) grid step" if key == "so3" else f"the {space.strip()} gamma step"
+        raise InputError(
+            f"grid step {step:g} deg is out of range: {what} must divide 360 and lie in [{lo:g}, {hi:g}] deg"
+            + (" (the grid has (360/step)^3 poses)" if key == "so3" else "")
+        )
+    return float(step)
+
+
 def _deg_range(start: float, stop: float, step: float) -> np.ndarray:
-    if step <= 0:
-        raise InputError(f"grid step must be positive, got {step}")
+    if not (math.isfinite(step) and step > 0):
+        raise InputError(f"grid step must be a positive number of degrees, got {step:g}")
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        raise InputError(f"grid range {start:g}..{stop:g} deg must be finite")
+    if (stop - start) / step > MAX_POSES:
+        raise InputError(f"grid step {step:g} deg gives over {MAX_POSES:,} values on {start:g}..{stop:g} deg")
     # Values start, start + step, ... below stop (like range): ceil, with slack for float noise.
     n = int(math.ceil((stop - start) / step - 1e-9))
     return np.radians(start + step * np.arange(max(n, 0)))
 
 
-def _structured(name: str, blocks_deg: list[tuple[np.ndarray, np.ndarray, np.ndarray]], periodic) -> RotationGrid:
+def _structured(
+    name: str, blocks_deg: list[tuple[np.ndarray, np.ndarray, np.ndarray]], periodic: tuple[bool, bool, bool]
+) -> RotationGrid:
     blocks = []
     eulers = []
     start = 0
@@ -193,6 +237,7 @@ def tless_grid(part: Literal["T", "T1", "T2"] = "T", gamma_step: float = 5.0) ->
     ``T1``: alpha in {5, 15, ..., 85} deg, beta 0, gamma in {0, 5, ..., 355} deg (648);
     ``T2``: alpha in {275, ..., 355} deg, same beta, gamma; ``T = T1 ∪ T2`` (1296).
     """
+    check_step(part, gamma_step)
     gam = _deg_range(0.0, 360.0, gamma_step)
     beta = np.zeros(1)
     t1 = (_deg_range(5.0, 95.0, 10.0), beta, gam)
@@ -210,8 +255,7 @@ def so3_grid(step: float = 10.0) -> RotationGrid:
     so 10 deg gives 36^3 = 46,656 poses and 5 deg gives 373,248.  It contains the singular
     poses alpha = 90 deg and beta = +-90 deg exactly.
     """
-    if step <= 0 or 360.0 / step != round(360.0 / step):
-        raise InputError(f"SO(3) grid step must divide 360 degrees, got {step}")
+    check_step("so3", step)
     a = _deg_range(0.0, 360.0, step)
     b = _deg_range(-180.0, 180.0, step)
     return _structured(f"so3@{step:g}", [(a, b, a.copy())], (True, True, True))
@@ -223,8 +267,8 @@ def random_so3(n: int, seed: int = 0) -> RotationGrid:
 
     from .sarr import matrix_to_euler
 
-    if n < 1:
-        raise InputError(f"number of random rotations must be >= 1, got {n}")
+    if not 1 <= n <= MAX_POSES:
+        raise InputError(f"number of random rotations must lie in [1, {MAX_POSES:,}], got {n}")
     R = Rotation.random(n, random_state=seed).as_matrix()
     grid = RotationGrid(f"random({n})", matrix_to_euler(R))
     grid.__dict__["matrices"] = R
@@ -242,8 +286,12 @@ def euler_grid(
     for label, ax in zip("alpha beta gamma".split(), axes):
         if len(ax) == 0:
             raise InputError(f"custom grid: the {label} range is empty")
-    periodic = tuple(bool(abs((r[1] - r[0]) - 360.0) < 1e-9) for r in (alpha, beta, gamma))
-    return _structured(name, [axes], periodic)  # type: ignore[arg-type]
+    count = math.prod(len(ax) for ax in axes)
+    if count > MAX_POSES:
+        raise InputError(f"custom grid {name!r} has {count:,} poses, over the {MAX_POSES:,} a grid may have")
+    periodic = (bool(abs((alpha[1] - alpha[0]) - 360.0) < 1e-9), bool(abs((beta[1] - beta[0]) - 360.0) < 1e-9),
+                bool(abs((gamma[1] - gamma[0]) - 360.0) < 1e-9))
+    return _structured(name, [(axes[0], axes[1], axes[2])], periodic)
 
 
 def make_grid(space: str = "T", step: float | None = None, n: int = 5000, seed: int = 0) -> RotationGrid:
@@ -253,9 +301,9 @@ def make_grid(space: str = "T", step: float | None = None, n: int = 5000, seed: 
     key = space.strip()
     low = key.lower()
     if key in ("T", "T1", "T2"):
-        return tless_grid(key, gamma_step=step or 5.0)  # type: ignore[arg-type]
+        return tless_grid(key, gamma_step=5.0 if step is None else step)  # type: ignore[arg-type]
     if low in ("so3", "so(3)"):
-        return so3_grid(step or 10.0)
+        return so3_grid(10.0 if step is None else step)
     if low == "random":
         return random_so3(n, seed)
     if low.startswith("euler:"):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sarr_viz.errors import InputError
-from sarr_viz.grids import euler_grid, make_grid, random_so3, so3_grid, tless_grid
+from sarr_viz.grids import check_step, euler_grid, make_grid, random_so3, so3_grid, tless_grid
 from sarr_viz.sarr import euler_to_matrix
 
 
@@ -116,3 +116,24 @@ def test_check_runs_on_a_custom_space():
 
     r = check("III", "euler:5:90:10,-20:21:10,0:360:5")
     assert len(r.grid) == 9 * 5 * 72 and r.holds["P1"] and r.holds["P2"] and r.holds["P4"]
+
+
+@pytest.mark.parametrize("space,step", [("T", 0), ("T1", 0.25), ("T", 7), ("so3", 0), ("so3", 0.5), ("so3", 1), ("so3", 7),
+                                        ("so3", 180), ("so3", float("nan")), ("T2", float("inf")), ("so3", -10)])
+def test_bad_steps_are_refused_in_one_place(space, step):
+    # No silent fallback to the default for 0, no unbounded grid for tiny steps (issue 13.14).
+    with pytest.raises(InputError, match=f"grid step {step:g} deg.*\\[") as err:
+        make_grid(space, step=step)
+    assert "\n" not in str(err.value)
+
+
+def test_good_steps_and_their_sizes():
+    assert len(make_grid("so3", step=2)) == 180**3  # the finest SO(3) grid accepted
+    assert len(make_grid("T", step=0.5)) == 18 * 720
+    assert len(make_grid("T1", step=90)) == 9 * 4
+    assert check_step("random", 0) == 0.0  # spaces without a step are not judged
+    assert check_step("so3", None) is None
+    with pytest.raises(InputError, match="over the 6,000,000"):
+        make_grid("euler:0:360:0.1,0:180:0.1,0:360:10")
+    with pytest.raises(InputError, match="got 0"):
+        random_so3(0)

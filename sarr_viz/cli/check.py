@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("--mesh checks one kappa; give --class with it, not --all")
         spaces = tuple(args.space) if args.space else DEFAULT_SPACES
         results = check_all(
-            spaces=spaces, step=args.step or 10, n=args.n, seed=args.seed, progress=progress, frame_change=args.frame_change
+            spaces=spaces, step=10 if args.step is None else args.step, n=args.n, seed=args.seed, progress=progress, frame_change=args.frame_change
         )
     else:
         sym = args.sym

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..colors import BOUNDARY_COLOR, COMPONENT_LABELS, DEFAULT_CMAP, component_values, get_cmap, values_to_rgb
 from ..errors import InputError
-from ..grids import RotationGrid, make_grid
+from ..grids import RotationGrid, check_step, make_grid
 from ..sarr import COMPONENTS, forward
 from ..symmetry import SymLike, SymmetryClass, format_kappa, resolve
 from .common import (
@@ -513,6 +513,7 @@ def grid_figure(
     if component is not None and component != "all" and component not in COMPONENTS:
         raise InputError(f"unknown component {component!r}; choose from {', '.join(COMPONENTS)} or all")
     space = (space or cls.space).strip()
+    check_step(space, step)  # the grids' one step rule (no silent fallback for 0)
     so3 = space.lower() in ("so3", "so(3)")
     glyph = load_glyph(cls, mesh) if glyphs else None
     gstep = step or _fine_gamma_step(cls, 10.0 if so3 else 5.0)
