@@ -57,13 +57,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal, Sequence
+from typing import Any, Literal
 
 import numpy as np
 
 from . import sarr
+from ._backend import EPS as _EPS
+from ._backend import cat as _cat
+from ._backend import cross as _cross
+from ._backend import floating as _float
 from ._backend import is_tensor as _is_torch
 from ._backend import namespace
+from ._backend import norm as _norm
+from ._backend import stack as _stack
+from ._backend import swap_last as _swap
+from ._backend import unit as _unit
+from ._backend import where as _where
 from .errors import InputError
 from .sarr import _check_rot, matrix_to_canonical_euler
 from .symmetry import Kappa, SymmetryClass, parse_kappa
@@ -88,67 +97,10 @@ FORMS: tuple[str, ...] = ("default", "canonic")
 _SIZES = {"euler": 3, "matrix": 9, "6d": 6, "quaternion": 4, "trig": 6, "sarr": 6}
 _ALIASES = {"rotation_matrix": "matrix", "rotmat": "matrix", "mat": "matrix", "quat": "quaternion",
             "trigonometric": "trig", "sixd": "6d", "euler_angles": "euler"}
-_EPS = 1e-12
 
 
 # --------------------------------------------------------------------------------------
-# numpy / torch helpers (the few operations sarr's shared backend does not cover)
-
-
-def _float(x: Any) -> Any:
-    """numpy: float32 stays float32, anything else float64; torch: floating kept."""
-    if _is_torch(x):
-        return x if x.is_floating_point() else x.double()
-    a = np.asarray(x)
-    return a if a.dtype in (np.float32, np.float64) else a.astype(np.float64)
-
-
-def _stack(xs: Sequence[Any], axis: int) -> Any:
-    if _is_torch(xs[0]):
-        import torch
-
-        return torch.stack(list(xs), dim=axis)
-    return np.stack(xs, axis=axis)
-
-
-def _cat(xs: Sequence[Any], axis: int) -> Any:
-    if _is_torch(xs[0]):
-        import torch
-
-        return torch.cat(list(xs), dim=axis)
-    return np.concatenate(xs, axis=axis)
-
-
-def _norm(x: Any, axis: int = -1) -> Any:
-    if _is_torch(x):
-        return x.norm(dim=axis, keepdim=True)
-    return np.linalg.norm(x, axis=axis, keepdims=True)
-
-
-def _unit(x: Any, axis: int = -1) -> Any:
-    n = _norm(x, axis)
-    return x / (n.clamp_min(_EPS) if _is_torch(n) else np.maximum(n, _EPS))
-
-
-def _cross(a: Any, b: Any) -> Any:
-    if _is_torch(a):
-        import torch
-
-        return torch.linalg.cross(a, b, dim=-1)
-    return np.cross(a, b)
-
-
-def _swap(x: Any) -> Any:
-    """Swap the last two axes."""
-    return x.transpose(-1, -2) if _is_torch(x) else np.swapaxes(x, -1, -2)
-
-
-def _where(c: Any, a: Any, b: Any) -> Any:
-    if _is_torch(c):
-        import torch
-
-        return torch.where(c, a, b)
-    return np.where(c, a, b)
+# numpy / torch: the shared backend (sarr_viz._backend)
 
 
 def _check_last(x: Any, size: int, what: str) -> None:
