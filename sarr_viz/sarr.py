@@ -52,6 +52,7 @@ __all__ = [
     "canonicalize_euler",
     "matrix_to_canonical_euler",
     "gimbal_axis",
+    "symmetry_boundaries",
     "project_to_so3",
     "FRAME_CHANGES",
     "COMPONENTS",
@@ -356,6 +357,43 @@ def matrix_to_canonical_euler(R: Any, sym: SymLike) -> Any:
     """
     kappa = parse_kappa(sym)
     return canonicalize_euler(matrix_to_euler(R, gimbal=gimbal_axis(kappa)), kappa)
+
+
+def symmetry_boundaries(
+    sym: SymLike,
+    lo_deg: Sequence[float] | np.ndarray = (0.0, -180.0, 0.0),
+    hi_deg: Sequence[float] | np.ndarray = (360.0, 180.0, 360.0),
+    closed: bool = True,
+) -> dict[int, list[float]]:
+    """Where the canonic Euler angles jump: the one rule for the figures and the explorer.
+
+    A finite ``kappa_i > 1`` folds angle ``i`` into ``[0, 360 / kappa_i)``, so it jumps at the
+    multiples of ``360 / kappa_i``; the class-V fold (SPEC §3) adds alpha at the multiples of
+    180 deg.  Continuous and trivial axes have none.
+
+    Args:
+        sym: kappa, class name or :class:`~sarr_viz.symmetry.SymmetryClass`.
+        lo_deg, hi_deg: ``(3,)`` the range of alpha, beta, gamma to list (degrees).
+        closed: include boundaries on the range's ends (else only those strictly inside).
+
+    Returns:
+        ``{0: [...], 1: [...], 2: [...]}``: sorted degrees for alpha, beta, gamma.
+    """
+    kappa = parse_kappa(sym)
+    out: dict[int, list[float]] = {}
+    for axis in range(3):
+        lo, hi = float(lo_deg[axis]), float(hi_deg[axis])
+        periods = [360.0 / kappa[axis]] if math.isfinite(kappa[axis]) and kappa[axis] > 1 else []
+        if axis == 0 and needs_y_fold(kappa):
+            periods.append(180.0)
+        vals = set()
+        for period in periods:
+            for j in range(math.ceil((lo - 1e-9) / period), math.floor((hi + 1e-9) / period) + 1):
+                v = round(j * period, 9) + 0.0
+                if closed or lo + 1e-9 < v < hi - 1e-9:
+                    vals.add(v)
+        out[axis] = sorted(vals)
+    return out
 
 
 # Fixed changes of object frame that put a 4-fold axis on z (SPEC §3): with F below,

@@ -213,6 +213,32 @@ def test_class_v_fold_resolves_the_paper_counterexample():
     assert S.visual_distance(R[0], R[1], "V") < 1e-9
 
 
+# ---------------------------------------------------------------- where the canonic angles jump
+
+@pytest.mark.parametrize("sym", ["II", "III", "IV", "V", "itodd:II", "itodd:IX", "itodd:VII", "CUB_XY"])
+def test_symmetry_boundaries_are_where_the_canonic_angles_jump(sym):
+    """The one boundary rule (plot and explorer) against canonicalize_euler scanned along each axis."""
+    lo, hi = (0.0, -180.0, 0.0), (360.0, 180.0, 360.0)
+    found = {}
+    for axis in range(3):
+        t = np.radians(np.arange(lo[axis] + 0.25, hi[axis], 0.5))  # never on a boundary itself
+        E = np.tile([0.3, 0.1, 0.2], (len(t), 1))  # alpha in [0, pi): no class-V fold while beta varies
+        E[:, axis] = t
+        c = np.degrees(sarr.canonicalize_euler(E, sym)[:, axis])
+        d = np.abs(np.diff(c)) % 360.0
+        jumps = np.flatnonzero(np.minimum(d, 360.0 - d) > 1.0)  # a full turn's wrap 360 -> 0 is no jump
+        found[axis] = np.degrees(t[jumps]) + 0.25  # within 0.25 deg of the jump
+    listed = sarr.symmetry_boundaries(sym, lo, hi, closed=False)
+    for axis in range(3):
+        assert len(listed[axis]) == len(found[axis]) and np.allclose(listed[axis], found[axis], atol=0.25), axis
+    # A closed range adds the boundaries on its ends; a narrower one keeps what lies inside.
+    closed = sarr.symmetry_boundaries(sym, lo, hi)
+    assert closed[2] == (sorted({0.0, 360.0} | set(listed[2])) if listed[2] else [])
+    a0, a1 = (10.0, -20.0, 100.0), (300.0, 20.0, 200.0)
+    inner = sarr.symmetry_boundaries(sym, a0, a1)
+    assert inner == {a: [v for v in listed[a] if a0[a] <= v <= a1[a]] for a in range(3)}
+
+
 # ---------------------------------------------------------------- edge bands at the tolerances
 
 def _boundary_angles(k: float) -> list[float]:

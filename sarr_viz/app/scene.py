@@ -19,6 +19,7 @@ import numpy as np
 
 from ..colors import BOUNDARY_COLOR, CANONIC_COLOR, GT_COLOR, PRED_COLOR
 from ..grids import RotationGrid, make_grid
+from ..sarr import symmetry_boundaries
 
 __all__ = [
     "SCENE_UNITS_PER_DEG",
@@ -202,24 +203,8 @@ def boundary_planes(kappa: Sequence[float], layout: GridLayout) -> list[tuple[in
     ``(1, 2, k)`` classes adds alpha = 0 and 180 degrees.  Planes perpendicular to a flat
     axis (the data lie in them) are left out.
     """
-    from ..symmetry import needs_y_fold
-
-    planes: list[tuple[int, float]] = []
-    k = tuple(float(x) for x in kappa)
-    for axis in range(3):
-        values: list[float] = []
-        if math.isfinite(k[axis]) and k[axis] > 1:
-            period = 360.0 / k[axis]
-            j0 = math.ceil((layout.lo[axis] - 1e-9) / period)
-            j1 = math.floor((layout.hi[axis] + 1e-9) / period)
-            values += [j * period for j in range(j0, j1 + 1)]
-        if axis == 0 and needs_y_fold(k):
-            values += [v for v in (-180.0, 0.0, 180.0) if layout.lo[0] - 1e-9 <= v <= layout.hi[0] + 1e-9]
-        if layout.flat[axis]:
-            continue
-        for v in sorted(set(round(x, 9) for x in values)):
-            planes.append((axis, float(v)))
-    return planes
+    bounds = symmetry_boundaries(kappa, layout.lo, layout.hi)
+    return [(axis, v) for axis in range(3) if not layout.flat[axis] for v in bounds[axis]]
 
 
 def _box(layout: GridLayout, pad_deg: float) -> tuple[np.ndarray, np.ndarray]:

@@ -29,6 +29,7 @@ from ..colors import BOUNDARY_COLOR, COMPONENT_LABELS, DEFAULT_CMAP, component_v
 from ..errors import InputError
 from ..grids import RotationGrid, check_step, make_grid
 from ..sarr import COMPONENTS, forward
+from ..sarr import symmetry_boundaries as sarr_symmetry_boundaries
 from ..symmetry import SymLike, SymmetryClass, format_kappa, resolve
 from .common import (
     DEFAULT_DPI,
@@ -95,28 +96,16 @@ def default_component(sym: SymLike, values: np.ndarray | None = None) -> str:
 
 
 def symmetry_boundaries(sym: SymLike) -> dict[int, list[float]]:
-    """Where the canonic interval of each Euler angle ends, in degrees, per axis.
+    """Where the canonic interval of each Euler angle ends inside the figures' ranges, in degrees.
 
-    ``gamma = k 360 / kappa_z`` (``k = 1 .. kappa_z - 1``) and likewise for alpha (in [0, 360))
-    and beta (in (-180, 180)); the class-V fold adds alpha = 180 deg.  Continuous and trivial
-    axes have none.
+    :func:`sarr_viz.sarr.symmetry_boundaries` strictly inside alpha, gamma in (0, 360) and
+    beta in (-180, 180): ``gamma = k 360 / kappa_z`` (``k = 1 .. kappa_z - 1``), likewise for
+    alpha and beta; the class-V fold adds alpha = 180 deg.
 
     Returns:
         ``{0: [...], 1: [...], 2: [...]}`` degrees for alpha, beta, gamma.
     """
-    cls = resolve(sym)
-    out: dict[int, list[float]] = {0: [], 1: [], 2: []}
-    for axis, k in enumerate(cls.kappa):
-        if not math.isfinite(k) or k <= 1:
-            continue
-        period = 360.0 / k
-        vals = [j * period for j in range(1, int(k))]
-        if axis == 1:
-            vals = sorted({((v + 180.0) % 360.0) - 180.0 for v in [0.0, *vals]} - {-180.0})
-        out[axis] = vals
-    if cls.folds_y and 180.0 not in out[0]:
-        out[0] = sorted(out[0] + [180.0])
-    return out
+    return sarr_symmetry_boundaries(resolve(sym), (0.0, -180.0, 0.0), (360.0, 180.0, 360.0), closed=False)
 
 
 # --------------------------------------------------------------------------------------
