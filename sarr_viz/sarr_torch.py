@@ -9,14 +9,14 @@ forward map is differentiable with finite gradients, gimbal lock included.
 from __future__ import annotations
 
 from .sarr import (  # noqa: F401
-    canonicalize_euler,
-    matrix_to_canonical_euler,
     canonicalize,
+    canonicalize_euler,
     euler_to_matrix,
     forward,
     forward_from_euler,
     inverse,
     inverse_to_euler,
+    matrix_to_canonical_euler,
     matrix_to_euler,
     project_to_so3,
 )

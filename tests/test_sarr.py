@@ -346,12 +346,12 @@ def test_p4_continuity_on_t(cls):
 
 
 # ---------------------------------------------------------------- torch twin
-
-torch = pytest.importorskip("torch")
+# The numpy tests above run without torch; each torch test skips on its own where it is absent.
 
 
 @pytest.mark.parametrize("sym", ["II", "IV", "V", "itodd:II", "itodd:IX", "itodd:VII", "CUB_XY"])
 def test_torch_matches_numpy_and_has_finite_gradients(sym):
+    torch = pytest.importorskip("torch")
     R = np.concatenate([random_rotations(2000, 12), grids.so3_grid(30.0).matrices])
     Rt = torch.tensor(R, dtype=torch.float64, requires_grad=True)
     out_t = sarr.forward(Rt, sym)
@@ -365,9 +365,39 @@ def test_torch_matches_numpy_and_has_finite_gradients(sym):
 
 
 def test_torch_float32_and_cuda_when_available():
+    torch = pytest.importorskip("torch")
     R = torch.tensor(random_rotations(100, 13), dtype=torch.float32)
     assert sarr.forward(R, "II").dtype == torch.float32
     if torch.cuda.is_available():
         Rc = sarr.canonicalize(R.cuda(), "II")
         assert Rc.is_cuda
         assert torch.allclose(Rc.cpu(), sarr.canonicalize(R, "II"), atol=1e-5)
+
+
+def _away_from_the_singular_sets(sym, n=8, margin=0.1):
+    """``n`` random rotations at least ``margin`` rad from gimbal lock, nu = 0, the class-V fold
+    and every canonical interval's ends (where the maps branch)."""
+    kappa = S.parse_kappa(sym)
+    R = random_rotations(4000, seed=21)
+    E = sarr.matrix_to_euler(R, gimbal=sarr.gimbal_axis(kappa))
+    C = sarr.matrix_to_canonical_euler(R, sym)
+    ok = (np.abs(np.cos(E[:, 1])) > margin) & (np.abs(np.cos(E[:, 0])) > margin) & (np.abs(np.sin(E[:, 0])) > margin)
+    for axis, k in enumerate(kappa):
+        if math.isfinite(k):
+            P = 2 * math.pi / k
+            ok &= (C[:, axis] > margin / k) & (C[:, axis] < P - margin / k)
+    assert ok.sum() >= n
+    return R[ok][:n]
+
+
+@pytest.mark.parametrize("sym", ["II", "IV", "V", "itodd:II", "itodd:IX", "CUB_XY"])
+def test_gradcheck_forward_inverse_canonicalize(sym):
+    """torch.autograd.gradcheck (float64) of the core maps, away from where they branch."""
+    torch = pytest.importorskip("torch")
+    R = torch.tensor(_away_from_the_singular_sets(sym), dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda M: sarr.forward(M, sym), (R,))
+    assert torch.autograd.gradcheck(lambda M: sarr.canonicalize(M, sym), (R,))
+    Sv = sarr.forward(R.detach(), sym).clone().requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda X: sarr.inverse(X, sym), (Sv,))
+    E = sarr.matrix_to_euler(R.detach()).clone().requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda A: sarr.forward_from_euler(A, sym), (E,))
