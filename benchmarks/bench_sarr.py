@@ -12,7 +12,6 @@ import argparse
 import time
 import warnings
 
-import numpy as np
 from scipy.spatial.transform import Rotation
 
 import sarr_viz
@@ -42,8 +41,8 @@ def main() -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         for name, cls in ALL_CLASSES.items():
-            t_can = best_of(lambda: sarr_viz.canonicalize(R, cls), args.repeats)
-            t_fwd = best_of(lambda: sarr_viz.forward(R, cls), args.repeats)
+            t_can = best_of(lambda c=cls: sarr_viz.canonicalize(R, c), args.repeats)
+            t_fwd = best_of(lambda c=cls: sarr_viz.forward(R, c), args.repeats)
             ratio = t_can / t_scipy
             worst = max(worst, ratio)
             print(f"{name:12s} {cls.kappa_str:12s} {t_can * 1e3:16.1f} {t_can / args.n * 1e6:8.3f} {args.n / t_can / 1e6:8.2f} {ratio:6.2f}   {t_fwd * 1e3:8.1f}")

@@ -381,28 +381,21 @@ def _finite_orbit_labels(grid: RotationGrid, elements: np.ndarray) -> np.ndarray
     """Per pose, a label shared by exactly the grid poses ``R @ g`` (``g`` in ``elements``) of its orbit.
 
     Duplicated rotations share their :attr:`~RotationGrid.distinct` representative; the
-    representatives' turns ``R @ g`` are looked up by quaternion (a KD-tree on both signs).
+    representatives' turns ``R @ g`` are looked up by quaternion.
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-    from scipy.spatial.transform import Rotation
 
-    reps = np.flatnonzero(grid.distinct == np.arange(len(grid)))
-    U = len(reps)
-    rot = Rotation.from_matrix(grid.matrices[reps])
-    Q = rot.as_quat()
-    tree = cKDTree(np.concatenate([Q, -Q]))
+    U = len(grid.reps)
     ii, jj = [np.arange(U)], [np.arange(U)]
     for g in elements:
-        d, j = tree.query((rot * Rotation.from_matrix(g)).as_quat(), k=1, distance_upper_bound=1e-7)
-        ok = np.isfinite(d)
-        ii.append(np.flatnonzero(ok))
-        jj.append(j[ok] % U)
+        j = grid.index.find_turned(g)
+        ii.append(np.flatnonzero(j >= 0))
+        jj.append(j[j >= 0])
     a, b = np.concatenate(ii), np.concatenate(jj)
     _, labels = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(U, U)), directed=False)
     rep_slot = np.empty(len(grid), dtype=np.int64)
-    rep_slot[reps] = np.arange(U)
+    rep_slot[grid.reps] = np.arange(U)
     return labels[rep_slot[grid.distinct]]
 
 
@@ -425,6 +418,11 @@ def _star_pairs(labels: np.ndarray) -> np.ndarray:
 def _sarr_diff(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Max abs component difference of ``(..., d)`` values."""
     return np.abs(A - B).max(axis=-1)
+
+
+def _right(R: Rotations, g: np.ndarray) -> Rotations:
+    """``R @ g`` for ``(N, 3, 3)`` rotations and one ``(3, 3)`` turn (einsum: no BLAS threads to wait for)."""
+    return np.einsum("nij,jk->nik", R, g)
 
 
 def _axis_turns(h: float) -> np.ndarray:
@@ -464,7 +462,7 @@ def _p2_group(subject: Subject, R: Rotations, S: np.ndarray, max_worst: int) -> 
     violations = 0
     worst: list[tuple[float, int, int]] = []
     for gi, g in enumerate(subject.group_elements):
-        d = _sarr_diff(subject.encode(R @ g), S)
+        d = _sarr_diff(subject.encode(_right(R, g)), S)
         bad = d > P2_TOL
         violations += int(bad.sum())
         diff = np.maximum(diff, d)
@@ -560,9 +558,11 @@ def _measure_p4(subject: Subject, grid: RotationGrid, S: np.ndarray, h_deg: floa
     R = grid.matrices
     N = len(R)
     lip = np.full(N, np.nan)
+    eye = np.eye(3)[None]
     for dR in _axis_turns(math.radians(h_deg)):
-        Rp = R @ dR
-        lip = np.fmax(lip, _ratio(np.linalg.norm(subject.encode(Rp) - S, axis=1), subject.distance(R, Rp)))
+        # The group acts on the right, so d_G(R, R @ dR) = d_G(I, dR) for every pose.
+        den = np.full(N, float(subject.distance(eye, dR[None])[0]))
+        lip = np.fmax(lip, _ratio(np.linalg.norm(subject.encode(_right(R, dR)) - S, axis=1), den))
     partner = np.full(N, -1, dtype=np.int64)
     nb = grid.neighbours()
     width = h_deg
@@ -571,11 +571,14 @@ def _measure_p4(subject: Subject, grid: RotationGrid, S: np.ndarray, h_deg: floa
         wins = ~np.isnan(pair_lip) & ~(np.nan_to_num(lip, nan=-1.0) >= pair_lip)
         partner = np.where(wins, pair_partner, -1)
         lip = np.fmax(lip, pair_lip)
-        gap = rotation_angle(np.einsum("nji,njk->nik", R[nb[:, 0]], R[nb[:, 1]]))
-        width = max(width, float(np.degrees(gap.max())))
+        if grid.step_deg is not None:  # structured: pairs are at most one step apart
+            width = max(width, grid.step_deg)
+        else:
+            gap = rotation_angle(np.einsum("nji,njk->nik", R[nb[:, 0]], R[nb[:, 1]]))
+            width = max(width, float(np.degrees(gap.max())))
     jump = np.zeros(N, dtype=bool)
     for dR in _axis_turns(JUMP_H):
-        jump |= _sarr_diff(subject.encode(R @ dR), S) > JUMP_TOL
+        jump |= _sarr_diff(subject.encode(_right(R, dR)), S) > JUMP_TOL
     return _P4(lip, jump, partner, int(len(nb)), width)
 
 

@@ -25,6 +25,7 @@ __all__ = [
     "make_grid",
     "parse_euler_space",
     "rotation_pairs",
+    "QuaternionIndex",
     "check_step",
     "SPACES",
     "STEP_RANGES",
@@ -125,48 +126,77 @@ class RotationGrid:
         """
         key = (radius_deg, k)
         if key not in self._neighbour_cache:
-            reps = np.flatnonzero(self.distinct == np.arange(len(self)))
             r = radius_deg if radius_deg is not None else self.step_deg
-            local = rotation_pairs(self.matrices[reps], r, k)
-            self._neighbour_cache[key] = reps[local]  # reps is increasing: still sorted
+            local = self.index.pairs(r, k)
+            self._neighbour_cache[key] = self.reps[local]  # reps is increasing: still sorted
         return self._neighbour_cache[key]
+
+    @cached_property
+    def reps(self) -> np.ndarray:
+        """``(U,)`` int64: the poses that are their own :attr:`distinct` representative, increasing."""
+        return np.flatnonzero(self.distinct == np.arange(len(self)))
+
+    @cached_property
+    def index(self) -> QuaternionIndex:
+        """A :class:`QuaternionIndex` of the distinct rotations ``matrices[reps]``."""
+        return QuaternionIndex(self.matrices[self.reps])
+
+
+class QuaternionIndex:
+    """Rotations indexed for look-ups by angle: a KD-tree on unit quaternions with both signs.
+
+    ``|q1 - q2| = 2 sin(angle / 4)`` for the nearer sign, monotone in the rotation angle.
+
+    Args:
+        R: ``(U, 3, 3)`` rotations.
+    """
+
+    def __init__(self, R: np.ndarray) -> None:
+        from scipy.spatial import cKDTree
+        from scipy.spatial.transform import Rotation
+
+        self.size = len(R)
+        self.quats = Rotation.from_matrix(R).as_quat() if len(R) else np.zeros((0, 4))  # (x, y, z, w)
+        self.tree = cKDTree(np.concatenate([self.quats, -self.quats]))
+
+    def pairs(self, radius_deg: float | None, k: int = 6) -> np.ndarray:
+        """``(M, 2)`` int64 pairs ``i < j`` at most ``radius_deg`` apart (None: each one's ``k`` nearest)."""
+        U = self.size
+        if U < 2:
+            return np.zeros((0, 2), dtype=np.int64)
+        if radius_deg is None:
+            _, j = self.tree.query(self.quats, k=min(k + 1, U))  # the nearest is the rotation itself
+            i = np.repeat(np.arange(U)[:, None], j.shape[1], axis=1)
+            pairs = np.stack([i.ravel(), j.ravel() % U], axis=1)
+        else:
+            # Chordal radius of the angle, with slack for the rounding of exact one-step gaps.
+            chord = 2.0 * math.sin(math.radians(min(float(radius_deg), 180.0)) / 4.0) * (1 + 1e-9) + 1e-12
+            p = self.tree.query_pairs(chord, output_type="ndarray")
+            same = p[(p[:, 0] < U) & (p[:, 1] < U)]  # the copy (-Q, -Q) repeats these pairs
+            cross = p[(p[:, 0] < U) & (p[:, 1] >= U)] % U  # q_i near -q_j: found as (i, j+U) and (j, i+U)
+            pairs = np.concatenate([same, cross])
+        pairs = np.sort(pairs.astype(np.int64), axis=1)
+        key = np.unique(pairs[:, 0] * U + pairs[:, 1])  # each pair once, sorted
+        pairs = np.stack([key // U, key % U], axis=1)
+        return pairs[pairs[:, 0] != pairs[:, 1]]
+
+    def find_turned(self, g: np.ndarray, tol_rad: float = 2e-7) -> np.ndarray:
+        """``(U,)`` int64: for each indexed ``R``, the index of the rotation ``R @ g`` (-1: none).
+
+        ``R @ g`` is the quaternion product ``q_R q_g``, a fixed linear map of ``q_R``.
+        """
+        from scipy.spatial.transform import Rotation
+
+        px, py, pz, pw = Rotation.from_matrix(g).as_quat()
+        right = np.array([[pw, pz, -py, px], [-pz, pw, px, py], [py, -px, pw, pz], [-px, -py, -pz, pw]])
+        d, j = self.tree.query(self.quats @ right.T, k=1, distance_upper_bound=tol_rad)
+        return np.where(np.isfinite(d), j % max(self.size, 1), -1).astype(np.int64)
 
 
 def rotation_pairs(R: np.ndarray, radius_deg: float | None, k: int = 6) -> np.ndarray:
-    """``(M, 2)`` int64 pairs ``i < j`` of rotations at most ``radius_deg`` apart (by angle).
-
-    A KD-tree on unit quaternions with both signs (``|q1 - q2| = 2 sin(angle / 4)`` for the
-    nearer sign, monotone in the angle).  With ``radius_deg=None``: each rotation's ``k``
-    nearest others instead.
-
-    Args:
-        R: ``(N, 3, 3)`` rotations.
-        radius_deg: the largest angle of a pair in degrees, or None.
-        k: neighbours per rotation when ``radius_deg`` is None.
-    """
-    from scipy.spatial import cKDTree
-    from scipy.spatial.transform import Rotation
-
-    U = len(R)
-    if U < 2:
-        return np.zeros((0, 2), dtype=np.int64)
-    Q = Rotation.from_matrix(R).as_quat()
-    tree = cKDTree(np.concatenate([Q, -Q]))
-    if radius_deg is None:
-        _, j = tree.query(Q, k=min(k + 1, U))  # the nearest is the rotation itself (or its other sign's twin)
-        i = np.repeat(np.arange(U)[:, None], j.shape[1], axis=1)
-        pairs = np.stack([i.ravel(), j.ravel() % U], axis=1)
-    else:
-        # Chordal radius of the angle, with slack for the rounding of exact one-step gaps.
-        chord = 2.0 * math.sin(math.radians(min(float(radius_deg), 180.0)) / 4.0) * (1 + 1e-9) + 1e-12
-        p = tree.query_pairs(chord, output_type="ndarray")
-        same = p[(p[:, 0] < U) & (p[:, 1] < U)]  # the copy (-Q, -Q) repeats these pairs
-        cross = p[(p[:, 0] < U) & (p[:, 1] >= U)] % U  # q_i near -q_j: found as (i, j+U) and (j, i+U)
-        pairs = np.concatenate([same, cross])
-    pairs = np.sort(pairs.astype(np.int64), axis=1)
-    key = np.unique(pairs[:, 0] * U + pairs[:, 1])  # each pair once, sorted
-    pairs = np.stack([key // U, key % U], axis=1)
-    return pairs[pairs[:, 0] != pairs[:, 1]]
+    """``(M, 2)`` int64 pairs ``i < j`` of ``(N, 3, 3)`` rotations at most ``radius_deg`` apart
+    (by angle); with ``radius_deg=None`` each rotation's ``k`` nearest others instead."""
+    return QuaternionIndex(R).pairs(radius_deg, k)
 
 
 def _product(axes: Sequence[np.ndarray]) -> np.ndarray:
