@@ -46,8 +46,9 @@ def index_neighbours(grid) -> np.ndarray:
 
 
 def graph_times(spaces: list[tuple[str, float | None]]) -> None:
-    from sarr_viz.grids import make_grid
+    from sarr_viz.grids import make_grid, rotation_pairs
 
+    rotation_pairs(make_grid("T1").matrices[:10], 10.0)  # warm up (scipy imports)
     print(f"{'grid':10s} {'poses':>8s} {'old: index pairs':>17s} {'ms':>7s} {'new: KD-tree pairs':>19s} {'ms':>7s}")
     for space, step in spaces:
         g = make_grid(space, step)

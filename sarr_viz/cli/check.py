@@ -15,7 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "For a class (or kappa, or mesh) and a rotation space, measure on the grid: P1 worst d_G(R, R|C) in degrees; "
             "P2 pairs of visually identical poses (R and R @ g for g in G, and grid poses that look the same) whose "
             "SARR differs; P3 worst idempotence error; P4 the local Lipschitz constant of SARR w.r.t. d_G at every pose "
-            "(grid neighbours with wrap-around and small turns across the symmetry boundary) with a jump test; "
+            "(rotations within one grid step on the whole grid, across every seam, and small turns across the symmetry boundary) with a jump test; "
             "gimbal-lock neighbourhoods reported separately. --mesh judges P1/P2 from the geometry too (does the kappa "
             "fit the mesh?). Exit 0 when every property holds or fails only where SPEC/the paper say it must "
             "(table: no*), 1 when one fails unexpectedly (NO!) or, with --strict, at all."
@@ -29,7 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mesh", metavar="MESH", help="also judge from this mesh's geometry whether the kappa fits (kappa detected if no --class)")
     p.add_argument("--mesh-tol-mm", type=float, metavar="X", help="distance tolerance for --mesh (default: strict detection tolerance)")
     p.add_argument("--space", action="append", metavar="S", help="T, T1, T2, so3 or random (repeatable; default T, or T and so3 with --all)")
-    p.add_argument("--step", type=float, metavar="DEG", help="grid step in degrees (SO(3): default 10; T: gamma step, default 5)")
+    p.add_argument(
+        "--step", type=float, metavar="DEG",
+        help="grid step in degrees, a divisor of 360 (SO(3): 2..90, default 10; T: gamma step 0.5..90, default 5)",
+    )
     p.add_argument("-n", type=int, default=5000, metavar="N", help="poses of a random grid (default 5000)")
     p.add_argument("--seed", type=int, default=0, help="seed of a random grid")
     p.add_argument("--json", action="store_true", help="print JSON: one record per class and space")
