@@ -26,7 +26,10 @@ Choices documented here (SPEC §3, §4):
   (1e-9 rad for float64, 1e-5 rad for single precision), so grid poses exactly on a
   symmetry boundary are idempotent.
 * At gimbal lock (``cos beta ~ 0``) the coupled angle goes to the axis with the larger
-  kappa (gamma for a z-symmetric object), so the z-symmetry still folds there.
+  kappa (gamma for a z-symmetric object), so the z-symmetry still folds there; that rule is
+  :func:`gimbal_axis`, the one for every Euler-based map.
+* :func:`symmetry_boundaries` is the one rule for where the canonic angles jump (the
+  figures' boundary lines and the explorer's boundary planes).
 """
 
 from __future__ import annotations
