@@ -25,6 +25,7 @@ __all__ = [
     "cross",
     "swap_last",
     "where",
+    "rows_at_max",
     "EPS",
 ]
 
@@ -87,6 +88,11 @@ class _Numpy:
     @staticmethod
     def swap_last(x: np.ndarray) -> np.ndarray:
         return np.swapaxes(x, -1, -2)
+
+    @staticmethod
+    def rows_at_max(M: np.ndarray, score: np.ndarray) -> np.ndarray:
+        best = np.argmax(score, axis=-1)
+        return np.take_along_axis(M, best[..., None, None], axis=-2)[..., 0, :]
 
 
 class _Torch:
@@ -169,6 +175,10 @@ class _Torch:
     def swap_last(x: Any) -> Any:
         return x.transpose(-1, -2)
 
+    def rows_at_max(self, M: Any, score: Any) -> Any:
+        best = score.argmax(dim=-1)
+        return self.t.gather(M, -2, best[..., None, None].expand(*best.shape, 1, M.shape[-1])).squeeze(-2)
+
 
 _NP = _Numpy()
 _TORCH: _Torch | None = None
@@ -237,3 +247,8 @@ def swap_last(x: Any) -> Any:
 
 def where(c: Any, a: Any, b: Any) -> Any:
     return namespace(c).where(c, a, b)
+
+
+def rows_at_max(M: Any, score: Any) -> Any:
+    """``(..., k, n)``, ``(..., k)`` -> ``(..., n)``: each batch's row of ``M`` with the largest score."""
+    return namespace(M).rows_at_max(M, score)

@@ -69,6 +69,7 @@ from ._backend import floating as _float
 from ._backend import is_tensor as _is_torch
 from ._backend import namespace
 from ._backend import norm as _norm
+from ._backend import rows_at_max as _rows_at_max
 from ._backend import stack as _stack
 from ._backend import swap_last as _swap
 from ._backend import unit as _unit
@@ -140,15 +141,7 @@ def matrix_to_quaternion(R: Any) -> Any:
         -2,
     )
     diag = _stack([cands[..., i, i] for i in range(4)], -1)
-    if _is_torch(R):
-        import torch
-
-        best = diag.argmax(dim=-1)
-        q = torch.gather(cands, -2, best[..., None, None].expand(*best.shape, 1, 4)).squeeze(-2)
-    else:
-        best = diag.argmax(axis=-1)
-        q = np.take_along_axis(cands, best[..., None, None], axis=-2)[..., 0, :]
-    q = _unit(q)
+    q = _unit(_rows_at_max(cands, diag))
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     flip = (w < 0) | ((w == 0) & ((x < 0) | ((x == 0) & ((y < 0) | ((y == 0) & (z < 0))))))
     return _where(flip[..., None], -q, q)
