@@ -95,7 +95,8 @@ def _check_angles(a: Any) -> None:
 # Euler angles
 
 
-def _euler(xp: Any, R: Any, single: bool, gimbal_to: Literal["alpha", "gamma"]) -> tuple[Any, Any, Any]:
+def _euler(xp: Any, R: Any, single: bool, gimbal_to: Literal["alpha", "gamma"]) -> tuple[Any, Any, Any, Any]:
+    """``(alpha, beta, gamma, cos_beta)``: the angles and the ``cos(beta)`` gimbal lock was decided on."""
     r00, r01, r02 = R[..., 0, 0], R[..., 0, 1], R[..., 0, 2]
     r11, r12 = R[..., 1, 1], R[..., 1, 2]
     r21, r22 = R[..., 2, 1], R[..., 2, 2]
@@ -121,7 +122,7 @@ def _euler(xp: Any, R: Any, single: bool, gimbal_to: Literal["alpha", "gamma"]) 
     else:
         alpha = xp.where(lock, 0.0 * alpha, alpha)
         gamma = xp.where(lock, s * coupled, gamma)
-    return alpha, beta, gamma
+    return alpha, beta, gamma, cb
 
 
 def matrix_to_euler(R: Any, gimbal: Literal["alpha", "gamma"] = "alpha") -> Any:
@@ -139,7 +140,7 @@ def matrix_to_euler(R: Any, gimbal: Literal["alpha", "gamma"] = "alpha") -> Any:
     _check_rot(R)
     xp = namespace(R)
     Rf = xp.asarray(R)
-    a, b, g = _euler(xp, Rf, is_single_precision(xp, R), gimbal)
+    a, b, g, _ = _euler(xp, Rf, is_single_precision(xp, R), gimbal)
     return xp.out(xp.stack([a, b, g], -1), R)
 
 
@@ -231,19 +232,21 @@ def _fold_sign(xp: Any, theta: Any, theta_c: Any, k: Any, kappa: float, period: 
     return xp.where(xp.abs(prod) > 1e-12, xp.sign(prod), ref)
 
 
-def _prepare_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, single: bool) -> tuple[Any, Any, Any]:
+def _prepare_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, single: bool, cos_b: Any = None) -> tuple[Any, Any, Any]:
     """The class-V fold ``R -> R @ Ry(pi)`` where it applies; other kappa pass through.
 
     One decision for a pose and its twin ``R @ Ry(pi)`` (issue 13.2): away from gimbal lock
     fold alpha from ``(pi - tol, 2pi - tol)`` onto ``[0, pi)``; within ``_FOLD_NEAR_LOCK`` of it,
     where alpha carries ``1e-16 / cos(beta)`` of rounding and the alpha test would pick
     different twins, keep the twin with ``sin(beta) >= 0`` (the twin's beta is ``-beta``).
+    ``cos_b``: the ``cos(beta)`` the Euler extraction decided gimbal lock on (so both agree);
+    None for angles given as such.
     """
     if not plan.fold:
         return a, b, g
     tol = _SNAP_TOL[single]
     am = xp.remainder(a, TWO_PI)
-    cos_b = xp.abs(xp.cos(b))
+    cos_b = xp.abs(xp.cos(b)) if cos_b is None else cos_b
     by_alpha = (am > math.pi - tol) & (am < TWO_PI - tol)
     m = xp.where(cos_b < _FOLD_NEAR_LOCK[single], xp.sin(b) < 0, by_alpha)
     # R @ Ry(pi) = (a - pi, -b, pi - g).  At gimbal lock only a +- g is defined and the
@@ -298,8 +301,8 @@ def forward(R: Any, sym: SymLike) -> Any:
     plan = _plan(sym)
     xp = namespace(R)
     single = is_single_precision(xp, R)
-    a, b, g = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
-    a, b, g = _prepare_angles(xp, a, b, g, plan, single)
+    a, b, g, cb = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
+    a, b, g = _prepare_angles(xp, a, b, g, plan, single, cb)
     return xp.out(_forward_angles(xp, a, b, g, plan), R)
 
 
@@ -318,8 +321,8 @@ def forward_from_euler(angles: Any, sym: SymLike) -> Any:
     return xp.out(_forward_angles(xp, a, b, g, plan), angles)
 
 
-def _canonical_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, single: bool) -> tuple[Any, Any, Any]:
-    a, b, g = _prepare_angles(xp, a, b, g, plan, single)
+def _canonical_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, single: bool, cos_b: Any = None) -> tuple[Any, Any, Any]:
+    a, b, g = _prepare_angles(xp, a, b, g, plan, single, cos_b)
     tol = _SNAP_TOL[single]
     out = []
     sign = 1.0
@@ -358,8 +361,13 @@ def matrix_to_canonical_euler(R: Any, sym: SymLike) -> Any:
     The angles are taken with :func:`gimbal_axis`'s rule, so
     ``euler_to_matrix(matrix_to_canonical_euler(R, k)) == canonicalize(R, k)``.
     """
-    kappa = parse_kappa(sym)
-    return canonicalize_euler(matrix_to_euler(R, gimbal=gimbal_axis(kappa)), kappa)
+    _check_rot(R)
+    plan = _plan(sym)
+    xp = namespace(R)
+    single = is_single_precision(xp, R)
+    a, b, g, cb = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
+    a, b, g = _canonical_angles(xp, a, b, g, plan, single, cb)
+    return xp.out(xp.stack([a, b, g], -1), R)
 
 
 def symmetry_boundaries(
@@ -449,8 +457,8 @@ def canonicalize(R: Any, sym: SymLike, frame_change: bool = False) -> Any:
         _warn_known(plan)
     xp = namespace(R)
     single = is_single_precision(xp, R)
-    a, b, g = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
-    a, b, g = _canonical_angles(xp, a, b, g, plan, single)
+    a, b, g, cb = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
+    a, b, g = _canonical_angles(xp, a, b, g, plan, single, cb)
     return xp.out(_euler_to_matrix(xp, a, b, g), R)
 
 

@@ -103,8 +103,10 @@ def test_p1_p2_hypothesis(q, sym):
     R = _quat_to_matrix(q)
     assert _p1_deg(R, sym) < 1e-4
     S0 = sarr.forward(R, sym)
+    # Next to gimbal lock the Euler angles carry about 1e-16 / cos(beta) of rounding.
+    tol = 1e-9 + 1e-15 / max(float(np.hypot(R[0, 0], R[0, 1])), 1e-9)
     for g in S.symmetry_group(sym).sample(6)[:24]:
-        assert np.abs(sarr.forward(R @ g, sym) - S0).max() < 1e-9
+        assert np.abs(sarr.forward(R @ g, sym) - S0).max() < tol
 
 
 @pytest.mark.parametrize("sym", FAILING)
@@ -318,9 +320,14 @@ def test_class_v_fold_next_to_gimbal_lock_is_consistent(sym):
     g = np.radians(np.arange(0.0, 360.0, 30.0))
     E = np.array(np.meshgrid(a, b, g, indexing="ij")).reshape(3, -1).T
     R = sarr.euler_to_matrix(E)
+    # And a pose whose cos(beta) rounds to either side of the lock threshold (found by
+    # hypothesis): the fold must take the extraction's lock decision, not cos of the angle.
+    R = np.concatenate([R, _quat_to_matrix([1.0, 0.0, 1.0, 1e-9])[None]])
     diff = np.abs(sarr.forward(R @ Ry_pi, sym) - sarr.forward(R, sym)).reshape(len(R), 6).max(axis=1)
-    assert diff.max() < 1e-6, np.degrees(E[np.argmax(diff)])
+    assert diff.max() < 1e-6, R[np.argmax(diff)]
     assert _p1_deg(R, sym).max() < 1e-4
+    Ec = sarr.matrix_to_canonical_euler(R, sym)
+    assert np.allclose(sarr.euler_to_matrix(Ec), sarr.canonicalize(R, sym), atol=1e-12)
 
 
 # ---------------------------------------------------------------- P4 continuity on T
