@@ -17,14 +17,19 @@ Choices documented here (SPEC §3, §4):
   ``s_beta / nu_alpha < 0`` with ``arccos(c_beta) / kappa_beta`` otherwise, the gamma test
   ``s_gamma / (nu_alpha nu_beta) < 0`` with ``(2pi - arccos(c_gamma)) / kappa_gamma``.
 * Kappa of the form ``(1, 2, kz)`` (T-LESS and ITODD class V) first fold alpha into
-  ``[0, pi)`` with the y-symmetry ``R -> R @ Ry(pi)``.
+  ``[0, pi)`` with the y-symmetry ``R -> R @ Ry(pi)``.  Within 1e-4 rad of gimbal lock
+  (1e-2 in single precision) alpha is too ill-conditioned for that test to pick the same
+  twin for ``R`` and ``R @ Ry(pi)``; there the fold keeps the twin with ``sin(beta) >= 0``.
 * ``canonicalize`` is computed from the Euler angles, where the sign information survives
   the ``nu = 0`` singular set, and equals ``inverse(forward(R))`` wherever that is defined.
 * Angles within a tiny tolerance of a canonical interval's upper end snap to its lower end
   (1e-9 rad for float64, 1e-5 rad for single precision), so grid poses exactly on a
   symmetry boundary are idempotent.
 * At gimbal lock (``cos beta ~ 0``) the coupled angle goes to the axis with the larger
-  kappa (gamma for a z-symmetric object), so the z-symmetry still folds there.
+  kappa (gamma for a z-symmetric object), so the z-symmetry still folds there; that rule is
+  :func:`gimbal_axis`, the one for every Euler-based map.
+* :func:`symmetry_boundaries` is the one rule for where the canonic angles jump (the
+  figures' boundary lines and the explorer's boundary planes).
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ __all__ = [
     "canonicalize_euler",
     "matrix_to_canonical_euler",
     "gimbal_axis",
+    "symmetry_boundaries",
     "project_to_so3",
     "FRAME_CHANGES",
     "COMPONENTS",
@@ -60,6 +66,8 @@ TWO_PI = 2.0 * math.pi
 COMPONENTS = ("s_alpha", "s_beta", "s_gamma", "c_alpha", "c_beta", "c_gamma")
 _GIMBAL_TOL = {False: 1e-9, True: 1e-6}
 _SNAP_TOL = {False: 1e-9, True: 1e-5}
+# Within this of gimbal lock (|cos beta| below it) the class-V fold decides by beta, not alpha.
+_FOLD_NEAR_LOCK = {False: 1e-4, True: 1e-2}
 
 
 def component_index(name: str) -> tuple[int, int]:
@@ -87,7 +95,8 @@ def _check_angles(a: Any) -> None:
 # Euler angles
 
 
-def _euler(xp: Any, R: Any, single: bool, gimbal_to: Literal["alpha", "gamma"]) -> tuple[Any, Any, Any]:
+def _euler(xp: Any, R: Any, single: bool, gimbal_to: Literal["alpha", "gamma"]) -> tuple[Any, Any, Any, Any]:
+    """``(alpha, beta, gamma, cos_beta)``: the angles and the ``cos(beta)`` gimbal lock was decided on."""
     r00, r01, r02 = R[..., 0, 0], R[..., 0, 1], R[..., 0, 2]
     r11, r12 = R[..., 1, 1], R[..., 1, 2]
     r21, r22 = R[..., 2, 1], R[..., 2, 2]
@@ -113,7 +122,7 @@ def _euler(xp: Any, R: Any, single: bool, gimbal_to: Literal["alpha", "gamma"]) 
     else:
         alpha = xp.where(lock, 0.0 * alpha, alpha)
         gamma = xp.where(lock, s * coupled, gamma)
-    return alpha, beta, gamma
+    return alpha, beta, gamma, cb
 
 
 def matrix_to_euler(R: Any, gimbal: Literal["alpha", "gamma"] = "alpha") -> Any:
@@ -131,7 +140,7 @@ def matrix_to_euler(R: Any, gimbal: Literal["alpha", "gamma"] = "alpha") -> Any:
     _check_rot(R)
     xp = namespace(R)
     Rf = xp.asarray(R)
-    a, b, g = _euler(xp, Rf, is_single_precision(xp, R), gimbal)
+    a, b, g, _ = _euler(xp, Rf, is_single_precision(xp, R), gimbal)
     return xp.out(xp.stack([a, b, g], -1), R)
 
 
@@ -223,14 +232,29 @@ def _fold_sign(xp: Any, theta: Any, theta_c: Any, k: Any, kappa: float, period: 
     return xp.where(xp.abs(prod) > 1e-12, xp.sign(prod), ref)
 
 
-def _prepare_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, tol: float) -> tuple[Any, Any, Any]:
-    if plan.fold:
-        am = xp.remainder(a, TWO_PI)
-        # Fold (pi - tol, 2pi - tol) onto [0, pi): R -> R @ Ry(pi) = (a - pi, -b, pi - g).
-        m = (am > math.pi - tol) & (am < TWO_PI - tol)
-        a = xp.where(m, am - math.pi, a)
-        b = xp.where(m, -b, b)
-        g = xp.where(m, math.pi - g, g)
+def _prepare_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, single: bool, cos_b: Any = None) -> tuple[Any, Any, Any]:
+    """The class-V fold ``R -> R @ Ry(pi)`` where it applies; other kappa pass through.
+
+    One decision for a pose and its twin ``R @ Ry(pi)`` (issue 13.2): away from gimbal lock
+    fold alpha from ``(pi - tol, 2pi - tol)`` onto ``[0, pi)``; within ``_FOLD_NEAR_LOCK`` of it,
+    where alpha carries ``1e-16 / cos(beta)`` of rounding and the alpha test would pick
+    different twins, keep the twin with ``sin(beta) >= 0`` (the twin's beta is ``-beta``).
+    ``cos_b``: the ``cos(beta)`` the Euler extraction decided gimbal lock on (so both agree);
+    None for angles given as such.
+    """
+    if not plan.fold:
+        return a, b, g
+    tol = _SNAP_TOL[single]
+    am = xp.remainder(a, TWO_PI)
+    cos_b = xp.abs(xp.cos(b)) if cos_b is None else cos_b
+    by_alpha = (am > math.pi - tol) & (am < TWO_PI - tol)
+    m = xp.where(cos_b < _FOLD_NEAR_LOCK[single], xp.sin(b) < 0, by_alpha)
+    # R @ Ry(pi) = (a - pi, -b, pi - g).  At gimbal lock only a +- g is defined and the
+    # angles have the locked form (a or g zero); (a, -b, -g) is the same turn in that form.
+    lock = cos_b < _GIMBAL_TOL[single]
+    a = xp.where(m & ~lock, am - math.pi, a)
+    g = xp.where(m, xp.where(lock, -g, math.pi - g), g)
+    b = xp.where(m, -b, b)
     return a, b, g
 
 
@@ -277,8 +301,8 @@ def forward(R: Any, sym: SymLike) -> Any:
     plan = _plan(sym)
     xp = namespace(R)
     single = is_single_precision(xp, R)
-    a, b, g = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
-    a, b, g = _prepare_angles(xp, a, b, g, plan, _SNAP_TOL[single])
+    a, b, g, cb = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
+    a, b, g = _prepare_angles(xp, a, b, g, plan, single, cb)
     return xp.out(_forward_angles(xp, a, b, g, plan), R)
 
 
@@ -293,12 +317,13 @@ def forward_from_euler(angles: Any, sym: SymLike) -> Any:
     xp = namespace(angles)
     A = xp.asarray(angles)
     single = is_single_precision(xp, angles)
-    a, b, g = _prepare_angles(xp, A[..., 0], A[..., 1], A[..., 2], plan, _SNAP_TOL[single])
+    a, b, g = _prepare_angles(xp, A[..., 0], A[..., 1], A[..., 2], plan, single)
     return xp.out(_forward_angles(xp, a, b, g, plan), angles)
 
 
-def _canonical_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, tol: float) -> tuple[Any, Any, Any]:
-    a, b, g = _prepare_angles(xp, a, b, g, plan, tol)
+def _canonical_angles(xp: Any, a: Any, b: Any, g: Any, plan: _Plan, single: bool, cos_b: Any = None) -> tuple[Any, Any, Any]:
+    a, b, g = _prepare_angles(xp, a, b, g, plan, single, cos_b)
+    tol = _SNAP_TOL[single]
     out = []
     sign = 1.0
     for axis, theta in enumerate((a, b, g)):
@@ -325,8 +350,8 @@ def canonicalize_euler(angles: Any, sym: SymLike) -> Any:
     plan = _plan(sym)
     xp = namespace(angles)
     A = xp.asarray(angles)
-    tol = _SNAP_TOL[is_single_precision(xp, angles)]
-    a, b, g = _canonical_angles(xp, A[..., 0], A[..., 1], A[..., 2], plan, tol)
+    single = is_single_precision(xp, angles)
+    a, b, g = _canonical_angles(xp, A[..., 0], A[..., 1], A[..., 2], plan, single)
     return xp.out(xp.stack([a, b, g], -1), angles)
 
 
@@ -336,8 +361,50 @@ def matrix_to_canonical_euler(R: Any, sym: SymLike) -> Any:
     The angles are taken with :func:`gimbal_axis`'s rule, so
     ``euler_to_matrix(matrix_to_canonical_euler(R, k)) == canonicalize(R, k)``.
     """
+    _check_rot(R)
+    plan = _plan(sym)
+    xp = namespace(R)
+    single = is_single_precision(xp, R)
+    a, b, g, cb = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
+    a, b, g = _canonical_angles(xp, a, b, g, plan, single, cb)
+    return xp.out(xp.stack([a, b, g], -1), R)
+
+
+def symmetry_boundaries(
+    sym: SymLike,
+    lo_deg: Sequence[float] | np.ndarray = (0.0, -180.0, 0.0),
+    hi_deg: Sequence[float] | np.ndarray = (360.0, 180.0, 360.0),
+    closed: bool = True,
+) -> dict[int, list[float]]:
+    """Where the canonic Euler angles jump: the one rule for the figures and the explorer.
+
+    A finite ``kappa_i > 1`` folds angle ``i`` into ``[0, 360 / kappa_i)``, so it jumps at the
+    multiples of ``360 / kappa_i``; the class-V fold (SPEC §3) adds alpha at the multiples of
+    180 deg.  Continuous and trivial axes have none.
+
+    Args:
+        sym: kappa, class name or :class:`~sarr_viz.symmetry.SymmetryClass`.
+        lo_deg, hi_deg: ``(3,)`` the range of alpha, beta, gamma to list (degrees).
+        closed: include boundaries on the range's ends (else only those strictly inside).
+
+    Returns:
+        ``{0: [...], 1: [...], 2: [...]}``: sorted degrees for alpha, beta, gamma.
+    """
     kappa = parse_kappa(sym)
-    return canonicalize_euler(matrix_to_euler(R, gimbal=gimbal_axis(kappa)), kappa)
+    out: dict[int, list[float]] = {}
+    for axis in range(3):
+        lo, hi = float(lo_deg[axis]), float(hi_deg[axis])
+        periods = [360.0 / kappa[axis]] if math.isfinite(kappa[axis]) and kappa[axis] > 1 else []
+        if axis == 0 and needs_y_fold(kappa):
+            periods.append(180.0)
+        vals = set()
+        for period in periods:
+            for j in range(math.ceil((lo - 1e-9) / period), math.floor((hi + 1e-9) / period) + 1):
+                v = round(j * period, 9) + 0.0
+                if closed or lo + 1e-9 < v < hi - 1e-9:
+                    vals.add(v)
+        out[axis] = sorted(vals)
+    return out
 
 
 # Fixed changes of object frame that put a 4-fold axis on z (SPEC §3): with F below,
@@ -390,9 +457,8 @@ def canonicalize(R: Any, sym: SymLike, frame_change: bool = False) -> Any:
         _warn_known(plan)
     xp = namespace(R)
     single = is_single_precision(xp, R)
-    tol = _SNAP_TOL[single]
-    a, b, g = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
-    a, b, g = _canonical_angles(xp, a, b, g, plan, tol)
+    a, b, g, cb = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
+    a, b, g = _canonical_angles(xp, a, b, g, plan, single, cb)
     return xp.out(_euler_to_matrix(xp, a, b, g), R)
 
 

@@ -103,8 +103,10 @@ def test_p1_p2_hypothesis(q, sym):
     R = _quat_to_matrix(q)
     assert _p1_deg(R, sym) < 1e-4
     S0 = sarr.forward(R, sym)
+    # Next to gimbal lock the Euler angles carry about 1e-16 / cos(beta) of rounding.
+    tol = 1e-9 + 1e-15 / max(float(np.hypot(R[0, 0], R[0, 1])), 1e-9)
     for g in S.symmetry_group(sym).sample(6)[:24]:
-        assert np.abs(sarr.forward(R @ g, sym) - S0).max() < 1e-9
+        assert np.abs(sarr.forward(R @ g, sym) - S0).max() < tol
 
 
 @pytest.mark.parametrize("sym", FAILING)
@@ -213,6 +215,121 @@ def test_class_v_fold_resolves_the_paper_counterexample():
     assert S.visual_distance(R[0], R[1], "V") < 1e-9
 
 
+# ---------------------------------------------------------------- where the canonic angles jump
+
+@pytest.mark.parametrize("sym", ["II", "III", "IV", "V", "itodd:II", "itodd:IX", "itodd:VII", "CUB_XY"])
+def test_symmetry_boundaries_are_where_the_canonic_angles_jump(sym):
+    """The one boundary rule (plot and explorer) against canonicalize_euler scanned along each axis."""
+    lo, hi = (0.0, -180.0, 0.0), (360.0, 180.0, 360.0)
+    found = {}
+    for axis in range(3):
+        t = np.radians(np.arange(lo[axis] + 0.25, hi[axis], 0.5))  # never on a boundary itself
+        E = np.tile([0.3, 0.1, 0.2], (len(t), 1))  # alpha in [0, pi): no class-V fold while beta varies
+        E[:, axis] = t
+        c = np.degrees(sarr.canonicalize_euler(E, sym)[:, axis])
+        d = np.abs(np.diff(c)) % 360.0
+        jumps = np.flatnonzero(np.minimum(d, 360.0 - d) > 1.0)  # a full turn's wrap 360 -> 0 is no jump
+        found[axis] = np.degrees(t[jumps]) + 0.25  # within 0.25 deg of the jump
+    listed = sarr.symmetry_boundaries(sym, lo, hi, closed=False)
+    for axis in range(3):
+        assert len(listed[axis]) == len(found[axis]) and np.allclose(listed[axis], found[axis], atol=0.25), axis
+    # A closed range adds the boundaries on its ends; a narrower one keeps what lies inside.
+    closed = sarr.symmetry_boundaries(sym, lo, hi)
+    assert closed[2] == (sorted({0.0, 360.0} | set(listed[2])) if listed[2] else [])
+    a0, a1 = (10.0, -20.0, 100.0), (300.0, 20.0, 200.0)
+    inner = sarr.symmetry_boundaries(sym, a0, a1)
+    assert inner == {a: [v for v in listed[a] if a0[a] <= v <= a1[a]] for a in range(3)}
+
+
+# ---------------------------------------------------------------- edge bands at the tolerances
+
+def _boundary_angles(k: float) -> list[float]:
+    """Where one Euler angle's canonic interval ends, and where the snapping threshold sits."""
+    vals = [0.0, math.pi / 2, math.pi, -math.pi / 2, 2 * math.pi]
+    if math.isfinite(k) and k > 1:
+        P = 2 * math.pi / k
+        vals += [j * P for j in range(-1, int(k) + 1)]
+    return vals
+
+
+_SNAP = sarr._SNAP_TOL[False]
+_LOCK = sarr._GIMBAL_TOL[False]
+_OFFSETS = [1e-10, -1e-10, 1e-8, -1e-8, 1e-6, -1e-6]
+
+
+def _edge_values(k: float, axis: int) -> list[float]:
+    """Boundaries (offset 0 too) and thresholds (offsets only), each +-1e-10, 1e-8, 1e-6 rad."""
+    exact = _boundary_angles(k)
+    thresholds = [v - _SNAP for v in exact]  # the snapping threshold below each boundary's upper end
+    if axis == 0:
+        thresholds += [math.pi - _SNAP, 2 * math.pi - _SNAP]  # the class-V fold's ends
+    if axis == 1:  # gimbal lock, its threshold and where the fold changes its rule next to it
+        for s in (1.0, -1.0):
+            exact.append(s * math.pi / 2)
+            thresholds += [s * (math.pi / 2 - t) for t in (_LOCK, sarr._FOLD_NEAR_LOCK[False])]
+            thresholds += [s * (math.pi / 2 + t) for t in (_LOCK, sarr._FOLD_NEAR_LOCK[False])]
+    return [v + o for v in exact for o in [0.0, *_OFFSETS]] + [v + o for v in thresholds for o in _OFFSETS]
+
+
+# One class per distinct kappa where P1/P2 hold on SO(3).
+_EDGE_CLASSES = list({S.parse_kappa(c): c for c in SO3_CLASSES}.values())
+
+
+@st.composite
+def _edge_pose(draw):
+    sym = draw(st.sampled_from(_EDGE_CLASSES))
+    kappa = S.parse_kappa(sym)
+    angles = []
+    for axis in range(3):
+        if draw(st.integers(0, 3)) > 0:  # an edge value three times in four
+            angles.append(draw(st.sampled_from(_edge_values(kappa[axis], axis))))
+        else:
+            angles.append(draw(st.floats(-math.pi, 2 * math.pi, allow_nan=False)))
+    return sym, np.array(angles)
+
+
+@settings(max_examples=2000, deadline=None, derandomize=True)
+@given(case=_edge_pose())
+def test_p1_p2_p3_on_the_tolerance_bands(case):
+    """Issue 13.2: within 1e-10..1e-6 rad of every boundary, snapping and gimbal threshold,
+    R and R @ g get the same SARR (no flipped signs) and the canonic pose stays equivalent."""
+    sym, E = case
+    R = sarr.euler_to_matrix(E)
+    S0 = sarr.forward(R, sym)
+    assert np.isfinite(S0).all()
+    for g in S.symmetry_group(sym).sample(6)[:24]:
+        # Next to gimbal lock the Euler angles themselves carry 1e-16 / cos(beta) of rounding.
+        assert np.abs(sarr.forward(R @ g, sym) - S0).max() < 1e-6, (sym, np.degrees(E), g.round(3))
+    assert _p1_deg(R, sym) < 1e-4
+    Rc = sarr.canonicalize(R, sym)
+    assert _angle_deg(sarr.canonicalize(Rc, sym), Rc) < 1e-4
+    assert np.abs(sarr.forward(Rc, sym) - S0).max() < 1e-6
+
+
+@pytest.mark.parametrize("sym", ["V", "itodd:V"])
+def test_class_v_fold_next_to_gimbal_lock_is_consistent(sym):
+    """The fold's alpha test is ill-conditioned next to gimbal lock (alpha carries 1e-16 / cos
+    beta of rounding): there R and R @ Ry(pi) must still get one SARR."""
+    Ry_pi = S.axis_rotation(1, math.pi)
+    a = [0.0, math.pi, -math.pi, 0.7, 4.0] + [t + o for t in (math.pi - _SNAP, 2 * math.pi - _SNAP) for o in (1e-10, -1e-10)]
+    # Locked (cos beta < 1e-9), just either side of the lock threshold, and unlocked; not on
+    # the threshold itself, where a 1e-16 rounding of cos(beta) decides (for every class).
+    lock, near = _LOCK, sarr._FOLD_NEAR_LOCK[False]
+    b = np.array([math.pi / 2 - d for d in (1e-10, lock - 1e-10, lock + 1e-10, 3e-9, 1e-8, 1e-7, 1e-6, near - 1e-10, near + 1e-10)])
+    b = np.concatenate([b, -b, math.pi - b, b - math.pi])
+    g = np.radians(np.arange(0.0, 360.0, 30.0))
+    E = np.array(np.meshgrid(a, b, g, indexing="ij")).reshape(3, -1).T
+    R = sarr.euler_to_matrix(E)
+    # And a pose whose cos(beta) rounds to either side of the lock threshold (found by
+    # hypothesis): the fold must take the extraction's lock decision, not cos of the angle.
+    R = np.concatenate([R, _quat_to_matrix([1.0, 0.0, 1.0, 1e-9])[None]])
+    diff = np.abs(sarr.forward(R @ Ry_pi, sym) - sarr.forward(R, sym)).reshape(len(R), 6).max(axis=1)
+    assert diff.max() < 1e-6, R[np.argmax(diff)]
+    assert _p1_deg(R, sym).max() < 1e-4
+    Ec = sarr.matrix_to_canonical_euler(R, sym)
+    assert np.allclose(sarr.euler_to_matrix(Ec), sarr.canonicalize(R, sym), atol=1e-12)
+
+
 # ---------------------------------------------------------------- P4 continuity on T
 
 @pytest.mark.parametrize("cls", list(S.TLESS_CLASSES))
@@ -228,19 +345,20 @@ def test_p4_continuity_on_t(cls):
     L = diff[ok] / d[ok]
     finite_k = [k for k in sym.kappa if math.isfinite(k)]
     # Neighbours straddling the symmetry boundary are among the pairs (gamma 355 -> 0 wraps).
-    assert np.any(np.isclose(grid.euler_deg[pairs[:, 0], 2], 355.0) & np.isclose(grid.euler_deg[pairs[:, 1], 2], 0.0))
+    gam = np.sort(grid.euler_deg[pairs][:, :, 2], axis=1)
+    assert np.any(np.isclose(gam[:, 0], 0.0) & np.isclose(gam[:, 1], 355.0))
     assert L.max() <= 1.05 * max(finite_k)
     # Visually identical poses never get different values (those would be infinite ratios).
     assert np.all(diff[~ok] < 1e-9)
 
 
 # ---------------------------------------------------------------- torch twin
-
-torch = pytest.importorskip("torch")
+# The numpy tests above run without torch; each torch test skips on its own where it is absent.
 
 
 @pytest.mark.parametrize("sym", ["II", "IV", "V", "itodd:II", "itodd:IX", "itodd:VII", "CUB_XY"])
 def test_torch_matches_numpy_and_has_finite_gradients(sym):
+    torch = pytest.importorskip("torch")
     R = np.concatenate([random_rotations(2000, 12), grids.so3_grid(30.0).matrices])
     Rt = torch.tensor(R, dtype=torch.float64, requires_grad=True)
     out_t = sarr.forward(Rt, sym)
@@ -254,9 +372,39 @@ def test_torch_matches_numpy_and_has_finite_gradients(sym):
 
 
 def test_torch_float32_and_cuda_when_available():
+    torch = pytest.importorskip("torch")
     R = torch.tensor(random_rotations(100, 13), dtype=torch.float32)
     assert sarr.forward(R, "II").dtype == torch.float32
     if torch.cuda.is_available():
         Rc = sarr.canonicalize(R.cuda(), "II")
         assert Rc.is_cuda
         assert torch.allclose(Rc.cpu(), sarr.canonicalize(R, "II"), atol=1e-5)
+
+
+def _away_from_the_singular_sets(sym, n=8, margin=0.1):
+    """``n`` random rotations at least ``margin`` rad from gimbal lock, nu = 0, the class-V fold
+    and every canonical interval's ends (where the maps branch)."""
+    kappa = S.parse_kappa(sym)
+    R = random_rotations(4000, seed=21)
+    E = sarr.matrix_to_euler(R, gimbal=sarr.gimbal_axis(kappa))
+    C = sarr.matrix_to_canonical_euler(R, sym)
+    ok = (np.abs(np.cos(E[:, 1])) > margin) & (np.abs(np.cos(E[:, 0])) > margin) & (np.abs(np.sin(E[:, 0])) > margin)
+    for axis, k in enumerate(kappa):
+        if math.isfinite(k):
+            P = 2 * math.pi / k
+            ok &= (C[:, axis] > margin / k) & (C[:, axis] < P - margin / k)
+    assert ok.sum() >= n
+    return R[ok][:n]
+
+
+@pytest.mark.parametrize("sym", ["II", "IV", "V", "itodd:II", "itodd:IX", "CUB_XY"])
+def test_gradcheck_forward_inverse_canonicalize(sym):
+    """torch.autograd.gradcheck (float64) of the core maps, away from where they branch."""
+    torch = pytest.importorskip("torch")
+    R = torch.tensor(_away_from_the_singular_sets(sym), dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda M: sarr.forward(M, sym), (R,))
+    assert torch.autograd.gradcheck(lambda M: sarr.canonicalize(M, sym), (R,))
+    Sv = sarr.forward(R.detach(), sym).clone().requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda X: sarr.inverse(X, sym), (Sv,))
+    E = sarr.matrix_to_euler(R.detach()).clone().requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda A: sarr.forward_from_euler(A, sym), (E,))
