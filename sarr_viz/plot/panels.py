@@ -25,8 +25,9 @@ import numpy as np
 
 from ..colors import component_values
 from ..errors import InputError, SymmetryError
-from ..grids import RotationGrid, euler_grid, make_grid
+from ..grids import RotationGrid, check_step, euler_grid, make_grid
 from ..sarr import COMPONENTS, forward
+from ..sarr import symmetry_boundaries as sarr_symmetry_boundaries
 from ..symmetry import SymLike, SymmetryClass, format_kappa, resolve, resolve_group
 
 __all__ = [
@@ -128,28 +129,10 @@ def default_component(sym: SymLike, values: np.ndarray | None = None) -> str:
 
 
 def symmetry_boundaries(sym: SymLike) -> dict[int, list[float]]:
-    """Where the canonic interval of each Euler angle ends, in degrees, per axis.
-
-    ``gamma = k 360 / kappa_z`` (``k = 1 .. kappa_z - 1``) and likewise for alpha (in [0, 360))
-    and beta (in (-180, 180)); the class-V fold adds alpha = 180 deg.  Continuous and trivial
-    axes have none.
-
-    Returns:
-        ``{0: [...], 1: [...], 2: [...]}`` degrees for alpha, beta, gamma.
-    """
-    cls = resolve(sym)
-    out: dict[int, list[float]] = {0: [], 1: [], 2: []}
-    for axis, k in enumerate(cls.kappa):
-        if not math.isfinite(k) or k <= 1:
-            continue
-        period = 360.0 / k
-        vals = [j * period for j in range(1, int(k))]
-        if axis == 1:
-            vals = sorted({((v + 180.0) % 360.0) - 180.0 for v in [0.0, *vals]} - {-180.0})
-        out[axis] = vals
-    if cls.folds_y and 180.0 not in out[0]:
-        out[0] = sorted(out[0] + [180.0])
-    return out
+    """Where the canonic interval of each Euler angle ends inside the figures' ranges, in degrees:
+    :func:`sarr_viz.sarr.symmetry_boundaries` strictly inside alpha, gamma in (0, 360) and beta in
+    (-180, 180).  Returns ``{0: [...], 1: [...], 2: [...]}`` degrees for alpha, beta, gamma."""
+    return sarr_symmetry_boundaries(resolve(sym), (0.0, -180.0, 0.0), (360.0, 180.0, 360.0), closed=False)
 
 
 def boundary_text(sym: SymLike, axes: Sequence[str] = ("alpha", "gamma")) -> str:
@@ -308,6 +291,7 @@ def grid_panels(cls: SymmetryClass, space: str | None = None, step: float | None
     """
     space = (space or cls.space).strip()
     so3 = space.lower() in ("so3", "so(3)")
+    check_step(space, step)  # the grids' one step rule (no silent fallback for 0)
     gstep = step or _fine_gamma_step(cls, 10.0 if so3 else 5.0)
     note = _alias_note(cls, gstep)
     if so3:
