@@ -63,7 +63,7 @@ from scipy.linalg import logm
 from scipy.spatial.transform import Rotation
 
 from ._backend import is_tensor
-from .groups import RotationGroup, _closest_product
+from .groups import RotationGroup, _closest_product, group_distance
 from .symmetry import SymLike, resolve_group
 
 __all__ = [
@@ -73,6 +73,7 @@ __all__ = [
     "component_names",
     "decode",
     "dim",
+    "distance_ratios",
     "embedding_info",
     "encode",
     "real_sph_harm",
@@ -751,9 +752,10 @@ def _refine(plan: _Plan, y: np.ndarray, R: np.ndarray, iterations: int) -> np.nd
 def decode(y: Any, group: SymLike, iterations: int = 10) -> Any:
     """The rotation whose embedding is closest to ``y``: ``(..., dim) -> (..., 3, 3)``.
 
-    ``argmin_R |h_G(R) - y|`` by a grid lookup over SO(3)/G and Levenberg-Marquardt steps.
-    ``y`` need not lie on the embedding's image (its scale does not matter for the lookup;
-    the refinement fits ``h`` to ``y`` as given, so normalise network outputs first).
+    ``argmin_R |h_G(R) - y|`` by a start pose (a grid lookup over SO(3)/G; for ``C_n`` the
+    axis from the band-1 block and the phase from a linear fit) and Levenberg-Marquardt
+    steps.  ``y`` need not lie on the embedding's image, and its length does not matter
+    (``|h_G| = 1``, so the closest point is the one with the largest ``h . y``).
 
     Args:
         y: embeddings, numpy or torch.  Non-finite rows give NaN matrices.
@@ -782,6 +784,10 @@ def decode(y: Any, group: SymLike, iterations: int = 10) -> Any:
     flat = yn.reshape(math.prod(yn.shape[:-1]), d)
     out = np.full((len(flat), 3, 3), np.nan)
     ok = np.all(np.isfinite(flat), axis=1)
+    # |h| = 1 on the whole image, so argmin |h - y| = argmax h . y: the length of y does not
+    # matter, and on the unit sphere the fit has a small residual (Gauss-Newton converges fast).
+    norm = np.linalg.norm(np.where(ok[:, None], flat, 0.0), axis=1, keepdims=True)
+    flat = np.where(norm > 0, flat / np.where(norm > 0, norm, 1.0), flat)
     if d == 0:
         out[:] = np.eye(3)
     elif ok.any():
@@ -794,3 +800,19 @@ def decode(y: Any, group: SymLike, iterations: int = 10) -> Any:
             R = _refine(plan, flat[sel], start, iterations)
             out[sel] = _nearest_identity(R, plan.info.group)
     return out.reshape(*yn.shape[:-1], 3, 3)
+
+
+def distance_ratios(R1: Any, R2: Any, group: SymLike) -> np.ndarray:
+    """``|h_G(R1) - h_G(R2)| / d_G(R1, R2)`` for pairs of ``(..., 3, 3)`` rotations (numpy).
+
+    ``d_G`` in radians (SPEC §4); NaN where ``d_G < 1e-9`` (equivalent poses).  The injectivity
+    margin (P6) is the minimum over pairs, the Lipschitz constant (P4) the maximum over close
+    pairs.
+    """
+    g = resolve_group(group, prefer="group")
+    R1 = np.asarray(R1, dtype=np.float64)
+    R2 = np.asarray(R2, dtype=np.float64)
+    d = np.asarray(group_distance(R1, R2, g))
+    dh = np.linalg.norm(encode(R1, g) - encode(R2, g), axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(d > 1e-9, dh / np.where(d > 1e-9, d, 1.0), np.nan)
