@@ -84,7 +84,12 @@ __all__ = [
 # towards the margin of the phase about the axis; docs/harmonic.md).
 AXIS_WEIGHT = 0.7
 _CHUNK = 32768  # rotations per block in encode/decode (bounds the temporaries)
-_GRID_POINTS = 1024  # decoding grid: SO(3) points mapped into one fundamental region (spacing ~15 deg / |G|^(1/3))
+# Decoding grid: SO(3) points mapped into one fundamental region, about _GRID_DENSITY / |G| of
+# them (spacing about 8 deg, so the nearest one in embedding space is within ~20 deg), at
+# most _GRID_POINTS; 256 for the 2-dimensional quotients of Cinf and Dinf.
+_GRID_POINTS = 1024
+_GRID_DENSITY = 8000
+_GRID_CONTINUOUS = 256
 _LOOKUP_ROWS = 8192
 _MAX_PLANS = 128
 
@@ -623,7 +628,8 @@ def _with_grid(plan: _Plan) -> _Plan:
     if plan.grid is not None:
         return plan
     group = plan.info.group
-    grid = _nearest_identity(_so3_grid(_GRID_POINTS), group)
+    m = _GRID_CONTINUOUS if not group.is_finite else min(_GRID_POINTS, math.ceil(_GRID_DENSITY / group.order))
+    grid = _nearest_identity(_so3_grid(m), group)
     full = _Plan(plan.info, plan.generators, grid, _encode_flat(plan, grid).astype(np.float32))
     _PLANS[_group_key(group)] = full
     return full
@@ -735,10 +741,10 @@ def _refine(plan: _Plan, y: np.ndarray, R: np.ndarray, iterations: int) -> np.nd
         Ra = R[active]
         h = _encode_flat(plan, Ra)
         r = h - y[active]
-        Jall = h @ Lt
-        J = [Jall[:, k * d : (k + 1) * d] for k in range(3)]  # columns of the Jacobian, (b, d) each
-        a = np.stack([(J[i] * J[j]).sum(1) for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))])
-        g = np.stack([(Jk * r).sum(1) for Jk in J], 1)
+        J = (h @ Lt).reshape(len(h), 3, d)  # rows: the Jacobian's columns L_k h
+        JtJ = np.einsum("bkd,bld->bkl", J, J)
+        a = np.stack([JtJ[:, 0, 0], JtJ[:, 1, 1], JtJ[:, 2, 2], JtJ[:, 0, 1], JtJ[:, 0, 2], JtJ[:, 1, 2]])
+        g = np.einsum("bkd,bd->bk", J, r)
         damp = 1e-9 * (a[0] + a[1] + a[2]) + 1e-300
         a[:3] += damp
         step = -_solve_sym3(a, g)
