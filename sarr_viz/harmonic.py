@@ -41,10 +41,11 @@ by summing ``n`` harmonics of band ``n``.
 Scale: every component has a fixed norm and the whole vector has ``|h_G(R)| = 1`` for every
 rotation (an orbit of one vector), so a cosine loss sees targets of one length.  The
 Lipschitz constant with respect to ``d_G`` (radians) is then at most the largest band (e.g.
-``n`` for ``C_n``, 6 for ``I``); measured values are in ``docs/harmonic.md``.
+``n`` for ``D_n``, 6 for ``I``); measured values are in ``docs/harmonic.md``.
 
 Decoding (:func:`decode`) finds ``argmin_R |h_G(R) - y|`` for any ``y`` (network outputs are
-not exactly on the image): the best of a precomputed grid of SO(3)/G (an SO(3) grid mapped
+not exactly on the image): a start pose (``C_n``: the axis from the band-1 block and the phase
+from a linear fit; otherwise the best of a precomputed grid of SO(3)/G, an SO(3) grid mapped
 into the fundamental region nearest the identity, cached per group), then Levenberg-Marquardt
 steps ``R <- exp(omega) R`` with the exact Jacobian (``d/d omega h(exp(omega) R) = L h(R)``
 with the fixed band generators ``L``).  It returns the member of the class nearest the
