@@ -59,6 +59,7 @@ __all__ = [
     "parse_group",
     "is_group_spec",
     "group_distance",
+    "nearest_to_identity",
 ]
 
 GroupKind = Literal["C", "D", "T", "O", "I", "Cinf", "Dinf", "SO3"]
@@ -872,6 +873,18 @@ def group_distance(R1: Any, R2: Any, group: RotationGroup) -> Any:
     with np.errstate(over="ignore", invalid="ignore"):  # garbage in (huge entries) gives pi, not a warning
         M = np.einsum("...ji,...jk->...ik", R1, R2)
         return _stable_angle(np, _closest_product(np, M, group, group.elements))
+
+
+def nearest_to_identity(R: np.ndarray, group: RotationGroup) -> np.ndarray:
+    """The member ``R @ g`` of each pose's class nearest the identity: ``(..., 3, 3) -> (..., 3, 3)``.
+
+    A fixed representative of ``{R @ g : g in G}`` (continuous axes: the best turn in closed
+    form).  ``SO3`` gives the identity.
+    """
+    R = np.asarray(R, dtype=np.float64)
+    if group.is_so3:
+        return np.broadcast_to(np.eye(3), R.shape).copy()
+    return _closest_product(np, R, group, group.elements)
 
 
 def _closest_product(xp: Any, M: Any, group: RotationGroup, els: Any) -> Any:

@@ -64,7 +64,7 @@ from scipy.linalg import logm
 from scipy.spatial.transform import Rotation
 
 from ._backend import is_tensor
-from .groups import RotationGroup, _closest_product, group_distance
+from .groups import RotationGroup, group_distance, nearest_to_identity
 from .symmetry import SymLike, resolve_group
 
 __all__ = [
@@ -617,20 +617,13 @@ def _so3_grid(n: int) -> np.ndarray:
     return Rotation.from_quat(q).as_matrix()
 
 
-def _nearest_identity(R: np.ndarray, group: RotationGroup) -> np.ndarray:
-    """The member ``R @ g`` of each class nearest the identity, ``(B, 3, 3)``."""
-    if group.is_so3:
-        return np.broadcast_to(np.eye(3), R.shape).copy()
-    return _closest_product(np, R, group, group.elements)
-
-
 def _with_grid(plan: _Plan) -> _Plan:
     """The plan with its lookup grid (built on first use; cached)."""
     if plan.grid is not None:
         return plan
     group = plan.info.group
     m = _GRID_CONTINUOUS if not group.is_finite else min(_GRID_POINTS, math.ceil(_GRID_DENSITY / group.order))
-    grid = _nearest_identity(_so3_grid(m), group)
+    grid = nearest_to_identity(_so3_grid(m), group)
     full = _Plan(plan.info, plan.generators, grid, _encode_flat(plan, grid).astype(np.float32))
     _PLANS[_group_key(group)] = full
     return full
@@ -805,7 +798,7 @@ def decode(y: Any, group: SymLike, iterations: int = 10) -> Any:
             sel = idx[i : i + _CHUNK]
             start = _initial_cyclic(plan, flat[sel]) if cyclic else _lookup(plan, flat[sel])
             R = _refine(plan, flat[sel], start, iterations)
-            out[sel] = _nearest_identity(R, plan.info.group)
+            out[sel] = nearest_to_identity(R, plan.info.group)
     return out.reshape(*yn.shape[:-1], 3, 3)
 
 
