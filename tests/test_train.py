@@ -67,7 +67,7 @@ class Synth(Dataset):
 
 
 def synth_data(n_train: int = 48, n_val: int = 16, classes=("II", "IV"), **kw):
-    from sarr_viz.train.loop import TrainData
+    from sarr_viz.train.data import TrainData
 
     cls = tuple(get_class(c) for c in classes)
     obj = {i + 1: c for i, c in enumerate(cls)}
@@ -277,8 +277,8 @@ def test_dataset_star_class_head_and_prediction_columns(tmp_path):
 
     from sarr_viz.io.bop import read_results, write_results
     from sarr_viz.representations import get_representation
-    from sarr_viz.train.checkpoint import load_checkpoint
-    from sarr_viz.train.loop import model_from_checkpoint, train
+    from sarr_viz.train.checkpoint import load_checkpoint, model_from_checkpoint
+    from sarr_viz.train.loop import train
     from sarr_viz.train.predict import run_inference
 
     data = synth_data(48, 16)
@@ -325,3 +325,56 @@ def test_every_representation_trains_one_step(tmp_path, name):
 
     res = train(tiny_config(tmp_path / "r", epochs=1, representation=name), synth_data(16, 8))
     assert math.isfinite(res.history[0]["train_loss"]) and 0 <= res.history[0]["val_ar_c"] <= 100
+
+
+# --------------------------------------------------------------------------------------
+# CPU threads, help, reports
+
+
+def test_cpu_budget_is_the_free_cores():
+    from sarr_viz.resources import cpu_budget
+
+    assert cpu_budget(cores=2, load=0.3).free == 2
+    assert cpu_budget(cores=2, load=1.7).free == 1  # another job holds most of a core
+    assert cpu_budget(cores=2, load=7.0).free == 1  # never below one
+    assert cpu_budget(cores=16, load=2.2).free == 14
+    assert cpu_budget(processes=2, cores=16, load=0.0).per_process == 8  # torchrun's local ranks share them
+    assert cpu_budget(cores=4, load=float("nan")).free == 4
+    b = cpu_budget()
+    assert 1 <= b.free <= b.cores
+
+
+@pytest.mark.parametrize("load, expect", [(1.7, "1 CPU thread (auto: 2 cores available, load 1.7, 1 free)"),
+                                          (0.2, "2 CPU threads (auto: 2 cores available, load 0.2, 2 free)")])
+def test_default_threads_follow_the_free_cores_and_are_logged(tmp_path, monkeypatch, capsys, load, expect):
+    from sarr_viz import resources
+    from sarr_viz.train.loop import train
+
+    monkeypatch.setattr(resources, "available_cores", lambda: 2)
+    monkeypatch.setattr(resources, "machine_load", lambda: load)
+    before = torch.get_num_threads()
+    try:
+        train(tiny_config(tmp_path / "r", epochs=1, threads=0), synth_data(8, 4))
+        assert torch.get_num_threads() == int(expect[0])
+    finally:
+        torch.set_num_threads(before)
+    err = capsys.readouterr().err
+    assert expect in err and "0 data-loader workers (auto)" in err
+    train(tiny_config(tmp_path / "s", epochs=1, threads=1, workers=0), synth_data(8, 4))
+    err = capsys.readouterr().err
+    assert "1 CPU thread (as asked)" in err and "0 data-loader workers\n" in err
+    torch.set_num_threads(before)
+
+
+def test_train_help_gives_each_default_once():
+    import argparse
+
+    from sarr_viz.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices["train"]
+    helps = {a.dest: a.help for a in sub._actions if a.help}
+    assert all(h.count("default") <= 1 for h in helps.values()), [h for h in helps.values() if h.count("default") > 1]
+    assert helps["classes"].endswith("(default: all in the dataset)")
+    assert helps["epochs"].endswith("(default: 40)") and "(default: '')" not in " ".join(helps.values())
+    sub.format_help()  # no stray % for argparse

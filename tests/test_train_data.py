@@ -65,6 +65,11 @@ def _plane(value: float, box=(5, 25, 8, 32), shape=(30, 40)):
 @pytest.fixture
 def flat(tmp_path) -> Path:
     """Two objects (classes II and IV) as flat planes at 500 and 700 mm, with holes and outliers."""
+    return write_flat(tmp_path)
+
+
+def write_flat(root: Path) -> Path:
+    """The :func:`flat` dataset in ``root`` (also used by tests/test_bad_input_train.py)."""
     R = sarr.euler_to_matrix(np.array([[0.3, 0.0, 1.0], [1.2, 0.0, 2.5], [0.2, 0.1, 4.0]]))
     images = []
     d, m = _plane(500.0)
@@ -77,8 +82,8 @@ def flat(tmp_path) -> Path:
     images.append({"scene": 2, "im": 0, "depth": d, "inst": [(2, R[2], [0, 0, 700.0], m, m)]})
     models = {1: {"diameter": 100.0, "min_x": -50, "min_y": -50, "min_z": -50, "size_x": 100, "size_y": 100, "size_z": 100},
               2: {"diameter": 50.0, "min_x": -25, "min_y": -25, "min_z": -25, "size_x": 50, "size_y": 50, "size_z": 50}}
-    _write_split(tmp_path, "train", images, models=models, classes={"1": "tless:II", "2": "tless:IV"})
-    return tmp_path
+    _write_split(root, "train", images, models=models, classes={"1": "tless:II", "2": "tless:IV"})
+    return root
 
 
 def test_resize_pad_keeps_aspect():
@@ -294,3 +299,71 @@ def test_preprocessing_round_trip_and_errors():
         Preprocessing(depth_range=(900.0, 100.0))
     with pytest.raises(InputError, match="modality"):
         Preprocessing(modality="rgbd")  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------------------
+# Checkpoints on a BOP dataset: where predict finds the data, and what it warns about
+
+
+def train_flat(dataset: str | Path, out: Path) -> Path:
+    """A one-epoch tiny network on the flat dataset; returns its ``last.pt``."""
+    from sarr_viz.train.config import load_config
+    from sarr_viz.train.loop import train
+
+    cfg = load_config(overrides=dict(dataset=str(dataset), val_split="", val_fraction=0.0, min_visib=0.0, out=str(out),
+                                     epochs=1, batch_size=2, width=4, depth=1, stages=2, input_size=16, progress=False,
+                                     tensorboard=False, threads=1))
+    train(cfg)
+    return out / "last.pt"
+
+
+def test_checkpoint_names_its_dataset_resolved(flat, tmp_path, monkeypatch):
+    from sarr_viz.train.checkpoint import load_checkpoint
+    from sarr_viz.train.predict import predict
+
+    monkeypatch.chdir(flat.parent)
+    ckpt_path = train_flat(flat.name, tmp_path / "run")  # a relative --dataset
+    ck = load_checkpoint(ckpt_path)
+    assert Path(ck["data_meta"]["dataset"]) == flat.resolve() and Path(ck["config"]["dataset"]) == flat.resolve()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # predict from another folder, without --dataset
+    res = predict(ckpt_path, split="train", out="pred.csv", progress=False)
+    assert len(res.table) == 3 and (elsewhere / "pred.csv").is_file()
+
+
+def test_predict_warns_when_the_dataset_gives_its_objects_other_classes(flat, tmp_path, capsys):
+    import shutil
+
+    from sarr_viz.cli import main
+    from sarr_viz.train.predict import predict
+
+    ckpt_path = train_flat(flat, tmp_path / "run")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the same dataset: no warning
+        predict(ckpt_path, split="train", out=tmp_path / "same.csv", progress=False)
+    other = tmp_path / "other"
+    shutil.copytree(flat / "train", other / "train")
+    (other / "classes.json").write_text(json.dumps({"1": "tless:IV", "2": "tless:II"}))  # ids mean other objects
+    with pytest.warns(UserWarning, match=r"obj_id 1 is IV \(1,1,inf\) there, II \(1,1,2\) in the checkpoint"):
+        predict(ckpt_path, dataset=other, split="train", out=tmp_path / "other.csv", progress=False)
+    capsys.readouterr()
+    rc = main(["predict", "-c", str(ckpt_path), "--dataset", str(other), "--split", "train", "--out", str(tmp_path / "o2.csv"),
+               "--no-progress"])
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert rc == 0 and len(err) == 1 and err[0].startswith("sarr-viz predict: warning: ") and "obj_id 2 is II" in err[0]
+
+
+def test_loader_workers_default_from_the_free_cores(flat):
+    from sarr_viz.resources import CpuBudget
+    from sarr_viz.train.config import TrainConfig
+    from sarr_viz.train.data import cache_in_memory, train_data_from_config
+    from sarr_viz.train.loop import loader_workers
+
+    data = train_data_from_config(TrainConfig(dataset=str(flat), input_size=16, min_visib=0.0, val_split="", val_fraction=0.0))
+    assert data.reads_files
+    assert loader_workers(-1, data, CpuBudget(cores=16, load=0.0, free=16)) == 4
+    assert loader_workers(-1, data, CpuBudget(cores=16, load=0.0, free=16, processes=4)) == 1
+    assert loader_workers(-1, data, CpuBudget(cores=2, load=0.3, free=2)) == 0
+    assert loader_workers(3, data, CpuBudget(cores=2, load=0.3, free=2)) == 3  # as asked
+    assert loader_workers(-1, cache_in_memory(data), CpuBudget(cores=16, load=0.0, free=16)) == 0  # nothing to read

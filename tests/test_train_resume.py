@@ -25,9 +25,9 @@ SETTINGS = dict(epochs=2, batch_size=4, width=4, depth=1, stages=2, input_size=1
 
 
 def _run(out: str, resume: bool, delay: float) -> None:
-    from tests.test_train import synth_data
     from sarr_viz.train.config import load_config
     from sarr_viz.train.loop import TrainingInterrupted, train
+    from tests.test_train import synth_data
 
     cfg = load_config(overrides={**SETTINGS, "out": out})
     try:

@@ -36,10 +36,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
+    import warnings
+
     from ..train.predict import predict
 
-    res = predict(args.checkpoint, dataset=args.dataset, split=args.split, out=args.out, gt_out=args.gt_out,
-                  batch_size=args.batch_size, device=args.device, workers=args.workers, progress=not args.no_progress)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
+        res = predict(args.checkpoint, dataset=args.dataset, split=args.split, out=args.out, gt_out=args.gt_out,
+                      batch_size=args.batch_size, device=args.device, workers=args.workers, progress=not args.no_progress)
+    for w in caught:  # the library's warnings as one line each; others as Python shows them
+        if w.category is UserWarning:
+            print(f"sarr-viz predict: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     msg = f"wrote {res.path}: {len(res.table)} predictions"
     if res.class_accuracy is not None:
         msg += f", symmetry-class accuracy {100 * res.class_accuracy:.1f}%"

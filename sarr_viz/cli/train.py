@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 import typing
+from typing import Any
 
 
 def add_config_flags(p: argparse.ArgumentParser, skip: tuple[str, ...] = ()) -> None:
@@ -22,9 +23,7 @@ def add_config_flags(p: argparse.ArgumentParser, skip: tuple[str, ...] = ()) -> 
             continue
         hint = hints[f.name]
         flag = "--" + f.name.replace("_", "-")
-        default = f.default if f.default is not None else ""
-        shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
-        help_ = f"{f.metadata.get('help', '')} (default: {shown!r})"
+        help_ = _flag_help(f.metadata.get("help", ""), f.default)
         if hint is bool:
             g.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None, help=help_)
         elif typing.get_origin(hint) is typing.Literal:
@@ -32,6 +31,15 @@ def add_config_flags(p: argparse.ArgumentParser, skip: tuple[str, ...] = ()) -> 
         else:
             meta = "LIST" if typing.get_origin(hint) is tuple else f.name.upper()
             g.add_argument(flag, dest=f.name, metavar=meta, default=None, help=help_)
+
+
+def _flag_help(text: str, default: object) -> str:
+    """The key's help with its default appended once (not where the text already gives it,
+    nor for an empty default); ``%`` escaped for argparse."""
+    shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
+    if "default" not in text and shown not in ("", None):
+        text = f"{text} (default: {shown!r})"
+    return text.replace("%", "%%")
 
 
 def config_overrides(args: argparse.Namespace, skip: tuple[str, ...] = ()) -> dict[str, object]:
@@ -79,10 +87,26 @@ def run(args: argparse.Namespace) -> int:
     except TrainingInterrupted as exc:
         print(f"sarr-viz train: {exc}", file=sys.stderr)
         return exc.exit_code
-    if result.history:
-        last = result.history[-1]
-        msg = f"done: {result.steps} steps; last {result.last}, best {result.best}"
-        if last.get("val_ar_c") is not None:
-            msg += f"; final validation AR_C {last['val_ar_c']:.2f}, AR_S {last['val_ar_s']:.2f}"
+    msg = done_message(result)
+    if msg:
         print(msg)
     return 0
+
+
+def done_message(result: Any) -> str | None:
+    """The final report line of a run; None on ranks other than 0.
+
+    Under torchrun rank 0 reports for every rank: :func:`~sarr_viz.train.loop.train` returns
+    only once all ranks have met at its final barrier, and their weights were checked to
+    agree after every epoch, so one line says how all of them ended.
+    """
+    if result.rank != 0 or not result.history:
+        return None
+    last = result.history[-1]
+    msg = f"done: {result.steps} steps"
+    if result.world_size > 1:
+        msg += f" on each of {result.world_size} processes (all finished, weights identical on every rank)"
+    msg += f"; last {result.last}, best {result.best}"
+    if last.get("val_ar_c") is not None:
+        msg += f"; final validation AR_C {last['val_ar_c']:.2f}, AR_S {last['val_ar_s']:.2f}"
+    return msg

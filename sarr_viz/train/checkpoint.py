@@ -9,7 +9,8 @@ metric history.  Files are written through :func:`sarr_viz.io.atomic.atomic_path
 previous checkpoint intact.
 
 :func:`check_compatible` turns a checkpoint from another representation or model size into
-one clear line before any training starts.
+one clear line before any training starts; :func:`model_from_checkpoint` rebuilds the
+network, representation, classes and config a checkpoint was made with.
 """
 
 from __future__ import annotations
@@ -24,6 +25,10 @@ import torch
 
 from ..errors import InputError
 from ..io.atomic import atomic_path
+from ..representations import get_representation
+from ..symmetry import SymmetryClass, parse_kappa, resolve
+from .config import TrainConfig, load_config
+from .model import ModelSpec, PoseRegressor, build_model
 
 __all__ = [
     "FORMAT",
@@ -34,6 +39,9 @@ __all__ = [
     "rng_state",
     "set_rng_state",
     "seed_everything",
+    "class_to_record",
+    "class_from_record",
+    "model_from_checkpoint",
 ]
 
 FORMAT = "sarr-viz-checkpoint"
@@ -123,3 +131,40 @@ def check_compatible(ckpt: Mapping[str, Any], representation: str, model: Mappin
                 f"{where}: checkpoint model has {key} = {spec.get(key)!r}, but {what} gives {key} = {value!r} "
                 f"(a checkpoint only resumes the same network size)"
             )
+
+
+def class_to_record(c: SymmetryClass) -> dict[str, Any]:
+    """A class as the JSON-able record checkpoints store."""
+    return {"name": c.name, "kappa": c.kappa_str, "space": c.space, "description": c.description, "object_ids": list(c.object_ids)}
+
+
+def class_from_record(rec: Mapping[str, Any]) -> SymmetryClass:
+    """A class from a ``{"name", "kappa", ...}`` record: the shipped class of that name where
+    its kappa agrees, else a class with the recorded fields."""
+    kappa = parse_kappa(str(rec["kappa"]))
+    name = str(rec.get("name", ""))
+    try:
+        shipped = resolve(name)
+        if shipped.kappa == kappa:
+            return shipped
+    except Exception:  # a custom or unknown name: keep the record as it is
+        pass
+    return SymmetryClass(name=name or f"custom:{rec['kappa']}", kappa=kappa, space=str(rec.get("space", "so3")),
+                         description=str(rec.get("description", "")), object_ids=tuple(rec.get("object_ids", ())))
+
+
+def model_from_checkpoint(ckpt: Mapping[str, Any]) -> tuple[PoseRegressor, Any, tuple[SymmetryClass, ...], dict[int, SymmetryClass], TrainConfig]:
+    """Rebuild ``(model, representation, classes, object_class, config)`` from a checkpoint.
+
+    Raises:
+        InputError: the weights do not fit the recorded model.
+    """
+    cfg = load_config(base=ckpt["config"])
+    model = build_model(ModelSpec(**ckpt["model_spec"]))
+    try:
+        model.load_state_dict(ckpt["model"])
+    except RuntimeError as exc:
+        raise InputError(f"{ckpt.get('path', 'checkpoint')}: weights do not fit the recorded model ({str(exc).splitlines()[0]})") from None
+    classes = tuple(class_from_record(c) for c in ckpt["classes"])
+    object_class = {int(k): class_from_record(v) for k, v in ckpt["object_class"].items()}
+    return model, get_representation(ckpt["representation"]), classes, object_class, cfg

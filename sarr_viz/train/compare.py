@@ -36,10 +36,18 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ..datasets import RenderConfig, parse_objects, render_dataset
 from ..errors import InputError
+from ..evaluate import evaluate
 from ..io.atomic import atomic_write_text
 from ..io.jsonfile import read_json, write_json
+from ..mapping import ClassMap
 from ..metrics import average_recall
+from ..representations import Representation, all_representations, get_representation
+from .config import TrainConfig, load_config
+from .data import TrainData, cache_in_memory, dataset_len, train_data_from_config
+from .loop import TrainingInterrupted, train
+from .predict import predict
 
 __all__ = ["ComparePreset", "PRESETS", "CompareResult", "compare", "format_markdown", "run_slug"]
 
@@ -116,8 +124,6 @@ class CompareResult:
 
 
 def _render(out: Path, preset: ComparePreset, seed: int, progress: bool) -> Path:
-    from ..datasets import RenderConfig, parse_objects, render_dataset
-
     root = out / "data"
     base = RenderConfig(objects=parse_objects(list(preset.classes)), space=preset.space, n=preset.n_train,
                         size=preset.render_size, inplane_deg=preset.inplane_deg, depth_noise_mm=preset.depth_noise_mm,
@@ -174,9 +180,6 @@ def format_markdown(rows: Sequence[Mapping[str, Any]], config: Mapping[str, Any]
 
 
 def _evaluate(gt_csv: Path, pred_csv: Path, classes_json: Path) -> dict[str, Any]:
-    from ..evaluate import evaluate
-    from ..mapping import ClassMap
-
     res = evaluate(gt_csv, pred_csv, ClassMap.from_args(classes_file=classes_json), task="siso")
     siso = res["siso"]
     per_class = {name.split(":")[-1]: {"ar_c": d["ar_c"], "ar_s": d["ar_s"], "n": d["n"]} for name, d in siso.per_class().items()}
@@ -192,6 +195,90 @@ def _evaluate(gt_csv: Path, pred_csv: Path, classes_json: Path) -> dict[str, Any
         "per_class": per_class,
         "n": len(siso),
     }
+
+
+def _preset(preset: str | ComparePreset) -> tuple[str, ComparePreset]:
+    if not isinstance(preset, str):
+        return "custom", preset
+    if preset not in PRESETS:
+        raise InputError(f"unknown preset {preset!r}; choose {', '.join(PRESETS)}")
+    return preset, PRESETS[preset]
+
+
+def _representations(labels: Sequence[str] | None) -> list[Representation]:
+    """The representations asked for (default all), once each, in the paper's order."""
+    reps = [get_representation(r) for r in labels] if labels else all_representations()
+    order = {r: i for i, r in enumerate(all_representations())}
+    return sorted(dict.fromkeys(reps), key=lambda r: order.get(r, 99))
+
+
+def _signature(config: Mapping[str, Any]) -> str:
+    """What a finished run's ``result.json`` must match to be reused."""
+    keys = ("preset", "classes", "space", "n_train", "n_val", "n_test", "render_size", "inplane_deg", "depth_noise_mm", "train")
+    return json.dumps({k: config[k] for k in keys}, sort_keys=True, default=str)
+
+
+@dataclass
+class _Session:
+    """What every run of one comparison shares."""
+
+    out: Path
+    root: Path
+    base: TrainConfig
+    data: TrainData
+    signature: str
+    device: str
+
+    @property
+    def gt_csv(self) -> Path:
+        return self.out / "gt_test.csv"
+
+
+def _run_one(s: _Session, rep: Representation, seed: int) -> dict[str, Any]:
+    """Train, predict and score one representation with one seed (or reuse its ``result.json``)."""
+    run_dir = s.out / "runs" / run_slug(rep.label) / f"seed{seed}"
+    res_path = run_dir / "result.json"
+    if res_path.is_file():
+        prev = read_json(res_path)
+        if prev.get("signature") == s.signature:
+            print(f"sarr-viz compare: {rep.label} seed {seed}: done before (AR_C {prev['ar_c']:.1f})", file=sys.stderr)
+            return prev
+        raise InputError(f"{res_path}: made with other settings; use another --out (or delete {run_dir})")
+    cfg = s.base.replace(representation=rep.label, seed=seed, out=str(run_dir))
+    t0 = time.perf_counter()
+    try:
+        train(cfg, s.data, resume=(run_dir / "last.pt").is_file())
+    except TrainingInterrupted as exc:
+        raise TrainingInterrupted(
+            f"stopped during {rep.label} seed {seed}; finished runs are kept and this one resumes from its "
+            f"last.pt: run the same compare command again", exc.exit_code) from None
+    t_train = time.perf_counter() - t0
+    pred_csv = run_dir / "pred_test.csv"
+    predict(run_dir / "best.pt", dataset=str(s.root), split="test", out=pred_csv,
+            gt_out=s.gt_csv if not s.gt_csv.is_file() else None, batch_size=128, device=s.device, progress=False,
+            threads=s.base.threads)
+    scores = _evaluate(s.gt_csv, pred_csv, s.root / "classes.json")
+    rec = {"representation": rep.name, "form": rep.form, "label": rep.label, "seed": seed, **scores,
+           "train_seconds": t_train, "signature": s.signature}
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_json(res_path, rec)
+    print(f"sarr-viz compare: {rep.label} seed {seed}: AR_C {scores['ar_c']:.1f}, AR_S {scores['ar_s']:.1f} "
+          f"(trained in {t_train:.0f} s)", file=sys.stderr)
+    return rec
+
+
+def _row(rep: Representation, recs: Sequence[Mapping[str, Any]], classes: Sequence[str]) -> dict[str, Any]:
+    """One table row: mean and std over the seeds, overall and per class."""
+    row: dict[str, Any] = {"representation": rep.name, "form": rep.form, "label": rep.label}
+    for key in ("ar_c", "ar_s", "ar_c_symmetric", "ar_s_symmetric"):
+        row[key], row[f"{key}_std"] = _mean_std([r[key] for r in recs])
+    row["per_class"] = {}
+    for c in classes:
+        m, sd = _mean_std([r["per_class"].get(c, {}).get("ar_c", math.nan) for r in recs])
+        ms, ss = _mean_std([r["per_class"].get(c, {}).get("ar_s", math.nan) for r in recs])
+        row["per_class"][c] = {"ar_c": m, "ar_c_std": sd, "ar_s": ms, "ar_s_std": ss}
+    row["seeds"] = [{"seed": r["seed"], "ar_c": r["ar_c"], "ar_s": r["ar_s"], "train_seconds": r["train_seconds"]} for r in recs]
+    return row
 
 
 def compare(
@@ -224,34 +311,22 @@ def compare(
     Raises:
         InputError: unknown preset, representation or config key (before anything runs).
     """
-    from ..representations import all_representations, get_representation
-    from .config import load_config
-    from .loop import TrainingInterrupted, build_train_data, cache_in_memory, train
-    from .predict import predict
-
-    if isinstance(preset, str):
-        if preset not in PRESETS:
-            raise InputError(f"unknown preset {preset!r}; choose {', '.join(PRESETS)}")
-        preset_name, preset = preset, PRESETS[preset]
-    else:
-        preset_name = "custom"
+    preset_name, preset = _preset(preset)
     if seeds < 1:
         raise InputError(f"seeds must be >= 1, got {seeds}")
     if scope not in ("dataset", "dataset*"):
         raise InputError(f"compare trains one network per representation: scope must be dataset or dataset*, got {scope!r}")
-    reps = [get_representation(r) for r in representations] if representations else all_representations()
-    order = {r: i for i, r in enumerate(all_representations())}
-    reps = sorted(dict.fromkeys(reps), key=lambda r: order.get(r, 99))
+    reps = _representations(representations)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     train_keys = {**preset.train, **dict(train_overrides or {}), "scope": scope, "device": device, "progress": progress}
     # Validate the shared settings (unknown keys, bad values) before rendering anything.
     base = load_config(overrides={**train_keys, "dataset": str(out / "data"), "classes": ",".join(preset.classes),
                                   "val_split": "val", "out": str(out / "runs")})
+    out.mkdir(parents=True, exist_ok=True)
 
     t_start = time.perf_counter()
     root = _render(out, preset, render_seed, progress)
-    data = build_train_data(base)
+    data = train_data_from_config(base)
     if preset.cache:
         data = cache_in_memory(data, progress=progress)
     config = {
@@ -261,58 +336,12 @@ def compare(
         "seeds": list(range(seeds)),
         "representations": [r.label for r in reps],
         "dataset": str(root),
-        "n_train_instances": len(data.train),
-        "n_val_instances": len(data.val) if data.val is not None else 0,
+        "n_train_instances": dataset_len(data.train),
+        "n_val_instances": dataset_len(data.val) if data.val is not None else 0,
     }
-    signature = json.dumps({k: config[k] for k in ("preset", "classes", "space", "n_train", "n_val", "n_test", "render_size",
-                                                   "inplane_deg", "depth_noise_mm", "train")}, sort_keys=True, default=str)
-    gt_csv = out / "gt_test.csv"
-    results: dict[str, list[dict[str, Any]]] = {r.label: [] for r in reps}
-    for seed in range(seeds):
-        for rep in reps:
-            run_dir = out / "runs" / run_slug(rep.label) / f"seed{seed}"
-            res_path = run_dir / "result.json"
-            if res_path.is_file():
-                prev = read_json(res_path)
-                if prev.get("signature") == signature:
-                    results[rep.label].append(prev)
-                    print(f"sarr-viz compare: {rep.label} seed {seed}: done before (AR_C {prev['ar_c']:.1f})", file=sys.stderr)
-                    continue
-                raise InputError(f"{res_path}: made with other settings; use another --out (or delete {run_dir})")
-            cfg = base.replace(representation=rep.label, seed=seed, out=str(run_dir))
-            t0 = time.perf_counter()
-            try:
-                train(cfg, data, resume=(run_dir / "last.pt").is_file())
-            except TrainingInterrupted as exc:
-                raise TrainingInterrupted(
-                    f"stopped during {rep.label} seed {seed}; finished runs are kept and this one resumes from its "
-                    f"last.pt: run the same compare command again", exc.exit_code) from None
-            t_train = time.perf_counter() - t0
-            pred_csv = run_dir / "pred_test.csv"
-            predict(run_dir / "best.pt", dataset=str(root), split="test", out=pred_csv,
-                    gt_out=gt_csv if not gt_csv.is_file() else None, batch_size=128, device=device, progress=False)
-            scores = _evaluate(gt_csv, pred_csv, root / "classes.json")
-            rec = {"representation": rep.name, "form": rep.form, "label": rep.label, "seed": seed, **scores,
-                   "train_seconds": t_train, "signature": signature}
-            run_dir.mkdir(parents=True, exist_ok=True)
-            write_json(res_path, rec)
-            results[rep.label].append(rec)
-            print(f"sarr-viz compare: {rep.label} seed {seed}: AR_C {scores['ar_c']:.1f}, AR_S {scores['ar_s']:.1f} "
-                  f"(trained in {t_train:.0f} s)", file=sys.stderr)
-
-    rows = []
-    for rep in reps:
-        recs = results[rep.label]
-        row: dict[str, Any] = {"representation": rep.name, "form": rep.form, "label": rep.label}
-        for key in ("ar_c", "ar_s", "ar_c_symmetric", "ar_s_symmetric"):
-            row[key], row[f"{key}_std"] = _mean_std([r[key] for r in recs])
-        row["per_class"] = {}
-        for c in preset.classes:
-            m, s = _mean_std([r["per_class"].get(c, {}).get("ar_c", math.nan) for r in recs])
-            ms, ss = _mean_std([r["per_class"].get(c, {}).get("ar_s", math.nan) for r in recs])
-            row["per_class"][c] = {"ar_c": m, "ar_c_std": s, "ar_s": ms, "ar_s_std": ss}
-        row["seeds"] = [{"seed": r["seed"], "ar_c": r["ar_c"], "ar_s": r["ar_s"], "train_seconds": r["train_seconds"]} for r in recs]
-        rows.append(row)
+    session = _Session(out, root, base, data, _signature(config), device)
+    results = _by_seed(session, reps, seeds)
+    rows = [_row(rep, results[rep.label], preset.classes) for rep in reps]
     config["n_test_instances"] = results[reps[0].label][0]["n"] if reps and results[reps[0].label] else 0
     config["seconds"] = time.perf_counter() - t_start  # this invocation (finished runs are reused)
     config["train_seconds_total"] = sum(r["train_seconds"] for recs in results.values() for r in recs)
@@ -321,3 +350,11 @@ def compare(
     atomic_write_text(out / "compare.md", md)
     return CompareResult(out, rows, config, md)
 
+
+def _by_seed(session: _Session, reps: Sequence[Representation], seeds: int) -> dict[str, list[dict[str, Any]]]:
+    """Every representation for seed 0, then for seed 1, ... (a first full table comes soonest)."""
+    results: dict[str, list[dict[str, Any]]] = {r.label: [] for r in reps}
+    for seed in range(seeds):
+        for rep in reps:
+            results[rep.label].append(_run_one(session, rep, seed))
+    return results

@@ -24,10 +24,11 @@ import os
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Any, Callable, Literal, Mapping
 
 from ..errors import InputError
 from ..io.jsonfile import read_json
+from ..representations import get_representation
 
 __all__ = ["TrainConfig", "load_config", "config_fields", "coerce_value", "Scope", "SCOPES"]
 
@@ -78,8 +79,8 @@ class TrainConfig:
     # -- machinery -------------------------------------------------------------------
     device: Literal["auto", "cpu", "cuda"] = field(default="auto", metadata={"help": "auto: the GPU when CUDA is available"})
     amp: bool = field(default=False, metadata={"help": "mixed precision on CUDA (bfloat16 autocast)"})
-    workers: int = field(default=0, metadata={"help": "data-loader worker processes"})
-    threads: int = field(default=0, metadata={"help": "torch CPU threads (0 = torch's default)"})
+    workers: int = field(default=-1, metadata={"help": "data-loader worker processes (-1 = auto: none for data in memory or under 4 free cores, else one per 4 free cores, at most 4)"})
+    threads: int = field(default=0, metadata={"help": "torch CPU threads per process (0 = auto: the free cores, i.e. cores available less the load average, less the workers)"})
     out: str = field(default="runs/train", metadata={"help": "output folder: checkpoints, metrics.csv/jsonl, config.json"})
     checkpoint_every: int = field(default=0, metadata={"help": "also write the 'last' checkpoint every N steps (0 = at epoch ends)"})
     progress: bool = field(default=True, metadata={"help": "show a progress bar"})
@@ -95,37 +96,15 @@ class TrainConfig:
 
     def validate(self, source: str = "config") -> "TrainConfig":
         """Check ranges and cross-field rules; returns ``self``.  Raises InputError (one line)."""
-        from ..representations import get_representation
-
-        def bad(key: str, why: str) -> InputError:
-            return InputError(f"{source}: {key} = {getattr(self, key)!r}: {why}")
-
-        for key in ("input_size", "width", "depth", "stages", "epochs", "batch_size", "max_nonfinite"):
-            if getattr(self, key) < 1:
-                raise bad(key, "must be >= 1")
-        for key in ("workers", "threads", "checkpoint_every", "max_samples", "lr_patience", "lr_cooldown"):
-            if getattr(self, key) < 0:
-                raise bad(key, "must be >= 0")
-        for key in ("lr", "lr_factor"):
-            v = getattr(self, key)
-            if not (math.isfinite(v) and v > 0):
-                raise bad(key, "must be a positive number")
-        if not 0 < self.lr_factor < 1:
-            raise bad("lr_factor", "must be in (0, 1)")
-        if not (0.0 <= self.val_fraction < 1.0):
-            raise bad("val_fraction", "must be in [0, 1)")
-        if not (0.0 <= self.min_visib <= 1.0):
-            raise bad("min_visib", "must be in [0, 1]")
-        if self.lr_threshold < 0 or self.weight_decay < 0 or self.focal_gamma < 0 or self.class_loss_weight < 0:
-            raise InputError(f"{source}: lr_threshold, weight_decay, focal_gamma and class_loss_weight must be >= 0")
+        self._check_ranges(source)
         try:
             get_representation(self.representation)
         except InputError as exc:
             raise InputError(f"{source}: representation: {exc}") from None
-        from .model import BACKBONES
+        from .model import BACKBONES  # the registry lives with the networks (torch)
 
         if self.backbone not in BACKBONES:
-            raise bad("backbone", f"unknown backbone; known: {', '.join(sorted(BACKBONES))}")
+            raise self._bad(source, "backbone", f"unknown backbone; known: {', '.join(sorted(BACKBONES))}")
         if self.scope == "object" and not self.objects:
             raise InputError(f"{source}: scope 'object' trains one network per object: give objects (e.g. --objects 5)")
         if self.scope == "symmetry" and len(self.classes) != 1:
@@ -135,11 +114,28 @@ class TrainConfig:
             )
         return self
 
+    def _bad(self, source: str, key: str, why: str) -> InputError:
+        return InputError(f"{source}: {key} = {getattr(self, key)!r}: {why}")
+
+    def _check_ranges(self, source: str) -> None:
+        """The numeric bounds of the keys (one line naming the first one out of range)."""
+        for keys, ok, why in (
+            (("input_size", "width", "depth", "stages", "epochs", "batch_size", "max_nonfinite"), lambda v: v >= 1, "must be >= 1"),
+            (("threads", "checkpoint_every", "max_samples", "lr_patience", "lr_cooldown"), lambda v: v >= 0, "must be >= 0"),
+            (("workers",), lambda v: v >= -1, "must be >= 0 (or -1: auto)"),
+            (("lr", "lr_factor"), lambda v: math.isfinite(v) and v > 0, "must be a positive number"),
+            (("lr_factor",), lambda v: 0 < v < 1, "must be in (0, 1)"),
+            (("val_fraction",), lambda v: 0.0 <= v < 1.0, "must be in [0, 1)"),
+            (("min_visib",), lambda v: 0.0 <= v <= 1.0, "must be in [0, 1]"),
+            (("lr_threshold", "weight_decay", "focal_gamma", "class_loss_weight"), lambda v: math.isfinite(v) and v >= 0, "must be >= 0"),
+        ):
+            for key in keys:
+                if not ok(getattr(self, key)):
+                    raise self._bad(source, key, why)
+
     @property
     def rep(self) -> Any:
         """The :class:`~sarr_viz.representations.Representation` this run learns."""
-        from ..representations import get_representation
-
         return get_representation(self.representation)
 
 
@@ -185,44 +181,60 @@ def coerce_value(key: str, value: Any, source: str = "config") -> Any:
             raise fail("one of " + ", ".join(repr(c) for c in choices))
         return value
     if origin is tuple:
-        item = typing.get_args(hint)[0]
-        if isinstance(value, str):
-            parts = [p.strip() for p in value.split(",") if p.strip()]
-        elif isinstance(value, (list, tuple)):
-            parts = list(value)
-        else:
-            raise fail(f"a list of {item.__name__}")
-        try:
-            if item is int:
-                out = tuple(_as_int(p) for p in parts)
-            else:
-                out = tuple(str(p).strip() for p in parts)
-        except ValueError:
-            raise fail(f"a comma-separated list of {item.__name__}") from None
-        return out
-    if hint is bool:
-        if isinstance(value, bool):
-            return value
-        if isinstance(value, str) and value.strip().lower() in ("1", "true", "yes", "on", "0", "false", "no", "off"):
-            return value.strip().lower() in ("1", "true", "yes", "on")
-        raise fail("true or false")
-    if hint is int:
-        try:
-            return _as_int(value)
-        except ValueError:
-            raise fail("an integer") from None
-    if hint is float:
-        if isinstance(value, bool):
-            raise fail("a number")
-        try:
-            return float(value)
-        except (TypeError, ValueError):
-            raise fail("a number") from None
-    if hint is str:
-        if isinstance(value, (str, os.PathLike)):
-            return str(value)
-        raise fail("a string")
-    raise AssertionError(f"unhandled config type {hint!r} for {key}")  # pragma: no cover
+        return _coerce_list(value, typing.get_args(hint)[0], fail)
+    convert = _SCALARS.get(hint)
+    if convert is None:  # pragma: no cover - a new field type needs a converter
+        raise AssertionError(f"unhandled config type {hint!r} for {key}")
+    return convert(value, fail)
+
+
+Fail = Callable[[str], InputError]
+
+
+def _coerce_list(value: Any, item: type, fail: Fail) -> tuple:
+    if isinstance(value, str):
+        parts: list[Any] = [p.strip() for p in value.split(",") if p.strip()]
+    elif isinstance(value, (list, tuple)):
+        parts = list(value)
+    else:
+        raise fail(f"a list of {item.__name__}")
+    try:
+        return tuple(_as_int(p) for p in parts) if item is int else tuple(str(p).strip() for p in parts)
+    except ValueError:
+        raise fail(f"a comma-separated list of {item.__name__}") from None
+
+
+def _coerce_bool(value: Any, fail: Fail) -> bool:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.strip().lower() in ("1", "true", "yes", "on", "0", "false", "no", "off"):
+        return value.strip().lower() in ("1", "true", "yes", "on")
+    raise fail("true or false")
+
+
+def _coerce_int(value: Any, fail: Fail) -> int:
+    try:
+        return _as_int(value)
+    except ValueError:
+        raise fail("an integer") from None
+
+
+def _coerce_float(value: Any, fail: Fail) -> float:
+    if isinstance(value, bool):
+        raise fail("a number")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise fail("a number") from None
+
+
+def _coerce_str(value: Any, fail: Fail) -> str:
+    if isinstance(value, (str, os.PathLike)):
+        return str(value)
+    raise fail("a string")
+
+
+_SCALARS: dict[Any, Callable[[Any, Fail], Any]] = {bool: _coerce_bool, int: _coerce_int, float: _coerce_float, str: _coerce_str}
 
 
 def _as_int(v: Any) -> int:

@@ -35,8 +35,9 @@ truth), ``R_canonic (3, 3) float64``, ``t (3,) float64`` mm, ``kappa (3,) float6
 ``scene_id``, ``im_id``, ``gt_idx`` (int64), ``visib_fract (float64)`` and, when a
 representation is given, ``target (size,) float32``.
 
-The trainer's seams: :func:`train_data_from_config` (a ``TrainConfig`` -> ``TrainData``)
-and :func:`predict_dataset_from_checkpoint`.
+The trainer's seams: :class:`TrainData` (what the loop trains on), :func:`train_data_from_config`
+(a ``TrainConfig`` -> ``TrainData``), :func:`build_data_for_checkpoint` (the loader
+``predict`` runs over) and :class:`MemoryDataset` / :func:`cache_in_memory`.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ from typing import Any, Literal, Mapping, Sequence
 
 import numpy as np
 import torch
-from torch.utils.data import Dataset
+from torch.utils.data import DataLoader, Dataset
 
 from ..errors import InputError
 from ..io.bop_dataset import (
@@ -65,9 +66,18 @@ from ..io.bop_dataset import (
     read_split,
     resolve_split,
 )
-from ..symmetry import SymmetryClass, parse_kappa, resolve
+from ..mapping import ClassMap
+from ..representations import get_representation
+from ..sarr import canonicalize
+from ..symmetry import SymmetryClass, resolve
+from ..symmetry import load_class_map as parse_map
+from .checkpoint import class_from_record
 
 __all__ = [
+    "TrainData",
+    "MemoryDataset",
+    "cache_in_memory",
+    "build_data_for_checkpoint",
     "Preprocessing",
     "BopDataset",
     "resolve_class_map",
@@ -163,9 +173,6 @@ def resolve_class_map(spec: Any, root: Path) -> tuple[dict[int, SymmetryClass], 
     Raises:
         InputError: no class map can be found or read.
     """
-    from ..mapping import ClassMap
-    from ..symmetry import load_class_map as parse_map
-
     if isinstance(spec, ClassMap):
         return dict(spec.table), spec.source
     if isinstance(spec, Mapping):
@@ -174,7 +181,7 @@ def resolve_class_map(spec: Any, root: Path) -> tuple[dict[int, SymmetryClass], 
             if isinstance(v, SymmetryClass):
                 table[int(k)] = v
             elif isinstance(v, Mapping) and "kappa" in v:  # a checkpoint's class record
-                table[int(k)] = _class_record(v)
+                table[int(k)] = class_from_record(v)
             else:
                 table.update(parse_map({k: v}, "class map"))
         return table, "class map"
@@ -193,20 +200,6 @@ def resolve_class_map(spec: Any, root: Path) -> tuple[dict[int, SymmetryClass], 
     else:
         cm = ClassMap.from_args(classes_file=text)
     return dict(cm.table), cm.source
-
-
-def _class_record(rec: Mapping[str, Any]) -> SymmetryClass:
-    """A class from a ``{"name", "kappa", ...}`` record: the shipped class of that name where
-    its kappa agrees, else a class with the recorded name and kappa."""
-    kappa = parse_kappa(str(rec["kappa"]))
-    name = str(rec.get("name", ""))
-    try:
-        shipped = resolve(name)
-        if shipped.kappa == kappa:
-            return shipped
-    except Exception:  # a custom or unknown name: keep the record as it is
-        pass
-    return SymmetryClass(name=name or f"custom:{rec['kappa']}", kappa=kappa, space=str(rec.get("space", "so3")))
 
 
 # --------------------------------------------------------------------------------------
@@ -353,7 +346,7 @@ class BopDataset(Dataset):
         self.stats_samples = int(stats_samples)
         self.seed = int(seed)
         self._setup_labels()
-        self.representation = None
+        self.representation: Any = None
         self.targets: np.ndarray | None = None
         if representation is not None:
             self.set_representation(representation)
@@ -362,8 +355,6 @@ class BopDataset(Dataset):
 
     # -- labels --------------------------------------------------------------------------
     def _setup_labels(self) -> None:
-        from ..sarr import canonicalize
-
         present = set(np.unique(self.index.obj_id).tolist())
         order: list[SymmetryClass] = []
         for oid, c in self.class_table.items():
@@ -387,8 +378,6 @@ class BopDataset(Dataset):
 
     def set_representation(self, representation: Any) -> None:
         """Compute ``target`` for every instance with this representation (each object's class)."""
-        from ..representations import get_representation
-
         rep = get_representation(representation)
         targets = np.zeros((len(self.index), rep.size), np.float32)
         for ci, c in enumerate(self.classes):
@@ -540,7 +529,7 @@ class BopDataset(Dataset):
     def meta(self) -> dict[str, Any]:
         """What rebuilding the same inputs needs (stored in checkpoints)."""
         return {
-            "dataset": str(self.root),
+            "dataset": str(self.root.resolve()),
             "split": self.split_dir.name,
             "class_map": self.class_source,
             "preprocessing": self.preprocessing.to_dict(),
@@ -557,6 +546,78 @@ class BopDataset(Dataset):
 # Trainer seams
 
 
+@dataclass
+class TrainData:
+    """What the loop trains on.
+
+    Attributes:
+        train: dataset of sample dicts: ``image (C,H,W)``, ``R (3,3)``, ``obj_id``,
+            ``scene_id``, ``im_id`` and optionally ``t (3,)`` mm.
+        val: validation dataset (None: no validation; ``best`` then follows the train loss).
+        classes: the symmetry classes trained on, in class-head order.
+        object_class: obj_id -> class for every object in the data.
+        in_channels: image channels.
+        meta: what predicting needs to rebuild the same preprocessing (normalisation
+            statistics, modality, input size, split names...); stored in checkpoints.
+        source: a description for messages (the dataset path).
+    """
+
+    train: Dataset
+    val: Dataset | None
+    classes: tuple[SymmetryClass, ...]
+    object_class: Mapping[int, SymmetryClass]
+    in_channels: int = 1
+    meta: dict[str, Any] = field(default_factory=dict)
+    source: str = "<in memory>"
+
+    @property
+    def reads_files(self) -> bool:
+        """Whether serving the training items reads and preprocesses files (data-loader
+        workers help) rather than indexing tensors in memory."""
+        return isinstance(self.train, BopDataset)
+
+
+def dataset_len(ds: Dataset) -> int:
+    """``len(ds)`` (torch types ``Dataset`` without ``__len__``; every dataset here has one)."""
+    return len(ds)  # type: ignore[arg-type]
+
+
+class MemoryDataset(Dataset):
+    """Every item of a dataset, collated once into tensors and kept in memory.
+
+    Exact only for deterministic items (no random augmentation in ``__getitem__``), which is
+    what :class:`BopDataset` serves; it saves re-reading and re-preprocessing images every
+    epoch (CPU training, the comparison's repeated runs).
+    """
+
+    def __init__(self, dataset: Dataset, batch_size: int = 256, progress: bool = False, desc: str = "cache") -> None:
+        from torch.utils.data import default_collate
+        from tqdm import tqdm
+
+        n = dataset_len(dataset)
+        parts: list[dict[str, Any]] = []
+        for lo in tqdm(range(0, n, batch_size), desc=desc, disable=not progress, leave=False, unit="batch"):
+            parts.append(default_collate([dataset[i] for i in range(lo, min(n, lo + batch_size))]))
+        self.n = n
+        self.items: dict[str, torch.Tensor] = {k: torch.cat([p[k] for p in parts]) for k in (parts[0] if parts else {})}
+        self.source = dataset
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        return {k: v[i] for k, v in self.items.items()}
+
+
+def cache_in_memory(data: TrainData, progress: bool = False) -> TrainData:
+    """``data`` with its train and val datasets held in memory (:class:`MemoryDataset`)."""
+    train = data.train if isinstance(data.train, MemoryDataset) else MemoryDataset(data.train, progress=progress, desc="cache train")
+    val = data.val
+    if val is not None and not isinstance(val, MemoryDataset):
+        val = MemoryDataset(val, progress=progress, desc="cache val")
+    return TrainData(train, val, data.classes, data.object_class, data.in_channels, data.meta, data.source)
+
+
 def _split_exists(root: Path, split: str) -> bool:
     try:
         resolve_split(root, split)
@@ -565,16 +626,30 @@ def _split_exists(root: Path, split: str) -> bool:
         return False
 
 
-def train_data_from_config(cfg: Any) -> Any:
-    """A :class:`~sarr_viz.train.loop.TrainData` from a ``TrainConfig``.
+def _validation_split(cfg: Any, root: Path, train: BopDataset, common: Mapping[str, Any]) -> tuple[BopDataset, BopDataset | None]:
+    """``(train, val)``: the ``val_split`` where it exists, else ``val_fraction`` of the training images."""
+    if cfg.val_split and _split_exists(root, cfg.val_split):
+        val = BopDataset(root, cfg.val_split, fit=False, preprocessing=train.preprocessing,
+                         **{**common, "objects": sorted(train.object_class)})
+        return train, val
+    if cfg.val_split and cfg.val_split != "val":
+        raise InputError(f"{root}/{cfg.val_split}: no such BOP split (use val_split='' to hold out val_fraction of {cfg.train_split})")
+    if cfg.val_split:
+        warnings.warn(f"{root} has no 'val' split: holding out {cfg.val_fraction:.0%} of the {cfg.train_split} images", stacklevel=3)
+    if cfg.val_fraction <= 0:
+        return train, None
+    tr_rows, va_rows = holdout_split(train.index, cfg.val_fraction, cfg.seed)
+    return train.subset(tr_rows), train.subset(va_rows)
+
+
+def train_data_from_config(cfg: Any) -> TrainData:
+    """The config's BOP dataset as :class:`TrainData`.
 
     Reads ``cfg.dataset``'s ``train_split`` (and ``val_split``; where that split does not
     exist, or ``val_split`` is ``""``, a ``val_fraction`` of the training images is held
     out), filters by ``objects`` / ``classes`` / ``min_visib`` / ``max_samples``, fits the
     preprocessing on the training instances and applies it to the validation ones.
     """
-    from .loop import TrainData
-
     if not cfg.dataset:
         raise InputError("no dataset: give --dataset DIR (a BOP dataset, e.g. made by `sarr-viz render-dataset`)")
     root, _ = resolve_split(cfg.dataset, cfg.train_split)
@@ -583,20 +658,7 @@ def train_data_from_config(cfg: Any) -> Any:
     train = BopDataset(root, cfg.train_split, max_samples=cfg.max_samples, fit=False, **common)
     if len(train) == 0:
         raise InputError(f"{train.split_dir}: no training instances left after the filters (objects, classes, min_visib)")
-    val: BopDataset | None
-    if cfg.val_split and _split_exists(root, cfg.val_split):
-        val = BopDataset(root, cfg.val_split, fit=False, preprocessing=train.preprocessing,
-                         **{**common, "objects": sorted(train.object_class)})
-    else:
-        if cfg.val_split and cfg.val_split != "val":
-            raise InputError(f"{root}/{cfg.val_split}: no such BOP split (use val_split='' to hold out val_fraction of {cfg.train_split})")
-        if cfg.val_split:
-            warnings.warn(f"{root} has no 'val' split: holding out {cfg.val_fraction:.0%} of the {cfg.train_split} images", stacklevel=2)
-        val = None
-        if cfg.val_fraction > 0:
-            tr_rows, va_rows = holdout_split(train.index, cfg.val_fraction, cfg.seed)
-            val = train.subset(va_rows)
-            train = train.subset(tr_rows)
+    train, val = _validation_split(cfg, root, train, common)
     train.fit()
     if val is not None:
         val.preprocessing = train.preprocessing
@@ -607,15 +669,61 @@ def train_data_from_config(cfg: Any) -> Any:
                      in_channels=1, meta=meta, source=str(train.split_dir))
 
 
-def predict_dataset_from_checkpoint(ckpt: Mapping[str, Any], dataset: str | None, split: str) -> BopDataset:
-    """The split to predict on, preprocessed exactly as the checkpoint's training data,
-    restricted to the objects it was trained on (classes from the checkpoint)."""
+def _checkpoint_dataset(ckpt: Mapping[str, Any], dataset: str | os.PathLike | None) -> Path:
+    """The dataset to predict on: the one given, else the (resolved) one the checkpoint was trained on."""
+    if dataset:
+        return Path(dataset)
     meta = ckpt.get("data_meta") or {}
-    path = dataset or meta.get("dataset") or (ckpt.get("config") or {}).get("dataset")
+    path = meta.get("dataset") or (ckpt.get("config") or {}).get("dataset")
     if not path:
         raise InputError("the checkpoint names no dataset: give --dataset DIR")
+    p = Path(path)
+    if not p.is_absolute() and not p.is_dir():
+        # Checkpoints before 0.1 stored the path as given (relative to where training ran).
+        raise InputError(f"{ckpt.get('path', 'checkpoint')}: trained on {path}, a relative path not found from here; give --dataset DIR")
+    return p
+
+
+def _warn_class_differences(root: Path, trained: Mapping[str, Any]) -> None:
+    """Warn where the dataset's own class map gives an object another kappa than the checkpoint's."""
+    try:
+        table, source = resolve_class_map(None, root)
+    except InputError:  # no classes.json: nothing to compare with
+        return
+    differ = []
+    for key, rec in trained.items():
+        c = class_from_record(rec)
+        there = table.get(int(key))
+        if there is not None and there.kappa != c.kappa:
+            differ.append(f"obj_id {int(key)} is {there.short_name} ({there.kappa_str}) there, {c.short_name} ({c.kappa_str}) in the checkpoint")
+    if differ:
+        more = f" and {len(differ) - 3} more" if len(differ) > 3 else ""
+        warnings.warn(f"{source}: the dataset's classes differ from the checkpoint's: {'; '.join(differ[:3])}{more}; "
+                      "predictions are decoded with the checkpoint's classes", UserWarning, stacklevel=3)
+
+
+def predict_dataset_from_checkpoint(ckpt: Mapping[str, Any], dataset: str | os.PathLike | None, split: str) -> BopDataset:
+    """The split to predict on, preprocessed exactly as the checkpoint's training data,
+    restricted to the objects it was trained on (classes from the checkpoint).
+
+    Warns (``UserWarning``) where the dataset's ``classes.json`` gives one of those objects
+    another kappa than the checkpoint (a dataset whose object ids mean other objects).
+    """
+    meta = ckpt.get("data_meta") or {}
+    root = _checkpoint_dataset(ckpt, dataset)
     if "preprocessing" not in meta:
         raise InputError(f"{ckpt.get('path', 'checkpoint')}: holds no preprocessing record (data_meta.preprocessing)")
     table = ckpt["object_class"]
-    return BopDataset(path, split, class_map=dict(table), objects=[int(k) for k in table], min_visib=0.0,
-                      preprocessing=Preprocessing.from_dict(meta["preprocessing"]))
+    ds = BopDataset(root, split, class_map=dict(table), objects=[int(k) for k in table], min_visib=0.0,
+                    preprocessing=Preprocessing.from_dict(meta["preprocessing"]))
+    _warn_class_differences(ds.root, table)
+    return ds
+
+
+def build_data_for_checkpoint(
+    ckpt: Mapping[str, Any], dataset: str | os.PathLike | None, split: str, batch_size: int, workers: int
+) -> DataLoader:
+    """A loader over ``split`` of ``dataset`` (default: the training dataset) with the
+    checkpoint's preprocessing, restricted to the objects the checkpoint was trained on."""
+    ds = predict_dataset_from_checkpoint(ckpt, dataset, split)
+    return DataLoader(ds, batch_size=batch_size, shuffle=False, num_workers=workers)

@@ -21,7 +21,21 @@ import torch
 import torch.distributed as dist
 from torch.utils.data import DistributedSampler
 
-__all__ = ["DistInfo", "setup", "teardown", "ResumableSampler", "all_reduce_sum", "broadcast_object", "check_in_sync"]
+from ..errors import InputError
+from ..resources import CpuBudget, cpu_budget
+
+__all__ = [
+    "DistInfo",
+    "setup",
+    "teardown",
+    "want_cuda",
+    "local_processes",
+    "apply_cpu_threads",
+    "ResumableSampler",
+    "all_reduce_sum",
+    "broadcast_object",
+    "check_in_sync",
+]
 
 
 @dataclass(frozen=True)
@@ -43,11 +57,14 @@ class DistInfo:
         return self.world_size > 1
 
 
-def _want_cuda(device: str) -> bool:
+def want_cuda(device: str) -> bool:
+    """Whether ``device`` (``"auto"``, ``"cpu"``, ``"cuda"``) means CUDA here.
+
+    Raises:
+        InputError: ``"cuda"`` without CUDA.
+    """
     if device == "cuda":
         if not torch.cuda.is_available():
-            from ..errors import InputError
-
             raise InputError("device 'cuda' asked for, but CUDA is not available (use --device cpu or auto)")
         return True
     return device == "auto" and torch.cuda.is_available()
@@ -65,7 +82,7 @@ def setup(device: str = "auto") -> DistInfo:
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     local = int(os.environ.get("LOCAL_RANK", "0"))
-    cuda = _want_cuda(device)
+    cuda = want_cuda(device)
     dev = torch.device("cuda", local) if cuda else torch.device("cpu")
     if cuda:
         torch.cuda.set_device(dev)
@@ -82,6 +99,42 @@ def teardown(info: DistInfo) -> None:
     if info.distributed and dist.is_initialized():
         dist.barrier()
         dist.destroy_process_group()
+
+
+def local_processes() -> int:
+    """Processes of this job on this machine (torchrun's ``LOCAL_WORLD_SIZE``; 1 without torchrun)."""
+    try:
+        return max(1, int(os.environ.get("LOCAL_WORLD_SIZE", "1")))
+    except ValueError:
+        return 1
+
+
+def apply_cpu_threads(requested: int = 0, budget: CpuBudget | None = None, reserve: int = 0) -> str:
+    """Set torch's CPU threads (intra-op, and inter-op where still possible); describe the choice.
+
+    Args:
+        requested: threads per process; 0 picks the free cores of this machine divided by
+            the job's local processes (:func:`sarr_viz.resources.cpu_budget`), less ``reserve``.
+        budget: the measured budget (default: measured now).
+        reserve: cores left to other processes of this one (e.g. data-loader workers).
+
+    Returns:
+        A line for the log, e.g. ``"1 CPU thread (auto: 2 cores available, load 1.9, 1 free), 1 inter-op"``.
+    """
+    if requested > 0:
+        n, why = int(requested), "as asked"
+    else:
+        b = budget or cpu_budget(local_processes())
+        n = max(1, b.per_process - max(0, reserve))
+        why = f"auto: {b.describe()}" + (f", {reserve} left to data-loader workers" if reserve > 0 else "")
+    torch.set_num_threads(n)
+    try:
+        # Inter-op parallelism is little used by these networks; it can only be set once,
+        # before any inter-op work, so a second run in one process keeps the first value.
+        torch.set_num_interop_threads(n)
+    except RuntimeError:
+        pass
+    return f"{n} CPU thread{'s' if n != 1 else ''} ({why}), {torch.get_num_interop_threads()} inter-op"
 
 
 class ResumableSampler(DistributedSampler):

@@ -158,7 +158,8 @@ class PoseRegressor(nn.Module):
             raise ValueError(f"out_dim must be >= 1 and n_classes >= 0, got {spec.out_dim}, {spec.n_classes}")
         self.spec = spec
         self.backbone = BACKBONES[spec.backbone](spec.in_channels, spec.width, spec.depth, spec.stages)
-        feats = int(getattr(self.backbone, "out_features"))
+        # A plain attribute the factory sets (nn.Module types attributes as submodules).
+        feats = int(getattr(self.backbone, "out_features"))  # noqa: B009
         self.rot_head = nn.Linear(feats, spec.out_dim)
         self.cls_head = nn.Linear(feats, spec.n_classes) if spec.n_classes else None
 

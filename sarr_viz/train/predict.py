@@ -9,13 +9,16 @@ serve`` overlays it.  ``dataset*`` runs add the columns ``pred_sym_cls`` (the pr
 class), ``gt_sym_cls`` (the object's class in the class map) and ``sym_cls_predicted``
 (1: the predicted class, not the object's, chose the kappa for decoding).
 
-:func:`run_inference` is also the trainer's validation pass: one code path scores both.
+:func:`run_inference` is also the trainer's validation pass, and :func:`score_inference` its
+AR_C / AR_S: one code path scores both.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -24,15 +27,18 @@ import numpy as np
 import torch
 
 from ..errors import InputError
+from ..evaluate import evaluate
+from ..io.atomic import check_writable
 from ..io.bop import PoseTable, write_results
+from ..mapping import ClassMap
+from ..sarr import canonicalize
 from ..symmetry import SymmetryClass
+from .checkpoint import load_checkpoint, model_from_checkpoint
+from .data import build_data_for_checkpoint
+from .distributed import apply_cpu_threads, want_cuda
+from .losses import LossSettings, batch_classes, batch_loss, encode_targets, kappa_array
 
-__all__ = ["Inference", "run_inference", "predict", "PredictResult", "kappa_array"]
-
-
-def kappa_array(classes: Sequence[SymmetryClass]) -> np.ndarray:
-    """``(B, 3)`` float kappa (``inf`` entries) of a list of classes."""
-    return np.array([c.kappa for c in classes], dtype=np.float64).reshape(-1, 3)
+__all__ = ["Inference", "run_inference", "score_inference", "predict", "PredictResult"]
 
 
 @dataclass
@@ -96,10 +102,6 @@ class Inference:
     def canonic_ground_truth_table(self) -> PoseTable:
         """The ground truth with each rotation canonicalized by its object's class (what
         AR_C is scored against, like the authors' canonic T-LESS files)."""
-        import warnings
-
-        from ..sarr import canonicalize
-
         R = self.R_gt.copy()
         for ci, c in enumerate(self.classes):
             rows = self.gt_class == ci
@@ -121,24 +123,50 @@ class Inference:
         }
 
 
-def _focal(logits: torch.Tensor, target: torch.Tensor, gamma: float) -> torch.Tensor:
-    """Per-sample focal loss ``-(1 - p_t)^gamma log p_t`` (gamma 0: cross-entropy)."""
-    logp = torch.log_softmax(logits.float(), dim=-1).gather(1, target[:, None]).squeeze(1)
-    if gamma == 0:
-        return -logp
-    return -((1.0 - logp.exp()).clamp_min(0.0) ** gamma) * logp
+_KEYS = ("scene_id", "im_id", "obj_id", "R", "R_gt", "t", "gt", "pred", "prob", "time")
 
 
-def class_loss(logits: torch.Tensor, target: torch.Tensor, kind: str, gamma: float) -> torch.Tensor:
-    """Per-sample loss of the symmetry-class head: ``"focal"`` (the paper) or ``"ce"``."""
-    return _focal(logits, target, gamma if kind == "focal" else 0.0)
-
-
-def batch_classes(obj_ids: Iterable[int], object_class: Mapping[int, SymmetryClass], classes: Sequence[SymmetryClass]) -> tuple[list[SymmetryClass], np.ndarray]:
-    """Each sample's class and its index in ``classes`` (the class-head order)."""
-    index = {c: i for i, c in enumerate(classes)}
-    cls = [object_class[int(o)] for o in obj_ids]
-    return cls, np.array([index[c] for c in cls], dtype=np.int64)
+def _infer_batch(model: torch.nn.Module, batch: Mapping[str, Any], rep: Any, classes: Sequence[SymmetryClass],
+                 object_class: Mapping[int, SymmetryClass], kappas: np.ndarray, device: torch.device, use_class_head: bool,
+                 loss: LossSettings | None, amp: bool) -> tuple[dict[str, np.ndarray], float]:
+    """One batch: forward, decode (with the class head's kappa where asked), the summed loss."""
+    t0 = time.perf_counter()
+    x = batch["image"].to(device, non_blocking=True)
+    with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=amp and device.type == "cuda"):
+        rot, logits = model(x)
+    rot = rot.float().cpu().double()
+    obj = batch["obj_id"].numpy().astype(np.int64)
+    _, gt_idx = batch_classes(obj, object_class, classes)
+    pred_idx: np.ndarray | None = None
+    prob = np.ones(len(obj))
+    kappa = kappas[gt_idx]
+    if use_class_head and logits is not None:
+        probs = torch.softmax(logits.float(), -1).cpu()
+        pred_idx = probs.argmax(-1).numpy()
+        prob = probs.max(-1).values.double().numpy()
+        kappa = kappas[pred_idx]
+    R = rep.decode(rot, kappa if rep.needs_kappa else None).numpy()
+    dt = (time.perf_counter() - t0) / max(1, len(obj))
+    R_gt = batch["R"].double()
+    loss_sum = 0.0
+    if loss is not None:
+        target = encode_targets(rep, R_gt, gt_idx, kappas)
+        cpu_logits = logits.float().cpu() if logits is not None else None
+        loss_sum = float(batch_loss(rep, rot, cpu_logits, target, gt_idx, loss, reduction="sum"))
+    t = batch.get("t")
+    out = {
+        "scene_id": batch["scene_id"].numpy().astype(np.int64),
+        "im_id": batch["im_id"].numpy().astype(np.int64),
+        "obj_id": obj,
+        "R": R,
+        "R_gt": R_gt.numpy(),
+        "t": np.asarray(t, dtype=np.float64).reshape(-1, 3) if t is not None else np.full((len(obj), 3), np.nan),
+        "gt": gt_idx,
+        "pred": pred_idx if pred_idx is not None else np.zeros(0, np.int64),
+        "prob": prob,
+        "time": np.full(len(obj), dt),
+    }
+    return out, loss_sum
 
 
 @torch.no_grad()
@@ -150,7 +178,7 @@ def run_inference(
     object_class: Mapping[int, SymmetryClass],
     device: torch.device,
     use_class_head: bool = False,
-    loss_cfg: Mapping[str, Any] | None = None,
+    loss: LossSettings | None = None,
     amp: bool = False,
     progress: bool = False,
     desc: str = "predict",
@@ -166,8 +194,7 @@ def run_inference(
         object_class: obj_id -> class.
         device: where to run.
         use_class_head: decode with the class head's prediction (``dataset*``).
-        loss_cfg: ``{"reduction", "class_loss", "focal_gamma", "class_loss_weight"}`` to also
-            sum the training loss (None: no loss).
+        loss: also sum the training loss with these settings (None: no loss).
         amp: bfloat16 autocast on CUDA.
         progress: show a tqdm bar.
 
@@ -179,47 +206,13 @@ def run_inference(
     model.eval()
     classes = tuple(classes)
     kappas = kappa_array(classes)
-    out: dict[str, list[np.ndarray]] = {k: [] for k in ("scene_id", "im_id", "obj_id", "R", "R_gt", "t", "gt", "pred", "prob", "time")}
+    out: dict[str, list[np.ndarray]] = {k: [] for k in _KEYS}
     loss_sum = 0.0
-    it = tqdm(loader, desc=desc, leave=False, disable=not progress, unit="batch")
-    for batch in it:
-        t0 = time.perf_counter()
-        x = batch["image"].to(device, non_blocking=True)
-        with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=amp and device.type == "cuda"):
-            rot, logits = model(x)
-        rot = rot.float().cpu().double()
-        obj = batch["obj_id"].numpy().astype(np.int64)
-        cls, gt_idx = batch_classes(obj, object_class, classes)
-        if use_class_head and logits is not None:
-            probs = torch.softmax(logits.float(), -1).cpu()
-            pred_idx = probs.argmax(-1).numpy()
-            prob = probs.max(-1).values.double().numpy()
-            kappa = kappas[pred_idx]
-        else:
-            pred_idx = None
-            prob = np.ones(len(obj))
-            kappa = kappas[gt_idx]
-        R = rep.decode(rot, kappa if rep.needs_kappa else None).numpy()
-        dt = (time.perf_counter() - t0) / max(1, len(obj))
-        R_gt = batch["R"].double()
-        if loss_cfg is not None:
-            target = rep.encode(R_gt, kappas[gt_idx] if rep.needs_kappa else None)
-            loss = rep.loss(rot, target, reduction="sum")
-            if logits is not None:
-                cl = class_loss(logits.float().cpu(), torch.as_tensor(gt_idx), loss_cfg["class_loss"], loss_cfg["focal_gamma"])
-                loss = loss + loss_cfg["class_loss_weight"] * cl.double().sum()
-            loss_sum += float(loss)
-        out["scene_id"].append(batch["scene_id"].numpy().astype(np.int64))
-        out["im_id"].append(batch["im_id"].numpy().astype(np.int64))
-        out["obj_id"].append(obj)
-        out["R"].append(R)
-        out["R_gt"].append(R_gt.numpy())
-        t = batch.get("t")
-        out["t"].append(np.asarray(t, dtype=np.float64).reshape(-1, 3) if t is not None else np.full((len(obj), 3), np.nan))
-        out["gt"].append(gt_idx)
-        out["pred"].append(pred_idx if pred_idx is not None else np.zeros(0, np.int64))
-        out["prob"].append(prob)
-        out["time"].append(np.full(len(obj), dt))
+    for batch in tqdm(loader, desc=desc, leave=False, disable=not progress, unit="batch"):
+        part, batch_sum = _infer_batch(model, batch, rep, classes, object_class, kappas, device, use_class_head, loss, amp)
+        loss_sum += batch_sum
+        for k in _KEYS:
+            out[k].append(part[k])
 
     def cat(k: str, shape: tuple[int, ...] = (), dtype: Any = np.float64) -> np.ndarray:
         return np.concatenate(out[k]) if out[k] else np.zeros((0, *shape), dtype)
@@ -240,6 +233,16 @@ def run_inference(
     )
 
 
+def score_inference(inf: Inference, object_class: Mapping[int, SymmetryClass]) -> dict[str, float]:
+    """AR_C (against the canonic ground truth) and AR_S of an inference pass, SiSo, in percent."""
+    if len(inf) == 0:
+        return {"ar_c": math.nan, "ar_s": math.nan}
+    cmap = ClassMap(dict(object_class), None, "training classes")
+    res = evaluate(inf.ground_truth_table(), inf.prediction_table(), cmap, task="siso", canonicalize_gt=True)
+    siso = res["siso"]
+    return {"ar_c": float(siso.ar_c), "ar_s": float(siso.ar_s if siso.ar_s is not None else math.nan)}
+
+
 @dataclass
 class PredictResult:
     """What :func:`predict` wrote: the CSV path, the rows and (when asked) the scores."""
@@ -248,6 +251,17 @@ class PredictResult:
     table: PoseTable
     inference: Inference
     class_accuracy: float | None = None
+
+
+def _check_outputs(out: str | os.PathLike, gt_out: str | os.PathLike | None) -> None:
+    """Refuse outputs that cannot be written before any work (so a failure leaves nothing)."""
+    targets = [Path(out)] + ([Path(gt_out)] if gt_out is not None else [])
+    for p in targets:
+        if p.is_dir():
+            raise InputError(f"cannot write {p}: it is a folder")
+        check_writable(p)
+    if len(targets) == 2 and targets[0].resolve() == targets[1].resolve():
+        raise InputError(f"--out and --gt-out are the same file ({targets[0]})")
 
 
 def predict(
@@ -260,6 +274,7 @@ def predict(
     device: str = "auto",
     workers: int = 0,
     progress: bool = True,
+    threads: int = 0,
 ) -> PredictResult:
     """Predict every instance of a BOP split with one or more checkpoints; write the CSV.
 
@@ -272,40 +287,37 @@ def predict(
         out: the results CSV (written atomically).
         gt_out: also write the split's canonic ground truth as a BOP CSV (for ``sarr-viz eval``).
         batch_size, device, workers, progress: inference settings.
+        threads: torch CPU threads (0: from the free cores, see :mod:`sarr_viz.resources`).
 
     Returns:
         :class:`PredictResult`.
 
     Raises:
-        InputError: unreadable checkpoint, a dataset without the checkpoint's objects, two
-            checkpoints claiming one object.
+        InputError: bad batch size or workers, an output that cannot be written (checked
+            before anything runs), unreadable checkpoint, a dataset without the
+            checkpoint's objects, two checkpoints claiming one object.
     """
-    from .checkpoint import load_checkpoint
-    from .distributed import _want_cuda
-    from .loop import build_data_for_checkpoint, model_from_checkpoint
-
     paths = [checkpoints] if isinstance(checkpoints, (str, os.PathLike)) else list(checkpoints)
     if not paths:
         raise InputError("predict needs at least one checkpoint")
-    dev = torch.device("cuda") if _want_cuda(device) else torch.device("cpu")
+    if isinstance(batch_size, bool) or int(batch_size) < 1:
+        raise InputError(f"--batch-size must be at least 1, got {batch_size}")
+    if int(workers) < 0:
+        raise InputError(f"--workers must be >= 0, got {workers}")
+    if int(threads) < 0:
+        raise InputError(f"threads must be >= 0, got {threads}")
+    _check_outputs(out, gt_out)
+    apply_cpu_threads(threads)
+    dev = torch.device("cuda") if want_cuda(device) else torch.device("cpu")
     parts: list[Inference] = []
     claimed: dict[int, str] = {}
     for p in paths:
         ckpt = load_checkpoint(p, map_location="cpu")
         model, rep, classes, object_class, cfg = model_from_checkpoint(ckpt)
         model.to(dev)
-        loader = build_data_for_checkpoint(ckpt, dataset, split, batch_size, workers)
-        inf = run_inference(
-            model,
-            loader,
-            rep,
-            classes,
-            object_class,
-            dev,
-            use_class_head=cfg.scope == "dataset*",
-            progress=progress,
-            desc=f"predict {Path(p).name}",
-        )
+        loader = build_data_for_checkpoint(ckpt, dataset, split, int(batch_size), int(workers))
+        inf = run_inference(model, loader, rep, classes, object_class, dev, use_class_head=cfg.scope == "dataset*",
+                            progress=progress, desc=f"predict {Path(p).name}")
         for oid in np.unique(inf.obj_id).tolist():
             if oid in claimed:
                 raise InputError(f"{p}: object {oid} is also predicted by {claimed[oid]}; give each object to one checkpoint")
@@ -315,7 +327,11 @@ def predict(
     table = inf.prediction_table()
     write_results(out, table, extra_columns=inf.extra_columns() or None)
     if gt_out is not None:
-        write_results(gt_out, inf.canonic_ground_truth_table())
+        try:
+            write_results(gt_out, inf.canonic_ground_truth_table())
+        except BaseException:  # a late failure (disk full...) leaves no half of the pair behind
+            Path(out).unlink(missing_ok=True)
+            raise
     return PredictResult(Path(out), table, inf, inf.class_accuracy)
 
 
@@ -340,7 +356,7 @@ def _concat(parts: Sequence[Inference]) -> Inference:
         R_gt=np.concatenate([p.R_gt for p in parts]),
         t_gt=np.concatenate([p.t_gt for p in parts]),
         gt_class=np.concatenate([remap(p, p.gt_class) for p in parts]),
-        pred_class=None if parts[0].pred_class is None else np.concatenate([remap(p, p.pred_class) for p in parts]),  # type: ignore[arg-type]
+        pred_class=None if parts[0].pred_class is None else np.concatenate([remap(p, p.pred_class) for p in parts if p.pred_class is not None]),
         class_prob=np.concatenate([p.class_prob for p in parts]),
         time_s=np.concatenate([p.time_s for p in parts]),
         loss_sum=sum(p.loss_sum for p in parts),

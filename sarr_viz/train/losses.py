@@ -1,0 +1,101 @@
+"""The training objective: targets, the rotation loss and the symmetry-class head's loss.
+
+One home for what the loop optimises and what validation reports (paper appendix C.2):
+the representation's loss between the network output and the target encoded from each
+sample's ground-truth rotation with its object's kappa, plus, for the ``dataset*`` scope,
+``class_loss_weight`` times the focal (or cross-entropy) loss of the class head.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Iterable, Literal, Mapping, Sequence
+
+import numpy as np
+import torch
+
+from ..symmetry import SymmetryClass
+
+__all__ = ["LossSettings", "kappa_array", "batch_classes", "class_loss", "encode_targets", "batch_loss"]
+
+
+@dataclass(frozen=True)
+class LossSettings:
+    """How the per-sample losses combine (the config's ``loss_reduction``, ``class_loss``,
+    ``focal_gamma`` and ``class_loss_weight``)."""
+
+    reduction: Literal["sum", "mean"] = "sum"
+    class_loss: Literal["focal", "ce"] = "focal"
+    focal_gamma: float = 2.0
+    class_loss_weight: float = 1.0
+
+    @classmethod
+    def from_config(cls, cfg: Any) -> "LossSettings":
+        return cls(cfg.loss_reduction, cfg.class_loss, float(cfg.focal_gamma), float(cfg.class_loss_weight))
+
+
+def kappa_array(classes: Sequence[SymmetryClass]) -> np.ndarray:
+    """``(B, 3)`` float kappa (``inf`` entries) of a list of classes."""
+    return np.array([c.kappa for c in classes], dtype=np.float64).reshape(-1, 3)
+
+
+def batch_classes(obj_ids: Iterable[int], object_class: Mapping[int, SymmetryClass], classes: Sequence[SymmetryClass]) -> tuple[list[SymmetryClass], np.ndarray]:
+    """Each sample's class and its ``(B,)`` int64 index in ``classes`` (the class-head order)."""
+    index = {c: i for i, c in enumerate(classes)}
+    cls = [object_class[int(o)] for o in obj_ids]
+    return cls, np.array([index[c] for c in cls], dtype=np.int64)
+
+
+def _focal(logits: torch.Tensor, target: torch.Tensor, gamma: float) -> torch.Tensor:
+    """Per-sample focal loss ``-(1 - p_t)^gamma log p_t`` (gamma 0: cross-entropy)."""
+    logp = torch.log_softmax(logits.float(), dim=-1).gather(1, target[:, None]).squeeze(1)
+    if gamma == 0:
+        return -logp
+    return -((1.0 - logp.exp()).clamp_min(0.0) ** gamma) * logp
+
+
+def class_loss(logits: torch.Tensor, target: torch.Tensor, kind: str, gamma: float) -> torch.Tensor:
+    """``(B,)`` per-sample loss of the symmetry-class head: ``"focal"`` (the paper) or ``"ce"``.
+
+    Args:
+        logits: ``(B, n_classes)``.
+        target: ``(B,)`` int64 class indices.
+    """
+    return _focal(logits, target, gamma if kind == "focal" else 0.0)
+
+
+def encode_targets(rep: Any, R: torch.Tensor, gt_idx: np.ndarray, kappas: np.ndarray) -> torch.Tensor:
+    """``(B, rep.size)`` float64 targets of ``(B, 3, 3)`` rotations, each with its class's kappa."""
+    return rep.encode(R.to(torch.float64), kappas[gt_idx] if rep.needs_kappa else None)
+
+
+def batch_loss(
+    rep: Any,
+    rot: torch.Tensor,
+    logits: torch.Tensor | None,
+    target: torch.Tensor,
+    gt_idx: np.ndarray,
+    settings: LossSettings,
+    reduction: Literal["sum", "mean"] | None = None,
+) -> torch.Tensor:
+    """The scalar training loss of a batch.
+
+    Args:
+        rep: the :class:`~sarr_viz.representations.Representation`.
+        rot: ``(B, rep.size)`` raw network output.
+        logits: ``(B, n_classes)`` class-head output, or None.
+        target: ``(B, rep.size)`` from :func:`encode_targets` (same device and dtype as ``rot``).
+        gt_idx: ``(B,)`` each sample's class index.
+        settings: :class:`LossSettings`.
+        reduction: overrides ``settings.reduction`` (validation sums).
+
+    Returns:
+        A 0-d tensor: rotation loss (+ weighted class loss).
+    """
+    how = reduction or settings.reduction
+    loss = rep.loss(rot, target, reduction=how)
+    if logits is not None:
+        cl = class_loss(logits, torch.as_tensor(gt_idx, device=logits.device), settings.class_loss, settings.focal_gamma)
+        cl = cl.to(loss.dtype)
+        loss = loss + settings.class_loss_weight * (cl.sum() if how == "sum" else cl.mean())
+    return loss
