@@ -24,12 +24,13 @@ render call raises :class:`RenderError` naming the packages to install.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import threading
 import weakref
 from collections import OrderedDict
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
@@ -142,6 +143,10 @@ def _pose_matrix(R: Any, t_mm: Any) -> np.ndarray:
     T[:3, :3] = R
     T[:3, 3] = t
     return T
+
+
+def _identity(obj: Any) -> Any:
+    return obj
 
 
 class _Entry:
@@ -260,10 +265,11 @@ class _Backend:
                 doubleSided=True,
             )
         pmesh = pyrender.Mesh.from_trimesh(mesh, material=material, smooth=smooth)
+        ref: Callable[[], Any]
         try:
             ref = weakref.ref(mesh)
-        except TypeError:
-            ref = lambda m=mesh: m  # noqa: E731 - objects without weakref support stay alive
+        except TypeError:  # objects without weakref support stay alive
+            ref = functools.partial(_identity, mesh)
         entry = _Entry(ref, mesh_hash, pmesh)
         self._cache[key] = entry
         while len(self._cache) > _MESH_CACHE_SIZE:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +13,6 @@ from sarr_viz.errors import InputError, SarrVizError
 from sarr_viz.io import bop_dataset as bd
 
 from .conftest import random_rotations
-
 
 # --------------------------------------------------------------------------------------
 # Formats
@@ -232,24 +230,57 @@ def test_render_resumes_exactly_after_an_interruption(tmp_path, egl, monkeypatch
     calls = {"n": 0}
     real = datasets.write_mask
 
-    def flaky(path, mask):
+    def flaky(path, mask, **kw):
         calls["n"] += 1
         if calls["n"] == 2 * 5 + 1:  # the first mask of image 5
             raise KeyboardInterrupt
-        real(path, mask)
+        real(path, mask, **kw)
 
     monkeypatch.setattr(datasets, "write_mask", flaky)
     with pytest.raises(KeyboardInterrupt):
         datasets.render_dataset(tmp_path / "cut", cfg, progress=False, checkpoint_every=3)
     monkeypatch.setattr(datasets, "write_mask", real)
-    assert len(bd.read_scene_gt(tmp_path / "cut" / "train" / "000001" / "scene_gt.json")) == 3
+    # Images are committed in whole chunks: what was complete before image 5 stays listed.
+    listed = len(bd.read_scene_gt(tmp_path / "cut" / "train" / "000001" / "scene_gt.json"))
+    assert 1 <= listed <= 5
+    # A kill -9 between writing a temporary and renaming it leaves one behind: the rerun removes it.
+    stale = tmp_path / "cut" / "train" / "000001" / "depth" / ".000006.png.k9x2ab.tmp.png"
+    stale.write_bytes(b"half a png")
     s = datasets.render_dataset(tmp_path / "cut", cfg, progress=False, checkpoint_every=3)
-    assert s.skipped == 3 and s.rendered == 13
+    assert s.skipped == listed and s.rendered == 16 - listed
     for f in sorted((tmp_path / "whole").rglob("*")):
         if f.is_file():
             g = tmp_path / "cut" / f.relative_to(tmp_path / "whole")
             assert g.is_file() and g.read_bytes() == f.read_bytes(), f
-    assert not list((tmp_path / "cut").rglob("*.tmp*"))  # atomic writes left no temporaries
+    assert not list((tmp_path / "cut").rglob("*.tmp*"))  # no temporaries, old or new
+
+
+def _same_files(a: Path, b: Path) -> None:
+    fa = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    fb = sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
+    assert fa == fb
+    for rel in fa:
+        assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
+
+
+@pytest.mark.render
+def test_workers_render_byte_identical_and_resume(tmp_path, egl):
+    from sarr_viz.datasets import render_dataset
+
+    cfg = _cfg(n=9, occluders=1, depth_noise_mm=0.5, inplane_deg=15.0, gray=True, seed=5)
+    one = render_dataset(tmp_path / "one", cfg, progress=False, workers=1, checkpoint_every=4)
+    two = render_dataset(tmp_path / "two", cfg, progress=False, workers=2, checkpoint_every=4)
+    assert (one.workers, two.workers, one.rendered, two.rendered) == (1, 2, 18, 18)
+    _same_files(tmp_path / "one", tmp_path / "two")
+    # Resume with workers: a run stopped after 3 images of object 2 continues to the same bytes.
+    scene = tmp_path / "two" / "train" / "000002"
+    for name, read, write in (("scene_gt.json", bd.read_scene_gt, bd.write_scene_gt),
+                              ("scene_gt_info.json", bd.read_scene_gt_info, bd.write_scene_gt_info)):
+        write(scene / name, {k: v for k, v in read(scene / name).items() if k < 3})
+    (scene / "depth" / "000004.png").unlink()
+    again = render_dataset(tmp_path / "two", cfg, progress=False, workers=2)
+    assert (again.skipped, again.rendered) == (12, 6)
+    _same_files(tmp_path / "one", tmp_path / "two")
 
 
 @pytest.mark.render

@@ -44,15 +44,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gray", action="store_true", help="also render shaded grayscale images (gray/)")
     p.add_argument("--seed", type=int, default=0, help="random seed [0]")
     p.add_argument("--depth-scale", type=float, default=0.1, help="mm per depth PNG unit (BOP depth_scale) [0.1]")
+    p.add_argument("--workers", type=int, default=0, metavar="N",
+                   help="rendering processes, one renderer each; the output does not depend on it "
+                        "(0: the free cores, one per 1000 images at most) [0]")
     p.add_argument("--overwrite", action="store_true", help="re-render a folder made with other settings")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    import dataclasses
-
-    from ..datasets import RenderConfig, parse_objects, render_dataset
+    from ..datasets import RenderConfig, parse_objects, render_splits
 
     cfg = RenderConfig(
         objects=parse_objects(args.classes, args.mesh), space=args.space, n=args.n, size=args.size,
@@ -60,13 +61,10 @@ def run(args: argparse.Namespace) -> int:
         depth_noise_mm=args.noise, occluders=args.occluders, gray=args.gray, seed=args.seed,
         split=args.split, depth_scale=args.depth_scale,
     )
-    runs = [cfg]
-    if args.val_n:
-        runs.append(dataclasses.replace(cfg, n=args.val_n, split="val", seed=args.seed + 1))
-    for c in runs:
-        s = render_dataset(args.out, c, overwrite=args.overwrite, progress=not args.no_progress)
+    for s in render_splits(args.out, cfg, val_n=args.val_n, overwrite=args.overwrite, progress=not args.no_progress,
+                           workers=args.workers):
         objs = ", ".join(f"{k}={v}" for k, v in s.obj_ids.items())
-        rate = f", {s.images_per_second:.0f} images/s" if s.rendered else ""
+        rate = f", {s.images_per_second:.0f} images/s with {s.workers} worker{'s' if s.workers != 1 else ''}" if s.rendered else ""
         print(f"{s.split_dir}: {s.rendered} images rendered, {s.skipped} already there, {s.total} in all "
               f"({s.seconds:.1f} s{rate}); objects {objs}")
     return 0

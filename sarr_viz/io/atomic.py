@@ -14,16 +14,18 @@ from typing import Iterator
 
 from ..errors import InputError
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "check_writable"]
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "check_writable", "fsync_path"]
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike, suffix: str | None = None, fsync: bool = True) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically.
 
     The temporary file keeps the target's extension (matplotlib and imageio pick the
     format from it).  On any exception the temporary file is removed and ``path`` is
-    left untouched.
+    left untouched.  ``fsync=False`` skips flushing the file and its folder to disk (still
+    atomic for readers and after a killed process; a caller writing many files fsyncs them
+    in one batch later, as ``render-dataset`` does).
 
     Raises:
         InputError: the target's folder does not exist or is not writable.
@@ -38,20 +40,27 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     os.chmod(tmp, 0o666 & ~_umask())
     try:
         yield tmp
-        with open(tmp, "rb+") as fh:
-            fh.flush()
-            os.fsync(fh.fileno())
+        if fsync:
+            with open(tmp, "rb+") as fh:
+                fh.flush()
+                os.fsync(fh.fileno())
         os.replace(tmp, target)
-        with contextlib.suppress(OSError):
-            dir_fd = os.open(folder, os.O_RDONLY)
-            try:
-                os.fsync(dir_fd)
-            finally:
-                os.close(dir_fd)
+        if fsync:
+            with contextlib.suppress(OSError):
+                fsync_path(folder)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
+
+
+def fsync_path(path: str | os.PathLike) -> None:
+    """Flush a file's (or folder's) data and metadata to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def check_writable(path: str | os.PathLike) -> Path:

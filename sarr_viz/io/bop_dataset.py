@@ -30,8 +30,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .jsonfile import read_json, to_jsonable
 from .atomic import atomic_path, atomic_write_text
+from .jsonfile import read_json, to_jsonable
 
 __all__ = [
     "IMAGE_EXTS",
@@ -348,19 +348,22 @@ def read_depth(path: str | os.PathLike, depth_scale: float = 1.0) -> np.ndarray:
     return raw.astype(np.float32) * np.float32(depth_scale)
 
 
-def write_depth(path: str | os.PathLike, depth_mm: np.ndarray, depth_scale: float = 0.1) -> None:
-    """Write ``(H, W)`` depth in mm as a uint16 PNG of ``round(depth / depth_scale)`` (atomic)."""
+def write_depth(path: str | os.PathLike, depth_mm: np.ndarray, depth_scale: float = 0.1, durable: bool = True) -> None:
+    """Write ``(H, W)`` depth in mm as a uint16 PNG of ``round(depth / depth_scale)`` (atomic;
+    ``durable=False``: not fsync'ed, for callers that sync many files at once)."""
     from PIL import Image
 
     d = np.asarray(depth_mm, dtype=np.float64)
     if d.ndim != 2:
         raise ValueError(f"expected an (H, W) depth image, got shape {d.shape}")
+    if not (math.isfinite(depth_scale) and depth_scale > 0):
+        raise InputError(f"{path}: depth_scale must be a positive number of mm per unit, got {depth_scale}")
     q = np.rint(np.where(np.isfinite(d), d, 0.0) / depth_scale)
     if q.max(initial=0) > 65535 or q.min(initial=0) < 0:
         raise InputError(
             f"{path}: depth {d.max():.1f} mm does not fit uint16 with depth_scale {depth_scale} (max {65535 * depth_scale:.1f} mm)"
         )
-    with atomic_path(path) as tmp:
+    with atomic_path(path, fsync=durable) as tmp:
         Image.fromarray(q.astype(np.uint16)).save(tmp, format="PNG", compress_level=1)
 
 
@@ -373,14 +376,14 @@ def read_mask(path: str | os.PathLike) -> np.ndarray:
     return m > 0
 
 
-def write_mask(path: str | os.PathLike, mask: np.ndarray) -> None:
-    """Write an ``(H, W)`` bool mask as an 8-bit PNG, 0 / 255 (atomic)."""
+def write_mask(path: str | os.PathLike, mask: np.ndarray, durable: bool = True) -> None:
+    """Write an ``(H, W)`` bool mask as an 8-bit PNG, 0 / 255 (atomic; ``durable`` as :func:`write_depth`)."""
     from PIL import Image
 
     m = np.asarray(mask)
     if m.ndim != 2:
         raise ValueError(f"expected an (H, W) mask, got shape {m.shape}")
-    with atomic_path(path) as tmp:
+    with atomic_path(path, fsync=durable) as tmp:
         Image.fromarray(np.where(m, 255, 0).astype(np.uint8)).save(tmp, format="PNG", compress_level=1)
 
 
@@ -400,22 +403,23 @@ def read_image(path: str | os.PathLike, gray: bool = True) -> np.ndarray:
     return a.astype(np.float32)
 
 
-def write_image(path: str | os.PathLike, image: np.ndarray) -> None:
-    """Write an ``(H, W)`` or ``(H, W, 3)`` uint8 image as PNG (atomic)."""
+def write_image(path: str | os.PathLike, image: np.ndarray, durable: bool = True) -> None:
+    """Write an ``(H, W)`` or ``(H, W, 3)`` uint8 image as PNG (atomic; ``durable`` as :func:`write_depth`)."""
     from PIL import Image
 
     a = np.asarray(image)
     if a.dtype != np.uint8:
         raise ValueError(f"expected a uint8 image, got {a.dtype}")
-    with atomic_path(path) as tmp:
+    with atomic_path(path, fsync=durable) as tmp:
         Image.fromarray(a).save(tmp, format="PNG", compress_level=1)
 
 
 def _bbox(mask: np.ndarray) -> list[int]:
-    ys, xs = np.nonzero(mask)
-    if len(xs) == 0:
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
         return [-1, -1, 0, 0]  # BOP's value for an empty mask
-    return [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)]
+    cols = np.flatnonzero(mask.any(axis=0))
+    return [int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)]
 
 
 def gt_info_from_masks(mask: np.ndarray, mask_visib: np.ndarray, depth: np.ndarray | None = None) -> dict:
