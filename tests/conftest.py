@@ -26,3 +26,25 @@ def random_rotations(n: int, seed: int = 0) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
     return Rotation.random(n, random_state=seed).as_matrix()
+
+
+# --------------------------------------------------------------------------------------
+# Required tests: where the environment variable CI is set (CI services set CI=true), a
+# skip of a test marked ``@pytest.mark.required`` is a failure, so a missing tool or
+# dependency cannot silently turn such a test off there.  Skip inside the test (not at
+# module level), so that the skip reaches this hook.
+
+
+def _in_ci() -> bool:
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if report.skipped and not hasattr(report, "wasxfail") and _in_ci() and item.get_closest_marker("required"):
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        reason = reason.removeprefix("Skipped: ")
+        report.outcome = "failed"
+        report.longrepr = f"required test skipped under CI={os.environ['CI']!r}: {reason}"

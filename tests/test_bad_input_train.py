@@ -1,0 +1,96 @@
+"""Bad input to render-dataset, train, predict and compare, as a user types it: every case ends
+in exactly one stderr line naming the value, exit code 2, no traceback, nothing left behind.
+
+Each case runs ``python -m sarr_viz ...`` in a subprocess (what a user sees, interpreter
+tracebacks included) in a fresh folder; a small BOP dataset and a trained checkpoint are
+shared.  "Nothing left behind": the files under the case's folder and the shared ones are
+the same before and after.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("torch")
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory) -> dict[str, Path]:
+    from tests.test_train_data import train_flat, write_flat
+
+    root = tmp_path_factory.mktemp("world")
+    ds = write_flat(root / "ds")
+    ckpt = train_flat(ds, root / "run")
+    return {"DS": ds, "CKPT": ckpt, "WORLD": root}
+
+
+R = ["render-dataset", "--classes", "II", "--n", "2", "--size", "16", "--no-progress", "--out", "{OUT}/ds"]
+T = ["train", "--dataset", "{DS}", "--epochs", "1", "--no-progress", "--out", "{OUT}/run"]
+P = ["predict", "-c", "{CKPT}", "--dataset", "{DS}", "--split", "train", "--no-progress", "--out", "{OUT}/pred.csv"]
+C = ["compare", "--no-progress", "--out", "{OUT}/cmp"]
+
+CASES = [
+    # render-dataset: every setting is checked before a file is written
+    ("render-fov-0", R + ["--fov", "0"], "--fov 0.0: must lie in (0, 180) degrees"),
+    ("render-fov-180", R + ["--fov", "180"], "--fov 180.0"),
+    ("render-depth-scale-0", R + ["--depth-scale", "0"], "--depth-scale 0.0: must be a positive number"),
+    ("render-depth-scale-nan", R + ["--depth-scale", "nan"], "--depth-scale nan"),
+    ("render-depth-scale-too-fine", R + ["--depth-scale", "0.0001"], "--depth-scale 0.0001: depths up to"),
+    ("render-depth-scale-too-coarse", R + ["--depth-scale", "50"], "--depth-scale 50: steps of 50 mm are too coarse"),
+    ("render-val-n", R + ["--val-n", "-1"], "--val-n must be >= 0 images per object, got -1"),
+    ("render-val-n-bad-n", R + ["--val-n", "2", "--n", "0"], "--n must lie in [1, 1000000]"),
+    ("render-space", R + ["--space", "bogus"], "unknown rotation space 'bogus'"),
+    ("render-workers", R + ["--workers", "-1"], "--workers must be >= 0"),
+    ("render-fill", R + ["--fill", "inf"], "--fill inf"),
+    ("render-class", ["render-dataset", "--classes", "XII", "--out", "{OUT}/ds"], "XII"),
+    # train
+    ("train-batch-size", T + ["--batch-size", "0"], "batch_size = 0: must be >= 1"),
+    ("train-lr", T + ["--lr", "nan"], "lr = nan: must be a positive number"),
+    ("train-threads", T + ["--threads", "-1"], "threads = -1: must be >= 0"),
+    ("train-workers", T + ["--workers", "-2"], "workers = -2: must be >= 0 (or -1: auto)"),
+    ("train-dataset", ["train", "--dataset", "{OUT}/nowhere", "--out", "{OUT}/run"], "nowhere: no such dataset folder"),
+    # predict: arguments and outputs are checked before anything runs
+    ("predict-batch-size", P + ["--batch-size", "0"], "--batch-size must be at least 1, got 0"),
+    ("predict-workers", P + ["--workers", "-1"], "--workers must be >= 0, got -1"),
+    ("predict-gt-out", P + ["--gt-out", "{OUT}/nodir/g.csv"], "folder {OUT}/nodir does not exist"),
+    ("predict-out-folder", ["predict", "-c", "{CKPT}", "--split", "train", "--out", "{OUT}"], "{OUT}: it is a folder"),
+    ("predict-checkpoint", ["predict", "-c", "{OUT}/none.pt", "--out", "{OUT}/p.csv"], "none.pt: no such checkpoint"),
+    ("predict-split", P[:6] + ["nosuch", "--out", "{OUT}/p.csv"], "nosuch: not a BOP dataset split"),
+    # compare: the shared settings are checked before rendering
+    ("compare-seeds", C + ["--seeds", "0"], "seeds must be >= 1, got 0"),
+    ("compare-train-key", C + ["--train", "epochz=3"], "unknown config key 'epochz'"),
+    ("compare-train-value", C + ["--train", "batch_size=0"], "batch_size = 0: must be >= 1"),
+    ("compare-representation", C + ["--representations", "spinor"], "unknown representation 'spinor'"),
+]
+
+
+def _files(root: Path) -> dict[str, int]:
+    return {str(p.relative_to(root)): p.stat().st_size for p in root.rglob("*")} if root.exists() else {}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("argv, message", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_is_one_line_exit_2_and_leaves_nothing(tmp_path, world, argv, message):
+    case = tmp_path / "case"
+    case.mkdir()
+    subs = {**{k: str(v) for k, v in world.items()}, "OUT": str(case)}
+    args = [a.format(**subs) for a in argv]
+    before, shared = _files(case), _files(world["WORLD"])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+           "PYTHONWARNINGS": "ignore::DeprecationWarning"}
+    proc = subprocess.run([sys.executable, "-m", "sarr_viz", *args], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=180)
+    err = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert len(err) == 1, proc.stderr
+    assert err[0].startswith(f"sarr-viz {args[0]}: error: ") and message.format(**subs) in err[0], err[0]
+    assert _files(case) == before, "left files behind"
+    assert _files(world["WORLD"]) == shared, "changed the shared dataset or checkpoint"
