@@ -11,18 +11,31 @@ For each input size it measures, side by side in one run:
 ``loader / compute`` above 1 means data loading is not the bottleneck.  On a machine with
 CUDA the compute and loop figures are repeated on the GPU (with bfloat16 autocast too).
 
-    python benchmarks/bench_train.py            # about a minute on 2 CPU cores
+``threads`` (first): the trainer's samples/s with the default network and batch at 64x64
+from disk with the old default (torch's own: one thread per core), the new default
+(``threads=0``: the free cores, :mod:`sarr_viz.resources`) and one thread, interleaved, with
+the machine's load average (the figures move with it on a shared machine).
+
+    python benchmarks/bench_train.py            # a few minutes on 2 CPU cores
     python benchmarks/bench_train.py --quick    # fewer steps
+    python benchmarks/bench_train.py --threads-only
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import os
+import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def _compute(size: int, width: int, depth: int, batch: int, steps: int, device: str, amp: bool = False) -> float:
@@ -72,16 +85,44 @@ def _loader(root: Path, size: int, workers: int, n: int) -> float:
     return seen / (time.perf_counter() - t0) if t0 else float("nan")
 
 
-def _loop(root: Path, size: int, width: int, depth: int, cache: bool, device: str, epochs: int) -> float:
+def _loop(root: Path, size: int, width: int, depth: int, cache: bool, device: str, epochs: int, batch: int = 32,
+          threads: int = 0, max_samples: int = 0) -> float:
     from sarr_viz.train.config import load_config
     from sarr_viz.train.loop import train
 
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = load_config(overrides=dict(dataset=str(root), input_size=size, width=width, depth=depth, epochs=epochs, batch_size=32,
+        cfg = load_config(overrides=dict(dataset=str(root), input_size=size, width=width, depth=depth, epochs=epochs, batch_size=batch,
                                          val_split="", val_fraction=0.05, out=str(Path(tmp) / "run"), progress=False,
-                                         tensorboard=False, cache_data=cache, device=device))
-        res = train(cfg)
+                                         tensorboard=False, cache_data=cache, device=device, threads=threads,
+                                         max_samples=max_samples))
+        with contextlib.redirect_stderr(io.StringIO()):  # the trainer's log lines
+            res = train(cfg)
     return float(res.history[-1]["samples_per_s"])
+
+
+def _load() -> float:
+    return os.getloadavg()[0]
+
+
+def bench_threads(root: Path, repeats: int) -> None:
+    """The default network and batch (what `sarr-viz train` runs without flags) at 64x64 from disk."""
+    from sarr_viz.resources import cpu_budget
+    from sarr_viz.train.config import TrainConfig
+
+    d = TrainConfig()
+    cores = os.cpu_count() or 1
+    variants = {f"torch's default ({cores} threads, before)": cores, "threads=0 (auto, now)": 0, "threads=1": 1}
+    got: dict[str, list[float]] = {k: [] for k in variants}
+    seen = []
+    for _ in range(repeats):
+        for name, th in variants.items():
+            seen.append(_load())
+            got[name].append(_loop(root, 64, d.width, d.depth, False, "cpu", 1, batch=d.batch_size, threads=th, max_samples=160))
+    b = cpu_budget()
+    print(f"threads, default network (width {d.width}, depth {d.depth}, batch {d.batch_size}) 64x64 from disk, CPU, median of "
+          f"{repeats}; load {min(seen):.1f}-{max(seen):.1f} (auto picks {b.per_process} now: {b.describe()})")
+    for name, vals in got.items():
+        print(f"  {name:>34}: {statistics.median(vals):6.1f} samples/s  (runs: {', '.join(f'{v:.1f}' for v in vals)})")
 
 
 def main() -> None:
@@ -89,13 +130,19 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer steps")
     ap.add_argument("--width", type=int, default=16, help="network width (the cpu compare preset: 16)")
     ap.add_argument("--depth", type=int, default=1, help="blocks per stage (the cpu compare preset: 1)")
+    ap.add_argument("--threads-only", action="store_true", help="only the threads comparison")
     args = ap.parse_args()
     steps = 4 if args.quick else 10
     from sarr_viz.datasets import RenderConfig, parse_objects, render_dataset
 
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads, CUDA: {torch.cuda.is_available()}")
-    print(f"network: resnet width {args.width} depth {args.depth} stages 4, batch 32, SARR head")
+    print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, CUDA: {torch.cuda.is_available()}")
     with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp) / "threads"
+        render_dataset(root, RenderConfig(objects=parse_objects("II,IV"), space="T", n=100, size=96, inplane_deg=10), progress=False)
+        bench_threads(root, 2 if args.quick else 3)
+        if args.threads_only:
+            return
+        print(f"network: resnet width {args.width} depth {args.depth} stages 4, batch 32, SARR head")
         for size in (64, 128):
             root = Path(tmp) / f"glyphs{size}"
             n_img = 100 if args.quick else 300

@@ -27,7 +27,9 @@ from __future__ import annotations
 import functools
 import math
 import os
+import sys
 import threading
+import types
 import weakref
 from collections import OrderedDict
 from typing import TYPE_CHECKING, Any, Callable, Sequence
@@ -161,6 +163,19 @@ class _Entry:
         self.nodes: list[Any] = []
 
 
+def _no_viewer(*args: Any, **kwargs: Any) -> Any:
+    raise RenderError("pyrender's on-screen Viewer is not loaded by sarr_viz.render (offscreen only); "
+                      "import pyrender before sarr_viz renders to use it")
+
+
+def _skip_pyrender_viewer() -> None:
+    """pyrender's package imports its on-screen viewer and with it pyglet (0.12 s of CPU at
+    every start, in every render worker); offscreen rendering never uses it."""
+    stub = types.ModuleType("pyrender.viewer")
+    stub.Viewer = _no_viewer  # type: ignore[attr-defined]
+    sys.modules.setdefault("pyrender.viewer", stub)
+
+
 class _Backend:
     """The process-wide pyrender state: one OffscreenRenderer, one scene, a mesh cache."""
 
@@ -181,6 +196,8 @@ class _Backend:
         os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
         if not hasattr(np, "infty"):  # pyrender still uses np.infty, removed in numpy 2
             np.infty = np.inf  # type: ignore[attr-defined]
+        if "pyrender" not in sys.modules:
+            _skip_pyrender_viewer()
         try:
             import pyrender
         except Exception as exc:  # ImportError, or OpenGL failing to load libEGL

@@ -295,6 +295,29 @@ def test_render_refuses_other_settings(tmp_path, egl):
     assert bd.read_depth(bd.image_path(tmp_path / "ds" / "train" / "000001", "depth", 0)).shape == (48, 48)
 
 
+@pytest.mark.render
+def test_a_failed_run_without_images_accepts_corrected_settings(tmp_path, egl, monkeypatch):
+    from sarr_viz import datasets, render
+    from sarr_viz.render import RenderError
+
+    class NoGL:  # EGL failing at the first render, after the settings and models are written
+        def __init__(self, *args):
+            self.K = render.default_intrinsics(40, 40)
+
+        def __getattr__(self, name):
+            raise RenderError("cannot start the offscreen renderer (simulated)")
+
+    monkeypatch.setattr(render, "get_renderer", NoGL)
+    monkeypatch.setattr(datasets, "get_renderer", NoGL, raising=False)
+    with pytest.raises(RenderError):
+        datasets.render_dataset(tmp_path / "ds", _cfg(n=3), progress=False)
+    assert (tmp_path / "ds" / "train" / "render_config.json").is_file()  # the settings were written, no image
+    monkeypatch.undo()
+    s = datasets.render_dataset(tmp_path / "ds", _cfg(n=3, size=48, objects=datasets.parse_objects("III")), progress=False)
+    assert (s.rendered, s.skipped) == (3, 0)
+    assert json.loads((tmp_path / "ds" / "classes.json").read_text()) == {"1": "tless:III"}
+
+
 def test_parse_objects_and_config_errors(tmp_path):
     from sarr_viz.datasets import RenderConfig, parse_objects
 
