@@ -37,6 +37,7 @@ import multiprocessing
 import os
 import signal
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
@@ -44,6 +45,7 @@ from typing import Any, Iterable, Iterator, Sequence
 import numpy as np
 
 from .errors import InputError
+from .geometry import glyph_for_class, load_asset, load_mesh
 from .grids import make_grid, random_so3
 from .io.atomic import atomic_path, fsync_path
 from .io.bop_dataset import (
@@ -63,7 +65,7 @@ from .io.bop_dataset import (
     write_scene_gt_info,
 )
 from .io.jsonfile import read_json, write_json
-from .render import default_intrinsics, fit_distance, get_renderer
+from .render import RenderError, default_intrinsics, fit_distance, get_renderer
 from .resources import cpu_budget
 from .symmetry import SymmetryClass, resolve
 
@@ -228,8 +230,6 @@ def _rz(phi: float) -> np.ndarray:
 
 
 def _load_object(spec: ObjectSpec) -> Any:
-    from .geometry import glyph_for_class, load_asset, load_mesh
-
     if spec.mesh is not None:
         return load_mesh(spec.mesh)
     return load_asset(glyph_for_class(spec.cls))
@@ -596,10 +596,6 @@ def _results(config: RenderConfig, split_dir: Path, scenes: Sequence[_Scene], ch
         finally:
             r.pool.shutdown(wait=True)
         return
-    from concurrent.futures.process import BrokenProcessPool
-
-    from .render import RenderError
-
     gl_threads = max(1, cpu_budget().cores // workers)
     ctx = multiprocessing.get_context("spawn")
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(config, split_dir, gl_threads))
