@@ -508,11 +508,12 @@ class _Records:
     """The JSON records of every scene; :meth:`checkpoint` makes the images listed durable
     and rewrites a scene's JSON in a background thread (in order, one at a time)."""
 
-    def __init__(self) -> None:
+    def __init__(self, workers: int = 1) -> None:
         self.scenes: dict[Path, tuple[dict, dict, dict]] = {}
         self.pending: dict[Path, list[Path]] = {}
         self.writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sarr-viz-json")
-        self.syncer = ThreadPoolExecutor(max_workers=4, thread_name_prefix="sarr-viz-fsync")
+        # fsync waits on the disk, not the CPU: enough threads to keep up with every worker.
+        self.syncer = ThreadPoolExecutor(max_workers=min(32, 4 * max(1, workers)), thread_name_prefix="sarr-viz-fsync")
         self.jobs: list[Future] = []
 
     def start(self, scene: Path, existing: tuple[dict, dict, dict]) -> None:
@@ -651,21 +652,23 @@ def render_dataset(
     _remove_stale_temporaries(target)
     _write_dataset_files(target, config, scenes)
 
-    records = _Records()
+    existing: dict[Path, tuple[dict, dict, dict]] = {}
     todo: list[tuple[int, int, int]] = []
     for s in scenes:
         d = s.folder(target.split_dir)
         for sub in ("depth", "mask", "mask_visib") + (("gray",) if config.gray else ()):
             (d / sub).mkdir(parents=True, exist_ok=True)
-        existing = _existing(d, config.n, config.gray) if target.resume_ok else ({}, {}, {})
-        records.start(d, existing)
-        if len(existing[0]) < config.n:
-            todo.append((s.oid, len(existing[0]), config.n))
+        existing[d] = _existing(d, config.n, config.gray) if target.resume_ok else ({}, {}, {})
+        if len(existing[d][0]) < config.n:
+            todo.append((s.oid, len(existing[d][0]), config.n))
     total = config.n * len(scenes)
     skipped = total - sum(stop - start for _, start, stop in todo)
     n_workers = int(workers) or default_workers(total - skipped)
     chunks = _chunks(todo, n_workers)
     n_workers = max(1, min(n_workers, len(chunks)))
+    records = _Records(n_workers)
+    for d, recs in existing.items():
+        records.start(d, recs)
     t0 = time.perf_counter()
     bar = tqdm(total=total, initial=skipped, desc=f"render {target.root.name}", unit="img", disable=not progress, dynamic_ncols=True)
     try:
