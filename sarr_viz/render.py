@@ -24,12 +24,15 @@ render call raises :class:`RenderError` naming the packages to install.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
+import sys
 import threading
+import types
 import weakref
 from collections import OrderedDict
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
@@ -144,6 +147,10 @@ def _pose_matrix(R: Any, t_mm: Any) -> np.ndarray:
     return T
 
 
+def _identity(obj: Any) -> Any:
+    return obj
+
+
 class _Entry:
     """A cached pyrender mesh and the scene nodes that currently show it."""
 
@@ -154,6 +161,19 @@ class _Entry:
         self.hash = mesh_hash
         self.mesh = mesh
         self.nodes: list[Any] = []
+
+
+def _no_viewer(*args: Any, **kwargs: Any) -> Any:
+    raise RenderError("pyrender's on-screen Viewer is not loaded by sarr_viz.render (offscreen only); "
+                      "import pyrender before sarr_viz renders to use it")
+
+
+def _skip_pyrender_viewer() -> None:
+    """pyrender's package imports its on-screen viewer and with it pyglet (0.12 s of CPU at
+    every start, in every render worker); offscreen rendering never uses it."""
+    stub = types.ModuleType("pyrender.viewer")
+    stub.Viewer = _no_viewer  # type: ignore[attr-defined]
+    sys.modules.setdefault("pyrender.viewer", stub)
 
 
 class _Backend:
@@ -176,6 +196,8 @@ class _Backend:
         os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
         if not hasattr(np, "infty"):  # pyrender still uses np.infty, removed in numpy 2
             np.infty = np.inf  # type: ignore[attr-defined]
+        if "pyrender" not in sys.modules:
+            _skip_pyrender_viewer()
         try:
             import pyrender
         except Exception as exc:  # ImportError, or OpenGL failing to load libEGL
@@ -260,10 +282,11 @@ class _Backend:
                 doubleSided=True,
             )
         pmesh = pyrender.Mesh.from_trimesh(mesh, material=material, smooth=smooth)
+        ref: Callable[[], Any]
         try:
             ref = weakref.ref(mesh)
-        except TypeError:
-            ref = lambda m=mesh: m  # noqa: E731 - objects without weakref support stay alive
+        except TypeError:  # objects without weakref support stay alive
+            ref = functools.partial(_identity, mesh)
         entry = _Entry(ref, mesh_hash, pmesh)
         self._cache[key] = entry
         while len(self._cache) > _MESH_CACHE_SIZE:
