@@ -5,25 +5,44 @@ space-separated; ``t`` three numbers in mm; ``time`` seconds per image (-1 if un
 Columns are read **by header name**; extra columns are kept as text.  Real files have
 CRLF line endings, quoted fields containing a line break (the authors' ``time`` field),
 ``nan`` rotations and empty ``t`` fields: all are accepted.
+
+The reader works column-wise: the text is split into rows once (by ``str.split`` when the
+file has no quotes, else by the :mod:`csv` module), then each column is converted with
+numpy in one call.  Only a column that fails the fast conversion is converted value by
+value, to name the first bad line (strict) or to count the bad values (``lenient``).
+
+Strict (the default): any malformed value is an :class:`~sarr_viz.errors.InputError`
+naming ``FILE:LINE`` and the value.  ``lenient=True`` reads what it can and reports the
+rest in :attr:`PoseTable.read_report` and one :class:`BopReadWarning`:
+
+* a file without a header row is read in BOP column order (7 fields per row);
+* a malformed ``R`` is read as missing (nan: it scores 180 deg);
+* a malformed ``t``, ``score`` or ``time`` is ignored (nan, nan, -1);
+* a row with the wrong number of fields or a malformed id is dropped.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
+from itertools import compress, repeat
 from pathlib import Path
-from typing import Iterable, Mapping, Sequence
+from typing import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import InputError
-from .atomic import atomic_path
+from .atomic import atomic_path, read_input_bytes
 from .jsonfile import read_json
 
 __all__ = [
     "PoseTable",
+    "ReadReport",
+    "BopReadWarning",
     "read_results",
     "write_results",
     "read_targets",
@@ -34,9 +53,80 @@ __all__ = [
 
 STANDARD_COLUMNS = ("scene_id", "im_id", "obj_id", "score", "R", "t", "time")
 REQUIRED_COLUMNS = ("scene_id", "im_id", "obj_id", "R")
+ID_COLUMNS = ("scene_id", "im_id", "obj_id")
+_INT64 = np.iinfo(np.int64)
+REPORT_LINES = 5  # line numbers kept (and shown) per kind of problem
+
+
+class BopReadWarning(UserWarning):
+    """The one summary warning of a lenient read (what was ignored or dropped, where)."""
+
+
+# What a lenient read does with each kind of problem (the summary's words).
+_KIND_TEXT = {
+    "fields": "rows with the wrong number of fields dropped",
+    "id": "rows with a malformed scene_id/im_id/obj_id dropped",
+    "R": "malformed R read as missing (scored 180 deg)",
+    "t": "malformed t ignored",
+    "score": "malformed score ignored",
+    "time": "malformed time ignored",
+}
 
 
 @dataclass
+class ReadReport:
+    """What :func:`read_results` let through (``lenient=True``), by kind of problem.
+
+    Attributes:
+        path: the file read.
+        lenient: whether the read was lenient (a strict read raises instead of counting).
+        headerless: the file had no header row and was read in BOP column order.
+        counts: rows per kind: ``"fields"`` and ``"id"`` (rows dropped), ``"R"`` (read as
+            missing), ``"t"``, ``"score"``, ``"time"`` (ignored).
+        lines: the first :data:`REPORT_LINES` 1-based line numbers of each kind.
+    """
+
+    path: str = ""
+    lenient: bool = False
+    headerless: bool = False
+    counts: dict[str, int] = field(default_factory=dict)
+    lines: dict[str, list[int]] = field(default_factory=dict)
+
+    def add(self, kind: str, lines: Iterable[int]) -> None:
+        """Count the rows on ``lines`` (1-based, file order) as problems of ``kind``."""
+        got = sorted(int(v) for v in lines)
+        if not got:
+            return
+        self.counts[kind] = self.counts.get(kind, 0) + len(got)
+        self.lines[kind] = sorted(self.lines.get(kind, []) + got)[:REPORT_LINES]
+
+    @property
+    def total(self) -> int:
+        """Rows counted over all kinds (a row with two problems counts twice)."""
+        return sum(self.counts.values())
+
+    @property
+    def dropped(self) -> int:
+        """Rows left out of the table."""
+        return self.counts.get("fields", 0) + self.counts.get("id", 0)
+
+    @property
+    def clean(self) -> bool:
+        return not self.headerless and self.total == 0
+
+    def summary(self) -> str:
+        """One line: ``"FILE: read leniently: 2 malformed R read as missing (scored 180 deg; lines 4, 9); ..."``."""
+        parts = ["no header row: read in BOP column order"] if self.headerless else []
+        for kind, text in _KIND_TEXT.items():
+            n = self.counts.get(kind, 0)
+            if n:
+                shown = ", ".join(str(v) for v in self.lines[kind])
+                more = ", ..." if n > len(self.lines[kind]) else ""
+                parts.append(f"{n} {text} (line{'s' if n > 1 else ''} {shown}{more})")
+        return f"{self.path or '<table>'}: read leniently: " + ("; ".join(parts) if parts else "nothing to report")
+
+
+@dataclass(init=False)
 class PoseTable:
     """Poses of a BOP results file, one row per pose, in file order.
 
@@ -50,30 +140,50 @@ class PoseTable:
         columns: the header as read (standard and extra column names, file order).
         lines: ``(N,)`` int64, the 1-based line on which each row starts.
         path: where the table came from ("" if built in memory).
+        read_report: what a lenient read counted (None for a table built in memory).
     """
 
     scene_id: np.ndarray
     im_id: np.ndarray
     obj_id: np.ndarray
     R: np.ndarray
-    score: np.ndarray | None = None
-    t: np.ndarray | None = None
-    time: np.ndarray | None = None
-    extra: dict[str, list[str]] = field(default_factory=dict)
-    columns: list[str] = field(default_factory=lambda: list(STANDARD_COLUMNS))
-    lines: np.ndarray | None = None
-    path: str = ""
+    score: np.ndarray
+    t: np.ndarray
+    time: np.ndarray
+    extra: dict[str, list[str]]
+    columns: list[str]
+    lines: np.ndarray
+    path: str
+    read_report: ReadReport | None
 
-    def __post_init__(self) -> None:
-        n = len(self.scene_id)
-        self.scene_id = np.asarray(self.scene_id, dtype=np.int64)
-        self.im_id = np.asarray(self.im_id, dtype=np.int64)
-        self.obj_id = np.asarray(self.obj_id, dtype=np.int64)
-        self.R = np.asarray(self.R, dtype=np.float64).reshape(n, 3, 3)
-        self.score = np.full(n, np.nan) if self.score is None else np.asarray(self.score, dtype=np.float64)
-        self.t = np.full((n, 3), np.nan) if self.t is None else np.asarray(self.t, dtype=np.float64).reshape(n, 3)
-        self.time = np.full(n, -1.0) if self.time is None else np.asarray(self.time, dtype=np.float64)
-        self.lines = np.arange(2, n + 2, dtype=np.int64) if self.lines is None else np.asarray(self.lines, dtype=np.int64)
+    def __init__(
+        self,
+        scene_id: np.ndarray | Sequence[int],
+        im_id: np.ndarray | Sequence[int],
+        obj_id: np.ndarray | Sequence[int],
+        R: np.ndarray,
+        score: np.ndarray | Sequence[float] | None = None,
+        t: np.ndarray | None = None,
+        time: np.ndarray | Sequence[float] | None = None,
+        extra: dict[str, list[str]] | None = None,
+        columns: Sequence[str] | None = None,
+        lines: np.ndarray | Sequence[int] | None = None,
+        path: str = "",
+        read_report: ReadReport | None = None,
+    ) -> None:
+        n = len(scene_id)
+        self.scene_id = np.asarray(scene_id, dtype=np.int64)
+        self.im_id = np.asarray(im_id, dtype=np.int64)
+        self.obj_id = np.asarray(obj_id, dtype=np.int64)
+        self.R = np.asarray(R, dtype=np.float64).reshape(n, 3, 3)
+        self.score = np.full(n, np.nan) if score is None else np.asarray(score, dtype=np.float64)
+        self.t = np.full((n, 3), np.nan) if t is None else np.asarray(t, dtype=np.float64).reshape(n, 3)
+        self.time = np.full(n, -1.0) if time is None else np.asarray(time, dtype=np.float64)
+        self.extra = {} if extra is None else extra
+        self.columns = list(STANDARD_COLUMNS) if columns is None else list(columns)
+        self.lines = np.arange(2, n + 2, dtype=np.int64) if lines is None else np.asarray(lines, dtype=np.int64)
+        self.path = path
+        self.read_report = read_report
         for name, values in self.extra.items():
             if len(values) != n:
                 raise ValueError(f"extra column {name!r} has {len(values)} values for {n} rows")
@@ -85,7 +195,7 @@ class PoseTable:
         """``(N, 3)`` int64 rows ``(scene_id, im_id, obj_id)``."""
         return np.stack([self.scene_id, self.im_id, self.obj_id], axis=1)
 
-    def subset(self, idx: np.ndarray | Sequence[int] | slice) -> "PoseTable":
+    def subset(self, idx: np.ndarray | Sequence[int] | slice) -> PoseTable:
         """Rows selected by an index array, boolean mask or slice (a new table)."""
         if isinstance(idx, slice):
             sel = np.arange(len(self))[idx]
@@ -93,7 +203,7 @@ class PoseTable:
             sel = np.asarray(idx)
             if sel.dtype == bool:
                 sel = np.flatnonzero(sel)
-        return PoseTable(
+        return self.replace(
             scene_id=self.scene_id[sel],
             im_id=self.im_id[sel],
             obj_id=self.obj_id[sel],
@@ -102,12 +212,10 @@ class PoseTable:
             t=self.t[sel],
             time=self.time[sel],
             extra={k: [v[i] for i in sel] for k, v in self.extra.items()},
-            columns=list(self.columns),
             lines=self.lines[sel],
-            path=self.path,
         )
 
-    def replace(self, **changes: object) -> "PoseTable":
+    def replace(self, **changes: object) -> PoseTable:
         """A copy with some fields replaced (e.g. ``R=canonic``)."""
         fields = dict(
             scene_id=self.scene_id,
@@ -121,6 +229,7 @@ class PoseTable:
             columns=list(self.columns),
             lines=self.lines,
             path=self.path,
+            read_report=self.read_report,
         )
         fields.update(changes)
         return PoseTable(**fields)  # type: ignore[arg-type]
@@ -130,128 +239,378 @@ class PoseTable:
         return f"{self.path or '<table>'}:{int(self.lines[i])}"
 
 
-def _numbers(text: str, count: int, what: str, where: str, allow_empty: bool) -> list[float] | None:
-    text = text.strip()
-    if not text:
-        if allow_empty:
-            return None
-        raise InputError(f"{where}: empty {what} field (expected {count} numbers)")
-    parts = text.split()
-    if len(parts) != count:
-        raise InputError(f"{where}: {what} has {len(parts)} numbers, expected {count}: {text[:60]!r}")
-    try:
-        return [float(p) for p in parts]
-    except ValueError:
-        raise InputError(f"{where}: {what} is not numeric: {text[:60]!r}") from None
+# --------------------------------------------------------------------------------------
+# Reading: text -> rows -> header -> columns
 
 
-def _scalar(text: str, what: str, where: str, default: float, integer: bool = False) -> float:
-    text = text.strip()
-    if not text:
-        if integer:
-            raise InputError(f"{where}: empty {what}")
-        return default
+class _Bad(Exception):
+    """A malformed value; the message says what is wrong (the caller adds FILE:LINE)."""
+
+
+def _decode(data: bytes, p: Path) -> str:
     try:
-        v = float(text)
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise InputError(f"{p}:{line}: not a text CSV file (undecodable bytes)") from None
+
+
+def _plain_lines(text: str) -> list[str] | None:
+    """The lines of a file without quotes (the common case), else None (use :mod:`csv`).
+
+    Line breaks are ``\n``, ``\r\n`` or ``\r``, as for the csv module; without quotes a
+    row is a line and its fields are split at commas, which is what csv would do.
+    """
+    if '"' in text or "\0" in text:
+        return None
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    if lines and max(map(len, lines)) > csv.field_size_limit():
+        return None  # csv names the error
+    return lines
+
+
+def _csv_rows(text: str, p: Path) -> tuple[list[list[str]], list[int]]:
+    """Rows (lists of fields) by the csv module, and the 1-based line on which each starts."""
+    reader = csv.reader(io.StringIO(text, newline=""))
+    rows: list[list[str]] = []
+    starts: list[int] = []
+    prev = 0
+    try:
+        for row in reader:
+            rows.append(row)
+            starts.append(prev + 1)
+            prev = reader.line_num
+    except csv.Error as exc:
+        if not rows:
+            raise InputError(f"{p}:1: not a BOP results CSV ({exc})") from None
+        raise InputError(f"{p}:{reader.line_num}: malformed CSV ({exc})") from None
+    return rows, starts
+
+
+def _fast_columns(lines: list[str], first: int, ncols: int, id_col: int) -> list[list[str]] | None:
+    """The data columns when every data line has ``ncols`` fields and no line is blank.
+
+    One join and one split for the whole file; None where a line differs (the row-wise
+    path then names it, skips blank lines or, lenient, drops the row).
+    """
+    body = lines[first:]
+    if not body:
+        return [[] for _ in range(ncols)]
+    commas = np.fromiter(map(str.count, body, repeat(",")), np.int64, len(body))
+    if (commas != ncols - 1).any():
+        return None
+    flat = ",".join(body).split(",")
+    cols = [flat[k::ncols] for k in range(ncols)]
+    if not all(map(str.strip, cols[id_col])):
+        return None  # a blank line (or an empty id): the row-wise path decides
+    return cols
+
+
+def _tokenize(text: str, p: Path, report: ReadReport) -> tuple[list[str], list[list[str]], list[int], str | None]:
+    """Header, data columns (text), the line of each data row, and a pending strict error.
+
+    The pending error is the first row with the wrong number of fields (strict): the rows
+    before it are returned so that an earlier malformed value is reported first.
+    """
+    lines = _plain_lines(text)
+    if lines is not None:
+        if not lines:
+            raise InputError(f"{p}: empty file, not a BOP results CSV (expected header {','.join(STANDARD_COLUMNS)})")
+        header, first = _header(lines[0].split(","), p, report)
+        col = {name: i for i, name in enumerate(header)}
+        fast = _fast_columns(lines, first, len(header), col["scene_id"])
+        if fast is not None:
+            return header, fast, list(range(first + 1, len(lines) + 1)), None
+        rows, starts = [line.split(",") for line in lines], list(range(1, len(lines) + 1))
+    else:
+        rows, starts = _csv_rows(text, p)
+        if not rows:
+            raise InputError(f"{p}: empty file, not a BOP results CSV (expected header {','.join(STANDARD_COLUMNS)})")
+        header, first = _header(rows[0], p, report)
+    data, line_list, pending = _data_rows(rows, starts, first, len(header), p, report)
+    cols = [list(c) for c in zip(*data)] if data else [[] for _ in header]
+    return header, cols, line_list, pending
+
+
+def _looks_headerless(row: list[str]) -> bool:
+    """A first row that is data in BOP column order (7 fields, integer ids)."""
+    if len(row) != len(STANDARD_COLUMNS):
+        return False
+    try:
+        for text in row[:3]:
+            _int_value(text, "id")
+    except _Bad:
+        return False
+    return True
+
+
+def _header(row: list[str], p: Path, report: ReadReport) -> tuple[list[str], int]:
+    """The column names and the index of the first data row (0 for a headerless file)."""
+    header = [h.strip() for h in row]
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if not missing:
+        return header, 1
+    headerless = _looks_headerless(row)
+    if headerless and report.lenient:
+        report.headerless = True
+        return list(STANDARD_COLUMNS), 0
+    hint = "; no header row? --lenient reads it in BOP column order" if headerless else ""
+    raise InputError(
+        f"{p}:1: not a BOP results CSV: missing column(s) {', '.join(missing)} "
+        f"(header {','.join(header)[:80]!r}; expected {','.join(STANDARD_COLUMNS)}{hint})"
+    )
+
+
+def _int_value(text: str, what: str) -> int:
+    s = text.strip()
+    if not s:
+        raise _Bad(f"empty {what}")
+    try:
+        v = int(s)
     except ValueError:
-        raise InputError(f"{where}: {what} {text!r} is not a number") from None
-    if integer:
-        if not math.isfinite(v) or v != int(v):
-            raise InputError(f"{where}: {what} {text!r} is not an integer")
+        try:
+            f = float(s)
+        except ValueError:
+            raise _Bad(f"{what} {s!r} is not a number") from None
+        if not math.isfinite(f) or f != int(f):
+            raise _Bad(f"{what} {s!r} is not an integer") from None
+        v = int(f)
+    if not _INT64.min <= v <= _INT64.max:
+        raise _Bad(f"{what} {s!r} is out of range (ids must fit in a 64-bit integer)")
     return v
 
 
-def read_results(path: str | os.PathLike) -> PoseTable:
+def _float_value(text: str, what: str, default: float) -> float:
+    s = text.strip()
+    if not s:
+        return default
+    try:
+        v = float(s)
+    except ValueError:
+        raise _Bad(f"{what} {s!r} is not a number") from None
+    if math.isinf(v):
+        raise _Bad(f"{what} {s!r} is not finite")
+    return v
+
+
+def _vector_value(text: str, what: str, count: int, finite: bool) -> list[float]:
+    s = text.strip()
+    if not s:
+        return [math.nan] * count
+    parts = s.split()
+    if len(parts) != count:
+        raise _Bad(f"{what} has {len(parts)} numbers, expected {count}: {s[:60]!r}")
+    try:
+        vals = [float(v) for v in parts]
+    except ValueError:
+        raise _Bad(f"{what} is not numeric: {s[:60]!r}") from None
+    if finite and any(math.isinf(v) for v in vals):
+        raise _Bad(f"{what} is not finite: {s[:60]!r}")
+    return vals
+
+
+# A column converter: texts -> (values, [(row, message), ...] for the malformed rows).
+Bad = list[tuple[int, str]]
+
+
+def _one_by_one(col: Sequence[str], rows: Iterable[int], convert: Callable[[str], object], out: np.ndarray) -> Bad:
+    """Convert ``col[i]`` for ``i`` in ``rows`` into ``out[i]``; the failures, in row order."""
+    bad: Bad = []
+    for i in rows:
+        try:
+            out[i] = convert(col[i])
+        except _Bad as exc:
+            bad.append((i, str(exc)))
+    return bad
+
+
+def _int_column(col: Sequence[str], what: str) -> tuple[np.ndarray, Bad]:
+    n = len(col)
+    try:
+        return np.fromiter(map(int, col), np.int64, n), []
+    except (ValueError, OverflowError):
+        out = np.zeros(n, dtype=np.int64)
+        return out, _one_by_one(col, range(n), lambda s: _int_value(s, what), out)
+
+
+def _float_column(col: Sequence[str], what: str, default: float) -> tuple[np.ndarray, Bad]:
+    n = len(col)
+    try:
+        out = np.array(col, dtype=np.float64).reshape(n)
+        rows: Iterable[int] = np.flatnonzero(np.isinf(out)).tolist()
+    except ValueError:
+        out, rows = np.full(n, default), range(n)
+    return out, _one_by_one(col, rows, lambda s: _float_value(s, what, default), out)
+
+
+def _vector_column(col: Sequence[str], what: str, count: int, finite: bool) -> tuple[np.ndarray, Bad]:
+    """``(N, count)`` floats; an empty field is nan; wrong counts and non-numbers are bad."""
+    n = len(col)
+    filled = np.fromiter(map(bool, col), bool, n)
+    joined = " ".join(compress(col, filled))
+    # Fast path: numbers separated by single spaces only (no other whitespace, no padding);
+    # then a field's count of numbers is its count of spaces + 1.
+    if joined.isprintable() and "  " not in joined and joined[:1] != " " and joined[-1:] != " ":
+        spaces = np.fromiter(map(str.count, col, repeat(" ")), np.int64, n)
+        if (spaces[filled] == count - 1).all():
+            try:
+                vals = np.array(joined.split(" ") if joined else [], dtype=np.float64)
+            except ValueError:
+                pass
+            else:
+                out = np.full((n, count), np.nan)
+                out[filled] = vals.reshape(-1, count)
+                odd = np.flatnonzero(np.isinf(out).any(axis=1)).tolist() if finite else []
+                return out, _one_by_one(col, odd, lambda s: _vector_value(s, what, count, finite), out)
+    out = np.full((n, count), np.nan)
+    return out, _one_by_one(col, range(n), lambda s: _vector_value(s, what, count, finite), out)
+
+
+@dataclass
+class _Columns:
+    """The converted columns of the data rows, with every malformed value found."""
+
+    ids: dict[str, np.ndarray]
+    R: np.ndarray
+    t: np.ndarray
+    score: np.ndarray
+    time: np.ndarray
+    bad: dict[str, Bad]
+
+
+def _convert(fields: list[list[str]], col: dict[str, int]) -> _Columns:
+    n = len(fields[0]) if fields else 0
+    bad: dict[str, Bad] = {}
+    ids: dict[str, np.ndarray] = {}
+    for name in ID_COLUMNS:
+        ids[name], bad[name] = _int_column(fields[col[name]], name)
+    R, bad["R"] = _vector_column(fields[col["R"]], "R", 9, finite=False)
+    t, bad["t"] = _vector_column(fields[col["t"]], "t", 3, finite=True) if "t" in col else (np.full((n, 3), np.nan), [])
+    score, bad["score"] = _float_column(fields[col["score"]], "score", math.nan) if "score" in col else (np.full(n, np.nan), [])
+    time, bad["time"] = _float_column(fields[col["time"]], "time", -1.0) if "time" in col else (np.full(n, -1.0), [])
+    return _Columns(ids, R.reshape(n, 3, 3), t, score, time, bad)
+
+
+def _data_rows(
+    rows: list[list[str]], starts: list[int], first: int, ncols: int, p: Path, report: ReadReport
+) -> tuple[list[list[str]], list[int], str | None]:
+    """Non-blank rows with ``ncols`` fields and their lines.
+
+    Returns:
+        ``(rows, lines, error)``: strict, ``rows`` stop before the first row with the wrong
+        number of fields and ``error`` says what is wrong with it; lenient, such rows are
+        dropped and counted.
+    """
+    keep = [i for i in range(first, len(rows)) if any(map(str.strip, rows[i]))]
+    wrong = [i for i in keep if len(rows[i]) != ncols]
+    error = None
+    if wrong and report.lenient:
+        report.add("fields", (starts[i] for i in wrong))
+        dropped = set(wrong)
+        keep = [i for i in keep if i not in dropped]
+    elif wrong:
+        i = wrong[0]
+        error = f"{p}:{starts[i]}: row has {len(rows[i])} fields, the header has {ncols}"
+        keep = [k for k in keep if k < i]
+    return [rows[i] for i in keep], [starts[i] for i in keep], error
+
+
+def _first_error(cols: _Columns, lines: list[int], p: Path, pending: str | None) -> str | None:
+    """The first malformed value in file order (row, then column order), else ``pending``."""
+    order = [*ID_COLUMNS, "R", "t", "score", "time"]
+    found = [(bad[0][0], order.index(name), bad[0][1]) for name, bad in cols.bad.items() if bad]
+    if not found:
+        return pending
+    row, _, msg = min(found)
+    return f"{p}:{lines[row]}: {msg}"
+
+
+def _apply_lenient(cols: _Columns, lines: np.ndarray, report: ReadReport) -> np.ndarray:
+    """Count every malformed value in ``report``; returns the mask of rows to keep."""
+    keep = np.ones(len(lines), dtype=bool)
+    for name, bad in cols.bad.items():
+        rows = [i for i, _ in bad]
+        if not rows:
+            continue
+        if name in ID_COLUMNS:
+            keep[rows] = False
+        elif name == "R":
+            cols.R[rows] = np.nan
+        elif name == "t":
+            cols.t[rows] = np.nan
+        elif name == "score":
+            cols.score[rows] = np.nan
+        else:
+            cols.time[rows] = -1.0
+    id_rows = ~keep
+    report.add("id", lines[id_rows].tolist())
+    for name in ("R", "t", "score", "time"):
+        rows = sorted({i for i, _ in cols.bad[name]} - set(np.flatnonzero(id_rows).tolist()))
+        report.add(name, lines[rows].tolist())
+    return keep
+
+
+def read_results(path: str | os.PathLike, *, lenient: bool = False) -> PoseTable:
     """Read a BOP results CSV (see the module docstring for what is accepted).
 
+    Args:
+        path: the CSV file (a FIFO or ``/dev/stdin`` works too).
+        lenient: read what can be read (module docstring); the counts are in the table's
+            :attr:`~PoseTable.read_report`, and one :class:`BopReadWarning` summarises them.
+
+    Returns:
+        The :class:`PoseTable`, rows in file order, ``read_report`` set.
+
     Raises:
-        InputError: ``"FILE:LINE: what is wrong"`` for a missing file, a header without the
-            required columns, a row with the wrong number of fields or a malformed number.
+        InputError: ``"FILE:LINE: what is wrong"`` for a missing or unreadable file, a
+            header without the required columns, and (strict) a row with the wrong number
+            of fields or a malformed number (``inf`` in ``t``, ``score`` or ``time``, an id
+            beyond 64 bits).
     """
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file")
-    try:
-        fh = open(p, newline="", encoding="utf-8-sig")
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror})") from None
-    with fh:
-        reader = csv.reader(fh)
-        try:
-            header = next(reader)
-        except StopIteration:
-            raise InputError(f"{p}: empty file, not a BOP results CSV (expected header {','.join(STANDARD_COLUMNS)})") from None
-        except (csv.Error, UnicodeDecodeError) as exc:
-            raise InputError(f"{p}:1: not a BOP results CSV ({exc})") from None
-        header = [h.strip() for h in header]
-        missing = [c for c in REQUIRED_COLUMNS if c not in header]
-        if missing:
-            raise InputError(
-                f"{p}:1: not a BOP results CSV: missing column(s) {', '.join(missing)} "
-                f"(header {','.join(header)[:80]!r}; expected {','.join(STANDARD_COLUMNS)})"
-            )
-        col = {name: i for i, name in enumerate(header)}
-        extra_names = [h for h in header if h not in STANDARD_COLUMNS]
-        ids: list[tuple[int, int, int]] = []
-        rots: list[list[float]] = []
-        trans: list[list[float]] = []
-        scores: list[float] = []
-        times: list[float] = []
-        lines: list[int] = []
-        extra: dict[str, list[str]] = {n: [] for n in extra_names}
-        nan9 = [math.nan] * 9
-        nan3 = [math.nan] * 3
-        prev_line = reader.line_num
-        try:
-            for row in reader:
-                start = prev_line + 1
-                prev_line = reader.line_num
-                if not row or all(not c.strip() for c in row):
-                    continue
-                where = f"{p}:{start}"
-                if len(row) != len(header):
-                    raise InputError(f"{where}: row has {len(row)} fields, the header has {len(header)}")
-                sid = _scalar(row[col["scene_id"]], "scene_id", where, 0, integer=True)
-                iid = _scalar(row[col["im_id"]], "im_id", where, 0, integer=True)
-                oid = _scalar(row[col["obj_id"]], "obj_id", where, 0, integer=True)
-                ids.append((int(sid), int(iid), int(oid)))
-                r = _numbers(row[col["R"]], 9, "R", where, allow_empty=True)
-                rots.append(nan9 if r is None else r)
-                if "t" in col:
-                    tt = _numbers(row[col["t"]], 3, "t", where, allow_empty=True)
-                    trans.append(nan3 if tt is None else tt)
-                else:
-                    trans.append(nan3)
-                scores.append(_scalar(row[col["score"]], "score", where, math.nan) if "score" in col else math.nan)
-                times.append(_scalar(row[col["time"]], "time", where, -1.0) if "time" in col else -1.0)
-                lines.append(start)
-                for n in extra_names:
-                    extra[n].append(row[col[n]])
-        except csv.Error as exc:
-            raise InputError(f"{p}:{reader.line_num}: malformed CSV ({exc})") from None
-        except UnicodeDecodeError:
-            raise InputError(f"{p}: not a text CSV file (undecodable bytes)") from None
-    n = len(ids)
-    id_arr = np.asarray(ids, dtype=np.int64).reshape(n, 3)
-    return PoseTable(
-        scene_id=id_arr[:, 0],
-        im_id=id_arr[:, 1],
-        obj_id=id_arr[:, 2],
-        R=np.asarray(rots, dtype=np.float64).reshape(n, 3, 3),
-        score=np.asarray(scores, dtype=np.float64),
-        t=np.asarray(trans, dtype=np.float64).reshape(n, 3),
-        time=np.asarray(times, dtype=np.float64),
+    report = ReadReport(path=str(p), lenient=lenient)
+    header, fields, line_list, pending = _tokenize(_decode(read_input_bytes(p), p), p, report)
+    col = {name: i for i, name in enumerate(header)}
+    cols = _convert(fields, col)
+    lines = np.asarray(line_list, dtype=np.int64)
+    keep = np.ones(len(lines), dtype=bool)
+    if lenient:
+        keep = _apply_lenient(cols, lines, report)
+    else:
+        error = _first_error(cols, line_list, p, pending)
+        if error:
+            raise InputError(error)
+    extra_names = [h for h in header if h not in STANDARD_COLUMNS]
+    extra = {name: list(compress(fields[col[name]], keep)) for name in extra_names}
+    table = PoseTable(
+        scene_id=cols.ids["scene_id"][keep],
+        im_id=cols.ids["im_id"][keep],
+        obj_id=cols.ids["obj_id"][keep],
+        R=cols.R[keep],
+        score=cols.score[keep],
+        t=cols.t[keep],
+        time=cols.time[keep],
         extra=extra,
         columns=header,
-        lines=np.asarray(lines, dtype=np.int64),
+        lines=lines[keep],
         path=str(p),
+        read_report=report,
     )
+    if lenient and not report.clean:
+        warnings.warn(report.summary(), BopReadWarning, stacklevel=2)
+    return table
+
+
+# --------------------------------------------------------------------------------------
+# Writing
 
 
 def _fmt(v: float) -> str:
     # Shortest text that reads back as the same float: nothing is lost in a round trip.
-    if math.isnan(v):
-        return "nan"
+    if not math.isfinite(v):
+        return repr(v)  # nan, inf, -inf
     if v == int(v) and abs(v) < 1e15:
         return str(int(v))
     return repr(v)
@@ -259,6 +618,22 @@ def _fmt(v: float) -> str:
 
 def _fmt_vec(vals: np.ndarray) -> str:
     return " ".join(_fmt(v) for v in vals.tolist())
+
+
+def _column_texts(table: PoseTable, name: str, added: Mapping[str, Sequence[object]]) -> list[str]:
+    """The N texts of one output column."""
+    if name in added:
+        return [_fmt(float(v)) if isinstance(v, (float, np.floating)) else str(v) for v in added[name]]
+    if name in ID_COLUMNS:
+        return [str(v) for v in getattr(table, name).tolist()]
+    if name in ("score", "time"):
+        return [_fmt(v) for v in getattr(table, name).tolist()]
+    if name == "R":
+        return [_fmt_vec(r) for r in table.R.reshape(len(table), 9)]
+    if name == "t":
+        empty = np.isnan(table.t).all(axis=1).tolist()
+        return ["" if e else _fmt_vec(v) for e, v in zip(empty, table.t)]
+    return [str(v) for v in table.extra[name]]
 
 
 def write_results(
@@ -282,32 +657,16 @@ def write_results(
             raise ValueError(f"extra column {name!r} has {len(values)} values for {n} rows")
         if name not in cols:
             cols.append(name)
+    texts = [_column_texts(table, c, added) for c in cols]
     with atomic_path(path) as tmp:
         with open(tmp, "w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh, lineterminator="\n")
             w.writerow(cols)
-            R = table.R.reshape(n, 9)
-            for i in range(n):
-                t_i = table.t[i]
-                vals = {
-                    "scene_id": str(int(table.scene_id[i])),
-                    "im_id": str(int(table.im_id[i])),
-                    "obj_id": str(int(table.obj_id[i])),
-                    "score": _fmt(float(table.score[i])),
-                    "R": _fmt_vec(R[i]),
-                    "t": "" if np.all(np.isnan(t_i)) else _fmt_vec(t_i),
-                    "time": _fmt(float(table.time[i])),
-                }
-                row = []
-                for c in cols:
-                    if c in added:
-                        v = added[c][i]
-                        row.append(_fmt(float(v)) if isinstance(v, (float, np.floating)) else str(v))
-                    elif c in vals:
-                        row.append(vals[c])
-                    else:
-                        row.append(table.extra[c][i])
-                w.writerow(row)
+            w.writerows(zip(*texts))
+
+
+# --------------------------------------------------------------------------------------
+# BOP targets
 
 
 def read_targets(path: str | os.PathLike) -> list[tuple[int, int, int, int]]:
@@ -319,9 +678,12 @@ def read_targets(path: str | os.PathLike) -> list[tuple[int, int, int, int]]:
     out = []
     for i, item in enumerate(data):
         try:
-            out.append((int(item["scene_id"]), int(item["im_id"]), int(item["obj_id"]), int(item.get("inst_count", 1))))
-        except (KeyError, TypeError, ValueError):
+            vals = (int(item["scene_id"]), int(item["im_id"]), int(item["obj_id"]), int(item.get("inst_count", 1)))
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
             raise InputError(f"{p}: target #{i} lacks scene_id/im_id/obj_id: {str(item)[:80]}") from None
+        if not all(_INT64.min <= v <= _INT64.max for v in vals):
+            raise InputError(f"{p}: target #{i} has an id beyond a 64-bit integer: {str(item)[:80]}")
+        out.append(vals)
     return out
 
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from .atomic import atomic_write_text
+from .atomic import atomic_write_text, read_input_bytes
 
 __all__ = ["read_json", "to_jsonable", "write_json"]
 
@@ -20,22 +20,20 @@ def read_json(path: str | os.PathLike) -> Any:
     """Parse a JSON file.
 
     Raises:
-        InputError: ``"FILE: no such file"``, ``"FILE: cannot read (...)"`` or
-            ``"FILE:LINE: not valid JSON (...)"``.
+        InputError: ``"FILE: no such file"``, ``"FILE: is a folder, not a file"``,
+            ``"FILE: cannot read (...)"`` or ``"FILE:LINE: not valid JSON (...)"``.
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
+        text = read_input_bytes(p).decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(f"{p}: not a text (UTF-8) JSON file") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"{p}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+    except RecursionError:
+        raise InputError(f"{p}: JSON nested too deeply") from None
 
 
 def to_jsonable(x: Any, digits: int | None = None) -> Any:
