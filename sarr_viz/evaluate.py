@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Literal, Mapping, Sequence, Union
@@ -29,12 +30,14 @@ from typing import Any, Iterable, Literal, Mapping, Sequence, Union
 import numpy as np
 
 from .errors import InputError
-from .io.jsonfile import write_json
-from .io.bop import PoseTable, filter_targets, read_results, read_targets
+from .io.bop import BopReadWarning, PoseTable, filter_targets, read_results, read_targets
 from .io.bop_dataset import read_scene_gt, read_scene_gt_info
+from .io.jsonfile import write_json
+from .mapping import ClassMap, canonicalize_table, check_rotations, table_classes
 from .metrics import (
     MISSING_ERROR_DEG,
     THRESHOLDS_DEG,
+    PairCost,
     assign_min_cost,
     average_recall,
     best_per_group,
@@ -43,7 +46,7 @@ from .metrics import (
     rotation_error_deg,
     visual_error_deg,
 )
-from .symmetry import SymmetryClass
+from .symmetry import SymmetryClass, load_class_map
 
 __all__ = ["TaskResult", "EvalResult", "evaluate", "load_visibility", "TASKS"]
 
@@ -236,82 +239,89 @@ class EvalResult:
         """The human-readable report: overall figures, per class and per object, for each task."""
         lines: list[str] = []
         for name, res in self.tasks.items():
-            has_s = res.visual_error_deg is not None
-            head = f"{TASK_TITLES[name]}: {len(res)} instances"
-            if res.n_missing:
-                head += f", {res.n_missing} without a prediction (180 deg)"
-            lines.append(head)
-            ar = f"  AR_C {res.ar_c:6.2f}"
-            if has_s:
-                ar += f"   AR_S {res.ar_s:6.2f}"
-            ar += f"   mean error {res.mean_error_deg:6.2f} deg"
-            if has_s:
-                ar += f"   mean d_G {_mean(res.visual_error_deg):6.2f} deg"  # type: ignore[arg-type]
-            lines.append(ar)
-            ths = "  ".join(f"{_threshold_key(t):>5}" for t in res.thresholds_deg)
-            lines.append(f"  recall (%) at   {ths}  deg")
-            lines.append("  e        " + "  ".join(f"{100 * r:5.1f}" for r in res.recalls("c")))
-            if has_s:
-                lines.append("  d_G      " + "  ".join(f"{100 * r:5.1f}" for r in res.recalls("s")))
-            cols = f"{'n':>6} {'AR_C':>7}" + (f" {'AR_S':>7}" if has_s else "") + f" {'mean e':>8}"
-
-            def row(label: str, d: dict[str, Any]) -> str:
-                s = f"  {label:<22}{d['n']:>6} {d['ar_c']:7.2f}"
-                if has_s:
-                    s += f" {d['ar_s']:7.2f}"
-                return s + f" {d['mean_error_deg']:8.2f}"
-
-            classes = res.per_class()
-            if classes:
-                lines.append(f"  {'class (kappa)':<22}{cols}")
-                for cname, d in classes.items():
-                    lines.append(row(f"{cname} ({d['kappa']})", d))
-            if per_object:
-                lines.append(f"  {'object':<22}{cols}")
-                for oid, d in res.per_object().items():
-                    label = f"obj {oid}" + (f" {d['class']}" if "class" in d else "")
-                    lines.append(row(label, d))
+            lines += _format_task(TASK_TITLES[name], res, per_object)
             lines.append("")
         return "\n".join(lines).rstrip() + "\n"
+
+
+def _format_row(label: str, d: dict[str, Any], has_s: bool) -> str:
+    s = f"  {label:<22}{d['n']:>6} {d['ar_c']:7.2f}"
+    if has_s:
+        s += f" {d['ar_s']:7.2f}"
+    return s + f" {d['mean_error_deg']:8.2f}"
+
+
+def _format_task(title: str, res: TaskResult, per_object: bool) -> list[str]:
+    """The lines of one task in :meth:`EvalResult.format_table`."""
+    vis = res.visual_error_deg
+    head = f"{title}: {len(res)} instances"
+    if res.n_missing:
+        head += f", {res.n_missing} without a prediction (180 deg)"
+    ar = f"  AR_C {res.ar_c:6.2f}"
+    if vis is not None:
+        ar += f"   AR_S {res.ar_s:6.2f}"
+    ar += f"   mean error {res.mean_error_deg:6.2f} deg"
+    if vis is not None:
+        ar += f"   mean d_G {_mean(vis):6.2f} deg"
+    ths = "  ".join(f"{_threshold_key(t):>5}" for t in res.thresholds_deg)
+    lines = [head, ar, f"  recall (%) at   {ths}  deg", "  e        " + "  ".join(f"{100 * r:5.1f}" for r in res.recalls("c"))]
+    if vis is not None:
+        lines.append("  d_G      " + "  ".join(f"{100 * r:5.1f}" for r in res.recalls("s")))
+    has_s = vis is not None
+    cols = f"{'n':>6} {'AR_C':>7}" + (f" {'AR_S':>7}" if has_s else "") + f" {'mean e':>8}"
+    classes = res.per_class()
+    if classes:
+        lines.append(f"  {'class (kappa)':<22}{cols}")
+        lines += [_format_row(f"{cname} ({d['kappa']})", d, has_s) for cname, d in classes.items()]
+    if per_object:
+        lines.append(f"  {'object':<22}{cols}")
+        for oid, d in res.per_object().items():
+            label = f"obj {oid}" + (f" {d['class']}" if "class" in d else "")
+            lines.append(_format_row(label, d, has_s))
+    return lines
 
 
 # --------------------------------------------------------------------------------------
 # Inputs
 
 
-def _as_table(x: TableLike, what: str) -> PoseTable:
+class _Log:
+    """The warnings of one evaluation; under ``strict`` the first one is an error."""
+
+    def __init__(self, strict: bool) -> None:
+        self.strict = strict
+        self.lines: list[str] = []
+
+    def __call__(self, msg: str) -> None:
+        if self.strict:
+            raise InputError(f"{msg} (--strict)")
+        self.lines.append(msg)
+
+
+def _as_table(x: TableLike, lenient: bool, log: _Log) -> PoseTable:
+    """A table from a path (read strictly, or leniently) or as given; a lenient read's summary is logged."""
     if isinstance(x, PoseTable):
-        return x
-    if isinstance(x, (str, os.PathLike)):
-        return read_results(x)
-    raise TypeError(f"{what} must be a PoseTable or a path, got {type(x).__name__}")
+        table = x
+    elif isinstance(x, (str, os.PathLike)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", BopReadWarning)  # logged below, once
+            table = read_results(x, lenient=lenient)
+    else:
+        raise TypeError(f"expected a PoseTable or a path, got {type(x).__name__}")
+    if table.read_report is not None and not table.read_report.clean:
+        log(table.read_report.summary())
+    return table
 
 
-def _as_class_map(class_map: Any) -> Any:
+def _as_class_map(class_map: Any) -> ClassMap | None:
     """ClassMap, ``{obj_id: class or kappa}``, a dataset name, or None."""
-    from .mapping import ClassMap
-
     if class_map is None or isinstance(class_map, ClassMap):
         return class_map
     if isinstance(class_map, str):
         return ClassMap.from_args(dataset=class_map)
     if isinstance(class_map, Mapping):
-        from .symmetry import load_class_map
-
         return ClassMap(load_class_map(class_map, "<class map>"), None, "<class map>")
     raise TypeError(f"class_map must be a ClassMap, a mapping, a dataset name or None, got {type(class_map).__name__}")
-
-
-def _classes_of(table: PoseTable, cmap: Any, what: str) -> dict[int, SymmetryClass]:
-    """Resolve the class of every object id in ``table``; unknown ids name the first row."""
-    out: dict[int, SymmetryClass] = {}
-    for oid in np.unique(table.obj_id).tolist():
-        try:
-            out[int(oid)] = cmap(oid)
-        except InputError as exc:
-            row = int(np.flatnonzero(table.obj_id == oid)[0])
-            raise InputError(f"{table.where(row)}: {what} {exc}") from None
-    return out
 
 
 def _targets_list(targets: Targets) -> list[tuple[int, int, int, int]]:
@@ -432,6 +442,145 @@ def _first_row_where(table: PoseTable, mask: np.ndarray) -> str:
     return table.where(int(np.flatnonzero(mask)[0]))
 
 
+def _validated(table: PoseTable, what: str, lenient: bool, log: _Log) -> tuple[PoseTable, np.ndarray]:
+    """Rotations checked as ``map`` checks them (:func:`~sarr_viz.mapping.check_rotations`).
+
+    Near-rotations are projected; a non-rotation (det < 0, off SO(3), partly non-finite) is
+    an error naming its line, or with ``lenient`` scored 180 deg (nan) and logged.
+
+    Returns:
+        The table with the checked rotations, and the ``(N,)`` mask of non-rotations.
+    """
+    check = check_rotations(table, "missing" if lenient else "raise", hint="use --lenient to score such rows 180 deg")
+    if check.n_invalid:
+        log(
+            f"{check.n_invalid} {what} are not rotation matrices (first {check.first_where}: {check.first_why}); "
+            "scored 180 deg (--lenient)"
+        )
+    return table.replace(R=check.R), check.invalid
+
+
+def _canonicalized(table: PoseTable, cmap: ClassMap, log: _Log) -> PoseTable:
+    out, report = canonicalize_table(table, cmap, force=True)
+    for line in report.forced:
+        log(line)
+    return out
+
+
+def _warn_inputs(gt: PoseTable, pred: PoseTable, pred_group: np.ndarray, invalid: tuple[np.ndarray, np.ndarray], log: _Log) -> None:
+    """Ground truth without a rotation, nan predictions, predictions without ground truth."""
+    gt_bad = ~np.isfinite(gt.R).all(axis=(1, 2)) & ~invalid[0]
+    if gt_bad.any():
+        log(f"{int(gt_bad.sum())} ground-truth rows have no finite rotation (first {_first_row_where(gt, gt_bad)}); scored 180 deg")
+    pred_bad = ~np.isfinite(pred.R).all(axis=(1, 2)) & ~invalid[1] & (pred_group >= 0)
+    if pred_bad.any():
+        log(f"{int(pred_bad.sum())} predictions have nan rotations (first {_first_row_where(pred, pred_bad)}); scored 180 deg")
+    skipped = pred_group < 0
+    if skipped.any():
+        log(
+            f"{int(skipped.sum())} predictions have no ground truth for their (scene_id, im_id, obj_id) "
+            f"(first {_first_row_where(pred, skipped)}); skipped"
+        )
+
+
+@dataclass
+class _Scorer:
+    """Errors of prediction rows against ground-truth rows.
+
+    ``e`` (AR_C) needs nothing else; ``d_G`` (AR_S) needs each ground-truth row's symmetry:
+    ``syms`` are the distinct symmetries (anything :func:`~sarr_viz.metrics.visual_error_deg`
+    takes, with a ``name`` and a ``kappa_str``) and ``code`` the index of each row's.
+    """
+
+    gt: PoseTable
+    pred: PoseTable
+    syms: list[SymmetryClass] | None
+    code: np.ndarray
+
+    @classmethod
+    def build(cls, gt: PoseTable, pred: PoseTable, classes: Mapping[int, SymmetryClass] | None) -> _Scorer:
+        if classes is None:
+            return cls(gt, pred, None, np.zeros(len(gt), dtype=np.int64))
+        objs, inv = np.unique(gt.obj_id, return_inverse=True)
+        syms = list(dict.fromkeys(classes[o] for o in objs.tolist()))
+        code = np.array([syms.index(classes[o]) for o in objs.tolist()], dtype=np.int64)[inv.reshape(-1)]
+        return cls(gt, pred, syms, code)
+
+    def cost_c(self, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+        """``e`` in degrees of prediction rows ``pi`` against ground-truth rows ``gi``."""
+        return rotation_error_deg(self.pred.R[pi], self.gt.R[gi])
+
+    def cost_s(self, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+        """``d_G`` in degrees, with the symmetry of each ground-truth row."""
+        assert self.syms is not None
+        out = np.empty(len(gi))
+        codes = self.code[gi]
+        for c in np.unique(codes).tolist():
+            sel = codes == c
+            out[sel] = visual_error_deg(self.pred.R[pi[sel]], self.gt.R[gi[sel]], self.syms[c])
+        return out
+
+    @staticmethod
+    def errors(cost: PairCost, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+        """Errors of matched pairs; 180 deg where ``pi`` is -1 (no prediction)."""
+        e = np.full(len(gi), MISSING_ERROR_DEG)
+        ok = pi >= 0
+        if ok.any():
+            e[ok] = cost(gi[ok], pi[ok])
+        return e
+
+
+Groups = tuple[np.ndarray, np.ndarray, int]
+
+
+def _score_task(name: Task, sc: _Scorer, groups: Groups, siso: SisoChoice, gt_info: Any, ths: tuple[float, ...]) -> TaskResult:
+    """Match predictions to instances (SiSo: first ones; ViVo: minimum cost) and score them."""
+    gt_group, pred_group, n_groups = groups
+    has_s = sc.syms is not None
+    if name == "siso":
+        prio = load_visibility(sc.gt, gt_info) if siso == "most-visible" else None
+        gi = best_per_group(gt_group, n_groups, prio)
+        pi = best_per_group(pred_group, n_groups)
+        pi_s = pi if has_s else None
+    else:
+        gi = np.arange(len(sc.gt))
+        pi = assign_min_cost(gt_group, pred_group, n_groups, sc.cost_c)
+        pi_s = assign_min_cost(gt_group, pred_group, n_groups, sc.cost_s) if has_s else None
+    names = np.array([s.name for s in sc.syms], dtype=object) if sc.syms is not None else None
+    return TaskResult(
+        task=name,
+        gt_index=gi,
+        scene_id=sc.gt.scene_id[gi],
+        im_id=sc.gt.im_id[gi],
+        obj_id=sc.gt.obj_id[gi],
+        gt_line=sc.gt.lines[gi],
+        pred_index=pi,
+        error_deg=sc.errors(sc.cost_c, gi, pi),
+        class_name=names[sc.code[gi]] if names is not None else None,
+        class_kappa={s.name: s.kappa_str for s in sc.syms or []},
+        pred_index_s=pi_s,
+        visual_error_deg=sc.errors(sc.cost_s, gi, pi_s) if pi_s is not None else None,
+        thresholds_deg=ths,
+    )
+
+
+def _check_choices(task: str, siso: str, strict: bool, lenient: bool) -> None:
+    if task not in ("siso", "vivo", "both"):
+        raise InputError(f"unknown task {task!r}; choose siso, vivo or both")
+    if siso not in ("first", "most-visible"):
+        raise InputError(f"unknown SiSo choice {siso!r}; choose first or most-visible")
+    if strict and lenient:
+        raise InputError("--strict and --lenient contradict each other: choose one")
+
+
+def _select_targets(gt: PoseTable, targets: Targets | None) -> PoseTable:
+    if targets is not None:
+        gt = filter_targets(gt, _targets_list(targets), order="file")
+    if len(gt) == 0:
+        raise InputError(f"{gt.path or '<ground truth>'}: no ground-truth rows to evaluate" + (" in the targets" if targets is not None else ""))
+    return gt
+
+
 def evaluate(
     gt: TableLike,
     pred: TableLike,
@@ -444,6 +593,7 @@ def evaluate(
     targets: Targets | None = None,
     strict: bool = False,
     thresholds_deg: Sequence[float] = THRESHOLDS_DEG,
+    lenient: bool = False,
 ) -> EvalResult:
     """Score rotation estimates against a ground truth (SiSo and/or ViVo; AR_C and AR_S).
 
@@ -464,121 +614,46 @@ def evaluate(
         strict: raise :class:`InputError` instead of warning (skipped predictions, ``nan``
             rotations, instances without a prediction).
         thresholds_deg: recall thresholds in degrees.
+        lenient: read paths leniently (:func:`~sarr_viz.io.bop.read_results`) and score
+            non-rotations (det < 0, off SO(3)) 180 deg instead of failing; each is warned.
 
     Returns:
         :class:`EvalResult` with per-instance errors per task.
 
     Raises:
-        InputError: bad files, unknown object ids (naming file and line), or any warning
-            under ``strict``.
+        InputError: bad files, unknown object ids, non-rotations (naming file and line), or
+            any warning under ``strict``.
     """
-    if task not in ("siso", "vivo", "both"):
-        raise InputError(f"unknown task {task!r}; choose siso, vivo or both")
-    if siso not in ("first", "most-visible"):
-        raise InputError(f"unknown SiSo choice {siso!r}; choose first or most-visible")
+    _check_choices(task, siso, strict, lenient)
     ths = tuple(float(t) for t in thresholds_deg)
-    gt_t = _as_table(gt, "gt")
-    pred_t = _as_table(pred, "pred")
+    log = _Log(strict)
+    gt_t = _as_table(gt, lenient, log)
+    pred_t = _as_table(pred, lenient, log)
     cmap = _as_class_map(class_map)
     if cmap is None and (canonicalize_gt or canonicalize_pred):
         raise InputError("--canonicalize-gt/--canonicalize-pred need symmetry classes: give --dataset or --classes")
-    if targets is not None:
-        gt_t = filter_targets(gt_t, _targets_list(targets), order="file")
-    if len(gt_t) == 0:
-        raise InputError(f"{gt_t.path or '<ground truth>'}: no ground-truth rows to evaluate" + (" in the targets" if targets is not None else ""))
-
+    gt_t = _select_targets(gt_t, targets)
     classes: dict[int, SymmetryClass] | None = None
     if cmap is not None:
-        classes = _classes_of(gt_t, cmap, "ground truth:")
-        classes.update(_classes_of(pred_t, cmap, "prediction:"))
-        from .mapping import canonicalize_table
-
-        if canonicalize_gt:
-            gt_t, _ = canonicalize_table(gt_t, cmap)
-        if canonicalize_pred:
-            pred_t, _ = canonicalize_table(pred_t, cmap)
-
-    warn: list[str] = []
-
-    def warning(msg: str) -> None:
-        if strict:
-            raise InputError(f"{msg} (--strict)")
-        warn.append(msg)
-
-    gt_group, pred_group, n_groups = group_keys(gt_t.keys(), pred_t.keys())
-    gt_bad = ~np.isfinite(gt_t.R).all(axis=(1, 2))
-    if gt_bad.any():
-        warning(f"{int(gt_bad.sum())} ground-truth rows have no finite rotation (first {_first_row_where(gt_t, gt_bad)}); scored 180 deg")
-    pred_bad = ~np.isfinite(pred_t.R).all(axis=(1, 2))
-    if (pred_bad & (pred_group >= 0)).any():
-        m = pred_bad & (pred_group >= 0)
-        warning(f"{int(m.sum())} predictions have nan rotations (first {_first_row_where(pred_t, m)}); scored 180 deg")
-    skipped = pred_group < 0
-    if skipped.any():
-        warning(
-            f"{int(skipped.sum())} predictions have no ground truth for their (scene_id, im_id, obj_id) "
-            f"(first {_first_row_where(pred_t, skipped)}); skipped"
-        )
-
-    # Per-row class codes for d_G, computed once per distinct class.
-    sym_list: list[SymmetryClass] = []
-    gt_code = np.zeros(len(gt_t), dtype=np.int64)
-    if classes is not None:
-        objs, inv = np.unique(gt_t.obj_id, return_inverse=True)
-        sym_list = list(dict.fromkeys(classes[o] for o in objs.tolist()))
-        gt_code = np.array([sym_list.index(classes[o]) for o in objs.tolist()], dtype=np.int64)[inv.reshape(-1)]
-
-    def cost_c(gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
-        return rotation_error_deg(pred_t.R[pi], gt_t.R[gi])
-
-    def cost_s(gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
-        out = np.empty(len(gi))
-        codes = gt_code[gi]
-        for c in np.unique(codes).tolist():
-            sel = codes == c
-            out[sel] = visual_error_deg(pred_t.R[pi[sel]], gt_t.R[gi[sel]], sym_list[c])
-        return out
-
-    def errors(cost: Any, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
-        e = np.full(len(gi), MISSING_ERROR_DEG)
-        ok = pi >= 0
-        if ok.any():
-            e[ok] = cost(gi[ok], pi[ok])
-        return e
-
-    names = np.array([s.name for s in sym_list], dtype=object) if classes is not None else None
-    kappas = {s.name: s.kappa_str for s in sym_list}
+        classes = table_classes(gt_t, cmap, "ground truth:")
+        classes.update(table_classes(pred_t, cmap, "prediction:"))
+    gt_t, gt_invalid = _validated(gt_t, "ground-truth rows", lenient, log)
+    pred_t, pred_invalid = _validated(pred_t, "predictions", lenient, log)
+    if cmap is not None and canonicalize_gt:
+        gt_t = _canonicalized(gt_t, cmap, log)
+    if cmap is not None and canonicalize_pred:
+        pred_t = _canonicalized(pred_t, cmap, log)
+    groups = group_keys(gt_t.keys(), pred_t.keys())
+    _warn_inputs(gt_t, pred_t, groups[1], (gt_invalid, pred_invalid), log)
+    scorer = _Scorer.build(gt_t, pred_t, classes)
     results: dict[str, TaskResult] = {}
-    for name in (TASKS if task == "both" else (task,)):
-        if name == "siso":
-            prio = load_visibility(gt_t, gt_info) if siso == "most-visible" else None
-            gi = best_per_group(gt_group, n_groups, prio)
-            pi = best_per_group(pred_group, n_groups)
-            pi_s = pi if classes is not None else None
-        else:
-            gi = np.arange(len(gt_t))
-            pi = assign_min_cost(gt_group, pred_group, n_groups, cost_c)
-            pi_s = assign_min_cost(gt_group, pred_group, n_groups, cost_s) if classes is not None else None
-        res = TaskResult(
-            task=name,
-            gt_index=gi,
-            scene_id=gt_t.scene_id[gi],
-            im_id=gt_t.im_id[gi],
-            obj_id=gt_t.obj_id[gi],
-            gt_line=gt_t.lines[gi],
-            pred_index=pi,
-            error_deg=errors(cost_c, gi, pi),
-            class_name=names[gt_code[gi]] if names is not None else None,
-            class_kappa=kappas,
-            pred_index_s=pi_s,
-            visual_error_deg=errors(cost_s, gi, pi_s) if pi_s is not None else None,
-            thresholds_deg=ths,
-        )
+    for name in TASKS if task == "both" else (task,):
+        res = _score_task(name, scorer, groups, siso, gt_info, ths)
         if res.n_missing:
             first = int(res.gt_index[np.flatnonzero(res.pred_index < 0)[0]])
-            warning(
+            log(
                 f"{TASK_TITLES[name]}: {res.n_missing} of {len(res)} ground-truth instances have no prediction "
                 f"(first {gt_t.where(first)}); scored 180 deg"
             )
         results[name] = res
-    return EvalResult(tasks=results, gt=gt_t, pred=pred_t, warnings=warn)
+    return EvalResult(tasks=results, gt=gt_t, pred=pred_t, warnings=log.lines)

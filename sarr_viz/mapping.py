@@ -9,18 +9,44 @@ from __future__ import annotations
 import os
 import warnings
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
-from typing import Sequence
+from typing import Literal, Mapping, Sequence
 
 import numpy as np
 
+from .analysis import P1_TOL_DEG
 from .errors import InputError
-from .io.jsonfile import read_json
+from .grids import random_so3
+from .io.atomic import check_writable
 from .io.bop import PoseTable, filter_targets, read_results, read_targets, write_results
-from .sarr import COMPONENTS, canonicalize, forward, project_to_so3
-from .symmetry import DATASET_OBJECTS, SymmetryClass, load_class_map, resolve
+from .io.jsonfile import read_json
+from .sarr import COMPONENTS, canonicalize, forward, frame_change_for, project_to_so3
+from .symmetry import (
+    DATASET_OBJECTS,
+    SymLike,
+    SymmetryClass,
+    known_failure,
+    load_class_map,
+    parse_kappa,
+    resolve,
+    visual_distance,
+)
 
-__all__ = ["ClassMap", "MapReport", "canonicalize_table", "map_file", "check_rotations", "SO3_TOL"]
+__all__ = [
+    "ClassMap",
+    "MapReport",
+    "RotationCheck",
+    "FoldCheck",
+    "canonicalize_table",
+    "map_file",
+    "check_rotations",
+    "check_fold",
+    "fold_problem",
+    "table_classes",
+    "sarr_columns",
+    "SO3_TOL",
+]
 
 # Deviation from SO(3) (max |R^T R - I|) below which a matrix is re-orthonormalised silently.
 SO3_TOL = 1e-3
@@ -87,12 +113,29 @@ class ClassMap:
 
 @dataclass
 class MapReport:
+    """What :func:`map_file` / :func:`canonicalize_table` did, for the summary line.
+
+    Attributes:
+        rows: rows written.
+        nan_rows: rows without a rotation (nan in the file, or read as missing).
+        repaired_rows: non-rotations projected onto SO(3) (``--repair``).
+        invalid_rows: non-rotations written as nan (``--lenient``).
+        first_invalid: ``"FILE:LINE: why"`` of the first non-rotation ("" if none).
+        orthonormalised_rows: near-rotations (within :data:`SO3_TOL`) projected silently.
+        dropped_by_targets: rows not in the targets.
+        per_class: rows per class name.
+        forced: warnings for classes whose fold is not valid, mapped anyway (``--force``).
+    """
+
     rows: int = 0
     nan_rows: int = 0
     repaired_rows: int = 0
+    invalid_rows: int = 0
+    first_invalid: str = ""
     orthonormalised_rows: int = 0
     dropped_by_targets: int = 0
     per_class: dict[str, int] = field(default_factory=dict)
+    forced: list[str] = field(default_factory=list)
 
     def summary(self) -> str:
         parts = [f"{self.rows} rows canonicalized"]
@@ -102,43 +145,201 @@ class MapReport:
             parts.append(f"{self.orthonormalised_rows} re-orthonormalised")
         if self.repaired_rows:
             parts.append(f"{self.repaired_rows} repaired (--repair)")
+        if self.invalid_rows:
+            parts.append(f"{self.invalid_rows} not rotations, written as nan (--lenient)")
         if self.nan_rows:
             parts.append(f"{self.nan_rows} nan rotations passed through")
         return "; ".join(parts)
 
 
-def check_rotations(table: PoseTable, repair: bool = False) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """Validate ``table.R``: returns ``(R_clean, finite_mask, n_orthonormalised, n_repaired)``.
+# --------------------------------------------------------------------------------------
+# Rotations: validation
 
-    Matrices within :data:`SO3_TOL` of SO(3) are projected silently; farther ones (or with
-    det < 0) raise :class:`InputError` naming the file and line, unless ``repair``.
+
+OnInvalid = Literal["raise", "project", "missing"]
+
+
+@dataclass
+class RotationCheck:
+    """The result of :func:`check_rotations`.
+
+    Attributes:
+        R: ``(N, 3, 3)`` the rotations to use: near-rotations projected, non-rotations
+            projected (``"project"``) or nan (``"missing"``).
+        finite: ``(N,)`` rows that hold a rotation now.
+        invalid: ``(N,)`` rows that were not rotations (some non-finite entries, det < 0, or
+            off SO(3) by more than :data:`SO3_TOL`).
+        n_orthonormalised: near-rotations projected silently.
+        first_where: ``"FILE:LINE"`` of the first non-rotation ("" if none).
+        first_why: what is wrong with it (``"det -1 < 0"``).
+    """
+
+    R: np.ndarray
+    finite: np.ndarray
+    invalid: np.ndarray
+    n_orthonormalised: int
+    first_where: str = ""
+    first_why: str = ""
+
+    @property
+    def n_invalid(self) -> int:
+        return int(self.invalid.sum())
+
+    @property
+    def first_invalid(self) -> str:
+        """``"FILE:LINE: R is not a rotation matrix: why"`` ("" if none)."""
+        return f"{self.first_where}: R is not a rotation matrix: {self.first_why}" if self.first_where else ""
+
+
+def _so3_deviation(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``max |R^T R - I|`` and ``det R`` of ``(M, 3, 3)`` finite matrices."""
+    if not len(R):
+        return np.zeros(0), np.zeros(0)
+    dev = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2))
+    return dev, np.linalg.det(R)
+
+
+def check_rotations(
+    table: PoseTable,
+    on_invalid: OnInvalid = "raise",
+    hint: str = "use --repair to project it",
+) -> RotationCheck:
+    """Validate ``table.R`` (all-nan rows mark a missing pose and pass).
+
+    Matrices within :data:`SO3_TOL` of SO(3) are projected silently.  Non-rotations (some
+    non-finite entries, det < 0, or farther off) raise (``"raise"``: the error names the
+    file and line, then ``hint``), are projected onto SO(3) (``"project"``; partly
+    non-finite ones become nan) or become nan (``"missing"``: scored 180 deg by ``eval``).
+
+    Raises:
+        InputError: ``"FILE:LINE: R is not a rotation matrix: det -1 < 0; HINT"`` (``"raise"``).
     """
     R = table.R.copy()
     finite = np.isfinite(R).all(axis=(1, 2))
     partial = ~finite & np.isfinite(R).any(axis=(1, 2))
-    if partial.any():
-        i = int(np.flatnonzero(partial)[0])
-        if not repair:
-            raise InputError(f"{table.where(i)}: R has some non-finite entries (all nan marks a missing pose)")
-        finite &= ~partial
-        R[partial] = np.nan
-    Rf = R[finite]
-    dev = np.abs(np.einsum("nji,njk->nik", Rf, Rf) - np.eye(3)).max(axis=(1, 2)) if len(Rf) else np.zeros(0)
-    det = np.linalg.det(Rf) if len(Rf) else np.zeros(0)
-    bad = (dev > SO3_TOL) | (det < 0)
-    n_rep = int(bad.sum())
-    if n_rep and not repair:
-        j = int(np.flatnonzero(bad)[0])
-        i = int(np.flatnonzero(finite)[j])
-        why = f"det {det[j]:.3g} < 0" if det[j] < 0 else f"off SO(3) by {dev[j]:.3g} (> {SO3_TOL:g})"
-        raise InputError(f"{table.where(i)}: R is not a rotation matrix: {why}; use --repair to project it")
+    R[partial] = np.nan
+    rows = np.flatnonzero(finite)
+    dev, det = _so3_deviation(R[rows])
+    far = (dev > SO3_TOL) | (det < 0)
+    invalid = partial.copy()
+    invalid[rows[far]] = True
+    where = why = ""
+    if invalid.any():
+        i = int(np.flatnonzero(invalid)[0])
+        if partial[i]:
+            why = "some entries are not finite (all nan marks a missing pose)"
+        else:
+            j = int(np.searchsorted(rows, i))
+            why = f"det {det[j]:.3g} < 0" if det[j] < 0 else f"off SO(3) by {dev[j]:.3g} (> {SO3_TOL:g})"
+        where = table.where(i)
+        if on_invalid == "raise":
+            raise InputError(f"{where}: R is not a rotation matrix: {why}; {hint}")
     fix = dev > 1e-9
-    n_orth = int((fix & ~bad).sum())
+    if on_invalid == "missing":
+        R[rows[far]] = np.nan
+        fix &= ~far
     if fix.any():
-        Rf = Rf.copy()
-        Rf[fix] = project_to_so3(Rf[fix])
-        R[finite] = Rf
-    return R, finite, n_orth, n_rep
+        R[rows[fix]] = project_to_so3(R[rows[fix]])
+    return RotationCheck(R, np.isfinite(R).all(axis=(1, 2)), invalid, int((fix & ~far).sum()), where, why)
+
+
+# --------------------------------------------------------------------------------------
+# Symmetry classes: which rows, and is their fold valid
+
+
+def table_classes(table: PoseTable, class_map: ClassMap, what: str = "") -> dict[int, SymmetryClass]:
+    """The class of every object id in ``table``.
+
+    Raises:
+        InputError: ``"FILE:LINE: [what] unknown obj_id 99 for class map tless; known ids: ..."``,
+            naming the first row of the unknown id.
+    """
+    out: dict[int, SymmetryClass] = {}
+    for oid in np.unique(table.obj_id).tolist():
+        try:
+            out[int(oid)] = class_map(oid)
+        except InputError as exc:
+            row = int(np.flatnonzero(table.obj_id == oid)[0])
+            raise InputError(f"{table.where(row)}: {what + ' ' if what else ''}{exc}") from None
+    return out
+
+
+FOLD_SAMPLE = 4096  # random SO(3) poses on which a fold's P1 is measured
+
+
+@dataclass(frozen=True)
+class FoldCheck:
+    """P1 (equivalence, SPEC §4) of a kappa's canonicalization on random SO(3) poses.
+
+    Attributes:
+        kappa: the kappa measured.
+        frame_change: measured with the frame change (CUB_XZ, CUB_YZ).
+        max_error_deg: the largest ``d_G(R, canonicalize(R))`` in degrees.
+        fraction: the fraction of poses with ``d_G`` above ``analysis.P1_TOL_DEG``.
+    """
+
+    kappa: tuple[float, float, float]
+    frame_change: bool
+    max_error_deg: float
+    fraction: float
+
+    @property
+    def ok(self) -> bool:
+        return self.max_error_deg <= P1_TOL_DEG
+
+
+@cache
+def _fold_check(kappa: tuple[float, float, float], frame_change: bool) -> FoldCheck:
+    R = random_so3(FOLD_SAMPLE, seed=0).matrices
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the known-failure warning: measured here
+        d = np.degrees(visual_distance(R, canonicalize(R, kappa, frame_change=frame_change), kappa))
+    return FoldCheck(kappa, frame_change, float(d.max()), float(np.mean(d > P1_TOL_DEG)))
+
+
+def check_fold(sym: SymLike, frame_change: bool = False) -> FoldCheck:
+    """Whether canonicalizing with ``sym`` keeps every pose equivalent (P1) on SO(3).
+
+    Measured (not looked up) on :data:`FOLD_SAMPLE` fixed random rotations, once per kappa
+    and process: a few milliseconds.  Every T-LESS and ITODD class passes; ``1,3,1``,
+    ``4,4,4`` and ``2,4,2`` without the frame change fail.
+    """
+    fc = frame_change and frame_change_for(sym) is not None
+    return _fold_check(parse_kappa(sym), fc)
+
+
+def fold_problem(sym: SymmetryClass, frame_change: bool, objects: Sequence[int] = ()) -> str | None:
+    """One line saying why ``sym``'s fold is not valid and how to proceed, or None if it is."""
+    fold = check_fold(sym, frame_change)
+    if fold.ok:
+        return None
+    k = sym.kappa_str
+    label = f"kappa {k}" if sym.name == f"custom:{k}" else f"class {sym.name} (kappa {k})"
+    who = f" (obj_id {', '.join(str(o) for o in objects)})" if objects else ""
+    what = (
+        f"{label}{who}: its fold is not valid on SO(3): canonic poses up to "
+        f"{fold.max_error_deg:.0f} deg from the input on {100 * fold.fraction:.0f}% of random poses "
+        f"(P1 fails; see sarr-viz check --kappa {k} --space so3)"
+    )
+    if frame_change_for(sym) is not None and not frame_change:
+        return f"{what}; use --frame-change (puts the 4-fold axis on z, where the fold works), or --force to map anyway"
+    why = known_failure(sym.kappa)
+    return f"{what}{'; ' + why if why else ''}; use --force to map anyway"
+
+
+def _check_folds(classes: Mapping[int, SymmetryClass], frame_change: bool, force: bool) -> list[str]:
+    """Refuse (or, with ``force``, list) the classes whose fold is not valid."""
+    by_class: dict[SymmetryClass, list[int]] = {}
+    for oid, sym in classes.items():
+        by_class.setdefault(sym, []).append(oid)
+    problems = [p for sym, oids in by_class.items() if (p := fold_problem(sym, frame_change, oids if len(classes) > 1 else ()))]
+    if problems and not force:
+        raise InputError(problems[0])
+    return [p.split("; use --")[0] + "; mapped anyway (--force)" for p in problems]
+
+
+# --------------------------------------------------------------------------------------
+# Mapping
 
 
 def canonicalize_table(
@@ -146,18 +347,45 @@ def canonicalize_table(
     class_map: ClassMap,
     repair: bool = False,
     frame_change: bool = False,
+    lenient: bool = False,
+    force: bool = True,
 ) -> tuple[PoseTable, MapReport]:
     """Canonicalize every row's rotation with its object's class (vectorised per class).
 
-    Returns a new table (same rows and columns, canonic ``R``) and a :class:`MapReport`.
-    ``nan`` rotations pass through as ``nan``.
+    Args:
+        table: the poses.
+        class_map: obj_id -> class.
+        repair: project non-rotations onto SO(3) instead of failing.
+        frame_change: canonicalize CUB_XZ / CUB_YZ in the frame that makes their fold valid.
+        lenient: write non-rotations as nan (missing) instead of failing.
+        force: map classes whose fold is not valid on SO(3) (:func:`check_fold`); False
+            refuses them.
+
+    Returns:
+        A new table (same rows and columns, canonic ``R``; nan rotations stay nan) and a
+        :class:`MapReport`.
+
+    Raises:
+        InputError: unknown object ids and non-rotations (naming file and line), a class
+            whose fold is not valid (unless ``force``).
     """
-    R, finite, n_orth, n_rep = check_rotations(table, repair)
+    classes = table_classes(table, class_map)
+    forced = _check_folds(classes, frame_change, force)
+    check = check_rotations(table, "project" if repair else "missing" if lenient else "raise")
+    R, finite = check.R, check.finite
     out = np.full_like(R, np.nan)
-    report = MapReport(rows=len(table), nan_rows=int((~finite).sum()), repaired_rows=n_rep, orthonormalised_rows=n_orth)
+    report = MapReport(
+        rows=len(table),
+        nan_rows=int((~finite).sum()) - (check.n_invalid if lenient and not repair else 0),
+        repaired_rows=check.n_invalid if repair else 0,
+        invalid_rows=check.n_invalid if lenient and not repair else 0,
+        first_invalid=f"{check.first_where}: {check.first_why}" if check.first_where else "",
+        orthonormalised_rows=check.n_orthonormalised,
+        forced=forced,
+    )
     with warnings.catch_warnings():
-        if frame_change:
-            warnings.simplefilter("ignore", RuntimeWarning)
+        if frame_change or force:
+            warnings.simplefilter("ignore", RuntimeWarning)  # said once, in report.forced
         for sym, rows in class_map.groups(table.obj_id).items():
             sel = rows[finite[rows]]
             out[sel] = canonicalize(R[sel], sym, frame_change=frame_change)
@@ -174,7 +402,7 @@ def sarr_columns(table: PoseTable, class_map: ClassMap) -> dict[str, list[float]
         vals[sel] = forward(table.R[sel], sym)
     flat = vals.reshape(len(table), 6)
     # COMPONENTS is (s_a, s_b, s_g, c_a, c_b, c_g): the (2, 3) layout read row by row.
-    cols = {name: flat[:, i].tolist() for i, name in enumerate(COMPONENTS)}
+    cols: dict[str, list] = {name: flat[:, i].tolist() for i, name in enumerate(COMPONENTS)}
     cols["sym_kappa"] = [class_map(o).kappa_str for o in table.obj_id.tolist()]
     return cols
 
@@ -187,15 +415,24 @@ def map_file(
     repair: bool = False,
     with_sarr: bool = False,
     frame_change: bool = False,
+    lenient: bool = False,
+    force: bool = False,
 ) -> MapReport:
-    """Read ``src``, optionally keep only BOP-19 targets, canonicalize, write ``out`` atomically."""
-    table = read_results(src)
+    """Read ``src``, optionally keep only BOP-19 targets, canonicalize, write ``out`` atomically.
+
+    ``out`` is checked first (a folder, a missing folder or ``/proc`` fail before any work);
+    ``lenient`` reads ``src`` leniently (:func:`~sarr_viz.io.bop.read_results`, one
+    :class:`~sarr_viz.io.bop.BopReadWarning`) and writes non-rotations as nan; ``force``
+    maps classes whose fold is not valid (see :func:`canonicalize_table`).
+    """
+    check_writable(out)
+    table = read_results(src, lenient=lenient)
     if len(table) == 0:
         raise InputError(f"{src}: no rows to map")
     n0 = len(table)
     if targets is not None:
         table = filter_targets(table, read_targets(targets), order="file")
-    mapped, report = canonicalize_table(table, class_map, repair=repair, frame_change=frame_change)
+    mapped, report = canonicalize_table(table, class_map, repair=repair, frame_change=frame_change, lenient=lenient, force=force)
     report.dropped_by_targets = n0 - len(table)
     extra = sarr_columns(mapped, class_map) if with_sarr else None
     write_results(out, mapped, extra_columns=extra)

@@ -4,6 +4,9 @@ published T-LESS figures."""
 from __future__ import annotations
 
 import json
+import os
+import re
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -299,3 +302,78 @@ def test_published_vidal_figures(reference_dir):
     # Scoring the raw (ambiguous) ground truth instead gives different figures: the choice matters.
     raw = evaluate(reference_dir / "gt_tless-test.csv", pred, "tless", targets=reference_dir / "test_targets_bop19.json")
     assert round(raw["siso"].ar_c, 1) != 22.6
+
+
+# ---------------------------------------------------------------- predictions that are not rotations, lenient input
+
+
+def _rows(R_list, obj=5):
+    return "".join(f"1,{i + 1},{obj},1,{' '.join(repr(float(v)) for v in R.ravel())},0 0 500,-1\n" for i, R in enumerate(R_list))
+
+
+@pytest.mark.parametrize(
+    "bad, why",
+    [(lambda R: 2 * R, "off SO(3) by 3"), (lambda R: R @ np.diag([1.0, 1.0, -1.0]), "det -1 < 0"), (lambda R: 0.5 * R, "off SO(3)")],
+)
+def test_non_rotation_predictions_fail_strict_and_score_180_lenient(tmp_path, capsys, bad, why):
+    R = random_rotations(3, seed=31)
+    gt = write_csv(tmp_path / "gt.csv", HEADER + _rows(R))
+    pred = write_csv(tmp_path / "pred.csv", HEADER + _rows([R[0], bad(R[1]), R[2]]))
+    # Before: 2R scored d_G 0 (AR_S 100) with e = 75 deg, silently.
+    with pytest.raises(InputError, match=rf"pred.csv:3: R is not a rotation matrix: {re.escape(why)}.*--lenient") as exc:
+        evaluate(gt, pred, "tless")
+    assert "--repair" not in str(exc.value)
+    res = evaluate(gt, pred, "tless", lenient=True)
+    for name in ("siso", "vivo"):
+        np.testing.assert_allclose(res[name].error_deg, [0, 180, 0], atol=1e-6)
+        np.testing.assert_allclose(res[name].visual_error_deg, [0, 180, 0], atol=1e-6)
+    w = [m for m in res.warnings if "not rotation matrices" in m]
+    assert len(w) == 1 and "1 predictions" in w[0] and "pred.csv:3" in w[0] and "scored 180 deg" in w[0]
+    assert main(["eval", "--gt", str(gt), "--pred", str(pred), "--dataset", "tless"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "pred.csv:3" in err[0]
+    assert main(["eval", "--gt", str(gt), "--pred", str(pred), "--dataset", "tless", "--lenient"]) == 0
+    assert "not rotation matrices" in capsys.readouterr().err
+
+
+def test_canonicalize_pred_with_a_bad_rotation_suggests_an_option_eval_has(tmp_path):
+    R = random_rotations(2, seed=32)
+    gt = write_csv(tmp_path / "gt.csv", HEADER + _rows(R))
+    pred = write_csv(tmp_path / "pred.csv", HEADER + _rows([R[0], 3 * R[1]]))
+    with pytest.raises(InputError) as exc:
+        evaluate(gt, pred, "tless", canonicalize_pred=True)
+    assert "--repair" not in str(exc.value) and "--lenient" in str(exc.value)
+
+
+def test_lenient_eval_ignores_unused_fields_and_scores_malformed_r_180(tmp_path):
+    R = random_rotations(3, seed=33)
+    gt = write_csv(tmp_path / "gt.csv", HEADER + _rows(R))
+    rows = _rows(R).splitlines()
+    rows[0] = rows[0].replace("0 0 500", "7")             # t with one number: eval does not use t
+    rows[2] = rows[2].replace(rows[2].split(",")[4], "1")  # R with one number: missing
+    pred = write_csv(tmp_path / "pred.csv", "\n".join(rows) + "\n")  # and no header row
+    with pytest.raises(InputError, match="not a BOP results CSV"):
+        evaluate(gt, pred, "tless")
+    res = evaluate(gt, pred, "tless", lenient=True)
+    np.testing.assert_allclose(res["vivo"].error_deg, [0, 0, 180], atol=1e-6)
+    summary = [w for w in res.warnings if "read leniently" in w]
+    assert len(summary) == 1
+    assert "no header row" in summary[0] and "malformed t ignored (line 1)" in summary[0] and "(line 3)" in summary[0]
+    # A table read leniently by the caller (the explorer does this) carries its report along.
+    with pytest.warns(UserWarning):
+        table = read_results(pred, lenient=True)
+    assert any("read leniently" in w for w in evaluate(gt, table, "tless").warnings)
+    with pytest.raises(InputError, match="contradict"):
+        evaluate(gt, pred, "tless", strict=True, lenient=True)
+
+
+def test_eval_checks_the_json_output_before_scoring(tmp_path, capsys):
+    gt = write_csv(tmp_path / "gt.csv", HEADER + f"1,1,5,1,{I9},0 0 500,-1\n")
+    (tmp_path / "out").mkdir()
+    assert main(["eval", "--gt", str(gt), "--pred", str(gt), "--json", str(tmp_path / "out")]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and "it is a folder" in cap.err and len(cap.err.strip().splitlines()) == 1
+    null = tmp_path / "null"
+    os.mknod(null, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+    assert main(["eval", "--gt", str(gt), "--pred", str(gt), "--json", str(null)]) == 0
+    assert stat.S_ISCHR(os.stat(null).st_mode)

@@ -126,3 +126,74 @@ def test_conformance_with_authors_canonic_tless_ground_truth(reference_dir, tmp_
     assert np.array_equal(mine.keys(), ref.keys())
     err = np.degrees(S.rotation_angle(np.einsum("nji,njk->nik", mine.R, ref.R)))
     assert err.max() < 0.01, f"worst row {ref.where(int(err.argmax()))}: {err.max():.4f} deg"
+
+
+# ---------------------------------------------------------------- folds that are not valid, lenient input
+
+
+@pytest.mark.parametrize("dataset", ["tless", "itodd"])
+def test_every_shipped_class_has_a_valid_fold(dataset):
+    from sarr_viz.mapping import check_fold
+
+    for cls in set(S.DATASET_OBJECTS[dataset].values()):
+        fold = check_fold(cls)
+        assert fold.ok, (cls.name, fold)
+
+
+def test_fold_check_is_measured_and_matches_check_on_so3():
+    from sarr_viz.analysis import check
+    from sarr_viz.mapping import check_fold
+
+    # Kappas the tests and docs map with pass; 1,3,1 and the cube fail by tens of degrees.
+    for k in ("1,1,6", "1,1,inf", "2,2,2", "2,2,inf", "1,2,1", "2,2,4", "inf,inf,inf"):
+        assert check_fold(k).ok, k
+    for k in ("1,3,1", "4,4,4", "2,4,2", "4,2,2"):
+        fold = check_fold(k)
+        assert not fold.ok and fold.max_error_deg > 45 and fold.fraction > 0.3, (k, fold)
+    assert check_fold("2,4,2", frame_change=True).ok and check_fold("4,2,2", frame_change=True).ok
+    # The independent measurement (sarr-viz check's P1 on an SO(3) grid) agrees for 1,3,1.
+    assert check("1,3,1", "so3", step=30).to_dict()["P1"]["max_deg"] > 45
+
+
+def test_map_refuses_a_kappa_whose_fold_is_not_valid_unless_forced(tmp_path, capsys):
+    R = random_rotations(50, 21)
+    src = _table(tmp_path, R, np.full(50, 7))
+    out = tmp_path / "o.csv"
+    assert main(["map", str(src), "--kappa", "1,3,1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "kappa 1,3,1" in err[0] and "not valid" in err[0] and "--force" in err[0]
+    assert not out.exists()
+    assert main(["map", str(src), "--kappa", "2,4,2", "--out", str(out)]) == 2
+    assert "--frame-change" in capsys.readouterr().err
+    assert main(["map", str(src), "--kappa", "2,4,2", "--frame-change", "--out", str(out)]) == 0
+    assert np.degrees(S.visual_distance(read_results(out).R, R, "2,4,2")).max() < 1e-4
+    capsys.readouterr()
+    assert main(["map", str(src), "--kappa", "1,3,1", "--force", "--out", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert "mapped anyway (--force)" in cap.err and out.exists()
+
+
+def test_unknown_obj_id_names_file_and_line(tmp_path, capsys):
+    src = _table(tmp_path, random_rotations(3, 22), np.array([5, 5, 99]))
+    assert main(["map", str(src), "--dataset", "tless", "--out", str(tmp_path / "o.csv")]) == 2
+    err = capsys.readouterr().err
+    assert f"{src}:4: unknown obj_id 99" in err and err.count("\n") == 1
+
+
+def test_lenient_map_writes_non_rotations_and_malformed_r_as_nan(tmp_path, capsys):
+    R = random_rotations(4, 23)
+    R[1] = R[1] @ np.diag([1, 1, -1.0])  # det < 0
+    src = _table(tmp_path, R, np.full(4, 5))
+    text = src.read_text().splitlines()
+    text[3] = text[3].replace(text[3].split(",")[4], "0.5")  # line 4: R with one number
+    src.write_text("\n".join(text) + "\n")
+    out = tmp_path / "o.csv"
+    assert main(["map", str(src), "--dataset", "tless", "--out", str(out)]) == 2
+    assert "in.csv:4: R has 1 numbers" in capsys.readouterr().err
+    assert main(["map", str(src), "--dataset", "tless", "--out", str(out), "--lenient"]) == 0
+    cap = capsys.readouterr()
+    back = read_results(out)
+    assert np.isnan(back.R[[1, 2]]).all() and np.isfinite(back.R[[0, 3]]).all()
+    assert "1 malformed R read as missing (scored 180 deg) (line 4)" in cap.err
+    assert "1 rows are not rotation matrices (first" in cap.err and "in.csv:3: det -1 < 0" in cap.err
+    assert "1 not rotations, written as nan (--lenient)" in cap.out

@@ -57,6 +57,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SarrVizError as exc:
         print(f"sarr-viz {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        # A file-system error the library did not turn into an InputError: still one line.
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"sarr-viz {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

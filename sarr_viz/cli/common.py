@@ -1,8 +1,12 @@
-"""Argument helpers shared by several subcommands (class maps, kappa)."""
+"""Argument helpers shared by several subcommands (class maps, kappa, warnings)."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
+import warnings
+from typing import Iterator
 
 
 def add_class_map_args(p: argparse.ArgumentParser, required: bool = True) -> None:
@@ -20,3 +24,27 @@ def class_map_from_args(args: argparse.Namespace, optional: bool = False):
     if optional and not (args.dataset or args.classes or args.kappa):
         return None
     return ClassMap.from_args(dataset=args.dataset, classes_file=args.classes, kappa=args.kappa)
+
+
+def add_lenient_arg(p: argparse.ArgumentParser | argparse._ArgumentGroup, effect: str) -> None:
+    """``--lenient``: read messy BOP files (``sarr_viz.io.bop.read_results(lenient=True)``)."""
+    p.add_argument(
+        "--lenient",
+        action="store_true",
+        help="read messy BOP CSVs: a file without a header row is read in BOP column order, a malformed R is "
+        f"read as missing, a malformed t/score/time is ignored, a row with a bad id or field count is dropped; {effect}; "
+        "one warning counts each kind and names the first lines",
+    )
+
+
+@contextlib.contextmanager
+def print_warnings(command: str) -> Iterator[None]:
+    """Print every Python warning raised inside as one line ``sarr-viz COMMAND: warning: ...``.
+
+    Printed once the block succeeds; after an error only the error's one line is shown.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield
+    for w in caught:
+        print(f"sarr-viz {command}: warning: {w.message}", file=sys.stderr)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_class_map_args
+from .common import add_class_map_args, add_lenient_arg
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,7 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="canonicalize the predictions first (scores a method that ignores symmetry by its canonic pose)",
     )
-    p.add_argument("--strict", action="store_true", help="fail on skipped predictions, nan rotations or instances without a prediction")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--strict", action="store_true", help="fail on skipped predictions, nan rotations or instances without a prediction")
+    add_lenient_arg(mode, "predicted or ground-truth matrices that are not rotations (det < 0, off SO(3)) score 180 deg")
     p.add_argument("--json", metavar="OUT.json", help="also write the figures as JSON (AR values in percent, unrounded)")
     p.add_argument("--no-per-object", action="store_true", help="leave the per-object rows out of the printed table")
     p.set_defaults(func=run)
@@ -54,9 +56,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..evaluate import evaluate
-
+    from ..io.atomic import check_writable
     from .common import class_map_from_args
 
+    if args.json:
+        check_writable(args.json)  # before the work, not after
     cmap = class_map_from_args(args, optional=True)
     result = evaluate(
         args.gt,
@@ -69,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
         canonicalize_pred=args.canonicalize_pred,
         targets=args.targets,
         strict=args.strict,
+        lenient=args.lenient,
     )
     for w in result.warnings:
         print(f"sarr-viz eval: warning: {w}", file=sys.stderr)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_class_map_args, class_map_from_args
+from .common import add_class_map_args, add_lenient_arg, class_map_from_args, print_warnings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,7 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
             "Read a BOP results CSV (columns by header name; extra columns, CRLF and quoted line breaks are kept "
             "or accepted), replace each R by its canonic rotation R|C for the object's symmetry class, and write the "
             "same CSV atomically. Matrices off SO(3) by less than 1e-3 are re-orthonormalised silently; nan "
-            "rotations pass through."
+            "rotations pass through. Classes whose fold is not valid on SO(3) (measured: P1 on random poses, "
+            "e.g. kappa 1,3,1) are refused unless --force."
         ),
         epilog="example: sarr-viz map gt_tless-test.csv --dataset tless --targets test_targets_bop19.json --out canonic.csv",
     )
@@ -26,6 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--targets", metavar="FILE.json", help="BOP-19 targets: keep the first inst_count rows per target, drop the rest")
     p.add_argument("--sarr", action="store_true", help="add the six SARR components and the kappa as extra columns")
     p.add_argument("--repair", action="store_true", help="project matrices far off SO(3) (or with det < 0) instead of failing")
+    add_lenient_arg(p, "matrices that are not rotations are written as nan (unless --repair)")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="map classes whose fold is not valid on SO(3) anyway (canonic poses may not look like the input)",
+    )
     p.add_argument(
         "--frame-change",
         action="store_true",
@@ -35,19 +42,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import warnings
-
     from ..mapping import map_file
 
     cmap = class_map_from_args(args)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", RuntimeWarning)
+    with print_warnings("map"):
         report = map_file(
-            args.input, args.out, cmap, targets=args.targets, repair=args.repair, with_sarr=args.sarr, frame_change=args.frame_change
+            args.input, args.out, cmap, targets=args.targets, repair=args.repair, with_sarr=args.sarr,
+            frame_change=args.frame_change, lenient=args.lenient, force=args.force,
         )
-    for w in caught:
-        print(f"sarr-viz map: warning: {w.message}", file=sys.stderr)
+    warn = lambda msg: print(f"sarr-viz map: warning: {msg}", file=sys.stderr)  # noqa: E731
+    for line in report.forced:
+        warn(line)
+    if report.invalid_rows:
+        warn(f"{report.invalid_rows} rows are not rotation matrices (first {report.first_invalid}); written as nan (--lenient)")
     if report.nan_rows:
-        print(f"sarr-viz map: warning: {report.nan_rows} rows have nan rotations (passed through as nan)", file=sys.stderr)
+        warn(f"{report.nan_rows} rows have nan rotations (passed through as nan)")
     print(f"{args.out}: {report.summary()}")
     return 0
