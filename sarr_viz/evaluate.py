@@ -445,13 +445,14 @@ def _first_row_where(table: PoseTable, mask: np.ndarray) -> str:
 def _validated(table: PoseTable, what: str, lenient: bool, log: _Log) -> tuple[PoseTable, np.ndarray]:
     """Rotations checked as ``map`` checks them (:func:`~sarr_viz.mapping.check_rotations`).
 
-    Near-rotations are projected; a non-rotation (det < 0, off SO(3), partly non-finite) is
-    an error naming its line, or with ``lenient`` scored 180 deg (nan) and logged.
+    Near-rotations (within ``SO3_TOL``) are scored as given; a non-rotation (det < 0, off
+    SO(3), partly non-finite) is an error naming its line, or with ``lenient`` scored 180 deg
+    (nan) and logged.
 
     Returns:
         The table with the checked rotations, and the ``(N,)`` mask of non-rotations.
     """
-    check = check_rotations(table, "missing" if lenient else "raise", hint="use --lenient to score such rows 180 deg")
+    check = check_rotations(table, "missing" if lenient else "raise", hint="use --lenient to score such rows 180 deg", project_near=False)
     if check.n_invalid:
         log(
             f"{check.n_invalid} {what} are not rotation matrices (first {check.first_where}: {check.first_why}); "

@@ -193,20 +193,21 @@ class RotationCheck:
 
 def _so3_deviation(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``max |R^T R - I|`` and ``det R`` of ``(M, 3, 3)`` finite matrices."""
-    if not len(R):
-        return np.zeros(0), np.zeros(0)
-    dev = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2))
-    return dev, np.linalg.det(R)
+    dev = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2), initial=0.0)
+    det = np.einsum("ni,ni->n", R[:, 0], np.cross(R[:, 1], R[:, 2]))  # row 0 . (row 1 x row 2)
+    return dev, det
 
 
 def check_rotations(
     table: PoseTable,
     on_invalid: OnInvalid = "raise",
     hint: str = "use --repair to project it",
+    project_near: bool = True,
 ) -> RotationCheck:
     """Validate ``table.R`` (all-nan rows mark a missing pose and pass).
 
-    Matrices within :data:`SO3_TOL` of SO(3) are projected silently.  Non-rotations (some
+    Matrices within :data:`SO3_TOL` of SO(3) are projected silently (``project_near``; else
+    kept as they are: ``eval`` scores them as given).  Non-rotations (some
     non-finite entries, det < 0, or farther off) raise (``"raise"``: the error names the
     file and line, then ``hint``), are projected onto SO(3) (``"project"``; partly
     non-finite ones become nan) or become nan (``"missing"``: scored 180 deg by ``eval``).
@@ -234,7 +235,7 @@ def check_rotations(
         where = table.where(i)
         if on_invalid == "raise":
             raise InputError(f"{where}: R is not a rotation matrix: {why}; {hint}")
-    fix = dev > 1e-9
+    fix = (dev > 1e-9) & (project_near | far)
     if on_invalid == "missing":
         R[rows[far]] = np.nan
         fix &= ~far

@@ -45,6 +45,8 @@ def print_warnings(command: str) -> Iterator[None]:
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        warnings.simplefilter("ignore", DeprecationWarning)  # libraries' business, not the user's
+        warnings.simplefilter("ignore", PendingDeprecationWarning)
         yield
     for w in caught:
         print(f"sarr-viz {command}: warning: {w.message}", file=sys.stderr)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_class_map_args, add_lenient_arg
+from .common import add_class_map_args, add_lenient_arg, print_warnings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -62,19 +62,20 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         check_writable(args.json)  # before the work, not after
     cmap = class_map_from_args(args, optional=True)
-    result = evaluate(
-        args.gt,
-        args.pred,
-        cmap,
-        task=args.task,
-        siso=args.siso,
-        gt_info=args.gt_info,
-        canonicalize_gt=args.canonicalize_gt,
-        canonicalize_pred=args.canonicalize_pred,
-        targets=args.targets,
-        strict=args.strict,
-        lenient=args.lenient,
-    )
+    with print_warnings("eval"):
+        result = evaluate(
+            args.gt,
+            args.pred,
+            cmap,
+            task=args.task,
+            siso=args.siso,
+            gt_info=args.gt_info,
+            canonicalize_gt=args.canonicalize_gt,
+            canonicalize_pred=args.canonicalize_pred,
+            targets=args.targets,
+            strict=args.strict,
+            lenient=args.lenient,
+        )
     for w in result.warnings:
         print(f"sarr-viz eval: warning: {w}", file=sys.stderr)
     sys.stdout.write(result.format_table(per_object=not args.no_per_object))

@@ -263,7 +263,9 @@ def _plain_lines(text: str) -> list[str] | None:
     """
     if '"' in text or "\0" in text:
         return None
-    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    lines = text.split("\n")
     if lines and lines[-1] == "":
         lines.pop()
     if lines and max(map(len, lines)) > csv.field_size_limit():
@@ -429,7 +431,7 @@ def _one_by_one(col: Sequence[str], rows: Iterable[int], convert: Callable[[str]
 def _int_column(col: Sequence[str], what: str) -> tuple[np.ndarray, Bad]:
     n = len(col)
     try:
-        return np.fromiter(map(int, col), np.int64, n), []
+        return np.array(col, dtype=np.int64).reshape(n), []  # parses as int() does
     except (ValueError, OverflowError):
         out = np.zeros(n, dtype=np.int64)
         return out, _one_by_one(col, range(n), lambda s: _int_value(s, what), out)
@@ -445,14 +447,21 @@ def _float_column(col: Sequence[str], what: str, default: float) -> tuple[np.nda
     return out, _one_by_one(col, rows, lambda s: _float_value(s, what, default), out)
 
 
+def _single_spaced(text: str) -> bool:
+    """``text`` splits into words at single spaces exactly as ``str.split()`` splits it."""
+    if not text.isascii() or "  " in text or text[:1] == " " or text[-1:] == " ":
+        return False
+    return not (np.frombuffer(text.encode("ascii"), np.uint8) < 32).any()
+
+
 def _vector_column(col: Sequence[str], what: str, count: int, finite: bool) -> tuple[np.ndarray, Bad]:
     """``(N, count)`` floats; an empty field is nan; wrong counts and non-numbers are bad."""
     n = len(col)
     filled = np.fromiter(map(bool, col), bool, n)
     joined = " ".join(compress(col, filled))
-    # Fast path: numbers separated by single spaces only (no other whitespace, no padding);
-    # then a field's count of numbers is its count of spaces + 1.
-    if joined.isprintable() and "  " not in joined and joined[:1] != " " and joined[-1:] != " ":
+    # Fast path: numbers separated by single spaces only (ASCII without control characters,
+    # so no other whitespace; no padding); then a field holds its count of spaces + 1 numbers.
+    if _single_spaced(joined):
         spaces = np.fromiter(map(str.count, col, repeat(" ")), np.int64, n)
         if (spaces[filled] == count - 1).all():
             try:
