@@ -1,13 +1,20 @@
-"""Evaluation speed: SiSo + ViVo on the 6423-instance T-LESS file, CSV parsing reported apart.
+"""Evaluation speed: SiSo + ViVo on the 6423-instance T-LESS file, and whole-process ``eval`` on 64k rows.
 
-Target (issue 6): both tasks in-process at least 10x faster than the authors' evaluation,
-which takes about 0.5 s, i.e. <= 50 ms.  Measured side by side in one run:
+Part 1, target (issue 6): both tasks in-process at least 10x faster than the authors'
+evaluation, which takes about 0.5 s, i.e. <= 50 ms.  Measured side by side in one run:
 
 * ``evaluate`` (AR_C only, and AR_C + AR_S with the T-LESS classes) -- the library call;
 * a direct per-group loop (arccos of the trace per pair, an assignment for every group),
   the straightforward way to write it, as a baseline computed on the same tables.
 
-    python benchmarks/bench_eval.py [--repeats 7]
+Part 2, target (issue 13.4): ``python -m sarr_viz eval`` as a whole process on a generated
+64k-row ground truth and 64k-row predictions (BOP-submission number format) in <= 1.5 s and
+>= 4x faster than the per-row parser of commit ``BASELINE`` (main before the change,
+extracted with ``git archive`` into a temporary folder and run the same way, alternately,
+best of ``--runs``).  Also ``read_results`` alone, old and new, and that both print the same
+table.
+
+    python benchmarks/bench_eval.py [--repeats 7] [--rows 64000] [--runs 5] [--skip-large]
 
 Uses ``../shared/data/reference/tless`` (the published files); without it, synthetic tables
 of the same size and group structure.
@@ -16,6 +23,10 @@ of the same size and group structure.
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -26,7 +37,9 @@ from sarr_viz.evaluate import evaluate
 from sarr_viz.io.bop import PoseTable, read_results
 from sarr_viz.metrics import THRESHOLDS_DEG
 
-REF = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "reference" / "tless"
+REPO = Path(__file__).resolve().parents[1]
+REF = REPO.parent / "shared" / "data" / "reference" / "tless"
+BASELINE = "d263a94"  # main before issue 13.4: the per-row CSV parser
 AUTHORS_SECONDS = 0.5  # the authors' in-process evaluation of both tasks (issue 6)
 
 
@@ -85,9 +98,96 @@ def synthetic() -> tuple[PoseTable, PoseTable]:
     return mk(R), mk(R @ noise)
 
 
+def write_large(folder: Path, n: int, seed: int = 0) -> tuple[Path, Path]:
+    """``n`` ground-truth rows and ``n`` predictions (noisy, some keys with several instances),
+    numbers written as BOP submissions write them (R 8 decimals, t 4, score 4 digits)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    keys = np.stack([rng.integers(1, 21, n), np.arange(n) // 3, rng.integers(1, 31, n)], 1)
+    R = Rotation.random(n, random_state=seed).as_matrix()
+    t = rng.normal(0, 100, (n, 3)) + [0, 0, 700]
+    noise = Rotation.from_rotvec(rng.normal(0, 0.1, (n, 3))).as_matrix()
+
+    def write(path: Path, RR: np.ndarray, score: np.ndarray, secs: float) -> None:
+        rows = [
+            f"{k[0]},{k[1]},{k[2]},{sc:.4g},{' '.join(f'{v:.8f}' for v in r)},{' '.join(f'{v:.4f}' for v in tt)},{secs:.3f}"
+            for k, r, tt, sc in zip(keys.tolist(), RR.reshape(n, 9).tolist(), t.tolist(), score.tolist())
+        ]
+        path.write_text("scene_id,im_id,obj_id,score,R,t,time\n" + "\n".join(rows) + "\n")
+
+    write(folder / "gt.csv", R, np.ones(n), -1.0)
+    write(folder / "pred.csv", R @ noise, rng.random(n), 1.798)
+    return folder / "gt.csv", folder / "pred.csv"
+
+
+def old_package(folder: Path) -> Path | None:
+    """``sarr_viz`` as of :data:`BASELINE`, extracted under ``folder`` (None without git)."""
+    try:
+        tar = subprocess.run(["git", "-C", str(REPO), "archive", BASELINE, "sarr_viz"], capture_output=True, check=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(folder)], input=tar, check=True)
+    except (OSError, subprocess.CalledProcessError) as exc:
+        print(f"baseline {BASELINE} not available ({exc}); old-vs-new not measured")
+        return None
+    return folder
+
+
+def run_python(pythonpath: Path, args: list[str]) -> tuple[float, str]:
+    """Wall time of one ``python ARGS`` with ``pythonpath`` first on the path, and its stdout."""
+    env = dict(os.environ, PYTHONPATH=str(pythonpath))
+    t0 = time.perf_counter()
+    # Run outside the checkout: python puts the working folder first on sys.path.
+    r = subprocess.run([sys.executable, *args], env=env, capture_output=True, text=True, cwd=tempfile.gettempdir())
+    dt = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise RuntimeError(f"{' '.join(args)} failed: {r.stderr.strip()[-500:]}")
+    return dt, r.stdout
+
+
+READ_ONLY = "import sys, time; from sarr_viz.io.bop import read_results; t = time.perf_counter(); read_results(sys.argv[1]); print(time.perf_counter() - t)"
+
+
+def large(rows: int, runs: int) -> bool:
+    """Part 2: whole-process eval on ``rows`` rows, old and new alternately; True if the targets are met."""
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        gt, pred = write_large(folder, rows)
+        (folder / "old").mkdir()
+        old = old_package(folder / "old")
+        cmd = ["-m", "sarr_viz", "eval", "--gt", str(gt), "--pred", str(pred), "--dataset", "tless", "--no-per-object"]
+        versions = {"new": REPO} | ({"old": old} if old else {})
+        wall: dict[str, list[float]] = {v: [] for v in versions}
+        read: dict[str, list[float]] = {v: [] for v in versions}
+        out: dict[str, str] = {}
+        for _ in range(runs):
+            for v, path in versions.items():
+                dt, out[v] = run_python(path, cmd)
+                wall[v].append(dt)
+                read[v].append(float(run_python(path, ["-c", READ_ONLY, str(pred)])[1]))
+    print(f"\nwhole process, python -m sarr_viz eval --dataset tless on {rows} + {rows} rows, best of {runs}:")
+    for v in versions:
+        print(f"  {v:3s} ({'this tree' if v == 'new' else BASELINE}): {min(wall[v]):6.2f} s   read_results({rows} rows) {min(read[v]):6.3f} s")
+    ok = min(wall["new"]) <= 1.5
+    if "old" in versions:
+        same = out["old"] == out["new"]
+        ratio, read_ratio = min(wall["old"]) / min(wall["new"]), min(read["old"]) / min(read["new"])
+        print(f"  new is {ratio:.2f}x faster whole process, {read_ratio:.2f}x in read_results; printed tables identical: {same}")
+        rest = min(wall["new"]) - 2 * min(read["new"])
+        print(
+            f"  the rest of the process (interpreter, imports incl. scipy.optimize, evaluation) takes about {rest:.2f} s: "
+            f"even a parser taking no time would be at most {min(wall['old']) / rest:.1f}x faster than the old whole process"
+        )
+        ok = ok and ratio >= 4 and same
+    print(f"target <= 1.5 s and >= 4x: {'met' if ok else 'NOT met'}")
+    return ok
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--rows", type=int, default=64000, help="rows of the generated files of part 2")
+    ap.add_argument("--runs", type=int, default=5, help="whole-process runs per version in part 2 (best counts)")
+    ap.add_argument("--skip-large", action="store_true", help="skip part 2")
     args = ap.parse_args()
     gt_path = REF / "tless_gt_bop19_canonic-test.csv"
     pred_path = REF / "predictions" / "vidal-sensors18_tless-test.csv"
@@ -113,7 +213,8 @@ def main() -> int:
     print(f"  direct per-group loop, AR_C     {t_loop * 1e3:7.1f} ms   (ours {t_loop / t_c:.1f}x faster, same run)")
     ok = AUTHORS_SECONDS / t_c >= 10 and AUTHORS_SECONDS / t_cs >= 10
     print(f"\ntarget >= 10x (<= {AUTHORS_SECONDS / 10 * 1e3:.0f} ms): {'met' if ok else 'NOT met'}")
-    return 0 if ok else 1
+    ok_large = args.skip_large or large(args.rows, args.runs)
+    return 0 if ok and ok_large else 1
 
 
 if __name__ == "__main__":

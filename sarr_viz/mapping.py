@@ -193,7 +193,7 @@ class RotationCheck:
 
 def _so3_deviation(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``max |R^T R - I|`` and ``det R`` of ``(M, 3, 3)`` finite matrices."""
-    dev = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2), initial=0.0)
+    dev = np.abs(np.matmul(R.transpose(0, 2, 1), R) - np.eye(3)).max(axis=(1, 2), initial=0.0)
     det = np.einsum("ni,ni->n", R[:, 0], np.cross(R[:, 1], R[:, 2]))  # row 0 . (row 1 x row 2)
     return dev, det
 

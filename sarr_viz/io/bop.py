@@ -258,8 +258,8 @@ def _decode(data: bytes, p: Path) -> str:
 def _plain_lines(text: str) -> list[str] | None:
     """The lines of a file without quotes (the common case), else None (use :mod:`csv`).
 
-    Line breaks are ``\n``, ``\r\n`` or ``\r``, as for the csv module; without quotes a
-    row is a line and its fields are split at commas, which is what csv would do.
+    Line breaks are LF, CRLF or CR, as for the csv module; without quotes a row is a line
+    and its fields are split at commas, which is what csv would do.
     """
     if '"' in text or "\0" in text:
         return None
