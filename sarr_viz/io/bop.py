@@ -455,26 +455,30 @@ def _single_spaced(text: str) -> bool:
 
 
 def _vector_column(col: Sequence[str], what: str, count: int, finite: bool) -> tuple[np.ndarray, Bad]:
-    """``(N, count)`` floats; an empty field is nan; wrong counts and non-numbers are bad."""
+    """``(N, count)`` floats; an empty field is nan; wrong counts and non-numbers are bad.
+
+    Fields with ``count`` numbers at single spaces are converted in one numpy call; only the
+    others (and, where the conversion fails, all) are converted one by one.
+    """
     n = len(col)
+    out = np.full((n, count), np.nan)
     filled = np.fromiter(map(bool, col), bool, n)
     joined = " ".join(compress(col, filled))
-    # Fast path: numbers separated by single spaces only (ASCII without control characters,
-    # so no other whitespace; no padding); then a field holds its count of spaces + 1 numbers.
+    check = filled  # the fields converted one by one
+    # Numbers separated by single spaces only (ASCII without control characters, so no other
+    # whitespace; no padding): then a field holds its count of spaces + 1 numbers.
     if _single_spaced(joined):
-        spaces = np.fromiter(map(str.count, col, repeat(" ")), np.int64, n)
-        if (spaces[filled] == count - 1).all():
-            try:
-                vals = np.array(joined.split(" ") if joined else [], dtype=np.float64)
-            except ValueError:
-                pass
-            else:
-                out = np.full((n, count), np.nan)
-                out[filled] = vals.reshape(-1, count)
-                odd = np.flatnonzero(np.isinf(out).any(axis=1)).tolist() if finite else []
-                return out, _one_by_one(col, odd, lambda s: _vector_value(s, what, count, finite), out)
-    out = np.full((n, count), np.nan)
-    return out, _one_by_one(col, range(n), lambda s: _vector_value(s, what, count, finite), out)
+        full = filled & (np.fromiter(map(str.count, col, repeat(" ")), np.int64, n) == count - 1)
+        text = joined if full.sum() == filled.sum() else " ".join(compress(col, full))
+        try:
+            out[full] = np.array(text.split(" ") if text else [], dtype=np.float64).reshape(-1, count)
+        except ValueError:
+            pass
+        else:
+            check = filled & ~full
+            if finite:
+                check |= np.isinf(out).any(axis=1)
+    return out, _one_by_one(col, np.flatnonzero(check).tolist(), lambda s: _vector_value(s, what, count, finite), out)
 
 
 @dataclass
