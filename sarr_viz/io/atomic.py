@@ -128,7 +128,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
 
     Raises:
         InputError: see :func:`check_writable`; also an operating-system error while
-            writing (no space left, ...), naming the target.
+            putting the finished file in place (no space left, ...), naming the target.
     """
     target = Path(path)
     kind = _target_kind(target)
@@ -144,8 +144,8 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     # mkstemp makes a private (0600) file; outputs get the mode a plain open() would give.
     os.chmod(tmp, 0o666 & ~_umask())
     try:
+        yield tmp  # an error of the caller's writing propagates as it is (the CLI prints one line)
         try:
-            yield tmp
             if kind == "file":
                 _replace(tmp, real, folder)
             else:
