@@ -537,16 +537,19 @@ Groups = tuple[np.ndarray, np.ndarray, int]
 def _score_task(name: Task, sc: _Scorer, groups: Groups, siso: SisoChoice, gt_info: Any, ths: tuple[float, ...]) -> TaskResult:
     """Match predictions to instances (SiSo: first ones; ViVo: minimum cost) and score them."""
     gt_group, pred_group, n_groups = groups
-    has_s = sc.syms is not None
+    pi_s = e_s = None
     if name == "siso":
         prio = load_visibility(sc.gt, gt_info) if siso == "most-visible" else None
         gi = best_per_group(gt_group, n_groups, prio)
         pi = best_per_group(pred_group, n_groups)
-        pi_s = pi if has_s else None
+        e = sc.errors(sc.cost_c, gi, pi)
+        if sc.syms is not None:
+            pi_s, e_s = pi, sc.errors(sc.cost_s, gi, pi)
     else:
         gi = np.arange(len(sc.gt))
-        pi = assign_min_cost(gt_group, pred_group, n_groups, sc.cost_c)
-        pi_s = assign_min_cost(gt_group, pred_group, n_groups, sc.cost_s) if has_s else None
+        pi, e = assign_min_cost(gt_group, pred_group, n_groups, sc.cost_c, return_cost=True)
+        if sc.syms is not None:
+            pi_s, e_s = assign_min_cost(gt_group, pred_group, n_groups, sc.cost_s, return_cost=True)
     names = np.array([s.name for s in sc.syms], dtype=object) if sc.syms is not None else None
     return TaskResult(
         task=name,
@@ -556,11 +559,11 @@ def _score_task(name: Task, sc: _Scorer, groups: Groups, siso: SisoChoice, gt_in
         obj_id=sc.gt.obj_id[gi],
         gt_line=sc.gt.lines[gi],
         pred_index=pi,
-        error_deg=sc.errors(sc.cost_c, gi, pi),
+        error_deg=e,
         class_name=names[sc.code[gi]] if names is not None else None,
         class_kappa={s.name: s.kappa_str for s in sc.syms or []},
         pred_index_s=pi_s,
-        visual_error_deg=sc.errors(sc.cost_s, gi, pi_s) if pi_s is not None else None,
+        visual_error_deg=e_s,
         thresholds_deg=ths,
     )
 

@@ -17,7 +17,7 @@ Pure numpy on arrays (no files); :mod:`sarr_viz.evaluate` applies them to BOP ta
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Callable, Literal, Sequence, overload
 
 import numpy as np
 
@@ -191,12 +191,25 @@ def _ranges(start: np.ndarray, count: np.ndarray) -> np.ndarray:
     return np.repeat(start, count) + (np.arange(total) - offs)
 
 
+@overload
+def assign_min_cost(
+    gt_group: np.ndarray, pred_group: np.ndarray, n_groups: int, pair_cost: PairCost, return_cost: Literal[False] = False
+) -> np.ndarray: ...
+
+
+@overload
+def assign_min_cost(
+    gt_group: np.ndarray, pred_group: np.ndarray, n_groups: int, pair_cost: PairCost, return_cost: Literal[True]
+) -> tuple[np.ndarray, np.ndarray]: ...
+
+
 def assign_min_cost(
     gt_group: np.ndarray,
     pred_group: np.ndarray,
     n_groups: int,
     pair_cost: PairCost,
-) -> np.ndarray:
+    return_cost: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Minimum-cost one-to-one matching of predictions to ground truths within each group.
 
     Args:
@@ -206,15 +219,19 @@ def assign_min_cost(
         pair_cost: ``pair_cost(gt_idx (P,), pred_idx (P,)) -> (P,)`` finite costs (degrees),
             called at most twice with all needed pairs at once.
 
+        return_cost: also return the cost of each match (saves computing it again).
+
     Returns:
         ``(N,)`` int64: the matched prediction row of each ground truth, -1 where its group
         has fewer predictions than instances (or none).  A group with one instance takes its
         cheapest prediction (first in file order on ties); larger groups are solved with
-        ``scipy.optimize.linear_sum_assignment``.
+        ``scipy.optimize.linear_sum_assignment``.  With ``return_cost``, also ``(N,)``
+        float64 costs of the matches, :data:`MISSING_ERROR_DEG` where unmatched.
     """
     gt_group = np.asarray(gt_group, dtype=np.int64).reshape(-1)
     pred_group = np.asarray(pred_group, dtype=np.int64).reshape(-1)
     match = np.full(len(gt_group), -1, dtype=np.int64)
+    matched_cost = np.full(len(gt_group), MISSING_ERROR_DEG)
     g_order, g_start, g_count = _segments(gt_group, n_groups)
     p_order, p_start, p_count = _segments(pred_group, n_groups)
     has_pred = p_count > 0
@@ -231,6 +248,7 @@ def assign_min_cost(
         first = np.ones(best.size, bool)
         first[1:] = seg[best[1:]] != seg[best[:-1]]
         match[gi] = pi[best[first]]
+        matched_cost[gi] = cost[best[first]]
 
     # Several instances: one cost evaluation for all blocks, then an assignment per group.
     multi = np.flatnonzero((g_count > 1) & has_pred)
@@ -253,4 +271,5 @@ def assign_min_cost(
             block = cost[lo : lo + a * b].reshape(a, b)
             r, c = linear_sum_assignment(block)
             match[gi_all[lo + r * b]] = pi_all[lo + r * b + c]
-    return match
+            matched_cost[gi_all[lo + r * b]] = block[r, c]
+    return (match, matched_cost) if return_cost else match

@@ -209,6 +209,10 @@ def test_matching_is_optimal_against_brute_force():
         if k == 0:
             best = 0.0
         assert got == pytest.approx(best)
+    # The costs returned with the matching are the matrix entries of the matched pairs.
+    m2, c2 = assign_min_cost(gt_group, pred_group, 40, _cost_from_matrix(C)[0], return_cost=True)
+    assert np.array_equal(m2, m)
+    assert np.array_equal(c2, np.where(m >= 0, C[np.arange(len(m)), np.maximum(m, 0)], 180.0))
 
 
 def test_nan_predictions_lose_the_matching_to_finite_ones():
