@@ -352,3 +352,24 @@ def test_writer_writes_dev_stdout_through_the_open_stream(tmp_path):
     with open(out, "wb") as fh:
         subprocess.run([sys.executable, "-c", code], stdout=fh, check=True)
     assert out.read_text() == 'before\n{\n  "a": 1\n}\n'
+
+
+TOKENS = ["1.", ".5", "+.5", "-0", "1e-400", "4.9e-324", "1.7976931348623159e308", "Infinity", "nAn", "-iNfInItY",
+          "0001", "1_000", "9007199254740993", "0.1000000000000000055511151231257827", "1e5", "-2.5E-3"]
+REFUSED = ["0x1p3", "0X10", "nan(1)", "1e", "e5", "-", ".", "1d5", "infin", "1;5"]
+
+
+@pytest.mark.parametrize("tok", TOKENS)
+def test_fast_number_parsing_agrees_with_float(tok):
+    from sarr_viz.io.bop import _floats
+
+    got = _floats(f"{tok} 7 {tok}", 3)
+    want = np.array([float(tok), 7.0, float(tok)])
+    assert np.array_equal(got, want, equal_nan=True)
+
+
+@pytest.mark.parametrize("tok", REFUSED)
+def test_fast_number_parsing_refuses_what_float_refuses(tmp_path, tok):
+    R = " ".join(["1", "0", "0", "0", "1", "0", "0", "0", tok])
+    with pytest.raises(InputError, match=r"in.csv:2: R (is not numeric|has \d+ numbers)"):
+        read_results(_write(tmp_path, f"scene_id,im_id,obj_id,R\n1,1,2,{R}\n"))

@@ -454,6 +454,31 @@ def _single_spaced(text: str) -> bool:
     return not (np.frombuffer(text.encode("ascii"), np.uint8) < 32).any()
 
 
+def _floats(text: str, size: int) -> np.ndarray:
+    """The ``size`` numbers of ``text`` (single spaces between them), parsed as ``float()`` does.
+
+    numpy's C parser (``np.fromstring``) where it agrees with ``float()`` on every token
+    (decimal and ``inf``/``nan`` spellings; it also takes hex and ``nan(...)``, which
+    ``float()`` refuses, so text with an ``x`` or ``(`` goes the exact way), else one
+    ``float()`` per token.
+
+    Raises:
+        ValueError: a token ``float()`` refuses.
+    """
+    if not text:
+        return np.zeros(0)
+    if "x" not in text and "X" not in text and "(" not in text:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", DeprecationWarning)  # a token it could not read
+            try:
+                vals = np.fromstring(text, sep=" ")
+            except (ValueError, DeprecationWarning):
+                vals = None
+        if vals is not None and vals.size == size:
+            return vals
+    return np.array(text.split(" "), dtype=np.float64)
+
+
 def _vector_column(col: Sequence[str], what: str, count: int, finite: bool) -> tuple[np.ndarray, Bad]:
     """``(N, count)`` floats; an empty field is nan; wrong counts and non-numbers are bad.
 
@@ -471,7 +496,7 @@ def _vector_column(col: Sequence[str], what: str, count: int, finite: bool) -> t
         full = filled & (np.fromiter(map(str.count, col, repeat(" ")), np.int64, n) == count - 1)
         text = joined if full.sum() == filled.sum() else " ".join(compress(col, full))
         try:
-            out[full] = np.array(text.split(" ") if text else [], dtype=np.float64).reshape(-1, count)
+            out[full] = _floats(text, count * int(full.sum())).reshape(-1, count)
         except ValueError:
             pass
         else:
