@@ -193,7 +193,9 @@ class RotationCheck:
 
 def _so3_deviation(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``max |R^T R - I|`` and ``det R`` of ``(M, 3, 3)`` finite matrices."""
-    dev = np.abs(np.matmul(R.transpose(0, 2, 1), R) - np.eye(3)).max(axis=(1, 2), initial=0.0)
+    G = np.matmul(R.transpose(0, 2, 1), R)
+    G -= np.eye(3)
+    dev = np.abs(G, out=G).reshape(-1, 9).max(axis=1, initial=0.0)
     det = np.einsum("ni,ni->n", R[:, 0], np.cross(R[:, 1], R[:, 2]))  # row 0 . (row 1 x row 2)
     return dev, det
 
@@ -216,8 +218,9 @@ def check_rotations(
         InputError: ``"FILE:LINE: R is not a rotation matrix: det -1 < 0; HINT"`` (``"raise"``).
     """
     R = table.R.copy()
-    finite = np.isfinite(R).all(axis=(1, 2))
-    partial = ~finite & np.isfinite(R).any(axis=(1, 2))
+    entries = np.isfinite(R).reshape(-1, 9)
+    finite = entries.all(axis=1)
+    partial = ~finite & entries.any(axis=1)
     R[partial] = np.nan
     rows = np.flatnonzero(finite)
     dev, det = _so3_deviation(R[rows])
@@ -241,7 +244,10 @@ def check_rotations(
         fix &= ~far
     if fix.any():
         R[rows[fix]] = project_to_so3(R[rows[fix]])
-    return RotationCheck(R, np.isfinite(R).all(axis=(1, 2)), invalid, int((fix & ~far).sum()), where, why)
+    now = finite.copy()
+    if on_invalid == "missing":
+        now[rows[far]] = False
+    return RotationCheck(R, now, invalid, int((fix & ~far).sum()), where, why)
 
 
 # --------------------------------------------------------------------------------------
