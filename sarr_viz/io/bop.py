@@ -291,15 +291,16 @@ def _csv_rows(text: str, p: Path) -> tuple[list[list[str]], list[int]]:
     return rows, starts
 
 
-def _fast_columns(lines: list[str], first: int, ncols: int, id_col: int) -> list[list[str]] | None:
+def _fast_columns(lines: list[str], first: int, ncols: int, id_col: int) -> list[Sequence[str]] | None:
     """The data columns when every data line has ``ncols`` fields and no line is blank.
 
     One join and one split for the whole file; None where a line differs (the row-wise
     path then names it, skips blank lines or, lenient, drops the row).
     """
     body = lines[first:]
+    cols: list[Sequence[str]] = [[] for _ in range(ncols)]
     if not body:
-        return [[] for _ in range(ncols)]
+        return cols
     commas = np.fromiter(map(str.count, body, repeat(",")), np.int64, len(body))
     if (commas != ncols - 1).any():
         return None
@@ -310,7 +311,7 @@ def _fast_columns(lines: list[str], first: int, ncols: int, id_col: int) -> list
     return cols
 
 
-def _tokenize(text: str, p: Path, report: ReadReport) -> tuple[list[str], list[list[str]], list[int], str | None]:
+def _tokenize(text: str, p: Path, report: ReadReport) -> tuple[list[str], list[Sequence[str]], list[int], str | None]:
     """Header, data columns (text), the line of each data row, and a pending strict error.
 
     The pending error is the first row with the wrong number of fields (strict): the rows
@@ -331,9 +332,15 @@ def _tokenize(text: str, p: Path, report: ReadReport) -> tuple[list[str], list[l
         if not rows:
             raise InputError(f"{p}: empty file, not a BOP results CSV (expected header {','.join(STANDARD_COLUMNS)})")
         header, first = _header(rows[0], p, report)
+        col = {name: i for i, name in enumerate(header)}
+        body = rows[first:]
+        if body and set(map(len, body)) == {len(header)}:
+            cols: list[Sequence[str]] = list(zip(*body))
+            if all(map(str.strip, cols[col["scene_id"]])):  # no blank row: nothing to skip
+                return header, cols, starts[first:], None
     data, line_list, pending = _data_rows(rows, starts, first, len(header), p, report)
-    cols = [list(c) for c in zip(*data)] if data else [[] for _ in header]
-    return header, cols, line_list, pending
+    fields: list[Sequence[str]] = list(zip(*data)) if data else [() for _ in header]
+    return header, fields, line_list, pending
 
 
 def _looks_headerless(row: list[str]) -> bool:
@@ -518,7 +525,7 @@ class _Columns:
     bad: dict[str, Bad]
 
 
-def _convert(fields: list[list[str]], col: dict[str, int]) -> _Columns:
+def _convert(fields: list[Sequence[str]], col: dict[str, int]) -> _Columns:
     n = len(fields[0]) if fields else 0
     bad: dict[str, Bad] = {}
     ids: dict[str, np.ndarray] = {}
