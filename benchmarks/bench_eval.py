@@ -11,8 +11,10 @@ Part 2, target (issue 13.4): ``python -m sarr_viz eval`` as a whole process on a
 64k-row ground truth and 64k-row predictions (BOP-submission number format) in <= 1.5 s and
 >= 4x faster than the per-row parser of commit ``BASELINE`` (main before the change,
 extracted with ``git archive`` into a temporary folder and run the same way, alternately,
-best of ``--runs``).  Also ``read_results`` alone, old and new, and that both print the same
-table.
+best of ``--runs``; wall time, and CPU time of the child, which other jobs on a shared
+machine disturb less).  Also ``read_results`` alone, old and new, on the plain file and on
+one in the style of the authors' files (CRLF, quoted line breaks, class columns), and that
+both versions print the same table.
 
     python benchmarks/bench_eval.py [--repeats 7] [--rows 64000] [--runs 5] [--skip-large]
 
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -44,11 +47,13 @@ AUTHORS_SECONDS = 0.5  # the authors' in-process evaluation of both tasks (issue
 
 
 def best_of(fn, repeats: int) -> tuple[float, object]:
+    """Least CPU time of ``repeats`` calls (this process; other jobs on a shared machine
+    inflate wall time, not this), and the last result."""
     out, times = None, []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     return min(times), out
 
 
@@ -109,15 +114,20 @@ def write_large(folder: Path, n: int, seed: int = 0) -> tuple[Path, Path]:
     t = rng.normal(0, 100, (n, 3)) + [0, 0, 700]
     noise = Rotation.from_rotvec(rng.normal(0, 0.1, (n, 3))).as_matrix()
 
-    def write(path: Path, RR: np.ndarray, score: np.ndarray, secs: float) -> None:
+    def write(path: Path, RR: np.ndarray, score: np.ndarray, secs: float, authors: bool = False) -> None:
+        # authors=True: the style of the paper's files (CRLF, a quoted line break in time, class columns).
+        head, time, tail, nl = "", f"{secs:.3f}", "", "\n"
+        if authors:
+            head, time, tail, nl = ",pred_sym_cls,gt_sym_cls,sym_cls_predicted", f'"{secs:.3f}\r\n"', ",II,II,1", "\r\n"
         rows = [
-            f"{k[0]},{k[1]},{k[2]},{sc:.4g},{' '.join(f'{v:.8f}' for v in r)},{' '.join(f'{v:.4f}' for v in tt)},{secs:.3f}"
+            f"{k[0]},{k[1]},{k[2]},{sc:.4g},{' '.join(f'{v:.8f}' for v in r)},{' '.join(f'{v:.4f}' for v in tt)},{time}{tail}"
             for k, r, tt, sc in zip(keys.tolist(), RR.reshape(n, 9).tolist(), t.tolist(), score.tolist())
         ]
-        path.write_text("scene_id,im_id,obj_id,score,R,t,time\n" + "\n".join(rows) + "\n")
+        path.write_bytes(("scene_id,im_id,obj_id,score,R,t,time" + head + nl + nl.join(rows) + nl).encode())
 
     write(folder / "gt.csv", R, np.ones(n), -1.0)
     write(folder / "pred.csv", R @ noise, rng.random(n), 1.798)
+    write(folder / "pred_authors.csv", R @ noise, rng.random(n), 1.798, authors=True)
     return folder / "gt.csv", folder / "pred.csv"
 
 
@@ -132,19 +142,26 @@ def old_package(folder: Path) -> Path | None:
     return folder
 
 
-def run_python(pythonpath: Path, args: list[str]) -> tuple[float, str]:
-    """Wall time of one ``python ARGS`` with ``pythonpath`` first on the path, and its stdout."""
+def run_python(pythonpath: Path, args: list[str]) -> tuple[float, float, str]:
+    """One ``python ARGS`` with ``pythonpath`` first on the path: wall seconds, CPU seconds
+    (user + system of the child: robust to other jobs on a shared machine) and its stdout."""
     env = dict(os.environ, PYTHONPATH=str(pythonpath))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     # Run outside the checkout: python puts the working folder first on sys.path.
     r = subprocess.run([sys.executable, *args], env=env, capture_output=True, text=True, cwd=tempfile.gettempdir())
-    dt = time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if r.returncode != 0:
         raise RuntimeError(f"{' '.join(args)} failed: {r.stderr.strip()[-500:]}")
-    return dt, r.stdout
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, r.stdout
 
 
-READ_ONLY = "import sys, time; from sarr_viz.io.bop import read_results; t = time.perf_counter(); read_results(sys.argv[1]); print(time.perf_counter() - t)"
+READ_ONLY = (
+    "import sys, time; from sarr_viz.io.bop import read_results; "
+    "t = time.process_time(); read_results(sys.argv[1]); print(time.process_time() - t)"
+)
 
 
 def large(rows: int, runs: int) -> bool:
@@ -157,27 +174,37 @@ def large(rows: int, runs: int) -> bool:
         cmd = ["-m", "sarr_viz", "eval", "--gt", str(gt), "--pred", str(pred), "--dataset", "tless", "--no-per-object"]
         versions = {"new": REPO} | ({"old": old} if old else {})
         wall: dict[str, list[float]] = {v: [] for v in versions}
+        cpu: dict[str, list[float]] = {v: [] for v in versions}
         read: dict[str, list[float]] = {v: [] for v in versions}
+        read_a: dict[str, list[float]] = {v: [] for v in versions}
         out: dict[str, str] = {}
         for _ in range(runs):
             for v, path in versions.items():
-                dt, out[v] = run_python(path, cmd)
-                wall[v].append(dt)
-                read[v].append(float(run_python(path, ["-c", READ_ONLY, str(pred)])[1]))
+                w, c, out[v] = run_python(path, cmd)
+                wall[v].append(w)
+                cpu[v].append(c)
+                read[v].append(float(run_python(path, ["-c", READ_ONLY, str(pred)])[2]))
+                read_a[v].append(float(run_python(path, ["-c", READ_ONLY, str(folder / "pred_authors.csv")])[2]))
+    best = {v: (min(wall[v]), min(cpu[v]), min(read[v]), min(read_a[v])) for v in versions}
     print(f"\nwhole process, python -m sarr_viz eval --dataset tless on {rows} + {rows} rows, best of {runs}:")
+    print(f"  {'':18s} {'wall':>8s} {'CPU':>8s}   read_results({rows} rows), CPU: plain / authors' style")
     for v in versions:
-        print(f"  {v:3s} ({'this tree' if v == 'new' else BASELINE}): {min(wall[v]):6.2f} s   read_results({rows} rows) {min(read[v]):6.3f} s")
-    ok = min(wall["new"]) <= 1.5
+        w, c, rd, ra = best[v]
+        print(f"  {v:3s} ({'this tree' if v == 'new' else BASELINE:9s}) {w:6.2f} s {c:6.2f} s   {rd:6.3f} s / {ra:6.3f} s")
+    ok = best["new"][0] <= 1.5
     if "old" in versions:
         same = out["old"] == out["new"]
-        ratio, read_ratio = min(wall["old"]) / min(wall["new"]), min(read["old"]) / min(read["new"])
-        print(f"  new is {ratio:.2f}x faster whole process, {read_ratio:.2f}x in read_results; printed tables identical: {same}")
-        rest = min(wall["new"]) - 2 * min(read["new"])
+        r_wall, r_cpu, r_read, r_auth = (best["old"][i] / best["new"][i] for i in range(4))
         print(
-            f"  the rest of the process (interpreter, imports incl. scipy.optimize, evaluation) takes about {rest:.2f} s: "
-            f"even a parser taking no time would be at most {min(wall['old']) / rest:.1f}x faster than the old whole process"
+            f"  new is {r_wall:.2f}x faster (wall), {r_cpu:.2f}x (CPU); read_results {r_read:.2f}x (plain), "
+            f"{r_auth:.2f}x (authors' style); printed tables identical: {same}"
         )
-        ok = ok and ratio >= 4 and same
+        rest = best["new"][1] - 2 * best["new"][2]
+        print(
+            f"  the rest of the process (interpreter, imports incl. scipy.optimize, evaluation) takes {rest:.2f} s CPU: "
+            f"a parser taking no time would make it at most {best['old'][1] / rest:.1f}x faster than the old one"
+        )
+        ok = ok and r_wall >= 4 and same
     print(f"target <= 1.5 s and >= 4x: {'met' if ok else 'NOT met'}")
     return ok
 
@@ -195,7 +222,7 @@ def main() -> int:
         t_read_gt, gt = best_of(lambda: read_results(gt_path), 3)
         t_read_pred, pred = best_of(lambda: read_results(pred_path), 3)
         print(f"data: {gt_path.name} ({len(gt)} rows) vs {pred_path.name} ({len(pred)} rows)")
-        print(f"CSV parsing (read_results, best of 3): gt {t_read_gt * 1e3:.1f} ms, pred {t_read_pred * 1e3:.1f} ms")
+        print(f"CSV parsing (read_results, CPU, best of 3): gt {t_read_gt * 1e3:.1f} ms, pred {t_read_pred * 1e3:.1f} ms")
     else:
         gt, pred = synthetic()
         print(f"data: synthetic ({len(gt)} instances; {REF} not found), no CSV parsing measured")
@@ -207,7 +234,7 @@ def main() -> int:
     ours = (res_c["siso"].ar_c, res_c["vivo"].ar_c)  # type: ignore[index]
     assert abs(ours[0] - loop_siso) < 1e-6 and abs(ours[1] - loop_vivo) < 1e-6, (ours, loop_siso, loop_vivo)
     print(f"AR_C SiSo {ours[0]:.2f}  ViVo {ours[1]:.2f}  (direct loop agrees)")
-    print(f"\nboth tasks, in-process, best of {args.repeats}:")
+    print(f"\nboth tasks, in-process, CPU time, best of {args.repeats}:")
     print(f"  evaluate, AR_C only             {t_c * 1e3:7.1f} ms   {AUTHORS_SECONDS / t_c:5.1f}x faster than the authors' 0.5 s")
     print(f"  evaluate, AR_C + AR_S (tless)   {t_cs * 1e3:7.1f} ms   {AUTHORS_SECONDS / t_cs:5.1f}x faster than the authors' 0.5 s")
     print(f"  direct per-group loop, AR_C     {t_loop * 1e3:7.1f} ms   (ours {t_loop / t_c:.1f}x faster, same run)")
