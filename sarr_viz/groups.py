@@ -387,16 +387,21 @@ def _axis_of(R: np.ndarray) -> np.ndarray:
     return _canonical_sign(rv / n)
 
 
-def _axis_folds(elements: np.ndarray) -> list[tuple[np.ndarray, int]]:
-    """Distinct rotation axes of a finite set with the number of elements about each (+ identity)."""
+def _axis_folds(elements: np.ndarray, tol: float = 1e-6) -> list[tuple[np.ndarray, int]]:
+    """Distinct rotation axes of a finite set with the number of elements about each (+ identity).
+
+    Axes closer than about ``3 tol`` radians are one axis (``tol``: the element tolerance, so
+    elements known to a few decimals, e.g. from BOP files, still share their axes).
+    """
     axes: list[np.ndarray] = []
     counts: list[int] = []
+    parallel = 1.0 - max(1e-6, 5.0 * tol * tol)
     for R in elements:
         if rotation_angle(R) < 1e-9:
             continue
         u = _axis_of(R)
         for i, a in enumerate(axes):
-            if abs(float(np.dot(a, u))) > 1 - 1e-6:
+            if abs(float(np.dot(a, u))) > parallel:
                 counts[i] += 1
                 break
         else:
@@ -670,8 +675,8 @@ def identify_group(elements: Any, tol: float = 1e-6) -> RotationGroup:
     """
     els = np.asarray(elements, dtype=np.float64).reshape(-1, 3, 3)
     m = len(els)
-    kind, n = _classify(els)
-    candidates = _frame_candidates(kind, n, els)
+    kind, n = _classify(els, tol)
+    candidates = _frame_candidates(kind, n, els, tol)
     std = _standard_elements(kind, n)
     best = None
     for F in candidates:
@@ -687,11 +692,11 @@ def identify_group(elements: Any, tol: float = 1e-6) -> RotationGroup:
     return RotationGroup(kind, n, best[1], els[order])  # type: ignore[arg-type]
 
 
-def _classify(els: np.ndarray) -> tuple[str, int | None]:
+def _classify(els: np.ndarray, tol: float = 1e-6) -> tuple[str, int | None]:
     m = len(els)
     if m == 1:
         return "C", 1
-    folds = _axis_folds(els)
+    folds = _axis_folds(els, tol)
     top = max(f for _, f in folds)
     if len(folds) == 1:
         if top != m:
@@ -705,9 +710,9 @@ def _classify(els: np.ndarray) -> tuple[str, int | None]:
     raise SymmetryError(f"the {m} rotations (largest fold {top}) are not a rotation group")
 
 
-def _frame_candidates(kind: str, n: int | None, els: np.ndarray) -> list[np.ndarray]:
+def _frame_candidates(kind: str, n: int | None, els: np.ndarray, tol: float = 1e-6) -> list[np.ndarray]:
     """Frames ``F`` that may conjugate the standard group onto ``els`` (checked by the caller)."""
-    folds = _axis_folds(els)
+    folds = _axis_folds(els, tol)
     top = max((f for _, f in folds), default=1)
     if kind == "C":
         if n == 1:
@@ -732,7 +737,7 @@ def _frame_candidates(kind: str, n: int | None, els: np.ndarray) -> list[np.ndar
         for b in twos:
             for sa in (1.0, -1.0):
                 for sb in (1.0, -1.0):
-                    if abs(sa * sb * float(np.dot(a, b)) - cos_s) > 1e-5:
+                    if abs(sa * sb * float(np.dot(a, b)) - cos_s) > max(1e-5, 3.0 * tol):
                         continue
                     out.append(_orthonormal_frame(sa * a, sb * b) @ B_s.T)
     return out
