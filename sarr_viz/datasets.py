@@ -30,13 +30,13 @@ from typing import Any, Sequence
 import numpy as np
 
 from .errors import InputError
+from .geometry import entry_for_mesh
 from .io.atomic import atomic_path, atomic_write_text
 from .io.jsonfile import read_json
 from .io.bop_dataset import (
     gt_info_from_masks,
     image_path,
     mask_path,
-    models_info_entry,
     read_scene_camera,
     read_scene_gt,
     read_scene_gt_info,
@@ -291,7 +291,7 @@ def render_dataset(
     for oid, (mesh, cls) in enumerate(zip(meshes, classes), start=1):
         with atomic_path(root / "models" / f"obj_{oid:06d}.ply") as tmp:
             mesh.export(tmp, file_type="ply")
-        info[oid] = models_info_entry(mesh, cls.kappa)
+        info[oid] = entry_for_mesh(mesh, cls.kappa)
     write_models_info(root / "models" / "models_info.json", info)
     atomic_write_text(classes_path, json.dumps(class_map, indent=2) + "\n")
 

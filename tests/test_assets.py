@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 
+import numpy as np
 import pytest
 
 from sarr_viz import geometry
 from sarr_viz.geometry import ASSETS_DIR, generate_primitives
+from sarr_viz.groups import group_from_kappa, parse_group, same_group
 
 
 def test_shipped_files_match_the_generator(tmp_path):
@@ -30,6 +33,7 @@ def test_manifest_lists_every_asset_and_files_exist():
         assert (ASSETS_DIR / r["file"]).is_file()
         assert (ASSETS_DIR / r["glb"]).is_file()
         assert len(r["kappa"]) == 3 and all(k == "inf" or (isinstance(k, int) and k >= 1) for k in r["kappa"])
+        assert set(r["group"]) == {"type", "order", "spec"} and isinstance(r["kappa_exact"], bool)
         assert len(r["dims_mm"]) == 3 and all(d > 0 for d in r["dims_mm"])
         assert r["description"] and "\n" not in r["description"]
         assert r["faces"] <= 6000  # small: a few thousand faces at most
@@ -60,3 +64,55 @@ def test_primitives_cli_writes_and_checks(tmp_path, capsys):
     (tmp_path / "CUBE.ply").write_bytes(b"changed")
     assert main(["primitives", "--out", str(tmp_path), "--name", "CUBE", "--check"]) == 1
     assert "CUBE.ply" in capsys.readouterr().out
+
+
+def _kappa(rec) -> tuple[float, ...]:
+    return tuple(math.inf if k == "inf" else float(k) for k in rec["kappa"])
+
+
+@pytest.mark.parametrize("name", geometry.asset_names())
+def test_every_shipped_asset_is_detected_at_its_manifest_group(name):
+    """The whole group, in the model frame: type, order and the same rotations as the manifest says."""
+    from sarr_viz.geometry.detect import detect_symmetry, strict_tolerance
+
+    rec = geometry.asset_info(name)
+    listed = parse_group(rec["group"]["spec"])
+    det = detect_symmetry(geometry.load_asset(name))
+    assert det.group.type_name == rec["group"]["type"] == listed.type_name
+    assert (det.group.order if det.group.is_finite else "inf") == rec["group"]["order"]
+    assert same_group(det.group, listed)
+    assert det.kappa == _kappa(rec) and det.kappa_exact == rec["kappa_exact"]
+    assert not det.off_centre and det.problem is None
+    assert det.tolerance_mm == pytest.approx(strict_tolerance(det.diameter_mm))
+
+
+def test_manifest_groups_are_what_the_solids_are():
+    """Independent of the detector: the new solids' listed groups, and kappa as the largest kappa subgroup."""
+    names = {r["name"]: r for r in json.loads((ASSETS_DIR / "manifest.json").read_text())["assets"]}
+    assert {n: names[n]["group"]["type"] for n in ("TETRAHEDRON", "OCTAHEDRON", "ICOSAHEDRON", "D6_PRISM", "CUBE")} == {
+        "TETRAHEDRON": "T", "OCTAHEDRON": "O", "ICOSAHEDRON": "I", "D6_PRISM": "D6", "CUBE": "O"}
+    assert [names[n]["group"]["order"] for n in ("TETRAHEDRON", "OCTAHEDRON", "ICOSAHEDRON", "D6_PRISM")] == [12, 24, 60, 12]
+    # T and I in scipy's frame hold exactly the half-turns about x, y, z of their axes: kappa 2,2,2, not their group.
+    assert names["TETRAHEDRON"]["kappa"] == [2, 2, 2] and names["TETRAHEDRON"]["kappa_exact"] is False
+    assert names["ICOSAHEDRON"]["kappa"] == [2, 2, 2] and names["ICOSAHEDRON"]["kappa_exact"] is False
+    assert names["D6_PRISM"]["kappa"] == [2, 2, 6] and names["D6_PRISM"]["kappa_exact"] is True
+    for rec in names.values():  # every kappa asset's group is G(kappa)
+        if rec["kappa_exact"]:
+            assert same_group(parse_group(rec["group"]["spec"]), group_from_kappa(_kappa(rec))), rec["name"]
+    # SYMSOL-style solids ship (issue 12.2), and a shipped group finds its asset.
+    assert geometry.asset_for_group("T") == "TETRAHEDRON" and geometry.asset_for_group("I") == "ICOSAHEDRON"
+    assert geometry.asset_for_group("O") == "CUBE" and geometry.asset_for_group("D6") == "D6_PRISM"
+    assert geometry.asset_for_group("C7") is None
+    # A partial kappa never makes a solid the glyph of that kappa.
+    assert geometry.glyph_for_class("2,2,2") == "CUBOID"
+
+
+def test_solids_map_onto_themselves_under_scipys_groups():
+    """Oracle independent of sarr_viz.groups: scipy's create_group elements permute each solid's vertices."""
+    from scipy.spatial.transform import Rotation
+
+    for name, group in (("TETRAHEDRON", "T"), ("OCTAHEDRON", "O"), ("ICOSAHEDRON", "I"), ("D6_PRISM", "D6")):
+        v = np.asarray(geometry.load_asset(name).vertices)
+        for R in Rotation.create_group(group).as_matrix():
+            d = np.linalg.norm((v @ R.T)[:, None] - v[None], axis=-1).min(axis=1)
+            assert d.max() < 1e-4, (name, group)

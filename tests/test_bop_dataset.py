@@ -65,11 +65,11 @@ def test_camera_info_models_info_round_trip(tmp_path):
 @pytest.mark.parametrize("cls", ["tless:II", "tless:III", "itodd:II", "itodd:IX", "tless:IV"])
 def test_models_info_symmetries_are_symmetries_of_the_glyph(cls):
     """The BOP symmetries written for a glyph map its surface onto itself (BOP's own test, SPEC §6)."""
-    from sarr_viz.geometry import glyph_for_class, load_asset
+    from sarr_viz.geometry import entry_for_mesh, glyph_for_class, load_asset
     from sarr_viz.symmetry import parse_kappa
 
     mesh = load_asset(glyph_for_class(cls))
-    entry = bd.models_info_entry(mesh, parse_kappa(cls))
+    entry = entry_for_mesh(mesh, parse_kappa(cls))
     pts = np.asarray(mesh.sample(400, seed=0))
     mats = list(entry.get("symmetries_discrete", []))
     for s in entry.get("symmetries_continuous", []):

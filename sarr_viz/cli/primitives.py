@@ -8,18 +8,19 @@ import argparse
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "primitives",
-        help="write the primitive meshes and symmetry-class glyphs (PLY + GLB + manifest.json)",
+        help="write the primitive meshes, Platonic solids and symmetry-class glyphs (PLY + GLB + manifest.json)",
         description=(
-            "Build every shipped asset with trimesh (mm, centred at its symmetry centre, exactly the symmetry "
-            "group of its kappa) and write NAME.ply, NAME.glb and manifest.json. Deterministic: the same bytes "
-            "on every run. --check compares a folder with the generator instead of writing."
+            "Build every shipped asset with trimesh (mm, centred at its symmetry centre, exactly the rotation group "
+            "its manifest lists: G(kappa), or T, O, I for the Platonic solids) and write NAME.ply, NAME.glb and "
+            "manifest.json. Deterministic: the same bytes on every run. --check compares a folder with the generator "
+            "instead of writing."
         ),
         epilog="example: sarr-viz primitives --out assets/primitives",
     )
     p.add_argument("--out", "-o", metavar="DIR", help="output folder (default: the package's assets/primitives)")
     p.add_argument("--name", action="append", metavar="NAME", help="only this asset (repeatable)")
     p.add_argument("--check", action="store_true", help="exit 1 if the files in DIR differ from what the generator writes")
-    p.add_argument("--list", action="store_true", help="print the manifest (name, kappa, size, faces, description) and exit")
+    p.add_argument("--list", action="store_true", help="print the manifest (name, group, kappa, size, faces, description) and exit")
     p.set_defaults(func=run)
 
 
@@ -33,9 +34,9 @@ def run(args: argparse.Namespace) -> int:
         for r in manifest():
             if args.name and r["name"] not in args.name:
                 continue
-            k = ",".join(str(v) for v in r["kappa"])
+            k = ",".join(str(v) for v in r["kappa"]) + ("" if r["kappa_exact"] else " (part)")
             dims = " x ".join(f"{v:g}" for v in r["dims_mm"])
-            print(f"{r['name']:<11} {k:<12} {dims:<22} {r['faces']:>5} faces  {r['description']}")
+            print(f"{r['name']:<11} {r['group']['type']:<5} {k:<19} {dims:<22} {r['faces']:>5} faces  {r['description']}")
         return 0
     out = Path(args.out) if args.out else ASSETS_DIR
     if args.check:

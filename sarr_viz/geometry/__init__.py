@@ -1,14 +1,16 @@
-"""Geometry: primitives and glyphs, CAD mesh loading, symmetry detection.
+"""Geometry: primitives, Platonic solids and glyphs, CAD mesh loading, full-group symmetry detection.
 
 ``import sarr_viz.geometry`` is light: trimesh and scipy are imported inside the functions.
 """
 
 from __future__ import annotations
 
-from .mesh import MESH_FORMATS, load_mesh, mesh_diameter, surface_centroid
+from .mesh import MESH_FORMATS, entry_for_mesh, load_mesh, mesh_diameter, surface_centroid
 from .primitives import (
     ASSET_SPECS,
     ASSETS_DIR,
+    asset_for_group,
+    asset_group,
     asset_info,
     asset_names,
     build_asset,
@@ -17,6 +19,9 @@ from .primitives import (
     glyph_mesh,
     load_asset,
     manifest,
+    platonic_solid,
+    prism,
+    pyramid,
     toothed_rim,
 )
 
@@ -24,9 +29,12 @@ __all__ = [
     "ASSETS_DIR",
     "ASSET_SPECS",
     "MESH_FORMATS",
+    "asset_for_group",
+    "asset_group",
     "asset_info",
     "asset_names",
     "build_asset",
+    "entry_for_mesh",
     "generate_primitives",
     "glyph_for_class",
     "glyph_mesh",
@@ -34,6 +42,9 @@ __all__ = [
     "load_mesh",
     "manifest",
     "mesh_diameter",
+    "platonic_solid",
+    "prism",
+    "pyramid",
     "surface_centroid",
     "toothed_rim",
 ]

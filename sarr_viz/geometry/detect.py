@@ -1,8 +1,7 @@
-"""Symmetry detection: estimate kappa of a mesh per object axis.
+"""Symmetry detection: the whole rotation group of a mesh, and its kappa view (SPEC §9).
 
-For each axis (x, y, z) the mesh is turned by ``2 pi k / n`` (n = 2 .. ``max_fold``) and by
-a few irregular angles (the continuous test); a turn is a symmetry when the Hausdorff
-distance between the turned and the original mesh is below the tolerance:
+A turn is a symmetry when the Hausdorff distance between the turned and the original mesh
+is below the tolerance (:mod:`.surface`):
 
 * ``rule="strict"`` (default): vertex-to-surface distance (turned vertices to the nearest
   point of the original triangles, both turn directions), tolerance ``0.2 %`` of the
@@ -10,14 +9,18 @@ distance between the turned and the original mesh is below the tolerance:
 * ``rule="bop"``: BOP's rule (SPEC §6): vertex-to-vertex Hausdorff distance below
   ``max(15 mm, 0.1 x diameter)``.
 
-An axis has kappa ``n`` when *every* turn ``2 pi k / n`` passes (so near-misses such as 24
-turns on a 23-tooth rim do not count) and ``inf`` when the irregular turns pass.  The test
-runs about the mesh origin and about the surface centroid (which every symmetry fixes):
-a mesh that is symmetric only about its centroid is reported as off-centre, with the
-offset to put in BOP's ``models_info.json``.
+Candidate axes come from the geometry (principal axes, convex-hull vertices, edge midpoints
+and face centres, cross products and bisectors of axes found), not only x, y, z; each is
+tested for n-fold (n <= ``max_fold``, every turn ``2 pi k / n`` must pass) and continuous
+turns (:mod:`.folds`); the accepted turns are closed into a group, checked against the
+mesh, and identified (:mod:`.search`, :mod:`.groupfit`).  The search runs about the surface
+centroid, which every symmetry fixes; the turns that also keep the model origin fixed are
+the group about the origin, and a mesh symmetric only about its centroid is reported as
+off-centre, with the offset to put in BOP's ``models_info.json``.
 
-Distances come from scipy's cKDTree (nearest vertex, nearest triangle centres) and
-trimesh's vectorised point-triangle distance: no Python loop over vertices.
+The **kappa** is the largest kappa subgroup of the group (the folds about the model's x, y
+and z axes).  It is the object's symmetry class only when it is the whole group; otherwise
+the report says what it covers ("kappa 1,1,3 covers 3 of 12 turns of T").
 """
 
 from __future__ import annotations
@@ -25,16 +28,21 @@ from __future__ import annotations
 import math
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
-from fractions import Fraction
-from typing import Any, Literal, Sequence
+from typing import Any, Literal
 
 import numpy as np
 
+from .. import sarr
 from ..errors import InputError
-from ..symmetry import ALL_CLASSES, SymLike, format_kappa, kappa_to_json, resolve, symmetry_group
-from ..symmetry import axis_rotation as _axis_rotation
+from ..groups import RotationGroup
+from ..io.models_info import KappaView, classes_for_kappa, kappa_view
+from ..symmetry import SymLike, format_kappa, kappa_to_json, resolve
+from .groupfit import stabilizer
 from .mesh import load_mesh, mesh_diameter, surface_centroid
+from .search import MAX_TESTED_AXES, GroupSearch, SearchResult
+from .surface import MeshSurface, Metric
 
 __all__ = [
     "SymmetryDetection",
@@ -44,17 +52,13 @@ __all__ = [
     "classes_for_kappa",
     "mesh_fit",
     "Rule",
+    "MAX_FOLD",
 ]
 
 Rule = Literal["strict", "bop"]
-Metric = Literal["surface", "vertex"]
 AXES = "xyz"
 STRICT_FRACTION = 0.002
-# Irregular turns (degrees) for the continuous test: none is a multiple of 360/n for any
-# n below ~49, so a discrete symmetry of order <= 36 fails at least one of them.
-CONTINUOUS_TEST_DEG = (7.3, -13.1, 29.9, -51.7, 97.3, -143.9, 211.3, -277.7)
-_SCREEN_POINTS = 1500
-_EXACT_POINTS = 20000  # up to this many vertices every distance is refined exactly
+MAX_FOLD = 360  # the largest n-fold turn a C_n / D_n group may have (groups' limit)
 
 
 def bop_tolerance(diameter_mm: float) -> float:
@@ -67,95 +71,36 @@ def strict_tolerance(diameter_mm: float) -> float:
     return STRICT_FRACTION * float(diameter_mm)
 
 
-def classes_for_kappa(kappa: Sequence[float]) -> list[str]:
-    """Shipped class names with exactly this kappa (T-LESS, then ITODD, then primitives)."""
-    key = tuple(float(k) for k in kappa)
-    return [c.name for c in ALL_CLASSES.values() if tuple(c.kappa) == key]
-
-
-class _Surface:
-    """Distances from points to a mesh's vertex set or surface (vectorised)."""
-
-    def __init__(self, mesh: Any, centre: np.ndarray) -> None:
-        from scipy.spatial import cKDTree
-
-        self.vertices = np.asarray(mesh.vertices, dtype=np.float64) - centre
-        self.faces = np.asarray(mesh.faces, dtype=np.int64)
-        self.triangles = self.vertices[self.faces]
-        self.vtree = cKDTree(self.vertices)
-        self.ctree = cKDTree(self.triangles.mean(axis=1))
-        V = len(self.vertices)
-        self.all = np.arange(V)
-        if V > _SCREEN_POINTS:
-            self.screen = np.unique(np.linspace(0, V - 1, _SCREEN_POINTS).astype(np.int64))
-        else:
-            self.screen = self.all
-        self.exact = V <= _EXACT_POINTS
-
-    def distance(self, R: np.ndarray, idx: np.ndarray, metric: Metric, tol: float) -> float:
-        """Max over ``vertices[idx] @ R.T`` of the distance to the original mesh (mm).
-
-        ``surface``: exact point-triangle distances where the nearest vertex is farther
-        than ``tol`` (for meshes up to 20,000 vertices: farther than 1e-9, so the figures
-        are exact); elsewhere the nearest-vertex distance, an upper bound.  The 64 points
-        farthest from any vertex are refined first: if one of them is off the surface by
-        more than ``tol`` the turn fails at once and that distance is returned.
-        """
-        P = self.vertices[idx] @ R.T
-        d, _ = self.vtree.query(P)
-        if metric == "vertex":
-            return float(d.max(initial=0.0))
-        floor = 1e-9 if self.exact else tol
-        need = np.flatnonzero(d > floor)
-        if len(need) == 0:
-            return float(d.max(initial=0.0))
-        need = need[np.argsort(-d[need], kind="stable")]
-        head, rest = need[:64], need[64:]
-        d[head] = self._to_surface(P[head])
-        worst_head = float(d[head].max())
-        if worst_head > tol:
-            return worst_head
-        if len(rest):
-            d[rest] = self._to_surface(P[rest])
-        return float(d.max(initial=0.0))
-
-    def _to_surface(self, P: np.ndarray, k: int = 8) -> np.ndarray:
-        from trimesh.triangles import closest_point
-
-        k = min(k, len(self.triangles))
-        out = np.empty(len(P))
-        for s in range(0, len(P), 20000):
-            Q = P[s : s + 20000]
-            _, tri = self.ctree.query(Q, k=k)
-            tri = tri.reshape(len(Q), k)
-            pts = np.repeat(Q, k, axis=0)
-            cp = closest_point(self.triangles[tri.ravel()], pts)
-            out[s : s + 20000] = np.linalg.norm(cp - pts, axis=1).reshape(len(Q), k).min(axis=1)
-        return out
-
-
 @dataclass
 class SymmetryDetection:
     """What :func:`detect_symmetry` found.
 
     Attributes:
-        kappa: detected kappa about the symmetry centre (``math.inf`` for continuous).
-        kappa_at_origin: kappa about the mesh's own origin.
-        classes: shipped classes with this kappa; ``class_name`` the first or None.
+        group: the rotation group about ``centre_mm`` (model frame).
+        group_at_origin: the part of it that also keeps the model origin fixed.
+        kappa: the largest kappa subgroup of ``group`` (``math.inf`` for continuous).
+        kappa_at_origin: that of ``group_at_origin``.
+        classes: shipped classes with this kappa, only when the kappa is the whole group;
+            ``class_name`` the first or None.
         off_centre: the mesh is more symmetric about its centroid than about its origin.
-        centre_mm: the centre the kappa refers to (origin or centroid), model frame.
+        centre_mm: the centre the group refers to (origin or centroid), model frame.
         rule, metric, tolerance_mm, diameter_mm: how distances were judged.
-        candidates: per axis and candidate turn: ``axis``, ``fold`` (int or ``"inf"``),
-            ``angle_deg``, ``distance_mm`` (Hausdorff of one turn), ``group_distance_mm``
-            (worst over all turns of that order, where checked), ``symmetric``.
-        problem: None when the whole group ``G(kappa)`` maps the mesh onto itself, else why
-            not (per-axis turns accepted by a loose tolerance that do not combine).
+        candidates: per model axis (x, y, z) and candidate turn: ``axis``, ``fold`` (int or
+            ``"inf"``), ``angle_deg``, ``distance_mm`` (Hausdorff of one turn),
+            ``group_distance_mm`` (worst over all turns of that order, where checked),
+            ``symmetric``.
+        turns: the accepted turns that generate the group: ``axis``, ``fold``,
+            ``distance_mm``, ``source`` (where the candidate axis came from).
+        axes_tested: candidate axes tested beyond x, y, z; ``moments`` the shape of the
+            second-moment tensor (``round``, ``axial``, ``distinct``), which bounds where
+            axes can lie; ``exhausted``: the candidate budget ran out.
+        problem: None when the whole group maps the mesh onto itself and every accepted
+            turn combined, else why not (a loose tolerance accepting turns that do not combine).
         path: the mesh file, if loaded from one.
     """
 
-    kappa: tuple[float, float, float]
-    kappa_at_origin: tuple[float, float, float]
-    classes: list[str]
+    group: RotationGroup
+    group_at_origin: RotationGroup
     off_centre: bool
     centre_mm: np.ndarray
     centroid_mm: np.ndarray
@@ -164,11 +109,36 @@ class SymmetryDetection:
     tolerance_mm: float
     diameter_mm: float
     candidates: list[dict] = field(default_factory=list)
+    turns: list[dict] = field(default_factory=list)
+    axes_tested: int = 0
+    moments: str = ""
+    exhausted: bool = False
     problem: str | None = None
     n_vertices: int = 0
     n_faces: int = 0
     path: str | None = None
     seconds: float = 0.0
+
+    @property
+    def view(self) -> KappaView:
+        return kappa_view(self.group)
+
+    @property
+    def kappa(self) -> tuple[float, float, float]:
+        return self.view.kappa
+
+    @property
+    def kappa_at_origin(self) -> tuple[float, float, float]:
+        return self.group_at_origin.kappa_subgroup()
+
+    @property
+    def kappa_exact(self) -> bool:
+        """Whether the kappa group is the whole group (kappa is then the symmetry class)."""
+        return self.view.exact
+
+    @property
+    def classes(self) -> list[str]:
+        return list(self.view.classes)
 
     @property
     def class_name(self) -> str | None:
@@ -178,17 +148,29 @@ class SymmetryDetection:
     def kappa_str(self) -> str:
         return format_kappa(self.kappa)
 
+    @property
+    def covers(self) -> str | None:
+        """None when the kappa is the whole group, else e.g. ``"kappa 1,1,3 covers 3 of 12 turns of T"``."""
+        return self.view.covers
+
     def to_dict(self) -> dict:
-        """JSON record: ``kappa`` (ints, ``"inf"``), ``class`` (or null) and the details."""
+        """JSON record: ``group`` (type, order -- ``"inf"`` if continuous --, axes, frame, spec),
+        ``kappa`` (ints, ``"inf"``), ``kappa_exact``, ``covers``, ``class`` (or null) and the details."""
+        view = self.view
         return {
             "mesh": self.path,
-            "kappa": kappa_to_json(self.kappa),
+            "group": self.group.to_json(),
+            "kappa": kappa_to_json(view.kappa),
+            "kappa_exact": view.exact,
+            "kappa_order": "inf" if math.isinf(view.covered) else int(view.covered),
+            "covers": view.covers,
             "class": self.class_name,
-            "classes": list(self.classes),
+            "classes": self.classes,
+            "group_at_origin": self.group_at_origin.to_json(),
             "kappa_at_origin": kappa_to_json(self.kappa_at_origin),
             "off_centre": bool(self.off_centre),
-            "centre_mm": [round(float(v), 6) for v in self.centre_mm],
-            "centroid_mm": [round(float(v), 6) for v in self.centroid_mm],
+            "centre_mm": [round(float(v), 6) + 0.0 for v in self.centre_mm],
+            "centroid_mm": [round(float(v), 6) + 0.0 for v in self.centroid_mm],
             "rule": self.rule,
             "metric": self.metric,
             "tolerance_mm": round(float(self.tolerance_mm), 6),
@@ -197,175 +179,73 @@ class SymmetryDetection:
             "faces": int(self.n_faces),
             "consistent": self.problem is None,
             "problem": self.problem,
+            "turns": self.turns,
+            "axes_tested": int(self.axes_tested),
+            "moments": self.moments,
+            "exhausted": bool(self.exhausted),
             "candidates": self.candidates,
             "seconds": round(self.seconds, 3),
         }
 
     def summary(self) -> str:
-        """Human-readable report: kappa, matching class, distance per candidate."""
+        """Human-readable report: group, kappa and what it covers, distances per model axis."""
         lines = [
             f"mesh: {self.path or '<mesh>'} ({self.n_vertices} vertices, {self.n_faces} faces, diameter {self.diameter_mm:.3f} mm)",
             f"rule: {self.rule} ({self.metric} Hausdorff distance < {self.tolerance_mm:.4g} mm)",
-            f"kappa: {self.kappa_str}" + (f"  class: {', '.join(self.classes)}" if self.classes else "  class: none shipped"),
+            f"group: {self.group.describe()}",
+            self._kappa_line(),
         ]
         if self.off_centre:
             c = ", ".join(f"{v:.3f}" for v in self.centre_mm)
             lines.append(
                 f"off-centre: symmetric about its centroid ({c}) mm, not about its origin "
-                f"(kappa there: {format_kappa(self.kappa_at_origin)}); re-centre it (load_mesh(center=True)) or "
-                f"use the offset in models_info.json"
+                f"(group there: {self.group_at_origin.type_name}, kappa {format_kappa(self.kappa_at_origin)}); re-centre it "
+                f"(load_mesh(center=True)) or use the offset in models_info.json"
             )
         if self.problem:
             lines.append(f"warning: {self.problem}")
-        lines.append("")
-        lines.append("distance per candidate turn (mm; * = symmetric: every turn of that order passes):")
-        for ax in AXES:
-            cells = []
-            for c in self.candidates:
-                if c["axis"] != ax:
-                    continue
-                d = c["distance_mm"] if c["group_distance_mm"] is None or not c["symmetric"] else c["group_distance_mm"]
-                if c["group_distance_mm"] is not None and not c["symmetric"]:
-                    d = c["group_distance_mm"]
-                cells.append(f"{c['fold']}:{d:.3g}{'*' if c['symmetric'] else ''}")
-            lines.append(f"  {ax}: " + "  ".join(cells))
+        if self.exhausted:
+            lines.append(f"note: stopped after {MAX_TESTED_AXES} candidate axes; the group may be larger")
+        lines += ["", self._turns_line(), "", "distance per candidate turn about the model axes (mm; * = symmetric: every turn of that order passes):"]
+        lines += [f"  {ax}: " + "  ".join(_row_cell(c) for c in self.candidates if c["axis"] == ax) for ax in AXES]
         return "\n".join(lines)
 
+    def _kappa_line(self) -> str:
+        view = self.view
+        if view.exact:
+            cls = f"  class: {', '.join(view.classes)}" if view.classes else "  class: none shipped"
+            return f"kappa: {self.kappa_str}{cls}"
+        return (f"kappa: {self.kappa_str} (largest kappa subgroup; {view.covers}: not the object's symmetry class, "
+                f"SARR and the canonic |C forms cannot express it; use the harmonic representation or d_G)")
 
-def _axis_kappa(
-    surf: _Surface, axis: int, metric: Metric, tol: float, max_fold: int
-) -> tuple[float, list[dict]]:
-    cache: dict[Fraction, float] = {}
-
-    def dist(frac: Fraction, idx: np.ndarray, full: bool) -> float:
-        key = frac % 1
-        if full and key in cache:
-            return cache[key]
-        R = _axis_rotation(axis, 2 * math.pi * float(key))
-        d = surf.distance(R, idx, metric, tol)
-        if full:
-            cache[key] = d
-        return d
-
-    rows: list[dict] = []
-    # Continuous test first: screening subset, then all vertices.
-    cont = []
-    for deg in CONTINUOUS_TEST_DEG:
-        R = _axis_rotation(axis, math.radians(deg))
-        d = surf.distance(R, surf.screen, metric, tol)
-        cont.append(d)
-        if d > tol:
-            break
-    continuous = max(cont) <= tol
-    if continuous and len(surf.screen) < len(surf.all):
-        # All vertices, three of the angles: a small detail fails any irregular turn (the
-        # subset above already ruled out discrete orders with all eight).
-        cont = []
-        for deg in CONTINUOUS_TEST_DEG[:3]:
-            d = surf.distance(_axis_rotation(axis, math.radians(deg)), surf.all, metric, tol)
-            cont.append(d)
-            if d > tol:
-                break
-        continuous = max(cont) <= tol
-    rows.append(
-        {
-            "axis": AXES[axis],
-            "fold": "inf",
-            "angle_deg": float(CONTINUOUS_TEST_DEG[len(cont) - 1]),
-            "distance_mm": round(max(cont), 6),
-            "group_distance_mm": None,
-            "symmetric": bool(continuous),
-        }
-    )
-    if continuous:  # every turn is a symmetry: the n-fold candidates add nothing
-        return math.inf, rows
-    by_n: dict[int, dict] = {}
-    for n in range(2, max_fold + 1):
-        f1 = Fraction(1, n)
-        d_screen = max(dist(f1, surf.screen, False), dist(-f1, surf.screen, False))
-        by_n[n] = {"axis": AXES[axis], "fold": n, "angle_deg": 360.0 / n, "distance_mm": round(d_screen, 6), "group_distance_mm": None, "symmetric": False}
-
-    def group_worst(n: int, idx: np.ndarray, full: bool) -> float:
-        worst = 0.0
-        for k in range(1, n):
-            worst = max(worst, dist(Fraction(k, n), idx, full))
-            if worst > tol:
-                break
-        return worst
-
-    # The largest n whose every turn passes is the order (its divisors pass with it), so
-    # test the candidates from the top and stop at the first full pass.
-    best = 1
-    for n in sorted((n for n, r in by_n.items() if r["distance_mm"] <= tol), reverse=True):
-        if best % n == 0:
-            break
-        worst = group_worst(n, surf.screen, False)
-        if worst <= tol and len(surf.screen) < len(surf.all):
-            worst = group_worst(n, surf.all, True)
-        by_n[n]["group_distance_mm"] = round(worst, 6)
-        if worst <= tol:
-            best = n
-            by_n[n]["distance_mm"] = round(max(dist(Fraction(1, n), surf.all, True), dist(Fraction(-1, n), surf.all, True)), 6)
-            break
-    for n, r in by_n.items():
-        r["symmetric"] = best % n == 0
-        rows.append(r)
-    return float(best), rows
+    def _turns_line(self) -> str:
+        accepted = "; ".join(f"{t['fold']}-fold about [{', '.join(f'{v:.3g}' for v in t['axis'])}] ({t['source']})" for t in self.turns)
+        return (f"axes tested: x, y, z and {self.axes_tested} from the geometry (moments: {self.moments}); "
+                f"generating turns: {accepted or 'none'}")
 
 
-def _kappa_about(mesh: Any, centre: np.ndarray, metric: Metric, tol: float, max_fold: int) -> tuple[tuple[float, float, float], list[dict], str | None]:
-    surf = _Surface(mesh, centre)
-    kappa = []
-    rows: list[dict] = []
-    for axis in range(3):
-        k, r = _axis_kappa(surf, axis, metric, tol, max_fold)
-        kappa.append(k)
-        rows.extend(r)
-    kap = (kappa[0], kappa[1], kappa[2])
-    return kap, rows, _group_problem(surf, kap, metric, tol)
+def _row_cell(c: dict) -> str:
+    d = c["group_distance_mm"] if c["group_distance_mm"] is not None else c["distance_mm"]
+    if c["symmetric"] and c["group_distance_mm"] is None:
+        d = c["distance_mm"]
+    return f"{c['fold']}:{d:.3g}{'*' if c['symmetric'] else ''}"
 
 
-def _group_problem(surf: _Surface, kappa: tuple[float, float, float], metric: Metric, tol: float) -> str | None:
-    """Check the whole group ``G(kappa)``, not just each axis: products of per-axis turns
-    must be symmetries too.  A loose tolerance can accept axis turns whose products are not."""
-    G = symmetry_group(kappa)
-    if G.is_so3:
-        if all(math.isinf(k) for k in kappa):
-            return None
-        return (f"the per-axis symmetries {format_kappa(kappa)} generate a group dense in SO(3), which the mesh "
-                f"does not have: the tolerance ({tol:.3g} mm) is too loose for this mesh")
-    els = [g for g in (G.elements if G.is_finite else G.sample(8)) if float(np.abs(g - np.eye(3)).max()) > 1e-9]
-    worst, bad = 0.0, None
-    for idx in (surf.screen, surf.all):  # the subset first: a failing product fails fast
-        for g in els:
-            d = surf.distance(g, idx, metric, tol)
-            if d > worst:
-                worst, bad = d, g
-            if worst > tol:
-                break
-        if worst > tol or len(surf.screen) == len(surf.all):
-            break
-    if worst > tol:
-        from ..symmetry import rotation_angle
-
-        return (f"the per-axis symmetries {format_kappa(kappa)} combine into a turn of "
-                f"{math.degrees(float(rotation_angle(bad))):.4g} deg that is {worst:.3g} mm off: the tolerance "
-                f"({tol:.3g} mm) is too loose for this mesh")
-    return None
+def _tolerance(rule: str, tol_mm: float | None, diameter: float) -> float:
+    if tol_mm is not None:
+        if not (np.isfinite(tol_mm) and tol_mm > 0):
+            raise InputError(f"tolerance must be a positive number of mm, got {tol_mm}")
+        return float(tol_mm)
+    return bop_tolerance(diameter) if rule == "bop" else strict_tolerance(diameter)
 
 
-def _group_size(kappa: Sequence[float]) -> float:
-    G = symmetry_group(tuple(kappa))
-    if G.is_so3:
-        return math.inf * 2
-    if G.continuous_axis is not None:
-        return math.inf if len(G.elements) == 1 else math.inf  # ordered below by finite part
-    return float(len(G.elements))
-
-
-def _more_symmetric(a: Sequence[float], b: Sequence[float]) -> bool:
-    """Whether kappa ``a`` describes strictly more symmetry than ``b`` (entrywise >=, one >)."""
-    return all(x >= y for x, y in zip(a, b)) and any(x > y for x, y in zip(a, b))
+def _check_options(rule: str, max_fold: int, centre: str) -> None:
+    if rule not in ("strict", "bop"):
+        raise InputError(f"unknown detection rule {rule!r}; choose strict or bop")
+    if not 2 <= int(max_fold) <= MAX_FOLD:
+        raise InputError(f"max_fold must be between 2 and {MAX_FOLD} (a C_n group has at most {MAX_FOLD} turns), got {max_fold}")
+    if centre not in ("auto", "origin", "centroid"):
+        raise InputError(f"unknown centre {centre!r}; choose auto, origin or centroid")
 
 
 def detect_symmetry(
@@ -376,70 +256,61 @@ def detect_symmetry(
     metric: Metric | None = None,
     centre: Literal["auto", "origin", "centroid"] = "auto",
 ) -> SymmetryDetection:
-    """Estimate the kappa of a mesh (mm) about its own axes.
+    """The rotation symmetry group of a mesh (mm), with its kappa view.
 
     Args:
         mesh: a ``trimesh.Trimesh`` or a path to a mesh file.
         rule: ``"strict"`` (0.2 % of the diameter, vertex-to-surface) or ``"bop"``
             (``max(15 mm, 0.1 x diameter)``, vertex-to-vertex, SPEC §6).
         tol_mm: explicit tolerance in mm (overrides the rule's).
-        max_fold: largest n tested per axis (at least 36 is sensible).
+        max_fold: largest n tested per axis (2 .. 360; at least 36 is sensible).
         metric: override the distance (``"surface"`` or ``"vertex"``).
-        centre: ``"auto"`` tests about the origin and about the surface centroid and
-            reports off-centre symmetry; ``"origin"``/``"centroid"`` test one only.
+        centre: ``"auto"`` searches about the surface centroid and reports how much of the
+            group keeps the origin fixed (off-centre symmetry); ``"origin"``/``"centroid"``
+            search about that point only.
 
     Returns:
         :class:`SymmetryDetection`.
 
     Raises:
-        InputError: bad tolerance or max_fold, or an unreadable mesh file.
+        InputError: bad tolerance, rule, centre or max_fold, or an unreadable mesh file.
     """
     t0 = time.perf_counter()
+    _check_options(rule, max_fold, centre)
     path = None
     if isinstance(mesh, (str, os.PathLike)):
         path = str(mesh)
         mesh = load_mesh(mesh)
-    if rule not in ("strict", "bop"):
-        raise InputError(f"unknown detection rule {rule!r}; choose strict or bop")
-    if max_fold < 2:
-        raise InputError(f"max_fold must be >= 2, got {max_fold}")
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     diameter = mesh_diameter(vertices)
     if diameter <= 0:
         raise InputError(f"{path or 'mesh'}: all vertices coincide (diameter 0)")
-    if tol_mm is not None:
-        if not (np.isfinite(tol_mm) and tol_mm > 0):
-            raise InputError(f"tolerance must be a positive number of mm, got {tol_mm}")
-        tol = float(tol_mm)
-    else:
-        tol = bop_tolerance(diameter) if rule == "bop" else strict_tolerance(diameter)
+    tol = _tolerance(rule, tol_mm, diameter)
     met: Metric = metric or ("vertex" if rule == "bop" else "surface")
     centroid = surface_centroid(mesh)
-    origin = np.zeros(3)
-    same = float(np.linalg.norm(centroid)) <= 1e-6 * diameter
-    if centre == "centroid":
-        k_c, rows, problem = _kappa_about(mesh, centroid, met, tol, max_fold)
-        k_o, c_used, off = k_c, centroid, False
-    else:
-        k_o, rows_o, prob_o = _kappa_about(mesh, origin, met, tol, max_fold)
-        k_c, rows, c_used, off, problem = k_o, rows_o, origin, False, prob_o
-        if centre == "auto" and not same:
-            k_cent, rows_c, prob_c = _kappa_about(mesh, centroid, met, tol, max_fold)
-            if _more_symmetric(k_cent, k_o):
-                k_c, rows, c_used, off, problem = k_cent, rows_c, centroid, True, prob_c
+    about = np.zeros(3) if centre == "origin" else centroid
+    found = _search(mesh, about, met, tol, int(max_fold), diameter)
+    at_origin, off, used = found.group, False, about
+    if centre == "auto":
+        at_origin = stabilizer(found.group, -about, tol)
+        off = at_origin.order < found.group.order or at_origin.kind != found.group.kind
+        used = about if off else np.zeros(3)
     return SymmetryDetection(
-        kappa=k_c,
-        kappa_at_origin=k_o,
-        classes=classes_for_kappa(k_c),
+        group=found.group,
+        group_at_origin=at_origin,
         off_centre=off,
-        centre_mm=np.asarray(c_used, dtype=np.float64),
+        centre_mm=np.asarray(used, dtype=np.float64),
         centroid_mm=centroid,
         rule=rule if tol_mm is None else f"{rule} (tolerance set)",
         metric=met,
         tolerance_mm=tol,
         diameter_mm=diameter,
-        candidates=rows,
-        problem=problem,
+        candidates=found.rows,
+        turns=[a.to_dict() for a in found.accepted],
+        axes_tested=found.tested,
+        moments=found.inertia,
+        exhausted=found.exhausted,
+        problem=found.problem,
         n_vertices=len(vertices),
         n_faces=len(mesh.faces),
         path=path,
@@ -447,13 +318,20 @@ def detect_symmetry(
     )
 
 
+def _search(mesh: Any, about: np.ndarray, metric: Metric, tol: float, max_fold: int, diameter: float) -> SearchResult:
+    surf = MeshSurface(mesh, about)
+    # Second moments equal within what the tolerance (and noise below it) can move them.
+    moment_tol = max(0.01, 6.0 * tol / diameter)
+    return GroupSearch(surf, metric, tol, max_fold, moment_tol).run()
+
+
 def mesh_fit(mesh: Any, sym: SymLike, R: np.ndarray, C: np.ndarray | None = None, tol_mm: float | None = None) -> dict:
     """Whether a kappa fits a mesh, judged by the geometry (``check --mesh``).
 
     * P1 (mesh): the canonic pose ``C(R)`` must look like ``R``: the mesh turned by
       ``R^T C(R)`` (in the object frame) must stay within ``tol_mm`` of itself.
-    * P2 (mesh): every axis-turn symmetry the mesh really has (detected, strict rule) must
-      leave SARR unchanged: otherwise two poses look identical but get different SARR.
+    * P2 (mesh): every symmetry the mesh really has (its whole detected group, strict rule)
+      must leave SARR unchanged: otherwise two poses look identical but get different SARR.
 
     Args:
         mesh: ``trimesh.Trimesh`` or path.
@@ -462,54 +340,31 @@ def mesh_fit(mesh: Any, sym: SymLike, R: np.ndarray, C: np.ndarray | None = None
         tol_mm: distance tolerance (default: the strict detection tolerance).
 
     Returns:
-        dict with ``kappa_mesh``, ``tolerance_mm``, ``p1_max_mm``, ``p1_bad_poses``,
-        ``p2_violations``, ``p2_bad_poses``, ``fits``, ``why`` and per-pose ``p1_mm`` ((N,) array).
+        dict with ``kappa_mesh`` (the mesh's largest kappa subgroup), ``group_mesh``,
+        ``tolerance_mm``, ``p1_max_mm``, ``p1_bad_poses``, ``p2_violations``,
+        ``p2_bad_poses``, ``fits``, ``why`` and per-pose ``p1_mm`` ((N,) array).
     """
-    import warnings
-
-    from .. import sarr
-
     if isinstance(mesh, (str, os.PathLike)):
         mesh = load_mesh(mesh)
     cls = resolve(sym)
     det = detect_symmetry(mesh, rule="strict", tol_mm=tol_mm, centre="auto")
     tol = det.tolerance_mm
-    surf = _Surface(mesh, det.centre_mm)
+    surf = MeshSurface(mesh, det.centre_mm)
     R = np.asarray(R, dtype=np.float64)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         if C is None:
             C = sarr.canonicalize(R, cls)
-        Q = np.einsum("nji,njk->nik", R, C)  # object-frame turn from R to C(R)
-        # Few distinct turns (group elements for a fitting kappa): evaluate each once.
-        keys = np.round(Q.reshape(len(Q), 9), 4)
-        uniq, inv = np.unique(keys, axis=0, return_inverse=True)
-        inv = inv.reshape(-1)
-        d_u = np.zeros(len(uniq))
-        for u in range(len(uniq)):
-            Qu = Q[np.flatnonzero(inv == u)[0]]
-            d_u[u] = surf.distance(Qu, surf.all, "surface", tol)
-        p1_mm = d_u[inv]
-        # P2 (mesh): the mesh's own symmetries.
-        G = symmetry_group(det.kappa)
-        els = G.sample(12) if not G.is_finite else G.elements
-        S = sarr.forward(R, cls)
-        p2_bad = np.zeros(len(R), dtype=bool)
-        viol = 0
-        for g in els:
-            if float(np.abs(g - np.eye(3)).max()) < 1e-9:
-                continue
-            d = np.abs(sarr.forward(R @ g, cls) - S).reshape(len(R), 6).max(axis=1)
-            bad = d > 1e-6
-            viol += int(bad.sum())
-            p2_bad |= bad
+        p1_mm = _p1_distances(surf, np.einsum("nji,njk->nik", R, C), tol)
+        viol, p2_bad = _p2_violations(det.group, R, cls)
     why = []
     if (p1_mm > tol).any():
         why.append(f"kappa {cls.kappa_str} claims turns the mesh does not have (worst {p1_mm.max():.3g} mm off)")
     if viol:
-        why.append(f"the mesh has symmetries (kappa {det.kappa_str}) that kappa {cls.kappa_str} does not fold")
+        why.append(f"the mesh has symmetries (group {det.group.type_name}, kappa {det.kappa_str}) that kappa {cls.kappa_str} does not fold")
     return {
         "kappa_mesh": kappa_to_json(det.kappa),
+        "group_mesh": det.group.type_name,
         "tolerance_mm": round(tol, 6),
         "p1_max_mm": round(float(p1_mm.max(initial=0.0)), 6),
         "p1_bad_poses": int((p1_mm > tol).sum()),
@@ -519,3 +374,28 @@ def mesh_fit(mesh: Any, sym: SymLike, R: np.ndarray, C: np.ndarray | None = None
         "why": "; ".join(why) if why else None,
         "p1_mm": p1_mm,
     }
+
+
+def _p1_distances(surf: MeshSurface, Q: np.ndarray, tol: float) -> np.ndarray:
+    """Mesh distance of each object-frame turn ``Q[i]`` (few distinct ones: each once)."""
+    keys = np.round(Q.reshape(len(Q), 9), 4)
+    uniq, inv = np.unique(keys, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    d_u = np.zeros(len(uniq))
+    for u in range(len(uniq)):
+        d_u[u] = surf.distance(Q[np.flatnonzero(inv == u)[0]], surf.all, "surface", tol)
+    return d_u[inv]
+
+
+def _p2_violations(group: RotationGroup, R: np.ndarray, cls: Any) -> tuple[int, np.ndarray]:
+    els = group.sample(12)
+    S = sarr.forward(R, cls)
+    bad = np.zeros(len(R), dtype=bool)
+    viol = 0
+    for g in els:
+        if float(np.abs(g - np.eye(3)).max()) < 1e-9:
+            continue
+        d = np.abs(sarr.forward(R @ g, cls) - S).reshape(len(R), 6).max(axis=1)
+        viol += int((d > 1e-6).sum())
+        bad |= d > 1e-6
+    return viol, bad

@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
 
 from ..errors import InputError
+from ..groups import RotationGroup
+from ..io.models_info import models_info_entry
 
-__all__ = ["load_mesh", "surface_centroid", "mesh_diameter", "MESH_FORMATS"]
+__all__ = ["load_mesh", "surface_centroid", "mesh_diameter", "entry_for_mesh", "MESH_FORMATS"]
 
 MESH_FORMATS = ("ply", "obj", "stl", "glb", "gltf", "off")
 
@@ -83,7 +86,7 @@ def _as_trimesh(loaded, p: Path):
             if others:
                 raise InputError(f"{p}: holds no triangles (only {type(others[0]).__name__} geometry, e.g. lines)")
             raise InputError(f"{p}: holds no triangles (empty scene)")
-        mesh = trimesh.util.concatenate(geoms) if len(geoms) > 1 else geoms[0]
+        mesh: Any = trimesh.util.concatenate(geoms) if len(geoms) > 1 else geoms[0]
     elif isinstance(loaded, trimesh.PointCloud):
         raise InputError(f"{p}: holds a point cloud only, no triangles")
     elif isinstance(loaded, trimesh.Trimesh):
@@ -166,3 +169,17 @@ def mesh_diameter(vertices: np.ndarray) -> float:
     top = np.argsort(-np.concatenate(spread))[:64]
     ends = np.unique(np.concatenate([np.concatenate(lo)[top], np.concatenate(hi)[top]]))
     return float(cdist(hv[ends], hv).max())
+
+
+def entry_for_mesh(mesh: Any, symmetry: RotationGroup | Sequence[float] | None = None, centre: Any = None) -> dict:
+    """The BOP ``models_info.json`` entry of a mesh in mm (:func:`sarr_viz.io.models_info.models_info_entry`
+    with the mesh's bounds and :func:`mesh_diameter`).
+
+    Args:
+        mesh: ``trimesh.Trimesh`` (model frame, mm).
+        symmetry: its rotation group (e.g. ``detect_symmetry(mesh).group``) or a kappa; None
+            for no symmetry keys.
+        centre: ``(3,)`` symmetry centre in the model frame, mm (default: the origin).
+    """
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    return models_info_entry(v, mesh_diameter(v), symmetry, centre)

@@ -2,8 +2,10 @@
 
 Every asset is built here with trimesh, in millimetres, centred at its symmetry centre
 (the area-weighted surface centroid, which every symmetry fixes), and has *exactly* the
-symmetry group ``G(kappa)`` of its manifest kappa about its own axes: the detection tests
-check ``detect(asset) == kappa`` under the strict tolerance.  Glyph design: a body with the
+rotation group its manifest lists (``"group"``; for most assets ``G(kappa)`` of its kappa,
+for the Platonic solids ``T``, ``O``, ``I`` in the standard frames of scipy's
+``Rotation.create_group``): the detection tests check ``detect(asset)`` against it under the
+strict tolerance.  Glyph design: a body with the
 class's symmetry plus a detail that breaks exactly the turns the class lacks (the paper's
 Fig. 2 object: a cuboid with a boss on top is class II).
 
@@ -24,8 +26,9 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InputError
+from ..groups import RotationGroup, group_from_kappa, parse_group, same_group
 from ..io.jsonfile import read_json
-from ..symmetry import SymLike, format_kappa, resolve
+from ..symmetry import SymLike, format_kappa, kappa_to_json, parse_kappa, resolve
 
 __all__ = [
     "ASSETS_DIR",
@@ -37,7 +40,12 @@ __all__ = [
     "build_asset",
     "glyph_for_class",
     "glyph_mesh",
+    "asset_group",
+    "asset_for_group",
     "toothed_rim",
+    "platonic_solid",
+    "prism",
+    "pyramid",
     "generate_primitives",
     "manifest",
 ]
@@ -92,11 +100,12 @@ def _concat(parts):
     return trimesh.util.concatenate(parts)
 
 
-def toothed_rim(teeth: int, radius: float = 40.0) -> "object":
-    """A flat ring with ``teeth`` teeth standing on its top face: kappa ``1,1,teeth``.
+def toothed_rim(teeth: int, radius: float = 40.0, two_sided: bool = False) -> "object":
+    """A flat ring with ``teeth`` teeth standing on its top face: kappa ``1,1,teeth`` (``C_n``).
 
     The ring's facets are a multiple of ``teeth`` so the triangulation is ``teeth``-fold too;
-    teeth only on top break the 180-degree flips about x and y.
+    teeth only on top break the 180-degree flips about x and y.  With ``two_sided`` the same
+    teeth stand on the bottom face too: the group ``D_n`` (flips about x, the first tooth's axis).
     """
     if teeth < 1:
         raise InputError(f"a toothed rim needs at least 1 tooth, got {teeth}")
@@ -107,15 +116,79 @@ def toothed_rim(teeth: int, radius: float = 40.0) -> "object":
     width = min(10.0, 0.5 * pitch)
     tooth_h = 8.0
     parts = [ring]
-    for k in range(teeth):
-        t = _box([12.0, width, tooth_h], centre=(radius, 0.0, h / 2 + tooth_h / 2 - 0.5))
-        phi = 2 * math.pi * k / teeth
-        c, s = math.cos(phi), math.sin(phi)
-        T = np.eye(4)
-        T[:2, :2] = [[c, -s], [s, c]]
-        t.apply_transform(T)
-        parts.append(t)
+    for side in (1.0, -1.0) if two_sided else (1.0,):
+        for k in range(teeth):
+            t = _box([12.0, width, tooth_h], centre=(radius, 0.0, side * (h / 2 + tooth_h / 2 - 0.5)))
+            phi = 2 * math.pi * k / teeth
+            c, s = math.cos(phi), math.sin(phi)
+            T = np.eye(4)
+            T[:2, :2] = [[c, -s], [s, c]]
+            t.apply_transform(T)
+            parts.append(t)
     return _concat(parts)
+
+
+def _hull_mesh(points: np.ndarray):
+    import trimesh
+
+    return trimesh.convex.convex_hull(np.asarray(points, dtype=np.float64))
+
+
+_PHI = (1 + 5**0.5) / 2
+
+
+def _icosahedron_vertices() -> np.ndarray:
+    """(0, +-1, +-phi) and cyclic: 2-fold axes along x, y, z, the frame of scipy's ``I``."""
+    out = []
+    for a in (1.0, -1.0):
+        for b in (_PHI, -_PHI):
+            out += [(0.0, a, b), (a, b, 0.0), (b, 0.0, a)]
+    return np.array(out)
+
+
+def platonic_solid(name: str, radius: float = 40.0):
+    """A Platonic solid with circumradius ``radius`` mm, centred, in the standard frame of
+    its group (scipy's ``Rotation.create_group``): ``tetrahedron`` (``T``: vertices
+    ``(1,1,1)``, ``(1,-1,-1)``, ...), ``cube`` and ``octahedron`` (``O``), ``dodecahedron`` and
+    ``icosahedron`` (``I``) -> ``trimesh.Trimesh``.
+    """
+    key = name.strip().lower()
+    if key == "tetrahedron":
+        v = np.array([(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)], dtype=np.float64)
+    elif key == "cube":
+        v = np.array([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+    elif key == "octahedron":
+        v = np.concatenate([np.eye(3), -np.eye(3)])
+    elif key == "icosahedron":
+        v = _icosahedron_vertices()
+    elif key == "dodecahedron":
+        ico = _hull_mesh(_icosahedron_vertices())
+        v = np.asarray(ico.triangles_center)  # the dual: one vertex per icosahedron face
+    else:
+        raise InputError(f"unknown Platonic solid {name!r}; choose tetrahedron, cube, octahedron, dodecahedron or icosahedron")
+    v = v / np.linalg.norm(v, axis=1, keepdims=True) * float(radius)
+    return _hull_mesh(v)
+
+
+def _polygon(n: int, radius: float, z: float) -> np.ndarray:
+    a = 2 * np.pi * np.arange(n) / n
+    return np.stack([radius * np.cos(a), radius * np.sin(a), np.full(n, float(z))], axis=1)
+
+
+def prism(n: int, radius: float = 35.0, height: float = 50.0):
+    """A regular ``n``-gon prism about z (a corner on +x), centred: the group ``D_n`` in its
+    standard frame (unless the proportions make it a cube) -> ``trimesh.Trimesh``."""
+    if n < 3:
+        raise InputError(f"a prism needs at least 3 sides, got {n}")
+    return _hull_mesh(np.concatenate([_polygon(n, radius, -height / 2), _polygon(n, radius, height / 2)]))
+
+
+def pyramid(n: int, radius: float = 35.0, height: float = 50.0):
+    """A regular ``n``-gon pyramid about z (base corner on +x, apex on +z): the group ``C_n``
+    (unless ``n = 3`` and the proportions make it a regular tetrahedron) -> ``trimesh.Trimesh``."""
+    if n < 3:
+        raise InputError(f"a pyramid needs at least 3 sides, got {n}")
+    return _hull_mesh(np.concatenate([_polygon(n, radius, 0.0), [[0.0, 0.0, float(height)]]]))
 
 
 # --------------------------------------------------------------------------------------
@@ -124,11 +197,38 @@ def toothed_rim(teeth: int, radius: float = 40.0) -> "object":
 
 @dataclass(frozen=True)
 class AssetSpec:
+    """One shipped asset.
+
+    Attributes:
+        name: file stem.
+        symmetry: its rotation group as a kappa (``"2,2,inf"``: the group ``G(kappa)``) or a
+            group spec (``"T"``, ``"O"``, ``"I"``, see :func:`sarr_viz.groups.parse_group`).
+        description: one line.
+        build: builds the mesh (before centring).
+        classes: shipped classes this asset is the glyph of.
+    """
+
     name: str
-    kappa: str
+    symmetry: str
     description: str
     build: Callable[[], object]
-    classes: tuple[str, ...] = ()  # shipped classes this asset is the glyph of
+    classes: tuple[str, ...] = ()
+
+    def group(self) -> RotationGroup:
+        """The asset's rotation group in its model frame."""
+        if "," in self.symmetry:
+            return group_from_kappa(parse_kappa(self.symmetry))
+        return parse_group(self.symmetry)
+
+    @property
+    def kappa(self) -> str:
+        """The largest kappa subgroup of the group, as text (``"2,2,2"`` for the tetrahedron)."""
+        return format_kappa(self.group().kappa_subgroup())
+
+    @property
+    def kappa_exact(self) -> bool:
+        """Whether the kappa is the asset's whole group (only then is it a glyph of that kappa)."""
+        return self.group().exact_kappa() is not None
 
 
 def _cuboid(x, y, z):
@@ -249,6 +349,14 @@ ASSET_SPECS: dict[str, AssetSpec] = {
         AssetSpec("itodd_VII", "1,1,23", "ITODD class VII glyph: rim with 23 teeth on top", lambda: toothed_rim(23), ("itodd:VII",)),
         AssetSpec("itodd_VIII", "1,1,12", "ITODD class VIII glyph: rim with 12 teeth on top", lambda: toothed_rim(12), ("itodd:VIII",)),
         AssetSpec("itodd_IX", "2,2,inf", "ITODD class IX glyph: spool (cylinder with wider caps at both ends)", _itodd_IX, ("itodd:IX",)),
+        AssetSpec("TETRAHEDRON", "T", "regular tetrahedron, circumradius 45 mm: group T, 2-fold axes along x, y, z",
+                  lambda: platonic_solid("tetrahedron", 45.0)),
+        AssetSpec("OCTAHEDRON", "O", "regular octahedron, circumradius 45 mm: group O, corners on x, y, z",
+                  lambda: platonic_solid("octahedron", 45.0)),
+        AssetSpec("ICOSAHEDRON", "I", "regular icosahedron, circumradius 40 mm: group I, 2-fold axes along x, y, z",
+                  lambda: platonic_solid("icosahedron", 40.0)),
+        AssetSpec("D6_PRISM", "2,2,6", "hexagonal prism about z, circumradius 35 mm, height 50 mm: group D6 (a corner on +x)",
+                  lambda: prism(6, 35.0, 50.0)),
     )
 }
 
@@ -295,11 +403,14 @@ def build_asset(name: str):
 
 def _info(spec: AssetSpec, mesh) -> dict:
     ext = mesh.bounds[1] - mesh.bounds[0]
+    group = spec.group()
     return {
         "name": spec.name,
         "file": f"{spec.name}.ply",
         "glb": f"{spec.name}.glb",
-        "kappa": [("inf" if k == "inf" else int(k)) for k in spec.kappa.split(",")],
+        "group": {k: v for k, v in group.to_json().items() if k in ("type", "order", "spec")},
+        "kappa": kappa_to_json(group.kappa_subgroup()),
+        "kappa_exact": spec.kappa_exact,
         "dims_mm": [round(float(e), 3) for e in ext],
         "faces": int(len(mesh.faces)),
         "classes": list(spec.classes),
@@ -313,8 +424,10 @@ def manifest() -> list[dict]:
 
 
 def asset_info(name: str) -> dict:
-    """One manifest record: ``name``, ``file`` (PLY), ``glb``, ``kappa`` (ints and ``"inf"``),
-    ``dims_mm`` (bounding-box extents x, y, z), ``faces``, ``classes``, ``description``.
+    """One manifest record: ``name``, ``file`` (PLY), ``glb``, ``group`` (``type``, ``order``
+    and ``spec``, which :func:`sarr_viz.groups.parse_group` reads back), ``kappa`` (the largest kappa subgroup, ints and ``"inf"``),
+    ``kappa_exact`` (whether that kappa is the whole group), ``dims_mm`` (bounding-box extents
+    x, y, z), ``faces``, ``classes``, ``description``.
 
     Read from the shipped ``manifest.json`` where present, else built from code.
     """
@@ -361,8 +474,8 @@ def glyph_for_class(sym: SymLike) -> str:
         if cls.name in spec.classes:
             return spec.name
     key = format_kappa(cls.kappa)
-    for spec in ASSET_SPECS.values():  # same kappa: primitives first, then glyphs
-        if spec.kappa == key:
+    for spec in ASSET_SPECS.values():  # same kappa (as its whole group): primitives first, then glyphs
+        if spec.kappa_exact and spec.kappa == key:
             return spec.name
     kx, ky, kz = cls.kappa
     n_inf = sum(math.isinf(k) for k in cls.kappa)
@@ -391,6 +504,25 @@ def glyph_mesh(sym: SymLike):
     if kx == 1 and ky == 1 and not math.isinf(kz) and kz > 2 and _spec(name).kappa != format_kappa(cls.kappa):
         return _finish(toothed_rim(int(kz)))
     return load_asset(name)
+
+
+def asset_group(name: str) -> RotationGroup:
+    """The rotation group of a shipped asset, in its model frame (what its manifest lists)."""
+    return _spec(name).group()
+
+
+def asset_for_group(group: RotationGroup | str) -> str | None:
+    """The shipped asset whose group is exactly ``group`` (same rotations), or None.
+
+    ``"T" -> "TETRAHEDRON"``, ``"O" -> "CUBE"``, ``"I" -> "ICOSAHEDRON"``, ``"D6" -> "D6_PRISM"``
+    (a group spec or a :class:`~sarr_viz.groups.RotationGroup`; a frame other than the
+    asset's gives None).
+    """
+    g = parse_group(group) if isinstance(group, str) else group
+    for spec in ASSET_SPECS.values():
+        if same_group(spec.group(), g):
+            return spec.name
+    return None
 
 
 # --------------------------------------------------------------------------------------

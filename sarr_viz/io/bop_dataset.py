@@ -44,7 +44,6 @@ __all__ = [
     "write_scene_camera",
     "read_models_info",
     "write_models_info",
-    "models_info_entry",
     "find_models_info",
     "read_depth",
     "write_depth",
@@ -254,48 +253,6 @@ def write_models_info(path: str | os.PathLike, info: Mapping[int, Mapping[str, A
             ]
         content[int(oid)] = row
     _dump_bop_json(path, content)
-
-
-def models_info_entry(mesh: Any, kappa: Sequence[float] | None = None) -> dict:
-    """A ``models_info.json`` entry for a mesh (mm): diameter, bounds and, given kappa, symmetries.
-
-    Symmetries follow BOP: ``symmetries_discrete`` lists the non-identity elements of the
-    finite part of ``G(kappa)`` as row-major 4x4 ``[R | 0]``; a continuous axis gives
-    ``symmetries_continuous = [{"axis": e_axis, "offset": [0, 0, 0]}]`` (the discrete list
-    then holds the axis flips).  Symmetries act about the model origin.
-    """
-    from ..geometry import mesh_diameter
-    from ..symmetry import symmetry_group
-
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    entry: dict[str, Any] = {"diameter": float(mesh_diameter(v))}
-    for i, ax in enumerate("xyz"):
-        entry[f"min_{ax}"] = float(lo[i])
-    for i, ax in enumerate("xyz"):
-        entry[f"size_{ax}"] = float(hi[i] - lo[i])
-    if kappa is not None:
-        group = symmetry_group(tuple(kappa))
-        if group.is_so3:
-            entry["symmetries_continuous"] = [
-                {"axis": [0.0, 0.0, 1.0], "offset": [0.0, 0.0, 0.0]},
-                {"axis": [1.0, 0.0, 0.0], "offset": [0.0, 0.0, 0.0]},
-            ]
-        else:
-            mats = []
-            for g in group.elements:
-                if np.allclose(g, np.eye(3), atol=1e-9):
-                    continue
-                T = np.eye(4)
-                T[:3, :3] = np.round(g, 12) + 0.0
-                mats.append(T)
-            if mats:
-                entry["symmetries_discrete"] = mats
-            if group.continuous_axis is not None:
-                axis = [0.0, 0.0, 0.0]
-                axis[group.continuous_axis] = 1.0
-                entry["symmetries_continuous"] = [{"axis": axis, "offset": [0.0, 0.0, 0.0]}]
-    return entry
 
 
 def find_models_info(root: str | os.PathLike) -> Path | None:
