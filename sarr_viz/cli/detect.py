@@ -7,9 +7,9 @@ import json
 
 from ..errors import InputError
 from ..geometry import entry_for_mesh, load_mesh
-from ..geometry.detect import MAX_FOLD, detect_symmetry
+from ..geometry.detect import MAX_FOLD, detect_symmetry, group_text
 from ..io.atomic import check_writable
-from ..io.models_info import merge_models_info, object_id_from_path, symmetry_from_models_info
+from ..io.models_info import check_models_info, merge_models_info, object_id_from_path, symmetry_from_models_info
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -62,6 +62,7 @@ def _check_args(args: argparse.Namespace) -> None:
     if not args.mesh:
         raise InputError("give a MESH file to detect, or --models-info FILE.json")
     if args.write_models_info:
+        check_models_info(args.write_models_info)
         check_writable(args.write_models_info)
         if args.obj_id is None and object_id_from_path(args.mesh) is None:
             raise InputError(f"{args.mesh}: cannot tell the object id from the file name (obj_NNNNNN); pass --obj-id")
@@ -110,7 +111,7 @@ def _from_models_info(args: argparse.Namespace) -> int:
             kappa = f"kappa {','.join(str(v) for v in r.to_dict()['kappa'])}{cls}"
         else:
             kappa = f"{view.covers} (not a kappa class)"
-        line = f"obj {r.obj_id:>3}: group {r.group.describe()}; {kappa}"
+        line = f"obj {r.obj_id:>3}: group {group_text(r.group)}; {kappa}"
         if r.notes:
             line += "  (" + "; ".join(r.notes) + ")"
         print(line)

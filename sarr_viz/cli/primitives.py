@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import tempfile
+from pathlib import Path
+
+from ..geometry import ASSETS_DIR, asset_info, generate_primitives, manifest
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,14 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import tempfile
-    from pathlib import Path
-
-    from ..geometry import ASSETS_DIR, generate_primitives, manifest
-
     if args.list:
+        wanted = {asset_info(n)["name"] for n in args.name} if args.name else None  # unknown names: one-line error
         for r in manifest():
-            if args.name and r["name"] not in args.name:
+            if wanted is not None and r["name"] not in wanted:
                 continue
             k = ",".join(str(v) for v in r["kappa"]) + ("" if r["kappa_exact"] else " (part)")
             dims = " x ".join(f"{v:g}" for v in r["dims_mm"])

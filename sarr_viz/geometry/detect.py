@@ -53,6 +53,7 @@ __all__ = [
     "mesh_fit",
     "Rule",
     "MAX_FOLD",
+    "group_text",
 ]
 
 Rule = Literal["strict", "bop"]
@@ -192,8 +193,8 @@ class SymmetryDetection:
         lines = [
             f"mesh: {self.path or '<mesh>'} ({self.n_vertices} vertices, {self.n_faces} faces, diameter {self.diameter_mm:.3f} mm)",
             f"rule: {self.rule} ({self.metric} Hausdorff distance < {self.tolerance_mm:.4g} mm)",
-            f"group: {self.group.describe()}",
-            self._kappa_line(),
+            self._kappa_line(),  # line 3: "kappa: ...  class: ..." (apps/03 prints it)
+            f"group: {group_text(self.group)}",
         ]
         if self.off_centre:
             c = ", ".join(f"{v:.3f}" for v in self.centre_mm)
@@ -222,6 +223,15 @@ class SymmetryDetection:
         accepted = "; ".join(f"{t['fold']}-fold about [{', '.join(f'{v:.3g}' for v in t['axis'])}] ({t['source']})" for t in self.turns)
         return (f"axes tested: x, y, z and {self.axes_tested} from the geometry (moments: {self.moments}); "
                 f"generating turns: {accepted or 'none'}")
+
+
+def group_text(group: RotationGroup, shown: int = 6) -> str:
+    """``"T (order 12): 3-fold [0.577, 0.577, 0.577], ..."`` with float noise cleaned."""
+    order = "infinite" if not group.is_finite else str(int(group.order))
+    axes = group.rotation_axes()
+    cells = [f"{'inf' if math.isinf(f) else int(f)}-fold [{', '.join(f'{round(float(v), 6) + 0.0:.3g}' for v in a)}]" for a, f in axes[:shown]]
+    more = f" and {len(axes) - shown} more" if len(axes) > shown else ""
+    return f"{group.type_name} (order {order})" + (": " + ", ".join(cells) + more if cells else "")
 
 
 def _row_cell(c: dict) -> str:

@@ -5,7 +5,7 @@ and by ``2 pi / n`` both ways for ``n = 2 .. max_fold``; the axis has fold ``n``
 turn ``2 pi k / n`` passes (tested from the largest candidate ``n`` down, stopping at the
 first full pass), so near-misses such as 24 turns on a 23-tooth rim do not count, and fold
 ``inf`` when the irregular turns pass.  Each turn is tried on 48 vertices first (a certified
-rejection costs one tree query), then on 1,500, then on all.
+rejection costs one tree query), then on 500, then on all.
 """
 
 from __future__ import annotations
@@ -58,23 +58,32 @@ class AxisFold:
 
 
 class _Turns:
-    """Distances of turns ``2 pi f`` about one axis, cached for the full vertex set."""
+    """Distances of turns ``2 pi f`` about one axis, cached per fraction ``f`` of a turn (``k/n``
+    and ``2k/2n`` are one turn, so a loose tolerance that passes many ``n`` costs each turn once)."""
 
     def __init__(self, surf: MeshSurface, axis: np.ndarray, metric: Metric, tol: float, exact: bool = False) -> None:
         self.surf, self.axis, self.metric, self.tol, self.exact = surf, axis, metric, tol, exact
         self.cache: dict[Fraction, float] = {}
+        self.staged_cache: dict[Fraction, float] = {}
         self.checked: dict[int, float] = {}  # n -> worst distance over its turns, where verified
 
     def rotation(self, angle: float) -> np.ndarray:
         return axis_angle_rotation(self.axis, angle)
 
     def staged(self, angle: float) -> float:
-        """Distance on 48 vertices (quick rejection), then 1,500 if it passes."""
+        """Distance on 48 vertices (quick rejection), then 500 if it passes."""
         R = self.rotation(angle)
         d = self.surf.distance(R, self.surf.tiny, self.metric, self.tol, quick=True)
         if d > self.tol or len(self.surf.screen) <= len(self.surf.tiny):
             return d
         return self.surf.distance(R, self.surf.screen, self.metric, self.tol, exact=self.exact)
+
+    def staged_turn(self, frac: Fraction) -> float:
+        """:meth:`staged` for the turn ``2 pi frac``, cached."""
+        key = frac % 1
+        if key not in self.staged_cache:
+            self.staged_cache[key] = self.staged(2 * math.pi * float(key))
+        return self.staged_cache[key]
 
     def full(self, frac: Fraction) -> float:
         key = frac % 1
@@ -84,13 +93,11 @@ class _Turns:
         return self.cache[key]
 
     def group_worst(self, n: int, full: bool) -> float:
-        """Worst distance over the turns ``2 pi k / n`` (screen set, or all vertices)."""
+        """Worst distance over the turns ``2 pi k / n`` (staged on the subsets, or all vertices),
+        the turns nearest a half-turn first: they move the mesh most, so a wrong ``n`` fails at once."""
         worst = 0.0
-        for k in range(1, n):
-            if full:
-                d = self.full(Fraction(k, n))
-            else:
-                d = self.surf.distance(self.rotation(2 * math.pi * k / n), self.surf.screen, self.metric, self.tol)
+        for k in sorted(range(1, n), key=lambda k: (-min(k, n - k), k)):
+            d = self.full(Fraction(k, n)) if full else self.staged_turn(Fraction(k, n))
             worst = max(worst, d)
             if worst > self.tol:
                 break
@@ -201,9 +208,9 @@ def _fold_search(
     single: dict[int, float] = {}
     step = max(1, int(multiple_of))
     for n in range(2 if step == 1 else 2 * step, max_fold + 1, step):
-        d = turns.staged(2 * math.pi / n)
+        d = turns.staged_turn(Fraction(1, n))
         if d <= tol:
-            d = max(d, turns.staged(-2 * math.pi / n))
+            d = max(d, turns.staged_turn(Fraction(-1, n)))
         single[n] = d
         if near is None or d < near[0]:
             near = (d, 2 * math.pi / n)

@@ -553,12 +553,20 @@ def generate_primitives(out_dir: str | os.PathLike = ASSETS_DIR, names: list[str
 
     Returns:
         The paths written, manifest last.
+
+    Raises:
+        InputError: an unknown asset name, or an output path that is a file or cannot be created.
     """
     from ..io.atomic import atomic_write_bytes, atomic_write_text
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     chosen = [_spec(n).name for n in names] if names else list(ASSET_SPECS)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: is a file, not a folder for the assets")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{out}: cannot create the folder ({exc.strerror or exc})") from None
     written: list[Path] = []
     for name in chosen:
         mesh = _built(name)

@@ -14,7 +14,8 @@ Order of work:
    of its axes, and for one main axis the directions perpendicular to it are tried first.
 4. Candidates that a group element maps onto an axis already tested are skipped, and so
    is everything a larger group could not add (nothing beyond ``O``, ``I`` and ``SO3``; for
-   ``C_n``/``D_n`` with ``n >= 6`` only the main axis and perpendicular ones).
+   ``C_n``/``D_n`` with ``n >= 6`` only the main axis and perpendicular ones).  Once accepted
+   turns fail to combine, the tolerance is too loose for this mesh: the search stops there.
 """
 
 from __future__ import annotations
@@ -140,9 +141,11 @@ class GroupSearch:
 
     # -- pruning ---------------------------------------------------------------------------
     def _maximal(self) -> bool:
-        """Nothing can be added: ``O``, ``I``, ``SO3``, or a continuous group already probed."""
+        """Nothing can be added: ``O``, ``I``, ``SO3``, a continuous group already probed, or the
+        tolerance shown to be too loose (turns it accepts do not combine: the search stops at a
+        group the mesh does have, and the report says so)."""
         g = self.group
-        return g.is_so3 or g.kind in ("O", "I") or (g.axis is not None and self.perp_done)
+        return g.is_so3 or g.kind in ("O", "I") or (g.axis is not None and self.perp_done) or self.problem is not None
 
     def _could_extend(self, u: np.ndarray) -> bool:
         g, shape = self.group, self.shape

@@ -24,7 +24,7 @@ __all__ = ["MeshSurface", "Metric"]
 
 Metric = Literal["surface", "vertex"]
 _TINY_POINTS = 48
-_SCREEN_POINTS = 1500
+_SCREEN_POINTS = 500
 _EXACT_POINTS = 20000  # up to this many vertices every reported distance is refined exactly
 _SAMPLE_BUDGET = 10000
 _REFINE_K = 8  # nearest triangle centres searched for the closest surface point
@@ -37,7 +37,7 @@ class MeshSurface:
         vertices: ``(V, 3)`` vertices relative to the centre, mm.
         triangles: ``(F, 3, 3)`` corner coordinates, mm.
         radius: the largest vertex distance from the centre, mm.
-        tiny, screen, all: vertex index sets (48, 1,500 and all vertices, the smaller ones a
+        tiny, screen, all: vertex index sets (48, 500 and all vertices, the smaller ones a
             fixed pseudo-random spread) for quick rejection, screening and the final test.
         rho: covering radius of the surface samples, mm (every surface point lies within
             ``rho`` of a sample).

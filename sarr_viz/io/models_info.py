@@ -38,6 +38,7 @@ __all__ = [
     "kappa_view",
     "models_info_entry",
     "merge_models_info",
+    "check_models_info",
     "object_id_from_path",
     "BopSymmetry",
     "symmetry_from_entry",
@@ -162,12 +163,28 @@ def merge_models_info(path: str | os.PathLike, obj_id: int, entry: Mapping[str, 
     """
     p = Path(path)
     info: dict[int, dict] = {}
-    if p.exists() and (p.is_dir() or p.stat().st_size):
-        _read_symmetries(read_json(p), p)  # a clear error for a bad annotation, before BOP's reader
+    if check_models_info(p):
         info = read_models_info(p)
     info[int(obj_id)] = dict(entry)
     write_models_info(p, info)
     return info
+
+
+def check_models_info(path: str | os.PathLike) -> bool:
+    """Whether ``path`` holds a models_info.json to merge into (False: absent or empty, so a
+    new one is written); checked before any work so a bad target fails first.
+
+    Raises:
+        InputError: the path is a folder, or holds something that is not a valid
+            ``models_info.json`` (naming the file, the object and the field).
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{p}: is a folder, not a models_info.json file")
+    if not p.exists() or p.stat().st_size == 0:
+        return False
+    _read_symmetries(read_json(p), p)  # a clear error for a bad annotation, before BOP's reader
+    return True
 
 
 # --------------------------------------------------------------------------------------
