@@ -7,7 +7,7 @@ Meshes (each with the strict rule and BOP's rule):
 * the class-II glyph subdivided to 98k faces (``C2``), and the same moved off-centre;
 * an icosahedron subdivided to 82k faces, noisy (0.02 % of the diameter), in a random pose
   and off-centre (``I``: the whole search, hull candidates, closure, 60 elements checked);
-* the 12-tooth two-sided gear subdivided to ~100k faces in a random pose (``D12``).
+* the 30-tooth two-sided gear subdivided to 92k faces in a random pose (``D30``).
 
 ``--old PATH`` also runs the same meshes through the ``detect_symmetry`` of another checkout
 (e.g. ``/work/main``, the per-axis kappa detection before the full-group search) in a
@@ -80,13 +80,13 @@ def meshes() -> list[tuple[str, object, str]]:
     off = glyph.copy()
     off.apply_translation([4.0, -2.0, 1.0])
     ico = _posed(_subdivide_to(geometry.platonic_solid("icosahedron", 45.0), 80000), 5, 0.0002)
-    gear = _posed(_subdivide_to(geometry.toothed_rim(12, two_sided=True), 100000), 6, 0.0)
+    gear = _posed(_subdivide_to(geometry.toothed_rim(30, two_sided=True), 100000), 6, 0.0)
     return [
         ("torus 400x125", torus, "Dinf"),
         ("tless_II subdivided", glyph, "C2"),
         ("tless_II subdivided, off-centre", off, "C2"),
         ("icosahedron, noisy, posed", ico, "I"),
-        ("gear D12, posed", gear, "D12"),
+        ("gear D30, posed", gear, "D30"),
     ]
 
 
@@ -120,7 +120,10 @@ def main() -> None:
             det = detect_symmetry(mesh, rule=rule)
             dt = time.perf_counter() - t0
             flag = " off-centre" if det.off_centre else ""
-            right = "right" if det.group.type_name == expected else f"expected {expected}"
+            if rule == "strict":
+                right = "right" if det.group.type_name == expected else f"expected {expected}"
+            else:  # 15 mm: looser than these shapes' details, so no "right" group to expect
+                right = "15 mm"
             line = (f"{name:<32} {len(mesh.faces):>6} faces  {rule:<6} group {det.group.type_name:<5} ({right:<6}) "  # type: ignore[attr-defined]
                     f"kappa {det.kappa_str:<8}{flag:<11} {dt:5.2f} s  target < 10 s: {'met' if dt < 10 else 'MISSED'}")
             if f"{i}|{rule}" in old:

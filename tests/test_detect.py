@@ -204,6 +204,10 @@ def test_off_centre_mesh_is_reported_with_its_offset():
     assert cKDTree(v).query(moved)[0].max() < 1e-6
     back = symmetry_from_entry(1, e)
     assert back.kappa == (1.0, 1.0, 2.0) and any("off-centre" in n for n in back.notes)
+    # One centre only: about the origin nothing, about the centroid the C2 (not called off-centre).
+    assert detect_symmetry(m, centre="origin").group.order == 1
+    only = detect_symmetry(m, centre="centroid")
+    assert only.group.type_name == "C2" and not only.off_centre and np.allclose(only.centre_mm, [7.0, -3.0, 2.0], atol=1e-6)
     assert np.allclose(back.centre_mm[:2], [7.0, -3.0], atol=1e-6)  # a point of the fixed z line
 
 

@@ -1,6 +1,6 @@
 """Geometry: primitives, Platonic solids and glyphs, CAD mesh loading, full-group symmetry detection.
 
-``import sarr_viz.geometry`` is light: trimesh and scipy are imported inside the functions.
+``import sarr_viz.geometry`` is light: trimesh is imported inside the functions that need it.
 """
 
 from __future__ import annotations
