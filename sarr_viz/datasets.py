@@ -45,13 +45,12 @@ from typing import Any, Iterable, Iterator, Sequence
 import numpy as np
 
 from .errors import InputError
-from .geometry import glyph_for_class, load_asset, load_mesh
+from .geometry import entry_for_mesh, glyph_for_class, load_asset, load_mesh
 from .grids import make_grid, random_so3
 from .io.atomic import atomic_path, fsync_path
 from .io.bop_dataset import (
     gt_info_from_masks,
     mask_path,
-    models_info_entry,
     read_scene_camera,
     read_scene_gt,
     read_scene_gt_info,
@@ -373,7 +372,7 @@ def _write_dataset_files(t: _Target, config: RenderConfig, scenes: Sequence[_Sce
     for s in scenes:
         with atomic_path(t.root / "models" / f"obj_{s.oid:06d}.ply") as tmp:
             s.mesh.export(tmp, file_type="ply")
-        info[s.oid] = models_info_entry(s.mesh, s.cls.kappa)
+        info[s.oid] = entry_for_mesh(s.mesh, s.cls.kappa)
     write_models_info(t.root / "models" / "models_info.json", info)
     write_json(t.root / "classes.json", t.class_map)
 
