@@ -41,6 +41,7 @@ __all__ = [
     "get_class",
     "resolve",
     "class_for_object",
+    "classes_for_kappa",
     "format_kappa",
     "kappa_to_json",
     "SymmetryGroup",
@@ -339,6 +340,12 @@ def class_from_group(group: RotationGroup, shown: str) -> SymmetryClass:
 
 def _order_text(order: float) -> str:
     return "inf" if math.isinf(order) else str(int(order))
+
+
+def classes_for_kappa(kappa: Sequence[float]) -> list[str]:
+    """Shipped class names with exactly this kappa (T-LESS, then ITODD, then primitives)."""
+    key = tuple(float(k) for k in kappa)
+    return [c.name for c in ALL_CLASSES.values() if tuple(c.kappa) == key]
 
 
 def class_for_object(obj_id: int, dataset: str = "tless") -> SymmetryClass:

@@ -37,8 +37,8 @@ import numpy as np
 from .. import sarr
 from ..errors import InputError
 from ..groups import RotationGroup
-from ..io.models_info import KappaView, classes_for_kappa, kappa_view
-from ..symmetry import SymLike, format_kappa, kappa_to_json, resolve
+from ..io.models_info import KappaView, kappa_view
+from ..symmetry import SymLike, classes_for_kappa, format_kappa, kappa_to_json, resolve
 from .groupfit import stabilizer
 from .mesh import load_mesh, mesh_diameter, surface_centroid
 from .search import MAX_TESTED_AXES, GroupSearch, SearchResult
@@ -49,7 +49,6 @@ __all__ = [
     "detect_symmetry",
     "bop_tolerance",
     "strict_tolerance",
-    "classes_for_kappa",
     "mesh_fit",
     "Rule",
     "MAX_FOLD",

@@ -28,12 +28,11 @@ import numpy as np
 
 from ..errors import InputError
 from ..groups import RotationGroup, group_from_bop, group_from_kappa
-from ..symmetry import ALL_CLASSES, format_kappa, kappa_to_json
+from ..symmetry import classes_for_kappa, format_kappa, kappa_to_json
 from .bop_dataset import read_models_info, write_models_info
 from .jsonfile import read_json
 
 __all__ = [
-    "classes_for_kappa",
     "KappaView",
     "kappa_view",
     "models_info_entry",
@@ -53,12 +52,6 @@ _CENTRE_TOL_MM = 0.5  # BOP annotations are printed with a few decimals
 
 # --------------------------------------------------------------------------------------
 # The kappa view of a group
-
-
-def classes_for_kappa(kappa: Sequence[float]) -> list[str]:
-    """Shipped class names with exactly this kappa (T-LESS, then ITODD, then primitives)."""
-    key = tuple(float(k) for k in kappa)
-    return [c.name for c in ALL_CLASSES.values() if tuple(c.kappa) == key]
 
 
 @dataclass(frozen=True)
