@@ -38,7 +38,7 @@ from .. import sarr
 from ..errors import InputError
 from ..groups import RotationGroup
 from ..io.models_info import KappaView, kappa_view
-from ..symmetry import SymLike, classes_for_kappa, format_kappa, kappa_to_json, resolve
+from ..symmetry import SymLike, format_kappa, kappa_to_json, resolve
 from .groupfit import stabilizer
 from .mesh import load_mesh, mesh_diameter, surface_centroid
 from .search import MAX_TESTED_AXES, GroupSearch, SearchResult
