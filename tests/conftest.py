@@ -29,10 +29,12 @@ def random_rotations(n: int, seed: int = 0) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------
-# Required tests: where the environment variable CI is set (CI services set CI=true), a
-# skip of a test marked ``@pytest.mark.required`` is a failure, so a missing tool or
-# dependency cannot silently turn such a test off there.  Skip inside the test (not at
-# module level), so that the skip reaches this hook.
+# Skips under CI: where the environment variable CI is set (.ci/run sets CI=true), a skipped
+# test is a failure unless it is marked ``@pytest.mark.may_skip`` (a skip that is right even
+# there, e.g. a permission check that cannot run as root).  So a missing tool, dependency,
+# browser, renderer or the ../shared reference data cannot silently turn a test off in CI.
+# ``@pytest.mark.required`` documents the tests this rule exists for (the DDP run).  Skip
+# inside the test (not at module level), so that the skip reaches this hook.
 
 
 def _in_ci() -> bool:
@@ -43,8 +45,9 @@ def _in_ci() -> bool:
 def pytest_runtest_makereport(item, call):
     outcome = yield
     report = outcome.get_result()
-    if report.skipped and not hasattr(report, "wasxfail") and _in_ci() and item.get_closest_marker("required"):
+    if report.skipped and not hasattr(report, "wasxfail") and _in_ci() and not item.get_closest_marker("may_skip"):
         reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
         reason = reason.removeprefix("Skipped: ")
+        kind = "required test" if item.get_closest_marker("required") else "test"
         report.outcome = "failed"
-        report.longrepr = f"required test skipped under CI={os.environ['CI']!r}: {reason}"
+        report.longrepr = f"{kind} skipped under CI={os.environ['CI']!r}: {reason} (mark it may_skip if that is expected there)"

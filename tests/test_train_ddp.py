@@ -73,7 +73,7 @@ def test_torchrun_two_gloo_processes(tmp_path):
 
 
 def test_required_skip_fails_under_ci(tmp_path):
-    """The conftest hook: a skipped ``required`` test fails where CI is set, and only there."""
+    """The conftest hook: a skip fails where CI is set (unless marked ``may_skip``), and only there."""
     (tmp_path / "test_probe.py").write_text(textwrap.dedent("""
         import pytest
 
@@ -81,6 +81,7 @@ def test_required_skip_fails_under_ci(tmp_path):
         def test_needs_a_tool():
             pytest.skip("tool missing")
 
+        @pytest.mark.may_skip
         def test_optional():
             pytest.skip("tool missing")
     """))
