@@ -644,3 +644,24 @@ def format_table(results: Sequence[CheckResult]) -> str:
     lines.append("yes = holds on every pose; no* = fails where expected (reason below); NO! = fails unexpectedly")
     lines += notes
     return "\n".join(lines)
+
+
+def violation_masks(result: CheckResult) -> tuple[np.ndarray, np.ndarray]:
+    """Which poses of a :func:`check` violate P2 and P4: ``(p2, p4)``, both ``(N,)`` bool.
+
+    Args:
+        result: a :class:`CheckResult` (per-pose arrays follow ``result.grid.euler``).
+
+    Returns:
+        ``p2``: the poses whose SARR differs from that of a visually identical pose
+        (``result.p2_bad``).  ``p4``: the poses where the jump test finds a discontinuity
+        or the local Lipschitz estimate is infinite or above ``result.lipschitz_limit``;
+        poses at gimbal lock (``result.gimbal``, where every Euler-based representation
+        is discontinuous) are left out of ``p4`` and counted apart by the caller.
+    """
+    p2 = np.asarray(result.p2_bad, dtype=bool)
+    lip = np.asarray(result.lipschitz, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        over = np.isinf(lip) | (np.nan_to_num(lip, nan=0.0, posinf=np.inf) > result.lipschitz_limit)
+    p4 = (np.asarray(result.jump, dtype=bool) | over) & ~np.asarray(result.gimbal, dtype=bool)
+    return p2, p4

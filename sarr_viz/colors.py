@@ -1,7 +1,9 @@
 """Component -> colour: the one mapping used by the viser app and the matplotlib figures.
 
 SARR components lie in [-1, 1]; they are mapped through a matplotlib colormap with the
-fixed range [-1, 1] so that equal colours mean equal values in every view.
+fixed range [-1, 1] so that equal colours mean equal values in every view.  A signed
+component needs a colormap whose two ends differ: cyclic maps (``twilight``, ``hsv``) give
+-1 and +1 one colour and are refused for it (:func:`check_signed_cmap`).
 """
 
 from __future__ import annotations
@@ -20,7 +22,11 @@ __all__ = [
     "component_values",
     "values_to_rgb",
     "get_cmap",
+    "check_signed_cmap",
     "colorbar_image",
+    "colorbar_with_ticks",
+    "ERROR_CMAP",
+    "ERROR_RANGE_DEG",
     "GT_COLOR",
     "PRED_COLOR",
     "CANONIC_COLOR",
@@ -28,7 +34,13 @@ __all__ = [
 ]
 
 DEFAULT_CMAP = "turbo"
-COLORMAPS = ("turbo", "viridis", "plasma", "coolwarm", "RdBu_r", "twilight", "cividis", "gray")
+# Colormaps offered for the signed SARR components: none cyclic (-1 and +1 must differ).
+COLORMAPS = ("turbo", "viridis", "plasma", "coolwarm", "RdBu_r", "cividis", "gray")
+# Rotational errors (degrees) in the predictions overlay: dark = small, yellow = at or above the top.
+ERROR_CMAP = "viridis"
+ERROR_RANGE_DEG = (0.0, 45.0)
+# Ends of a colormap closer than this (RGB in [0, 1], Euclidean) count as one colour.
+_CYCLIC_END_DISTANCE = 0.15
 COMPONENT_LABELS = {
     "s_alpha": r"$s_\alpha$",
     "s_beta": r"$s_\beta$",
@@ -54,6 +66,18 @@ def get_cmap(name: str = DEFAULT_CMAP) -> Any:
         raise InputError(f"unknown colormap {name!r}; try one of {', '.join(COLORMAPS)}") from None
 
 
+def check_signed_cmap(name: str) -> None:
+    """Raise InputError if a colormap cannot show a signed value: its -1 and +1 ends look
+    alike (a cyclic map such as ``twilight``)."""
+    cm = get_cmap(name)
+    ends = np.asarray(cm([0.0, 1.0]))[:, :3]
+    if float(np.linalg.norm(ends[0] - ends[1])) < _CYCLIC_END_DISTANCE:
+        raise InputError(
+            f"colormap {name!r} is cyclic: it maps -1 and +1 to one colour, so a signed SARR component "
+            f"cannot be read; use one of {', '.join(COLORMAPS)}"
+        )
+
+
 def component_values(sarr_values: np.ndarray, component: str) -> np.ndarray:
     """One named component (``"s_gamma"``...) of ``(..., 2, 3)`` SARR arrays -> ``(...)``."""
     if component not in COMPONENTS:
@@ -77,3 +101,42 @@ def colorbar_image(cmap: str = DEFAULT_CMAP, width: int = 256, height: int = 16)
     """A horizontal colour bar (``height x width x 3`` uint8), -1 on the left, +1 on the right."""
     row = values_to_rgb(np.linspace(-1.0, 1.0, width), cmap)
     return np.repeat(row[None], height, axis=0)
+
+
+def colorbar_with_ticks(
+    cmap: str = DEFAULT_CMAP,
+    label: str = "",
+    ticks: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0),
+    width_px: int = 320,
+    height_px: int = 64,
+) -> np.ndarray:
+    """A horizontal colour bar from -1 to +1 with tick marks and labels, as an image.
+
+    Drawn by matplotlib (no pyplot, so it is safe in server threads).
+
+    Args:
+        cmap: colormap name.
+        label: text under the bar (e.g. the component).
+        ticks: tick values in [-1, 1].
+        width_px, height_px: image size.
+
+    Returns:
+        ``(height_px, width_px, 3)`` uint8 RGB.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colorbar import ColorbarBase
+    from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure
+
+    dpi = 100
+    fig = Figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.04, 0.52, 0.92, 0.38))
+    bar = ColorbarBase(ax, cmap=get_cmap(cmap), norm=Normalize(-1.0, 1.0), orientation="horizontal", ticks=list(ticks))
+    bar.ax.tick_params(labelsize=8, length=4, width=1)
+    bar.ax.set_xticklabels([f"{t:+g}".replace("+0", "0").replace("-", "−") for t in ticks])
+    if label:
+        bar.set_label(label, fontsize=8, labelpad=1)
+    canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())
+    return np.ascontiguousarray(rgba[..., :3])

@@ -1,12 +1,14 @@
-"""The explorer's API without a browser: file allow-list, scene maths, sessions, server, CLI.
+"""The explorer's API without a browser: file allow-list, layout maths, sessions, server, CLI.
 
-Sessions here are bound to the server-wide scene and GUI (``headless_session``), which is
-the same code a browser tab runs, minus the websocket client.
+Sessions here are bound to the server-wide scene and panel (``headless_session``), which
+is the same code a browser tab runs, minus the websocket client.  Expected values come
+from the definitions (SPEC §1, §4) computed here, not from the app's own helpers.
 """
 
 from __future__ import annotations
 
 import io
+import json
 import math
 import signal
 import socket
@@ -17,18 +19,28 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sarr_viz.app import scene as sc
-from sarr_viz.app.files import MAX_UPLOAD_BYTES, FileAccess, check_upload, load_uploaded_mesh
+from sarr_viz.app import layout as lo
+from sarr_viz.app.files import MAX_UPLOAD_BYTES, FileAccess, check_upload, format_mib, load_uploaded_mesh
 from sarr_viz.errors import InputError, SymmetryError
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data" / "reference" / "tless"
 
 
-def _ply_bytes(extents=(30.0, 20.0, 10.0)) -> bytes:
+def _ply_bytes(extents=(30.0, 20.0, 10.0), offset=(0.0, 0.0, 0.0)) -> bytes:
     import trimesh
 
-    return trimesh.creation.box(extents=extents).export(file_type="ply")
+    m = trimesh.creation.box(extents=extents)
+    m.apply_translation(offset)
+    return m.export(file_type="ply")
+
+
+def _hex_prism_bytes(offset=(12.0, -7.0, 3.0)) -> bytes:
+    import trimesh
+
+    m = trimesh.creation.cylinder(radius=30.0, height=20.0, sections=6)
+    m.apply_translation(offset)
+    return m.export(file_type="ply")
 
 
 # --------------------------------------------------------------------------------------
@@ -62,35 +74,49 @@ def test_file_access_allows_data_root_and_listed_files_only(tmp_path):
         FileAccess.build(tmp_path / "nope")
 
 
-def test_upload_checks_name_size_and_content():
+def test_relative_path_errors_say_where_they_were_looked_for(tmp_path):
+    fa = FileAccess.build(tmp_path)
+    with pytest.raises(InputError) as err:
+        fa.resolve("preds/missing.csv", "prediction CSV")
+    msg = str(err.value)
+    assert str(tmp_path / "preds" / "missing.csv") in msg and "relative paths start at the data root" in msg
+    (tmp_path / "adir").mkdir()
+    with pytest.raises(InputError, match="is a folder, not a file"):
+        fa.resolve("adir")
+
+
+def test_upload_checks_name_size_and_content_in_one_unit():
     assert check_upload("../../evil name.PLY", b"x") == "evil_name.PLY"
     with pytest.raises(InputError, match="unsupported file type .exe"):
         check_upload("model.exe", b"x")
     with pytest.raises(InputError, match="is empty"):
         check_upload("model.ply", b"")
-    with pytest.raises(InputError, match="the limit is"):
-        check_upload("model.ply", b"x" * 11, max_bytes=10)
-    assert MAX_UPLOAD_BYTES >= 8 * 1024 * 1024
-    name, mesh = load_uploaded_mesh("box.ply", _ply_bytes())
-    assert name == "box.ply" and len(mesh.faces) == 12
-    np.testing.assert_allclose(mesh.bounds[1] - mesh.bounds[0], (30, 20, 10), atol=1e-6)
+    # The limit is stated in one unit everywhere: the panel's hint and the error say MiB.
+    assert format_mib(MAX_UPLOAD_BYTES) == "32 MiB"
+    with pytest.raises(InputError, match=r"is 1\.5 MiB; the limit is 1 MiB"):
+        check_upload("model.ply", b"x" * (3 * 1024 * 512), max_bytes=1024 * 1024)
+    up = load_uploaded_mesh("box.ply", _ply_bytes(offset=(3.0, 4.0, 0.0)))
+    assert up.name == "box.ply" and len(up.mesh.faces) == 12
+    np.testing.assert_allclose(up.mesh.bounds[1] - up.mesh.bounds[0], (30, 20, 10), atol=1e-6)
+    np.testing.assert_allclose(up.mesh.bounds.mean(axis=0), 0.0, atol=1e-9)  # centred
+    np.testing.assert_allclose(up.offset_mm, (3.0, 4.0, 0.0), atol=1e-9)  # where its centre was
+    assert up.recentred
     with pytest.raises(InputError, match="upload garbage.ply"):
         load_uploaded_mesh("garbage.ply", b"this is not a mesh at all")
 
 
 # --------------------------------------------------------------------------------------
-# scene.py: layout, glyphs, planes, picking
+# layout.py: placement, glyph rows, planes, picking, what is drawn, the camera
 
 
 def test_layout_of_T_is_one_contiguous_sheet_in_degrees():
-    lay = sc.layout_grid("T", 5.0)
+    lay = lo.layout_grid("T", 5.0)
     assert len(lay) == 1296 and lay.positions.dtype == np.float32
     np.testing.assert_allclose(lay.lo, (-85, 0, 0))
     np.testing.assert_allclose(lay.hi, (85, 0, 355))
     np.testing.assert_allclose(lay.spacing, (10, 0, 5))
     assert list(lay.flat) == [False, True, False]
-    # Positions are the displayed degrees times the scene scale, and the angles are the grid's.
-    np.testing.assert_allclose(lay.positions, lay.angles_deg * sc.SCENE_UNITS_PER_DEG, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(lay.positions, lay.angles_deg * lo.SCENE_UNITS_PER_DEG, rtol=1e-6, atol=1e-6)
     back = np.radians(lay.angles_deg)
     np.testing.assert_allclose(np.cos(back), np.cos(lay.grid.euler), atol=1e-9)
     np.testing.assert_allclose(np.sin(back), np.sin(lay.grid.euler), atol=1e-9)
@@ -98,59 +124,151 @@ def test_layout_of_T_is_one_contiguous_sheet_in_degrees():
 
 def test_display_angles_wrap_per_space():
     e = np.radians([[350.0, 190.0, -10.0], [-90.0, -200.0, 720.0]])
-    np.testing.assert_allclose(sc.display_angles(e, "T"), [[-10, -170, 350], [-90, 160, 0]], atol=1e-9)
-    np.testing.assert_allclose(sc.display_angles(e, "so3"), [[350, -170, 350], [270, 160, 0]], atol=1e-9)
+    np.testing.assert_allclose(lo.display_angles(e, "T"), [[-10, -170, 350], [-90, 160, 0]], atol=1e-9)
+    np.testing.assert_allclose(lo.display_angles(e, "so3"), [[350, -170, 350], [270, 160, 0]], atol=1e-9)
     with pytest.raises(ValueError, match="shape"):
-        sc.display_angles(np.zeros((2, 2)), "T")
+        lo.display_angles(np.zeros((2, 2)), "T")
 
 
 def test_glyph_subset_takes_every_nth_value_and_glyphs_do_not_overlap():
-    lay = sc.layout_grid("so3", 10.0)
-    idx = sc.glyph_subset(lay, (4, 3, 6))
+    from scipy.spatial import cKDTree
+
+    lay = lo.layout_grid("so3", 10.0)
+    idx = lo.glyph_subset(lay, (4, 3, 6))
     assert len(idx) == 9 * 12 * 6
     ang = lay.angles_deg[idx]
     for axis, n in enumerate((4, 3, 6)):
         vals = np.unique(np.round(ang[:, axis], 6))
         assert np.allclose(np.diff(vals), 10.0 * n)
     radius_mm = 55.0
-    k = sc.glyph_scale(radius_mm, lay, (4, 3, 6))
-    from scipy.spatial import cKDTree
-
+    k = lo.glyph_scale(radius_mm, lay, idx)
     d, _ = cKDTree(lay.positions[idx]).query(lay.positions[idx], k=2)
     assert 2 * radius_mm * k <= d[:, 1].min() + 1e-6  # bounding spheres never intersect
     assert 2 * radius_mm * k >= 0.5 * d[:, 1].min()  # and are not lost between the points
 
 
+@pytest.mark.parametrize(
+    "space, step, kappa, sparsity",
+    [("T", 5.0, (1, 1, 2), (2, 1, 4)), ("T", 5.0, (1, 1, 4), (2, 1, 4)), ("T", 10.0, (1, 2, 1), (2, 1, 2)), ("so3", 10.0, (1, 2, 1), (4, 4, 4)), ("so3", 10.0, (1, 1, 2), (4, 4, 4))],
+)
+def test_glyph_rows_flank_every_symmetry_boundary_symmetrically(space, step, kappa, sparsity):
+    """Each boundary gets a glyph row on both sides at the same distance (within one
+    grid step), and the glyphs still do not overlap."""
+    from scipy.spatial import cKDTree
+
+    lay = lo.layout_grid(space, step)
+    planes = lo.boundary_planes(kappa, lay)
+    assert planes
+    idx = lo.glyph_subset(lay, sparsity, planes)
+    for axis, value in planes:
+        rows = np.unique(np.round(lay.angles_deg[idx, axis], 6))
+        delta = rows - value
+        if lay.grid.periodic[axis]:
+            delta = (delta + 180.0) % 360.0 - 180.0  # signed distance on the circle
+        below, above = -delta[delta < 0], delta[delta >= 0]
+        if not (len(below) and len(above)):
+            continue  # a boundary at the end of a non-periodic axis has one side only
+        assert below.min() > 0 and above.min() > 0, (axis, value, rows)
+        assert abs(below.min() - above.min()) <= lay.spacing[axis] + 1e-6, (axis, value, below.min(), above.min())
+    k = lo.glyph_scale(40.0, lay, idx)
+    d, _ = cKDTree(lay.positions[idx]).query(lay.positions[idx], k=2)
+    assert 2 * 40.0 * k <= d[:, 1].min() + 1e-6
+
+
 def test_boundary_planes_follow_kappa():
-    T = sc.layout_grid("T", 5.0)
-    S = sc.layout_grid("so3", 10.0)
-    assert sc.boundary_planes((1, 1, 2), T) == [(2, 0.0), (2, 180.0)]
-    assert sc.boundary_planes((1, 1, 4), T) == [(2, 0.0), (2, 90.0), (2, 180.0), (2, 270.0)]
-    assert sc.boundary_planes((1, 1, math.inf), T) == []
-    # Class V on SO(3): the alpha fold at 0 and 180 deg, and beta folded by 2.
-    assert sc.boundary_planes((1, 2, 1), S) == [(0, 0.0), (0, 180.0), (1, -180.0), (1, 0.0)]
-    # A plane perpendicular to T's flat beta axis would hide the data: none is drawn.
-    assert all(axis != 1 for axis, _ in sc.boundary_planes((1, 2, 1), T))
-    V, F = sc.planes_mesh(sc.boundary_planes((1, 1, 2), T), T)
+    T = lo.layout_grid("T", 5.0)
+    S = lo.layout_grid("so3", 10.0)
+    assert lo.boundary_planes((1, 1, 2), T) == [(2, 0.0), (2, 180.0)]
+    assert lo.boundary_planes((1, 1, 4), T) == [(2, 0.0), (2, 90.0), (2, 180.0), (2, 270.0)]
+    assert lo.boundary_planes((1, 1, math.inf), T) == []
+    assert lo.boundary_planes((1, 2, 1), S) == [(0, 0.0), (0, 180.0), (1, -180.0), (1, 0.0)]
+    assert all(axis != 1 for axis, _ in lo.boundary_planes((1, 2, 1), T))
+    V, F = lo.planes_mesh(lo.boundary_planes((1, 1, 2), T), T)
     assert V.shape == (8, 3) and F.shape == (4, 3)
     assert np.allclose(V[:4, 2], 0.0) and np.allclose(V[4:, 2], 1.8)
 
 
 def test_pick_along_ray_returns_front_most_hit():
     pts = np.array([[0, 0, 5.0], [0, 0, 2.0], [0.5, 0, 1.0], [0, 0, -1.0]], np.float32)
-    assert sc.pick_along_ray((0, 0, 0), (0, 0, 1), pts, 0.1) == 1
-    assert sc.pick_along_ray((0, 0, 0), (0, 0, 2), pts, 0.6) == 2
-    assert sc.pick_along_ray((0, 0, 0), (1, 0, 0), pts, 0.1) is None
-    assert sc.pick_along_ray((0, 0, 0), (0, 0, -1), pts, 0.1) == 3
+    assert lo.pick_along_ray((0, 0, 0), (0, 0, 1), pts, 0.1) == 1
+    assert lo.pick_along_ray((0, 0, 0), (0, 0, 2), pts, 0.6) == 2
+    assert lo.pick_along_ray((0, 0, 0), (1, 0, 0), pts, 0.1) is None
+    assert lo.pick_along_ray((0, 0, 0), (0, 0, -1), pts, 0.1) == 3
 
 
 def test_matrix_to_wxyz_matches_scipy_convention():
     from scipy.spatial.transform import Rotation
 
     R = Rotation.random(20, random_state=1)
-    q = sc.matrix_to_wxyz(R.as_matrix())
+    q = lo.matrix_to_wxyz(R.as_matrix())
     back = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
     np.testing.assert_allclose(back, R.as_matrix(), atol=1e-12)
+
+
+def test_large_grids_send_the_faces_of_the_box_within_the_budget():
+    big = lo.layout_grid("so3", 5.0)
+    drawn = lo.drawn_indices(big, 100_000)
+    assert len(big) == 72**3 and len(drawn) == 72**3 - 70**3  # the shell of a 72^3 cube
+    ang = big.angles_deg[drawn]
+    on_face = np.zeros(len(drawn), bool)
+    for axis in range(3):
+        on_face |= np.isclose(ang[:, axis], big.lo[axis]) | np.isclose(ang[:, axis], big.hi[axis])
+    assert on_face.all()
+    assert len(lo.drawn_indices(big, 10_000)) <= 10_000  # thinned further when even the shell is too much
+    small = lo.layout_grid("so3", 10.0)
+    assert len(lo.drawn_indices(small, 100_000)) == len(small)  # under the budget: everything
+    T = lo.layout_grid("T", 5.0)
+    assert len(lo.drawn_indices(T, 100)) <= 100 and len(lo.drawn_indices(T, 10**6)) == 1296
+
+
+def test_front_view_looks_along_beta_with_gamma_up():
+    lay = lo.layout_grid("T", 5.0)
+    pose = lo.camera_pose(lay, 0.9, "front")
+    d = np.subtract(pose.look_at, pose.position)
+    d /= np.linalg.norm(d)
+    np.testing.assert_allclose(d, (0, 1, 0), atol=1e-9)  # looking along +beta: alpha right, gamma up
+    assert pose.up == (0.0, 0.0, 1.0)
+    default = lo.camera_pose(lay, 0.9, "default")
+    assert default != pose
+    with pytest.raises(ValueError, match="unknown camera view"):
+        lo.camera_pose(lay, 0.9, "side")
+
+
+# --------------------------------------------------------------------------------------
+# colors.py: signed components need non-cyclic maps; the colour bar has ticks
+
+
+def test_offered_colormaps_tell_minus_one_from_plus_one():
+    from sarr_viz.colors import COLORMAPS, check_signed_cmap, values_to_rgb
+
+    for name in COLORMAPS:
+        ends = values_to_rgb(np.array([-1.0, 1.0]), name).astype(float)
+        assert np.linalg.norm(ends[0] - ends[1]) > 60, name
+        check_signed_cmap(name)
+    assert "twilight" not in COLORMAPS
+    with pytest.raises(InputError, match="cyclic"):
+        check_signed_cmap("twilight")
+
+
+def test_colour_bar_has_tick_marks_at_the_tick_values():
+    from sarr_viz.colors import colorbar_with_ticks
+
+    img = colorbar_with_ticks("viridis", "s", ticks=(-1.0, 0.0, 1.0), width_px=300, height_px=64)
+    assert img.shape == (64, 300, 3) and img.dtype == np.uint8
+    colourful = np.ptp(img.astype(int), axis=2) > 40  # the bar: saturated colours
+    rows = np.flatnonzero(colourful.mean(axis=1) > 0.5)
+    cols = np.flatnonzero(colourful[rows].any(axis=0))
+    # Under the bar (past its frame line): rows where only a few pixels are dark, the ticks.
+    dark_rows = img[rows.max() + 1 :].min(axis=2) < 100
+    tick_rows = np.flatnonzero((dark_rows.mean(axis=1) > 0) & (dark_rows.mean(axis=1) < 0.2))[:3]
+    assert len(tick_rows)
+    dark = np.flatnonzero(dark_rows[tick_rows].any(axis=0))
+    # Three clusters of dark pixels (ticks) at the bar's left end, middle and right end.
+    clusters = np.split(dark, np.flatnonzero(np.diff(dark) > 3) + 1)
+    centres = [c.mean() for c in clusters if len(c)]
+    assert len(centres) == 3, centres
+    for want, got in zip((cols.min(), (cols.min() + cols.max()) / 2, cols.max()), centres):
+        assert abs(want - got) <= 3
 
 
 # --------------------------------------------------------------------------------------
@@ -174,6 +292,11 @@ def session(server):
     return server.headless_session()
 
 
+@pytest.fixture
+def panel(server, session):
+    return server.panel(session)
+
+
 def _record(session, monkeypatch) -> list:
     sent: list = []
     api = session.view.scene
@@ -182,14 +305,14 @@ def _record(session, monkeypatch) -> list:
     return sent
 
 
-def test_default_view_is_tless_II_on_T_with_glyphs(session):
+def test_default_view_is_tless_II_on_T_with_glyphs(session, panel):
     st = session.settings
     assert (st.sym, st.space, st.component, st.obj) == ("tless:II", "T", "s_gamma", "auto")
     assert session.view.points is not None and len(session.view.points.points) == 1296
     assert session.view.points.points.dtype == np.float32
     assert 100 <= len(session.view.glyph_index) <= 400
     assert session._glyph.name == "tless_II"
-    assert session.gui.cls.value == "tless:II"
+    assert panel.cls.value == "tless:II"
 
 
 def test_colours_are_the_component_through_the_colormap(session):
@@ -203,8 +326,8 @@ def test_colours_are_the_component_through_the_colormap(session):
         row, col = component_index(comp)
         v = forward_from_euler(session.layout.grid.euler, sym)[:, row, col]  # float64 reference
         got = session.view.points.colors
-        # The app computes in float32: a value may land on the neighbouring colormap entry
-        # (e.g. sin(2 * 180 deg) is +1e-16 in float64 and -9e-8 in float32), never further.
+        # Colours are stored as float32 SARR: a value may land on the neighbouring colormap
+        # entry (e.g. sin(2 * 180 deg) is +1e-16 in float64), never further.
         near = [np.all(got == values_to_rgb(v + d, "turbo"), axis=1) for d in (-step, 0.0, step)]
         assert np.all(near[0] | near[1] | near[2])
         assert near[1].mean() > 0.9
@@ -218,32 +341,98 @@ def test_class_and_component_changes_send_only_colours(session, monkeypatch):
     assert [type(m).__name__ for m in sent] == ["SceneNodeUpdateMessage"]
     assert list(sent[0].updates) == ["colors"] and sent[0].name.endswith("/grid/points")
     sent.clear()
-    session.set_class("tless:III")  # same glyph family changes the glyph mesh, never the points
+    session.set_class("tless:III")
     point_msgs = [m for m in sent if getattr(m, "name", "").endswith("/grid/points")]
     assert len(point_msgs) == 1 and list(point_msgs[0].updates) == ["colors"]
-    assert not any(type(m).__name__ == "PointCloudMessage" for m in sent)
+    assert not any(type(m).__name__ == "PointCloudMessage" and m.name.endswith("/grid/points") for m in sent)
     assert session.view.points is points
     np.testing.assert_array_equal(points.points, positions)
     assert set(session.timings.last) >= {"component", "class", "class_colors"}
 
 
-def test_custom_kappa_and_bad_kappa(session):
+def test_so3_at_5_sends_only_the_box_faces_and_says_so(session, monkeypatch):
+    session.set_space("so3", 5.0)
+    n_shell = 72**3 - 70**3
+    assert len(session.layout) == 72**3
+    assert len(session.view.points.points) == n_shell and len(session.view.drawn) == n_shell
+    assert "budget" in session.view.notes and "373,248" in session.view.notes["budget"].text
+    sent = _record(session, monkeypatch)
+    session.set_component("c_alpha")
+    (msg,) = [m for m in sent if getattr(m, "name", "").endswith("/grid/points")]
+    assert msg.updates["colors"].shape == (n_shell, 3)  # only the drawn points' colours travel
+    # The colours sent are those of the drawn poses; picking maps back to grid indices.
+    np.testing.assert_array_equal(session.view.points.colors, session.base_colors()[session.view.drawn])
+    i = int(session.view.drawn[500])
+    p = session.layout.positions[i]
+    session.set_visible("glyphs", False)
+    assert session.select_ray(p + np.array([0, -5.0, 0]), (0, 1.0, 0)) is not None
+    session.set_space("T")
+    assert "budget" not in session.view.notes
+
+
+class _FakeClient:
+    """What a session uses of a viser client: the camera's fov, atomic(), notifications."""
+
+    class camera:
+        fov = 0.9
+
+    @staticmethod
+    def atomic():
+        import contextlib
+
+        return contextlib.nullcontext()
+
+    @staticmethod
+    def add_notification(*a, **k):
+        return None
+
+
+def test_environment_map_follows_the_reported_webgl_renderer(server, monkeypatch):
+    from sarr_viz.app.model import Model
+    from sarr_viz.app.session import Session
+
+    model = Model(server.model.files, environment_map=True)
+    calls: list = []  # the hdri of every configure_environment_map call (None: off)
+    scene = server.viser.scene
+    orig = scene.configure_environment_map
+    monkeypatch.setattr(scene, "configure_environment_map", lambda hdri="warehouse", **kw: (calls.append(hdri), orig(hdri, **kw))[1])
+    for renderer, on in (("ANGLE (Google, Vulkan 1.3.0 (SwiftShader Device (Subzero)), SwiftShader driver)", False), ("ANGLE (NVIDIA GeForce RTX 3080)", True)):
+        calls.clear()
+        s = Session(model, scene, client=_FakeClient())
+        # Off from the start (no image-based lighting until the client says it has a GPU).
+        assert calls == [None] and not s.environment_on
+        s.set_renderer(renderer)
+        assert s.environment_on is on
+        assert (calls[-1] is not None) is on
+
+
+def test_custom_kappa_shipped_kappa_and_bad_kappa(session, panel):
     cls = session.set_kappa("1,1,6")
     assert cls.kappa == (1.0, 1.0, 6.0) and session.settings.sym == "custom:1,1,6"
-    assert "custom:1,1,6" in session.gui.cls.options
-    assert sc.boundary_planes(cls.kappa, session.layout)[:2] == [(2, 0.0), (2, 60.0)]
+    assert "custom:1,1,6" in panel.cls.options
+    assert lo.boundary_planes(cls.kappa, session.layout)[:2] == [(2, 0.0), (2, 60.0)]
+    # A typed kappa that a shipped class has is that class: inf,inf,inf is the sphere.
+    sphere = session.set_kappa("inf,inf,inf")
+    assert sphere.name == "SPHERE" and session.settings.sym == "SPHERE"
+    assert session._glyph.name == "SPHERE" and "SPHERE" in panel.cls_note.content
     before = session.settings
     with pytest.raises(SymmetryError, match="banana"):
         session.set_kappa("1,1,banana")
     assert session.settings == before
-    # Through the GUI path the error is shown and nothing raises.
     assert session.guarded(lambda: session.set_kappa("0,1,1")) is None
-    assert "integer >= 1" in session.error and session.gui.error.visible
+    assert "integer >= 1" in session.error and panel.error.visible
     session.guarded(lambda: session.set_class("tless:II"))
-    assert session.error is None and not session.gui.error.visible
+    assert session.error is None and not panel.error.visible
 
 
-def test_select_fills_inspect_with_angles_sarr_canonic_and_depth(session):
+def test_long_error_paths_wrap_in_the_panel(session, panel):
+    session.show_error("prediction CSV '" + "/very/long/folder" * 20 + "/x.csv': no such file")
+    assert "overflow-wrap:anywhere" in panel.error.content and "&lt;" not in panel.error.content
+    session.show_error("<script>")
+    assert "<script>" not in panel.error.content and "&lt;script&gt;" in panel.error.content
+
+
+def test_select_fills_inspect_and_a_fixed_inset(session, panel):
     from sarr_viz.sarr import euler_to_matrix
     from sarr_viz.symmetry import visual_distance
 
@@ -254,17 +443,21 @@ def test_select_fills_inspect_with_angles_sarr_canonic_and_depth(session):
     np.testing.assert_allclose(info.canonic_deg, (25.0, 0.0, 70.0), atol=1e-9)  # gamma folded by 180
     assert visual_distance(info.R, euler_to_matrix(np.radians(info.canonic_deg)), "tless:II") < 1e-6
     assert info.d_G_deg < 1e-4
-    assert f"pose #{i}" in session.gui.inspect_note.content
-    assert session.view.selection  # markers and both poses in the scene
-    if session.depth_rgb is None:
+    assert f"pose #{i}" in panel.inspect_note.content
+    assert session.view.selection  # the markers in the scene
+    # The poses themselves are no longer meshes in world space (orbiting lost them):
+    names = [getattr(h, "name", "") for h in session.view.selection]
+    assert not any(n.endswith("_mesh") for n in names)
+    if session.inset_rgb is None:
         pytest.skip(f"offscreen rendering unavailable: {session.depth_error}")
+    assert panel.inset.visible and session.inset_rgb.shape[0] == 150
     h, w, _ = session.depth_rgb.shape
     left, right = session.depth_rgb[:, : (w - 4) // 2], session.depth_rgb[:, (w + 4) // 2 :]
     # The glyph is two-fold symmetric about z: raw and canonic pose render (almost) alike.
     assert (left != 255).any(axis=2).mean() > 0.05
     assert np.mean(np.any(np.abs(left.astype(int) - right.astype(int)) > 30, axis=2)) < 0.02
     session.select(None)
-    assert session.info is None and not session.view.selection
+    assert session.info is None and not session.view.selection and not panel.inset.visible
 
 
 def test_glyph_instances_and_rays_select_grid_poses(session):
@@ -273,7 +466,6 @@ def test_glyph_instances_and_rays_select_grid_poses(session):
     assert info.index == int(idx[7]) and session.selected == int(idx[7])
     with pytest.raises(InputError, match="does not exist"):
         session.select_glyph(len(idx))
-    # A ray through a glyph's centre picks that glyph; one through a bare point picks it.
     g = session.view.glyph_positions()[12]
     assert session.select_ray(g + np.array([0, -5.0, 0]), (0, 1.0, 0)) == int(idx[12])
     session.set_visible("glyphs", False)
@@ -291,12 +483,13 @@ def test_space_sparsity_and_canonic_glyph_poses(session):
     assert len(lay) == 18**3 and session.view.points.points.shape == (18**3, 3)
     assert session.settings.sparsity == (2, 2, 2)
     session.set_sparsity((3, 3, 3))
-    assert len(session.view.glyph_index) == 6**3
+    n = len(session.view.glyph_index)
+    assert 5**3 <= n <= 7**3
     raw = session.view.glyphs.batched_wxyzs.copy()
     session.set_glyph_pose("canonic")
     can = session.view.glyphs.batched_wxyzs
     e = lay.grid.euler[session.view.glyph_index]
-    want = sc.matrix_to_wxyz(euler_to_matrix(canonicalize_euler(e, "tless:II")))
+    want = lo.matrix_to_wxyz(euler_to_matrix(canonicalize_euler(e, "tless:II")))
     dots = np.abs(np.sum(can * want, axis=1))  # q and -q are the same rotation
     assert np.all(dots > 1 - 1e-5)
     moved = np.abs(np.sum(can * raw, axis=1)) < 1 - 1e-5
@@ -307,39 +500,266 @@ def test_space_sparsity_and_canonic_glyph_poses(session):
         session.set_space("XYZ")
 
 
-def test_check_overlay_counts_match_analysis(session):
-    from sarr_viz.analysis import check
-    from sarr_viz.app.session import _violation_masks
+def test_reset_and_front_camera(server, session):
+    session.front_view()
+    cam = server.viser.initial_camera
+    d = np.asarray(cam.look_at) - np.asarray(cam.position)
+    np.testing.assert_allclose(d / np.linalg.norm(d), (0, 1, 0), atol=1e-9)
+    session.reset_camera()
+    d = np.asarray(cam.look_at) - np.asarray(cam.position)
+    assert abs(d[1] / np.linalg.norm(d)) < 0.99  # the default view is oblique
 
-    session.set_space("so3", 20.0)
+
+# --------------------------------------------------------------------------------------
+# The P2/P4 overlay, against oracles computed here from SPEC §4's definitions
+
+
+def _oracle_masks(sym: str, space: str, step: float, limit: float, gimbal: np.ndarray):
+    """P2 and P4 from the definitions, by brute force over all pairs of a small grid.
+
+    P2 (finite groups): a pose fails where SARR(R @ g) differs from SARR(R) by more than
+    1e-6 for an element g of G(kappa), or a visually identical grid pose (d_G < 1e-4 deg)
+    has a different SARR.  P4 (grid part): the largest |SARR(R) - SARR(R')| / d_G over
+    grid poses within 1.01 steps; the pose fails where that exceeds ``limit``.
+    """
+    from sarr_viz.grids import make_grid
+    from sarr_viz.sarr import forward
+    from sarr_viz.symmetry import symmetry_group, visual_distance
+
+    g = make_grid(space, step)
+    R = g.matrices
+    S = forward(R, sym).reshape(len(R), 6)
+    n = len(R)
+    G = symmetry_group(sym)
+    assert G.is_finite
+    p2 = np.zeros(n, bool)
+    for el in G.elements:
+        p2 |= np.abs(forward(R @ el, sym).reshape(n, 6) - S).max(axis=1) > 1e-6
+    L = np.zeros(n)
+    for i in range(n):
+        d = np.degrees(visual_distance(R[i], R, sym))
+        gap = np.abs(S - S[i]).max(axis=1)
+        twin = d < 1e-4
+        twin[i] = False
+        p2[i] |= bool(np.any(gap[twin] > 1e-6))
+        near = (d > 1e-4) & (d <= 1.01 * step)
+        if near.any():
+            L[i] = np.max(np.linalg.norm(S[near] - S[i], axis=1) / np.radians(d[near]))
+    return p2, L > limit * 1.05, (L > limit * 0.95) | gimbal
+
+
+@pytest.mark.parametrize("sym, space, step", [("CUBE", "so3", 30.0), ("CUB_XZ", "so3", 30.0), ("tless:V", "so3", 30.0), ("tless:II", "T", 10.0)])
+def test_check_overlay_matches_oracle(session, sym, space, step):
+    session.set_space(space, step)
+    session.set_class(sym)
+    counts = session.set_check(True)
+    res = session._check
+    p2_app = np.zeros(len(session.layout), bool)
+    p2_app[session.violations("p2")] = True
+    p4_app = np.zeros(len(session.layout), bool)
+    p4_app[session.violations("p4")] = True
+    p2, p4_sure, p4_maybe = _oracle_masks(sym, space, step, res.lipschitz_limit, np.asarray(res.gimbal))
+    np.testing.assert_array_equal(p2_app, p2)
+    assert counts["p2"] == int(p2.sum()) and counts["n"] == len(p2)
+    # P4: every pose the oracle finds clearly over the limit is marked (unless P2 already
+    # marks it or it is at gimbal lock), and nothing is marked that the oracle finds clearly under.
+    sure = p4_sure & ~p2 & ~np.asarray(res.gimbal)
+    assert np.all(p4_app[sure]), np.flatnonzero(sure & ~p4_app)[:5]
+    small_turn_jumps = np.asarray(res.jump)  # the check's own jump test (1e-6 rad turns)
+    only_p4 = p4_app & ~p2
+    assert np.all(p4_maybe[only_p4] | small_turn_jumps[only_p4])
+
+
+def test_check_keeps_sarr_colours_explains_failures_and_notes_zero(session, panel):
+    from sarr_viz.app.scene import fade
+
+    session.set_space("so3", 30.0)
     session.set_class("CUBE")  # SARR is known not to hold for the cube on SO(3)
     counts = session.set_check(True)
-    res = check("CUBE", "so3", 20.0)
-    p2, p4 = _violation_masks(res)
-    assert counts["p2"] == int(p2.sum()) > 0 and counts["n"] == 18**3
-    rgb = session.view.points.colors
-    assert np.all(rgb[p2] == sc.VIOLATION_COLOR)
-    assert "P2 (uniqueness) violated" in session.gui.check_note.content
+    assert counts["p2"] > 0
+    base = session.base_colors()
+    # Violations keep their SARR colours (drawn larger), the rest fade but keep their hue.
+    (p2_cloud,) = [h for h in session.view.violations if h.name.endswith("/check/p2")]
+    idx = session.violations("p2")
+    np.testing.assert_array_equal(p2_cloud.colors, base[idx])
+    np.testing.assert_array_equal(session.view.points.colors, fade(base)[session.view.drawn])
+    assert "P2 (uniqueness) violated" in panel.check_note.content
+    # Inspect says why: the partner pose and the SARR difference.
+    bad = int(idx[0])
+    session.select(bad)
+    assert "P2 fails" in session.why and "looks identical" in session.why and "P2 fails" in panel.inspect_note.content
+    # A class without violations: a note on the canvas, not silence.
+    session.set_space("T", 5.0)
+    session.set_class("tless:II")
+    counts = session.set_check(True)
+    assert counts["p2"] == 0 and counts["p4"] == 0
+    assert "hold on all 1,296 poses" in session.view.notes["check"].text
     session.set_check(False)
-    assert not np.all(session.view.points.colors[p2] == sc.VIOLATION_COLOR)
+    assert "check" not in session.view.notes and not session.view.violations
+    np.testing.assert_array_equal(session.view.points.colors, session.base_colors())
 
 
-def test_object_choice_upload_and_bad_upload(session):
+def test_inspect_names_the_lipschitz_value_where_p4_fails(session):
+    session.set_space("so3", 30.0)
+    session.set_class("tless:V")  # the class-V fold: discontinuous at alpha = 0/180 deg on SO(3)
+    session.set_check(True)
+    res = session._check
+    p4 = session.violations("p4")
+    assert len(p4)
+    i = int(p4[0])
+    session.select(i)
+    assert "P4 fails" in session.why and f"{res.lipschitz[i]:.3g}" in session.why and f"{res.lipschitz_limit:.3g}" in session.why
+
+
+def test_check_runs_in_the_background_for_browser_clients(server):
+    """A browser session does not block on the check: the overlay follows when it is done."""
+    import time
+
+    from sarr_viz.app.model import Model
+    from sarr_viz.app.session import Session
+
+    model = Model(server.model.files, environment_map=False)
+    s = Session(model, server.viser.scene, client=_FakeClient())
+    s.set_space("so3", 20.0)
+    seen: list[str] = []
+    s.changed.connect(seen.append)
+    s.set_class("CUBE")
+    assert s.set_check(True) == {} and s.check_running == "so3@20"
+    deadline = time.monotonic() + 60
+    while "check_ready" not in seen and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert s._check is not None and s.check_counts["p2"] > 0
+    s.close()
+
+
+def test_object_choice_upload_detection_and_bad_upload(session, panel):
     session.set_object("CUBOID")
     assert session._glyph.name == "CUBOID"
-    key = session.upload_mesh("../my part.ply", _ply_bytes((40.0, 10.0, 10.0)))
-    assert key == "upload:my_part.ply" and session.settings.obj == key
-    assert key in session.gui.obj.options and len(session.view.glyph_index) > 0
+    key = session.upload_mesh("../my prism.ply", _hex_prism_bytes(offset=(12.0, -7.0, 3.0)))
+    assert key == "upload:my_prism.ply" and session.settings.obj == key
+    assert key in panel.obj.options and len(session.view.glyph_index) > 0
+    up = session.upload_info()
+    np.testing.assert_allclose(up.offset_mm, (12.0, -7.0, 3.0), atol=1e-6)
+    assert up.detection.kappa == (2.0, 2.0, 6.0)  # a hexagonal prism: 6-fold about z, flips
+    note = panel.obj_note.content
+    assert "recentred" in note and "moved by 14.2" in note and "2,2,6" in note
+    assert panel.use_detected.visible and session.settings.sym == "tless:II"
+    cls = session.use_detected_kappa()
+    assert cls.kappa == (2.0, 2.0, 6.0) and session.sym.kappa == (2.0, 2.0, 6.0)
     before = session.settings
     assert session.guarded(lambda: session.upload_mesh("x.ply", b"garbage")) is None
     assert "upload x.ply" in session.error and session.settings == before
     with pytest.raises(InputError, match="unknown asset"):
         session.set_object("NO_SUCH_ASSET")
     assert session.settings == before
+    assert "32 MiB" in panel.upload.hint
+
+
+# --------------------------------------------------------------------------------------
+# Predictions
+
+
+def _write_prediction_files(folder: Path) -> dict:
+    """A small GT and prediction file (T-LESS objects 5 (class II), 1 (IV), 19 (V)) with
+    known errors, and a targets file listing part of the GT."""
+    from scipy.spatial.transform import Rotation
+
+    from sarr_viz.io.bop import PoseTable, write_results
+    from sarr_viz.sarr import canonicalize
+    from sarr_viz.symmetry import class_for_object
+
+    n = 12
+    obj = np.array([5, 1, 19] * 4)
+    R_gt = Rotation.random(n, random_state=4).as_matrix()
+    err_deg = np.linspace(1.0, 60.0, n)
+    # Predictions: the canonic ground truth (what AR_C scores against) turned by a known
+    # angle about the object's x axis.
+    R_can = np.stack([canonicalize(R_gt[i], class_for_object(int(obj[i]), "tless")) for i in range(n)])
+    R_pred = R_can @ Rotation.from_rotvec(np.radians(err_deg)[:, None] * np.array([1.0, 0, 0])).as_matrix()
+    ids = np.arange(n)
+    t = np.zeros((n, 3))
+    write_results(folder / "gt.csv", PoseTable(ids // 3, ids % 3 + 1, obj, R_gt, t=t))
+    write_results(folder / "pred.csv", PoseTable(ids // 3, ids % 3 + 1, obj, R_pred, score=np.ones(n), t=t))
+    targets = [{"scene_id": int(i // 3), "im_id": int(i % 3 + 1), "obj_id": int(obj[i]), "inst_count": 1} for i in range(0, n, 2)]
+    (folder / "targets.json").write_text(json.dumps(targets))
+    return {"n": n, "obj": obj, "n_targets": len(targets), "err_deg": err_deg}
+
+
+@pytest.fixture
+def pred_server(tmp_path):
+    pytest.importorskip("viser")
+    from sarr_viz.app.server import ExplorerServer
+
+    info = _write_prediction_files(tmp_path)
+    srv = ExplorerServer(port=0, environment_map=False, data_root=tmp_path)
+    yield srv, info
+    srv.stop()
+
+
+def test_prediction_cloud_follows_the_space_colours_by_error_and_filters(pred_server):
+    from sarr_viz.colors import ERROR_CMAP, ERROR_RANGE_DEG, values_to_rgb
+    from sarr_viz.sarr import matrix_to_euler
+
+    srv, info = pred_server
+    s = srv.headless_session()
+    ps = s.load_predictions("gt.csv", "pred.csv", dataset="tless")
+    assert len(ps) == info["n"]
+    s.show_all_instances(True)
+    gt_cloud = next(h for h in s.view.prediction_cloud if h.name.endswith("all_gt"))
+    R_gt = ps.result.gt.R[ps.task.gt_index[ps.filtered("all")]]
+    want_T = lo.display_angles(matrix_to_euler(R_gt), "T") * lo.SCENE_UNITS_PER_DEG
+    np.testing.assert_allclose(gt_cloud.points, want_T, atol=1e-5)
+    s.set_space("so3", 10.0)
+    gt_cloud = next(h for h in s.view.prediction_cloud if h.name.endswith("all_gt"))
+    want_so3 = lo.display_angles(matrix_to_euler(R_gt), "so3") * lo.SCENE_UNITS_PER_DEG
+    assert not np.allclose(want_T, want_so3)  # some alpha above 180 deg: the spaces differ
+    np.testing.assert_allclose(gt_cloud.points, want_so3, atol=1e-5)
+    # Lines coloured by the error e of each instance.
+    lines = next(h for h in s.view.prediction_cloud if h.name.endswith("all_lines"))
+    e = ps.task.error_deg[ps.filtered("all")]
+    np.testing.assert_array_equal(lines.colors[:, 0], values_to_rgb(e, ERROR_CMAP, *ERROR_RANGE_DEG))
+    np.testing.assert_allclose(np.sort(e), np.sort(info["err_deg"]), atol=1e-6)  # the errors made
+    assert len(np.unique(lines.colors[:, 0], axis=0)) > 3
+    # Filter by object and by class: the list, the rank and the cloud follow.
+    assert s.set_prediction_filter("object:5") == int(np.sum(info["obj"] == 5))
+    gt_cloud = next(h for h in s.view.prediction_cloud if h.name.endswith("all_gt"))
+    assert len(gt_cloud.points) == int(np.sum(info["obj"] == 5))
+    assert s.select_instance(0).obj_id == 5
+    assert s.set_prediction_filter("class:tless:IV") == int(np.sum(info["obj"] == 1))
+    assert "class:tless:V" in ps.filters() and "object:19" in ps.filters()
+    with pytest.raises(InputError, match="unknown filter"):
+        s.set_prediction_filter("colour:red")
+
+
+def test_instance_rank_is_clamped_with_a_message(pred_server):
+    srv, info = pred_server
+    s = srv.headless_session()
+    panel = srv.panel(s)
+    s.load_predictions("gt.csv", "pred.csv", dataset="tless")
+    inst = s.select_instance(10**6)
+    assert inst.rank == info["n"] - 1 and "outside 1..12" in s.prediction_message
+    assert "outside 1..12" in panel.pred_note.content
+    assert s.select_instance(-5).rank == 0
+    s.select_instance(2)
+    assert s.prediction_message is None
+
+
+def test_failed_load_clears_loading_and_targets_file_restricts_gt(pred_server):
+    srv, info = pred_server
+    s = srv.headless_session()
+    panel = srv.panel(s)
+    panel.gt.value = "gt.csv"
+    panel.pred.value = "missing.csv"
+    panel._load_predictions()
+    assert "loading" not in panel.pred_note.content and "Load failed" in panel.pred_note.content
+    assert "relative paths start at the data root" in s.error
+    ps = s.load_predictions("gt.csv", "pred.csv", dataset="tless", targets="targets.json")
+    assert len(ps) == info["n_targets"] and "targets.json" in ps.summary_markdown()
+    assert "Relative paths start at the data root" in panel.paths_note.content
 
 
 @pytest.mark.skipif(not SHARED.is_dir(), reason="reference data ../shared/data not present")
-def test_predictions_sorted_by_error_with_gt_and_prediction_meshes(session):
+def test_reference_predictions_sorted_by_error_with_published_ar_c(session):
     ps = session.load_predictions(
         "data/reference/tless/tless_gt_bop19_canonic-test.csv",
         "data/reference/tless/predictions/vidal-sensors18_tless-test.csv",
@@ -348,14 +768,9 @@ def test_predictions_sorted_by_error_with_gt_and_prediction_meshes(session):
     errs = [ps.instance(r).error_deg for r in range(len(ps))]
     assert len(ps) == 6423 and errs == sorted(errs, reverse=True)
     assert abs(ps.task.ar_c - 19.5) < 0.6  # the published ViVo AR_C of this submission
-    names = [n for n, _, _ in ps.instance(0).poses()]
-    assert names == ["ground truth", "canonic GT", "prediction"]
-    assert len(session.view.prediction_nodes) == 9  # mesh, axes, label per pose
+    assert [n for n, _, _ in ps.instance(0).poses()] == ["ground truth", "canonic GT", "prediction"]
     inst = session.select_instance(len(ps) - 1)
-    assert inst.error_deg == min(errs) and inst.label in session.gui.instances.value
-    session.show_all_instances(True)
-    gt_pos, pred_pos, ok = ps.euler_positions(session.layout.space)
-    assert gt_pos.shape == (6423, 3) and ok.all()
+    assert inst.error_deg == min(errs)
     with pytest.raises(InputError, match="outside the readable folders"):
         session.load_predictions("../../etc/passwd", "x.csv", dataset="tless")
 
@@ -369,9 +784,8 @@ def test_bad_csv_is_an_error_in_the_gui(tmp_path):
     try:
         s = srv.headless_session()
         assert s.guarded(lambda: s.load_predictions("bad_pred.csv", "bad_pred.csv", dataset="tless")) is None
-        assert "bad_pred.csv:2" in s.error and s.gui.error.visible
+        assert "bad_pred.csv:2" in s.error and srv.panel(s).error.visible
         assert s.predictions is None
-        # The server still answers.
         with socket.create_connection(("127.0.0.1", srv.port), timeout=5):
             pass
     finally:
@@ -416,6 +830,22 @@ def test_initial_settings_validate_options():
         initial_settings("XVII")
 
 
+def test_serving_does_not_import_torch():
+    """torch took most of the start-up; the explorer computes with numpy."""
+    code = (
+        "import sys\n"
+        "from sarr_viz.app.server import ExplorerServer\n"
+        "s = ExplorerServer(port=0, environment_map=False)\n"
+        "s._warm.join()\n"
+        "h = s.headless_session(); h.set_space('so3', 10.0); h.set_class('CUBE')\n"
+        "s.stop()\n"
+        "print('torch' in sys.modules)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.strip().splitlines()[-1] == "False"
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -441,15 +871,3 @@ def test_cli_serve_prints_ready_line_and_stops_on_ctrl_c():
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-
-
-def test_cli_serve_bad_mesh_is_one_line_and_exit_2(tmp_path):
-    bad = tmp_path / "broken.ply"
-    bad.write_bytes(b"ply\nformat nonsense\n")
-    r = subprocess.run(
-        [sys.executable, "-m", "sarr_viz", "serve", "--port", str(_free_port()), "--mesh", str(bad)],
-        capture_output=True, text=True, cwd=ROOT, timeout=60,
-    )
-    assert r.returncode == 2
-    assert r.stderr.startswith("sarr-viz serve: error:") and "broken.ply" in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1

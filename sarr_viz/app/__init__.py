@@ -7,9 +7,13 @@ Heavy imports (viser, pyrender) happen only when a server or session is created:
     ...
     server.stop()
 
-Modules: :mod:`.server` (start/stop, one :class:`~.session.Session` per browser tab),
-:mod:`.session` (per-client API), :mod:`.scene` (the 3D scene), :mod:`.gui` (the panel),
-:mod:`.state` (settings, caches), :mod:`.inspect`, :mod:`.predictions`, :mod:`.files`.
+Modules, lowest first (each imports only those before it): :mod:`.state` (settings,
+caches), :mod:`.events` (callback lists), :mod:`.files` (what the browser may read),
+:mod:`.layout` (pure placement maths of the Euler box), :mod:`.scene` (views: the viser
+nodes), :mod:`.text` (wording), :mod:`.inspect` (one pose: values, images, why it fails),
+:mod:`.model` (what sessions share), :mod:`.predictions`, :mod:`.session` (per-client state
+and API; notifies listeners), :mod:`.webgl`, :mod:`.gui` (the panel, subscribes to a
+session), :mod:`.server` (start/stop, one session and panel per browser tab).
 """
 
 from __future__ import annotations
@@ -24,10 +28,14 @@ def __getattr__(name: str) -> Any:
         from . import server
 
         return getattr(server, name)
-    if name in ("Session", "Model"):
-        from . import session
+    if name == "Session":
+        from .session import Session
 
-        return getattr(session, name)
+        return Session
+    if name == "Model":
+        from .model import Model
+
+        return Model
     if name == "ViewSettings":
         from .state import ViewSettings
 

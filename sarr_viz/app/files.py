@@ -14,21 +14,34 @@ import re
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
+
+import numpy as np
 
 from ..errors import InputError
+from ..geometry import load_mesh, surface_centroid
+from ..geometry.mesh import decimate
 
 __all__ = [
     "FileAccess",
     "MAX_UPLOAD_BYTES",
     "MESH_SUFFIXES",
+    "UploadedMesh",
     "check_upload",
+    "format_mib",
     "load_uploaded_mesh",
 ]
 
-# A CAD model of a few 100k faces is a few MB; 32 MB leaves room without letting a
-# browser fill the server's memory (viser's websocket limit is 50 MB per message).
+# A CAD model of a few 100k faces is a few MiB; 32 MiB leaves room without letting a
+# browser fill the server's memory (viser's websocket limit is 50 MiB per message).
 MAX_UPLOAD_BYTES = 32 * 1024 * 1024
+_MIB = 1024 * 1024
+
+
+def format_mib(n_bytes: int) -> str:
+    """A size in binary megabytes, as every upload message writes it: ``"32 MiB"``, ``"40.2 MiB"``."""
+    mib = n_bytes / _MIB
+    return f"{mib:.0f} MiB" if abs(mib - round(mib)) < 0.05 else f"{mib:.1f} MiB"
 # Formats trimesh reads on its own (no extra packages needed).
 MESH_SUFFIXES = (".ply", ".obj", ".stl", ".off", ".glb", ".gltf")
 
@@ -88,9 +101,17 @@ class FileAccess:
                 f"{kind} {text!r} is outside the readable folders ({self.describe()}); "
                 "start the server with --data-root DIR to read files there"
             )
+        if resolved.is_dir():
+            raise InputError(f"{kind} {text!r} is a folder, not a file{self._where(text, resolved)}")
         if not resolved.is_file():
-            raise InputError(f"{kind} {text!r}: no such file")
+            raise InputError(f"{kind} {text!r}: no such file{self._where(text, resolved)}")
         return resolved
+
+    def _where(self, text: str, resolved: Path) -> str:
+        """Where a relative path was looked for (empty for an absolute one)."""
+        if Path(text).expanduser().is_absolute():
+            return ""
+        return f" (looked for {resolved}: relative paths start at the data root {self.data_root})"
 
     def _absolute(self, user_path: str | os.PathLike, kind: str) -> tuple[str, Path]:
         """The typed text and its resolved absolute path (relative to the data root)."""
@@ -122,7 +143,7 @@ class FileAccess:
         if not any(resolved == r or resolved.is_relative_to(r) for r in self.roots):
             raise InputError(f"{kind} {text!r} is outside the readable folders ({self.describe()})")
         if not resolved.is_dir():
-            raise InputError(f"{kind} {text!r}: not a folder")
+            raise InputError(f"{kind} {text!r}: not a folder{self._where(text, resolved)}")
         return resolved
 
 
@@ -149,28 +170,52 @@ def check_upload(
     if size == 0:
         raise InputError(f"upload {base!r} is empty")
     if size > max_bytes:
-        raise InputError(f"upload {base!r} is {size / 1e6:.1f} MB; the limit is {max_bytes / 1e6:.0f} MB")
+        raise InputError(f"upload {base!r} is {format_mib(size)}; the limit is {format_mib(max_bytes)}")
     return safe
 
 
-def load_uploaded_mesh(name: str, content: bytes, max_faces: int | None = 20000, max_bytes: int = MAX_UPLOAD_BYTES):
-    """Check and parse an uploaded mesh with :func:`sarr_viz.geometry.load_mesh`.
+@dataclass(frozen=True)
+class UploadedMesh:
+    """An uploaded mesh, checked and parsed.
+
+    Attributes:
+        name: the sanitised file name.
+        mesh: ``trimesh.Trimesh`` in mm, centred (its surface centroid at the origin).
+        display: the same, decimated for drawing (at most ``max_faces`` faces).
+        offset_mm: ``(3,)`` where the centroid was before centring (the mesh was moved by
+            ``-offset_mm``); zeros when it was already centred.
+    """
+
+    name: str
+    mesh: Any
+    display: Any
+    offset_mm: np.ndarray
+
+    @property
+    def recentred(self) -> bool:
+        """Whether centring moved the mesh by more than a micrometre."""
+        return bool(np.linalg.norm(self.offset_mm) > 1e-3)
+
+
+def load_uploaded_mesh(name: str, content: bytes, max_faces: int | None = 20000, max_bytes: int = MAX_UPLOAD_BYTES) -> UploadedMesh:
+    """Check and parse an uploaded mesh with :func:`sarr_viz.geometry.load_mesh`, then centre it.
 
     The bytes are written to a private temporary folder (removed afterwards) so that the
     one mesh loader the project has does the parsing and validation.
 
     Returns:
-        ``(safe_name, trimesh.Trimesh)`` in millimetres, centred.
+        :class:`UploadedMesh` (full mesh for symmetry detection, decimated one for drawing).
     """
-    from ..geometry import load_mesh
-
     safe = check_upload(name, content, max_bytes)
     with tempfile.TemporaryDirectory(prefix="sarr-viz-upload-") as tmp:
         path = Path(tmp) / safe
         path.write_bytes(content)
         try:
-            mesh = load_mesh(path, center=True, max_faces=max_faces)
+            mesh = load_mesh(path)
         except InputError as exc:
             # The temporary path means nothing to the user: name the upload instead.
             raise InputError(str(exc).replace(str(path), f"upload {safe}")) from None
-    return safe, mesh
+    offset = np.asarray(surface_centroid(mesh), dtype=np.float64)
+    mesh.apply_translation(-offset)
+    display = decimate(mesh, max_faces) if max_faces is not None and len(mesh.faces) > max_faces else mesh
+    return UploadedMesh(safe, mesh, display, offset)

@@ -1,31 +1,36 @@
 """The explorer's control panel (viser widgets), one per client.
 
-Widgets call the :class:`~sarr_viz.app.session.Session` API from viser's thread pool
-(plain ``def`` callbacks, never ``async``: an async callback would block every client).
-Each callback reads the widget's *current* value when it runs, so a burst of slider
-events ends on the last value.  :meth:`ExplorerGui.sync` writes the session's state back
-into the widgets (e.g. after an API call) without re-triggering the callbacks.
+The panel subscribes to its :class:`~sarr_viz.app.session.Session`'s signals (the session
+never imports the panel) and calls the session's API from viser's thread pool (plain
+``def`` callbacks, never ``async``: an async callback would block every client).  Each
+callback reads the widget's *current* value when it runs, so a burst of slider events ends
+on the last value.  :meth:`ExplorerGui.sync` writes the session's state back into the
+widgets without re-triggering the callbacks.
 """
 
 from __future__ import annotations
 
+import functools
 import threading
-from typing import TYPE_CHECKING, Any, Callable
+from typing import Any, Callable
 
 import numpy as np
 
-from ..colors import COLORMAPS, colorbar_image
+from ..colors import COLORMAPS, COMPONENT_LABELS, ERROR_CMAP, ERROR_RANGE_DEG, colorbar_with_ticks
 from ..sarr import COMPONENTS
 from ..symmetry import ALL_CLASSES
+from .files import MAX_UPLOAD_BYTES, format_mib
+from .inspect import pose_markdown
+from .predictions import Instance, PredictionSet
+from .scene import Part
+from .session import Session, is_software_renderer
 from .state import SPACE_STEPS
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .session import Session
+from .text import check_summary, escape, kappa_note, upload_markdown, wrap_error
+from .webgl import probe_html
 
 __all__ = ["ExplorerGui", "CLASS_OPTIONS", "HELP"]
 
 CLASS_OPTIONS = tuple(ALL_CLASSES)
-COMPONENT_LABELS = {c: c.replace("alpha", "α").replace("beta", "β").replace("gamma", "γ") for c in COMPONENTS}
 SPACE_LABELS = {"T": "T (T-LESS view sphere)", "T1": "T1", "T2": "T2", "so3": "SO(3) Euler grid"}
 HELP = (
     "**SARR explorer.** Every point is a rotation on the grid, placed at its Euler "
@@ -33,89 +38,126 @@ HELP = (
     "object in the pose of their grid point: poses that look the same get the same "
     "colour. Click a glyph or a point to inspect it."
 )
+MESH_TYPES = "PLY, OBJ, STL, OFF, GLB"
 
 
 def _step_label(step: float) -> str:
     return f"{step:g}°"
 
 
-class ExplorerGui:
-    """The widgets of one session, built in the given ``GuiApi``."""
+@functools.lru_cache(maxsize=32)
+def _colorbar(cmap: str, component: str) -> np.ndarray:
+    return colorbar_with_ticks(cmap, COMPONENT_LABELS.get(component, component))
 
-    def __init__(self, session: "Session", gui: Any) -> None:
+
+class ExplorerGui:
+    """The widgets of one session, built in the given ``GuiApi``.
+
+    Args:
+        session: the session the widgets drive and show.
+        gui: the client's (or the server's) viser ``GuiApi``.
+        webgl_token: where given, a hidden element asks the browser for its WebGL
+            renderer (see :mod:`sarr_viz.app.webgl`).
+    """
+
+    def __init__(self, session: Session, gui: Any, webgl_token: str | None = None) -> None:
         self.session = session
         self.gui = gui
         self._tls = threading.local()
-        st = session.settings
-        model = session.model
         gui.configure_theme(control_width="large", show_logo=False, show_share_button=False, dark_mode=False)
-
         self.help = gui.add_markdown(HELP)
-        self.error = gui.add_markdown("", visible=False)
+        if webgl_token is not None:
+            gui.add_html(probe_html(webgl_token))
+        self.error = gui.add_html("", visible=False)
+        self.inset = gui.add_image(np.full((8, 16, 3), 255, np.uint8), label=None, format="png", visible=False)
+        self.inset_caption = gui.add_markdown("", visible=False)
         tabs = gui.add_tab_group()
         with tabs.add_tab("View"):
-            with gui.add_folder("Symmetry class"):
-                classes = CLASS_OPTIONS if st.sym in CLASS_OPTIONS else (*CLASS_OPTIONS, st.sym)
-                self.cls = gui.add_dropdown("Class", classes, initial_value=st.sym, hint="T-LESS, ITODD and primitive classes")
-                self.kappa = gui.add_text("Custom κ", "1,1,6", hint="kappa_x,kappa_y,kappa_z: integers >= 1 or inf")
-                self.kappa_apply = gui.add_button("Use custom κ")
-                self.cls_note = gui.add_markdown("")
-            with gui.add_folder("Object"):
-                objects = model.object_names()
-                objects = objects if st.obj in objects else [*objects, st.obj]
-                self.obj = gui.add_dropdown("Glyph", objects, initial_value=st.obj, hint="auto: the class's own glyph")
-                self.upload = gui.add_upload_button("Upload mesh", hint="PLY, OBJ, STL, OFF, GLB (max 32 MB)", icon=None)
-                self.obj_note = gui.add_markdown("")
-            with gui.add_folder("Grid and colours"):
-                self.space = gui.add_dropdown("Space", list(SPACE_STEPS), initial_value=st.space)
-                self.step = gui.add_dropdown("Step", [_step_label(s) for s in SPACE_STEPS[st.space]], initial_value=_step_label(st.step))
-                self.component = gui.add_dropdown("Component", list(COMPONENTS), initial_value=st.component)
-                self.cmap = gui.add_dropdown("Colormap", list(COLORMAPS), initial_value=st.cmap)
-                self.colorbar = gui.add_image(colorbar_image(st.cmap, 256, 14), label=None, format="png")
-                self.legend = gui.add_markdown("")
-            with gui.add_folder("Glyphs and display"):
-                self.sparsity = [
-                    gui.add_slider(f"Glyph every n-th {name}", 1, 12, 1, int(v))
-                    for name, v in zip(("α", "β", "γ"), st.sparsity)
-                ]
-                self.glyph_pose = gui.add_dropdown("Glyph pose", ["raw", "canonic"], initial_value=st.glyph_pose)
-                self.toggles = {
-                    "points": gui.add_checkbox("Points", st.show_points),
-                    "glyphs": gui.add_checkbox("Glyphs", st.show_glyphs),
-                    "glyph_axes": gui.add_checkbox("Glyph axes", st.show_glyph_axes),
-                    "axes": gui.add_checkbox("Axes and grid", st.show_axes),
-                    "boundaries": gui.add_checkbox("Symmetry boundaries", st.show_boundaries),
-                }
-            with gui.add_folder("Check (P2 / P4)"):
-                self.check = gui.add_checkbox("Highlight violations", st.check, hint="what `sarr-viz check` finds on this grid")
-                self.check_note = gui.add_markdown("")
+            self._build_view_tab()
         with tabs.add_tab("Inspect"):
             self.inspect_note = gui.add_markdown("Click a glyph or a grid point.")
             self.depth = gui.add_image(np.full((8, 16, 3), 255, np.uint8), label="depth: selected | canonic", format="png", visible=False)
             self.clear_sel = gui.add_button("Clear selection")
         with tabs.add_tab("Predictions"):
-            root = model.files.data_root
-            gui.add_markdown(
-                "Paths are relative to the data root"
-                + (f" `{root}`" if root else " (none: start with `--data-root DIR`)")
-                + "."
-            )
-            self.gt = gui.add_text("Ground truth CSV", "")
-            self.pred = gui.add_text("Prediction CSV", "")
-            self.dataset = gui.add_dropdown("Classes", ["tless", "itodd", "class map file"], initial_value="tless")
-            self.classes = gui.add_text("Class map JSON", "", visible=False)
-            self.models = gui.add_text("Models folder", "", hint="BOP models/ with obj_XXXXXX.ply (optional)")
-            self.pred_mesh = gui.add_dropdown(
-                "Mesh without models", ["class glyph", *model.object_names()[1:]], initial_value="class glyph",
-                hint="what to draw for objects not in the models folder",
-            )
-            self.load = gui.add_button("Load")
-            self.rank = gui.add_number("Rank (1 = worst)", 1, min=1, max=1, step=1, disabled=True)
-            self.instances = gui.add_dropdown("Instance", ["(none)"], initial_value="(none)", disabled=True)
-            self.all_points = gui.add_checkbox("All instances in Euler space", False, hint="they spread over SO(3): the so3 space shows the whole box")
-            self.pred_note = gui.add_markdown("")
-
+            self._build_predictions_tab()
         self._wire()
+        session.changed.connect(lambda _what: self.sync())
+        session.errored.connect(self.show_error)
+        session.option_added.connect(self._add_option)
+        session.predictions_changed.connect(self.show_predictions)
+        session.instance_shown.connect(self.show_instance)
+        self.sync()
+
+    # -- building ------------------------------------------------------------------------
+    def _build_view_tab(self) -> None:
+        gui, s = self.gui, self.session
+        st = s.settings
+        with gui.add_folder("Symmetry class"):
+            classes = CLASS_OPTIONS if st.sym in CLASS_OPTIONS else (*CLASS_OPTIONS, st.sym)
+            self.cls = gui.add_dropdown("Class", classes, initial_value=st.sym, hint="T-LESS, ITODD and primitive classes")
+            self.kappa = gui.add_text("Custom κ", "1,1,6", hint="kappa_x,kappa_y,kappa_z: integers >= 1 or inf")
+            self.kappa_apply = gui.add_button("Use custom κ")
+            self.cls_note = gui.add_markdown("")
+        with gui.add_folder("Object"):
+            objects = s.model.object_names()
+            objects = objects if st.obj in objects else [*objects, st.obj]
+            self.obj = gui.add_dropdown("Glyph", objects, initial_value=st.obj, hint="auto: the class's own glyph")
+            self.upload = gui.add_upload_button("Upload mesh", hint=f"{MESH_TYPES} (max {format_mib(MAX_UPLOAD_BYTES)})", icon=None)
+            self.use_detected = gui.add_button("Use detected κ", visible=False, hint="explore the upload with the kappa detected on it")
+            self.obj_note = gui.add_markdown("")
+        with gui.add_folder("Grid and colours"):
+            self.space = gui.add_dropdown("Space", list(SPACE_STEPS), initial_value=st.space)
+            self.step = gui.add_dropdown("Step", [_step_label(x) for x in SPACE_STEPS[st.space]], initial_value=_step_label(st.step))
+            self.component = gui.add_dropdown("Component", list(COMPONENTS), initial_value=st.component)
+            self.cmap = gui.add_dropdown("Colormap", list(COLORMAPS), initial_value=st.cmap, hint="no cyclic maps: −1 and +1 must differ")
+            self.colorbar = gui.add_image(_colorbar(st.cmap, st.component), label=None, format="png")
+            self.legend = gui.add_markdown("")
+        with gui.add_folder("Glyphs and display"):
+            self.sparsity = [gui.add_slider(f"Glyph every n-th {name}", 1, 12, 1, int(v)) for name, v in zip(("α", "β", "γ"), st.sparsity)]
+            self.glyph_pose = gui.add_dropdown("Glyph pose", ["raw", "canonic"], initial_value=st.glyph_pose)
+            self.toggles: dict[Part, Any] = {
+                "points": gui.add_checkbox("Points", st.show_points),
+                "glyphs": gui.add_checkbox("Glyphs", st.show_glyphs),
+                "glyph_axes": gui.add_checkbox("Glyph axes", st.show_glyph_axes),
+                "axes": gui.add_checkbox("Axes and grid", st.show_axes),
+                "boundaries": gui.add_checkbox("Symmetry boundaries", st.show_boundaries),
+            }
+            self.reset_cam = gui.add_button("Reset camera")
+            self.front_cam = gui.add_button("Front view (α–γ)", hint="flat alpha-gamma view, as the paper's Fig. 2")
+        with gui.add_folder("Check (P2 / P4)"):
+            self.check = gui.add_checkbox("Highlight violations", st.check, hint="what `sarr-viz check` finds on this grid")
+            self.check_note = gui.add_markdown("")
+        self.renderer_note = gui.add_markdown("")
+
+    def _build_predictions_tab(self) -> None:
+        gui, model = self.gui, self.session.model
+        root = model.files.data_root
+        self.paths_note = gui.add_markdown(
+            "Relative paths start at the data root "
+            + (f"`{escape(str(root))}`" if root else "(none given: start the server with `--data-root DIR`, or type absolute paths)")
+            + "."
+        )
+        self.gt = gui.add_text("Ground truth CSV", "")
+        self.pred = gui.add_text("Prediction CSV", "")
+        self.dataset = gui.add_dropdown("Classes", ["tless", "itodd", "class map file"], initial_value="tless")
+        self.classes = gui.add_text("Class map JSON", "", visible=False)
+        self.models = gui.add_text("Models folder", "", hint="BOP models/ with obj_XXXXXX.ply (optional)")
+        self.targets = gui.add_text("Targets JSON", "", hint="BOP test_targets_*.json: score only the instances it lists (optional)")
+        self.pred_mesh = gui.add_dropdown(
+            "Mesh without models", ["class glyph", *model.object_names()[1:]], initial_value="class glyph",
+            hint="what to draw for objects not in the models folder",
+        )
+        self.load = gui.add_button("Load")
+        self.filter = gui.add_dropdown("Show", ["all"], initial_value="all", disabled=True, hint="one class or one object")
+        self.rank = gui.add_number("Rank (1 = worst)", 1, min=1, step=1, disabled=True)
+        self.instances = gui.add_dropdown("Instance", ["(none)"], initial_value="(none)", disabled=True)
+        self.all_points = gui.add_checkbox("All instances in Euler space", False, hint="they spread over SO(3): the so3 space shows the whole box")
+        self.pred_note = gui.add_markdown("")
+        lo, hi = ERROR_RANGE_DEG
+        self.pred_legend = gui.add_markdown(
+            f"All instances: canonic GT green, prediction blue, the line between them coloured by e "
+            f"({ERROR_CMAP}: dark {lo:g}° → yellow ≥ {hi:g}°)."
+        )
 
     # ------------------------------------------------------------------------------------
     def _quiet(self) -> bool:
@@ -139,31 +181,62 @@ class ExplorerGui:
     def _wire(self) -> None:
         s = self.session
         self._on(self.cls, lambda: s.set_class(self.cls.value))
-        self.kappa_apply.on_click(lambda _e: s.guarded(lambda: s.set_kappa(self.kappa.value)))
+        self._on(self.kappa_apply, lambda: s.set_kappa(self.kappa.value))
         self._on(self.obj, lambda: s.set_object(self.obj.value))
         self._on(self.upload, lambda: s.upload_mesh(self.upload.value.name, self.upload.value.content))
-        self._on(self.space, lambda: s.set_space(self.space.value))
-        self._on(self.step, lambda: s.set_space(s.settings.space, float(self.step.value.rstrip("°"))))
+        self._on(self.use_detected, s.use_detected_kappa)
+        self._on(self.space, lambda: self._request_space(self.space.value, None))
+        self._on(self.step, lambda: self._request_space(s.settings.space, float(self.step.value.rstrip("°"))))
         self._on(self.component, lambda: s.set_component(self.component.value))
         self._on(self.cmap, lambda: s.set_cmap(self.cmap.value))
         for sl in self.sparsity:
             self._on(sl, lambda: s.set_sparsity([h.value for h in self.sparsity]))
         self._on(self.glyph_pose, lambda: s.set_glyph_pose(self.glyph_pose.value))
         for part, box in self.toggles.items():
-            self._on(box, lambda part=part, box=box: s.set_visible(part, box.value))
-        self._on(self.check, self._check_changed)
-        self.clear_sel.on_click(lambda _e: s.guarded(lambda: s.select(None)))
+            self._on(box, functools.partial(self._toggle, part, box))
+        self._on(self.reset_cam, s.reset_camera)
+        self._on(self.front_cam, s.front_view)
+        self._on(self.check, lambda: s.set_check(self.check.value))
+        self._on(self.clear_sel, lambda: s.select(None))
         self._on(self.dataset, self._dataset_changed)
-        self.load.on_click(lambda _e: s.guarded(self._load_predictions))
+        self.load.on_click(lambda _e: self._load_predictions())
+        self._on(self.filter, lambda: s.set_prediction_filter(self.filter.value))
         self._on(self.instances, self._instance_changed)
         self._on(self.rank, lambda: s.select_instance(int(self.rank.value) - 1))
         self._on(self.all_points, lambda: s.show_all_instances(self.all_points.value))
 
-    def _check_changed(self) -> None:
-        if self.check.value:
-            # The check of a 5 deg SO(3) grid takes seconds: say so before it starts.
-            self.check_note.content = f"running the P1-P4 check on {self.session.layout.grid.name}…"
-        self.session.set_check(self.check.value)
+    def _toggle(self, part: Part, box: Any) -> None:
+        self.session.set_visible(part, bool(box.value))
+
+    def _request_space(self, space: str, step: float | None) -> None:
+        """Switch grids; above the point budget, ask first (the browser gets only part)."""
+        s = self.session
+        st = s.checked_step(space, step)
+        n, drawn = s.grid_size(space, st)
+        if n <= s.model.point_budget:
+            s.set_space(space, st)
+            return
+        modal = self.gui.add_modal("Large grid")
+        with modal:
+            self.gui.add_markdown(
+                f"**{space} at {st:g}° has {n:,} poses**, more than the {s.model.point_budget:,} points this server "
+                f"sends a browser (software WebGL stalls on more). The explorer computes all of them (colours, check, "
+                f"inspect) but draws only the **{drawn:,} on the faces of the Euler box**."
+            )
+            go = self.gui.add_button("Draw the faces")
+            cancel = self.gui.add_button("Cancel", color="gray")
+        self.budget_modal = modal
+
+        def confirm(_e: Any) -> None:
+            modal.close()
+            s.guarded(lambda: s.set_space(space, st))
+
+        def back(_e: Any) -> None:
+            modal.close()
+            self.sync()
+
+        go.on_click(confirm)
+        cancel.on_click(back)
 
     def _dataset_changed(self) -> None:
         self.classes.visible = self.dataset.value == "class map file"
@@ -172,17 +245,21 @@ class ExplorerGui:
         s = self.session
         self.pred_note.content = "loading…"
         use_map = self.dataset.value == "class map file"
-        ps = s.load_predictions(
-            self.gt.value,
-            self.pred.value,
-            dataset=None if use_map else self.dataset.value,
-            classes=self.classes.value if use_map else None,
-            models=self.models.value or None,
-            obj=None if self.pred_mesh.value == "class glyph" else self.pred_mesh.value,
+        ps = s.guarded(
+            lambda: s.load_predictions(
+                self.gt.value,
+                self.pred.value,
+                dataset=None if use_map else self.dataset.value,
+                classes=self.classes.value if use_map else None,
+                models=self.models.value or None,
+                obj=None if self.pred_mesh.value == "class glyph" else self.pred_mesh.value,
+                targets=self.targets.value or None,
+            )
         )
-        if self.all_points.value:
-            s.show_all_instances(True)
-        return ps
+        if ps is None:
+            self.pred_note.content = "Load failed: see the error at the top of the panel." + (
+                f"\n\nStill shown: {s.predictions.summary_markdown(s.prediction_filter)}" if s.predictions is not None else ""
+            )
 
     def _instance_changed(self) -> None:
         label = self.instances.value
@@ -190,13 +267,11 @@ class ExplorerGui:
             self.session.select_instance(int(label[1:].split(":", 1)[0]) - 1)
 
     # ------------------------------------------------------------------------------------
-    def add_class_option(self, name: str) -> None:
-        if name not in self.cls.options:
-            self._set_quiet(lambda: setattr(self.cls, "options", (*self.cls.options, name)))
-
-    def add_object_option(self, key: str) -> None:
-        if key not in self.obj.options:
-            self._set_quiet(lambda: setattr(self.obj, "options", (*self.obj.options, key)))
+    def _add_option(self, item: tuple[str, str]) -> None:
+        kind, name = item
+        handle = self.cls if kind == "class" else self.obj
+        if name not in handle.options:
+            self._set_quiet(lambda: setattr(handle, "options", (*handle.options, name)))
 
     def _set_quiet(self, fn: Callable[[], Any]) -> None:
         self._tls.syncing = True
@@ -210,112 +285,160 @@ class ExplorerGui:
             self.error.visible = False
             self.error.content = ""
         else:
-            self.error.content = f"<span style='color:#c0002a'>**Error:** {_escape(message)}</span>"
+            self.error.content = wrap_error(message)
             self.error.visible = True
 
     def sync(self) -> None:
         """Write the session's settings and results into the widgets (quietly)."""
-        self._set_quiet(self._sync)
+        with self.session.lock:
+            self._set_quiet(self._sync)
 
     def _sync(self) -> None:
-        from .session import kappa_note
+        self._sync_class()
+        self._sync_object()
+        self._sync_grid()
+        self._sync_glyphs()
+        self._sync_check()
+        self._sync_inspect()
+        self._sync_inset()
+        self._sync_predictions()
+        r = self.session.renderer
+        if r is not None:
+            mode = "software (environment lighting off)" if is_software_renderer(r) else "GPU"
+            self.renderer_note.content = f"<small>WebGL: {escape(r)} — {mode}</small>"
 
+    def _sync_class(self) -> None:
         s = self.session
-        st = s.settings
-        sym = s.sym
+        st, sym = s.settings, s.sym
         if st.sym not in self.cls.options:
             self.cls.options = (*self.cls.options, st.sym)
         self.cls.value = st.sym
-        self.cls_note.content = kappa_note(sym) + f"\n\nclass's own space: `{sym.space}`"
+        typed = f"{s.kappa_message}\n\n" if s.kappa_message else ""
+        self.cls_note.content = typed + kappa_note(sym) + f"\n\nclass's own space: `{sym.space}`"
+
+    def _sync_object(self) -> None:
+        s = self.session
+        st = s.settings
         if st.obj and st.obj not in self.obj.options:
             self.obj.options = (*self.obj.options, st.obj)
         if st.obj:
             self.obj.value = st.obj
+        up = s.upload_info()
+        self.use_detected.visible = up is not None and up.detection is not None
         g = s._glyph
-        if g is not None:
-            self.obj_note.content = f"`{g.name}` — {len(g.faces)} faces, radius {g.radius:.1f} mm ({_escape(g.source)})"
+        if up is not None:
+            self.obj_note.content = upload_markdown(up.glyph.name[7:], len(up.glyph.faces), up.offset_mm, up.detection, up.detection_error)
+        elif g is not None:
+            self.obj_note.content = f"`{g.name}` — {len(g.faces)} faces, radius {g.radius:.1f} mm ({escape(g.source)})"
+
+    def _sync_grid(self) -> None:
+        s = self.session
+        st = s.settings
         self.space.value = st.space
         steps = [_step_label(x) for x in SPACE_STEPS[st.space]]
         if tuple(steps) != tuple(self.step.options):
             self.step.options = steps
         self.step.value = _step_label(st.step)
         self.component.value = st.component
-        if self.cmap.value != st.cmap or getattr(self, "_cbar_cmap", None) != st.cmap:
-            self.colorbar.image = colorbar_image(st.cmap, 256, 14)
-            self._cbar_cmap = st.cmap
         self.cmap.value = st.cmap
-        comp = COMPONENT_LABELS[st.component]
+        if getattr(self, "_cbar_key", None) != (st.cmap, st.component):
+            self.colorbar.image = _colorbar(st.cmap, st.component)
+            self._cbar_key = (st.cmap, st.component)
         lay = s.layout
-        self.legend.content = (
-            f"<div style='display:flex;justify-content:space-between;font-size:0.8em'>"
-            f"<span>−1</span><span>{comp}</span><span>+1</span></div>\n\n"
-            f"{len(lay):,} poses on `{lay.grid.name}`, {len(s.view.glyph_index)} glyphs"
-        )
-        for h, v, flat in zip(self.sparsity, st.sparsity, lay.flat):
+        drawn = len(s.view.drawn)
+        shown = "" if drawn >= len(lay) else f" ({drawn:,} drawn: the faces of the box)"
+        self.legend.content = f"{len(lay):,} poses on `{lay.grid.name}`{shown}, {len(s.view.glyph_index)} glyphs"
+
+    def _sync_glyphs(self) -> None:
+        s = self.session
+        st = s.settings
+        for h, v, flat in zip(self.sparsity, st.sparsity, s.layout.flat):
             h.value = int(v)
             h.disabled = bool(flat)
         self.glyph_pose.value = st.glyph_pose
         for part, box in self.toggles.items():
             box.value = bool(getattr(st, f"show_{part}"))
-        self.check.value = st.check
-        if st.check and s.check_counts:
-            c = s.check_counts
-            self.check_note.content = (
-                f"P2 (uniqueness) violated at **{c['p2']:,}** of {c['n']:,} poses (red); "
-                f"P4 (continuity) at **{c['p4']:,}** (orange); {c['gimbal']:,} poses at gimbal lock."
-            )
-        else:
-            self.check_note.content = "Off. Turn on to colour the poses where P2 or P4 fails."
-        self._sync_inspect()
+
+    def _sync_check(self) -> None:
+        s = self.session
+        self.check.value = s.settings.check
+        self.check_note.content = check_summary(s.check_counts if s.settings.check else {}, s.check_running)
 
     def _sync_inspect(self) -> None:
-        from .inspect import pose_markdown
-
         s = self.session
         if s.info is None:
             self.inspect_note.content = "Click a glyph or a grid point."
             self.depth.visible = False
             return
-        self.inspect_note.content = pose_markdown(s.info, s.sym)
+        text = pose_markdown(s.info, s.sym)
+        if s.why:
+            text += "\n\n" + s.why
+        elif s.settings.check and s.check_counts:
+            text += "\n\nP2 and P4 hold at this pose."
         if s.depth_rgb is not None:
             self.depth.image = s.depth_rgb
             self.depth.visible = True
         else:
-            err = getattr(s, "depth_error", None)
             self.depth.visible = False
-            if err:
-                self.inspect_note.content += f"\n\n(no depth image: {_escape(err)})"
+            if s.depth_error:
+                text += f"\n\n(no depth image: {escape(s.depth_error)})"
+        self.inspect_note.content = text
+
+    def _sync_inset(self) -> None:
+        s = self.session
+        has = s.inset_rgb is not None and (s.info is not None or s.prediction_selected is not None)
+        if has:
+            self.inset.image = s.inset_rgb
+            self.inset_caption.content = f"<small>{escape(s.inset_caption)}</small>"
+        self.inset.visible = has
+        self.inset_caption.visible = has
+
+    def _sync_predictions(self) -> None:
+        s = self.session
+        self.all_points.value = s.show_all
+        ps = s.predictions
+        if ps is None:
+            return
+        self.filter.value = s.prediction_filter
+        if s.prediction_selected is not None:
+            self.rank.value = s.prediction_selected + 1
+        parts = [ps.summary_markdown(s.prediction_filter)]
+        if s.prediction_message:
+            parts.append(f"⚠ {s.prediction_message}")
+        if s.prediction_selected is not None and ps.count(s.prediction_filter):
+            parts.append(ps.instance(s.prediction_selected, s.prediction_filter).markdown())
+        self.pred_note.content = "\n\n".join(parts)
 
     # -- predictions -----------------------------------------------------------------------
-    def show_predictions(self, ps: Any) -> None:
-        labels = ps.labels(0)
+    def show_predictions(self, ps: PredictionSet) -> None:
+        which = self.session.prediction_filter
+        labels = ps.labels(0, which)
 
         def apply() -> None:
             self.gt.value = str(ps.gt_path)
             self.pred.value = str(ps.pred_path)
+            options = ps.filters()
+            if tuple(options) != tuple(self.filter.options):
+                self.filter.options = options
+            self.filter.value = which
+            self.filter.disabled = False
             self.instances.options = labels if labels else ["(none)"]
             self.instances.value = labels[0] if labels else "(none)"
             self.instances.disabled = not labels
-            self.rank.max = max(1, len(ps))
             self.rank.value = 1
             self.rank.disabled = not labels
 
         self._set_quiet(apply)
-        self.pred_note.content = ps.summary_markdown()
+        self.pred_note.content = ps.summary_markdown(which)
 
-    def show_instance(self, inst: Any) -> None:
-        ps = self.session.predictions
+    def show_instance(self, inst: Instance) -> None:
+        s = self.session
+        ps = s.predictions
 
         def apply() -> None:
-            lab = inst.label
-            if lab not in self.instances.options and ps is not None:
-                self.instances.options = ps.labels(inst.rank)
-            self.instances.value = lab
+            if ps is not None and inst.label not in self.instances.options:
+                self.instances.options = ps.labels(inst.rank, s.prediction_filter)
+            self.instances.value = inst.label
             self.rank.value = inst.rank + 1
 
         self._set_quiet(apply)
-        self.pred_note.content = (ps.summary_markdown() + "\n\n" if ps is not None else "") + inst.markdown()
-
-
-def _escape(text: str) -> str:
-    return str(text).replace("<", "&lt;").replace(">", "&gt;")

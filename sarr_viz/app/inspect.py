@@ -1,21 +1,42 @@
-"""Inspect one pose: its angles, SARR values, canonic pose and a rendered depth image.
+"""Inspect one pose: its angles, SARR values, canonic pose, why it fails a property, images.
 
-Used by the explorer's inspect panel when a glyph or a grid point is clicked; the
-functions are plain numpy and usable without a server.
+Used by the explorer's inspect panel when a glyph or a grid point is clicked, and by the
+fixed inset at the top of the panel (the selected and canonic poses, or an instance's
+ground truth and prediction, rendered with their axes); the functions are plain numpy
+(and pyrender for the images) and usable without a server.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
+from PIL import Image, ImageDraw
 
+from ..analysis import CheckResult, violation_masks
 from ..colors import values_to_rgb
-from ..sarr import COMPONENTS, canonicalize_euler, component_index, euler_to_matrix, forward_from_euler
-from ..symmetry import SymLike, resolve, visual_distance
+from ..render import fit_distance, get_renderer
+from ..sarr import COMPONENTS, canonicalize_euler, component_index, euler_to_matrix, forward_from_euler, matrix_to_euler
+from ..symmetry import SymLike, resolve, rotation_angle, symmetry_group, visual_distance
 
-__all__ = ["PoseInfo", "pose_info", "pose_markdown", "depth_image", "depth_to_rgb"]
+__all__ = [
+    "PoseInfo",
+    "pose_info",
+    "pose_markdown",
+    "explain_violation",
+    "depth_image",
+    "depth_to_rgb",
+    "pose_inset",
+    "side_by_side",
+]
+
+# Poses closer than this (degrees of d_G) look identical; SARR values further apart than
+# P2_TOL differ (the tolerances of ``sarr_viz.analysis.check``).
+TWIN_DEG = 1e-4
+P2_TOL = 1e-6
+AXIS_RGB = ((220, 40, 40), (30, 160, 50), (40, 80, 230))
 
 
 @dataclass(frozen=True)
@@ -71,6 +92,92 @@ def pose_markdown(info: PoseInfo, sym: SymLike) -> str:
     )
 
 
+def _angles(e_deg: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.1f}" for v in np.asarray(e_deg, np.float64)) + ")°"
+
+
+def _sarr_gap(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Largest absolute component difference of ``(..., 2, 3)`` SARR arrays."""
+    return np.abs(np.asarray(A) - np.asarray(B)).reshape(*np.shape(A)[:-2], 6).max(axis=-1)
+
+
+def _p2_reason(R: np.ndarray, euler: np.ndarray, index: int, d_deg: np.ndarray, sym: Any) -> str:
+    """Why pose ``index`` fails P2: the visually identical pose whose SARR differs most."""
+    S_i = forward_from_euler(euler[index], sym)
+    twins = np.flatnonzero(d_deg < TWIN_DEG)
+    twins = twins[twins != index]
+    if len(twins):
+        gap = _sarr_gap(forward_from_euler(euler[twins], sym), S_i)
+        k = int(np.argmax(gap))
+        if gap[k] > P2_TOL:
+            j = int(twins[k])
+            return (
+                f"**P2 fails**: grid pose #{j} {_angles(np.degrees(euler[j]))} looks identical "
+                f"(d_G = {d_deg[j]:.1g}°) but its SARR differs by **{gap[k]:.3f}** (largest component)"
+            )
+    # The partner is off the grid: R @ g for an element g of the symmetry group.
+    G = symmetry_group(sym).sample(12)
+    G = G[rotation_angle(G) > 1e-9]
+    Rg = R[index] @ G
+    gap = _sarr_gap(forward_from_euler(matrix_to_euler(Rg), sym), S_i)
+    k = int(np.argmax(gap))
+    return (
+        f"**P2 fails**: R·g with g a {math.degrees(float(rotation_angle(G[k]))):.0f}° turn of the symmetry group, "
+        f"Euler {_angles(np.degrees(matrix_to_euler(Rg[k])))}, looks identical but its SARR differs by **{gap[k]:.3f}**"
+    )
+
+
+def _p4_reason(result: CheckResult, euler: np.ndarray, index: int, d_deg: np.ndarray, step_deg: float, sym: Any) -> str:
+    """Why pose ``index`` fails P4: its Lipschitz estimate, the limit, the steepest neighbour."""
+    L = float(result.lipschitz[index])
+    text = f"**P4 fails**: local Lipschitz estimate L = **{L:.3g}**, above the limit {result.lipschitz_limit:.3g}"
+    if bool(result.jump[index]):
+        text += " (a jump: SARR changes by more than 1e-3 under a 1e-6 rad turn)"
+    near = np.flatnonzero((d_deg > TWIN_DEG) & (d_deg <= 1.5 * step_deg))
+    if len(near):
+        gap = np.linalg.norm((forward_from_euler(euler[near], sym) - forward_from_euler(euler[index], sym)).reshape(len(near), 6), axis=1)
+        ratio = gap / np.radians(d_deg[near])
+        k = int(np.argmax(ratio))
+        j = int(near[k])
+        text += (
+            f"; steepest grid neighbour #{j} {_angles(np.degrees(euler[j]))}: d_G = {d_deg[j]:.1f}°, "
+            f"|ΔSARR| = {gap[k]:.3f}, ratio {ratio[k]:.3g}"
+        )
+    return text
+
+
+def explain_violation(result: CheckResult, index: int, step_deg: float) -> str | None:
+    """Why a grid pose fails P2 or P4 in a check (Markdown), or None where both hold.
+
+    P2: the grid pose (or the pose ``R @ g`` off the grid) that looks identical (``d_G``
+    below 1e-4 deg) but has the most different SARR.  P4: the local Lipschitz estimate
+    and limit of the check, and the grid neighbour (``d_G`` up to 1.5 steps) with the
+    largest ``|SARR(R) - SARR(R')| / d_G(R, R')``.  Gimbal-lock poses are named as such.
+
+    Args:
+        result: the check of the grid (``result.grid`` holds the poses).
+        index: the pose (row of ``result.grid.euler``).
+        step_deg: the grid step (degrees) that bounds the neighbourhood searched.
+    """
+    p2, p4 = violation_masks(result)
+    i = int(index)
+    gimbal = bool(np.asarray(result.gimbal)[i])
+    if not (p2[i] or p4[i] or gimbal):
+        return None
+    sym = result.sym
+    R = np.asarray(result.grid.matrices)
+    euler = np.asarray(result.grid.euler)
+    d_deg = np.degrees(visual_distance(R[i], R, sym))
+    lines = []
+    if p2[i]:
+        lines.append(_p2_reason(R, euler, i, d_deg, sym))
+    if p4[i]:
+        lines.append(_p4_reason(result, euler, i, d_deg, step_deg, sym))
+    if gimbal:
+        lines.append("at gimbal lock (β = ±90°): every Euler-based representation is discontinuous here, so P4 is not judged")
+    return "\n\n".join(lines)
+
+
 def depth_to_rgb(depth: np.ndarray, cmap: str = "viridis", background: tuple[int, int, int] = (255, 255, 255)) -> np.ndarray:
     """Colour a ``(H, W)`` depth image (mm, 0 = background): near bright, far dark."""
     d = np.asarray(depth, dtype=np.float64)
@@ -95,8 +202,6 @@ def depth_image(mesh: Any, R: np.ndarray, size: int = 160, cmap: str = "viridis"
         ``(depth_mm (size, size) float32, rgb (size, size, 3) uint8)``.  Raises
         :class:`sarr_viz.render.RenderError` where offscreen rendering is unavailable.
     """
-    from ..render import fit_distance, get_renderer
-
     renderer = get_renderer(size, size)
     dist = fit_distance(mesh, renderer.K, size, fill=0.85)
     depth = renderer.render_depth(mesh, np.asarray(R, np.float64), np.array([0.0, 0.0, dist]))
@@ -108,3 +213,51 @@ def side_by_side(left: np.ndarray, right: np.ndarray, gap: int = 4) -> np.ndarra
     h = max(left.shape[0], right.shape[0])
     pad = np.full((h, gap, 3), 255, np.uint8)
     return np.concatenate([left, pad, right], axis=1)
+
+
+def _draw_axes(img: np.ndarray, R: np.ndarray, t: np.ndarray, K: np.ndarray, length: float, label: str) -> np.ndarray:
+    """The object's x, y, z axes (red, green, blue) drawn over a render, and a caption."""
+    pil = Image.fromarray(img)
+    draw = ImageDraw.Draw(pil)
+
+    def project(p: np.ndarray) -> tuple[float, float]:
+        q = K @ p
+        return (float(q[0] / q[2]), float(q[1] / q[2]))
+
+    o = project(t)
+    for k in np.argsort(-(R[2] * length)):  # far axes first, so near ones stay on top
+        end = project(t + R[:, k] * length)
+        draw.line([o, end], fill=AXIS_RGB[int(k)], width=3)
+    draw.text((4, 3), label, fill=(20, 20, 20))
+    return np.asarray(pil)
+
+
+def pose_inset(mesh: Any, poses: Sequence[tuple[str, np.ndarray, Sequence[int]]], size: int = 150) -> np.ndarray:
+    """Shaded renders of one mesh in several poses, side by side, each with its axes.
+
+    The camera looks down +z at the object centre (the pose's ``R`` maps model to camera
+    coordinates, as in BOP), so the inset shows each pose as a camera would see it,
+    whatever the 3D view's camera does.
+
+    Args:
+        mesh: ``trimesh.Trimesh`` (mm).
+        poses: ``(caption, R (3, 3), rgb)`` per tile.
+        size: tile side in pixels.
+
+    Returns:
+        ``(size, n * size + gaps, 3)`` uint8.  Raises :class:`sarr_viz.render.RenderError`
+        where offscreen rendering is unavailable.
+    """
+    renderer = get_renderer(size, size)
+    d = fit_distance(mesh, renderer.K, size, fill=0.72)
+    t = np.array([0.0, 0.0, d])
+    r = float(np.sqrt((np.asarray(mesh.vertices, np.float64) ** 2).sum(axis=1).max()))
+    tiles = []
+    for caption, R, rgb in poses:
+        R = np.asarray(R, np.float64)
+        img = renderer.render_color([(mesh, R, t, (*rgb, 255))], ambient=0.45)
+        tiles.append(_draw_axes(img, R, t, renderer.K, 0.95 * r, caption))
+    out = tiles[0]
+    for tile in tiles[1:]:
+        out = side_by_side(out, tile)
+    return out

@@ -5,14 +5,15 @@ matched by minimum-cost assignment), with the ground truth canonicalized by the 
 classes (idempotent, so an already canonic ground truth such as the authors' stays as it
 is).  For each instance the panel shows the raw ground truth (green), its canonic pose
 (orange) and the matched prediction (blue), with ``e`` (the AR_C error against the canonic
-ground truth) and ``d_G`` (the symmetry-aware visual distance).
+ground truth) and ``d_G`` (the symmetry-aware visual distance).  The list can be filtered
+to one class (``"class:tless:II"``) or one object (``"object:5"``); ranks count within it.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -20,8 +21,16 @@ import numpy as np
 
 from ..colors import CANONIC_COLOR, GT_COLOR, PRED_COLOR
 from ..errors import InputError
+from ..evaluate import EvalResult, TaskResult, evaluate
+from ..geometry import load_mesh
+from ..io.bop import filter_targets, read_results, read_targets
+from ..mapping import ClassMap
+from ..symmetry import SymmetryClass, resolve
+from .state import Glyph, glyph_from_mesh
 
-__all__ = ["Instance", "PredictionSet", "load_prediction_set"]
+__all__ = ["Instance", "PredictionSet", "load_prediction_set", "FILTER_ALL"]
+
+FILTER_ALL = "all"
 
 
 @dataclass(frozen=True)
@@ -77,23 +86,65 @@ class Instance:
 
 @dataclass
 class PredictionSet:
-    """A scored prediction file, instances ordered by error (largest first)."""
+    """A scored prediction file, instances ordered by error (largest first).
+
+    Attributes:
+        gt_path, pred_path: the files read; ``targets_path`` the BOP targets file, if any.
+        result: the :class:`~sarr_viz.evaluate.EvalResult`; ``task`` its ViVo part.
+        order: ``(K,)`` instance positions in ``task``, largest error first.
+        R_gt_raw: ``(G, 3, 3)`` the ground-truth rotations as read (rows of ``result.gt``).
+        models: a BOP models folder for the meshes; ``glyph`` an asset to draw otherwise.
+    """
 
     gt_path: Path
     pred_path: Path
-    result: Any  # sarr_viz.evaluate.EvalResult
-    task: Any  # its ViVo TaskResult
+    result: EvalResult
+    task: TaskResult
     order: np.ndarray
-    R_gt_raw: np.ndarray  # (G, 3, 3) the ground-truth file's rotations
+    R_gt_raw: np.ndarray
     models: Path | None
     glyph: str | None
-    _meshes: dict
+    targets_path: Path | None = None
+    _meshes: dict = field(default_factory=dict)
+    _orders: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.order)
 
-    def instance(self, rank: int) -> Instance:
-        k = int(self.order[rank])
+    # -- filters -------------------------------------------------------------------------
+    def filters(self) -> list[str]:
+        """``"all"``, then ``"class:NAME"`` per class present, then ``"object:ID"`` per object."""
+        t = self.task
+        out = [FILTER_ALL]
+        if t.class_name is not None:
+            out += [f"class:{c}" for c in sorted(set(str(c) for c in t.class_name))]
+        out += [f"object:{int(o)}" for o in sorted(set(int(o) for o in t.obj_id))]
+        return out
+
+    def filtered(self, which: str = FILTER_ALL) -> np.ndarray:
+        """Instance positions (largest error first) that pass a filter; InputError if unknown."""
+        if which in self._orders:
+            return self._orders[which]
+        t = self.task
+        kind, _, value = which.partition(":")
+        if which == FILTER_ALL:
+            keep = np.ones(len(self.order), bool)
+        elif kind == "class" and t.class_name is not None:
+            keep = np.asarray(t.class_name, dtype=str)[self.order] == value
+        elif kind == "object" and value.lstrip("-").isdigit():
+            keep = t.obj_id[self.order] == int(value)
+        else:
+            raise InputError(f"unknown filter {which!r}; use all, class:NAME or object:ID")
+        self._orders[which] = self.order[keep]
+        return self._orders[which]
+
+    def count(self, which: str = FILTER_ALL) -> int:
+        return len(self.filtered(which))
+
+    # -- instances -----------------------------------------------------------------------
+    def instance(self, rank: int, which: str = FILTER_ALL) -> Instance:
+        """Instance ``rank`` (0 = largest error) of the filtered list."""
+        k = int(self.filtered(which)[rank])
         t = self.task
         gi = int(t.gt_index[k])
         pi = int(t.pred_index[k])
@@ -114,60 +165,54 @@ class PredictionSet:
             R_pred=np.asarray(R_pred, np.float64),
         )
 
-    def labels(self, around: int = 0, window: int = 200) -> list[str]:
+    def labels(self, around: int = 0, which: str = FILTER_ALL, window: int = 200) -> list[str]:
         """Dropdown labels of up to ``window`` instances around rank ``around``."""
-        lo = max(0, min(int(around) - window // 2, len(self) - window))
-        return [self.instance(r).label for r in range(lo, min(lo + window, len(self)))]
+        n = self.count(which)
+        lo = max(0, min(int(around) - window // 2, n - window))
+        return [self.instance(r, which).label for r in range(lo, min(lo + window, n))]
 
-    def summary_markdown(self) -> str:
+    def summary_markdown(self, which: str = FILTER_ALL) -> str:
         t = self.task
         ar_s = t.ar_s
+        shown = "" if which == FILTER_ALL else f" Showing {self.count(which):,} ({which})."
+        targets = f" Targets: `{self.targets_path.name}`." if self.targets_path else ""
         return (
             f"`{self.pred_path.name}` vs `{self.gt_path.name}`: {len(t):,} instances (ViVo), "
             f"{t.n_missing:,} without a prediction. AR_C **{t.ar_c:.1f}**"
             + (f", AR_S **{ar_s:.1f}**" if ar_s is not None else "")
-            + f"; mean e {t.mean_error_deg:.1f}°. Sorted by e, largest first."
+            + f"; mean e {t.mean_error_deg:.1f}°. Sorted by e, largest first.{targets}{shown}"
         )
 
-    def euler_positions(self, space: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Scene positions of every instance's canonic GT and prediction, and which have one."""
-        from ..sarr import matrix_to_euler
-        from .scene import SCENE_UNITS_PER_DEG, display_angles
-
+    def cloud(self, which: str = FILTER_ALL) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The filtered instances for the overlay: canonic GT ``(K, 3, 3)``, prediction
+        ``(K, 3, 3)`` (identity where none), ``ok`` ``(K,)`` and the error ``e`` ``(K,)`` degrees."""
         t = self.task
-        gt_R = self.result.gt.R[t.gt_index]
-        ok = t.pred_index >= 0
-        pred_R = np.where(ok[:, None, None], self.result.pred.R[np.maximum(t.pred_index, 0)], np.eye(3))
+        k = self.filtered(which)
+        gt_R = self.result.gt.R[t.gt_index[k]]
+        pi = t.pred_index[k]
+        ok = pi >= 0
+        pred_R = np.where(ok[:, None, None], self.result.pred.R[np.maximum(pi, 0)], np.eye(3))
         ok = ok & np.isfinite(pred_R).all(axis=(1, 2))
         pred_R = np.where(ok[:, None, None], pred_R, np.eye(3))
-        gt_pos = display_angles(matrix_to_euler(gt_R), space) * SCENE_UNITS_PER_DEG
-        pred_pos = display_angles(matrix_to_euler(pred_R), space) * SCENE_UNITS_PER_DEG
-        return gt_pos, pred_pos, ok
+        return gt_R, pred_R, ok, np.asarray(t.error_deg[k], np.float64)
 
-    def mesh_for(self, obj_id: int, model: Any, session: Any) -> Any:
+    def mesh_for(self, obj_id: int, model: Any) -> Glyph:
         """The mesh of an object: ``models/obj_XXXXXX.ply`` if given, else a glyph."""
-        from .state import glyph_from_mesh
-
         if obj_id in self._meshes:
             return self._meshes[obj_id]
         g = None
         if self.models is not None:
             p = self.models / f"obj_{int(obj_id):06d}.ply"
             if p.is_file():
-                from ..geometry import load_mesh
-
                 g = glyph_from_mesh(p.name, load_mesh(p, max_faces=20000), str(p))
         if g is None:
-            cls = self.class_for(obj_id)
-            g = model.glyph(self.glyph or "auto", cls)
+            g = model.glyph(self.glyph or "auto", self.class_for(obj_id))
         self._meshes[obj_id] = g
         return g
 
-    def class_for(self, obj_id: int) -> Any:
+    def class_for(self, obj_id: int) -> SymmetryClass:
         t = self.task
         hit = np.flatnonzero(t.obj_id == obj_id)
-        from ..symmetry import resolve
-
         if t.class_name is None or not len(hit):
             return resolve("tless:I")
         name = str(t.class_name[hit[0]])
@@ -185,6 +230,7 @@ def load_prediction_set(
     classes: str | os.PathLike | None = None,
     models: str | os.PathLike | None = None,
     glyph: str | None = None,
+    targets: str | os.PathLike | None = None,
 ) -> PredictionSet:
     """Read, canonicalize and score a ground truth and a prediction file (BOP CSV).
 
@@ -194,30 +240,29 @@ def load_prediction_set(
         classes: a JSON class map ``{obj_id: class or kappa}``.
         models: a BOP ``models`` folder (``obj_XXXXXX.ply``) for the meshes.
         glyph: an asset name to draw every object with when ``models`` is not given.
+        targets: a BOP ``test_targets_*.json``: score only the ground-truth instances it
+            lists (the first ``inst_count`` rows per key, in file order).
 
     Raises:
         InputError: unreadable files (file and line named), unknown object ids.
     """
-    from ..evaluate import evaluate
-    from ..io.bop import read_results
-    from ..mapping import ClassMap
-
     if dataset is None and classes is None:
         raise InputError("choose the objects' classes: a dataset (tless, itodd) or a class map JSON")
     cmap = ClassMap.from_args(dataset=dataset, classes_file=classes)
     gt_table = read_results(gt)
+    if targets is not None:
+        gt_table = filter_targets(gt_table, read_targets(targets), order="file")
     pred_table = read_results(pred)
     result = evaluate(gt_table, pred_table, cmap, task="vivo", canonicalize_gt=True)
     task = result["vivo"]
-    order = task.ranking("c")
     return PredictionSet(
         gt_path=Path(gt),
         pred_path=Path(pred),
         result=result,
         task=task,
-        order=order,
+        order=task.ranking("c"),
         R_gt_raw=gt_table.R,
         models=Path(models) if models else None,
         glyph=glyph,
-        _meshes={},
+        targets_path=Path(targets) if targets else None,
     )

@@ -1,309 +1,75 @@
-"""The explorer's 3D scene: the rotation grid as points in Euler-angle space, glyphs, planes.
+"""The explorer's 3D scene: views that draw rotation grids with viser.
 
-Layout: scene axis x is alpha, y is beta, z is gamma, in degrees scaled by
-:data:`SCENE_UNITS_PER_DEG` (360 degrees = 3.6 scene units).  The T-LESS spaces show alpha
-wrapped to ``[-180, 180)`` so that ``T = T1 ∪ T2`` is one contiguous sheet; SO(3) grids show
-the grid's own ranges (alpha, gamma in ``[0, 360)``, beta in ``[-180, 180)``).
+A *view* places the poses of a grid somewhere in the scene and owns the viser nodes that
+show them.  :class:`PoseView` is what a session needs from a view (so another view, e.g.
+directions on a sphere, can replace the Euler box without the session changing);
+:class:`EulerBoxView` is the Euler-angle box (alpha, beta, gamma as x, y, z; the layout
+maths is in :mod:`sarr_viz.app.layout`).
 
-The pure functions here (layout, glyph subsets, boundary planes, ray picking) are used by
-:class:`GridView`, which owns the viser scene nodes of one client.
+Colours come in as ``(N, 3)`` uint8 per grid pose (whatever the source: a SARR
+component, an error, a check verdict); the view sends only the drawn subset.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
-from typing import Any, Callable, Literal, Sequence
+from typing import Any, Callable, Literal, Protocol, Sequence
 
 import numpy as np
 
 from ..colors import BOUNDARY_COLOR, CANONIC_COLOR, GT_COLOR, PRED_COLOR
-from ..grids import RotationGrid, make_grid
+from ..sarr import matrix_to_euler
+from .layout import (
+    AXIS_NAMES,
+    AXIS_SYMBOLS,
+    SCENE_UNITS_PER_DEG,
+    GridLayout,
+    box,
+    box_pad,
+    display_angles,
+    pick_along_ray,
+    planes_mesh,
+    ticks,
+)
 
-__all__ = [
-    "SCENE_UNITS_PER_DEG",
-    "AXIS_NAMES",
-    "GridLayout",
-    "layout_grid",
-    "display_angles",
-    "glyph_subset",
-    "glyph_scale",
-    "matrix_to_wxyz",
-    "boundary_planes",
-    "planes_mesh",
-    "pick_along_ray",
-    "GridView",
-]
+__all__ = ["PoseView", "EulerBoxView", "Part", "NEUTRAL_GLYPH", "P2_COLOR", "P4_COLOR", "SELECT_COLOR", "fade"]
 
-SCENE_UNITS_PER_DEG = 0.01
-AXIS_NAMES = ("alpha", "beta", "gamma")
-AXIS_SYMBOLS = ("α", "β", "γ")
+Part = Literal["points", "glyphs", "axes", "boundaries", "glyph_axes"]
 AXIS_COLORS = ((220, 50, 50), (40, 160, 60), (50, 90, 220))
-# Lower end of the displayed interval of each axis, per kind of space (degrees).
-_DISPLAY_LOW = {"tless": (-180.0, -180.0, 0.0), "so3": (0.0, -180.0, 0.0)}
 NEUTRAL_GLYPH = (205, 205, 215)
-VIOLATION_COLOR = (230, 20, 60)
+P2_COLOR = (230, 20, 60)
+P4_COLOR = (255, 150, 0)
 SELECT_COLOR = (255, 215, 0)
+NOTE_COLOR = (90, 90, 100)
 
 
-def _space_kind(space: str) -> str:
-    return "tless" if space in ("T", "T1", "T2") else "so3"
+def fade(rgb: np.ndarray, keep: float = 0.4) -> np.ndarray:
+    """Colours blended towards white, keeping ``keep`` of each (their hue stays readable)."""
+    c = np.asarray(rgb, dtype=np.float32)
+    return np.clip(c * keep + 255.0 * (1.0 - keep) + 0.5, 0, 255).astype(np.uint8)
 
 
-def display_angles(euler: np.ndarray, space: str) -> np.ndarray:
-    """Euler angles (radians, ``(..., 3)``) -> displayed degrees, wrapped per axis.
+class PoseView(Protocol):
+    """What a session asks of a view (all calls with the session's lock held)."""
 
-    Alpha is wrapped to ``[-180, 180)`` on the T-LESS spaces and to ``[0, 360)`` on SO(3);
-    beta to ``[-180, 180)``; gamma to ``[0, 360)``.
-    """
-    deg = np.degrees(np.asarray(euler, dtype=np.float64))
-    if deg.shape[-1:] != (3,):
-        raise ValueError(f"expected (..., 3) Euler angles, got shape {deg.shape}")
-    low = np.asarray(_DISPLAY_LOW[_space_kind(space)])
-    out = np.mod(deg - low, 360.0) + low
-    # Values a hair below the upper end (float noise) belong at the lower end.
-    out = np.where(out >= low + 360.0 - 1e-9, out - 360.0, out)
-    return out
+    layout: GridLayout | None
+    drawn: np.ndarray
+    glyph_index: np.ndarray
+
+    def show_grid(self, layout: GridLayout, drawn: np.ndarray, rgb: np.ndarray) -> None: ...
+    def set_colors(self, rgb: np.ndarray) -> None: ...
+    def place(self, R: np.ndarray) -> np.ndarray: ...
+    def pick(self, origin: Sequence[float], direction: Sequence[float], glyphs: bool, points: bool) -> tuple[str, int] | None: ...
 
 
-@dataclass(frozen=True)
-class GridLayout:
-    """A rotation grid placed in the scene.
+class EulerBoxView:
+    """The scene nodes of one client's Euler box (or of the shared scene in headless use).
 
     Attributes:
-        grid: the rotations (``grid.euler`` radians, ``grid.matrices``).
-        space: ``"T"``, ``"T1"``, ``"T2"`` or ``"so3"``.
-        step: the grid step in degrees (gamma step on T-LESS spaces).
-        angles_deg: ``(N, 3)`` displayed Euler angles in degrees.
-        positions: ``(N, 3)`` float32 scene coordinates.
-        lo, hi: ``(3,)`` smallest and largest displayed angle per axis (degrees).
-        spacing: ``(3,)`` grid spacing per axis in degrees (0 on a flat axis).
-    """
-
-    grid: RotationGrid
-    space: str
-    step: float
-    angles_deg: np.ndarray
-    positions: np.ndarray
-    lo: np.ndarray
-    hi: np.ndarray
-    spacing: np.ndarray
-    shapes: tuple[tuple[int, int, int], ...] = field(default=())
-
-    @property
-    def flat(self) -> np.ndarray:
-        return self.spacing == 0
-
-    @property
-    def center(self) -> np.ndarray:
-        return (self.lo + self.hi) / 2 * SCENE_UNITS_PER_DEG
-
-    @property
-    def extent(self) -> float:
-        """Largest side of the grid's box in scene units."""
-        return float(np.max(self.hi - self.lo)) * SCENE_UNITS_PER_DEG
-
-    @property
-    def point_size(self) -> float:
-        """Scene size of one point: a bit under the smallest grid spacing."""
-        s = self.spacing[~self.flat]
-        return float(0.7 * (s.min() if s.size else 5.0) * SCENE_UNITS_PER_DEG)
-
-    def __len__(self) -> int:
-        return len(self.grid)
-
-
-def layout_grid(space: str, step: float | None = None) -> GridLayout:
-    """Build and place the grid of a space (``T``, ``T1``, ``T2`` or ``so3``) at ``step`` deg."""
-    grid = make_grid(space, step)
-    if step is None:
-        step = 5.0 if space in ("T", "T1", "T2") else 10.0
-    angles = display_angles(grid.euler, space)
-    lo = angles.min(axis=0)
-    hi = angles.max(axis=0)
-    spacing = np.zeros(3)
-    shapes = []
-    for _, axes in grid.blocks:
-        shapes.append(tuple(len(a) for a in axes))
-        for i, a in enumerate(axes):
-            if len(a) > 1:
-                d = float(np.degrees(np.min(np.diff(np.sort(a)))))
-                spacing[i] = d if spacing[i] == 0 else min(spacing[i], d)
-    positions = (angles * SCENE_UNITS_PER_DEG).astype(np.float32)
-    return GridLayout(grid, space, float(step), angles, positions, lo, hi, spacing, tuple(shapes))
-
-
-def glyph_subset(layout: GridLayout, sparsity: Sequence[int]) -> np.ndarray:
-    """Indices of the grid points that carry a glyph: every ``sparsity[i]``-th value per axis.
-
-    Args:
-        layout: the placed grid (structured: its blocks give the per-axis product shape).
-        sparsity: ``(3,)`` positive integers for alpha, beta, gamma.
-
-    Returns:
-        ``(M,)`` int64 indices into the grid, in grid order.
-    """
-    sp = [max(1, int(s)) for s in sparsity]
-    if len(sp) != 3:
-        raise ValueError(f"sparsity needs 3 entries (alpha, beta, gamma), got {len(sp)}")
-    grid = layout.grid
-    if not grid.blocks:  # unstructured (random) grid: every n-th point
-        return np.arange(0, len(grid), int(np.prod(sp)), dtype=np.int64)
-    out = []
-    flat = bool(layout.flat.any())
-    for start, axes in grid.blocks:
-        shape = tuple(len(a) for a in axes)
-        idx = np.arange(int(np.prod(shape))).reshape(shape) + start
-        sl = []
-        for axis, (n, s) in enumerate(zip(shape, sp)):
-            if n <= 1:
-                first = 0
-            elif flat:
-                first = (n - 1) % s // 2  # centred: a sheet shows every glyph anyway
-            else:
-                # A solid grid hides inner glyphs: put glyph layers on the faces the default
-                # camera sees (low alpha, low beta, high gamma), so they poke out of them.
-                first = (n - 1) % s if axis == 2 else 0
-            sl.append(slice(first, None, s))
-        out.append(idx[tuple(sl)].ravel())
-    return np.concatenate(out).astype(np.int64)
-
-
-def glyph_scale(radius_model: float, layout: GridLayout, sparsity: Sequence[int], fill: float = 0.8) -> float:
-    """Scale factor that makes a mesh of bounding radius ``radius_model`` fit between glyphs.
-
-    The glyph's bounding sphere gets the diameter ``fill`` times the smallest spacing of
-    neighbouring glyphs, so rotated glyphs never overlap.
-    """
-    gaps = [layout.spacing[i] * max(1, int(sparsity[i])) for i in range(3) if not layout.flat[i]]
-    gap_deg = min(gaps) if gaps else 20.0
-    if radius_model <= 0 or not math.isfinite(radius_model):
-        raise ValueError(f"mesh radius must be positive, got {radius_model}")
-    return float(fill * gap_deg * SCENE_UNITS_PER_DEG / (2.0 * radius_model))
-
-
-def matrix_to_wxyz(R: np.ndarray) -> np.ndarray:
-    """``(..., 3, 3)`` rotations -> ``(..., 4)`` unit quaternions, scalar first (viser's wxyz)."""
-    from scipy.spatial.transform import Rotation
-
-    R = np.asarray(R, dtype=np.float64)
-    if R.shape[-2:] != (3, 3):
-        raise ValueError(f"expected (..., 3, 3) rotations, got shape {R.shape}")
-    flat = R.reshape(-1, 3, 3)
-    q = Rotation.from_matrix(flat).as_quat(scalar_first=True)
-    return q.reshape(*R.shape[:-2], 4)
-
-
-def boundary_planes(kappa: Sequence[float], layout: GridLayout) -> list[tuple[int, float]]:
-    """Symmetry boundaries inside the grid's box as ``(axis, angle_deg)`` planes.
-
-    A finite ``kappa_i > 1`` folds axis ``i`` into ``[0, 360/kappa_i)``: the planes at the
-    multiples of ``360/kappa_i`` are where the canonic angle jumps.  The y-fold of the
-    ``(1, 2, k)`` classes adds alpha = 0 and 180 degrees.  Planes perpendicular to a flat
-    axis (the data lie in them) are left out.
-    """
-    from ..symmetry import needs_y_fold
-
-    planes: list[tuple[int, float]] = []
-    k = tuple(float(x) for x in kappa)
-    for axis in range(3):
-        values: list[float] = []
-        if math.isfinite(k[axis]) and k[axis] > 1:
-            period = 360.0 / k[axis]
-            j0 = math.ceil((layout.lo[axis] - 1e-9) / period)
-            j1 = math.floor((layout.hi[axis] + 1e-9) / period)
-            values += [j * period for j in range(j0, j1 + 1)]
-        if axis == 0 and needs_y_fold(k):
-            values += [v for v in (-180.0, 0.0, 180.0) if layout.lo[0] - 1e-9 <= v <= layout.hi[0] + 1e-9]
-        if layout.flat[axis]:
-            continue
-        for v in sorted(set(round(x, 9) for x in values)):
-            planes.append((axis, float(v)))
-    return planes
-
-
-def _box(layout: GridLayout, pad_deg: float) -> tuple[np.ndarray, np.ndarray]:
-    lo = layout.lo.astype(np.float64).copy()
-    hi = layout.hi.astype(np.float64).copy()
-    for i in range(3):
-        if layout.flat[i]:
-            lo[i] -= 3 * pad_deg
-            hi[i] += 3 * pad_deg
-        else:
-            lo[i] -= pad_deg
-            hi[i] += pad_deg
-    return lo, hi
-
-
-def planes_mesh(planes: Sequence[tuple[int, float]], layout: GridLayout) -> tuple[np.ndarray, np.ndarray]:
-    """One quad (two triangles) per plane spanning the grid's box: ``(V, 3)``, ``(F, 3)``."""
-    pad = float(np.max(layout.spacing)) / 2 or 5.0
-    lo, hi = _box(layout, pad)
-    verts, faces = [], []
-    for axis, value in planes:
-        u, v = [a for a in range(3) if a != axis]
-        corners = []
-        for cu, cv in ((lo[u], lo[v]), (hi[u], lo[v]), (hi[u], hi[v]), (lo[u], hi[v])):
-            p = np.zeros(3)
-            p[axis], p[u], p[v] = value, cu, cv
-            corners.append(p)
-        b = len(verts)
-        verts += corners
-        faces += [(b, b + 1, b + 2), (b, b + 2, b + 3)]
-    if not verts:
-        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32)
-    return (np.asarray(verts) * SCENE_UNITS_PER_DEG).astype(np.float32), np.asarray(faces, np.uint32)
-
-
-def pick_along_ray(
-    origin: Sequence[float], direction: Sequence[float], positions: np.ndarray, radius: float
-) -> int | None:
-    """The point nearest the viewer among those within ``radius`` of a ray.
-
-    Args:
-        origin, direction: the click ray in scene coordinates (direction need not be unit).
-        positions: ``(N, 3)`` points.
-        radius: pick tolerance in scene units.
-
-    Returns:
-        The index of the front-most point whose distance to the ray is below ``radius``, or
-        None when the ray passes no point.
-    """
-    P = np.asarray(positions, dtype=np.float32)
-    if P.ndim != 2 or P.shape[1] != 3:
-        raise ValueError(f"expected (N, 3) positions, got shape {P.shape}")
-    o = np.asarray(origin, dtype=np.float32)
-    d = np.asarray(direction, dtype=np.float32)
-    n = float(np.linalg.norm(d))
-    if n == 0 or len(P) == 0:
-        return None
-    d = d / n
-    rel = P - o
-    t = rel @ d
-    dist2 = np.einsum("ij,ij->i", rel, rel) - t * t
-    ok = (dist2 < radius * radius) & (t > 0)
-    if not ok.any():
-        return None
-    cand = np.flatnonzero(ok)
-    return int(cand[np.argmin(t[cand])])
-
-
-def _ticks(lo: float, hi: float) -> list[float]:
-    span = hi - lo
-    step = 45.0 if span <= 200 else 90.0
-    first = math.ceil((lo - 1e-9) / step) * step
-    out = []
-    v = first
-    while v <= hi + 1e-9:
-        out.append(v)
-        v += step
-    return out
-
-
-class GridView:
-    """The scene nodes of one client (or of the shared scene in headless use).
-
-    All methods must be called with the owning session's lock held.
+        layout: the placed grid shown.
+        drawn: ``(M,)`` grid indices of the points sent to the browser (all, or the box's
+            faces when the grid is above the point budget).
+        glyph_index: ``(G,)`` grid indices of the glyphs.
+        points: the point cloud handle (``M`` points).
     """
 
     ROOT = "/sarr"
@@ -311,6 +77,7 @@ class GridView:
     def __init__(self, scene: Any) -> None:
         self.scene = scene
         self.layout: GridLayout | None = None
+        self.drawn = np.zeros(0, np.int64)
         self.points: Any = None
         self.glyphs: Any = None
         self.glyph_axes: Any = None
@@ -319,19 +86,41 @@ class GridView:
         self.boundaries: list[Any] = []
         self.axes: list[Any] = []
         self.selection: list[Any] = []
-        self.prediction_nodes: list[Any] = []
+        self.violations: list[Any] = []
+        self.notes: dict[str, Any] = {}
+        self.prediction_cloud: list[Any] = []
         self.visible = {"points": True, "glyphs": True, "axes": True, "boundaries": True, "glyph_axes": False}
 
+    # -- placing poses -------------------------------------------------------------------
+    def place(self, R: np.ndarray) -> np.ndarray:
+        """Scene positions ``(..., 3)`` float32 of rotations ``(..., 3, 3)`` (their Euler angles)."""
+        assert self.layout is not None
+        return self.place_euler(matrix_to_euler(np.asarray(R, np.float64)))
+
+    def place_euler(self, euler: np.ndarray) -> np.ndarray:
+        """Scene positions of Euler angles (radians, ``(..., 3)``), wrapped like the grid."""
+        assert self.layout is not None
+        return (display_angles(euler, self.layout.space) * SCENE_UNITS_PER_DEG).astype(np.float32)
+
+    def inside(self, positions: np.ndarray) -> np.ndarray:
+        """Whether scene positions ``(..., 3)`` lie in the grid's box (``(...)`` bool)."""
+        assert self.layout is not None
+        lo = self.layout.lo * SCENE_UNITS_PER_DEG - 1e-6
+        hi = self.layout.hi * SCENE_UNITS_PER_DEG + 1e-6
+        p = np.asarray(positions)
+        return np.all((p >= lo) & (p <= hi), axis=-1)
+
     # -- the grid ------------------------------------------------------------------------
-    def show_grid(self, layout: GridLayout, rgb: np.ndarray) -> None:
-        """(Re)create the point cloud: float32 positions, one colour per point."""
+    def show_grid(self, layout: GridLayout, drawn: np.ndarray, rgb: np.ndarray) -> None:
+        """(Re)create the point cloud of the ``drawn`` poses: float32 positions, colours ``rgb[drawn]``."""
         self.layout = layout
+        self.drawn = np.asarray(drawn, np.int64)
         if self.points is not None:
             self.points.remove()
         self.points = self.scene.add_point_cloud(
             f"{self.ROOT}/grid/points",
-            layout.positions,
-            np.ascontiguousarray(rgb, dtype=np.uint8),
+            layout.positions[self.drawn],
+            np.ascontiguousarray(np.asarray(rgb)[self.drawn], dtype=np.uint8),
             point_size=layout.point_size,
             point_shape="circle",
             precision="float32",
@@ -339,12 +128,13 @@ class GridView:
             visible=self.visible["points"],
         )
         self.show_axes(layout)
+        self.show_violations(np.zeros(0, np.int64), np.zeros(0, np.int64), rgb)
 
     def set_colors(self, rgb: np.ndarray) -> None:
-        """Send only the colours of the existing point cloud (positions stay on the client)."""
+        """Send only the colours of the drawn points (``rgb`` is per grid pose; positions stay)."""
         if self.points is None:
             raise RuntimeError("no grid shown yet")
-        self.points.colors = rgb
+        self.points.colors = np.ascontiguousarray(np.asarray(rgb)[self.drawn], dtype=np.uint8)
 
     # -- glyphs --------------------------------------------------------------------------
     def show_glyphs(
@@ -412,43 +202,50 @@ class GridView:
         if self.glyphs is not None:
             self.glyphs.batched_colors = np.asarray(colors, np.uint8)
 
-    # -- boundaries and axes -----------------------------------------------------------------
-    def show_boundaries(self, planes: Sequence[tuple[int, float]]) -> None:
-        """Translucent quads at the symmetry boundaries, with a label naming each."""
+    # -- picking -------------------------------------------------------------------------
+    def pick(self, origin: Sequence[float], direction: Sequence[float], glyphs: bool = True, points: bool = True) -> tuple[str, int] | None:
+        """What a click ray hits: ``("glyph", instance)`` or ``("point", grid_index)``, or None.
+
+        Glyphs first (their bounding spheres), then the drawn points within 0.75 of a
+        point size of the ray, the front-most one.
+        """
         assert self.layout is not None
-        for h in self.boundaries:
+        if glyphs and len(self.glyph_index):
+            g = pick_along_ray(origin, direction, self.glyph_positions(), self.glyph_radius)
+            if g is not None:
+                return ("glyph", int(g))
+        if points and len(self.drawn):
+            hit = pick_along_ray(origin, direction, self.layout.positions[self.drawn], self.layout.point_size * 0.75)
+            if hit is not None:
+                return ("point", int(self.drawn[hit]))
+        return None
+
+    # -- boundaries and axes -----------------------------------------------------------------
+    def _clear(self, handles: list[Any]) -> list[Any]:
+        for h in handles:
             h.remove()
-        self.boundaries = []
+        return []
+
+    def show_boundaries(self, planes: Sequence[tuple[int, float]]) -> None:
+        """Translucent quads at the symmetry boundaries, outlined, with a label naming each."""
+        assert self.layout is not None
+        self.boundaries = self._clear(self.boundaries)
         if not planes:
             return
         V, F = planes_mesh(planes, self.layout)
         vis = self.visible["boundaries"]
         self.boundaries.append(
             self.scene.add_mesh_simple(
-                f"{self.ROOT}/boundaries/planes",
-                V,
-                F,
-                color=BOUNDARY_COLOR,
-                opacity=0.18,
-                side="double",
-                cast_shadow=False,
-                receive_shadow=False,
-                visible=vis,
+                f"{self.ROOT}/boundaries/planes", V, F, color=BOUNDARY_COLOR, opacity=0.18, side="double",
+                cast_shadow=False, receive_shadow=False, visible=vis,
             )
         )
         # Outline each quad so planes seen edge-on still show.
-        segs = []
-        for q in range(len(planes)):
-            c = V[4 * q : 4 * q + 4]
-            segs += [(c[i], c[(i + 1) % 4]) for i in range(4)]
+        segs = [(V[4 * q + i], V[4 * q + (i + 1) % 4]) for q in range(len(planes)) for i in range(4)]
         self.boundaries.append(
             self.scene.add_line_segments(
-                f"{self.ROOT}/boundaries/edges",
-                np.asarray(segs, np.float32),
-                BOUNDARY_COLOR,
-                thickness=2.0,
-                thickness_units="screen",
-                visible=vis,
+                f"{self.ROOT}/boundaries/edges", np.asarray(segs, np.float32), BOUNDARY_COLOR,
+                thickness=2.0, thickness_units="screen", visible=vis,
             )
         )
         for q, (axis, value) in enumerate(planes):
@@ -457,85 +254,68 @@ class GridView:
             top = V[4 * q + 1]  # the (high, low) corner: front right, clear of the tick labels
             self.boundaries.append(
                 self.scene.add_label(
-                    f"{self.ROOT}/boundaries/label_{q}",
-                    f"{AXIS_SYMBOLS[axis]} = {value:g}°",
-                    position=tuple(float(x) for x in top),
-                    font_screen_scale=0.8,
-                    anchor="bottom-left",
-                    visible=vis,
+                    f"{self.ROOT}/boundaries/label_{q}", f"{AXIS_SYMBOLS[axis]} = {value:g}°",
+                    position=tuple(float(x) for x in top), font_screen_scale=0.8, anchor="bottom-left", visible=vis,
                 )
             )
 
     def show_axes(self, layout: GridLayout) -> None:
         """Axis lines along the grid's lower edges, tick labels in degrees, back-face grid lines."""
-        for h in self.axes:
-            h.remove()
-        self.axes = []
-        pad = float(np.max(layout.spacing)) / 2 or 5.0
-        lo, hi = _box(layout, pad)
-        s = SCENE_UNITS_PER_DEG
-        vis = self.visible["axes"]
-        origin = lo.copy()
-        for i in range(3):
-            if layout.flat[i]:
-                origin[i] = float(layout.lo[i])
-        for i in range(3):
-            if layout.flat[i]:
-                p = origin.copy()
-                p[i] = layout.lo[i]
-                continue
-            a, b = origin.copy(), origin.copy()
-            b[i] = hi[i]
-            self.axes.append(
-                self.scene.add_line_segments(
-                    f"{self.ROOT}/axes/{AXIS_NAMES[i]}",
-                    (np.asarray([[a, b]]) * s).astype(np.float32),
-                    AXIS_COLORS[i],
-                    thickness=3.0,
-                    thickness_units="screen",
-                    visible=vis,
-                )
-            )
-            for t in _ticks(layout.lo[i], layout.hi[i]):
-                p = origin.copy()
-                p[i] = t
-                self.axes.append(
-                    self.scene.add_label(
-                        f"{self.ROOT}/axes/{AXIS_NAMES[i]}_tick_{t:g}",
-                        f"{t:g}°",
-                        position=tuple(float(x) * s for x in p),
-                        font_screen_scale=0.75,
-                        # Different anchors keep the three axes' labels apart at the corner.
-                        anchor=("top-center", "top-right", "center-right")[i],
-                        visible=vis,
-                    )
-                )
-            p = origin.copy()
-            p[i] = hi[i] + 5 * pad
-            self.axes.append(
-                self.scene.add_label(
-                    f"{self.ROOT}/axes/{AXIS_NAMES[i]}_name",
-                    f"{AXIS_SYMBOLS[i]} {AXIS_NAMES[i]} (deg)",
-                    position=tuple(float(x) * s for x in p),
-                    font_screen_scale=1.0,
-                    anchor="center-center",
-                    visible=vis,
-                )
-            )
+        self.axes = self._clear(self.axes)
+        pad = box_pad(layout)
+        lo, hi = box(layout, pad)
+        origin = np.where(layout.flat, layout.lo, lo)
+        for i in np.flatnonzero(~layout.flat):
+            self._axis_line(int(i), origin, hi, pad, layout)
         flat = [AXIS_SYMBOLS[i] + f" = {layout.lo[i]:g}°" for i in range(3) if layout.flat[i]]
         if flat:
-            p = origin.copy()
             self.axes.append(
                 self.scene.add_label(
-                    f"{self.ROOT}/axes/flat",
-                    ", ".join(flat) + f"  ({layout.space})",
-                    position=tuple(float(x) * s for x in (p + np.array([0, 0, -6 * pad]))),
-                    font_screen_scale=0.8,
-                    anchor="top-left",
-                    visible=vis,
+                    f"{self.ROOT}/axes/flat", ", ".join(flat) + f"  ({layout.space})",
+                    position=self._scene_point(origin + np.array([0, 0, -6 * pad])),
+                    font_screen_scale=0.8, anchor="top-left", visible=self.visible["axes"],
                 )
             )
-        # Light grid lines on the faces behind the data, at the tick angles.
+        self._grid_lines(layout, lo, hi, pad)
+
+    @staticmethod
+    def _scene_point(deg: np.ndarray) -> tuple[float, float, float]:
+        return tuple(float(x) * SCENE_UNITS_PER_DEG for x in deg)  # type: ignore[return-value]
+
+    def _axis_line(self, i: int, origin: np.ndarray, hi: np.ndarray, pad: float, layout: GridLayout) -> None:
+        """One axis: the line from the box's low corner, its tick labels and its name."""
+        vis = self.visible["axes"]
+        b = origin.copy()
+        b[i] = hi[i]
+        self.axes.append(
+            self.scene.add_line_segments(
+                f"{self.ROOT}/axes/{AXIS_NAMES[i]}", (np.asarray([[origin, b]]) * SCENE_UNITS_PER_DEG).astype(np.float32),
+                AXIS_COLORS[i], thickness=3.0, thickness_units="screen", visible=vis,
+            )
+        )
+        for t in ticks(layout.lo[i], layout.hi[i]):
+            p = origin.copy()
+            p[i] = t
+            self.axes.append(
+                self.scene.add_label(
+                    f"{self.ROOT}/axes/{AXIS_NAMES[i]}_tick_{t:g}", f"{t:g}°", position=self._scene_point(p),
+                    font_screen_scale=0.75,
+                    # Different anchors keep the three axes' labels apart at the corner.
+                    anchor=("top-center", "top-right", "center-right")[i], visible=vis,
+                )
+            )
+        p = origin.copy()
+        p[i] = hi[i] + 5 * pad
+        self.axes.append(
+            self.scene.add_label(
+                f"{self.ROOT}/axes/{AXIS_NAMES[i]}_name", f"{AXIS_SYMBOLS[i]} {AXIS_NAMES[i]} (deg)",
+                position=self._scene_point(p), font_screen_scale=1.0, anchor="center-center", visible=vis,
+            )
+        )
+
+    def _grid_lines(self, layout: GridLayout, lo: np.ndarray, hi: np.ndarray, pad: float) -> None:
+        """Light lines on the faces behind the data (away from the default camera, which
+        looks from low alpha, low beta, high gamma), at the tick angles."""
         segs = []
         free = [i for i in range(3) if not layout.flat[i]]
         for i in free:
@@ -543,13 +323,8 @@ class GridView:
                 if j == i:
                     continue
                 k = 3 - i - j
-                # The faces away from the default camera (which looks from low alpha,
-                # low beta, high gamma), so the lines never cross the data.
-                if layout.flat[k]:
-                    plane_k = float(layout.lo[k]) + 4 * pad
-                else:
-                    plane_k = lo[k] if k == 2 else hi[k]
-                for t in _ticks(layout.lo[j], layout.hi[j]):
+                plane_k = float(layout.lo[k]) + 4 * pad if layout.flat[k] else (lo[k] if k == 2 else hi[k])
+                for t in ticks(layout.lo[j], layout.hi[j]):
                     a = np.zeros(3)
                     a[j], a[k], a[i] = t, plane_k, lo[i]
                     b = a.copy()
@@ -558,171 +333,122 @@ class GridView:
         if segs:
             self.axes.append(
                 self.scene.add_line_segments(
-                    f"{self.ROOT}/axes/gridlines",
-                    (np.asarray(segs) * s).astype(np.float32),
-                    (190, 190, 200),
-                    thickness=1.0,
-                    thickness_units="screen",
-                    visible=vis,
+                    f"{self.ROOT}/axes/gridlines", (np.asarray(segs) * SCENE_UNITS_PER_DEG).astype(np.float32),
+                    (190, 190, 200), thickness=1.0, thickness_units="screen", visible=self.visible["axes"],
+                )
+            )
+
+    # -- notes on the canvas -------------------------------------------------------------
+    def show_note(self, key: str, text: str | None, row: int = 0) -> None:
+        """A line of text above the box (``row`` 0 at the top); None removes it."""
+        old = self.notes.pop(key, None)
+        if old is not None:
+            old.remove()
+        if not text or self.layout is None:
+            return
+        lay = self.layout
+        pad = box_pad(lay)
+        lo, hi = box(lay, pad)
+        where = np.array([lo[0], lo[1], hi[2] + (10 - 3 * row) * pad])
+        self.notes[key] = self.scene.add_label(
+            f"{self.ROOT}/notes/{key}", text, position=self._scene_point(where), font_screen_scale=0.9, anchor="bottom-left",
+        )
+
+    # -- check overlay -------------------------------------------------------------------
+    def show_violations(self, p2: np.ndarray, p4: np.ndarray, rgb: np.ndarray) -> None:
+        """Mark drawn poses where P2 fails (large diamonds) and P4 fails (squares), each in
+        its own colour from ``rgb`` (per grid pose), so the SARR colours stay readable.
+
+        Args:
+            p2, p4: grid indices of the violating poses (any; only drawn ones are shown).
+            rgb: ``(N, 3)`` uint8 colours per grid pose.
+        """
+        self.violations = self._clear(self.violations)
+        if self.layout is None:
+            return
+        size = self.layout.point_size
+        for name, idx, shape, factor in (("p4", p4, "square", 1.5), ("p2", p2, "diamond", 2.0)):
+            idx = np.intersect1d(np.asarray(idx, np.int64), self.drawn)
+            if not len(idx):
+                continue
+            self.violations.append(
+                self.scene.add_point_cloud(
+                    f"{self.ROOT}/check/{name}", self.layout.positions[idx], np.ascontiguousarray(np.asarray(rgb)[idx], np.uint8),
+                    point_size=size * factor, point_shape=shape, precision="float32", point_shading="flat",
+                    visible=self.visible["points"],
                 )
             )
 
     # -- selection -----------------------------------------------------------------------
-    def show_selection(
-        self,
-        position: np.ndarray,
-        canonic_position: np.ndarray | None,
-        vertices: np.ndarray,
-        faces: np.ndarray,
-        R_raw: np.ndarray,
-        R_canonic: np.ndarray,
-    ) -> None:
-        """Mark the selected grid point (and its canonic twin) and show both poses large,
-        side by side, to the left of the grid (the control panel covers the right)."""
+    def show_selection(self, index: int, canonic_euler: np.ndarray) -> None:
+        """Mark the selected grid pose (and its canonic twin, where it lies in the box)."""
         assert self.layout is not None
         self.clear_selection()
         lay = self.layout
-        position = self.lift(position)
-        if canonic_position is not None:
-            canonic_position = self.lift(canonic_position)
+        position = self.lift(lay.positions[index])
+        canon = self.place_euler(np.asarray(canonic_euler, np.float64))
+        canon_pos = self.lift(canon) if bool(self.inside(canon)) else None
         # A translucent ball around the glyph (or point): visible through and around it.
         marker = max(self.glyph_radius * 1.25, lay.point_size * 2.0, 0.04)
-        for name, where, color in (("marker", position, SELECT_COLOR), ("canonic_marker", canonic_position, CANONIC_COLOR)):
+        for name, where, color in (("marker", position, SELECT_COLOR), ("canonic_marker", canon_pos, CANONIC_COLOR)):
             if where is None:
                 continue
             self.selection.append(
                 self.scene.add_icosphere(
-                    f"{self.ROOT}/selection/{name}",
-                    radius=marker,
-                    color=color,
-                    opacity=0.45,
-                    position=tuple(float(x) for x in where),
-                    cast_shadow=False,
-                    receive_shadow=False,
+                    f"{self.ROOT}/selection/{name}", radius=marker, color=color, opacity=0.45,
+                    position=tuple(float(x) for x in where), cast_shadow=False, receive_shadow=False,
                 )
             )
-        if canonic_position is not None:
+        if canon_pos is not None:
             self.selection.append(
                 self.scene.add_line_segments(
-                    f"{self.ROOT}/selection/fold",
-                    np.asarray([[position, canonic_position]], np.float32),
-                    CANONIC_COLOR,
-                    thickness=2.0,
-                    thickness_units="screen",
+                    f"{self.ROOT}/selection/fold", np.asarray([[position, canon_pos]], np.float32), CANONIC_COLOR,
+                    thickness=2.0, thickness_units="screen",
                 )
             )
-        # Left of the grid: the control panel covers the right of the view.
-        size = 0.22 * max(lay.extent, 1.0)
-        x = lay.lo[0] * SCENE_UNITS_PER_DEG - 1.1 * size
-        zc = lay.center[2] + 0.8 * size
-        yc = lay.center[1]
-        for name, R, color, dz in (("raw", R_raw, SELECT_COLOR, +0.6 * size), ("canonic", R_canonic, CANONIC_COLOR, -0.6 * size)):
-            text = "selected pose" if name == "raw" else "canonic pose"
-            self.selection += self._posed_mesh(
-                f"{self.ROOT}/selection/{name}", vertices, faces, R, (x, yc, zc + dz), size, color,
-                text, (x, yc, zc + dz + 0.6 * size), "bottom-center",
-            )
-
-    def _posed_mesh(
-        self,
-        name: str,
-        vertices: np.ndarray,
-        faces: np.ndarray,
-        R: np.ndarray,
-        position: tuple[float, float, float],
-        size: float,
-        color: tuple[int, int, int],
-        text: str,
-        text_position: tuple[float, float, float],
-        anchor: str,
-        opacity: float | None = None,
-    ) -> list[Any]:
-        """A mesh scaled to ``size`` (scene units), its axes and a label, all at pose ``R``."""
-        r = float(np.max(np.linalg.norm(vertices, axis=1))) or 1.0
-        q = tuple(float(x) for x in matrix_to_wxyz(R))
-        return [
-            self.scene.add_mesh_simple(
-                f"{name}_mesh",
-                np.asarray(vertices, np.float32) * np.float32(size / (2 * r)),
-                np.asarray(faces, np.uint32),
-                color=color,
-                opacity=opacity,
-                wxyz=q,
-                position=position,
-                cast_shadow=False,
-                receive_shadow=False,
-            ),
-            self.scene.add_frame(f"{name}_axes", axes_length=size * 0.7, axes_radius=size * 0.02, wxyz=q, position=position),
-            self.scene.add_label(f"{name}_label", text, position=text_position, anchor=anchor),  # type: ignore[arg-type]
-        ]
 
     def clear_selection(self) -> None:
-        for h in self.selection:
-            h.remove()
-        self.selection = []
+        self.selection = self._clear(self.selection)
 
     # -- predictions overlay -------------------------------------------------------------
-    def show_prediction(
-        self,
-        vertices: np.ndarray,
-        faces: np.ndarray,
-        poses: Sequence[tuple[str, np.ndarray, tuple[int, int, int]]],
-        anchor: np.ndarray,
-        size: float,
-    ) -> None:
-        """Meshes with axes for one instance (GT green, canonic GT, prediction blue),
-        placed side by side at ``anchor`` (scene units)."""
-        self.clear_prediction()
-        for n, (name, R, color) in enumerate(poses):
-            pos = (float(anchor[0]), float(anchor[1]), float(anchor[2] - n * 1.3 * size))
-            slug = name.lower().replace(" ", "_")
-            self.prediction_nodes += self._posed_mesh(
-                f"{self.ROOT}/prediction/{slug}", vertices, faces, R, pos, size, color,
-                name, (pos[0] - 0.7 * size, pos[1], pos[2]), "center-right", opacity=0.9,
-            )
+    def show_prediction_cloud(self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray) -> None:
+        """Instances as points (canonic GT green, prediction blue) joined by lines coloured
+        ``line_rgb`` (one colour per instance, e.g. by error); placed in this view's space.
 
-    def show_prediction_cloud(self, gt_pos: np.ndarray, pred_pos: np.ndarray, ok: np.ndarray) -> None:
-        """All instances as points in Euler space (GT green, prediction blue) joined by lines."""
-        for h in getattr(self, "_pred_cloud", []):
-            h.remove()
-        self._pred_cloud = []
-        if len(gt_pos) == 0:
+        Args:
+            R_gt, R_pred: ``(K, 3, 3)``; ``ok`` ``(K,)`` marks instances with a prediction.
+            line_rgb: ``(K, 3)`` uint8.
+        """
+        self.prediction_cloud = self._clear(self.prediction_cloud)
+        if len(R_gt) == 0 or self.layout is None:
             return
-        assert self.layout is not None
-        # Instances spread over all of SO(3), in front of a T sheet too: small fixed dots.
-        ps = 0.025
-        self._pred_cloud = [
-            self.scene.add_point_cloud(
-                f"{self.ROOT}/prediction/all_gt", np.asarray(gt_pos, np.float32), GT_COLOR,
-                point_size=ps, precision="float32", point_shape="circle",
-            ),
-            self.scene.add_point_cloud(
-                f"{self.ROOT}/prediction/all_pred", np.asarray(pred_pos[ok], np.float32), PRED_COLOR,
-                point_size=ps, precision="float32", point_shape="circle",
-            ),
-        ]
+        ok = np.asarray(ok, bool)
+        gt_pos = self.place(R_gt)
+        pred_pos = self.place(np.where(ok[:, None, None], R_pred, np.eye(3)))
+        ps = 0.025  # instances spread over all of SO(3), in front of a T sheet too: small fixed dots
+        self.prediction_cloud.append(
+            self.scene.add_point_cloud(f"{self.ROOT}/prediction/all_gt", gt_pos, GT_COLOR, point_size=ps, precision="float32", point_shape="circle")
+        )
         if ok.any():
-            seg = np.stack([gt_pos[ok], pred_pos[ok]], axis=1).astype(np.float32)
-            self._pred_cloud.append(
-                self.scene.add_line_segments(
-                    f"{self.ROOT}/prediction/all_lines", seg, (175, 175, 190),
-                    thickness=1.0, thickness_units="screen",
+            self.prediction_cloud.append(
+                self.scene.add_point_cloud(
+                    f"{self.ROOT}/prediction/all_pred", pred_pos[ok], PRED_COLOR, point_size=ps, precision="float32", point_shape="circle",
                 )
             )
-
-    def clear_prediction(self) -> None:
-        for h in self.prediction_nodes:
-            h.remove()
-        self.prediction_nodes = []
+            seg = np.stack([gt_pos[ok], pred_pos[ok]], axis=1).astype(np.float32)
+            col = np.repeat(np.asarray(line_rgb, np.uint8)[ok][:, None, :], 2, axis=1)
+            self.prediction_cloud.append(
+                self.scene.add_line_segments(f"{self.ROOT}/prediction/all_lines", seg, col, thickness=1.5, thickness_units="screen")
+            )
 
     def clear_prediction_cloud(self) -> None:
-        self.show_prediction_cloud(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, bool))
+        self.prediction_cloud = self._clear(self.prediction_cloud)
 
     # -- visibility ----------------------------------------------------------------------
-    def set_visible(self, part: Literal["points", "glyphs", "axes", "boundaries", "glyph_axes"], on: bool) -> None:
+    def set_visible(self, part: Part, on: bool) -> None:
         self.visible[part] = bool(on)
         handles = {
-            "points": [self.points],
+            "points": [self.points, *self.violations],
             "glyphs": [self.glyphs],
             "glyph_axes": [self.glyph_axes],
             "axes": self.axes,

@@ -10,30 +10,69 @@ cleanly.
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import os
+import socket
 import sys
 import threading
 import time
+import traceback
 from pathlib import Path
 from typing import Any, Callable, Sequence, TextIO
 
 from ..errors import InputError
+from ..geometry import ASSETS_DIR
+from ..sarr import COMPONENTS
+from ..symmetry import resolve
 from .files import FileAccess
-from .session import Model, Session
-from .state import ViewSettings
+from .gui import ExplorerGui
+from .model import DEFAULT_POINT_BUDGET, Model
+from .predictions import load_prediction_set
+from .session import Session
+from .state import SPACE_STEPS, ViewSettings, default_sparsity, default_step
+from .webgl import new_token, read_renderer
 
-__all__ = ["ExplorerServer", "serve", "READY_PREFIX"]
+__all__ = ["ExplorerServer", "serve", "serve_from_options", "initial_settings", "READY_PREFIX", "find_port"]
 
 READY_PREFIX = "sarr-viz explorer ready: "
+PORT_TRIES = 100  # ports tried upwards from --port before giving up
 
 
-def _assets_dir() -> Path | None:
+def _bind_error(host: str, port: int) -> OSError | None:
+    """Try to bind a TCP socket at ``(host, port)``: None if it worked, else the error."""
     try:
-        from ..geometry import ASSETS_DIR
-    except ImportError:
-        return None
-    return Path(ASSETS_DIR)
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except socket.gaierror as exc:
+        return exc
+    family, kind, proto, _, addr = infos[0]
+    with socket.socket(family, kind, proto) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind(addr)
+        except OSError as exc:
+            return exc
+    return None
+
+
+def find_port(host: str, port: int, tries: int = PORT_TRIES) -> int:
+    """The first port from ``port`` up that ``host`` can bind (0: one the OS picks).
+
+    Raises:
+        InputError: in one line, naming the value: a port outside 0..65535, a host that does
+            not resolve or is not an address of this machine, or no free port in ``tries``.
+    """
+    if not 0 <= int(port) <= 65535:
+        raise InputError(f"--port {port}: must lie in 0..65535")
+    for p in range(int(port), min(int(port) + tries, 65536)) if port else [0]:
+        err = _bind_error(host, p)
+        if err is None:
+            return p
+        if isinstance(err, socket.gaierror):
+            raise InputError(f"--host {host}: cannot resolve it ({err.strerror or err})")
+        if err.errno != errno.EADDRINUSE:
+            raise InputError(f"--host {host}: cannot listen there ({err.strerror or err}); use 127.0.0.1 or an address of this machine")
+    raise InputError(f"--port {port}: no free port in {port}..{min(int(port) + tries, 65536) - 1} on {host}")
 
 
 class ExplorerServer:
@@ -55,23 +94,24 @@ class ExplorerServer:
         environment_map: bool = True,
         settings: ViewSettings | None = None,
         verbose: bool = False,
+        point_budget: int = DEFAULT_POINT_BUDGET,
     ) -> None:
         import viser
 
-        if not 0 <= int(port) <= 65535:
-            raise InputError(f"--port {port}: must lie in 0..65535")
-        assets = _assets_dir()
-        files = FileAccess.build(data_root, [assets] if assets else [], meshes)
-        self.model = Model(files, meshes, environment_map=environment_map)
+        # viser itself retries the next port on any bind error, forever for a host that
+        # is not ours: check host and port here, and hand viser a port that binds.
+        free = find_port(host, port)
+        files = FileAccess.build(data_root, [ASSETS_DIR], meshes)
+        self.model = Model(files, meshes, environment_map=environment_map, point_budget=point_budget)
         self.settings = settings or ViewSettings()
-        self.model.warm(self.settings)
         self.sessions: dict[int, Session] = {}
+        self.panels: dict[int, ExplorerGui] = {}
         self.preloaded: Any = None
         self._lock = threading.Lock()
         self._connected = threading.Condition(self._lock)
         # viser prints a banner with its own URL; ours is the one line users and scripts read.
         with contextlib.redirect_stdout(io.StringIO()):
-            self.viser = viser.ViserServer(host=host, port=int(port), verbose=verbose)
+            self.viser = viser.ViserServer(host=host, port=free, verbose=verbose)
         self.host = host
         self.port = int(self.viser.get_port())
         self.viser.scene.world_axes.visible = False
@@ -80,6 +120,15 @@ class ExplorerServer:
         self.viser.on_client_disconnect(self._on_disconnect)
         self.viser.scene.on_click()(self._on_scene_click)
         self._stopped = False
+        # The first page's grid, colours and glyph, computed while the ready line goes out.
+        self._warm = threading.Thread(target=self._warm_up, name="sarr-viz-warm", daemon=True)
+        self._warm.start()
+
+    def _warm_up(self) -> None:
+        try:
+            self.model.warm(self.settings)
+        except Exception:  # the first client computes (and reports) it instead
+            traceback.print_exc()
 
     @property
     def url(self) -> str:
@@ -92,11 +141,11 @@ class ExplorerServer:
     def _on_connect(self, client: Any) -> None:
         # A plain def: viser runs it in its thread pool, so a slow first build for one
         # tab never stalls the others.
+        token = new_token()
         try:
-            session = Session(self.model, client.scene, client.gui, client=client, settings=self.settings)
+            session = Session(self.model, client.scene, client=client, settings=self.settings)
+            panel = ExplorerGui(session, client.gui, webgl_token=token)
         except Exception as exc:  # keep serving the other tabs
-            import traceback
-
             traceback.print_exc()
             try:
                 client.add_notification("sarr-viz", f"could not build the scene: {exc}", color="red")
@@ -109,11 +158,21 @@ class ExplorerServer:
             if client.client_id not in self.viser.get_clients():
                 return  # the tab closed while its scene was being built
             self.sessions[client.client_id] = session
+            self.panels[id(session)] = panel
             self._connected.notify_all()
+        renderer = read_renderer(client, token)
+        if renderer is not None:
+            session.guarded(lambda: session.set_renderer(renderer))
+
+    def panel(self, session: Session) -> ExplorerGui:
+        """The control panel of a session (tests read its widgets)."""
+        return self.panels[id(session)]
 
     def _on_disconnect(self, client: Any) -> None:
         with self._lock:
             session = self.sessions.pop(client.client_id, None)
+            if session is not None:
+                self.panels.pop(id(session), None)
         if session is not None:
             session.close()
 
@@ -123,12 +182,12 @@ class ExplorerServer:
             return
         session.on_scene_click(event.ray_origin, event.ray_direction)
 
-    def preload_predictions(self, gt: str, pred: str, dataset: str | None = None, classes: str | None = None, models: str | None = None) -> None:
+    def preload_predictions(
+        self, gt: str, pred: str, dataset: str | None = None, classes: str | None = None, models: str | None = None, targets: str | None = None
+    ) -> None:
         """Open these files in the predictions panel of every client (checked now)."""
-        from .predictions import load_prediction_set
-
         files = self.model.files
-        paths = [Path(p).resolve() for p in (gt, pred, classes) if p]
+        paths = [Path(p).resolve() for p in (gt, pred, classes, targets) if p]
         for p in paths:
             if not p.is_file():
                 raise InputError(f"{p}: no such file")
@@ -145,6 +204,7 @@ class ExplorerServer:
             files.resolve(str(Path(gt).resolve())), files.resolve(str(Path(pred).resolve())), dataset=dataset,
             classes=files.resolve(str(Path(classes).resolve())) if classes else None,
             models=Path(models).resolve() if models else None,
+            targets=files.resolve(str(Path(targets).resolve())) if targets else None,
         )
 
     def wait_for_session(self, timeout: float = 30.0, count: int = 1) -> list[Session]:
@@ -160,11 +220,12 @@ class ExplorerServer:
 
     def headless_session(self, settings: ViewSettings | None = None, build_gui: bool = True) -> Session:
         """A session on the server-wide scene and GUI (no browser needed): for tests,
-        benchmarks and scripts; every client that connects also sees it."""
-        return Session(
-            self.model, self.viser.scene, self.viser.gui, client=None, settings=settings or self.settings,
-            build_gui=build_gui, initial_camera=self.viser.initial_camera,
-        )
+        benchmarks and scripts; every client that connects also sees it.  With
+        ``build_gui`` its panel is :meth:`panel` ``(session)``."""
+        session = Session(self.model, self.viser.scene, client=None, settings=settings or self.settings, initial_camera=self.viser.initial_camera)
+        if build_gui:
+            self.panels[id(session)] = ExplorerGui(session, self.viser.gui)
+        return session
 
     # -- lifecycle ---------------------------------------------------------------------------
     def announce(self, stream: TextIO | None = None) -> None:
@@ -224,6 +285,7 @@ def serve(
     settings: ViewSettings | None = None,
     block: bool = True,
     stream: TextIO | None = None,
+    point_budget: int = DEFAULT_POINT_BUDGET,
 ) -> ExplorerServer:
     """Start the explorer and print its ready line; with ``block`` serve until Ctrl-C.
 
@@ -232,14 +294,16 @@ def serve(
         port: port to try first; the next free one is used when it is taken.
         meshes: mesh files offered as glyphs (``--mesh``).
         data_root: folder the browser may read CSVs, class maps and models from.
-        environment_map: viser's image-based lighting (turn off for software WebGL).
+        environment_map: viser's image-based lighting on clients with GPU WebGL (never on
+            software WebGL; False: never).
         settings: the first view (default T-LESS class II on ``T``).
         block: wait for Ctrl-C (False returns the running server).
+        point_budget: most points sent to one browser (larger grids send the box's faces).
 
     Returns:
         The :class:`ExplorerServer` (already stopped when ``block``).
     """
-    server = ExplorerServer(host, port, meshes, data_root, environment_map, settings)
+    server = ExplorerServer(host, port, meshes, data_root, environment_map, settings, point_budget=point_budget)
     if block:
         server.serve_forever()
     else:
@@ -249,10 +313,6 @@ def serve(
 
 def initial_settings(sym: str = "tless:II", space: str | None = None, step: float | None = None, component: str = "s_gamma") -> ViewSettings:
     """The first view from command-line style options (validated: InputError on bad values)."""
-    from ..sarr import COMPONENTS
-    from ..symmetry import resolve
-    from .state import SPACE_STEPS, default_sparsity, default_step
-
     cls = resolve(sym)
     if space is None:
         space = "T" if cls.name.startswith("tless:") and cls.space == "T" else ("T1" if cls.space == "T1" else "so3")
@@ -282,6 +342,8 @@ def serve_from_options(
     models: str | None = None,
     environment_map: bool = True,
     block: bool = True,
+    targets: str | None = None,
+    point_budget: int | None = None,
 ) -> ExplorerServer:
     """What ``sarr-viz serve`` does: validate the options, start, print the ready line, wait."""
     settings = initial_settings(sym, space, step, component)
@@ -289,10 +351,13 @@ def serve_from_options(
         raise InputError("--gt and --pred go together")
     if gt is not None and dataset is None and classes is None:
         raise InputError("--gt/--pred need the objects' classes: --dataset tless|itodd or --classes FILE.json")
-    server = ExplorerServer(host, port, meshes, data_root, environment_map, settings)
+    if targets is not None and gt is None:
+        raise InputError("--targets needs --gt and --pred")
+    budget = DEFAULT_POINT_BUDGET if point_budget is None else point_budget
+    server = ExplorerServer(host, port, meshes, data_root, environment_map, settings, point_budget=budget)
     if gt is not None:
         try:
-            server.preload_predictions(gt, pred, dataset=dataset, classes=classes, models=models)  # type: ignore[arg-type]
+            server.preload_predictions(gt, pred, dataset=dataset, classes=classes, models=models, targets=targets)  # type: ignore[arg-type]
         except Exception:
             server.stop()
             raise

@@ -1,246 +1,139 @@
-"""One explorer session: the settings, scene nodes and GUI of one browser client.
+"""One explorer session: the settings and scene of one browser client.
 
-:class:`Model` holds what every client shares (the allow-listed files, ``--mesh`` glyphs,
-cached grids, SARR values, colours, ``check`` results).  :class:`Session` owns one
-client's :class:`~sarr_viz.app.state.ViewSettings`, its :class:`~sarr_viz.app.scene.GridView`
-and its :class:`~sarr_viz.app.gui.ExplorerGui`.  Its ``set_*`` methods are the public API
-(the GUI callbacks call them; tests and ``apps/`` can too); each takes the session's lock,
-so viser's thread-pool callbacks never interleave on one client.
+:class:`Session` owns one client's :class:`~sarr_viz.app.state.ViewSettings` and its view
+(:class:`~sarr_viz.app.scene.EulerBoxView`).  Its ``set_*`` methods are the public API (the
+panel's callbacks call them; tests and ``apps/`` can too); each takes the session's lock,
+so viser's thread-pool callbacks never interleave on one client.  The session never
+imports the panel: it tells listeners what changed through :class:`~sarr_viz.app.events.Signal`
+callback lists (``session.changed.connect(cb)``), as viser's handles do.
 
-A ``Session`` can also be bound to the server-wide scene and GUI (``client=None``): that is
-what the API tests and the benchmark use, with no browser attached.
+A ``Session`` can also be bound to the server-wide scene (``client=None``): that is what
+the API tests and the benchmark use, with no browser attached.  Such a session computes
+the P2/P4 check inline; a browser session computes it in the background so the other
+controls keep answering.
 """
 
 from __future__ import annotations
 
-import contextlib
-import math
 import threading
 import time
-from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+import traceback
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..colors import COLORMAPS, values_to_rgb
+from ..analysis import CheckResult, violation_masks
+from ..colors import CANONIC_COLOR, COLORMAPS, ERROR_CMAP, ERROR_RANGE_DEG, check_signed_cmap, values_to_rgb
 from ..errors import InputError, SarrVizError
-from ..sarr import COMPONENTS, canonicalize_euler, component_index, euler_to_matrix, forward_from_euler
-from ..symmetry import SymmetryClass, format_kappa, known_failure, resolve
-from . import scene as sc
-from .files import FileAccess, load_uploaded_mesh
-from .state import SPACE_STEPS, Glyph, SharedCache, Timings, ViewSettings, default_sparsity, default_step, glyph_from_mesh, readonly
+from ..geometry.detect import SymmetryDetection, classes_for_kappa, detect_symmetry
+from ..sarr import COMPONENTS, canonicalize_euler, euler_to_matrix
+from ..symmetry import SymmetryClass, format_kappa, resolve
+from . import layout as lo
+from .events import Signal
+from .files import load_uploaded_mesh
+from .inspect import PoseInfo, depth_image, explain_violation, pose_info, pose_inset, side_by_side
+from .model import Model
+from .predictions import Instance, PredictionSet, load_prediction_set
+from .scene import NEUTRAL_GLYPH, P2_COLOR, P4_COLOR, SELECT_COLOR, EulerBoxView, Part, fade
+from .state import SPACE_STEPS, Glyph, Timings, ViewSettings, default_sparsity, default_step, glyph_from_mesh
+from .text import budget_note, check_canvas_note, typed_kappa_note
 
-__all__ = ["Model", "Session", "SPACES_SHOWN"]
+__all__ = ["Session", "UploadInfo", "SPACES_SHOWN", "is_software_renderer"]
 
 SPACES_SHOWN = ("T", "T1", "T2", "so3")
+SOFTWARE_RENDERERS = ("swiftshader", "llvmpipe", "softpipe", "software")
 
 
-class Model:
-    """What all sessions of one server share (thread-safe).
-
-    Args:
-        files: the allow-list of readable paths.
-        meshes: ``--mesh`` files offered as glyphs (they must be in ``files``).
-        environment_map: keep viser's image-based lighting (off under software WebGL,
-            where it stalls the page for seconds).
-    """
-
-    def __init__(self, files: FileAccess | None = None, meshes: Sequence[str | Path] = (), environment_map: bool = True) -> None:
-        self.files = files or FileAccess()
-        self.environment_map = environment_map
-        # One cache per kind, sized by what an entry costs on the 5 deg SO(3) grid
-        # (373,248 poses): SARR values 9 MB, colours 1.1 MB.
-        self.layouts = SharedCache(maxsize=8)
-        self.sarr_cache = SharedCache(maxsize=6)
-        self.rgb_cache = SharedCache(maxsize=48)
-        self.checks = SharedCache(maxsize=16)
-        self.glyphs = SharedCache(maxsize=64)
-        self.mesh_paths: dict[str, Path] = {}
-        for m in meshes:
-            p = Path(m).resolve()
-            if not self.files.allowed(p):
-                self.files.files.append(p)
-            self.mesh_paths[f"mesh:{p.name}"] = p
-        # Load --mesh files now: a bad file is a start-up error, not a surprise later.
-        for key in self.mesh_paths:
-            self.glyph(key, "tless:II")
-
-    def warm(self, settings: ViewSettings) -> None:
-        """Compute what the first page needs (grid, colours, glyph; imports torch), so
-        the first client does not wait for it."""
-        sym = resolve(settings.sym)
-        self.colors(sym.kappa, settings.space, settings.step, settings.component, settings.cmap)
-        if not settings.obj.startswith("upload:"):
-            self.glyph(settings.obj, sym)
-
-    # -- grids and colours ---------------------------------------------------------------
-    def layout(self, space: str, step: float) -> sc.GridLayout:
-        return self.layouts.get((space, float(step)), lambda: sc.layout_grid(space, step))
-
-    def sarr_values(self, kappa: tuple[float, float, float], space: str, step: float) -> np.ndarray:
-        """``(N, 2, 3)`` float32 SARR of every grid pose.
-
-        Colours need 8 bits, so this runs in single precision, on torch's vectorised CPU
-        kernels where torch is installed (about 4x faster than numpy's float64 on the 5 deg
-        SO(3) grid; see ``benchmarks/bench_app.py``), else on numpy.
-        """
-
-        def compute() -> np.ndarray:
-            euler = self._euler32(space, step)
-            with _torch_single_thread(euler):
-                S = forward_from_euler(euler, kappa)
-            S = S.numpy() if hasattr(S, "numpy") else S
-            return readonly(np.ascontiguousarray(S, np.float32))
-
-        return self.sarr_cache.get((kappa, space, float(step)), compute)
-
-    def _euler32(self, space: str, step: float) -> Any:
-        def compute() -> Any:
-            e = self.layout(space, step).grid.euler.astype(np.float32)
-            try:
-                import torch
-            except ImportError:  # numpy works too, in float64
-                return e
-            return torch.from_numpy(e)
-
-        return self.layouts.get(("euler32", space, float(step)), compute)
-
-    def colors(self, kappa: tuple[float, float, float], space: str, step: float, component: str, cmap: str) -> np.ndarray:
-        """``(N, 3)`` uint8 point colours of one component through ``cmap`` (range [-1, 1])."""
-        row, col = component_index(component)
-
-        def compute() -> np.ndarray:
-            S = self.sarr_values(kappa, space, step)
-            return readonly(values_to_rgb(S[:, row, col], cmap))
-
-        return self.rgb_cache.get((kappa, space, float(step), component, cmap), compute)
-
-    def check(self, sym: SymmetryClass, space: str, step: float) -> Any:
-        """``sarr_viz.analysis.check`` on the session's grid (cached)."""
-        from ..analysis import check
-
-        return self.checks.get((sym.kappa, space, float(step)), lambda: check(sym, space, step))
-
-    # -- glyphs --------------------------------------------------------------------------
-    def object_names(self) -> list[str]:
-        from ..geometry import asset_names
-
-        return ["auto", *asset_names(), *self.mesh_paths]
-
-    def glyph(self, obj: str, sym: str | SymmetryClass) -> Glyph:
-        """The glyph mesh for an object choice (``auto`` = the class's own glyph)."""
-        from ..geometry import glyph_for_class, load_asset, load_mesh
-
-        if obj == "auto":
-            obj = glyph_for_class(resolve(sym))
-        if obj.startswith("mesh:"):
-            if obj not in self.mesh_paths:
-                raise InputError(f"unknown mesh {obj[5:]!r}; loaded with --mesh: {', '.join(self.mesh_paths) or 'none'}")
-            path = self.mesh_paths[obj]
-            return self.glyphs.get(obj, lambda: glyph_from_mesh(obj, load_mesh(path, center=True, max_faces=20000), str(path)))
-        return self.glyphs.get(obj, lambda: glyph_from_mesh(obj, load_asset(obj), f"asset {obj}"))
+def is_software_renderer(renderer: str) -> bool:
+    """Whether a WebGL renderer string names a CPU rasteriser (as viser's own warning checks)."""
+    r = renderer.lower()
+    return any(word in r for word in SOFTWARE_RENDERERS)
 
 
-_TORCH_LOCK = threading.Lock()
+@dataclass(frozen=True)
+class UploadInfo:
+    """What an upload brought: the glyph, how far it was moved, the detected symmetry."""
 
-
-@contextlib.contextmanager
-def _torch_single_thread(x: Any) -> Iterator[None]:
-    """Run one torch computation on one intra-op thread, then restore the setting.
-
-    With viser's threads busy, torch's OpenMP workers spin against them: on two cores
-    the grid SARR took 170 ms with two threads and 9 ms with one.  The lock keeps
-    concurrent sessions from restoring each other's setting.
-    """
-    if not hasattr(x, "numpy") or not hasattr(x, "dim"):
-        yield
-        return
-    import torch
-
-    with _TORCH_LOCK:
-        before = torch.get_num_threads()
-        torch.set_num_threads(1)
-        try:
-            yield
-        finally:
-            torch.set_num_threads(before)
-
-
-def _violation_masks(result: Any) -> tuple[np.ndarray, np.ndarray]:
-    """(P2 mask, P4 mask) of a :class:`sarr_viz.analysis.CheckResult`, both ``(N,)`` bool.
-
-    P4 fails at a pose where the jump test finds a discontinuity or the local Lipschitz
-    estimate exceeds the result's limit; poses at gimbal lock (where every Euler-based
-    representation is discontinuous) are left out of the P4 mask and counted apart.
-    """
-    p2 = np.asarray(result.p2_bad, bool)
-    lip = np.asarray(result.lipschitz, np.float64)
-    with np.errstate(invalid="ignore"):
-        over = np.isinf(lip) | (np.nan_to_num(lip, nan=0.0, posinf=np.inf) > result.lipschitz_limit)
-    p4 = (np.asarray(result.jump, bool) | over) & ~np.asarray(result.gimbal, bool)
-    return p2, p4
+    glyph: Glyph
+    offset_mm: np.ndarray
+    detection: SymmetryDetection | None
+    detection_error: str | None
 
 
 class Session:
     """One client's view of the explorer.
 
     Args:
-        model: the shared :class:`Model`.
-        scene, gui: viser ``SceneApi`` / ``GuiApi`` of the client (or of the server).
+        model: the shared :class:`~sarr_viz.app.model.Model`.
+        scene: viser ``SceneApi`` of the client (or of the server).
         client: the viser ``ClientHandle`` (None when bound to the server-wide scene).
         settings: the initial view (default: T-LESS class II on ``T``).
-        build_gui: False for a scene-only session (benchmarks).
+        initial_camera: the server's initial camera (headless sessions point it).
+
+    Signals (callback lists; each callback gets one value):
+        changed: what changed (``"view"``, ``"colors"``, ``"selection"``, ``"check"``,
+            ``"check_ready"`` when a background check has been drawn, ...).
+        errored: the error message shown, or None when it clears.
+        option_added: ``(kind, name)`` for a new class (``"class"``) or object (``"object"``).
+        predictions_changed: the loaded :class:`PredictionSet` (after a load or a filter).
+        instance_shown: the :class:`Instance` now shown.
     """
 
     def __init__(
         self,
         model: Model,
         scene: Any,
-        gui: Any,
         client: Any = None,
         settings: ViewSettings | None = None,
-        build_gui: bool = True,
         initial_camera: Any = None,
     ) -> None:
         self.model = model
-        self.initial_camera = initial_camera
         self.client = client
         self.scene_api = scene
+        self.initial_camera = initial_camera
         self.lock = threading.RLock()
         self.settings = settings or ViewSettings()
-        self.view = sc.GridView(scene)
+        self.view = EulerBoxView(scene)
         self.timings = Timings()
-        self.selected: int | None = None
-        self.info: Any = None
-        self.depth_rgb: np.ndarray | None = None
-        self.error: str | None = None
-        self.uploads: dict[str, Glyph] = {}
-        self.custom: SymmetryClass | None = None
-        self.check_counts: dict[str, int] = {}
-        self.predictions: Any = None
-        self.planes: list[tuple[int, float]] = []
-        self.prediction_selected: int | None = None
-        self._glyph: Glyph | None = None
-        self._glyph_clicked_at = -1e9
-        self._glyph_key: tuple | None = None
-        self.gui = None
-        if build_gui:
-            from .gui import ExplorerGui
-
-            self.gui = ExplorerGui(self, gui)
+        self._init_state()
+        self.changed: Signal[str] = Signal("changed")
+        self.errored: Signal[str | None] = Signal("errored")
+        self.option_added: Signal[tuple[str, str]] = Signal("option_added")
+        self.predictions_changed: Signal[PredictionSet] = Signal("predictions_changed")
+        self.instance_shown: Signal[Instance] = Signal("instance_shown")
         with self.lock:
-            # Shadow maps cost extra render passes (slow under software WebGL) and add
-            # nothing to a chart of poses.
-            scene.configure_default_lights(enabled=True, cast_shadow=False)
-            if not model.environment_map:
-                # Without image-based light, a hemisphere light keeps the shaded sides of
-                # the glyphs readable (the default lights alone leave them black).
-                scene.configure_environment_map(None)
-                scene.add_light_hemisphere("/sarr/lights/hemisphere", sky_color=(255, 255, 255), ground_color=(120, 120, 130), intensity=1.6)
+            self._configure_lights()
             self._rebuild_all()
             self._point_camera()
-            if self.gui is not None:
-                self.gui.sync()
+
+    def _init_state(self) -> None:
+        self.selected: int | None = None
+        self.info: PoseInfo | None = None
+        self.why: str | None = None
+        self.depth_rgb: np.ndarray | None = None
+        self.depth_error: str | None = None
+        self.inset_rgb: np.ndarray | None = None
+        self.inset_caption = ""
+        self.error: str | None = None
+        self.uploads: dict[str, UploadInfo] = {}
+        self.custom: SymmetryClass | None = None
+        self.kappa_message: str | None = None
+        self.check_counts: dict[str, int] = {}
+        self.check_running: str | None = None
+        self._check: CheckResult | None = None
+        self.predictions: PredictionSet | None = None
+        self.prediction_selected: int | None = None
+        self.prediction_filter = "all"
+        self.prediction_message: str | None = None
+        self.show_all = False
+        self.planes: list[tuple[int, float]] = []
+        self.renderer: str | None = None
+        self.environment_on = False
+        self._hemisphere: Any = None
+        self._glyph: Glyph | None = None
+        self._glyph_clicked_at = -1e9
+        self._closed = False
 
     # ------------------------------------------------------------------------------------
     # derived values
@@ -252,69 +145,81 @@ class Session:
         return resolve(s)
 
     @property
-    def layout(self) -> sc.GridLayout:
+    def layout(self) -> lo.GridLayout:
         return self.model.layout(self.settings.space, self.settings.step)
 
-    def point_colors(self) -> np.ndarray:
-        """The colours the point cloud should have now (component, or check overlay)."""
-        st = self.settings
-        rgb = self.model.colors(self.sym.kappa, st.space, st.step, st.component, st.cmap)
-        if st.check:
-            p2, p4 = self._check_masks()
-            bad = p2 | p4
-            if bad.any():
-                # Dim the rest so the violations stand out.
-                rgb = (rgb.astype(np.uint16) * 2 // 5 + 150).astype(np.uint8)
-                rgb[p4] = (255, 150, 0)
-                rgb[p2] = sc.VIOLATION_COLOR
-        return rgb
+    @property
+    def background(self) -> bool:
+        """Whether slow work (the check) runs in the background: for browser clients."""
+        return self.client is not None
 
-    def _check_masks(self) -> tuple[np.ndarray, np.ndarray]:
+    def grid_size(self, space: str, step: float) -> tuple[int, int]:
+        """``(poses, points sent)`` of a grid for this server's point budget."""
+        lay = self.model.layout(space, float(step))
+        return len(lay), len(lo.drawn_indices(lay, self.model.point_budget))
+
+    def base_colors(self) -> np.ndarray:
+        """``(N, 3)`` uint8: the SARR component of every grid pose through the colormap."""
         st = self.settings
-        res = self.model.check(self.sym, st.space, st.step)
-        p2, p4 = _violation_masks(res)
-        self.check_counts = {
-            "p2": int(p2.sum()),
-            "p4": int(p4.sum()),
-            "n": int(len(p2)),
-            "gimbal": int(np.asarray(getattr(res, "gimbal", np.zeros(0, bool)), bool).sum()),
-        }
-        return p2, p4
+        return self.model.colors(self.sym.kappa, st.space, st.step, st.component, st.cmap)
+
+    def point_colors(self) -> np.ndarray:
+        """The colours of the point cloud now: the component, faded under a check overlay."""
+        rgb = self.base_colors()
+        return fade(rgb) if self._check is not None else rgb
 
     def glyph(self) -> Glyph:
         st = self.settings
         if st.obj.startswith("upload:"):
             if st.obj not in self.uploads:
                 raise InputError(f"no uploaded mesh {st.obj[7:]!r}")
-            return self.uploads[st.obj]
+            return self.uploads[st.obj].glyph
         return self.model.glyph(st.obj, self.sym)
 
     def glyph_rotations(self) -> np.ndarray:
         """``(M, 3, 3)`` glyph rotations: the grid pose, or its canonic pose."""
-        lay = self.layout
-        e = lay.grid.euler[self.view.glyph_index]
+        e = self.layout.grid.euler[self.view.glyph_index]
         if self.settings.glyph_pose == "canonic":
             e = canonicalize_euler(e, self.sym)
         return euler_to_matrix(e)
 
     def glyph_colors(self) -> np.ndarray:
         n = len(self.view.glyph_index)
-        col = np.tile(np.asarray(sc.NEUTRAL_GLYPH, np.uint8), (n, 1))
-        if self.settings.check:
-            p2, p4 = self._check_masks()
+        col = np.tile(np.asarray(NEUTRAL_GLYPH, np.uint8), (n, 1))
+        if self._check is not None:
+            p2, p4 = violation_masks(self._check)
             idx = self.view.glyph_index
-            col[p4[idx]] = (255, 150, 0)
-            col[p2[idx]] = sc.VIOLATION_COLOR
+            col[p4[idx]] = P4_COLOR
+            col[p2[idx]] = P2_COLOR
         return col
 
     # ------------------------------------------------------------------------------------
     # building the scene
+    def _configure_lights(self) -> None:
+        """No shadow maps (extra render passes, slow under software WebGL); no environment
+        map until the client says its WebGL runs on a GPU (:meth:`set_renderer`): a
+        hemisphere light keeps the glyphs' shaded sides readable meanwhile."""
+        scene = self.scene_api
+        scene.configure_default_lights(enabled=True, cast_shadow=False)
+        if self.client is None and self.model.environment_map:
+            self.environment_on = True  # the server-wide scene keeps viser's default
+            return
+        scene.configure_environment_map(None)
+        self._hemisphere = scene.add_light_hemisphere(
+            "/sarr/lights/hemisphere", sky_color=(255, 255, 255), ground_color=(120, 120, 130), intensity=1.6
+        )
+
     def _rebuild_all(self) -> None:
         lay = self.layout
-        self.view.show_grid(lay, self.point_colors())
+        drawn = lo.drawn_indices(lay, self.model.point_budget)
+        self.planes = lo.boundary_planes(self.sym.kappa, lay)
+        self._check = None
+        self.view.show_grid(lay, drawn, self.base_colors())
+        self.view.show_note("budget", budget_note(len(lay), len(drawn), self.model.point_budget), row=1)
         self._rebuild_glyphs()
-        self.planes = sc.boundary_planes(self.sym.kappa, lay)
         self.view.show_boundaries(self.planes)
+        self._refresh_check(wait=not self.background)
+        self._refresh_prediction_cloud()
         self._apply_visibility()
 
     def _rebuild_glyphs(self) -> None:
@@ -322,102 +227,156 @@ class Session:
         lay = self.layout
         g = self.glyph()
         self._glyph = g
-        idx = sc.glyph_subset(lay, st.sparsity)
+        idx = lo.glyph_subset(lay, st.sparsity, self.planes)
         self.view.glyph_index = idx
-        scale = sc.glyph_scale(g.radius, lay, st.sparsity)
-        wxyz = sc.matrix_to_wxyz(self.glyph_rotations())
+        scale = lo.glyph_scale(g.radius, lay, idx)
+        wxyz = lo.matrix_to_wxyz(self.glyph_rotations())
         self.view.show_glyphs(g.vertices, g.faces, idx, wxyz, scale, self.glyph_colors(), self._on_glyph_click)
-        self._glyph_key = (g.name, st.space, st.step, st.sparsity)
 
     def _apply_visibility(self) -> None:
         st = self.settings
-        for part, on in (
-            ("points", st.show_points),
-            ("glyphs", st.show_glyphs),
-            ("axes", st.show_axes),
-            ("boundaries", st.show_boundaries),
-            ("glyph_axes", st.show_glyph_axes),
-        ):
-            self.view.set_visible(part, on)  # type: ignore[arg-type]
+        parts: tuple[Part, ...] = ("points", "glyphs", "axes", "boundaries", "glyph_axes")
+        for part in parts:
+            self.view.set_visible(part, bool(getattr(st, f"show_{part}")))
 
-    def _point_camera(self) -> None:
+    def _point_camera(self, view: str = "default") -> None:
         """Frame the grid in the part of the view the control panel leaves free."""
-        lay = self.layout
-        c = lay.center
-        half = np.array([(lay.hi[i] - lay.lo[i]) / 2 * sc.SCENE_UNITS_PER_DEG for i in range(3)])
         fov = 0.9  # viser's default vertical field of view is about 50 degrees
         if self.client is not None:
             fov = float(self.client.camera.fov) or fov
-        if lay.flat[1]:  # a sheet in alpha-gamma: face on, from a little above
-            d = 1.4 * max(half[2], 0.6 * half[0] + 0.5) / math.tan(fov / 2)
-            direction = np.array([0.18, -1.0, 0.22])
-        else:
-            d = 1.7 * float(np.linalg.norm(half)) / math.tan(fov / 2)
-            # From low alpha, low beta, high gamma: the three axis lines (drawn from the
-            # low corner) lie on the silhouette, in front of the data.
-            direction = np.array([-0.8, -1.1, 0.75])
-        direction = direction / np.linalg.norm(direction)
-        # Shift the target right so the grid sits left of centre, clear of the panel.
-        right = np.cross(direction * -1.0, np.array([0.0, 0.0, 1.0]))
-        right = right / (np.linalg.norm(right) or 1.0)
-        look = c + right * 0.12 * d * math.tan(fov / 2)
-        pos = look + direction * d
+        pose = lo.camera_pose(self.layout, fov, view)
         if self.client is not None:
             cam = self.client.camera
             with self.client.atomic():
-                cam.up_direction = (0.0, 0.0, 1.0)
-                cam.position = tuple(float(x) for x in pos)
-                cam.look_at = tuple(float(x) for x in look)
+                cam.up_direction = pose.up
+                cam.position = pose.position
+                cam.look_at = pose.look_at
         elif self.initial_camera is not None:
-            self.initial_camera.position = tuple(float(x) for x in pos)
-            self.initial_camera.look_at = tuple(float(x) for x in look)
-            self.initial_camera.up = (0.0, 0.0, 1.0)
+            self.initial_camera.position = pose.position
+            self.initial_camera.look_at = pose.look_at
+            self.initial_camera.up = pose.up
 
     def _send_colors(self, what: str) -> None:
         t0 = time.perf_counter()
         self.view.set_colors(self.point_colors())
+        if self._check is not None:
+            self._show_violations()
         self.timings.record(what, time.perf_counter() - t0)
+
+    # ------------------------------------------------------------------------------------
+    # the P2/P4 check overlay
+    def _refresh_check(self, wait: bool) -> None:
+        """Bring the overlay in line with the settings: off, cached, computed now (``wait``)
+        or started in the background (the overlay follows when it is done)."""
+        st = self.settings
+        if not st.check:
+            self._clear_check()
+            return
+        sym = self.sym
+        if wait or self.model.has_check(sym, st.space, st.step):
+            self._apply_check(self.model.check(sym, st.space, st.step))
+            return
+        self._clear_check()
+        self.check_running = self.layout.grid.name
+        key = (sym.kappa, st.space, st.step)
+        threading.Thread(target=self._check_worker, args=(key, sym), name="sarr-viz-check", daemon=True).start()
+
+    def _check_worker(self, key: tuple, sym: SymmetryClass) -> None:
+        try:
+            self.model.check(sym, key[1], key[2])
+        except Exception as exc:  # shown in the panel; the session goes on
+            traceback.print_exc()
+            with self.lock:
+                self.check_running = None
+            self.show_error(f"check failed: {type(exc).__name__}: {exc}")
+            return
+        with self.lock:
+            st = self.settings
+            if self._closed or not st.check or (self.sym.kappa, st.space, st.step) != key:
+                return  # the tab closed, or the view moved on (its own check is on its way)
+            try:
+                self._apply_check(self.model.check(sym, key[1], key[2]))
+                self._refresh_selection(scene=False)
+            except Exception:  # e.g. the scene was reset under us; the next change redraws
+                traceback.print_exc()
+                return
+            self._emit("check_ready")
+
+    def _apply_check(self, result: CheckResult) -> None:
+        self._check = result
+        self.check_running = None
+        p2, p4 = violation_masks(result)
+        self.check_counts = {"p2": int(p2.sum()), "p4": int(p4.sum()), "n": int(len(p2)), "gimbal": int(np.sum(result.gimbal))}
+        self.view.set_colors(self.point_colors())
+        self._show_violations()
+        self.view.set_glyph_colors(self.glyph_colors())
+        self.view.show_note("check", check_canvas_note(self.check_counts, self.layout.grid.name))
+
+    def _show_violations(self) -> None:
+        assert self._check is not None
+        p2, p4 = violation_masks(self._check)
+        self.view.show_violations(np.flatnonzero(p2), np.flatnonzero(p4 & ~p2), self.base_colors())
+
+    def violations(self, which: str) -> np.ndarray:
+        """Grid indices where the current check finds ``"p2"`` or ``"p4"`` violated (empty
+        while the check is off or still running)."""
+        if which not in ("p2", "p4"):
+            raise ValueError(f"which must be 'p2' or 'p4', got {which!r}")
+        if self._check is None:
+            return np.zeros(0, np.int64)
+        p2, p4 = violation_masks(self._check)
+        return np.flatnonzero(p2 if which == "p2" else p4)
+
+    def _clear_check(self) -> None:
+        was = self._check is not None
+        self._check = None
+        self.check_counts = {}
+        self.check_running = None
+        self.view.show_note("check", None)
+        if was:
+            self.view.set_colors(self.point_colors())
+            self.view.show_violations(np.zeros(0, np.int64), np.zeros(0, np.int64), self.base_colors())
+            self.view.set_glyph_colors(self.glyph_colors())
 
     # ------------------------------------------------------------------------------------
     # public API (each call takes the lock)
     def set_class(self, name: str) -> None:
-        """Switch the symmetry class (a shipped name, or ``custom:K``): only colours, glyph
-        poses (canonic mode) and boundary planes change; the grid stays on the client."""
+        """Switch the symmetry class (a shipped name, or ``custom:K``): only colours, glyphs
+        and boundary planes change; the grid's positions stay on the client."""
         with self.lock:
             t0 = time.perf_counter()
-            if self.custom is not None and name == self.custom.name:
-                cls = self.custom
-            else:
-                cls = resolve(name)
+            cls = self.custom if self.custom is not None and name == self.custom.name else resolve(name)
             if cls.name == self.settings.sym:
                 return
-            old_glyph = self._glyph.name if self._glyph else None
             self.settings = self.settings.with_(sym=cls.name)
-            self.view.set_colors(self.point_colors())
+            had_check = self._check is not None
+            self._clear_check()  # the old class's overlay (sends the new colours)
+            if not had_check:
+                self.view.set_colors(self.point_colors())
             self.timings.record("class_colors", time.perf_counter() - t0)
-            new_glyph = self.glyph()
-            if new_glyph.name != old_glyph:
-                self._rebuild_glyphs()
-            else:
-                if self.settings.glyph_pose == "canonic":
-                    self.view.set_glyph_poses(sc.matrix_to_wxyz(self.glyph_rotations()))
-                if self.settings.check:
-                    self.view.set_glyph_colors(self.glyph_colors())
-            self.planes = sc.boundary_planes(cls.kappa, self.layout)
+            self.planes = lo.boundary_planes(cls.kappa, self.layout)
+            self._rebuild_glyphs()
             self.view.show_boundaries(self.planes)
+            self._refresh_check(wait=not self.background)
             self._refresh_selection()
             self.timings.record("class", time.perf_counter() - t0)
-            self._sync_gui()
+            self._emit("view")
 
     def set_kappa(self, text: str) -> SymmetryClass:
-        """A custom class from typed kappa (``1,1,6``); raises on bad input, state unchanged."""
+        """A class from a typed kappa (``1,1,6``): the shipped class with that kappa where one
+        exists (``inf,inf,inf`` is SPHERE), else a custom class; raises on bad input."""
         with self.lock:
             kappa = resolve(text if "," in text else f"custom:{text}").kappa
-            cls = SymmetryClass(name=f"custom:{format_kappa(kappa)}", kappa=kappa, space=self.settings.space, description="typed in")
-            self.custom = cls
-            if self.gui is not None:
-                self.gui.add_class_option(cls.name)
+            shipped = classes_for_kappa(kappa)
+            if shipped:
+                cls = resolve(shipped[0])
+            else:
+                cls = SymmetryClass(name=f"custom:{format_kappa(kappa)}", kappa=kappa, space=self.settings.space, description="typed in")
+                self.custom = cls
+                self.option_added.emit(("class", cls.name))
+            self.kappa_message = typed_kappa_note(kappa, shipped)
             self.set_class(cls.name)
+            self._emit("view")
             return cls
 
     def set_component(self, component: str) -> None:
@@ -429,45 +388,53 @@ class Session:
                 return
             self.settings = self.settings.with_(component=component)
             self._send_colors("component")
-            self._refresh_selection(scene=False)
-            self._sync_gui()
+            self._emit("colors")
 
     def set_cmap(self, cmap: str) -> None:
+        """Another colormap for the signed components (cyclic ones are refused)."""
         with self.lock:
             if cmap not in COLORMAPS:
                 raise InputError(f"unknown colormap {cmap!r}; choose from {', '.join(COLORMAPS)}")
+            check_signed_cmap(cmap)
             if cmap == self.settings.cmap:
                 return
             self.settings = self.settings.with_(cmap=cmap)
             self._send_colors("cmap")
-            self._sync_gui()
+            self._emit("colors")
 
     def set_space(self, space: str, step: float | None = None) -> None:
-        """Another rotation grid: rebuilds points, glyphs and planes (new positions)."""
+        """Another rotation grid: rebuilds points, glyphs, planes and the instance cloud."""
         with self.lock:
-            if space not in SPACES_SHOWN:
-                raise InputError(f"unknown space {space!r}; choose from {', '.join(SPACES_SHOWN)}")
-            steps = SPACE_STEPS[space]
-            # A new space starts at its own default step (10 deg on SO(3): 46,656 poses; the
-            # 5 deg grid's 373,248 are there to choose, not to stumble into).
-            if step is not None:
-                st = float(step)
-            elif space == self.settings.space:
-                st = self.settings.step
-            else:
-                st = default_step(space)
-            if st not in steps:
-                raise InputError(f"grid step {step} is not offered for {space}; choose from {', '.join(f'{s:g}' for s in steps)}")
+            st = self.checked_step(space, step)
             if (space, st) == (self.settings.space, self.settings.step):
                 return
             t0 = time.perf_counter()
             self.settings = self.settings.with_(space=space, step=st, sparsity=default_sparsity(space, st))
             self.selected = None
+            self.info = None
             self.view.clear_selection()
             self._rebuild_all()
             self._point_camera()
             self.timings.record("space", time.perf_counter() - t0)
-            self._sync_gui()
+            self._emit("view")
+
+    def checked_step(self, space: str, step: float | None) -> float:
+        """The step a space change would use (``None``: the current one on the same space,
+        else the space's default); InputError for an unknown space or step."""
+        if space not in SPACES_SHOWN:
+            raise InputError(f"unknown space {space!r}; choose from {', '.join(SPACES_SHOWN)}")
+        steps = SPACE_STEPS[space]
+        # A new space starts at its own default step (10 deg on SO(3): 46,656 poses; the
+        # 5 deg grid's 373,248 are there to choose, not to stumble into).
+        if step is not None:
+            st = float(step)
+        elif space == self.settings.space:
+            st = self.settings.step
+        else:
+            st = default_step(space)
+        if st not in steps:
+            raise InputError(f"grid step {step} is not offered for {space}; choose from {', '.join(f'{s:g}' for s in steps)}")
+        return st
 
     def set_object(self, obj: str) -> None:
         """Another glyph mesh (an asset, a ``--mesh`` file, an upload, or ``auto``)."""
@@ -482,19 +449,37 @@ class Session:
                 self.settings = old
                 raise
             self._refresh_selection()
-            self._sync_gui()
+            self._emit("view")
 
     def upload_mesh(self, name: str, content: bytes) -> str:
-        """Validate, load and select an uploaded mesh; returns its object key."""
+        """Validate, load, centre and select an uploaded mesh and detect its symmetry
+        (:func:`sarr_viz.geometry.detect.detect_symmetry`); returns its object key."""
         with self.lock:
-            safe, mesh = load_uploaded_mesh(name, content)
-            key = f"upload:{safe}"
-            self.uploads[key] = glyph_from_mesh(key, mesh, f"upload {safe}")
-            if self.gui is not None:
-                self.gui.add_object_option(key)
+            up = load_uploaded_mesh(name, content)
+            key = f"upload:{up.name}"
+            glyph = glyph_from_mesh(key, up.display, f"upload {up.name}")
+            detection, problem = None, None
+            try:
+                detection = detect_symmetry(up.mesh)
+            except SarrVizError as exc:
+                problem = str(exc)
+            self.uploads[key] = UploadInfo(glyph, up.offset_mm, detection, problem)
+            self.option_added.emit(("object", key))
             self.settings = self.settings.with_(obj="")  # force the rebuild even on re-upload
             self.set_object(key)
             return key
+
+    def upload_info(self) -> UploadInfo | None:
+        """The current object's upload record (None for a shipped or ``--mesh`` glyph)."""
+        return self.uploads.get(self.settings.obj)
+
+    def use_detected_kappa(self) -> SymmetryClass:
+        """Explore the current upload with the kappa detected on it."""
+        with self.lock:
+            up = self.upload_info()
+            if up is None or up.detection is None:
+                raise InputError("no detected symmetry: upload a mesh first (Object → Upload mesh)")
+            return self.set_kappa(format_kappa(up.detection.kappa))
 
     def set_sparsity(self, sparsity: Sequence[int]) -> None:
         with self.lock:
@@ -503,9 +488,9 @@ class Session:
                 raise InputError(f"sparsity needs 3 values (alpha, beta, gamma), got {len(sp)}")
             if sp == self.settings.sparsity:
                 return
-            self.settings = self.settings.with_(sparsity=sp)  # type: ignore[arg-type]
+            self.settings = self.settings.with_(sparsity=sp)
             self._rebuild_glyphs()
-            self._sync_gui()
+            self._emit("view")
 
     def set_glyph_pose(self, mode: str) -> None:
         with self.lock:
@@ -513,39 +498,65 @@ class Session:
                 raise InputError(f"glyph pose must be raw or canonic, got {mode!r}")
             if mode == self.settings.glyph_pose:
                 return
-            self.settings = self.settings.with_(glyph_pose=mode)  # type: ignore[arg-type]
-            self.view.set_glyph_poses(sc.matrix_to_wxyz(self.glyph_rotations()))
-            self._sync_gui()
+            self.settings = self.settings.with_(glyph_pose=mode)
+            self.view.set_glyph_poses(lo.matrix_to_wxyz(self.glyph_rotations()))
+            self._emit("view")
 
-    def set_check(self, on: bool) -> dict[str, int]:
-        """Highlight the P2/P4 violations of ``sarr-viz check``; returns the counts."""
+    def set_check(self, on: bool, wait: bool | None = None) -> dict[str, int]:
+        """Mark the P2/P4 violations of ``sarr-viz check``; returns the counts (empty while
+        the check still runs in the background; ``wait`` forces computing it now)."""
         with self.lock:
             on = bool(on)
-            if on != self.settings.check:
+            if on != self.settings.check or (on and self._check is None and not self.check_running):
                 self.settings = self.settings.with_(check=on)
-                self._send_colors("check")
-                self.view.set_glyph_colors(self.glyph_colors())
-                self._sync_gui()
+                self._refresh_check(wait=not self.background if wait is None else wait)
+                self._refresh_selection(scene=False)
+                self._emit("check")
             return dict(self.check_counts) if on else {}
 
-    def set_visible(self, part: str, on: bool) -> None:
+    def set_visible(self, part: Part, on: bool) -> None:
         with self.lock:
             key = f"show_{part}"
             if not hasattr(self.settings, key):
                 raise InputError(f"unknown scene part {part!r}")
             self.settings = self.settings.with_(**{key: bool(on)})
-            self.view.set_visible(part, bool(on))  # type: ignore[arg-type]
-            self._sync_gui()
+            self.view.set_visible(part, bool(on))
+            self._emit("view")
+
+    def reset_camera(self) -> None:
+        """Back to the default camera of the current grid."""
+        with self.lock:
+            self._point_camera("default")
+
+    def front_view(self) -> None:
+        """The flat alpha-gamma view of the paper's Fig. 2 (looking along +beta)."""
+        with self.lock:
+            self._point_camera("front")
+
+    def set_renderer(self, renderer: str) -> None:
+        """What the client reported as its WebGL renderer: on a GPU (and with the server's
+        environment map allowed) turn image-based lighting on; on a software rasteriser
+        keep it off (it stalls such a page for seconds)."""
+        with self.lock:
+            self.renderer = str(renderer)
+            if not is_software_renderer(self.renderer) and self.model.environment_map and not self.environment_on:
+                self.scene_api.configure_environment_map()
+                if self._hemisphere is not None:
+                    self._hemisphere.remove()
+                    self._hemisphere = None
+                self.environment_on = True
+            self._emit("renderer")
 
     # -- inspect ---------------------------------------------------------------------------
-    def select(self, index: int | None) -> Any:
-        """Select grid pose ``index`` (None clears): inspect panel, markers, both poses."""
+    def select(self, index: int | None) -> PoseInfo | None:
+        """Select grid pose ``index`` (None clears): inspect panel, markers, inset."""
         with self.lock:
             if index is None:
                 self.selected = None
                 self.info = None
+                self.why = None
                 self.view.clear_selection()
-                self._sync_gui()
+                self._emit("selection")
                 return None
             n = len(self.layout)
             if not 0 <= int(index) < n:
@@ -556,7 +567,7 @@ class Session:
             self._refresh_selection()
             return self.info
 
-    def select_glyph(self, instance: int) -> Any:
+    def select_glyph(self, instance: int) -> PoseInfo | None:
         """Select the grid pose of glyph ``instance`` (the batched mesh's instance index)."""
         with self.lock:
             idx = self.view.glyph_index
@@ -565,20 +576,18 @@ class Session:
             return self.select(int(idx[int(instance)]))
 
     def select_ray(self, origin: Sequence[float], direction: Sequence[float]) -> int | None:
-        """Select what a click ray hits: a glyph, else the nearest grid point along it."""
+        """Select what a click ray hits: a glyph, else the nearest drawn grid point along it."""
         with self.lock:
-            lay = self.layout
-            if self.settings.show_glyphs and len(self.view.glyph_index):
-                gi = sc.pick_along_ray(origin, direction, self.view.glyph_positions(), self.view.glyph_radius)
-                if gi is not None:
-                    self.select_glyph(gi)
-                    return self.selected
-            if not self.settings.show_points:
+            st = self.settings
+            hit = self.view.pick(origin, direction, glyphs=st.show_glyphs, points=st.show_points)
+            if hit is None:
                 return None
-            hit = sc.pick_along_ray(origin, direction, lay.positions, lay.point_size * 0.75)
-            if hit is not None:
-                self.select(hit)
-            return hit
+            kind, i = hit
+            if kind == "glyph":
+                self.select_glyph(i)
+            else:
+                self.select(i)
+            return self.selected
 
     def _on_glyph_click(self, event: Any) -> None:
         if event.instance_index is None:
@@ -598,36 +607,44 @@ class Session:
         self.guarded(lambda: self.select_ray(origin, direction))
 
     def _refresh_selection(self, scene: bool = True) -> None:
-        from .inspect import depth_image, pose_info, side_by_side
-
         if self.selected is None:
             return
-        lay = self.layout
-        sym = self.sym
-        info = pose_info(lay.grid.euler[self.selected], sym, self.selected)
+        info = pose_info(self.layout.grid.euler[self.selected], self.sym, self.selected)
         self.info = info
+        self.why = explain_violation(self._check, self.selected, self.settings.step) if self._check is not None else None
         if scene:
             g = self._glyph or self.glyph()
-            canon_pos = sc.display_angles(np.radians(info.canonic_deg), lay.space) * sc.SCENE_UNITS_PER_DEG
-            # Show the canonic point only where it lies inside the grid's box.
-            inside = bool(np.all(canon_pos >= lay.lo * sc.SCENE_UNITS_PER_DEG - 1e-6) and np.all(canon_pos <= lay.hi * sc.SCENE_UNITS_PER_DEG + 1e-6))
-            self.view.show_selection(lay.positions[self.selected], canon_pos if inside else None, g.vertices, g.faces, info.R, info.R_canonic)
-            try:
-                _, raw = depth_image(g.mesh, info.R)
-                _, can = depth_image(g.mesh, info.R_canonic)
-                self.depth_rgb = side_by_side(raw, can)
-                self.depth_error = None
-            except SarrVizError as exc:
-                self.depth_rgb = None
-                self.depth_error = str(exc)
-        self._sync_gui()
+            self.view.show_selection(self.selected, np.radians(info.canonic_deg))
+            self._render_pose_images(g, info)
+        self._emit("selection")
+
+    def _render_pose_images(self, g: Glyph, info: PoseInfo) -> None:
+        """The inset (selected | canonic, shaded, with axes) and the depth images."""
+        try:
+            self.inset_rgb = pose_inset(g.mesh, [("selected", info.R, SELECT_COLOR), ("canonic", info.R_canonic, CANONIC_COLOR)])
+            self.inset_caption = f"pose #{info.index}: selected | canonic (camera view, axes x red, y green, z blue)"
+            _, raw = depth_image(g.mesh, info.R)
+            _, can = depth_image(g.mesh, info.R_canonic)
+            self.depth_rgb = side_by_side(raw, can)
+            self.depth_error = None
+        except SarrVizError as exc:
+            self.inset_rgb = None
+            self.depth_rgb = None
+            self.depth_error = str(exc)
 
     # -- predictions -------------------------------------------------------------------------
-    def load_predictions(self, gt: str, pred: str, dataset: str | None = None, classes: str | None = None,
-                         models: str | None = None, obj: str | None = None) -> Any:
-        """Load a ground-truth and a prediction CSV (paths inside the allowed folders)."""
-        from .predictions import load_prediction_set
-
+    def load_predictions(
+        self,
+        gt: str,
+        pred: str,
+        dataset: str | None = None,
+        classes: str | None = None,
+        models: str | None = None,
+        obj: str | None = None,
+        targets: str | None = None,
+    ) -> PredictionSet:
+        """Load a ground-truth and a prediction CSV (paths inside the allowed folders; a
+        relative path starts at the data root), optionally a BOP targets file."""
         with self.lock:
             files = self.model.files
             ps = load_prediction_set(
@@ -637,57 +654,90 @@ class Session:
                 classes=files.resolve(classes, "class map") if classes else None,
                 models=files.resolve_dir(models, "models folder") if models else None,
                 glyph=obj or None,
+                targets=files.resolve(targets, "targets file") if targets else None,
             )
             return self.show_prediction_set(ps)
 
-    def show_prediction_set(self, ps: Any) -> Any:
+    def show_prediction_set(self, ps: PredictionSet) -> PredictionSet:
         """Show an already scored :class:`~sarr_viz.app.predictions.PredictionSet`."""
         with self.lock:
             self.predictions = ps
             self.prediction_selected = None
-            self.view.clear_prediction()
-            self.view.clear_prediction_cloud()
-            if self.gui is not None:
-                self.gui.show_predictions(ps)
-            if len(ps):
+            self.prediction_filter = "all"
+            self.prediction_message = None
+            self.predictions_changed.emit(ps)
+            if ps.count("all"):
                 self.select_instance(0)
+            self._refresh_prediction_cloud()
             return ps
 
-    def select_instance(self, rank: int) -> Any:
-        """Show instance ``rank`` (0 = largest error): GT, canonic GT and prediction meshes."""
+    def set_prediction_filter(self, which: str) -> int:
+        """Show only one class (``"class:tless:II"``) or object (``"object:5"``), or ``"all"``;
+        returns how many instances pass.  The list, the rank and the cloud follow."""
         with self.lock:
-            ps = self.predictions
-            if ps is None:
-                raise InputError("load a ground truth and a prediction CSV first")
-            if not 0 <= int(rank) < len(ps):
-                raise InputError(f"instance {rank} does not exist ({len(ps)} instances)")
-            self.prediction_selected = int(rank)
-            inst = ps.instance(int(rank))
-            mesh = ps.mesh_for(inst.obj_id, self.model, self)
-            lay = self.layout
-            size = 0.22 * max(lay.extent, 1.0)
-            # Further left than the inspected poses, top down: GT, canonic GT, prediction.
-            anchor = np.array([lay.lo[0] * sc.SCENE_UNITS_PER_DEG - 2.6 * size, lay.center[1], lay.center[2] + 1.3 * size])
-            self.view.show_prediction(mesh.vertices, mesh.faces, inst.poses(), anchor, size)
-            if self.gui is not None:
-                self.gui.show_instance(inst)
+            ps = self._require_predictions()
+            n = ps.count(which)  # raises on an unknown filter
+            self.prediction_filter = which
+            self.prediction_message = None
+            self.predictions_changed.emit(ps)
+            if n:
+                self.select_instance(0)
+            self._refresh_prediction_cloud()
+            return n
+
+    def _require_predictions(self) -> PredictionSet:
+        if self.predictions is None:
+            raise InputError("load a ground truth and a prediction CSV first")
+        return self.predictions
+
+    def select_instance(self, rank: int) -> Instance:
+        """Show instance ``rank`` of the (filtered) list, 0 = largest error; a rank outside
+        the list is clamped to it, with a message."""
+        with self.lock:
+            ps = self._require_predictions()
+            n = ps.count(self.prediction_filter)
+            if n == 0:
+                raise InputError(f"no instance passes the filter {self.prediction_filter!r}")
+            r = int(rank)
+            self.prediction_message = None
+            if not 0 <= r < n:
+                clamped = min(max(r, 0), n - 1)
+                self.prediction_message = f"rank {r + 1} is outside 1..{n:,}: showing rank {clamped + 1}"
+                r = clamped
+            self.prediction_selected = r
+            inst = ps.instance(r, self.prediction_filter)
+            mesh = ps.mesh_for(inst.obj_id, self.model)
+            try:
+                self.inset_rgb = pose_inset(mesh.mesh, [(n_, R, c) for n_, R, c in inst.poses()])
+                self.inset_caption = f"{inst.label}: ground truth | canonic GT | prediction"
+            except SarrVizError as exc:
+                self.inset_rgb = None
+                self.inset_caption = f"(no inset: {exc})"
+            self.instance_shown.emit(inst)
+            self._emit("instance")
             return inst
 
     def show_all_instances(self, on: bool) -> None:
+        """Draw every (filtered) instance's canonic GT and prediction in this view's space,
+        joined by a line coloured by the error ``e``."""
         with self.lock:
-            ps = self.predictions
-            if self.gui is not None:
-                self.gui._set_quiet(lambda: setattr(self.gui.all_points, "value", bool(on)))
-            if not on or ps is None:
-                self.view.clear_prediction_cloud()
-                return
-            gt_pos, pred_pos, ok = ps.euler_positions(self.layout.space)
-            self.view.show_prediction_cloud(gt_pos, pred_pos, ok)
+            self.show_all = bool(on)
+            self._refresh_prediction_cloud()
+            self._emit("instance")
+
+    def _refresh_prediction_cloud(self) -> None:
+        ps = self.predictions
+        if not self.show_all or ps is None:
+            self.view.clear_prediction_cloud()
+            return
+        R_gt, R_pred, ok, err = ps.cloud(self.prediction_filter)
+        rgb = values_to_rgb(err, ERROR_CMAP, *ERROR_RANGE_DEG)
+        self.view.show_prediction_cloud(R_gt, R_pred, ok, rgb)
 
     # ------------------------------------------------------------------------------------
-    # errors and GUI sync
+    # errors and listeners
     def guarded(self, fn: Callable[[], Any]) -> Any:
-        """Run ``fn``; show a user error in the GUI instead of raising (callbacks use this)."""
+        """Run ``fn``; show a user error in the panel instead of raising (callbacks use this)."""
         try:
             out = fn()
         except (SarrVizError, ValueError, OSError) as exc:
@@ -695,8 +745,6 @@ class Session:
             return None
         except Exception as exc:  # never let one bad callback take the client down
             self.show_error(f"internal error: {type(exc).__name__}: {exc}")
-            import traceback
-
             traceback.print_exc()
             return None
         self.clear_error()
@@ -705,8 +753,7 @@ class Session:
     def show_error(self, message: str) -> None:
         with self.lock:
             self.error = message
-            if self.gui is not None:
-                self.gui.show_error(message)
+            self.errored.emit(message)
             if self.client is not None:
                 try:
                     self.client.add_notification("sarr-viz", message, color="red", auto_close_seconds=8.0)
@@ -717,27 +764,14 @@ class Session:
         with self.lock:
             if self.error is not None:
                 self.error = None
-                if self.gui is not None:
-                    self.gui.show_error(None)
+                self.errored.emit(None)
 
-    def _sync_gui(self) -> None:
-        if self.gui is not None:
-            self.gui.sync()
+    def _emit(self, what: str) -> None:
+        self.changed.emit(what)
 
     def close(self) -> None:
-        """Forget the client's scene nodes (called on disconnect)."""
+        """Forget the client's state (called on disconnect)."""
         with self.lock:
+            self._closed = True
             self.predictions = None
             self.uploads.clear()
-
-
-def kappa_note(sym: SymmetryClass) -> str:
-    """One line about a class for the GUI: kappa, description, known SO(3) failures."""
-    why = known_failure(sym.kappa)
-    base = f"κ = ({sym.kappa_str})" + (f" — {sym.description}" if sym.description else "")
-    if sym.object_ids:
-        base += f"; objects {', '.join(str(i) for i in sym.object_ids)}"
-    if why:
-        base += f"\n\n⚠ SARR is known not to hold on SO(3) here: {why}"
-    return base
-

@@ -16,8 +16,9 @@ from typing import Any, Callable, Hashable, Literal
 import numpy as np
 
 from ..colors import DEFAULT_CMAP
+from ..errors import InputError
 
-__all__ = ["ViewSettings", "SharedCache", "SPACE_STEPS", "DEFAULT_SPARSITY", "default_step"]
+__all__ = ["ViewSettings", "SharedCache", "SPACE_STEPS", "default_step", "default_sparsity", "Glyph", "glyph_from_mesh"]
 
 GlyphPose = Literal["raw", "canonic"]
 
@@ -28,15 +29,16 @@ SPACE_STEPS: dict[str, tuple[float, ...]] = {
     "T2": (5.0, 10.0),
     "so3": (5.0, 10.0, 15.0, 20.0, 30.0),
 }
-# Glyph at every n-th grid value per axis (alpha, beta, gamma), per space and step.
-DEFAULT_SPARSITY: dict[str, tuple[int, int, int]] = {"T": (2, 1, 4), "so3": (4, 4, 4)}
 
 
 def default_step(space: str) -> float:
+    """The grid step a space starts at (degrees): 5 on the T-LESS spaces, 10 on SO(3)."""
     return 5.0 if space in ("T", "T1", "T2") else 10.0
 
 
 def default_sparsity(space: str, step: float) -> tuple[int, int, int]:
+    """Glyph at every n-th grid value per axis (alpha, beta, gamma): about every 20 degrees
+    of gamma on the T-LESS spaces, every 40 degrees on SO(3)."""
     if space in ("T", "T1", "T2"):
         return (2, 1, max(1, int(round(20.0 / step))))
     n = max(1, int(round(40.0 / step)))
@@ -161,11 +163,10 @@ class Glyph:
 
 
 def glyph_from_mesh(name: str, mesh: Any, source: str) -> Glyph:
+    """A :class:`Glyph` of a ``trimesh.Trimesh`` (mm); InputError naming ``source`` if it is empty."""
     v = np.asarray(mesh.vertices, np.float32)
     f = np.asarray(mesh.faces, np.uint32)
     if v.size == 0 or f.size == 0:
-        from ..errors import InputError
-
         raise InputError(f"{source}: the mesh has no triangles")
     r = float(np.sqrt((v.astype(np.float64) ** 2).sum(axis=1).max()))
     return Glyph(name, mesh, readonly(v), readonly(f), r, source)

@@ -3,6 +3,39 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from typing import NoReturn
+
+
+def _port(text: str) -> int:
+    """``--port``: an integer in 0..65535 (0: any free port)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (an integer in 0..65535)") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{value} is outside 0..65535")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} must be at least 1")
+    return value
+
+
+def _one_line_errors(p: argparse.ArgumentParser) -> None:
+    """Usage errors as one line on stderr and exit status 2 (argparse prints the usage too)."""
+
+    def error(message: str) -> NoReturn:
+        print(f"sarr-viz serve: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+    p.error = error  # type: ignore[method-assign]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,7 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; 0.0.0.0 exposes it to the network)")
-    p.add_argument("--port", type=int, default=8080, help="port to try first (default 8080; the next free port is used if taken)")
+    p.add_argument("--port", type=_port, default=8080, help="port to try first (default 8080; the next free port is used if taken; 0: any)")
     p.add_argument("--mesh", action="append", default=[], metavar="FILE", help="a mesh (PLY/OBJ/STL/OFF/GLB) offered as a glyph; repeatable")
     p.add_argument("--data-root", metavar="DIR", help="folder the browser may read CSVs, class maps and models from")
     p.add_argument("--class", dest="sym", default="tless:II", metavar="CLASS", help="first class shown: a name (II, itodd:IX, CUBOID) or a kappa such as 1,1,6 (default tless:II)")
@@ -34,8 +67,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dataset", choices=("tless", "itodd"), help="classes of the objects in --gt/--pred")
     p.add_argument("--classes", metavar="FILE.json", help="class map of the objects in --gt/--pred (instead of --dataset)")
     p.add_argument("--models", metavar="DIR", help="BOP models folder (obj_XXXXXX.ply) for the predictions panel")
-    p.add_argument("--no-envmap", action="store_true", help="turn viser's environment lighting off (faster under software WebGL)")
+    p.add_argument("--targets", metavar="JSON", help="BOP test_targets_*.json: score only the ground-truth instances it lists")
+    p.add_argument(
+        "--point-budget", type=_positive_int, default=None, metavar="N",
+        help="most grid points sent to one browser (default 100000); larger grids send the faces of the Euler box",
+    )
+    p.add_argument(
+        "--no-envmap", action="store_true",
+        help="never use viser's environment lighting (it is already off for browsers with software WebGL)",
+    )
     p.set_defaults(func=run)
+    _one_line_errors(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -56,5 +98,7 @@ def run(args: argparse.Namespace) -> int:
         classes=args.classes,
         models=args.models,
         environment_map=not args.no_envmap,
+        targets=args.targets,
+        point_budget=args.point_budget,
     )
     return 0
