@@ -80,8 +80,10 @@ class FileAccess:
         singles: list[Path] = []
         for f in files:
             p = Path(f).expanduser()
+            if p.is_dir():
+                raise InputError(f"--mesh {f}: is a folder, not a mesh file")
             if not p.is_file():
-                raise InputError(f"{f}: no such file")
+                raise InputError(f"--mesh {f}: no such file")
             singles.append(p.resolve())
         return cls(roots, singles)
 
