@@ -1,199 +1,220 @@
-"""Explorer speed: server work per GUI change, and (``--browser``) what a user waits for.
+"""Explorer speed: start-up to the ready line, server work per change, and what a browser user waits for.
 
-Targets (issue 5): changing the component or the class on the 5 deg SO(3) grid (373,248
-poses) recomputes and sends only the colours in under 50 ms of server work; on ``T`` the
-change is visible in the browser in under 1 s; the page is ready in under 5 s with
-software WebGL.
+Targets (issue 13): the ready line of ``sarr-viz serve`` in <= 3 s (whole process, item 6);
+every control answers in a software-WebGL browser within 3 s on the 5 deg SO(3) grid
+(373,248 poses, item 5); component and class changes stay under 50 ms of server work.
 
-    python benchmarks/bench_app.py              # server-side figures (about 20 s)
-    python benchmarks/bench_app.py --browser    # plus headless Chromium timings (about 40 s)
+    python benchmarks/bench_app.py                    # start-up (this tree vs the baseline) + server side
+    python benchmarks/bench_app.py --browser          # + headless Chromium at so3@5, this tree
+    python benchmarks/bench_app.py --browser --baseline-browser   # + the same with the baseline code
 
-"Server work" is the time inside the session call: SARR of every grid pose (when not
-cached), the colormap, and queueing the colour update; ``wire`` is viser's encoding of that
-one message for the websocket.  Cold = nothing cached for that class/component; warm =
-switching back to something seen before.  Figures are medians over ``--repeat`` runs.
+The baseline is the tree at ``--baseline-rev`` (default: the last revision before these
+changes), exported with ``git archive`` into a temporary folder and run side by side in
+the same run.  "Server work" is the time inside the session call; cold = nothing cached
+for that class/component.  Figures are medians over ``--repeat`` runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
+ROOT = Path(__file__).resolve().parents[1]
+BASELINE_REV = "d263a94"  # before issue 13 items 5-10 and 14 (torch at start, the whole grid sent)
 SO3_CLASSES = ("tless:II", "itodd:VII", "CUBOID", "tless:V", "itodd:IX", "tless:IV", "CUB_XY", "itodd:II")
+Row = tuple[str, float, str]
 
 
 def _median_ms(xs: list[float]) -> float:
     return 1e3 * statistics.median(xs)
 
 
-def _wire_ms(session) -> float:
-    """Encode the colour update the way viser's websocket producer does (msgpack + buffers)."""
-    import msgspec.msgpack
-    from viser import _messages
+# --------------------------------------------------------------------------------------
+# Start-up: whole process, to the ready line
 
-    msg = _messages.SceneNodeUpdateMessage(session.view.points.name, {"colors": session.view.points.colors.copy()})
+
+def export_tree(rev: str, into: Path) -> Path:
+    """The package at git revision ``rev``, exported (``git archive``) under ``into``."""
+    into.mkdir(parents=True, exist_ok=True)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "sarr_viz", "assets"], capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return into
+
+
+def _serve(tree: Path, args: list[str]) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(tree), PYOPENGL_PLATFORM="egl", MPLBACKEND="Agg")
+    return subprocess.Popen(
+        [sys.executable, "-m", "sarr_viz", "serve", "--port", "0", *args],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=str(tree),
+    )
+
+
+def ready_seconds(tree: Path) -> float:
+    """Seconds from starting ``python -m sarr_viz serve`` to its ready line."""
     t0 = time.perf_counter()
-    bufs: list = []
-    d = msg.as_serializable_dict(bufs)
-    inner = msgspec.msgpack.encode({"messages": (d,), "binaryBufferLengths": tuple(b.nbytes for b in bufs)})
-    b"".join([inner, *bufs])
-    return 1e3 * (time.perf_counter() - t0)
+    proc = _serve(tree, ["--no-envmap"])
+    line = proc.stdout.readline() if proc.stdout else ""
+    took = time.perf_counter() - t0
+    proc.send_signal(signal.SIGINT)
+    proc.wait(60)
+    if "ready" not in line:
+        raise RuntimeError(f"no ready line from {tree}: {line!r} {proc.stderr.read() if proc.stderr else ''}")
+    return took
 
 
-def server_side(repeat: int) -> list[tuple[str, float, str]]:
+def startup(repeat: int, baseline: Path | None) -> list[Row]:
+    trees = [("this tree", ROOT)] + ([("baseline " + BASELINE_REV, baseline)] if baseline else [])
+    times: dict[str, list[float]] = {name: [] for name, _ in trees}
+    for _ in range(repeat):  # interleaved, so load changes hit both alike
+        for name, tree in trees:
+            times[name].append(ready_seconds(tree))
+    rows = [(f"serve: ready line, {name}", _median_ms(ts), "whole process; target <= 3000 ms") for name, ts in times.items()]
+    if baseline:
+        a, b = statistics.median(times["this tree"]), statistics.median(times["baseline " + BASELINE_REV])
+        rows.append(("serve: ready line, baseline / this tree", b / a, "ratio"))
+    return rows
+
+
+# --------------------------------------------------------------------------------------
+# Server work per change (this tree)
+
+
+def server_side(repeat: int) -> list[Row]:
     from sarr_viz.app.server import ExplorerServer
-    from sarr_viz.grids import so3_grid
-    from sarr_viz.sarr import forward_from_euler
 
-    rows: list[tuple[str, float, str]] = []
+    rows: list[Row] = []
     srv = ExplorerServer(port=0, environment_map=False)
     try:
-        s = srv.headless_session()
+        s = srv.headless_session(build_gui=False)
         m = s.model
-        # --- T (1,296 poses)
-        comp_T = []
-        for _ in range(repeat):
-            m.rgb_cache.clear()
-            for comp in ("c_gamma", "s_gamma"):
-                s.set_component(comp)
-                comp_T.append(s.timings.last["component"])
-        rows.append(("T: component change (cold)", _median_ms(comp_T), "1,296 poses"))
-        cls_T = []
-        for _ in range(repeat):
-            m.rgb_cache.clear()
-            m.sarr_cache.clear()
-            for c in ("tless:IV", "tless:II"):
-                s.set_class(c)
-                cls_T.append(s.timings.last["class_colors"])
-        rows.append(("T: class change, colours (cold)", _median_ms(cls_T), "1,296 poses"))
-
-        # --- SO(3) at 5 deg (373,248 poses)
         t0 = time.perf_counter()
         s.set_space("so3", 5.0)
-        rows.append(("so3@5: switch space (new positions)", 1e3 * (time.perf_counter() - t0), f"{len(s.layout):,} poses, sent once"))
-        comp, comp_warm = [], []
+        rows.append(("so3@5: switch space (new positions)", 1e3 * (time.perf_counter() - t0), f"{len(s.layout):,} poses, {len(s.view.drawn):,} sent"))
+        comp = []
         for _ in range(repeat):
             m.rgb_cache.clear()
             for c in ("c_gamma", "s_alpha", "s_gamma"):
                 s.set_component(c)
                 comp.append(s.timings.last["component"])
-            for c in ("c_gamma", "s_gamma"):
-                s.set_component(c)
-                comp_warm.append(s.timings.last["component"])
         rows.append(("so3@5: component change (cold)", _median_ms(comp), "target < 50 ms"))
-        rows.append(("so3@5: component change (warm)", _median_ms(comp_warm), "cached colours"))
         cls, cls_all = [], []
-        for i in range(repeat):
+        for _ in range(repeat):
             m.rgb_cache.clear()
             m.sarr_cache.clear()
             for c in SO3_CLASSES[1:] + SO3_CLASSES[:1]:
                 s.set_class(c)
                 cls.append(s.timings.last["class_colors"])
                 cls_all.append(s.timings.last["class"])
-        rows.append(("so3@5: class change, colours (cold)", _median_ms(cls), "target < 50 ms"))
+        rows.append(("so3@5: class change, colours (cold)", _median_ms(cls), "SARR of the drawn poses (numpy); target < 50 ms"))
         rows.append(("so3@5: class change, all updates", _median_ms(cls_all), "+ glyph mesh, planes"))
-        warm = []
-        for _ in range(repeat):
-            for c in ("itodd:VII", "tless:II"):
-                s.set_class(c)
-                warm.append(s.timings.last["class_colors"])
-        rows.append(("so3@5: class change (warm)", _median_ms(warm), "cached"))
-        rows.append(("so3@5: wire encoding of the colours", statistics.median(_wire_ms(s) for _ in range(repeat)), f"{s.view.points.colors.nbytes / 1e6:.1f} MB"))
-
-        # --- side by side: the grid SARR in the app (torch float32) vs plain numpy float64
-        g = so3_grid(5.0)
-        e32 = m._euler32("so3", 5.0)
-        from sarr_viz.app.session import _torch_single_thread
-
-        t_app, t_np = [], []
-        for i in range(repeat):
-            k = (1.0, 1.0, float(3 + i))
-            t0 = time.perf_counter()
-            with _torch_single_thread(e32):
-                forward_from_euler(e32, k)
-            t_app.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            forward_from_euler(g.euler, k)
-            t_np.append(time.perf_counter() - t0)
-        a, b = _median_ms(t_app), _median_ms(t_np)
-        rows.append(("so3@5: SARR of all poses, app path", a, "torch float32, 1 thread" if hasattr(e32, "numpy") else "numpy"))
-        rows.append(("so3@5: SARR of all poses, numpy float64", b, f"ratio {b / a:.1f}x"))
+        rows.append(("so3@5: colour message", float(s.view.points.colors.nbytes) / 1e3, "kB (the drawn points only)"))
     finally:
         srv.stop()
     return rows
 
 
-def browser_side(repeat: int) -> list[tuple[str, float, str]]:
-    import io
+# --------------------------------------------------------------------------------------
+# In the browser: every control at so3@5
 
-    import imageio.v3 as iio
+
+def browser_controls(url: str, cap: float) -> list[tuple[str, float]]:
+    """Seconds until each control's effect shows in headless Chromium (software WebGL),
+    driving the page like a user; ``cap`` where it did not show within ``cap`` seconds."""
     from playwright.sync_api import sync_playwright
 
-    from sarr_viz.app.server import ExplorerServer
+    from sarr_viz.app.screenshot import VIEWPORT, canvas_changed, canvas_colours, canvas_image, choose, dismiss_notifications, launch_browser
 
-    args = ["--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-            "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
+    def until(pred) -> float:
+        t0 = time.monotonic()
+        while not pred():
+            if time.monotonic() - t0 > cap:
+                return cap
+            time.sleep(0.05)
+        return time.monotonic() - t0
 
-    def shot(page) -> np.ndarray:
-        return iio.imread(io.BytesIO(page.screenshot()), extension=".png")[:, :860, :3]
+    out: list[tuple[str, float]] = []
+    with sync_playwright() as p:
+        browser = launch_browser(p)
+        page = browser.new_page(viewport=VIEWPORT)
+        page.set_default_timeout(cap * 1000)
+        t0 = time.monotonic()
+        page.goto(url)
+        until(lambda: canvas_colours(canvas_image(page)) > 60)
+        out.append(("page ready (grid drawn)", min(cap, time.monotonic() - t0)))
+        dismiss_notifications(page)
+        steps = [
+            ("component -> c_alpha", lambda: choose(page, "Component", "c_alpha")),
+            ("class -> tless:IV", lambda: choose(page, "Class", "tless:IV")),
+            ("colormap -> viridis", lambda: choose(page, "Colormap", "viridis")),
+            ("points off", lambda: page.get_by_label("Points", exact=True).click()),
+            ("points on", lambda: page.get_by_label("Points", exact=True).click()),
+            ("glyph axes on", lambda: page.get_by_label("Glyph axes", exact=True).click()),
+        ]
+        for name, act in steps:
+            before = canvas_image(page)
+            t0 = time.monotonic()
+            act()
+            until(lambda: canvas_changed(before, canvas_image(page)))
+            out.append((name, min(cap, time.monotonic() - t0)))
+        t0 = time.monotonic()
+        page.get_by_label("Highlight violations", exact=True).click()
+        until(lambda: page.get_by_text("running the P1").count() > 0 or page.get_by_text("violated at").count() > 0)
+        out.append(("check on (panel answers)", min(cap, time.monotonic() - t0)))
+        browser.close()
+    return out
 
-    def colours(img: np.ndarray) -> int:
-        q = (img // 8).reshape(-1, 3).astype(np.int32)
-        return len(np.unique(q[:, 0] * 1024 + q[:, 1] * 32 + q[:, 2]))
 
-    rows = []
-    srv = ExplorerServer(port=0, environment_map=False)
-    ready, visible, shots = [], [], []
-    try:
-        with sync_playwright() as p:
-            b = p.chromium.launch(executable_path="/usr/bin/chromium", args=args)
-            for _ in range(repeat):
-                page = b.new_page(viewport={"width": 1280, "height": 800})
-                t0 = time.perf_counter()
-                page.goto(srv.url)
-                (s,) = srv.wait_for_session(60)
-                while colours(shot(page)) <= 60:
-                    pass
-                ready.append(time.perf_counter() - t0)
-                for target in ("tless:IV", "tless:II"):
-                    before = shot(page)
-                    t0 = time.perf_counter()
-                    s.set_class(target)
-                    while float(np.mean(np.any(np.abs(shot(page).astype(int) - before.astype(int)) > 40, axis=2))) < 0.03:
-                        if time.perf_counter() - t0 > 20:
-                            break
-                    visible.append(time.perf_counter() - t0)
-                for _ in range(3):
-                    t0 = time.perf_counter()
-                    shot(page)
-                    shots.append(time.perf_counter() - t0)
-                page.close()
-                time.sleep(0.5)
-            b.close()
-    finally:
-        srv.stop()
-    rows.append(("browser: page ready (grid rendered)", _median_ms(ready), "target < 5000 ms, software WebGL"))
-    rows.append(("browser: T class change visible", _median_ms(visible), "target < 1000 ms; includes the polling screenshot"))
-    rows.append(("browser: one screenshot (polling cost)", _median_ms(shots), "upper bound of the polling delay"))
+def browser_side(cap: float, baseline: Path | None) -> list[Row]:
+    rows: list[Row] = []
+    trees = [("this tree", ROOT)] + ([("baseline", baseline)] if baseline else [])
+    for name, tree in trees:
+        proc = _serve(tree, ["--no-envmap", "--space", "so3", "--step", "5"])
+        try:
+            line = proc.stdout.readline() if proc.stdout else ""
+            url = line.strip().rsplit(" ", 1)[-1]
+            for what, sec in browser_controls(url, cap):
+                rows.append((f"browser so3@5, {name}: {what}", 1e3 * sec, f"target <= 3000 ms{' (capped)' if sec >= cap else ''}"))
+        finally:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
     return rows
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--browser", action="store_true", help="also time a headless Chromium (needs /usr/bin/chromium)")
+    ap.add_argument("--baseline-rev", default=BASELINE_REV, help="git revision to compare with (exported with git archive)")
+    ap.add_argument("--no-baseline", action="store_true", help="time this tree only")
+    ap.add_argument("--browser", action="store_true", help="also time headless Chromium at so3@5 (needs /usr/bin/chromium)")
+    ap.add_argument("--baseline-browser", action="store_true", help="also drive the baseline in the browser (minutes: it freezes)")
+    ap.add_argument("--cap", type=float, default=150.0, help="seconds after which a browser step counts as not answering")
     args = ap.parse_args()
-    rows = server_side(args.repeat)
-    if args.browser:
-        rows += browser_side(max(2, args.repeat // 2))
+    with tempfile.TemporaryDirectory(prefix="sarr-viz-baseline-") as tmp:
+        baseline = None if args.no_baseline else export_tree(args.baseline_rev, Path(tmp))
+        rows = startup(args.repeat, baseline)
+        rows += server_side(args.repeat)
+        if args.browser:
+            rows += browser_side(args.cap, baseline if args.baseline_browser else None)
+    load = os.getloadavg()[0]
     w = max(len(r[0]) for r in rows)
-    print(f"{'measurement':<{w}}  {'median ms':>10}  note")
-    for name, ms, note in rows:
-        print(f"{name:<{w}}  {ms:>10.1f}  {note}")
+    print(f"load average {load:.1f} on {os.cpu_count()} cores")
+    print(f"{'measurement':<{w}}  {'median':>10}  note")
+    for name, v, note in rows:
+        print(f"{name:<{w}}  {v:>10.2f}  {note}")
 
 
 if __name__ == "__main__":
+    np.set_printoptions(precision=3)
     main()

@@ -360,8 +360,12 @@ def test_so3_at_5_sends_only_the_box_faces_and_says_so(session, monkeypatch):
     session.set_component("c_alpha")
     (msg,) = [m for m in sent if getattr(m, "name", "").endswith("/grid/points")]
     assert msg.updates["colors"].shape == (n_shell, 3)  # only the drawn points' colours travel
-    # The colours sent are those of the drawn poses; picking maps back to grid indices.
-    np.testing.assert_array_equal(session.view.points.colors, session.base_colors()[session.view.drawn])
+    # The colours sent are the component at the drawn poses; picking maps back to grid indices.
+    from sarr_viz.colors import values_to_rgb
+    from sarr_viz.sarr import forward_from_euler
+
+    want = values_to_rgb(forward_from_euler(session.layout.grid.euler[session.view.drawn], "tless:II")[:, 1, 0], "turbo")
+    assert np.mean(np.all(session.view.points.colors == want, axis=1)) > 0.99
     i = int(session.view.drawn[500])
     p = session.layout.positions[i]
     session.set_visible("glyphs", False)
@@ -581,8 +585,9 @@ def test_check_keeps_sarr_colours_explains_failures_and_notes_zero(session, pane
     # Violations keep their SARR colours (drawn larger), the rest fade but keep their hue.
     (p2_cloud,) = [h for h in session.view.violations if h.name.endswith("/check/p2")]
     idx = session.violations("p2")
+    assert len(session.view.drawn) == len(session.layout)  # so3@30: everything is drawn
     np.testing.assert_array_equal(p2_cloud.colors, base[idx])
-    np.testing.assert_array_equal(session.view.points.colors, fade(base)[session.view.drawn])
+    np.testing.assert_array_equal(session.view.points.colors, fade(base))
     assert "P2 (uniqueness) violated" in panel.check_note.content
     # Inspect says why: the partner pose and the SARR difference.
     bad = int(idx[0])

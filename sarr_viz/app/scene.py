@@ -6,8 +6,9 @@ directions on a sphere, can replace the Euler box without the session changing);
 :class:`EulerBoxView` is the Euler-angle box (alpha, beta, gamma as x, y, z; the layout
 maths is in :mod:`sarr_viz.app.layout`).
 
-Colours come in as ``(N, 3)`` uint8 per grid pose (whatever the source: a SARR
-component, an error, a check verdict); the view sends only the drawn subset.
+Colours come in as ``(M, 3)`` uint8 per *drawn* pose (``view.drawn``: all grid poses, or
+the faces of the box above the point budget), whatever their source (a SARR component,
+an error, a check verdict).
 """
 
 from __future__ import annotations
@@ -112,7 +113,8 @@ class EulerBoxView:
 
     # -- the grid ------------------------------------------------------------------------
     def show_grid(self, layout: GridLayout, drawn: np.ndarray, rgb: np.ndarray) -> None:
-        """(Re)create the point cloud of the ``drawn`` poses: float32 positions, colours ``rgb[drawn]``."""
+        """(Re)create the point cloud of the ``drawn`` poses (``(M,)`` increasing grid
+        indices): float32 positions, colours ``rgb`` ``(M, 3)``."""
         self.layout = layout
         self.drawn = np.asarray(drawn, np.int64)
         if self.points is not None:
@@ -120,7 +122,7 @@ class EulerBoxView:
         self.points = self.scene.add_point_cloud(
             f"{self.ROOT}/grid/points",
             layout.positions[self.drawn],
-            np.ascontiguousarray(np.asarray(rgb)[self.drawn], dtype=np.uint8),
+            np.ascontiguousarray(rgb, dtype=np.uint8),
             point_size=layout.point_size,
             point_shape="circle",
             precision="float32",
@@ -131,10 +133,10 @@ class EulerBoxView:
         self.show_violations(np.zeros(0, np.int64), np.zeros(0, np.int64), rgb)
 
     def set_colors(self, rgb: np.ndarray) -> None:
-        """Send only the colours of the drawn points (``rgb`` is per grid pose; positions stay)."""
+        """Send only the colours ``(M, 3)`` of the drawn points (their positions stay)."""
         if self.points is None:
             raise RuntimeError("no grid shown yet")
-        self.points.colors = np.ascontiguousarray(np.asarray(rgb)[self.drawn], dtype=np.uint8)
+        self.points.colors = np.ascontiguousarray(rgb, dtype=np.uint8)
 
     # -- glyphs --------------------------------------------------------------------------
     def show_glyphs(
@@ -361,7 +363,7 @@ class EulerBoxView:
 
         Args:
             p2, p4: grid indices of the violating poses (any; only drawn ones are shown).
-            rgb: ``(N, 3)`` uint8 colours per grid pose.
+            rgb: ``(M, 3)`` uint8 colours of the drawn poses.
         """
         self.violations = self._clear(self.violations)
         if self.layout is None:
@@ -371,9 +373,10 @@ class EulerBoxView:
             idx = np.intersect1d(np.asarray(idx, np.int64), self.drawn)
             if not len(idx):
                 continue
+            at = np.searchsorted(self.drawn, idx)  # where they are among the drawn poses
             self.violations.append(
                 self.scene.add_point_cloud(
-                    f"{self.ROOT}/check/{name}", self.layout.positions[idx], np.ascontiguousarray(np.asarray(rgb)[idx], np.uint8),
+                    f"{self.ROOT}/check/{name}", self.layout.positions[idx], np.ascontiguousarray(np.asarray(rgb)[at], np.uint8),
                     point_size=size * factor, point_shape=shape, precision="float32", point_shading="flat",
                     visible=self.visible["points"],
                 )

@@ -21,7 +21,18 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["CHROMIUM", "CHROMIUM_ARGS", "launch_browser", "canvas_colours", "take_screenshot"]
+__all__ = [
+    "CHROMIUM",
+    "CHROMIUM_ARGS",
+    "launch_browser",
+    "canvas_image",
+    "canvas_colours",
+    "canvas_changed",
+    "wait_until",
+    "wait_until_drawn",
+    "choose",
+    "take_screenshot",
+]
 
 CHROMIUM = os.environ.get("SARR_VIZ_CHROMIUM", "/usr/bin/chromium")
 # Software WebGL (SwiftShader) in a sandbox-less container, no background traffic.
@@ -57,6 +68,28 @@ def canvas_colours(img: np.ndarray) -> int:
     """Distinct colours (5 bits per channel) in an image: a drawn grid has hundreds."""
     q = (np.asarray(img) // 8).reshape(-1, 3).astype(np.int32)
     return int(len(np.unique(q[:, 0] * 1024 + q[:, 1] * 32 + q[:, 2])))
+
+
+def canvas_changed(before: np.ndarray, after: np.ndarray, frac: float = 0.01, threshold: int = 40) -> bool:
+    """Whether more than ``frac`` of the canvas pixels moved by more than ``threshold`` in a channel."""
+    diff = np.abs(after.astype(np.int16) - before.astype(np.int16)).max(axis=2) > threshold
+    return float(diff.mean()) > frac
+
+
+def wait_until(pred: Any, timeout: float, what: str, interval: float = 0.1) -> float:
+    """Poll ``pred()`` until it is true; returns the seconds waited (TimeoutError after ``timeout``)."""
+    t0 = time.monotonic()
+    while not pred():
+        if time.monotonic() - t0 > timeout:
+            raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}")
+        time.sleep(interval)
+    return time.monotonic() - t0
+
+
+def choose(page: Any, label: str, option: str) -> None:
+    """Pick ``option`` in the panel's dropdown labelled ``label`` (as a user would)."""
+    page.get_by_label(label, exact=True).click()
+    page.get_by_role("option", name=option, exact=True).click()
 
 
 def wait_until_drawn(page: Any, timeout: float = 60.0, min_colours: int = 60) -> float:

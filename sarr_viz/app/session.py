@@ -155,11 +155,10 @@ class Session:
 
     def grid_size(self, space: str, step: float) -> tuple[int, int]:
         """``(poses, points sent)`` of a grid for this server's point budget."""
-        lay = self.model.layout(space, float(step))
-        return len(lay), len(lo.drawn_indices(lay, self.model.point_budget))
+        return len(self.model.layout(space, float(step))), len(self.model.drawn(space, float(step)))
 
     def base_colors(self) -> np.ndarray:
-        """``(N, 3)`` uint8: the SARR component of every grid pose through the colormap."""
+        """``(M, 3)`` uint8: the SARR component of each drawn pose (``view.drawn``) through the colormap."""
         st = self.settings
         return self.model.colors(self.sym.kappa, st.space, st.step, st.component, st.cmap)
 
@@ -211,7 +210,7 @@ class Session:
 
     def _rebuild_all(self) -> None:
         lay = self.layout
-        drawn = lo.drawn_indices(lay, self.model.point_budget)
+        drawn = self.model.drawn(self.settings.space, self.settings.step)
         self.planes = lo.boundary_planes(self.sym.kappa, lay)
         self._check = None
         self.view.show_grid(lay, drawn, self.base_colors())
@@ -231,7 +230,8 @@ class Session:
         self.view.glyph_index = idx
         scale = lo.glyph_scale(g.radius, lay, idx)
         wxyz = lo.matrix_to_wxyz(self.glyph_rotations())
-        self.view.show_glyphs(g.vertices, g.faces, idx, wxyz, scale, self.glyph_colors(), self._on_glyph_click)
+        shown = self.model.display_glyph(g, len(idx))
+        self.view.show_glyphs(shown.vertices, shown.faces, idx, wxyz, scale, self.glyph_colors(), self._on_glyph_click)
 
     def _apply_visibility(self) -> None:
         st = self.settings
