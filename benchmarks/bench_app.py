@@ -131,7 +131,15 @@ def browser_controls(url: str, cap: float) -> list[tuple[str, float]]:
     driving the page like a user; ``cap`` where it did not show within ``cap`` seconds."""
     from playwright.sync_api import sync_playwright
 
-    from sarr_viz.app.screenshot import VIEWPORT, canvas_changed, canvas_colours, canvas_image, choose, dismiss_notifications, launch_browser
+    from sarr_viz.app.screenshot import (
+        VIEWPORT,
+        canvas_changed,
+        canvas_colours,
+        canvas_image,
+        choose,
+        dismiss_notifications,
+        launch_browser,
+    )
 
     def until(pred) -> float:
         t0 = time.monotonic()
@@ -163,7 +171,7 @@ def browser_controls(url: str, cap: float) -> list[tuple[str, float]]:
             before = canvas_image(page)
             t0 = time.monotonic()
             act()
-            until(lambda: canvas_changed(before, canvas_image(page)))
+            until(lambda before=before: canvas_changed(before, canvas_image(page)))
             out.append((name, min(cap, time.monotonic() - t0)))
         t0 = time.monotonic()
         page.get_by_label("Highlight violations", exact=True).click()
