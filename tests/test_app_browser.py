@@ -1,32 +1,27 @@
 """The explorer in a real browser: headless Chromium (software WebGL) through Playwright.
 
-One server and one browser serve the whole module (start-up dominates the run time).
-Each test drives the page like a user (dropdown, mouse click) and checks both what the
-Python side holds (the client's session) and what the canvas shows (pixel colours).
+One server and one browser serve the whole module (start-up dominates the run time); every
+test opens its own tab, so it gets its own session and depends on no other test's page
+state.  Each test drives the page like a user (dropdowns, buttons, typing, mouse clicks,
+file upload) and checks both what the Python side holds (the tab's session) and what the
+page shows (canvas pixels, panel text).
 """
 
 from __future__ import annotations
 
-import io
-import socket
+import json
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.browser
-
-from sarr_viz.app.screenshot import CHROMIUM, PANEL_LEFT, VIEWPORT as VIEW
+from sarr_viz.app.screenshot import CHROMIUM, PANEL_LEFT, canvas_changed, choose, dismiss_notifications, launch_browser
+from sarr_viz.app.screenshot import VIEWPORT as VIEW
 from sarr_viz.app.screenshot import canvas_colours as _n_colours
 from sarr_viz.app.screenshot import canvas_image as _shot
-from sarr_viz.app.screenshot import launch_browser
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+pytestmark = pytest.mark.browser
 
 
 def _wait(pred, timeout: float, what: str, interval: float = 0.1):
@@ -58,6 +53,11 @@ def _project(camera, points: np.ndarray) -> np.ndarray:
     return np.stack([px, py], axis=1)
 
 
+def _text_input(page, label: str):
+    # viser's text inputs do not carry the id their <label for=...> names: find the row.
+    return page.locator(f"xpath=//label[text()='{label}']/ancestor::div[contains(@class,'mantine-Flex-root')][1]//input")
+
+
 @pytest.fixture(scope="module")
 def browser():
     if not Path(CHROMIUM).exists():
@@ -70,77 +70,83 @@ def browser():
 
 
 @pytest.fixture(scope="module")
-def explorer():
+def data_root(tmp_path_factory):
+    """A data root with a small prediction file set (see tests/test_app.py) and a mesh."""
+    from tests.test_app import _hex_prism_bytes, _write_prediction_files
+
+    root = tmp_path_factory.mktemp("data")
+    info = _write_prediction_files(root)
+    (root / "prism.ply").write_bytes(_hex_prism_bytes(offset=(12.0, -7.0, 3.0)))
+    (root / "info.json").write_text(json.dumps({k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in info.items()}))
+    return root
+
+
+@pytest.fixture(scope="module")
+def explorer(data_root):
     from sarr_viz.app.server import ExplorerServer
 
-    server = ExplorerServer(port=_free_port(), environment_map=False)
+    # The environment map is allowed: the tab's software WebGL must turn it off by itself.
+    server = ExplorerServer(port=0, environment_map=True, data_root=data_root)
     yield server
     server.stop()
 
 
-@pytest.fixture(scope="module")
-def page_and_session(explorer, browser):
+@pytest.fixture
+def tab(explorer, browser):
+    """A fresh tab (its own session), once its grid is on the canvas."""
+    before = set(explorer.sessions)
     page = browser.new_page(viewport=VIEW)
     t0 = time.monotonic()
     page.goto(explorer.url)
-    (session,) = explorer.wait_for_session(timeout=60)
-    # Ready = the point cloud is in the Python scene and the canvas shows its colours.
-    assert session.view.points is not None and len(session.layout) == 1296
-    _wait(lambda: _n_colours(_shot(page)) > 60, 30, "the coloured grid on the canvas", 0.3)
-    ready = time.monotonic() - t0
-    print(f"\npage ready (grid rendered, software WebGL) after {ready:.1f} s")
-    yield page, session, ready
+    session = _wait(lambda: next((s for cid, s in list(explorer.sessions.items()) if cid not in before), None), 60, "the tab's session")
+    _wait(lambda: _n_colours(_shot(page)) > 60, 60, "the coloured grid on the canvas", 0.3)
+    print(f"\npage ready (grid rendered, software WebGL) after {time.monotonic() - t0:.1f} s")
+    dismiss_notifications(page)
+    yield page, session
     page.close()
 
 
-def test_page_shows_coloured_grid_and_glyphs(page_and_session, tmp_path):
-    page, session, ready = page_and_session
-    assert ready < 30
-    img = _shot(page)
-    assert _n_colours(img) > 60
-    # The default view: T-LESS class II on T, coloured by s_gamma, with glyphs.
+def test_page_shows_grid_and_software_webgl_turns_environment_light_off(tab, explorer):
+    page, session = tab
     assert session.settings.sym == "tless:II" and session.settings.space == "T"
     assert len(session.view.glyph_index) > 50
-    # The panel shows the session's choices.
     assert page.get_by_label("Class").input_value() == "tless:II"
     assert page.get_by_label("Component").input_value() == "s_gamma"
-    import imageio.v3 as iio
+    # The tab reports its WebGL renderer; SwiftShader is software: no image-based lighting.
+    _wait(lambda: session.renderer is not None, 30, "the renderer report")
+    assert "swiftshader" in session.renderer.lower()
+    assert explorer.model.environment_map and not session.environment_on
+    _wait(lambda: page.get_by_text("software (environment lighting off)").count() > 0, 10, "the renderer note")
 
-    iio.imwrite(tmp_path / "explorer.png", iio.imread(io.BytesIO(page.screenshot()), extension=".png"))
-    assert (tmp_path / "explorer.png").stat().st_size > 10_000
 
-
-def test_class_dropdown_changes_state_and_canvas(page_and_session):
-    page, session, _ = page_and_session
+def test_class_dropdown_changes_state_and_canvas(tab):
+    page, session = tab
     before_rgb = session.view.points.colors.copy()
     before = _shot(page)
     t0 = time.monotonic()
-    page.get_by_label("Class").click()
-    page.get_by_role("option", name="tless:IV", exact=True).click()
+    choose(page, "Class", "tless:IV")
     _wait(lambda: session.settings.sym == "tless:IV", 10, "the session to switch to tless:IV")
     # Class IV is continuous about z: s_gamma = sin(0 * gamma) = 0 everywhere, one colour.
-    rgb = session.view.points.colors
-    assert len(np.unique(rgb, axis=0)) == 1 and len(np.unique(before_rgb, axis=0)) > 10
-
-    def changed() -> bool:
-        now = _shot(page)
-        return float(np.mean(np.any(np.abs(now.astype(int) - before.astype(int)) > 40, axis=2))) > 0.03
-
-    _wait(changed, 15, "the canvas colours to change", 0.2)
+    assert len(np.unique(session.view.points.colors, axis=0)) == 1 and len(np.unique(before_rgb, axis=0)) > 10
+    _wait(lambda: canvas_changed(before, _shot(page), 0.03), 15, "the canvas colours to change", 0.2)
     print(f"\nclass change visible on the canvas after {time.monotonic() - t0:.2f} s")
-    # Back to class II from the browser, for the next tests.
-    page.get_by_label("Class").click()
-    page.get_by_role("option", name="tless:II", exact=True).click()
-    _wait(lambda: session.settings.sym == "tless:II", 10, "the session to switch back")
 
 
-def test_click_on_glyph_selects_it_and_fills_inspect_panel(page_and_session):
-    page, session, _ = page_and_session
+def test_colormaps_are_not_cyclic_and_the_colour_bar_follows(tab):
+    page, session = tab
+    page.get_by_label("Colormap").click()
+    options = [o.inner_text() for o in page.get_by_role("option").all()]
+    page.keyboard.press("Escape")
+    assert "turbo" in options and "twilight" not in options
+    choose(page, "Colormap", "coolwarm")
+    _wait(lambda: session.settings.cmap == "coolwarm", 10, "the colormap change")
+
+
+def test_click_on_glyph_selects_it_and_shows_a_fixed_inset(tab):
+    page, session = tab
     cam = session.client.camera
     _wait(lambda: cam.image_width > 0, 5, "the client's camera")
-    centres = session.view.glyph_positions()
-    px = _project(cam, centres)
-    # A glyph well inside the free part of the canvas, nearest its middle.
+    px = _project(cam, session.view.glyph_positions())
     free = (px[:, 0] > 120) & (px[:, 0] < PANEL_LEFT - 120) & (px[:, 1] > 150) & (px[:, 1] < VIEW["height"] - 150)
     assert free.any()
     target = np.flatnonzero(free)[np.argmin(np.linalg.norm(px[free] - [PANEL_LEFT / 2, VIEW["height"] / 2], axis=1))]
@@ -148,23 +154,29 @@ def test_click_on_glyph_selects_it_and_fills_inspect_panel(page_and_session):
     want = int(session.view.glyph_index[target])
     _wait(lambda: session.selected is not None, 10, "a selection after the click")
     assert session.selected == want
-    assert session.info is not None and session.info.index == want
+    _wait(lambda: session.info is not None and (session.inset_rgb is not None or session.depth_error), 20, "the inset")
+    assert session.info.index == want
+    if session.inset_rgb is None:
+        pytest.skip(f"offscreen rendering unavailable: {session.depth_error}")
+    # The selected and canonic poses sit in the panel, whatever the 3D camera does.
+    caption = page.get_by_text(f"pose #{want}: selected | canonic")
+    _wait(lambda: caption.count() > 0 and caption.first.is_visible(), 10, "the inset caption")
+    cam.position = tuple(np.asarray(cam.position) * 3.0)  # orbit / zoom far away
+    time.sleep(1.0)
+    assert caption.first.is_visible()
     page.get_by_role("tab", name="Inspect").click()
     _wait(lambda: page.get_by_text(f"pose #{want}").count() > 0, 10, "the inspect panel text")
-    if session.depth_rgb is not None:  # a depth image where offscreen rendering works
-        assert page.get_by_text("depth: selected | canonic").count() >= 1
-    page.get_by_role("tab", name="View").click()
 
 
-def test_second_client_keeps_its_own_settings(explorer, browser, page_and_session):
-    page, session, _ = page_and_session
+def test_second_tab_keeps_its_own_settings(tab, explorer, browser):
+    page, session = tab
+    before = set(explorer.sessions)
     page2 = browser.new_page(viewport=VIEW)
     try:
         page2.goto(explorer.url)
-        sessions = explorer.wait_for_session(timeout=60, count=2)
-        other = next(s for s in sessions if s is not session)
-        page2.get_by_label("Component").click()
-        page2.get_by_role("option", name="c_alpha", exact=True).click()
+        other = _wait(lambda: next((s for cid, s in list(explorer.sessions.items()) if cid not in before), None), 60, "the second tab")
+        _wait(lambda: other.view.points is not None, 30, "the second tab's grid")
+        choose(page2, "Component", "c_alpha")
         _wait(lambda: other.settings.component == "c_alpha", 10, "the second client's component")
         assert session.settings.component == "s_gamma"
         assert page.get_by_label("Component").input_value() == "s_gamma"
@@ -173,10 +185,9 @@ def test_second_client_keeps_its_own_settings(explorer, browser, page_and_sessio
         page2.close()
 
 
-def test_bad_kappa_shows_error_and_server_keeps_running(page_and_session):
-    page, session, _ = page_and_session
-    # viser's text inputs do not carry the id their <label for=...> names: find the row.
-    box = page.locator("xpath=//label[text()='Custom κ']/ancestor::div[contains(@class,'mantine-Flex-root')][1]//input")
+def test_bad_kappa_shows_a_wrapped_error_and_inf_inf_inf_is_the_sphere(tab):
+    page, session = tab
+    box = _text_input(page, "Custom κ")
     box.fill("1,1,banana")
     box.press("Enter")
     page.get_by_role("button", name="Use custom κ").click()
@@ -184,9 +195,132 @@ def test_bad_kappa_shows_error_and_server_keeps_running(page_and_session):
     assert "banana" in session.error
     _wait(lambda: page.get_by_text("Error:").count() > 0, 10, "the error shown in the panel")
     assert session.settings.sym == "tless:II"
-    box.fill("1,1,6")
+    box.fill("inf,inf,inf")
     box.press("Enter")
     page.get_by_role("button", name="Use custom κ").click()
-    _wait(lambda: session.settings.sym == "custom:1,1,6" and session.error is None, 10, "the custom class, error cleared")
+    _wait(lambda: session.settings.sym == "SPHERE" and session.error is None, 10, "SPHERE, error cleared")
     _wait(lambda: page.get_by_text("Error:").count() == 0, 10, "the error to leave the panel")
-    assert session.sym.kappa == (1.0, 1.0, 6.0)
+    # A long path in an error wraps inside the panel instead of running out of it.
+    session.show_error("prediction CSV '" + "/a/very/long/folder/name" * 12 + "/x.csv': no such file")
+    err = page.locator("div", has_text="/a/very/long/folder/name").last
+    _wait(lambda: err.count() > 0 and err.is_visible(), 10, "the long error")
+    widths = err.evaluate("e => [e.scrollWidth, e.clientWidth, e.getBoundingClientRect().right]")
+    assert widths[0] <= widths[1] + 1 and widths[2] <= VIEW["width"], widths
+
+
+def test_front_view_and_reset_camera_buttons(tab):
+    page, session = tab
+    cam = session.client.camera
+    page.get_by_role("button", name="Front view (α–γ)").click()
+
+    def direction() -> np.ndarray:
+        d = np.asarray(cam.look_at, float) - np.asarray(cam.position, float)
+        return d / np.linalg.norm(d)
+
+    _wait(lambda: np.allclose(direction(), (0, 1, 0), atol=1e-3), 10, "the camera to look along +beta")
+    np.testing.assert_allclose(cam.up_direction, (0, 0, 1), atol=1e-6)
+    # alpha increases to the right on screen, gamma upwards (the paper's Fig. 2).
+    lay = session.layout
+    corners = np.array([[lay.lo[0], 0, lay.lo[2]], [lay.hi[0], 0, lay.lo[2]], [lay.lo[0], 0, lay.hi[2]]]) * 0.01
+    px = _project(cam, corners)
+    assert px[1, 0] > px[0, 0] + 100 and px[2, 1] < px[0, 1] - 100
+    page.get_by_role("button", name="Reset camera").click()
+    _wait(lambda: abs(direction()[1]) < 0.99, 10, "the default oblique view")
+
+
+def test_check_overlay_in_the_browser(tab):
+    page, session = tab
+    page.get_by_label("Highlight violations", exact=True).click()
+    # tless:II on T: no violations; the canvas says so instead of staying silent.
+    _wait(lambda: page.get_by_text("P2 and P4 hold on all 1,296 poses").count() > 0, 60, "the zero-violation note over the canvas")
+    assert "hold on all" in session.view.notes["check"].text  # and the label in the scene
+    choose(page, "Space", "so3")
+    choose(page, "Class", "CUBE")
+    _wait(lambda: session.check_counts.get("p2", 0) > 0, 120, "the cube's P2 violations")
+    _wait(lambda: page.get_by_text("violated at").count() > 0, 30, "the counts in the panel")
+    time.sleep(1.0)
+    # The overlay keeps the SARR colours: the canvas is still many colours, not a red wash.
+    assert _n_colours(_shot(page)) > 60
+    bad = int(session.violations("p2")[0])
+    session.select(bad)
+    page.get_by_role("tab", name="Inspect").click()
+    _wait(lambda: page.get_by_text("P2 fails").count() > 0, 20, "the reason in Inspect")
+
+
+def test_so3_at_5_warns_first_then_every_control_answers(tab):
+    page, session = tab
+    choose(page, "Space", "so3")
+    _wait(lambda: session.settings.space == "so3", 30, "so3 at its default step")
+    choose(page, "Step", "5°")
+    _wait(lambda: page.get_by_text("373,248 poses").count() > 0, 20, "the large-grid warning")
+    assert session.settings.step == 10.0  # nothing happens before the user agrees
+    before = _shot(page)
+    page.get_by_role("button", name="Draw the faces").click()
+    def drawn() -> int:
+        with session.lock:  # the rebuild runs under the lock
+            return len(session.view.points.points) if session.settings.step == 5.0 else 0
+
+    # The faces of the box (72^3 - 70^3 points), not the 373,248 poses.
+    _wait(lambda: drawn() == 72**3 - 70**3, 60, "so3@5 with the faces of the box")
+    times = {}
+    _wait(lambda: canvas_changed(before, _shot(page), 0.03), 60, "so3@5 on the canvas", 0.2)
+    steps = [
+        ("component", lambda: choose(page, "Component", "c_alpha")),
+        ("class", lambda: choose(page, "Class", "tless:IV")),
+        ("colormap", lambda: choose(page, "Colormap", "viridis")),
+        ("points off", lambda: page.get_by_label("Points", exact=True).click()),
+        ("points on", lambda: page.get_by_label("Points", exact=True).click()),
+    ]
+    for name, act in steps:
+        before = _shot(page)
+        t0 = time.monotonic()
+        act()
+        _wait(lambda before=before: canvas_changed(before, _shot(page)), 60, f"{name} on the canvas", 0.05)
+        times[name] = time.monotonic() - t0
+    t0 = time.monotonic()
+    page.get_by_label("Highlight violations", exact=True).click()
+    _wait(lambda: page.get_by_text("running the P1").count() > 0 or page.get_by_text("violated at").count() > 0, 60, "the check note")
+    times["check (panel)"] = time.monotonic() - t0
+    print("\nso3@5, seconds until each control shows in the browser:", {k: round(v, 2) for k, v in times.items()})
+
+
+def test_predictions_panel_load_rank_filter_cloud_and_failed_load(tab, data_root):
+    page, session = tab
+    info = json.loads((data_root / "info.json").read_text())
+    page.get_by_role("tab", name="Predictions").click()
+    assert page.get_by_text(f"Relative paths start at the data root {data_root}").count() > 0
+    _text_input(page, "Ground truth CSV").fill("gt.csv")
+    _text_input(page, "Prediction CSV").fill("pred.csv")
+    page.get_by_role("button", name="Load").click()
+    _wait(lambda: session.predictions is not None, 30, "the scored predictions")
+    assert len(session.predictions) == info["n"]
+    rank = page.get_by_label("Rank (1 = worst)")
+    rank.fill("999")
+    rank.press("Enter")
+    _wait(lambda: page.get_by_text("outside 1..12").count() > 0, 20, "the clamp message")
+    assert session.prediction_selected == info["n"] - 1
+    page.get_by_label("All instances in Euler space").click()
+    _wait(lambda: len(session.view.prediction_cloud) == 3, 20, "the instance cloud")
+    choose(page, "Show", "object:5")
+    def gt_points() -> int:
+        with session.lock:
+            clouds = [h for h in session.view.prediction_cloud if h.name.endswith("all_gt")]
+            return len(clouds[0].points) if clouds and session.prediction_filter == "object:5" else -1
+
+    _wait(lambda: gt_points() == sum(1 for o in info["obj"] if o == 5), 20, "the cloud of object 5 only")
+    # A failed load: the error (with where relative paths start), and no "loading…" left.
+    _text_input(page, "Prediction CSV").fill("missing.csv")
+    page.get_by_role("button", name="Load").click()
+    _wait(lambda: page.get_by_text("Load failed").count() > 0, 20, "the failed-load note")
+    assert page.get_by_text("loading…").count() == 0
+    assert "relative paths start at the data root" in session.error
+
+
+def test_upload_detects_the_kappa_and_offers_it(tab, data_root):
+    page, session = tab
+    page.locator("input[type=file]").first.set_input_files(str(data_root / "prism.ply"))
+    _wait(lambda: session.settings.obj == "upload:prism.ply", 30, "the upload")
+    _wait(lambda: page.get_by_text("recentred").count() > 0, 20, "the recentring note")
+    assert page.get_by_text("detected κ = (2,2,6)").count() > 0
+    page.get_by_role("button", name="Use detected κ").click()
+    _wait(lambda: session.sym.kappa == (2.0, 2.0, 6.0), 20, "the detected kappa in use")

@@ -310,7 +310,13 @@ class Session:
         self.view.set_colors(self.point_colors())
         self._show_violations()
         self.view.set_glyph_colors(self.glyph_colors())
-        self.view.show_note("check", check_canvas_note(self.check_counts, self.layout.grid.name))
+        note = check_canvas_note(self.check_counts, self.layout.grid.name)
+        self.view.show_note("check", note)
+        if note and self.client is not None:  # also as a toast over the canvas (labels are drawn in WebGL)
+            try:
+                self.client.add_notification("check", note, color="green", auto_close_seconds=10.0)
+            except Exception:
+                pass
 
     def _show_violations(self) -> None:
         assert self._check is not None
