@@ -1,6 +1,6 @@
 """The interactive explorer (``sarr-viz serve``): a viser web app.
 
-Heavy imports (viser, pyrender) happen only when a server or session is created::
+viser is imported when a server starts, pyrender when a pose is first rendered::
 
     from sarr_viz.app import serve
     server = serve(port=8080, block=False)   # prints "sarr-viz explorer ready: http://127.0.0.1:8080"
@@ -18,26 +18,9 @@ session), :mod:`.server` (start/stop, one session and panel per browser tab).
 
 from __future__ import annotations
 
-from typing import Any
+from .model import Model
+from .server import ExplorerServer, initial_settings, serve, serve_from_options
+from .session import Session
+from .state import ViewSettings
 
 __all__ = ["serve", "serve_from_options", "ExplorerServer", "Session", "Model", "ViewSettings", "initial_settings"]
-
-
-def __getattr__(name: str) -> Any:
-    if name in ("serve", "serve_from_options", "ExplorerServer", "initial_settings"):
-        from . import server
-
-        return getattr(server, name)
-    if name == "Session":
-        from .session import Session
-
-        return Session
-    if name == "Model":
-        from .model import Model
-
-        return Model
-    if name == "ViewSettings":
-        from .state import ViewSettings
-
-        return ViewSettings
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -28,7 +28,7 @@ from .state import SPACE_STEPS
 from .text import check_summary, escape, kappa_note, upload_markdown, wrap_error
 from .webgl import probe_html
 
-__all__ = ["ExplorerGui", "CLASS_OPTIONS", "HELP"]
+__all__ = ["ExplorerGui", "CLASS_OPTIONS", "HELP", "colorbar_for"]
 
 CLASS_OPTIONS = tuple(ALL_CLASSES)
 SPACE_LABELS = {"T": "T (T-LESS view sphere)", "T1": "T1", "T2": "T2", "so3": "SO(3) Euler grid"}
@@ -45,8 +45,9 @@ def _step_label(step: float) -> str:
     return f"{step:g}°"
 
 
-@functools.lru_cache(maxsize=32)
-def _colorbar(cmap: str, component: str) -> np.ndarray:
+@functools.lru_cache(maxsize=64)
+def colorbar_for(cmap: str, component: str) -> np.ndarray:
+    """The panel's colour bar of a colormap, labelled with the component (cached)."""
     return colorbar_with_ticks(cmap, COMPONENT_LABELS.get(component, component))
 
 
@@ -110,7 +111,7 @@ class ExplorerGui:
             self.step = gui.add_dropdown("Step", [_step_label(x) for x in SPACE_STEPS[st.space]], initial_value=_step_label(st.step))
             self.component = gui.add_dropdown("Component", list(COMPONENTS), initial_value=st.component)
             self.cmap = gui.add_dropdown("Colormap", list(COLORMAPS), initial_value=st.cmap, hint="no cyclic maps: −1 and +1 must differ")
-            self.colorbar = gui.add_image(_colorbar(st.cmap, st.component), label=None, format="png")
+            self.colorbar = gui.add_image(colorbar_for(st.cmap, st.component), label=None, format="png")
             self.legend = gui.add_markdown("")
         with gui.add_folder("Glyphs and display"):
             self.sparsity = [gui.add_slider(f"Glyph every n-th {name}", 1, 12, 1, int(v)) for name, v in zip(("α", "β", "γ"), st.sparsity)]
@@ -342,7 +343,7 @@ class ExplorerGui:
         self.component.value = st.component
         self.cmap.value = st.cmap
         if getattr(self, "_cbar_key", None) != (st.cmap, st.component):
-            self.colorbar.image = _colorbar(st.cmap, st.component)
+            self.colorbar.image = colorbar_for(st.cmap, st.component)
             self._cbar_key = (st.cmap, st.component)
         lay = s.layout
         drawn = len(s.view.drawn)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ..grids import RotationGrid, make_grid
 
@@ -258,8 +259,6 @@ def glyph_scale(radius_model: float, layout: GridLayout, index: np.ndarray, fill
 
 def matrix_to_wxyz(R: np.ndarray) -> np.ndarray:
     """``(..., 3, 3)`` rotations -> ``(..., 4)`` unit quaternions, scalar first (viser's wxyz)."""
-    from scipy.spatial.transform import Rotation
-
     R = np.asarray(R, dtype=np.float64)
     if R.shape[-2:] != (3, 3):
         raise ValueError(f"expected (..., 3, 3) rotations, got shape {R.shape}")

@@ -17,9 +17,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+import imageio.v3 as iio
 import numpy as np
 
 from ..errors import InputError
+from ..io.atomic import atomic_path
+from .server import ExplorerServer, initial_settings
 
 __all__ = [
     "CHROMIUM",
@@ -59,8 +62,6 @@ def launch_browser(playwright: Any) -> Any:
 
 def canvas_image(page: Any) -> np.ndarray:
     """The part of the page left of the control panel, ``(H, W, 3)`` uint8."""
-    import imageio.v3 as iio
-
     return iio.imread(io.BytesIO(page.screenshot()), extension=".png")[:, :PANEL_LEFT, :3]
 
 
@@ -114,9 +115,6 @@ def dismiss_notifications(page: Any) -> None:
 def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool = True) -> Path:
     """Render the default explorer view to ``path`` (PNG, written atomically)."""
     from playwright.sync_api import sync_playwright
-
-    from ..io.atomic import atomic_path
-    from .server import ExplorerServer, initial_settings
 
     out = Path(path)
     server = ExplorerServer(port=0, environment_map=False, settings=initial_settings(sym))

@@ -26,7 +26,7 @@ from ..geometry import ASSETS_DIR
 from ..sarr import COMPONENTS
 from ..symmetry import resolve
 from .files import FileAccess
-from .gui import ExplorerGui
+from .gui import ExplorerGui, colorbar_for
 from .model import DEFAULT_POINT_BUDGET, Model
 from .predictions import load_prediction_set
 from .session import Session
@@ -127,6 +127,7 @@ class ExplorerServer:
     def _warm_up(self) -> None:
         try:
             self.model.warm(self.settings)
+            colorbar_for(self.settings.cmap, self.settings.component)  # imports matplotlib's colour bar
         except Exception:  # the first client computes (and reports) it instead
             traceback.print_exc()
 
