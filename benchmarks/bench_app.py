@@ -156,22 +156,29 @@ def browser_controls(url: str, cap: float) -> list[tuple[str, float]]:
         page.set_default_timeout(cap * 1000)
         t0 = time.monotonic()
         page.goto(url)
-        until(lambda: canvas_colours(canvas_image(page)) > 60)
-        out.append(("page ready (grid drawn)", min(cap, time.monotonic() - t0)))
+        shots = [canvas_image(page)]
+
+        def settled() -> bool:  # the grid is drawn and two frames 0.3 s apart agree
+            time.sleep(0.3)
+            shots.append(canvas_image(page))
+            return canvas_colours(shots[-1]) > 60 and not canvas_changed(shots[-2], shots[-1], 0.001)
+
+        until(settled)
+        out.append(("page ready (grid drawn, canvas settled)", min(cap, time.monotonic() - t0)))
         dismiss_notifications(page)
         steps = [
-            ("component -> c_alpha", lambda: choose(page, "Component", "c_alpha")),
-            ("class -> tless:IV", lambda: choose(page, "Class", "tless:IV")),
-            ("colormap -> viridis", lambda: choose(page, "Colormap", "viridis")),
-            ("points off", lambda: page.get_by_label("Points", exact=True).click()),
-            ("points on", lambda: page.get_by_label("Points", exact=True).click()),
-            ("glyph axes on", lambda: page.get_by_label("Glyph axes", exact=True).click()),
+            ("component -> c_alpha", lambda: choose(page, "Component", "c_alpha"), 0.01),
+            ("class -> tless:IV", lambda: choose(page, "Class", "tless:IV"), 0.01),
+            ("colormap -> viridis", lambda: choose(page, "Colormap", "viridis"), 0.01),
+            ("points off", lambda: page.get_by_label("Points", exact=True).click(), 0.01),
+            ("points on", lambda: page.get_by_label("Points", exact=True).click(), 0.01),
+            ("glyph axes on", lambda: page.get_by_label("Glyph axes", exact=True).click(), 0.001),
         ]
-        for name, act in steps:
+        for name, act, frac in steps:
             before = canvas_image(page)
             t0 = time.monotonic()
             act()
-            until(lambda before=before: canvas_changed(before, canvas_image(page)))
+            until(lambda before=before, frac=frac: canvas_changed(before, canvas_image(page), frac))
             out.append((name, min(cap, time.monotonic() - t0)))
         t0 = time.monotonic()
         page.get_by_label("Highlight violations", exact=True).click()

@@ -472,6 +472,6 @@ def camera_pose(layout: GridLayout, fov: float = 0.9, view: str = "default") -> 
     direction = direction / np.linalg.norm(direction)
     right = np.cross(-direction, np.array([0.0, 0.0, 1.0]))
     right = right / (np.linalg.norm(right) or 1.0)
-    look = c + right * 0.12 * d * tan
+    look = c + right * 0.3 * d * tan
     pos = look + direction * d
     return CameraPose(tuple(float(x) for x in pos), tuple(float(x) for x in look), (0.0, 0.0, 1.0))  # type: ignore[arg-type]

@@ -352,6 +352,7 @@ class Session:
         with self.lock:
             t0 = time.perf_counter()
             cls = self.custom if self.custom is not None and name == self.custom.name else resolve(name)
+            self.kappa_message = None  # what a typed kappa turned into, until the class changes
             if cls.name == self.settings.sym:
                 return
             self.settings = self.settings.with_(sym=cls.name)
@@ -380,8 +381,8 @@ class Session:
                 cls = SymmetryClass(name=f"custom:{format_kappa(kappa)}", kappa=kappa, space=self.settings.space, description="typed in")
                 self.custom = cls
                 self.option_added.emit(("class", cls.name))
-            self.kappa_message = typed_kappa_note(kappa, shipped)
             self.set_class(cls.name)
+            self.kappa_message = typed_kappa_note(kappa, shipped)
             self._emit("view")
             return cls
 
