@@ -498,6 +498,11 @@ def test_space_sparsity_and_canonic_glyph_poses(session):
     assert np.all(dots > 1 - 1e-5)
     moved = np.abs(np.sum(can * raw, axis=1)) < 1 - 1e-5
     assert moved.any() and not moved.all()  # gamma >= 180 deg folds, the rest stays
+    # The glyph axes (line segments) follow: each glyph's x, y, z along the canonic R's columns.
+    seg = session.view.glyph_axes.points.reshape(-1, 3, 2, 3)
+    d = seg[:, :, 1] - seg[:, :, 0]
+    R = euler_to_matrix(canonicalize_euler(e, "tless:II"))
+    np.testing.assert_allclose(d / np.linalg.norm(d, axis=2, keepdims=True), np.swapaxes(R, 1, 2), atol=1e-4)
     with pytest.raises(InputError, match="not offered"):
         session.set_space("so3", 7.0)
     with pytest.raises(InputError, match="unknown space"):

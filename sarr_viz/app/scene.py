@@ -16,6 +16,7 @@ from __future__ import annotations
 from typing import Any, Callable, Literal, Protocol, Sequence
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ..colors import BOUNDARY_COLOR, CANONIC_COLOR, GT_COLOR, PRED_COLOR
 from ..sarr import matrix_to_euler
@@ -84,6 +85,7 @@ class EulerBoxView:
         self.glyph_axes: Any = None
         self.glyph_index = np.zeros(0, np.int64)
         self.glyph_radius = 0.0
+        self._glyph_wxyz = np.zeros((0, 4))
         self.boundaries: list[Any] = []
         self.axes: list[Any] = []
         self.selection: list[Any] = []
@@ -171,14 +173,27 @@ class EulerBoxView:
         )
         if on_click is not None:
             self.glyphs.on_click(on_click)
-        self.glyph_axes = self.scene.add_batched_axes(
-            f"{self.ROOT}/glyphs/axes",
-            np.asarray(wxyz, np.float32),
-            pos,
-            axes_length=max(self.glyph_radius, 1e-3),
-            axes_radius=max(self.glyph_radius, 1e-3) * 0.06,
-            visible=self.visible["glyph_axes"],
+        self._glyph_wxyz = np.asarray(wxyz, np.float64)
+        # Thin lines rather than batched axes meshes: they share the axis lines' shader,
+        # so turning them on compiles nothing new (seconds under software WebGL).
+        self.glyph_axes = self.scene.add_line_segments(
+            f"{self.ROOT}/glyphs/axes", self._axes_segments(), self._axes_colors(),
+            thickness=2.0, thickness_units="screen", visible=self.visible["glyph_axes"],
         )
+
+    def _axes_segments(self) -> np.ndarray:
+        """``(3G, 2, 3)``: each glyph's x, y, z axis from its centre, one glyph radius long."""
+        pos = self.glyph_positions().astype(np.float64)
+        q = self._glyph_wxyz
+        R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix() if len(q) else np.zeros((0, 3, 3))
+        ends = pos[:, None, :] + np.swapaxes(R, 1, 2) * max(self.glyph_radius, 1e-3)  # rows: R's columns
+        seg = np.stack([np.repeat(pos[:, None, :], 3, axis=1), ends], axis=2)
+        return seg.reshape(-1, 2, 3).astype(np.float32)
+
+    def _axes_colors(self) -> np.ndarray:
+        n = len(self.glyph_index)
+        col = np.asarray(AXIS_COLORS, np.uint8)[None, :, None, :]
+        return np.ascontiguousarray(np.broadcast_to(col, (n, 3, 2, 3)).reshape(-1, 2, 3))
 
     def glyph_positions(self) -> np.ndarray:
         """Where the glyphs sit: at their grid points; on a flat sheet (``T``: beta = 0)
@@ -198,7 +213,8 @@ class EulerBoxView:
     def set_glyph_poses(self, wxyz: np.ndarray) -> None:
         if self.glyphs is not None:
             self.glyphs.batched_wxyzs = np.asarray(wxyz, np.float32)
-            self.glyph_axes.batched_wxyzs = np.asarray(wxyz, np.float32)
+            self._glyph_wxyz = np.asarray(wxyz, np.float64)
+            self.glyph_axes.points = self._axes_segments()
 
     def set_glyph_colors(self, colors: np.ndarray) -> None:
         if self.glyphs is not None:
