@@ -13,7 +13,6 @@ from scipy.spatial.transform import Rotation
 from sarr_viz import sarr
 from sarr_viz import symmetry as S
 from sarr_viz.errors import InputError
-from sarr_viz.sarr import matrix_to_canonical_euler
 from sarr_viz.representations import (
     REPRESENTATIONS,
     all_representations,
@@ -21,6 +20,7 @@ from sarr_viz.representations import (
     matrix_to_quaternion,
     quaternion_to_matrix,
 )
+from sarr_viz.sarr import matrix_to_canonical_euler
 
 from .conftest import random_rotations
 

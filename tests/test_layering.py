@@ -1,0 +1,162 @@
+"""The package's layers (docs/architecture.md): imports go downward only, and never in a circle.
+
+Every ``import`` and ``from ... import`` between the package's own modules counts, at the top
+of a file or inside a function alike (a lazy import is still a dependency).  For cycles,
+package ``__init__`` re-exports are left out, as the shared hook does; for the direction of
+imports they count (importing ``sarr_viz.geometry`` is importing the geometry layer).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PKG = Path(__file__).resolve().parents[1] / "sarr_viz"
+
+# Rank of each module (longest matching prefix wins); a module may import only modules of a
+# rank no higher than its own.  The same table is drawn in docs/architecture.md.
+LAYERS: dict[str, int] = {
+    "sarr_viz.errors": 0,
+    "sarr_viz._backend": 0,
+    "sarr_viz.io.atomic": 0,
+    "sarr_viz.io.jsonfile": 0,
+    "sarr_viz.resources": 0,
+    "sarr_viz.groups": 1,
+    "sarr_viz.symmetry": 2,
+    "sarr_viz.sarr": 3,
+    "sarr_viz.sarr_torch": 3,
+    "sarr_viz.harmonic": 3,
+    "sarr_viz.grids": 4,
+    "sarr_viz.metrics": 4,
+    "sarr_viz.colors": 4,
+    "sarr_viz.orbits": 4,
+    "sarr_viz.io": 5,
+    "sarr_viz.render": 5,
+    "sarr_viz.geometry": 6,
+    "sarr_viz.analysis": 7,
+    "sarr_viz.mapping": 7,
+    "sarr_viz.evaluate": 7,
+    "sarr_viz.representations": 7,
+    "sarr_viz.losses": 7,
+    "sarr_viz.datasets": 8,
+    "sarr_viz.plot": 9,
+    "sarr_viz.app": 9,
+    "sarr_viz.train": 9,
+    "sarr_viz.cli": 10,
+}
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for p in PKG.rglob("*.py"):
+        rel = p.relative_to(PKG.parent).with_suffix("")
+        name = ".".join(rel.parts).removesuffix(".__init__")
+        out[name] = p
+    return out
+
+
+def _edges(mods: dict[str, Path], with_packages: bool = False) -> dict[str, set[str]]:
+    """Import edges; package ``__init__`` targets only ``with_packages`` (never the root)."""
+    edges: dict[str, set[str]] = {m: set() for m in mods}
+    for m, p in mods.items():
+        pkg = m if p.name == "__init__.py" else m.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            targets: list[str] = []
+            if isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    parts = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                    base = ".".join(parts + ([base] if base else []))
+                for a in node.names:
+                    targets.append(next((c for c in (f"{base}.{a.name}", base) if c in mods), ""))
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            for t in targets:
+                is_pkg = t in mods and mods[t].name == "__init__.py"
+                if t in mods and t != m and t != "sarr_viz" and (with_packages or not is_pkg):
+                    edges[m].add(t)
+    return edges
+
+
+def _rank(module: str) -> int | None:
+    best = None
+    for prefix, rank in LAYERS.items():
+        if module == prefix or module.startswith(prefix + "."):
+            if best is None or len(prefix) > len(best[0]):
+                best = (prefix, rank)
+    return None if best is None else best[1]
+
+
+def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in edges[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return found
+
+
+@pytest.fixture(scope="module")
+def graph() -> tuple[dict[str, Path], dict[str, set[str]]]:
+    mods = _modules()
+    return mods, _edges(mods)
+
+
+@pytest.fixture(scope="module")
+def package_graph() -> dict[str, set[str]]:
+    return _edges(_modules(), with_packages=True)
+
+
+def test_the_package_has_no_import_cycles(graph):
+    _, edges = graph
+    assert _cycles(edges) == []
+
+
+def test_every_module_has_a_layer(graph):
+    mods, _ = graph
+    missing = [m for m in mods if m not in ("sarr_viz", "sarr_viz.__main__") and _rank(m) is None]
+    assert missing == [], "add these modules to LAYERS (and docs/architecture.md)"
+
+
+def test_imports_go_downward_only(package_graph):
+    edges = package_graph
+    upward = [
+        f"{m} ({_rank(m)}) imports {t} ({_rank(t)})"
+        for m, targets in edges.items()
+        for t in targets
+        if _rank(m) is not None and _rank(t) is not None and _rank(t) > _rank(m)  # type: ignore[operator]
+    ]
+    assert upward == []
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    """The oracle itself: a two-module loop and a three-module loop are reported."""
+    edges = {"a": {"b"}, "b": {"a"}, "c": {"d"}, "d": {"e"}, "e": {"c"}, "f": set()}
+    assert sorted(_cycles(edges)) == [["a", "b"], ["c", "d", "e"]]
