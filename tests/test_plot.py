@@ -626,6 +626,27 @@ def test_sphere_map_shows_uniqueness_and_boundaries():
     assert checked > 20
 
 
+@pytest.mark.parametrize("group,spin", [("O", (90.0, 0.0)), ("I", None), ("T@0.1,0.2,0.3", None), ("tless:II", (0.0, 180.0))])
+def test_harmonic_sphere_map_is_unique_without_boundaries(group, spin):
+    """The harmonic embedding on the sphere: symmetric copies give one map, and nothing jumps."""
+    from sarr_viz.plot.sphere import default_inplane, sphere_map
+
+    g = _group(group, prefer="group")
+    psis = spin or default_inplane(g)
+    m0, m1 = (sphere_map(g, "harmonic", psi, step_deg=4.0) for psi in psis[:2])
+    assert len(m0.boundaries) == 0
+    assert np.abs(m0.values - m1.values).max() < 1e-9
+    assert np.ptp(m0.values) > 0.3  # the component does vary over the sphere
+    # Continuity: neighbouring cells differ little (no jump anywhere, gimbal lock included).
+    assert np.abs(np.diff(m0.values, axis=1)).max() < 0.5
+
+
+def test_harmonic_representation_refuses_so3(capsys, tmp_path):
+    rc, _, err = _run(capsys, "plot", "sphere", "--group", "SO3", "--repr", "harmonic", "--out", str(tmp_path / "s.png"))
+    assert rc == 2 and "no harmonic components" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "s.png").exists()
+
+
 def test_jump_edges_on_a_ramp():
     from sarr_viz.plot.sphere import jump_edges
 

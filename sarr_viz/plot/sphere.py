@@ -26,11 +26,12 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .. import harmonic
 from ..colors import COMPONENT_LABELS
-from ..errors import InputError
+from ..errors import InputError, SymmetryError
 from ..groups import RotationGroup
 from ..sarr import COMPONENTS, forward, gimbal_axis, matrix_to_canonical_euler, matrix_to_euler
-from ..symmetry import SymLike, resolve
+from ..symmetry import SymLike, resolve, resolve_group
 from .orbit import AxisChoice, pose_from_direction, shown_axis
 from .panels import default_component
 
@@ -140,7 +141,29 @@ def sarr_representation(group: RotationGroup | SymLike) -> Representation:
     )
 
 
+def harmonic_representation(group: RotationGroup | SymLike) -> Representation:
+    """The harmonic embedding (:func:`sarr_viz.harmonic.encode`) of any group: unit-norm components.
+
+    It is continuous everywhere, so it has no boundaries to draw.  ``SO3`` has no components.
+    """
+    g = resolve_group(group, prefer="group")
+    names = tuple(harmonic.component_names(g))
+    if not names:
+        raise SymmetryError(f"group {g.spec()} (SO3) has no harmonic components: every pose looks the same")
+    return Representation(
+        name="harmonic",
+        title="harmonic embedding",
+        components=names,
+        labels=tuple(f"$h_{{{n.replace(' ', ',')}}}$" for n in names),
+        encode=lambda R: np.asarray(harmonic.encode(R, g)),
+        value_range=None,
+        canonic_angles=None,
+        default=names[0],
+    )
+
+
 register_representation("sarr", sarr_representation)
+register_representation("harmonic", harmonic_representation)
 
 
 # --------------------------------------------------------------------------------------
