@@ -13,8 +13,10 @@ from functools import cached_property
 from typing import Any, Literal, Sequence
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .errors import InputError
+from .sarr import euler_to_matrix, matrix_to_euler
 
 __all__ = [
     "RotationGrid",
@@ -69,8 +71,6 @@ class RotationGrid:
     @cached_property
     def matrices(self) -> np.ndarray:
         """``(N, 3, 3)`` rotations ``Rx(a) Ry(b) Rz(g)``."""
-        from .sarr import euler_to_matrix
-
         return euler_to_matrix(self.euler)
 
     @property
@@ -293,10 +293,6 @@ def so3_grid(step: float = 10.0) -> RotationGrid:
 
 def random_so3(n: int, seed: int = 0) -> RotationGrid:
     """``n`` uniformly random rotations (Haar measure), reproducible by ``seed``."""
-    from scipy.spatial.transform import Rotation
-
-    from .sarr import matrix_to_euler
-
     if not 1 <= n <= MAX_POSES:
         raise InputError(f"number of random rotations must lie in [1, {MAX_POSES:,}], got {n}")
     R = Rotation.random(n, random_state=seed).as_matrix()

@@ -27,8 +27,10 @@ import numpy as np
 
 from ..errors import InputError
 from ..groups import RotationGroup, group_from_kappa, parse_group, same_group
+from ..io.atomic import atomic_write_bytes, atomic_write_text
 from ..io.jsonfile import read_json
 from ..symmetry import SymLike, format_kappa, kappa_to_json, parse_kappa, resolve
+from .mesh import load_mesh, surface_centroid
 
 __all__ = [
     "ASSETS_DIR",
@@ -380,8 +382,6 @@ def _finish(mesh):
     """Centre at the symmetry centre and fix a canonical float64 form."""
     import trimesh
 
-    from .mesh import surface_centroid
-
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
     out = trimesh.Trimesh(vertices=v, faces=f, process=False)
@@ -450,8 +450,6 @@ def load_asset(name: str):
     Reads ``assets/primitives/NAME.ply``; falls back to building it from code if the file
     is missing (e.g. an installed package without the assets folder).
     """
-    from .mesh import load_mesh
-
     spec = _spec(name)
     path = ASSETS_DIR / f"{spec.name}.ply"
     if path.is_file():
@@ -557,8 +555,6 @@ def generate_primitives(out_dir: str | os.PathLike = ASSETS_DIR, names: list[str
     Raises:
         InputError: an unknown asset name, or an output path that is a file or cannot be created.
     """
-    from ..io.atomic import atomic_write_bytes, atomic_write_text
-
     out = Path(out_dir)
     chosen = [_spec(n).name for n in names] if names else list(ASSET_SPECS)
     if out.exists() and not out.is_dir():
