@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pytest
@@ -34,6 +35,16 @@ def _run(capsys, *argv: str) -> tuple[int, str, str]:
     rc = main(list(argv))
     cap = capsys.readouterr()
     return rc, cap.out, cap.err
+
+
+def _twice(capsys, tmp_path: Path, *argv: str, ext: str = "png") -> Path:
+    """Run one figure command twice (into two files): it succeeds and writes the same bytes; returns the first file."""
+    a, b = tmp_path / f"twice_a.{ext}", tmp_path / f"twice_b.{ext}"
+    for out in (a, b):
+        rc, _, err = _run(capsys, *argv, "--out", str(out))
+        assert rc == 0, err
+    assert a.read_bytes() == b.read_bytes()
+    return a
 
 
 def _colour_present(img: np.ndarray, rgb: np.ndarray, tol: int = 12, min_pixels: int = 20) -> bool:
@@ -104,7 +115,8 @@ def test_grid_colours_are_the_sarr_values(tmp_path):
     view = euler_panel(make_grid("T"), "II")
     i45 = np.flatnonzero(np.isclose(view.y, 45.0))
     i225 = np.flatnonzero(np.isclose(view.y, 225.0))
-    s = view.values[:, 0, 2]
+    s = view.component("s_gamma")
+    assert view.values.shape == (len(view), 6) and view.representation.components[2] == "s_gamma"
     assert np.allclose(s[i45], 1.0) and np.allclose(s[i225], 1.0)  # uniqueness: gamma and gamma+180
     assert view.x.min() == pytest.approx(-85.0) and view.x.max() == pytest.approx(85.0)  # T2 left of T1
 
@@ -196,6 +208,13 @@ def _no_files(folder: Path) -> bool:
         (["plot", "--class", "II", "--space", "Q"], "unknown rotation space"),
         (["plot", "--kappa", "1,1,0"], "invalid kappa"),
         (["plot", "curves", "--class", "XIV"], "unknown symmetry class"),
+        # --repr harmonic: its component names, and a group it cannot express
+        (["plot", "--group", "O", "--repr", "harmonic", "--component", "l9 m0"], "unknown component 'l9 m0'"),
+        (["plot", "--group", "O", "--repr", "harmonic", "--component", "s_gamma"], "choose from l4 m-4"),
+        (["plot", "--group", "SO3", "--repr", "harmonic"], "no harmonic components"),
+        (["plot", "curves", "--group", "SO3", "--repr", "harmonic"], "no harmonic components"),
+        (["plot", "curves", "--group", "T"], "`--repr harmonic`"),
+        (["plot", "--class", "XIV", "--repr", "harmonic"], "unknown symmetry class 'XIV'"),
     ],
 )
 def test_bad_values_fail_in_one_line(tmp_path, capsys, argv, needle):
@@ -423,7 +442,7 @@ def test_overlay_renders_gt_green_and_prediction_blue(synthetic, tmp_path, capsy
 GOLDEN_SO3 = Path(__file__).resolve().parent / "golden" / "so3_cube_II_small.png"
 
 
-def _group(spec: str, prefer: str = "class"):
+def _group(spec: str, prefer: Literal["class", "group"] = "class"):
     from sarr_viz.symmetry import resolve_group
 
     return resolve_group(spec, prefer=prefer)
@@ -531,12 +550,7 @@ def test_plotted_orbits_have_order_points_and_closed_curves():
 
 
 def test_so3_png_size_colours_and_identical_bytes(tmp_path, capsys):
-    a, b = tmp_path / "a.png", tmp_path / "b.png"
-    for p in (a, b):
-        rc, _, err = _run(capsys, "plot", "so3", "--group", "O", "--class", "II", "--size", "12x5", "--dpi", "50", "--out", str(p))
-        assert rc == 0, err
-    assert a.read_bytes() == b.read_bytes()
-    img = _png(a)
+    img = _png(_twice(capsys, tmp_path, "plot", "so3", "--group", "O", "--class", "II", "--size", "12x5", "--dpi", "50"))
     assert img.shape == (250, 600, 3)
     # The colour wheel: the cyclic hue map's red (0 deg) and cyan (180 deg) are both there.
     assert _colour_present(img, np.array([255, 0, 0]), tol=30, min_pixels=10) and _colour_present(img, np.array([0, 255, 255]), tol=40, min_pixels=10)
@@ -662,12 +676,7 @@ def test_jump_edges_on_a_ramp():
 def test_sphere_figure_and_a_registered_representation(tmp_path, capsys):
     from sarr_viz.plot.sphere import Representation, register_representation, representation_names
 
-    out, again = tmp_path / "s.png", tmp_path / "s2.png"
-    for p in (out, again):
-        rc, _, err = _run(capsys, "plot", "sphere", "--class", "II", "--step", "5", "--size", "8x3", "--dpi", "50", "--out", str(p))
-        assert rc == 0, err
-    assert out.read_bytes() == again.read_bytes()
-    img = _png(out)
+    img = _png(_twice(capsys, tmp_path, "plot", "sphere", "--class", "II", "--step", "5", "--size", "8x3", "--dpi", "50"))
     assert img.shape == (150, 400, 3)
     from sarr_viz.colors import BOUNDARY_COLOR
 
@@ -679,9 +688,9 @@ def test_sphere_figure_and_a_registered_representation(tmp_path, capsys):
         rc, _, err = _run(capsys, "plot", "sphere", "--group", "T", "--repr", "axis_z", "--component", "z", "--step", "5", "--dpi", "40", "--out", str(tmp_path / "t.png"))
         assert rc == 0, err
     finally:
-        from sarr_viz.plot import sphere
+        from sarr_viz.plot.representation import unregister_representation
 
-        sphere._REGISTRY.pop("axis_z", None)
+        unregister_representation("axis_z")
 
 
 def test_euler_figures_take_a_group_that_a_kappa_expresses(tmp_path, capsys):
@@ -703,6 +712,7 @@ def test_euler_figures_take_a_group_that_a_kappa_expresses(tmp_path, capsys):
         (["plot", "so3", "--gt", "no/such/gt.csv", "--kappa", "1,1,2"], "no/such/gt.csv"),
         (["plot", "so3", "--gt", "no/such/gt.csv"], "a class map (--dataset/--classes) or one symmetry"),
         (["plot", "--group", "T"], "plot so3 --group T"),
+        (["plot", "--group", "T"], "`--repr harmonic`"),
         (["plot", "curves", "--group", "I"], "plot so3 --group I"),
         (["plot", "sphere", "--group", "T"], "no per-axis kappa"),
         (["plot", "sphere", "--class", "II", "--inplane", "x"], "invalid in-plane angles"),
@@ -721,3 +731,117 @@ def test_so3_missing_prediction_file(synthetic, tmp_path, capsys):
     gt, _, _ = synthetic
     rc, _, err = _run(capsys, "plot", "so3", "--gt", str(gt), "--pred", str(tmp_path / "missing.csv"), "--kappa", "1,1,2", "--out", str(tmp_path / "o.png"))
     assert rc == 2 and "missing.csv" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "o.png").exists()
+
+
+# --------------------------------------------------------------------------------------
+# --repr harmonic: the Euler grid and the curves coloured by the harmonic embedding
+
+
+def _dot_collections(ax):
+    from matplotlib.collections import PathCollection
+
+    return [c for c in ax.collections if isinstance(c, PathCollection)]
+
+
+@pytest.mark.parametrize("spec,spin", [("O", 90.0), ("T", 180.0), ("D6@0.1,0.2,0.3", None)])
+def test_harmonic_panels_give_symmetric_copies_one_value(spec, spin):
+    """P2 on the figure's own data: R and R @ g get the same panel values, for every g in G,
+    and on a slice the pose at gamma + 360/n (R @ Rz(360/n)) carries the pose's values."""
+    from sarr_viz.plot.panels import euler_subject, grid_panels
+
+    subject = euler_subject(group=spec, repr_name="harmonic")
+    assert subject.rep.name == "harmonic" and subject.bounds == {0: [], 1: [], 2: []}
+    gp = grid_panels(subject, step=30.0)
+    assert gp.so3 and (subject.cls is None) == (spec != "O")  # O is G(4,4,4); T and a tilted D6 have no kappa
+    for panel in gp.panels:
+        assert panel.values.shape == (len(panel), len(subject.rep.components))
+        for g in subject.group.elements:
+            assert np.abs(subject.rep.encode(panel.R @ g) - panel.values).max() < 1e-9
+        if spin is not None:  # the copy R Rz(spin) is the grid pose at gamma + spin
+            key = {(round(a, 6), round(c % 360.0, 6)): i for i, (a, c) in enumerate(zip(panel.x, panel.y))}
+            other = np.array([key[(round(a, 6), round((c + spin) % 360.0, 6))] for a, c in zip(panel.x, panel.y)])
+            assert np.abs(panel.values[other] - panel.values).max() < 1e-9
+    assert np.ptp(np.concatenate([p.values for p in gp.panels])) > 0.3  # not a constant picture
+
+
+def test_harmonic_grid_of_a_group_without_kappa(tmp_path, capsys):
+    """``--group T --repr harmonic``: drawn on the Euler grid, colours = the values on a range
+    symmetric about 0, no boundary lines, legend says so; same bytes twice; SARR refuses T."""
+    from matplotlib.colors import to_rgb
+
+    from sarr_viz.plot.grid import BOUNDARY_RGB, grid_figure
+    from sarr_viz.plot.panels import euler_subject, grid_panels
+
+    img = _png(_twice(capsys, tmp_path, "plot", "--group", "T", "--repr", "harmonic", "--component", "l3 m0", "--size", "8x5", "--dpi", "50"))
+    assert img.shape == (250, 400, 3) and len(np.unique(img.reshape(-1, 3), axis=0)) > 200
+    fig = grid_figure(group="T", repr_name="harmonic", component="l3 m0", step=30.0, size="8x5", dpi=40, glyphs=False)
+    subject = euler_subject(group="T", repr_name="harmonic")
+    panels = grid_panels(subject, step=30.0).panels
+    v = np.concatenate([p.component("l3 m0") for p in panels])
+    m = np.abs(v).max()
+    first = fig.axes[0]
+    dots = _dot_collections(first)[0]
+    expect = values_to_rgb(panels[0].component("l3 m0"), "turbo", -m, m) / 255.0
+    assert np.allclose(dots.get_facecolors()[:, :3], expect, atol=1e-6)
+    assert np.isclose(fig.axes[-1].get_ylim()[0], -m) and np.isclose(fig.axes[-1].get_ylim()[1], m)  # the colour bar
+    assert "$h_{l3,m0}$" in fig.axes[-1].get_ylabel()
+    lines = [to_rgb(ln.get_color()) for ax in fig.axes for ln in ax.lines]
+    assert not any(np.allclose(c, BOUNDARY_RGB) for c in lines)  # no symmetry boundary drawn
+    sarr = grid_figure(sym="II", step=30.0, size="8x5", dpi=40, glyphs=False)  # the same test sees SARR's
+    assert any(np.allclose(to_rgb(ln.get_color()), BOUNDARY_RGB) for ax in sarr.axes for ln in ax.lines)
+    assert any("no symmetry boundaries" in t.get_text() for leg in fig.legends for t in leg.get_texts())
+
+
+def test_harmonic_grid_all_components_and_a_kappa_class(tmp_path, capsys):
+    """``--component all``: one panel per harmonic component; a kappa class draws with --repr harmonic too."""
+    from sarr_viz import harmonic
+    from sarr_viz.plot.grid import grid_figure
+
+    fig = grid_figure(group="O", repr_name="harmonic", component="all", step=30.0, glyphs=False, dpi=30)
+    titles = [ax.get_title() for ax in fig.axes if ax.get_visible() and ax.get_title()]
+    assert len(titles) == harmonic.dim("O") == 9 and "$h_{l4,m-2}$" in titles
+    rc, _, err = _run(capsys, "plot", "--class", "II", "--repr", "harmonic", "--size", "6x3", "--dpi", "40", "--out", str(tmp_path / "ii.png"))
+    assert rc == 0, err
+    assert _png(tmp_path / "ii.png").shape == (120, 240, 3)
+
+
+def test_harmonic_curves_have_no_jumps_where_trig_c_jumps():
+    """The harmonic rows change by at most L * step between samples (L = the largest band), the
+    wrap 360 -> 0 included, also through gimbal lock; trig|C jumps there and SARR at gimbal lock."""
+    from sarr_viz.plot.curves import JUMP_THRESHOLDS
+    from sarr_viz.plot.representation import harmonic_representation
+
+    rep = harmonic_representation("tless:II")
+    assert rep.lipschitz == 2.0  # C2: bands 1 and 2
+    for axis in range(3):
+        sw = sweep("II", axis, base_deg=(20.0, 0.0, 0.0), step_deg=0.5, extra=rep)
+        h = sw.curves["harmonic"]
+        bound = sw.thresholds["harmonic"]
+        assert bound == pytest.approx(2.0 * np.radians(0.5), rel=1e-5)
+        closed = np.concatenate([h, h[:1]])
+        assert all(len(find_jumps(closed[:, j], bound)) == 0 for j in range(h.shape[1]))
+        assert np.abs(np.diff(closed, axis=0)).max() > 0.2 * bound  # the bound is not vacuous
+        if axis == 2:  # the turn about the symmetry axis: trig|C jumps at the boundary, even at 0.35
+            assert len(find_jumps(sw.curves["trig_c"][:, 5], JUMP_THRESHOLDS["trig_c"])) > 0
+        if axis == 1:  # through gimbal lock: SARR jumps, the embedding does not
+            assert sw.gimbal.any()
+            assert any(len(find_jumps(sw.curves["sarr"][:, j], JUMP_THRESHOLDS["sarr"])) for j in range(6))
+    # A group without a kappa: the trig row and the embedding only.
+    sw = sweep(_group("T", prefer="group"), 2, step_deg=1.0, rows=("trig",), extra=harmonic_representation("T"))
+    assert set(sw.curves) == {"trig", "harmonic"}
+    i, j = np.searchsorted(sw.theta_deg, [30.0, 210.0])  # Rz(180) is in T
+    assert np.abs(sw.curves["harmonic"][i] - sw.curves["harmonic"][j]).max() < 1e-9
+
+
+def test_curves_with_the_harmonic_row(tmp_path, capsys):
+    from sarr_viz.plot.curves import curves_figure
+
+    img = _png(_twice(capsys, tmp_path, "plot", "curves", "--class", "II", "--repr", "harmonic", "--size", "9x8", "--dpi", "40"))
+    svg = _twice(capsys, tmp_path, "plot", "curves", "--group", "T", "--repr", "harmonic", "--sweep-step", "2", "--size", "9x5", ext="svg")
+    assert svg.read_bytes().lstrip().startswith(b"<?xml")
+    assert img.shape == (320, 360, 3) and len(np.unique(img.reshape(-1, 3), axis=0)) > 50
+    fig = curves_figure(group="I", repr_name="harmonic", step_deg=2.0, dpi=30)
+    rows = [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel()]
+    assert len(rows) == 2 and "harmonic embedding" in rows[1] and "13 components" in rows[1]
+    verdicts = [t.get_text() for ax in fig.axes[3:6] for t in ax.texts]
+    assert all(v.startswith("continuous") for v in verdicts), verdicts

@@ -31,6 +31,12 @@ def _add_class_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_repr_arg(p: argparse.ArgumentParser, what: str) -> None:
+    from ..plot.representation import representation_names
+
+    p.add_argument("--repr", default="sarr", choices=representation_names(), help=f"the representation {what} (default sarr)")
+
+
 def _betas(text: str) -> list[float]:
     try:
         vals = [float(v) for v in text.replace(" ", "").split(",") if v]
@@ -87,9 +93,11 @@ def _register_grid(p: argparse.ArgumentParser) -> None:
         "--component",
         default=None,
         metavar="NAME",
-        help="SARR component to colour by: s_alpha, s_beta, s_gamma, c_alpha, c_beta, c_gamma, or all (2 x 3 panels); default the sine of the class's symmetry axis "
-        "(s_gamma for II), or the first component that is not constant on the grid",
+        help="component to colour by: for SARR s_alpha, s_beta, s_gamma, c_alpha, c_beta, c_gamma, or all (2 x 3 panels); default the sine of the class's symmetry axis "
+        "(s_gamma for II), or the first component that is not constant on the grid. With --repr harmonic a harmonic component such as 'l4 m-2' "
+        "(sarr_viz.harmonic.component_names) or all; default the first that varies",
     )
+    _add_repr_arg(p, "that colours the poses: sarr, or harmonic (the harmonic embedding, SPEC §9: no symmetry boundaries, and any group but SO3, T and I included)")
     p.add_argument("--space", help="rotation space: T, T1, T2 or so3 (default the class's own: T for T-LESS, T1 for V, so3 otherwise)")
     p.add_argument("--step", type=float, help="grid step in degrees (gamma step for T, default 5; SO(3) step, default 10)")
     p.add_argument("--beta", type=_betas, metavar="B1,B2,...", help="so3 only: the beta slices in degrees, written --beta=-60,0,60 (default -60,-30,0,30,60)")
@@ -114,6 +122,7 @@ def _register_curves(kinds: argparse._SubParsersAction) -> None:
     _add_class_args(c)
     c.add_argument("--base", type=_triple, default=(0.0, 0.0, 0.0), metavar="A,B,G", help="Euler angles (deg) of the start pose (default 0,0,0)")
     c.add_argument("--sweep-step", type=float, metavar="DEG", help="sample spacing of the sweeps in degrees (default fine enough for jump detection)")
+    _add_repr_arg(c, "drawn next to the default rows: harmonic adds the harmonic embedding (continuous; for a group without a kappa, beside the plain trigonometric row)")
     _add_figure_args(c, "curves")
     c.set_defaults(func=run_curves)
 
@@ -178,7 +187,6 @@ def _register_so3(kinds: argparse._SubParsersAction) -> None:
 
 def _register_sphere(kinds: argparse._SubParsersAction) -> None:
     from ..colors import COLORMAPS, DEFAULT_CMAP
-    from ..plot.sphere import representation_names
 
     h = kinds.add_parser(
         "sphere",
@@ -192,7 +200,7 @@ def _register_sphere(kinds: argparse._SubParsersAction) -> None:
         epilog="examples: sarr-viz plot sphere --class II --out sphere.png;  sarr-viz plot sphere --class V --inplane=0,90 --component s_alpha",
     )
     _add_class_args(h)
-    h.add_argument("--repr", default="sarr", choices=representation_names(), help="the representation (default sarr)")
+    _add_repr_arg(h, "to draw")
     h.add_argument("--component", metavar="NAME", help="the component (default the sine of the symmetry axis for SARR)")
     h.add_argument("--inplane", metavar="PSI1,PSI2,...", help="in-plane angles in degrees, one panel each, written --inplane=0,90 (default 0 and 360/n)")
     h.add_argument("--axis", default="main", metavar="x|y|z|main", help="the model axis whose direction is the position (default main)")
@@ -284,7 +292,7 @@ def run_grid(args: argparse.Namespace) -> int:
     from ..plot.common import default_output
     from ..plot.grid import plot_grid
 
-    out = args.out or default_output("grid", _name(args), args.component or "")
+    out = args.out or default_output("grid", _name(args), "" if args.repr == "sarr" else args.repr, args.component or "")
     return _report(
         plot_grid(
             out,
@@ -300,6 +308,7 @@ def run_grid(args: argparse.Namespace) -> int:
             glyphs=not args.no_glyphs,
             betas=args.beta,
             group=args.group,
+            repr_name=args.repr,
         )
     )
 
@@ -308,8 +317,13 @@ def run_curves(args: argparse.Namespace) -> int:
     from ..plot.common import default_output
     from ..plot.curves import plot_curves
 
-    out = args.out or default_output("curves", _name(args))
-    return _report(plot_curves(out, sym=args.sym, kappa=args.kappa, group=args.group, base_deg=args.base, step_deg=args.sweep_step, size=args.size, dpi=args.dpi))
+    out = args.out or default_output("curves", _name(args), "" if args.repr == "sarr" else args.repr)
+    return _report(
+        plot_curves(
+            out, sym=args.sym, kappa=args.kappa, group=args.group, base_deg=args.base, step_deg=args.sweep_step, size=args.size, dpi=args.dpi,
+            repr_name=args.repr,
+        )
+    )
 
 
 def run_check(args: argparse.Namespace) -> int:

@@ -16,10 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, SymmetryError
+from ..groups import RotationGroup, named_group
 from ..symmetry import SymLike
 
-__all__ = ["Glyph", "load_glyph", "glyph_polygons", "draw_glyphs", "MAX_GLYPH_FACES"]
+__all__ = ["Glyph", "load_glyph", "group_glyph", "glyph_polygons", "draw_glyphs", "MAX_GLYPH_FACES"]
 
 # Faces kept for drawing: enough for the shipped glyphs (<= ~1000), few enough that a
 # hundred glyphs draw in well under a second.
@@ -97,14 +98,37 @@ def load_glyph(sym: SymLike | None = None, mesh: str | os.PathLike | None = None
         name = f"glyph of {sym}"
     else:
         raise InputError("a glyph needs a symmetry class or a mesh file")
-    v = np.asarray(m.vertices, dtype=np.float64)
-    f = np.asarray(m.faces, dtype=np.int64)
+    return _to_glyph(name, np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64), max_faces)
+
+
+def _to_glyph(name: str, v: np.ndarray, f: np.ndarray, max_faces: int) -> Glyph:
+    """Simplify ``(V, 3)`` vertices and ``(F, 3)`` faces to the face budget and scale to radius 1."""
     if len(f) > max_faces:
         v, f = _cluster_vertices(v, f, max_faces)
     r = float(np.sqrt((v * v).sum(axis=1)).max())
     if not r > 0:
         raise InputError(f"{name}: mesh has no extent (all vertices at one point)")
     return Glyph(name, v / r, f)
+
+
+def group_glyph(group: RotationGroup, max_faces: int = MAX_GLYPH_FACES) -> Glyph | None:
+    """A shipped mesh whose rotation symmetry group is exactly ``group``, as a glyph; None where none ships.
+
+    The mesh of the group's type in its standard frame (the asset, ``T`` -> ``TETRAHEDRON``,
+    ``D6`` -> ``D6_PRISM``; else the glyph of its kappa class, e.g. a rim with n teeth for
+    ``C_n``), turned by the group's frame: a mesh fixed by ``G`` turned by ``F`` is fixed by
+    ``F G F^T``.  For groups that no kappa expresses (``T``, ``I``, ``D6@0.1,0.2,0.3``).
+    """
+    from ..geometry import asset_for_group, glyph_mesh, load_asset
+
+    std = named_group(group.type_name)
+    name = asset_for_group(std)
+    try:
+        m = load_asset(name) if name is not None else glyph_mesh(std)
+    except SymmetryError:  # no asset and no kappa class for the standard group
+        return None
+    v = np.asarray(m.vertices, dtype=np.float64) @ np.asarray(group.frame, dtype=np.float64).T
+    return _to_glyph(f"glyph of group {group.spec()}", v, np.asarray(m.faces, dtype=np.int64), max_faces)
 
 
 def glyph_polygons(glyph: Glyph, R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -2,17 +2,21 @@
 
 The Fig. 2 grid (:mod:`sarr_viz.plot.grid`) and the check figure (:mod:`sarr_viz.plot.check`)
 draw :class:`EulerPanel` objects: one (alpha, gamma) plane of a rotation grid with its poses,
-their SARR values, axis limits and ticks.  This module decides everything such a figure
-shows -- which class, which panels, where the symmetry boundaries are, where glyphs sit,
-where the zoom looks -- and the drawing modules only draw it.
+their values under a representation (``(N, d)`` with the representation's component names:
+SARR's six, or the harmonic embedding's), axis limits and ticks.  This module decides
+everything such a figure shows -- which symmetry and representation (:class:`EulerSubject`),
+which panels, where the symmetry boundaries are, where glyphs sit, where the zoom looks --
+and the drawing modules only draw it.  A class alone (``euler_panel(grid, "II")``) means SARR.
+A representation without canonic angles (the harmonic embedding) has no boundaries, and
+draws groups that no kappa expresses (``T``, ``I``, a tilted frame) on the same grid.
 
 Views by rotation space:
 
 * ``T``, ``T1``, ``T2`` (beta = 0): alpha across, gamma up.  ``T``'s alpha values 275..355 deg
   sit left of 5..85 deg (the axis runs 270 -> 360 = 0 -> 90), so neighbouring views touch.
 * ``so3``: a row of beta slices (alpha across, gamma up), by default beta = -60, -30, 0, 30,
-  60 deg, the principal Euler branch; values are SARR of the rotation matrices, exactly what
-  :func:`sarr_viz.sarr.forward` gives for a pose read from a file.
+  60 deg, the principal Euler branch; values are the representation of the rotation matrices
+  (SARR: exactly what :func:`sarr_viz.sarr.forward` gives for a pose read from a file).
 """
 
 from __future__ import annotations
@@ -23,21 +27,26 @@ from typing import Literal, Sequence
 
 import numpy as np
 
-from ..colors import component_values
 from ..errors import InputError, SymmetryError
 from ..grids import RotationGrid, check_step, euler_grid, make_grid
-from ..sarr import COMPONENTS, forward
+from ..groups import RotationGroup
+from ..sarr import COMPONENTS
 from ..sarr import symmetry_boundaries as sarr_symmetry_boundaries
 from ..symmetry import SymLike, SymmetryClass, format_kappa, resolve, resolve_group
+from .representation import Representation, default_component, is_constant, representation, value_range
 
 __all__ = [
     "ComponentChoice",
     "DEFAULT_BETAS",
     "EulerPanel",
+    "EulerSubject",
     "GridPanels",
     "ZoomWindow",
     "resolve_class",
+    "euler_subject",
+    "as_subject",
     "class_title",
+    "group_title",
     "default_component",
     "symmetry_boundaries",
     "boundary_text",
@@ -52,11 +61,11 @@ __all__ = [
     "glyph_points",
     "y_tick_step",
     "check_component",
+    "shown_range",
 ]
 
 ComponentChoice = Literal["s_alpha", "s_beta", "s_gamma", "c_alpha", "c_beta", "c_gamma", "all"]
 DEFAULT_BETAS = (-60.0, -30.0, 0.0, 30.0, 60.0)
-_CONST_TOL = 1e-9
 _AXES = ("alpha", "beta", "gamma")
 
 
@@ -64,27 +73,38 @@ _AXES = ("alpha", "beta", "gamma")
 # The class
 
 
-def resolve_class(sym: SymLike | None = None, kappa: str | Sequence[float] | None = None, group: str | None = None) -> SymmetryClass:
+def resolve_class(
+    sym: SymLike | None = None, kappa: str | Sequence[float] | None = None, group: str | None = None, harmonic_hint: bool = False
+) -> SymmetryClass:
     """The kappa class a figure in Euler angles draws: from ``sym``, ``kappa`` or ``group`` (one of them).
 
     Args:
         sym: class name or anything :func:`sarr_viz.symmetry.resolve` takes (default T-LESS II).
         kappa: a kappa such as ``"1,1,6"``.
         group: a group spec (``"D6"``, ``"C4@axis=1,0,0"``; a bare ``I`` is the icosahedral group).
+        harmonic_hint: the figure takes ``--repr harmonic``: the error for a group without a
+            kappa says so.
 
     Raises:
         InputError: more than one given.
         SymmetryError: an unknown class, or a group no kappa expresses (the message says to
-            draw it with ``sarr-viz plot so3``).
+            draw it with ``sarr-viz plot so3``, and with ``--repr harmonic`` if ``harmonic_hint``).
     """
-    if sum(x is not None for x in (sym, kappa, group)) > 1:
-        raise InputError("give one of a class (--class), a kappa (--kappa) or a group (--group)")
+    _one_symmetry(sym, kappa, group)
     if group is None:
         return resolve(kappa if kappa is not None else (sym if sym is not None else "II"))
     try:
         return resolve(resolve_group(group, prefer="group"))
     except SymmetryError as exc:
-        raise SymmetryError(f"{exc}; this figure is in Euler angles and needs a kappa: draw the group's orbits with `sarr-viz plot so3 --group {group}`") from None
+        orbits = f"draw the group's orbits with `sarr-viz plot so3 --group {group}`"
+        if harmonic_hint:
+            raise SymmetryError(f"{exc}; this figure is in Euler angles and SARR needs a kappa: draw it with the harmonic embedding (`--repr harmonic`), or {orbits}") from None
+        raise SymmetryError(f"{exc}; this figure is in Euler angles and needs a kappa: {orbits}") from None
+
+
+def _one_symmetry(sym: object, kappa: object, group: object) -> None:
+    if sum(x is not None for x in (sym, kappa, group)) > 1:
+        raise InputError("give one of a class (--class), a kappa (--kappa) or a group (--group)")
 
 
 def class_title(cls: SymmetryClass) -> str:
@@ -93,39 +113,10 @@ def class_title(cls: SymmetryClass) -> str:
     return f"{name} ($\\kappa$ = {format_kappa(cls.kappa)})"
 
 
-def _symmetry_axis(cls: SymmetryClass) -> int:
-    """The axis with the largest finite kappa > 1 (ties go to z, then y), or -1 if none."""
-    best, axis = 1.0, -1
-    for i in (2, 1, 0):
-        k = cls.kappa[i]
-        if math.isfinite(k) and k > best:
-            best, axis = k, i
-    return axis
-
-
-def is_constant(values: np.ndarray) -> bool:
-    """Whether ``values`` vary by no more than rounding (a component that is constant on a grid)."""
-    return bool(np.ptp(values) <= _CONST_TOL)
-
-
-def default_component(sym: SymLike, values: np.ndarray | None = None) -> str:
-    """The component a figure shows when none is asked for.
-
-    The sine of the class's symmetry axis (the axis with the largest finite kappa > 1:
-    ``s_gamma`` for T-LESS II and III, ``s_beta`` for V, ``s_gamma`` for a class without one).
-    If ``values`` (``(N, 2, 3)`` SARR of the grid) is given and that component is constant on
-    it (``s_beta`` on ``T``, where beta = 0), the first non-constant component of
-    ``s_gamma, s_alpha, s_beta, c_gamma, c_alpha, c_beta`` is used instead.
-    """
-    cls = resolve(sym)
-    axis = _symmetry_axis(cls)
-    first = f"s_{_AXES[axis if axis >= 0 else 2]}"
-    if values is None:
-        return first
-    for name in (first, "s_gamma", "s_alpha", "s_beta", "c_gamma", "c_alpha", "c_beta"):
-        if not is_constant(component_values(values, name)):
-            return name
-    return first
+def group_title(group: RotationGroup, shown: str | None = None) -> str:
+    """``"group T (T, order 12)"``: a group by the spec it was given as (default its own spec)."""
+    order = "infinite" if not group.is_finite else str(int(group.order))
+    return f"group {shown if shown is not None else group.spec()} ({group.type_name}, order {order})"
 
 
 def symmetry_boundaries(sym: SymLike) -> dict[int, list[float]]:
@@ -135,9 +126,89 @@ def symmetry_boundaries(sym: SymLike) -> dict[int, list[float]]:
     return sarr_symmetry_boundaries(resolve(sym), (0.0, -180.0, 0.0), (360.0, 180.0, 360.0), closed=False)
 
 
-def boundary_text(sym: SymLike, axes: Sequence[str] = ("alpha", "gamma")) -> str:
-    """Legend text for the boundaries on the given axes, e.g. ``γ = 90°, 180°, 270°`` or ``γ = k·15.65°``."""
-    b = symmetry_boundaries(sym)
+# --------------------------------------------------------------------------------------
+# The subject: a symmetry and the representation that colours it
+
+
+@dataclass(frozen=True)
+class EulerSubject:
+    """What an Euler-angle figure draws: a symmetry and the representation that colours its poses.
+
+    Attributes:
+        title: for figure titles: :func:`class_title` of the class, else :func:`group_title`.
+        group: the rotation group (what the representation was built for).
+        cls: the kappa class, or None for a group no kappa expresses (``T``, ``I``, a tilted frame).
+        rep: the representation (:func:`~sarr_viz.plot.representation.representation`).
+        folds: ``(x, y, z)`` how many turns of the symmetry each axis has: the class's kappa,
+            else the group's fold about each axis.  Glyph rows and columns, gamma ticks and the
+            default gamma step follow them.
+        bounds: the symmetry boundaries drawn, ``{0: alpha, 1: beta, 2: gamma}`` in degrees
+            (:func:`symmetry_boundaries`); all empty for a representation without canonic
+            angles (the harmonic embedding) or without a class.
+        space: the default rotation space (the class's own; ``so3`` for a group).
+    """
+
+    title: str
+    group: RotationGroup
+    cls: SymmetryClass | None
+    rep: Representation
+    folds: tuple[float, float, float]
+    bounds: dict[int, list[float]]
+    space: str
+
+
+def _subject(cls: SymmetryClass | None, group: RotationGroup, repr_name: str, title: str) -> EulerSubject:
+    rep = representation(repr_name, group)
+    if cls is not None:
+        folds = (float(cls.kappa[0]), float(cls.kappa[1]), float(cls.kappa[2]))
+    else:
+        folds = (group.fold_about((1.0, 0.0, 0.0)), group.fold_about((0.0, 1.0, 0.0)), group.fold_about((0.0, 0.0, 1.0)))
+    drawn = cls is not None and rep.canonic_angles is not None
+    bounds = symmetry_boundaries(cls) if cls is not None and drawn else {0: [], 1: [], 2: []}
+    return EulerSubject(title, group, cls, rep, folds, bounds, cls.space if cls is not None else "so3")
+
+
+def euler_subject(
+    sym: SymLike | None = None, kappa: str | Sequence[float] | None = None, group: str | None = None, repr_name: str = "sarr"
+) -> EulerSubject:
+    """The subject of an Euler-angle figure from ``sym``, ``kappa`` or ``group`` (one of them) and a representation.
+
+    Args:
+        sym, kappa, group: as for :func:`resolve_class` (default T-LESS II).
+        repr_name: a registered representation (``"sarr"``, ``"harmonic"``).  Every
+            representation but SARR also takes a group no kappa expresses (``"T"``).
+
+    Raises:
+        InputError: more than one symmetry, or an unknown representation.
+        SymmetryError: an unknown symmetry; for SARR a group without a kappa (the message points
+            to ``--repr harmonic`` and ``sarr-viz plot so3``); a group the representation
+            cannot express (the harmonic embedding of ``SO3``).
+    """
+    if repr_name == "sarr" or group is None:
+        cls = resolve_class(sym, kappa, group, harmonic_hint=True)
+        g = resolve_group(group, prefer="group") if group is not None else cls.group()
+        return _subject(cls, g, repr_name, class_title(cls))
+    _one_symmetry(sym, kappa, group)
+    g = resolve_group(group, prefer="group")
+    try:
+        cls_or_none: SymmetryClass | None = resolve(g)
+    except SymmetryError:  # no kappa: the representation draws it on the Euler grid all the same
+        cls_or_none = None
+    title = class_title(cls_or_none) if cls_or_none is not None else group_title(g, group.strip())
+    return _subject(cls_or_none, g, repr_name, title)
+
+
+def as_subject(sym: EulerSubject | SymLike) -> EulerSubject:
+    """``sym`` itself if it is an :class:`EulerSubject`, else SARR of the class ``sym`` (a class, kappa or name)."""
+    if isinstance(sym, EulerSubject):
+        return sym
+    cls = resolve(sym)
+    return _subject(cls, cls.group(), "sarr", class_title(cls))
+
+
+def boundary_text(sym: EulerSubject | SymLike, axes: Sequence[str] = ("alpha", "gamma")) -> str:
+    """Legend text for the boundaries on the given axes, e.g. ``γ = 90°, 180°, 270°`` or ``γ = k·15.65°`` ("" for none)."""
+    b = as_subject(sym).bounds
     parts = []
     for name in axes:
         vals = b[_AXES.index(name)]
@@ -172,13 +243,14 @@ class EulerPanel:
     Attributes:
         title: panel title.
         x, y: ``(N,)`` display coordinates in degrees (alpha across, gamma up).
-        values: ``(N, 2, 3)`` SARR of the poses.
+        values: ``(N, d)`` the representation of the poses (``representation.components`` order).
         R: ``(N, 3, 3)`` the poses.
         xlim, ylim: axis limits (degrees).
         xticks, xticklabels: alpha ticks (labels are the true angles in [0, 360)).
         beta: the slice's beta in degrees (None for ``T``).
         x_step, y_step: grid spacing in degrees.
         index: ``(N,)`` rows of the grid shown (to look up per-pose arrays).
+        representation: what ``values`` are (component names, labels, colour range).
     """
 
     title: str
@@ -194,9 +266,14 @@ class EulerPanel:
     x_step: float
     y_step: float
     index: np.ndarray
+    representation: Representation
 
     def __len__(self) -> int:
         return int(len(self.x))
+
+    def component(self, name: str) -> np.ndarray:
+        """``(N,)`` one named component of the poses (raises :class:`InputError` naming the choices)."""
+        return self.values[:, self.representation.index(name)]
 
 
 def _step(values: np.ndarray) -> float:
@@ -224,12 +301,12 @@ def _slice_rows(grid: RotationGrid, beta: float | None) -> tuple[np.ndarray, flo
     return np.flatnonzero(np.abs(e[:, 1] - b) < 1e-6), b
 
 
-def euler_panel(grid: RotationGrid, sym: SymLike, beta: float | None = None) -> EulerPanel:
+def euler_panel(grid: RotationGrid, sym: EulerSubject | SymLike, beta: float | None = None) -> EulerPanel:
     """The (alpha, gamma) plane of a T grid, or the beta slice of an SO(3) grid.
 
     Args:
         grid: a structured grid (``T``, ``T1``, ``T2`` or ``so3``).
-        sym: the class (for the SARR values).
+        sym: what colours the poses: an :class:`EulerSubject`, or a class (its SARR values).
         beta: for an SO(3) grid, the slice (degrees; the nearest grid value is used).
 
     Raises:
@@ -238,7 +315,8 @@ def euler_panel(grid: RotationGrid, sym: SymLike, beta: float | None = None) -> 
     sel, b = _slice_rows(grid, beta)
     e = grid.euler_deg[sel]
     R = grid.matrices[sel]
-    values = forward(R, sym)
+    rep = as_subject(sym).rep
+    values = np.asarray(rep.encode(R), dtype=np.float64).reshape(len(sel), rep.dim)
     alpha = e[:, 0] % 360.0
     # A grid that does not span all of alpha (T, T1, T2) is shown contiguous across 0/360.
     span_all = np.ptp(alpha) > 300 and len(np.unique(np.round(alpha))) * _step(alpha) >= 359
@@ -253,7 +331,7 @@ def euler_panel(grid: RotationGrid, sym: SymLike, beta: float | None = None) -> 
     y = e[:, 2] % 360.0
     ys = _step(y)
     title = grid.name if beta is None else f"$\\beta$ = {b:g}°"
-    return EulerPanel(title, x, y, values, R, xlim, (-ys / 2, 360.0 - ys / 2), ticks, labels, None if beta is None else b, xs, ys, sel)
+    return EulerPanel(title, x, y, values, R, xlim, (-ys / 2, 360.0 - ys / 2), ticks, labels, None if beta is None else b, xs, ys, sel, rep)
 
 
 @dataclass
@@ -275,12 +353,14 @@ class GridPanels:
     note: str
 
 
-def grid_panels(cls: SymmetryClass, space: str | None = None, step: float | None = None, betas: Sequence[float] | None = None) -> GridPanels:
-    """The panels the Fig. 2 figure shows for a class (see the module docstring).
+def grid_panels(
+    sym: EulerSubject | SymLike, space: str | None = None, step: float | None = None, betas: Sequence[float] | None = None
+) -> GridPanels:
+    """The panels the Fig. 2 figure shows for a class or subject (see the module docstring).
 
     Args:
-        cls: the class.
-        space: ``T``, ``T1``, ``T2`` or ``so3``; default the class's own space.
+        sym: an :class:`EulerSubject` (a symmetry and a representation), or a class (SARR).
+        space: ``T``, ``T1``, ``T2`` or ``so3``; default the subject's own space.
         step: grid step in degrees (gamma step for T, default 5; SO(3) step, default 10); the
             default gamma step is refined so a symmetry period spans at least four rows.
         betas: SO(3) only: the beta slices in degrees (default :data:`DEFAULT_BETAS`).
@@ -289,11 +369,12 @@ def grid_panels(cls: SymmetryClass, space: str | None = None, step: float | None
         InputError: an unknown space, a step that does not divide 360, a beta out of range,
             or betas for a space other than so3.
     """
-    space = (space or cls.space).strip()
+    subject = as_subject(sym)
+    space = (space or subject.space).strip()
     so3 = space.lower() in ("so3", "so(3)")
     check_step(space, step)  # the grids' one step rule (no silent fallback for 0)
-    gstep = step or _fine_gamma_step(cls, 10.0 if so3 else 5.0)
-    note = _alias_note(cls, gstep)
+    gstep = step or _fine_gamma_step(subject.folds[2], 10.0 if so3 else 5.0)
+    note = _alias_note(subject.folds[2], gstep)
     if so3:
         astep = step or 10.0
         if astep <= 0 or abs(360.0 / astep - round(360.0 / astep)) > 1e-9:
@@ -302,7 +383,7 @@ def grid_panels(cls: SymmetryClass, space: str | None = None, step: float | None
         for b in slices:
             if not (math.isfinite(b) and -180.0 <= b < 180.0):
                 raise InputError(f"beta slice {b:g} deg is outside [-180, 180)")
-        panels = [euler_panel(_beta_slice(b, astep, gstep), cls, b) for b in slices]
+        panels = [euler_panel(_beta_slice(b, astep, gstep), subject, b) for b in slices]
         steps = f"every {astep:g}°" if gstep == astep else f"$\\alpha$ every {astep:g}°, $\\gamma$ every {gstep:g}°"
         return GridPanels(panels, True, f"SO(3) (Euler grid {steps})", "SO(3)", note)
     if betas:
@@ -311,12 +392,11 @@ def grid_panels(cls: SymmetryClass, space: str | None = None, step: float | None
     if not grid.blocks or grid.name not in ("T", "T1", "T2"):
         raise InputError(f"unknown rotation space {space!r} for this figure; choose T, T1, T2 or so3")
     where = f"the rotation grid {grid.name} ({len(grid)} poses" + (f", $\\gamma$ every {gstep:g}°)" if gstep != 5.0 else ")")
-    return GridPanels([euler_panel(grid, cls)], False, where, grid.name, note)
+    return GridPanels([euler_panel(grid, subject)], False, where, grid.name, note)
 
 
-def _fine_gamma_step(cls: SymmetryClass, default: float) -> float:
-    """The default gamma step, refined so a symmetry period spans at least four rows (no aliasing)."""
-    kz = cls.kappa[2]
+def _fine_gamma_step(kz: float, default: float) -> float:
+    """The default gamma step, refined so a symmetry period (``kz``-fold about z) spans at least four rows (no aliasing)."""
     if not math.isfinite(kz) or kz <= 1:
         return default
     quarter = 360.0 / kz / 4.0
@@ -326,9 +406,8 @@ def _fine_gamma_step(cls: SymmetryClass, default: float) -> float:
     return 0.5
 
 
-def _alias_note(cls: SymmetryClass, gamma_step: float) -> str:
-    """A warning for the title when the grid cannot resolve the gamma period (Nyquist)."""
-    kz = cls.kappa[2]
+def _alias_note(kz: float, gamma_step: float) -> str:
+    """A warning for the title when the grid cannot resolve the gamma period of a ``kz``-fold z axis (Nyquist)."""
     if math.isfinite(kz) and kz > 1 and gamma_step > 360.0 / kz / 2.0:
         return f"grid step {gamma_step:g}° is coarser than half the symmetry period {360.0 / kz:.4g}°: colours alias (use a smaller --step)"
     return ""
@@ -339,9 +418,9 @@ def _beta_slice(beta: float, step: float, gamma_step: float) -> RotationGrid:
     return euler_grid(alpha=(0.0, 360.0, step), beta=(beta, beta + step, step), gamma=(0.0, 360.0, gamma_step), name=f"so3 beta={beta:g}")
 
 
-def middle_panel(panels: Sequence[EulerPanel], cls: SymmetryClass) -> EulerPanel:
-    """The slice to zoom into: off any beta boundary, nearest beta = 30 deg."""
-    bb = symmetry_boundaries(cls)[1]
+def middle_panel(panels: Sequence[EulerPanel], sym: EulerSubject | SymLike) -> EulerPanel:
+    """The slice to zoom into: off any beta boundary drawn, nearest beta = 30 deg."""
+    bb = as_subject(sym).bounds[1]
     off = [v for v in panels if not any(abs((v.beta or 0.0) - b) < 1e-6 for b in bb)] or list(panels)
     return min(off, key=lambda v: abs((v.beta or 0.0) - 30.0))
 
@@ -406,7 +485,7 @@ def glyph_points(panel: EulerPanel, xs: np.ndarray, ys: np.ndarray) -> np.ndarra
     return np.flatnonzero(mx & my)
 
 
-def y_tick_step(cls: SymmetryClass, span: float) -> float:
+def y_tick_step(sym: EulerSubject | SymLike, span: float) -> float:
     """Gamma tick spacing (degrees) for a panel spanning ``span`` degrees: fine in a zoom, the period where that reads well."""
     if span <= 70:
         return 10.0
@@ -414,7 +493,7 @@ def y_tick_step(cls: SymmetryClass, span: float) -> float:
         return 15.0
     if span <= 200:
         return 30.0
-    kz = cls.kappa[2]
+    kz = as_subject(sym).folds[2]
     if math.isfinite(kz) and kz in (2, 4):
         return 90.0
     return 45.0 if not (math.isfinite(kz) and kz in (3, 6)) else 60.0
@@ -437,15 +516,15 @@ class ZoomWindow:
     where: str
 
 
-def zoom_window(panel: EulerPanel, cls: SymmetryClass) -> ZoomWindow:
-    """The zoom on a symmetry boundary.
+def zoom_window(panel: EulerPanel, sym: EulerSubject | SymLike) -> ZoomWindow:
+    """The zoom on a symmetry boundary (of those drawn: :attr:`EulerSubject.bounds`).
 
     Gamma is centred on the first gamma boundary (else on the wrap 0 = 360 deg), six grid
     steps either way; a full-turn alpha axis (SO(3)) is likewise centred on the first alpha
     boundary (else 90 deg).  Glyphs sit three steps either side of the centre line, so the
     reader sees near-identical poses with near-identical values.
     """
-    b = symmetry_boundaries(cls)
+    b = as_subject(sym).bounds
     ys, xs = panel.y_step, panel.x_step
     g = b[2][0] if b[2] else 0.0
     ylim = (g - 6 * ys - ys / 2, g + 6 * ys + ys / 2)
@@ -466,7 +545,16 @@ def zoom_window(panel: EulerPanel, cls: SymmetryClass) -> ZoomWindow:
     return ZoomWindow(xlim, ylim, gx, gy, text)
 
 
-def check_component(component: str | None) -> None:
-    """Raise :class:`InputError` for a component name that is not a SARR component or ``"all"``."""
-    if component is not None and component != "all" and component not in COMPONENTS:
-        raise InputError(f"unknown component {component!r}; choose from {', '.join(COMPONENTS)} or all")
+def check_component(component: str | None, rep: Representation | None = None) -> None:
+    """Raise :class:`InputError` for a component name that is not one of ``rep``'s (default SARR) or ``"all"``."""
+    names = rep.components if rep is not None else COMPONENTS
+    if component is not None and component != "all" and component not in names:
+        raise InputError(f"unknown component {component!r}; choose from {', '.join(names)} or all")
+
+
+def shown_range(panels: Sequence[EulerPanel], component: str) -> tuple[float, float]:
+    """The colour range of a figure: the representation's fixed one, else symmetric about 0 over
+    what is shown (one ``component`` of every panel, or every component for ``"all"``)."""
+    rep = panels[0].representation
+    vals = [p.values if component == "all" else p.component(component) for p in panels]
+    return value_range(rep, np.concatenate([np.ravel(v) for v in vals]))

@@ -45,7 +45,8 @@ from .orbit import (
     shown_axis,
     symmetry,
 )
-from .sphere import SphereMap, default_inplane, pick_component, sphere_map, value_range
+from .representation import pick_component, value_range
+from .sphere import SphereMap, default_inplane, sphere_map
 
 __all__ = ["HUE_CMAP", "so3_figure", "plot_so3", "sphere_figure", "plot_sphere", "hue_colors", "orbit_panel_artists", "shared_direction"]
 
@@ -452,7 +453,7 @@ def sphere_figure(
     angles = _angles(inplane) if inplane is not None else list(default_inplane(s.group, axis))
     maps = [sphere_map(s.group, repr_name, psi, axis, step) for psi in angles]
     rep = maps[0].representation
-    comp = pick_component(rep, maps, component)
+    comp = pick_component(rep, np.stack([m.values for m in maps]), component)
     idx = rep.index(comp)
     vrange = value_range(rep, np.stack([m.values[..., idx] for m in maps]))
     n = len(maps)

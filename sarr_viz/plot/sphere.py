@@ -6,10 +6,11 @@ angle), every direction ``d`` on a longitude/latitude grid gives one pose
 those poses with a representation and finds where its canonic angles jump (the symmetry
 boundaries) and where the Euler angles meet gimbal lock.
 
-A representation is pluggable: a :class:`Representation` is an ``encode`` function with
-its component names, and :func:`register_representation` adds a factory
-``symmetry -> Representation`` under a name (``"sarr"`` ships here).  A representation
-without canonic angles (a continuous embedding) has no boundaries to draw.
+A representation is pluggable (:mod:`sarr_viz.plot.representation`, re-exported here): a
+:class:`Representation` is an ``encode`` function with its component names, and
+:func:`register_representation` adds a factory ``symmetry -> Representation`` under a name
+(``"sarr"`` and ``"harmonic"`` ship).  A representation without canonic angles (a continuous
+embedding) has no boundaries to draw.
 
 Two slices ``psi`` and ``psi + 360/n`` about an n-fold shown axis hold symmetric copies of
 each other's poses (``Q(d, psi) g = Q(d, psi + 360/n)``), so a unique representation draws
@@ -22,18 +23,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .. import harmonic
-from ..colors import COMPONENT_LABELS
-from ..errors import InputError, SymmetryError
+from ..errors import InputError
 from ..groups import RotationGroup
-from ..sarr import COMPONENTS, forward, gimbal_axis, matrix_to_canonical_euler, matrix_to_euler
-from ..symmetry import SymLike, resolve, resolve_group
 from .orbit import AxisChoice, pose_from_direction, shown_axis
-from .panels import default_component
+from .representation import (  # noqa: F401  (re-exported: where the registry was first published)
+    Representation,
+    RepresentationFactory,
+    harmonic_representation,
+    pick_component,
+    register_representation,
+    representation,
+    representation_names,
+    sarr_representation,
+    value_range,
+)
 
 __all__ = [
     "Representation",
@@ -49,121 +55,6 @@ __all__ = [
     "pick_component",
     "value_range",
 ]
-
-AngleFn = Callable[[np.ndarray], np.ndarray]
-
-
-@dataclass(frozen=True)
-class Representation:
-    """A rotation representation as the sphere map uses it.
-
-    Attributes:
-        name: registry name (``"sarr"``).
-        title: for figure titles (``"SARR"``).
-        components: component names, in the order of ``encode``'s last axis.
-        labels: display labels (matplotlib mathtext), one per component.
-        encode: ``(..., 3, 3)`` rotations -> ``(..., len(components))`` values.
-        value_range: fixed colour range, or None for a range symmetric about 0 from the values.
-        canonic_angles: a pair of functions ``(..., 3, 3) -> (..., 3)`` radians: the canonic
-            angles, whose jumps are the symmetry boundaries, and the raw angles they fold;
-            None for a representation without boundaries (drawn as such).
-        default: the component shown when none is asked for (the first component that
-            varies is used if it is constant on the map).
-    """
-
-    name: str
-    title: str
-    components: tuple[str, ...]
-    labels: tuple[str, ...]
-    encode: AngleFn
-    value_range: tuple[float, float] | None = None
-    canonic_angles: tuple[AngleFn, AngleFn] | None = None
-    default: str | None = None
-
-    def index(self, component: str) -> int:
-        """Position of a component in ``encode``'s output; raises :class:`InputError` naming the choices."""
-        if component not in self.components:
-            raise InputError(f"unknown {self.title} component {component!r}; choose from {', '.join(self.components)}")
-        return self.components.index(component)
-
-    def label(self, component: str) -> str:
-        return self.labels[self.index(component)]
-
-
-RepresentationFactory = Callable[[Any], Representation]
-_REGISTRY: dict[str, RepresentationFactory] = {}
-
-
-def register_representation(name: str, factory: RepresentationFactory) -> None:
-    """Make ``representation(name, sym)`` (and ``sarr-viz plot sphere --repr NAME``) build ``factory(sym)``.
-
-    ``factory`` gets the symmetry the user gave, resolved to a
-    :class:`~sarr_viz.groups.RotationGroup` (a kappa class's group has ``.kappa`` set), and
-    raises :class:`~sarr_viz.errors.SymmetryError` for a group it cannot express.
-    """
-    _REGISTRY[name] = factory
-
-
-def representation_names() -> tuple[str, ...]:
-    """The registered representation names, in registration order."""
-    return tuple(_REGISTRY)
-
-
-def representation(name: str, group: RotationGroup) -> Representation:
-    """Build a registered representation for a group.
-
-    Raises:
-        InputError: an unknown name.
-        SymmetryError: a group the representation cannot express (SARR: a group without a kappa).
-    """
-    if name not in _REGISTRY:
-        raise InputError(f"unknown representation {name!r}; choose from {', '.join(_REGISTRY)}")
-    return _REGISTRY[name](group)
-
-
-def sarr_representation(group: RotationGroup | SymLike) -> Representation:
-    """SARR (:func:`sarr_viz.sarr.forward`) of a kappa class: six components in [-1, 1].
-
-    Its boundaries are where the canonic Euler angles (:func:`sarr_viz.sarr.matrix_to_canonical_euler`)
-    jump.  Raises :class:`~sarr_viz.errors.SymmetryError` for a group no kappa expresses.
-    """
-    cls = resolve(group)
-    gimbal = gimbal_axis(cls.kappa)
-    return Representation(
-        name="sarr",
-        title="SARR",
-        components=COMPONENTS,
-        labels=tuple(COMPONENT_LABELS[c] for c in COMPONENTS),
-        encode=lambda R: np.asarray(forward(R, cls)).reshape(*np.shape(R)[:-2], 6),
-        value_range=(-1.0, 1.0),
-        canonic_angles=(lambda R: np.asarray(matrix_to_canonical_euler(R, cls)), lambda R: np.asarray(matrix_to_euler(R, gimbal=gimbal))),
-        default=default_component(cls),
-    )
-
-
-def harmonic_representation(group: RotationGroup | SymLike) -> Representation:
-    """The harmonic embedding (:func:`sarr_viz.harmonic.encode`) of any group: unit-norm components.
-
-    It is continuous everywhere, so it has no boundaries to draw.  ``SO3`` has no components.
-    """
-    g = resolve_group(group, prefer="group")
-    names = tuple(harmonic.component_names(g))
-    if not names:
-        raise SymmetryError(f"group {g.spec()} (SO3) has no harmonic components: every pose looks the same")
-    return Representation(
-        name="harmonic",
-        title="harmonic embedding",
-        components=names,
-        labels=tuple(f"$h_{{{n.replace(' ', ',')}}}$" for n in names),
-        encode=lambda R: np.asarray(harmonic.encode(R, g)),
-        value_range=None,
-        canonic_angles=None,
-        default=names[0],
-    )
-
-
-register_representation("sarr", sarr_representation)
-register_representation("harmonic", harmonic_representation)
 
 
 # --------------------------------------------------------------------------------------
@@ -298,25 +189,3 @@ def sphere_map(
         segs = _edge_segments(*jump_edges(canonic_of(R), raw_of(R)), lon_e, lat_e)
     gimbal = _gimbal_cells(R, lon, lat, math.radians(step_deg))
     return SphereMap(lon_e, lat_e, R, values, segs, gimbal, float(inplane_deg), label, rep)
-
-
-def pick_component(rep: Representation, maps: Sequence[SphereMap], component: str | None) -> str:
-    """The component to draw: the one asked for, else the representation's default if it varies, else the first that varies."""
-    if component is not None:
-        rep.index(component)
-        return component
-    vals = np.concatenate([m.values.reshape(-1, len(rep.components)) for m in maps])
-    order = ([rep.default] if rep.default else []) + list(rep.components)
-    for name in order:
-        if np.ptp(vals[:, rep.index(name)]) > 1e-9:
-            return name
-    return order[0]
-
-
-def value_range(rep: Representation, values: Any) -> tuple[float, float]:
-    """The colour range: the representation's fixed one, else symmetric about 0 over ``values``."""
-    if rep.value_range is not None:
-        return rep.value_range
-    v = np.asarray(values, dtype=np.float64)
-    m = float(np.nanmax(np.abs(v))) if v.size else 1.0
-    return (-m, m) if m > 0 else (-1.0, 1.0)
