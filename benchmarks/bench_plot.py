@@ -7,7 +7,10 @@ process (as a user runs it); the best and the median of ``--repeats`` runs are p
 their ratio to the target, beside the bare interpreter start-up (``python -c pass``) and the
 import of sarr_viz plus matplotlib measured in the same run.
 
-    python benchmarks/bench_plot.py [--repeats 3] [--all]
+``--harmonic`` times the figures coloured by the harmonic embedding (``--repr harmonic``) beside
+their SARR counterparts in the same run.
+
+    python benchmarks/bench_plot.py [--repeats 3] [--all] [--harmonic]
 """
 
 from __future__ import annotations
@@ -34,10 +37,25 @@ def wall(cmd: list[str], repeats: int) -> list[float]:
     return times
 
 
+def _harmonic_rows(tmp: Path) -> list[tuple[str, list[str], float | None]]:
+    """The --repr harmonic figures, each after the SARR figure it extends."""
+    cases = [
+        ("plot --group O", ["plot", "--group", "O"]),
+        ("plot --group O --repr harmonic", ["plot", "--group", "O", "--repr", "harmonic"]),
+        ("plot --group T --repr harmonic", ["plot", "--group", "T", "--repr", "harmonic"]),
+        ("plot --group O --component all", ["plot", "--group", "O", "--component", "all"]),
+        ("plot --group O --repr harmonic --component all", ["plot", "--group", "O", "--repr", "harmonic", "--component", "all"]),
+        ("plot curves --class II", ["plot", "curves", "--class", "II"]),
+        ("plot curves --class II --repr harmonic", ["plot", "curves", "--class", "II", "--repr", "harmonic"]),
+    ]
+    return [(f"sarr-viz {name}", CLI + argv + ["--out", str(tmp / f"h{i}.png")], None) for i, (name, argv) in enumerate(cases)]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--all", action="store_true", help="also time the other figure commands (no targets)")
+    ap.add_argument("--harmonic", action="store_true", help="also time --repr harmonic beside SARR (no targets)")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench_plot_"))
     try:
@@ -65,6 +83,8 @@ def main() -> int:
                         None,
                     )
                 )
+        if args.harmonic:
+            rows += _harmonic_rows(tmp)
         print(f"best / median of {args.repeats} runs, fresh process each, wall seconds")
         print(f"{'command':58s} {'best':>7s} {'median':>7s} {'target':>7s} {'ratio':>6s}")
         failed = False

@@ -13,6 +13,10 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from sarr_viz.mapping import ClassMap
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE = REPO.parent / "shared" / "data" / "reference" / "tless"
@@ -57,6 +61,10 @@ def figures(out: Path) -> dict[str, tuple[str, object]]:
             "sarr-viz plot --class itodd:IX --dpi 100 --out docs/img/fig2_itodd_IX_so3.png",
             lambda: plot_grid(out / "fig2_itodd_IX_so3.png", sym="itodd:IX", dpi=100),
         ),
+        "fig2_group_O_harmonic": (
+            "sarr-viz plot --group O --repr harmonic --component 'l4 m0' --dpi 100 --out docs/img/fig2_group_O_harmonic.png",
+            lambda: plot_grid(out / "fig2_group_O_harmonic.png", group="O", repr_name="harmonic", component="l4 m0", dpi=100),
+        ),
         "curves_class_II": ("sarr-viz plot curves --class II --out docs/img/curves_class_II.png", lambda: plot_curves(out / "curves_class_II.png", sym="II")),
         "check_V_so3": (
             "sarr-viz plot check --class V --space so3 --dpi 100 --out docs/img/check_V_so3.png",
@@ -96,7 +104,7 @@ def figures(out: Path) -> dict[str, tuple[str, object]]:
     }
 
 
-def _recall_two(out: Path, gt_c: Path, vidal: Path, tless: object) -> None:
+def _recall_two(out: Path, gt_c: Path, vidal: Path, tless: ClassMap) -> None:
     """Vidal et al. as submitted beside the same predictions canonicalized first (sarr-viz map)."""
     import tempfile
 

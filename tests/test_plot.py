@@ -803,6 +803,12 @@ def test_harmonic_grid_all_components_and_a_kappa_class(tmp_path, capsys):
     rc, _, err = _run(capsys, "plot", "--class", "II", "--repr", "harmonic", "--size", "6x3", "--dpi", "40", "--out", str(tmp_path / "ii.png"))
     assert rc == 0, err
     assert _png(tmp_path / "ii.png").shape == (120, 240, 3)
+    # ITODD VII's band 23 varies faster than the default 10-deg alpha step resolves: the title warns.
+    from sarr_viz.plot.panels import euler_subject, grid_panels
+
+    assert "colours alias" in grid_panels(euler_subject("itodd:VII", repr_name="harmonic")).note
+    assert grid_panels(euler_subject("itodd:VII", repr_name="harmonic"), step=5.0).note == ""
+    assert grid_panels(euler_subject("itodd:VII")).note == ""  # SARR's alpha is not folded: nothing to alias
 
 
 def test_harmonic_curves_have_no_jumps_where_trig_c_jumps():

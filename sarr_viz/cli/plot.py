@@ -71,11 +71,14 @@ def register(sub: argparse._SubParsersAction) -> None:
             "the symmetry boundaries in orange and the class's glyph drawn in its pose at a sparse subset of "
             "dots; (b) a zoom on a symmetry boundary, where similar colours on both sides show continuity. "
             "On T (beta = 0) the view is alpha across, gamma up; on SO(3) it is a set of beta slices. "
+            "With --repr harmonic the poses are coloured by a component of the harmonic embedding instead (a range "
+            "symmetric about 0, no symmetry boundaries), which also draws groups no kappa expresses (--group T). "
             + _FORMATS
         ),
         epilog=(
             "examples: sarr-viz plot --class II --out fig.png;  sarr-viz plot --class II --component all --out all.png;  "
-            "sarr-viz plot --class itodd:IX --space so3 --out ix.pdf;  sarr-viz plot curves --class II --out curves.png;  "
+            "sarr-viz plot --class itodd:IX --space so3 --out ix.pdf;  sarr-viz plot --group O --repr harmonic --component 'l4 m0' --out o.png;  "
+            "sarr-viz plot curves --class II --out curves.png;  "
             "sarr-viz plot so3 --group O --out cube.png. Put a subcommand's options after its name."
         ),
     )
@@ -95,9 +98,9 @@ def _register_grid(p: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help="component to colour by: for SARR s_alpha, s_beta, s_gamma, c_alpha, c_beta, c_gamma, or all (2 x 3 panels); default the sine of the class's symmetry axis "
         "(s_gamma for II), or the first component that is not constant on the grid. With --repr harmonic a harmonic component such as 'l4 m-2' "
-        "(sarr_viz.harmonic.component_names) or all; default the first that varies",
+        "(sarr_viz.harmonic.component_names) or all; default the first of the highest band",
     )
-    _add_repr_arg(p, "that colours the poses: sarr, or harmonic (the harmonic embedding, SPEC §9: no symmetry boundaries, and any group but SO3, T and I included)")
+    _add_repr_arg(p, "that colours the poses: sarr, or harmonic (the harmonic embedding, SPEC §9: no symmetry boundaries; it draws every group except SO3, T and I among them)")
     p.add_argument("--space", help="rotation space: T, T1, T2 or so3 (default the class's own: T for T-LESS, T1 for V, so3 otherwise)")
     p.add_argument("--step", type=float, help="grid step in degrees (gamma step for T, default 5; SO(3) step, default 10)")
     p.add_argument("--beta", type=_betas, metavar="B1,B2,...", help="so3 only: the beta slices in degrees, written --beta=-60,0,60 (default -60,-30,0,30,60)")
@@ -114,7 +117,8 @@ def _register_curves(kinds: argparse._SubParsersAction) -> None:
         help="each representation along full turns about x, y, z: where trig|C jumps and SARR does not",
         description=(
             "Full turns about the object's x, y and z axis, R = R_base R_axis(theta); rows: the plain "
-            "trigonometric representation, the canonic Euler angles |C, trig|C and SARR. Jumps are marked red "
+            "trigonometric representation, the canonic Euler angles |C, trig|C and SARR (with --repr harmonic a fifth "
+            "row: the harmonic embedding, whose jump test is its Lipschitz bound). Jumps are marked red "
             "and each panel says whether it is continuous and unique (two identical-looking poses marked). "
             + _FORMATS
         ),

@@ -382,7 +382,8 @@ def _all_components(look: _Look, panels: list[EulerPanel], size: Any, dpi: float
     axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)
     where = f"{gp.where}, slice $\\beta$ = {panel.beta:g}°" if so3 else gp.where
     count = _COUNTS[rep.dim] if rep.dim < len(_COUNTS) else str(rep.dim)
-    fig.suptitle(f"All {count} {rep.title} components of {look.subject.title} on {where}" + (f"\n{gp.note}" if gp.note else ""))
+    on = " on " if ncols >= 3 else "\non "  # a narrow figure breaks the title
+    fig.suptitle(f"All {count} {rep.title} components of {look.subject.title}{on}{where}" + (f"\n{gp.note}" if gp.note else ""))
     for ax in axes.ravel()[rep.dim :]:
         ax.set_visible(False)
     _colorbar(fig, axes.ravel()[: rep.dim].tolist(), look, "component value")

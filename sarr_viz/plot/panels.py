@@ -385,14 +385,15 @@ def grid_panels(
                 raise InputError(f"beta slice {b:g} deg is outside [-180, 180)")
         panels = [euler_panel(_beta_slice(b, astep, gstep), subject, b) for b in slices]
         steps = f"every {astep:g}°" if gstep == astep else f"$\\alpha$ every {astep:g}°, $\\gamma$ every {gstep:g}°"
-        return GridPanels(panels, True, f"SO(3) (Euler grid {steps})", "SO(3)", note)
+        return GridPanels(panels, True, f"SO(3) (Euler grid {steps})", "SO(3)", note or _band_note(subject.rep, panels))
     if betas:
         raise InputError("--beta applies to the so3 space only")
     grid = make_grid(space, gstep)
     if not grid.blocks or grid.name not in ("T", "T1", "T2"):
         raise InputError(f"unknown rotation space {space!r} for this figure; choose T, T1, T2 or so3")
     where = f"the rotation grid {grid.name} ({len(grid)} poses" + (f", $\\gamma$ every {gstep:g}°)" if gstep != 5.0 else ")")
-    return GridPanels([euler_panel(grid, subject)], False, where, grid.name, note)
+    panels = [euler_panel(grid, subject)]
+    return GridPanels(panels, False, where, grid.name, note or _band_note(subject.rep, panels))
 
 
 def _fine_gamma_step(kz: float, default: float) -> float:
@@ -410,6 +411,18 @@ def _alias_note(kz: float, gamma_step: float) -> str:
     """A warning for the title when the grid cannot resolve the gamma period of a ``kz``-fold z axis (Nyquist)."""
     if math.isfinite(kz) and kz > 1 and gamma_step > 360.0 / kz / 2.0:
         return f"grid step {gamma_step:g}° is coarser than half the symmetry period {360.0 / kz:.4g}°: colours alias (use a smaller --step)"
+    return ""
+
+
+def _band_note(rep: Representation, panels: Sequence[EulerPanel]) -> str:
+    """A warning for the title when a grid step exceeds half the shortest period of a representation
+    whose Lipschitz bound ``L`` is its highest frequency (the harmonic embedding's largest band)."""
+    if not rep.lipschitz:
+        return ""
+    step = max(max(p.x_step, p.y_step) for p in panels)
+    period = 360.0 / rep.lipschitz
+    if step > period / 2.0 + 1e-9:
+        return f"grid step {step:g}° is coarser than half the shortest period {period:.4g}° of the {rep.title} (band {rep.lipschitz:g}): colours alias (use a smaller --step)"
     return ""
 
 

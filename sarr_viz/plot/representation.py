@@ -71,6 +71,9 @@ class Representation:
         lipschitz: a bound ``L`` on ``|encode(R1) - encode(R2)| / angle(R1, R2)`` (radians)
             that holds everywhere, or None (SARR jumps at gimbal lock): a curve sampled every
             ``s`` radians then changes by at most ``L s`` between samples, and more is a jump.
+            The Euler figures also read it as the highest frequency along a turn (true of the
+            harmonic embedding, a polynomial of degree ``L`` in each angle) and warn when a grid
+            step exceeds half the period ``360 / L`` degrees.
     """
 
     name: str
