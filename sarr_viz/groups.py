@@ -892,35 +892,55 @@ def nearest_to_identity(R: np.ndarray, group: RotationGroup) -> np.ndarray:
     return _closest_product(np, R, group, group.elements)
 
 
+# Ties (a half-turn: tr(R g) = tr(R g^-1)) are broken by a fixed generic linear function of
+# the product, so every member of a class picks the same representative whatever rounding
+# decides about the trace.
+_TIE_WEIGHTS = np.array([[0.31, -0.73, 0.17], [0.59, 0.11, -0.41], [-0.23, 0.67, 0.05]])
+
+
+def _pick(xp: Any, tr: Any, P: Any) -> Any:
+    """Of candidate products ``P (..., g, 3, 3)`` with traces ``tr (..., g)``: the largest trace,
+    ties within rounding broken by ``_TIE_WEIGHTS``.  Returns the index ``(...)``."""
+    single = xp is not np and P.dtype != xp.float64
+    tol = 1e-5 if single else 1e-9
+    if xp is np:
+        sec = np.einsum("...gij,ij->...g", P, _TIE_WEIGHTS)
+        return np.where(tr >= tr.max(-1, keepdims=True) - tol, sec, -np.inf).argmax(-1)
+    W = xp.as_tensor(_TIE_WEIGHTS, dtype=P.dtype, device=P.device)
+    sec = xp.einsum("...gij,ij->...g", P, W)
+    close = tr >= tr.amax(-1, keepdim=True) - tol
+    return xp.where(close, sec, xp.full_like(sec, -float("inf"))).argmax(-1)
+
+
+def _take(xp: Any, P: Any, idx: Any) -> Any:
+    """``P[..., idx, :, :]`` per leading index: ``(..., g, 3, 3), (...) -> (..., 3, 3)``."""
+    if xp is np:
+        return np.take_along_axis(P, idx[..., None, None, None], axis=-3)[..., 0, :, :]
+    return P.gather(-3, idx[..., None, None, None].expand(*idx.shape, 1, 3, 3))[..., 0, :, :]
+
+
 def _closest_product(xp: Any, M: Any, group: RotationGroup, els: Any) -> Any:
     """``M @ g`` for the ``g`` in ``G`` nearest the identity (the largest trace), ``(..., 3, 3)``."""
     if group.axis is None:
-        tr_all = xp.einsum("...ij,gji->...g", M, els)
-        return M @ els[tr_all.argmax(-1)]
+        P = xp.einsum("...ij,gjk->...gik", M, els)
+        tr = P[..., 0, 0] + P[..., 1, 1] + P[..., 2, 2]
+        return _take(xp, P, _pick(xp, tr, P))
     u = group.axis
     K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
     uu = np.outer(u, u)
+    eye = np.eye(3)
     if xp is not np:
-        K = xp.as_tensor(K, dtype=M.dtype, device=M.device)
-        uu = xp.as_tensor(uu, dtype=M.dtype, device=M.device)
+        K, uu, eye = (xp.as_tensor(x, dtype=M.dtype, device=M.device) for x in (K, uu, eye))
     N = xp.einsum("...ij,hjk->...hik", M, els)
     along = xp.einsum("...ij,ij->...", N, uu)  # u.N.u
     a = N[..., 0, 0] + N[..., 1, 1] + N[..., 2, 2] - along
     b = xp.einsum("...ij,ji->...", N, K)  # tr(N [u]x)
     # tr(N turn(u, phi)) = along + a cos phi + b sin phi, largest at phi = atan2(b, a).
     best = along + (xp.sqrt(a**2 + b**2) if xp is np else xp.sqrt(xp.clamp(a**2 + b**2, min=1e-30)))
-    h = best.argmax(-1)
-    if xp is np:
-        take = lambda x: np.take_along_axis(x, h[..., None], axis=-1)[..., 0]  # noqa: E731
-        Nh = np.take_along_axis(N, h[..., None, None, None], axis=-3)[..., 0, :, :]
-    else:
-        take = lambda x: x.gather(-1, h[..., None])[..., 0]  # noqa: E731
-        Nh = N.gather(-3, h[..., None, None, None].expand(*h.shape, 1, 3, 3))[..., 0, :, :]
-    phi = xp.atan2(take(b), take(a)) if xp is not np else np.arctan2(take(b), take(a))
+    phi = np.arctan2(b, a) if xp is np else xp.atan2(b, a)
     c, s = xp.cos(phi)[..., None, None], xp.sin(phi)[..., None, None]
-    eye = np.eye(3) if xp is np else xp.eye(3, dtype=M.dtype, device=M.device)
-    turn = c * eye + s * K + (1.0 - c) * uu
-    return Nh @ turn
+    P = N @ (c * eye + s * K + (1.0 - c) * uu)  # the best member of each coset
+    return _take(xp, P, _pick(xp, best, P))
 
 
 def _stable_angle(xp: Any, P: Any) -> Any:
