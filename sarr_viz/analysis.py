@@ -1,12 +1,13 @@
-"""Measure where a representation holds: the properties P1-P4 of SPEC §4 on a rotation grid.
+"""Measure where a representation holds: the properties P1-P4 (SPEC §4) and P6 (SPEC §9) on a rotation grid.
 
-``check(sym, space)`` measures SARR; :func:`measure` does the same for any representation
-given as a :class:`Subject` (an encoder, a decoder to rotations and a distance ``d_G``).
+``check(sym, space)`` measures SARR, ``check(sym, space, representation="harmonic")`` the
+harmonic embedding of SPEC §9 for any rotation group; :func:`measure` does the same for any
+representation given as a :class:`Subject` (an encoder, a decoder to rotations and ``d_G``).
 At every grid pose ``R``:
 
 * **P1** equivalence: ``d_G(R, canonicalize(R))`` (degrees).
-* **P2** uniqueness: ``|encode(R @ g) - encode(R)|`` for every ``g`` in ``G`` (sampled for a
-  continuous group), and for every pair of grid poses that are visually identical to each
+* **P2** uniqueness: ``|encode(R @ g) - encode(R)|`` for the elements ``g`` of ``G`` (sampled for
+  a continuous group), and for every pair of grid poses that are visually identical to each
   other (``d_G = 0``: found with a KD-tree, not by canonicalizing).
 * **P3** idempotence: ``angle(canonicalize(canonicalize(R)), canonicalize(R))`` (degrees).
 * **P4** continuity: a local Lipschitz estimate ``|encode(R) - encode(R')| / d_G(R, R')`` over
@@ -15,6 +16,10 @@ At every grid pose ``R``:
   small turns ``R' = R @ exp(+-h e_k)`` about each object axis, which cross the symmetry
   boundary wherever a pose lies on it; a jump test at ``h = 1e-6`` rad finds
   discontinuities.
+* **P6** injectivity margin: the smallest ``|encode(R1) - encode(R2)| / d_G(R1, R2)`` over the
+  grid's neighbour pairs, random pairs of grid poses, grid poses whose values coincide (found
+  by hashing the values) and random SO(3) pairs; it must be positive (a representation that is
+  unique but not injective cannot be decoded).
 
 Poses at or next to gimbal lock (``beta = +-90 deg``, where any Euler-based representation is
 discontinuous) are masked in ``gimbal`` and reported separately.  Per-pose arrays are
@@ -23,46 +28,63 @@ aligned with ``result.grid.euler`` so plots and the web app can colour violation
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
 from dataclasses import dataclass, field
+from functools import cache
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from . import sarr
+from . import harmonic, sarr
+from .errors import InputError
 from .grids import RotationGrid, make_grid
+from .groups import RotationGroup, axis_angle_rotation, group_distance, parse_group
 from .io.jsonfile import to_jsonable
 from .symmetry import (
     ALL_CLASSES,
+    Kappa,
     SymLike,
     SymmetryClass,
-    axis_rotation,
+    SymmetryError,
     format_kappa,
     kappa_to_json,
     known_failure,
     needs_y_fold,
     resolve,
+    resolve_group,
     rotation_angle,
-    symmetry_group,
     visual_distance,
 )
 
 __all__ = [
     "CheckResult",
+    "Findings",
     "Subject",
     "sarr_subject",
+    "harmonic_subject",
     "measure",
     "check",
     "check_all",
+    "named_groups",
+    "random_frames",
     "format_table",
     "PROPERTIES",
+    "REPRESENTATIONS",
     "DEFAULT_SPACES",
+    "NAMED_GROUPS",
 ]
 
-PROPERTIES = ("P1", "P2", "P3", "P4")
+PROPERTIES = ("P1", "P2", "P3", "P4", "P6")
+REPRESENTATIONS = ("sarr", "harmonic")
 DEFAULT_SPACES = ("T", "so3")
+# The groups `check --all` measures the harmonic embedding for (on the SO(3) grid), each
+# aligned and in the frames of random_frames().
+NAMED_GROUPS = (*(f"C{n}" for n in range(2, 13)), *(f"D{n}" for n in range(2, 13)), "T", "O", "I", "Cinf", "Dinf", "SO3")
+FRAME_SEED = 2026  # the seed of random_frames()
 
 # Tolerances: poses closer than these count as equal.
 P1_TOL_DEG = 1e-3
@@ -70,40 +92,49 @@ P3_TOL_DEG = 1e-3
 P2_TOL = 1e-6  # max abs difference of representation components
 JUMP_H = 1e-6  # rad, the step of the jump test
 JUMP_TOL = 1e-3  # |d encode| above this over JUMP_H (an effective L of 1000) is a jump
-P4_SLACK = 1.5  # L may exceed the largest finite kappa by this factor (nu terms)
+P4_SLACK = 1.5  # SARR's L may exceed the largest finite kappa by this factor (nu terms)
+P6_TOL = 1e-6  # a ratio |d encode| / d_G at or below this counts as "not injective"
+P6_MIN_DG = 1e-9  # rad: pairs closer than this (equivalent poses) have no ratio
+P6_GRID_PAIRS = 10_000  # random pairs of grid poses per check
+P6_RANDOM_PAIRS = 10_000  # random SO(3) pairs per check (docs/harmonic.md has 100k per group)
 
 GIMBAL_REASON = "only at gimbal lock (beta = +-90 deg), where Euler-based representations are discontinuous (SPEC §4)"
 FOLD_REASON = (
     "the class-V fold makes SARR discontinuous where alpha crosses 0/180 deg: T crosses it at the T1/T2 seam "
     "(alpha 355 -> 5 deg; the paper takes T = T1 for class V, SPEC §2), SO(3) all along it (paper §3.7)"
 )
+NU_REASON = (
+    "only on the nu = 0 set (an Euler angle of exactly 90 deg about an axis with 1 < kappa < inf, SPEC §4 P5): "
+    "there two poses that look different share one SARR vector"
+)
 
 
 @dataclass
 class CheckResult:
-    """P1-P4 measured on one grid for one class.
+    """P1-P4 and P6 measured on one grid for one representation of one class or group.
 
     Per-pose arrays have shape ``(N,)`` and follow ``grid.euler`` row order.
 
     Attributes:
-        sym: the class checked.
+        sym: the class (:class:`SymmetryClass`) or group (:class:`~sarr_viz.groups.RotationGroup`) checked.
         space: the space's name as asked (``"T"``, ``"so3"``, ...).
         grid: the rotation grid.
         p1_deg: ``d_G(R, canonicalize(R))`` per pose, degrees.
         p1_max_deg: its maximum.
-        p2_diff: per pose, the largest SARR difference to any visually identical pose.
+        p2_diff: per pose, the largest difference of the values to any visually identical pose.
         p2_bad: per pose, ``p2_diff > P2_TOL``.
-        p2_violations: number of (pose, g) and (pose, pose) pairs with differing SARR.
+        p2_violations: number of (pose, g) and (pose, pose) pairs with differing values.
         p2_pairs_checked: how many such pairs were compared.
         p2_grid_pairs: how many of them pair a grid pose with the first grid pose that looks
             identical to it (found geometrically; one pair per pose that has a twin).
         p2_worst: the worst pairs, up to ``max_worst`` of each kind (``partner`` is ``"R @ g"``
-            or ``"grid pose"``), as dicts with poses in degrees and the SARR difference.
+            or ``"grid pose"``), as dicts with poses in degrees and the difference.
         p3_deg: per pose, ``angle(C(C(R)), C(R))`` degrees; ``p3_max_deg`` its maximum.
         lipschitz: per pose local Lipschitz estimate w.r.t. ``d_G`` (nan where undefined).
         lipschitz_max: max over non-gimbal poses; ``lipschitz_quantiles`` 50/90/99 %.
         lipschitz_gimbal_max: max over gimbal poses (nan if none).
-        lipschitz_limit: the bound P4 is held to (largest finite kappa x slack / cos beta).
+        lipschitz_limit: the bound P4 is held to (SARR: largest finite kappa x slack / cos beta;
+            harmonic: the largest band, the embedding's Lipschitz bound).
         jump: per pose, a discontinuity found by the jump test.
         gimbal: per pose, at or next to gimbal lock.
         holds: property -> whether it holds on the whole grid.
@@ -115,10 +146,19 @@ class CheckResult:
         mesh_report: with ``mesh``: the geometry's verdict (``kappa_mesh``, ``p1_max_mm``,
             ``p2_violations``, ``fits``, ``why``); ``holds`` then also has ``P1_mesh``/``P2_mesh``.
         mesh_p1_mm: with ``mesh``: per pose, how far (mm) the canonic pose looks from ``R``.
+        representation: ``"sarr"`` or ``"harmonic"`` (the :class:`Subject`'s name).
+        p6_margin: the injectivity margin (``d_G`` in radians; nan where no pair of poses looks
+            different, e.g. ``SO3``); ``p6_margin_outside_gimbal`` without gimbal poses.
+        p6_sources: the margin per source (``neighbours``, ``grid_pairs``, ``collisions``, ``random``).
+        p6_pairs: how many pairs each source compared.
+        p6_bad: per pose, in a grid pair whose ratio is at most ``P6_TOL``.
+        p6_worst: the pairs with the smallest ratios.
+        shared_with: in :func:`check_all`, the row whose measurement this one repeats (the same
+            group and embedding on the same grid), else None.
         seconds: wall time of the check.
     """
 
-    sym: SymmetryClass
+    sym: SymmetryClass | RotationGroup
     space: str
     grid: RotationGrid
     p1_deg: np.ndarray
@@ -146,7 +186,30 @@ class CheckResult:
     mesh_report: dict | None = None
     mesh_p1_mm: np.ndarray | None = None
     frame_change: bool = False
+    representation: str = "sarr"
+    p6_margin: float = math.nan
+    p6_margin_outside_gimbal: float = math.nan
+    p6_sources: dict[str, float] = field(default_factory=dict)
+    p6_pairs: dict[str, int] = field(default_factory=dict)
+    p6_bad: np.ndarray | None = None
+    p6_worst: list[dict] = field(default_factory=list)
+    shared_with: str | None = None
     seconds: float = 0.0
+
+    @property
+    def group(self) -> RotationGroup:
+        """The symmetry group checked (``G(kappa)`` for a class)."""
+        return self.sym.group() if isinstance(self.sym, SymmetryClass) else self.sym
+
+    @property
+    def label(self) -> str:
+        """The row's name: the class name, or the group's spec (``"T@0.31,-1.2,0.5"``)."""
+        return self.sym.name if isinstance(self.sym, SymmetryClass) else self.sym.spec()
+
+    @property
+    def kappa(self) -> Kappa | None:
+        """The class's kappa, or the kappa whose group is exactly the group checked (None: none)."""
+        return self.sym.kappa if isinstance(self.sym, SymmetryClass) else self.sym.exact_kappa()
 
     @property
     def ok(self) -> bool:
@@ -164,14 +227,19 @@ class CheckResult:
         return "fails (expected)" if self.expected.get(prop) else "FAILS"
 
     def to_dict(self, per_pose: bool = False) -> dict:
-        """A JSON-ready record (``class``, ``kappa``, ``space`` and the figures).
+        """A JSON-ready record (``class``, ``kappa``, ``group``, ``repr``, ``space`` and the figures).
+
+        ``class`` is :attr:`label`; ``kappa`` is null for a group no kappa expresses.
 
         Args:
             per_pose: also include the per-pose arrays (lists, ``null`` for nan).
         """
+        kappa = self.kappa
         d: dict[str, Any] = {
-            "class": self.sym.name,
-            "kappa": kappa_to_json(self.sym.kappa),
+            "class": self.label,
+            "kappa": kappa_to_json(kappa) if kappa is not None else None,
+            "group": self.group.to_json(),
+            "repr": self.representation,
             "space": self.space,
             "grid": self.grid.name,
             "frame_change": self.frame_change,
@@ -192,7 +260,7 @@ class CheckResult:
                 "lipschitz_max": self.lipschitz_max,
                 "lipschitz_quantiles": self.lipschitz_quantiles,
                 "lipschitz_limit": self.lipschitz_limit,
-                "largest_finite_kappa": _largest_finite(self.sym.kappa),
+                "largest_finite_kappa": _largest_finite(kappa) if kappa is not None else None,
                 "neighbour_pairs": int(self.p4_pairs),
                 "jumps": int((self.jump & ~self.gimbal).sum()),
                 "jumps_gimbal": int((self.jump & self.gimbal).sum()),
@@ -200,28 +268,44 @@ class CheckResult:
                 "worst": self.p4_worst,
                 "holds": self.holds["P4"],
             },
+            "P6": {
+                "margin": self.p6_margin,
+                "margin_outside_gimbal": self.p6_margin_outside_gimbal,
+                "by_source": self.p6_sources,
+                "pairs": self.p6_pairs,
+                "bad_poses": int(self.p6_bad.sum()) if self.p6_bad is not None else 0,
+                "worst": self.p6_worst,
+                "holds": self.holds["P6"],
+            },
             "gimbal_poses": int(self.gimbal.sum()),
             "holds": dict(self.holds),
             "holds_outside_gimbal": dict(self.holds_outside_gimbal),
             "expected": dict(self.expected),
             "ok": self.ok,
+            "shared_with": self.shared_with,
             "seconds": round(self.seconds, 3),
         }
         if self.mesh_report is not None:
             d["mesh"] = self.mesh_report
         if per_pose:
-            d["per_pose"] = {
-                "euler_deg": np.round(self.grid.euler_deg, 6),
-                "p1_deg": self.p1_deg,
-                "p2_bad": self.p2_bad,
-                "p3_deg": self.p3_deg,
-                "lipschitz": self.lipschitz,
-                "jump": self.jump,
-                "gimbal": self.gimbal,
-            }
-            if self.mesh_p1_mm is not None:
-                d["per_pose"]["mesh_p1_mm"] = self.mesh_p1_mm
+            d["per_pose"] = self._per_pose()
         return to_jsonable(d, digits=9)
+
+    def _per_pose(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "euler_deg": np.round(self.grid.euler_deg, 6),
+            "p1_deg": self.p1_deg,
+            "p2_bad": self.p2_bad,
+            "p3_deg": self.p3_deg,
+            "lipschitz": self.lipschitz,
+            "jump": self.jump,
+            "gimbal": self.gimbal,
+        }
+        if self.p6_bad is not None:
+            out["p6_bad"] = self.p6_bad
+        if self.mesh_p1_mm is not None:
+            out["mesh_p1_mm"] = self.mesh_p1_mm
+        return out
 
 
 def _largest_finite(kappa: Sequence[float]) -> int:
@@ -237,22 +321,56 @@ Rotations = np.ndarray  # (N, 3, 3)
 
 
 @dataclass(frozen=True)
+class Findings:
+    """What a :class:`Subject`'s ``explain`` judges a check's failures by.
+
+    Attributes:
+        space: the space's name.
+        holds, holds_outside_gimbal: property -> whether it holds (on all poses / off gimbal lock).
+        p4_bad: ``(N,)`` poses off gimbal lock whose P4 estimate jumps or exceeds the bound.
+        p6_pairs: ``(M, 2)`` grid pose pairs whose P6 ratio is at most ``P6_TOL``.
+        p6_random_bad: how many random SO(3) pairs had such a ratio.
+        R: ``(N, 3, 3)`` the grid's rotations.
+        width_deg: the largest angle between poses P4 compared (degrees).
+    """
+
+    space: str
+    holds: dict[str, bool]
+    holds_outside_gimbal: dict[str, bool]
+    p4_bad: np.ndarray
+    p6_pairs: np.ndarray
+    p6_random_bad: int
+    R: Rotations
+    width_deg: float
+
+
+@dataclass(frozen=True)
 class Subject:
-    """A representation P1-P4 are measured for (SARR here; any encoder/decoder pair fits).
+    """A representation P1-P4 and P6 are measured for (SARR, the harmonic embedding, or any other).
 
     Attributes:
         name: a label, e.g. ``"sarr"``.
         encode: ``(N, 3, 3) -> (N, d)``: the representation's values, flattened.
         canonicalize: ``(N, 3, 3) -> (N, 3, 3)``: the rotation ``decode(encode(R))``.
+        decode: optional ``(N, d) -> (N, 3, 3)`` with ``canonicalize(R) = decode(encode(R))``; given,
+            P1 decodes the values already computed instead of encoding again.
         distance: ``d_G(R1, R2)`` in radians, ``(N, 3, 3), (N, 3, 3) -> (N,)``.
         group_elements: ``(n, 3, 3)`` turns ``g`` (identity excluded) for P2's
             ``encode(R @ g) == encode(R)``; a sample where the group is continuous.
         identical_pairs: ``grid -> (M, 2)`` pairs ``(rep, i)`` of grid poses that look identical.
-        lipschitz_scale: the P4 bound before slack and the ``1 / cos(beta)`` factor.
+        lipschitz_scale: the P4 bound before ``lipschitz_slack`` and the ``1 / cos(beta)`` factor.
+        lipschitz_slack: the factor P4's bound allows over ``lipschitz_scale``.
         euler_frame: ``F`` such that the representation's Euler angles are those of
             ``R @ F.T`` (gimbal lock is there); None for a representation without gimbal lock.
-        explain: ``(space, holds, holds_outside_gimbal, p4_bad, R, width_deg) -> {prop: reason}``:
-            why each failing property is expected to fail, or None (a failure then shows NO!).
+        explain: ``Findings -> {prop: reason}``: why each failing property is expected to fail,
+            or None (a failure then shows NO!).
+        per_rotation: the values depend on the rotation matrix alone, so each distinct rotation
+            of the grid is evaluated once (the SO(3) Euler grid lists every rotation twice).
+            False for SARR, whose values are measured at every Euler triple.
+        p2_per_pose: None: every element of ``group_elements`` at every pose; ``k``: ``k`` of
+            them per pose, assigned round-robin (every element at about ``N k / n`` poses).
+        turn_signs: the directions of P4's small turns (``(1, -1)``: both, to cross a boundary
+            a pose lies on from either side).
     """
 
     name: str
@@ -262,23 +380,26 @@ class Subject:
     group_elements: np.ndarray
     identical_pairs: Callable[[RotationGrid], np.ndarray]
     lipschitz_scale: float = 1.0
+    lipschitz_slack: float = P4_SLACK
     euler_frame: np.ndarray | None = None
-    explain: Callable[..., dict[str, str | None]] | None = None
+    explain: Callable[[Findings], dict[str, str | None]] | None = None
+    per_rotation: bool = False
+    p2_per_pose: int | None = None
+    turn_signs: tuple[float, ...] = (1.0, -1.0)
+    decode: Callable[[np.ndarray], Rotations] | None = None
 
 
-def _group_samples(sym: SymmetryClass, n_continuous: int) -> np.ndarray:
+def _group_samples(G: RotationGroup, n_continuous: int) -> np.ndarray:
     """Explicit group elements to test P2 with (identity excluded)."""
-    G = symmetry_group(sym.kappa)
     if G.is_so3:
-        from scipy.spatial.transform import Rotation
-
         els = Rotation.random(2 * n_continuous, random_state=12345).as_matrix()
     elif G.is_finite:
         els = G.elements
     else:
         # Turns at irregular angles (not multiples of the grid step) about the axis, per coset.
+        assert G.axis is not None
         phis = (np.arange(1, n_continuous + 1) * (2 * math.pi * 0.6180339887498949)) % (2 * math.pi)
-        turns = np.stack([axis_rotation(G.continuous_axis, p) for p in phis])  # type: ignore[arg-type]
+        turns = axis_angle_rotation(np.broadcast_to(G.axis, (n_continuous, 3)), phis)
         els = np.concatenate([np.eye(3)[None], turns])
         els = np.einsum("hij,pjk->hpik", G.elements, els).reshape(-1, 3, 3)
     keep = rotation_angle(els) > 1e-9
@@ -304,41 +425,123 @@ def sarr_subject(sym: SymLike, frame_change: bool = False, n_continuous: int = 1
         M = R if fc is None else R @ F.T
         return np.asarray(sarr.forward(M, sym_f)).reshape(*R.shape[:-2], 6)
 
+    G = cls.group()
     return Subject(
         name="sarr",
         encode=encode,
         canonicalize=lambda R: sarr.canonicalize(R, cls, frame_change=fc is not None),
         distance=lambda R1, R2: visual_distance(R1, R2, cls),
-        group_elements=_group_samples(cls, n_continuous),
-        identical_pairs=lambda grid: _visually_identical_pairs(grid, cls),
+        group_elements=_group_samples(G, n_continuous),
+        identical_pairs=lambda grid: _visually_identical_pairs(grid, G),
         lipschitz_scale=float(_largest_finite(cls.kappa)),
         euler_frame=F,
-        explain=_sarr_explain(cls, fc is not None),
+        explain=_sarr_explain(cls, F, fc.after if fc is not None else cls.kappa, fc is not None),
     )
 
 
-def _sarr_explain(cls: SymmetryClass, frame_changed: bool) -> Callable[..., dict[str, str | None]]:
+def harmonic_subject(group: SymLike, n_continuous: int = 12, p2_per_pose: int = 3) -> Subject:
+    """The harmonic embedding of a group (SPEC §9, :mod:`sarr_viz.harmonic`) as a :class:`Subject`.
+
+    ``encode`` is ``harmonic.encode(R, G)``, ``canonicalize`` is ``decode(encode(R))`` (the class
+    member nearest the identity), ``d_G`` is the group's.  The embedding is a polynomial in
+    ``R``, continuous everywhere, with no gimbal lock and no symmetry boundary: no failure is
+    expected, and P4's bound is its largest band (the Lipschitz bound of ``|h| = 1`` orbit
+    maps with ``d_G`` in radians).  Its values depend on the rotation alone, so each distinct
+    rotation of a grid is evaluated once; P2 turns each by ``p2_per_pose`` of the group's
+    elements (round-robin), and looks for visually identical grid poses only for a continuous
+    group (for a finite one a grid twin ``R' = R @ g`` is exactly what the turns test).
+
+    Args:
+        group: anything :func:`sarr_viz.symmetry.resolve_group` accepts (``prefer="group"``:
+            a bare ``"I"`` is the icosahedral group here), or a :class:`SymmetryClass`.
+        n_continuous: group elements sampled per coset of a continuous group for P2.
+        p2_per_pose: P2 turns each pose by this many of the group's elements (round-robin).
+    """
+    G = resolve_group(group, prefer="group")
+    bands = harmonic.embedding_info(G).bands
+
+    def encode(R: Rotations) -> np.ndarray:
+        return np.asarray(harmonic.encode(R, G))  # looked up at call time (tests swap it)
+
+    def decode(y: np.ndarray) -> Rotations:
+        return np.asarray(harmonic.decode(y, G))
+
+    def twins(grid: RotationGrid) -> np.ndarray:
+        return np.zeros((0, 2), dtype=np.int64) if G.is_finite else _visually_identical_pairs(grid, G)
+
+    return Subject(
+        name="harmonic",
+        encode=encode,
+        canonicalize=lambda R: decode(encode(R)),
+        distance=_group_distance_near(G),
+        group_elements=_group_samples(G, n_continuous),
+        identical_pairs=twins,
+        lipschitz_scale=float(max(bands, default=0)),
+        lipschitz_slack=1.0 + 1e-6,
+        euler_frame=None,
+        explain=None,
+        per_rotation=True,
+        p2_per_pose=p2_per_pose,
+        turn_signs=(1.0,),
+        decode=decode,
+    )
+
+
+def _group_distance_near(G: RotationGroup) -> Callable[[Rotations, Rotations], np.ndarray]:
+    """``d_G`` that skips the search over a finite ``G`` for pairs closer than half its smallest turn.
+
+    There the identity is the best element: ``angle(R1, R2 g) >= angle(g) - angle(R1, R2)``, which
+    exceeds ``angle(R1, R2)`` for every other ``g``; so ``d_G`` is the plain angle.
+    """
+    if not G.is_finite or len(G.elements) < 2:
+        return lambda R1, R2: group_distance(R1, R2, G)
+    half = 0.5 * float(rotation_angle(G.elements[1:]).min())
+
+    def distance(R1: Rotations, R2: Rotations) -> np.ndarray:
+        A, B = np.broadcast_arrays(np.asarray(R1, dtype=np.float64), np.asarray(R2, dtype=np.float64))
+        d = rotation_angle(np.einsum("...ji,...jk->...ik", A, B))
+        far = d >= half
+        if far.any():
+            d[far] = group_distance(A[far], B[far], G)
+        return d
+
+    return distance
+
+
+def _sarr_explain(cls: SymmetryClass, F: np.ndarray, kappa_f: Kappa, frame_changed: bool) -> Callable[[Findings], dict[str, str | None]]:
     """Why each failing property of SARR is expected to fail (SPEC §3, §4, paper §3.7), or None."""
     why = None if frame_changed else known_failure(cls.kappa)  # the frame change is the fix
 
-    def explain(space: str, holds: dict, holds_out: dict, p4_bad: np.ndarray, R: Rotations, width_deg: float) -> dict:
+    def explain(f: Findings) -> dict[str, str | None]:
         exp: dict[str, str | None] = {p: None for p in PROPERTIES}
         for p in PROPERTIES:
-            if holds[p]:
+            if f.holds[p]:
                 continue
-            if holds_out.get(p, False):
+            if p == "P6" and f.p6_random_bad == 0 and _on_nu_zero(f.R @ F.T, kappa_f)[f.p6_pairs].any(axis=1).all():
+                exp[p] = NU_REASON  # measured: every non-injective pair has a pose where nu = 0
+            elif f.holds_outside_gimbal.get(p, False):
                 exp[p] = GIMBAL_REASON
             elif why:
                 # The per-axis fold cannot express G(kappa); in T it shows too, since the turns g
                 # of P2 take T poses to identical-looking poses elsewhere in SO(3).
                 exp[p] = f"SPEC §3 (known failure for this kappa): {why}"
-            elif p == "P4" and needs_y_fold(cls.kappa) and holds_out["P1"] and holds_out["P2"]:
+            elif p == "P4" and needs_y_fold(cls.kappa) and f.holds_outside_gimbal["P1"] and f.holds_outside_gimbal["P2"]:
                 # Expected only where every violation lies next to the fold boundary (measured).
-                if _next_to_fold_boundary(R[p4_bad], width_deg).all():
+                if _next_to_fold_boundary(f.R[f.p4_bad], f.width_deg).all():
                     exp[p] = FOLD_REASON
         return exp
 
     return explain
+
+
+def _on_nu_zero(Re: Rotations, kappa: Sequence[float]) -> np.ndarray:
+    """``(N,)``: whether SARR's ``nu_x = cos(alpha)`` or ``nu_y = cos(beta)`` vanishes (where active)."""
+    eul = sarr.matrix_to_euler(Re)
+    out = np.zeros(len(Re), dtype=bool)
+    for axis in (0, 1):
+        if 1 < kappa[axis] < math.inf:
+            out |= np.abs(np.cos(eul[:, axis])) < 1e-6
+    return out
 
 
 def _next_to_fold_boundary(R: Rotations, width_deg: float) -> np.ndarray:
@@ -350,7 +553,7 @@ def _next_to_fold_boundary(R: Rotations, width_deg: float) -> np.ndarray:
     return np.degrees(np.arcsin(np.clip(np.abs(R[:, 1, 2]), 0.0, 1.0))) <= width_deg + 1e-6
 
 
-def _visually_identical_pairs(grid: RotationGrid, sym: SymmetryClass) -> np.ndarray:
+def _visually_identical_pairs(grid: RotationGrid, G: RotationGroup) -> np.ndarray:
     """``(M, 2)`` pairs ``(rep, i)``: every grid pose ``i`` that looks identical (``d_G = 0``)
     to an earlier one, paired with the first pose ``rep`` of its group of identical poses.
 
@@ -361,14 +564,13 @@ def _visually_identical_pairs(grid: RotationGrid, sym: SymmetryClass) -> np.ndar
     """
     R = grid.matrices
     N = len(R)
-    G = symmetry_group(sym.kappa)
     if G.is_so3:  # every pose looks the same
         labels = np.zeros(N, dtype=np.int64)
     elif G.is_finite:
         labels = _finite_orbit_labels(grid, G.elements)
     else:
-        ax = G.continuous_axis
-        key = R[:, :, ax].copy()  # the symmetry axis in camera coordinates
+        assert G.axis is not None
+        key = R @ G.axis  # the symmetry axis in camera coordinates
         if len(G.elements) > 1:  # flips: the axis only up to sign
             lead = np.argmax(np.abs(key) > 1e-9, axis=1)
             key *= np.where(key[np.arange(N), lead] < 0, -1.0, 1.0)[:, None]
@@ -416,8 +618,8 @@ def _star_pairs(labels: np.ndarray) -> np.ndarray:
 
 
 def _sarr_diff(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Max abs component difference of ``(..., d)`` values."""
-    return np.abs(A - B).max(axis=-1)
+    """Max abs component difference of ``(..., d)`` values (0 for ``d = 0``)."""
+    return np.abs(A - B).max(axis=-1, initial=0.0)
 
 
 def _right(R: Rotations, g: np.ndarray) -> Rotations:
@@ -425,9 +627,9 @@ def _right(R: Rotations, g: np.ndarray) -> Rotations:
     return np.einsum("nij,jk->nik", R, g)
 
 
-def _axis_turns(h: float) -> np.ndarray:
-    """``(6, 3, 3)``: turns by +h about the object's x, y, z axes, then by -h."""
-    return np.stack([axis_rotation(axis, sign * h) for sign in (1.0, -1.0) for axis in range(3)])
+def _axis_turns(h: float, signs: Sequence[float] = (1.0, -1.0)) -> np.ndarray:
+    """``(3 len(signs), 3, 3)``: turns by ``sign * h`` about the object's x, y, z axes, for each sign."""
+    return np.stack([axis_angle_rotation(np.eye(3)[axis], sign * h) for sign in signs for axis in range(3)])
 
 
 def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
@@ -437,6 +639,28 @@ def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     out[pos] = num[pos] / den[pos]
     out[~pos & (num > P2_TOL)] = np.inf
     return out
+
+
+@dataclass(frozen=True)
+class _Rows:
+    """Which grid rows a subject is evaluated at, and where each pose finds its value."""
+
+    idx: np.ndarray  # (U,) grid indices evaluated
+    back: np.ndarray  # (N,) for each pose, its position in idx
+
+    @staticmethod
+    def of(subject: Subject, grid: RotationGrid) -> _Rows:
+        N = len(grid)
+        if not subject.per_rotation:
+            every = np.arange(N)
+            return _Rows(every, every)
+        slot = np.empty(N, dtype=np.int64)
+        slot[grid.reps] = np.arange(len(grid.reps))
+        return _Rows(grid.reps, slot[grid.distinct])
+
+    @property
+    def all(self) -> bool:
+        return len(self.idx) == len(self.back)
 
 
 def _gimbal_mask(grid: RotationGrid, Re: Rotations | None, gimbal_deg: float) -> np.ndarray:
@@ -456,20 +680,30 @@ def _gimbal_mask(grid: RotationGrid, Re: Rotations | None, gimbal_deg: float) ->
     return mask
 
 
-def _p2_group(subject: Subject, R: Rotations, S: np.ndarray, max_worst: int) -> tuple[np.ndarray, int, list[tuple[float, int, int]]]:
-    """P2 (a): ``encode(R @ g)`` vs ``encode(R)``: per-pose worst difference, violations, worst (diff, pose, g)."""
+def _p2_assignments(n: int, m: int, k: int | None) -> list[np.ndarray]:
+    """For each of ``m`` elements, the rows (of ``n``) it is tested at: all, or ``k`` elements per row round-robin."""
+    if k is None or k >= m:
+        return [np.arange(n)] * m
+    slots = (np.arange(n)[:, None] * k + np.arange(k)[None, :]) % m  # (n, k) distinct per row
+    return [np.flatnonzero((slots == e).any(axis=1)) for e in range(m)]
+
+
+def _p2_group(subject: Subject, R: Rotations, S: np.ndarray, max_worst: int) -> tuple[np.ndarray, int, int, list[tuple[float, int, int]]]:
+    """P2 (a): ``encode(R @ g)`` vs ``encode(R)``: per-row worst difference, violations, pairs compared, worst (diff, row, g)."""
     diff = np.zeros(len(R))
-    violations = 0
+    violations = checked = 0
     worst: list[tuple[float, int, int]] = []
-    for gi, g in enumerate(subject.group_elements):
-        d = _sarr_diff(subject.encode(_right(R, g)), S)
+    els = subject.group_elements
+    for gi, rows in enumerate(_p2_assignments(len(R), len(els), subject.p2_per_pose)):
+        d = _sarr_diff(subject.encode(_right(R[rows], els[gi])), S[rows])
         bad = d > P2_TOL
         violations += int(bad.sum())
-        diff = np.maximum(diff, d)
+        checked += len(rows)
+        diff[rows] = np.maximum(diff[rows], d)  # an element's rows are distinct
         if bad.any():
             top = np.argsort(-d)[:max_worst]
-            worst.extend((float(d[i]), int(i), gi) for i in top if bad[i])
-    return diff, violations, worst
+            worst.extend((float(d[i]), int(rows[i]), gi) for i in top if bad[i])
+    return diff, violations, checked, worst
 
 
 def _p2_grid(S: np.ndarray, pairs: np.ndarray, diff: np.ndarray, max_worst: int) -> tuple[int, list[tuple[float, int, int]]]:
@@ -493,19 +727,24 @@ class _P2:
     worst: list[dict]
 
 
-def _measure_p2(subject: Subject, grid: RotationGrid, S: np.ndarray, max_worst: int) -> _P2:
+def _measure_p2(subject: Subject, grid: RotationGrid, rows: _Rows, S: np.ndarray, max_worst: int) -> _P2:
     R = grid.matrices
-    diff, violations, per_g = _p2_group(subject, R, S, max_worst)
+    diff_rows, violations, checked, per_g = _p2_group(subject, R[rows.idx], S[rows.idx], max_worst)
+    diff = diff_rows[rows.back]
     pairs = subject.identical_pairs(grid)
+    if not rows.all:  # values are per rotation: a pose's duplicates share its value, compare rotations only
+        pairs = pairs[grid.distinct[pairs[:, 1]] == pairs[:, 1]]
     v_grid, per_pair = _p2_grid(S, pairs, diff, max_worst)
+    if not rows.all:
+        diff = np.maximum(diff, diff[grid.distinct])
     els = subject.group_elements
     eul = grid.euler_deg
     worst = [
         {
-            "pose": i,
-            "euler_deg": _pose(eul, i),
+            "pose": int(rows.idx[i]),
+            "euler_deg": _pose(eul, int(rows.idx[i])),
             "partner": "R @ g",
-            "partner_euler_deg": np.round(np.degrees(sarr.matrix_to_euler(R[i] @ els[gi])), 6).tolist(),
+            "partner_euler_deg": np.round(np.degrees(sarr.matrix_to_euler(R[rows.idx[i]] @ els[gi])), 6).tolist(),
             "g_angle_deg": round(float(np.degrees(rotation_angle(els[gi]))), 6),
             "diff": round(d, 9),
         }
@@ -517,7 +756,7 @@ def _measure_p2(subject: Subject, grid: RotationGrid, S: np.ndarray, max_worst: 
     ]
     # Up to max_worst of each kind (R @ g twins, twin grid poses), worst first.
     worst.sort(key=lambda r: -r["diff"])
-    return _P2(diff, violations + v_grid, len(R) * len(els) + len(pairs), len(pairs), worst)
+    return _P2(diff, violations + v_grid, checked + len(pairs), len(pairs), worst)
 
 
 def _pose(eul: np.ndarray, i: int) -> list[float]:
@@ -531,43 +770,80 @@ class _P4:
     partner: np.ndarray  # per pose, the grid pose of its largest pair estimate (-1: a small turn)
     pairs: int
     width_deg: float  # the largest angle between compared poses (degrees)
+    pair_num: np.ndarray  # per neighbour pair, |d encode|
+    pair_den: np.ndarray  # per neighbour pair, d_G (rad)
 
 
-def _pair_lipschitz(subject: Subject, grid: RotationGrid, S: np.ndarray, nb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per pose, the largest ``|dS| / d_G`` over its neighbour pairs (nan: none) and that neighbour (-1: none).
+def _pair_values(subject: Subject, grid: RotationGrid, S: np.ndarray, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(|S_i - S_j|, d_G(R_i, R_j))`` per grid pose pair ``(i, j)``."""
+    R = grid.matrices
+    i, j = pairs[:, 0], pairs[:, 1]
+    return np.linalg.norm(S[i] - S[j], axis=1), np.asarray(subject.distance(R[i], R[j]), dtype=np.float64)
+
+
+_SEGMENTS: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _pair_segments(nb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Both directions of the pairs ``nb`` grouped by pose: ``(nb, order, starts, poses, others)`` (cached per array)."""
+    hit = _SEGMENTS.get(id(nb))
+    if hit is not None and hit[0] is nb:
+        return hit
+    pose, other = np.concatenate([nb[:, 0], nb[:, 1]]), np.concatenate([nb[:, 1], nb[:, 0]])
+    order = np.argsort(pose, kind="stable")
+    starts = np.flatnonzero(np.r_[True, np.diff(pose[order]) != 0])
+    out = (nb, order, starts, pose[order][starts], other[order])
+    if len(_SEGMENTS) > 8:
+        _SEGMENTS.clear()
+    _SEGMENTS[id(nb)] = out  # the grid caches nb, so the same array comes back for every row
+    return out
+
+
+def _pair_lipschitz(grid: RotationGrid, nb: np.ndarray, L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per pose, the largest ratio ``L`` over its neighbour pairs ``nb`` (nan: none) and that neighbour (-1: none).
 
     ``nb`` pairs distinct rotations; a pose that repeats another rotation gets its values.
     """
-    R = grid.matrices
-    N = len(R)
-    i, j = nb[:, 0], nb[:, 1]
-    L = _ratio(np.linalg.norm(S[i] - S[j], axis=1), subject.distance(R[i], R[j]))
-    pose, other, val = np.concatenate([i, j]), np.concatenate([j, i]), np.concatenate([L, L])
-    order = np.lexsort((-np.nan_to_num(val, nan=-1.0), pose))  # by pose, largest value first
-    first = np.unique(pose[order], return_index=True)[1]
-    lip = np.full(N, np.nan)
-    partner = np.full(N, -1, dtype=np.int64)
-    top = order[first]
-    lip[pose[top]] = val[top]
-    partner[pose[top]] = other[top]
+    _, order, starts, poses, others = _pair_segments(nb)
+    val = np.concatenate([L, L])[order]
+    top = np.fmax.reduceat(val, starts)  # nan only where every ratio of the pose is nan
+    seg = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(val)]))
+    first = np.full(len(starts), len(val))
+    np.minimum.at(first, seg[val == top[seg]], np.flatnonzero(val == top[seg]))  # the first pair reaching the max
+    lip = np.full(len(grid), np.nan)
+    partner = np.full(len(grid), -1, dtype=np.int64)
+    lip[poses] = top
+    found = first < len(val)
+    partner[poses[found]] = others[first[found]]
     return lip[grid.distinct], partner[grid.distinct]
 
 
-def _measure_p4(subject: Subject, grid: RotationGrid, S: np.ndarray, h_deg: float) -> _P4:
+def _turn_lipschitz(subject: Subject, R: Rotations, S: np.ndarray, h_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of ``R``: the largest ratio over small turns by ``h_deg`` and the jump test at ``JUMP_H``."""
+    lip = np.full(len(R), np.nan)
+    eye = np.eye(3)[None]
+    for dR in _axis_turns(math.radians(h_deg), subject.turn_signs):
+        # The group acts on the right, so d_G(R, R @ dR) = d_G(I, dR) for every pose.
+        den = np.full(len(R), float(subject.distance(eye, dR[None])[0]))
+        lip = np.fmax(lip, _ratio(np.linalg.norm(subject.encode(_right(R, dR)) - S, axis=1), den))
+    jump = np.zeros(len(R), dtype=bool)
+    for dR in _axis_turns(JUMP_H, subject.turn_signs):
+        jump |= _sarr_diff(subject.encode(_right(R, dR)), S) > JUMP_TOL
+    return lip, jump
+
+
+def _measure_p4(subject: Subject, grid: RotationGrid, rows: _Rows, S: np.ndarray, h_deg: float) -> _P4:
     """Lipschitz estimates over small turns and over the grid's neighbour pairs, and the jump test."""
     R = grid.matrices
-    N = len(R)
-    lip = np.full(N, np.nan)
-    eye = np.eye(3)[None]
-    for dR in _axis_turns(math.radians(h_deg)):
-        # The group acts on the right, so d_G(R, R @ dR) = d_G(I, dR) for every pose.
-        den = np.full(N, float(subject.distance(eye, dR[None])[0]))
-        lip = np.fmax(lip, _ratio(np.linalg.norm(subject.encode(_right(R, dR)) - S, axis=1), den))
-    partner = np.full(N, -1, dtype=np.int64)
+    lip_rows, jump_rows = _turn_lipschitz(subject, R[rows.idx], S[rows.idx], h_deg)
+    lip, jump = lip_rows[rows.back], jump_rows[rows.back]
+    partner = np.full(len(R), -1, dtype=np.int64)
     nb = grid.neighbours()
     width = h_deg
+    num = den = np.zeros(0)
     if len(nb):
-        pair_lip, pair_partner = _pair_lipschitz(subject, grid, S, nb)
+        num, den = _pair_values(subject, grid, S, nb)
+        pair_lip, pair_partner = _pair_lipschitz(grid, nb, _ratio(num, den))
         wins = ~np.isnan(pair_lip) & ~(np.nan_to_num(lip, nan=-1.0) >= pair_lip)
         partner = np.where(wins, pair_partner, -1)
         lip = np.fmax(lip, pair_lip)
@@ -576,10 +852,114 @@ def _measure_p4(subject: Subject, grid: RotationGrid, S: np.ndarray, h_deg: floa
         else:
             gap = rotation_angle(np.einsum("nji,njk->nik", R[nb[:, 0]], R[nb[:, 1]]))
             width = max(width, float(np.degrees(gap.max())))
-    jump = np.zeros(N, dtype=bool)
-    for dR in _axis_turns(JUMP_H):
-        jump |= _sarr_diff(subject.encode(_right(R, dR)), S) > JUMP_TOL
-    return _P4(lip, jump, partner, int(len(nb)), width)
+    return _P4(lip, jump, partner, int(len(nb)), width, num, den)
+
+
+@dataclass
+class _P6:
+    margin: float
+    margin_out: float  # without grid pairs that have a gimbal pose
+    by_source: dict[str, float]
+    pairs: dict[str, int]
+    bad: np.ndarray  # (N,) poses of grid pairs at or below P6_TOL
+    bad_pairs: np.ndarray  # (M, 2) those pairs
+    random_bad: int
+    worst: list[dict]
+
+
+def _p6_ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """``num / den`` where ``den > P6_MIN_DG``, nan elsewhere (equivalent poses have no ratio)."""
+    ok = den > P6_MIN_DG
+    return np.where(ok, num / np.where(ok, den, 1.0), np.nan)
+
+
+def _collision_pairs(S: np.ndarray, rows: _Rows) -> np.ndarray:
+    """``(M, 2)`` grid pose pairs whose values agree to 1e-8 (star pairs within each set of equal values)."""
+    V = S[rows.idx]
+    if V.shape[1] == 0 or len(V) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    q = np.ascontiguousarray(np.round(np.nan_to_num(V, nan=9.0, posinf=9.0, neginf=-9.0) * 1e8).astype(np.int64))
+    keys = q.view(np.dtype((np.void, q.dtype.itemsize * q.shape[1]))).ravel()
+    _, labels = np.unique(keys, return_inverse=True)
+    return rows.idx[_star_pairs(labels.reshape(-1))]
+
+
+@cache
+def _random_rotations(n: int, seed: int) -> np.ndarray:
+    out = Rotation.random(n, random_state=seed).as_matrix()
+    out.flags.writeable = False
+    return out
+
+
+def _grid_p6_sources(subject: Subject, grid: RotationGrid, rows: _Rows, S: np.ndarray, p4: _P4, n_pairs: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """P6's grid sources: name -> (pairs (M, 2), ratios (M,))."""
+    out = {"neighbours": (grid.neighbours(), _p6_ratio(p4.pair_num, p4.pair_den))}
+    reps = grid.reps
+    ij = np.random.default_rng(7).integers(0, len(reps), size=(n_pairs if len(reps) > 1 else 0, 2))
+    for name, pairs in (("grid_pairs", reps[ij[ij[:, 0] != ij[:, 1]]]), ("collisions", _collision_pairs(S, rows))):
+        out[name] = (pairs, _p6_ratio(*_pair_values(subject, grid, S, pairs)) if len(pairs) else np.zeros(0))
+    return out
+
+
+def _measure_p6(subject: Subject, grid: RotationGrid, rows: _Rows, S: np.ndarray, p4: _P4, gimbal: np.ndarray, n_pairs: int, n_random: int, max_worst: int) -> _P6:
+    """The injectivity margin over the grid's pairs and random SO(3) pairs, with the poses where it vanishes."""
+    sources = _grid_p6_sources(subject, grid, rows, S, p4, n_pairs)
+    Q = _random_rotations(2 * n_random, 11)
+    Q1, Q2 = Q[:n_random], Q[n_random:]
+    rq = _p6_ratio(np.linalg.norm(subject.encode(Q1) - subject.encode(Q2), axis=1), np.asarray(subject.distance(Q1, Q2)))
+    by_source = {name: _nanmin(r) for name, (_, r) in sources.items()} | {"random": _nanmin(rq)}
+    bad = np.zeros(len(grid), dtype=bool)
+    bad_pairs, outside = [], [by_source["random"]]
+    for pairs, r in sources.values():
+        low = r <= P6_TOL
+        bad_pairs.append(pairs[low])
+        bad[pairs[low].ravel()] = True
+        outside.append(_nanmin(r[~gimbal[pairs].any(axis=1)]) if len(pairs) else math.nan)
+    return _P6(
+        margin=_nanmin(np.array(list(by_source.values()))),
+        margin_out=_nanmin(np.array(outside)),
+        by_source=by_source,
+        pairs={name: int(len(p)) for name, (p, _) in sources.items()} | {"random": int(n_random)},
+        bad=bad | bad[grid.distinct],
+        bad_pairs=np.concatenate(bad_pairs),
+        random_bad=int((rq <= P6_TOL).sum()),
+        worst=_p6_worst(grid, sources, Q1, Q2, rq, max_worst),
+    )
+
+
+def _p6_worst(grid: RotationGrid, sources: dict[str, tuple[np.ndarray, np.ndarray]], Q1: Rotations, Q2: Rotations, rq: np.ndarray, max_worst: int) -> list[dict]:
+    """The pairs with the smallest P6 ratios, smallest first (poses in degrees)."""
+    eul = grid.euler_deg
+    recs: list[dict[str, Any]] = []
+    for name, (pairs, r) in sources.items():
+        for k in _smallest(r, max_worst):
+            i, j = int(pairs[k, 0]), int(pairs[k, 1])
+            recs.append({"source": name, "ratio": float(r[k]), "pose": i, "euler_deg": _pose(eul, i), "partner_pose": j, "partner_euler_deg": _pose(eul, j)})
+    for k in _smallest(rq, max_worst):
+        recs.append({"source": "random", "ratio": float(rq[k]), "euler_deg": _deg(Q1[k]), "partner_euler_deg": _deg(Q2[k])})
+    recs.sort(key=lambda d: float(d["ratio"]))
+    return recs[:max_worst]
+
+
+def _smallest(r: np.ndarray, k: int) -> np.ndarray:
+    """Indices of the ``k`` smallest finite entries of ``r``, smallest first."""
+    order = np.argsort(np.nan_to_num(r, nan=np.inf))[:k]
+    return order[np.isfinite(r[order])]
+
+
+def _nanmin(x: np.ndarray) -> float:
+    x = np.asarray(x, dtype=np.float64)
+    x = x[~np.isnan(x)]
+    return float(x.min()) if len(x) else math.nan
+
+
+def _deg(R: np.ndarray) -> list[float]:
+    return [round(float(v), 6) for v in np.degrees(sarr.matrix_to_euler(R))]
+
+
+def _p6_holds(margin: float) -> bool:
+    """P6 holds when the margin is positive (or undefined: no two poses look different)."""
+    return not margin <= P6_TOL
 
 
 def _p4_limit(subject: Subject, Re: Rotations | None, out: np.ndarray) -> float:
@@ -587,10 +967,10 @@ def _p4_limit(subject: Subject, Re: Rotations | None, out: np.ndarray) -> float:
     cmin = 1.0
     if Re is not None and out.any():
         cmin = float(np.hypot(Re[out, 0, 0], Re[out, 0, 1]).min())
-    return P4_SLACK * subject.lipschitz_scale / max(cmin, 1e-3)
+    return subject.lipschitz_slack * subject.lipschitz_scale / max(cmin, 1e-3)
 
 
-def _holds_on(mask: np.ndarray, p1: np.ndarray, p2_bad: np.ndarray, p3: np.ndarray, p4: _P4, limit: float) -> dict[str, bool]:
+def _holds_on(mask: np.ndarray, p1: np.ndarray, p2_bad: np.ndarray, p3: np.ndarray, p4: _P4, limit: float, p6_margin: float) -> dict[str, bool]:
     lip = p4.lipschitz
     lm = lip[mask & np.isfinite(lip)]
     return {
@@ -598,6 +978,7 @@ def _holds_on(mask: np.ndarray, p1: np.ndarray, p2_bad: np.ndarray, p3: np.ndarr
         "P2": bool(not p2_bad[mask].any()),
         "P3": bool(p3[mask].max(initial=0.0) <= P3_TOL_DEG),
         "P4": not bool(p4.jump[mask].any()) and not bool(np.isinf(lip[mask]).any()) and (len(lm) == 0 or float(lm.max()) <= limit),
+        "P6": _p6_holds(p6_margin),
     }
 
 
@@ -642,62 +1023,85 @@ def _p4_worst(grid: RotationGrid, p4: _P4, gimbal: np.ndarray, max_worst: int) -
     return out
 
 
+@dataclass
+class _Core:
+    """P1 and P3 per pose and the values ``S`` at every pose."""
+
+    S: np.ndarray
+    p1: np.ndarray
+    p3: np.ndarray
+
+
+def _measure_core(subject: Subject, R: Rotations, rows: _Rows) -> _Core:
+    """Encode, canonicalize twice (P1, P3) at the evaluated rows; per-pose arrays for every pose."""
+    Rr = R[rows.idx]
+    S = np.asarray(subject.encode(Rr), dtype=np.float64).reshape(len(Rr), -1)
+    C = subject.decode(S) if subject.decode is not None else subject.canonicalize(Rr)
+    CC = subject.canonicalize(C)
+    p1 = np.degrees(subject.distance(Rr, C))
+    p3 = np.degrees(rotation_angle(np.einsum("nji,njk->nik", C, CC)))
+    return _Core(S[rows.back], p1[rows.back], p3[rows.back])
+
+
 def measure(
     subject: Subject,
     grid: RotationGrid,
-    sym: SymmetryClass,
+    sym: SymmetryClass | RotationGroup,
     space: str,
     h_deg: float = 1.0,
     gimbal_deg: float = 5.0,
     max_worst: int = 10,
+    p6_grid_pairs: int = P6_GRID_PAIRS,
+    p6_random_pairs: int = P6_RANDOM_PAIRS,
 ) -> CheckResult:
-    """Measure P1-P4 of ``subject`` on ``grid`` (the generic core of :func:`check`).
+    """Measure P1-P4 and P6 of ``subject`` on ``grid`` (the generic core of :func:`check`).
 
     Args:
-        subject: the representation (:func:`sarr_subject` for SARR).
+        subject: the representation (:func:`sarr_subject`, :func:`harmonic_subject`).
         grid: the rotations.
-        sym: the class, recorded in the result.
+        sym: the class or group, recorded in the result.
         space: the space's name, recorded in the result.
         h_deg: the small turn (degrees) of the P4 Lipschitz estimate.
         gimbal_deg: poses with ``|beta|`` this close to 90 deg count as gimbal.
         max_worst: how many worst pairs/poses to list.
+        p6_grid_pairs, p6_random_pairs: how many random pairs of grid poses and of random
+            SO(3) rotations P6 compares (besides the grid's neighbour pairs and the grid poses
+            whose values coincide).
     """
     t0 = time.perf_counter()
     R = np.asarray(grid.matrices, dtype=np.float64)
     N = len(R)
+    rows = _Rows.of(subject, grid)
     Re = None if subject.euler_frame is None else R @ subject.euler_frame.T
     gimbal = _gimbal_mask(grid, Re, gimbal_deg)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # known failures are measured, not warned
-        S = subject.encode(R)
-        C = subject.canonicalize(R)
-        CC = subject.canonicalize(C)
-        p1 = np.degrees(subject.distance(R, C))
-        p3 = np.degrees(rotation_angle(np.einsum("nji,njk->nik", C, CC)))
-        p2 = _measure_p2(subject, grid, S, max_worst)
-        p4 = _measure_p4(subject, grid, S, h_deg)
+        core = _measure_core(subject, R, rows)
+        p2 = _measure_p2(subject, grid, rows, core.S, max_worst)
+        p4 = _measure_p4(subject, grid, rows, core.S, h_deg)
+        p6 = _measure_p6(subject, grid, rows, core.S, p4, gimbal, p6_grid_pairs, p6_random_pairs, max_worst)
     p2_bad = p2.diff > P2_TOL
     out = ~gimbal
     limit = _p4_limit(subject, Re, out)
-    holds = _holds_on(np.ones(N, dtype=bool), p1, p2_bad, p3, p4, limit)
-    holds_out = _holds_on(out, p1, p2_bad, p3, p4, limit)
-    p4_bad = _p4_bad(p4, limit) & out
-    expected = subject.explain(space, holds, holds_out, p4_bad, R, p4.width_deg) if subject.explain else dict.fromkeys(PROPERTIES)
+    holds = _holds_on(np.ones(N, dtype=bool), core.p1, p2_bad, core.p3, p4, limit, p6.margin)
+    holds_out = _holds_on(out, core.p1, p2_bad, core.p3, p4, limit, p6.margin_out)
+    findings = Findings(space, holds, holds_out, _p4_bad(p4, limit) & out, p6.bad_pairs, p6.random_bad, R, p4.width_deg)
+    expected = subject.explain(findings) if subject.explain else dict.fromkeys(PROPERTIES)
     lip_max, quantiles, lip_gmax = _lipschitz_summary(p4.lipschitz, gimbal)
     return CheckResult(
         sym=sym,
         space=space,
         grid=grid,
-        p1_deg=p1,
-        p1_max_deg=float(p1.max(initial=0.0)),
+        p1_deg=core.p1,
+        p1_max_deg=float(core.p1.max(initial=0.0)),
         p2_diff=p2.diff,
         p2_bad=p2_bad,
         p2_violations=p2.violations,
         p2_pairs_checked=p2.checked,
         p2_grid_pairs=p2.grid_pairs,
         p2_worst=p2.worst,
-        p3_deg=p3,
-        p3_max_deg=float(p3.max(initial=0.0)),
+        p3_deg=core.p3,
+        p3_max_deg=float(core.p3.max(initial=0.0)),
         lipschitz=p4.lipschitz,
         lipschitz_max=lip_max,
         lipschitz_quantiles=quantiles,
@@ -710,6 +1114,13 @@ def measure(
         expected=expected,
         p4_worst=_p4_worst(grid, p4, gimbal, max_worst),
         p4_pairs=p4.pairs,
+        representation=subject.name,
+        p6_margin=p6.margin,
+        p6_margin_outside_gimbal=p6.margin_out,
+        p6_sources=p6.by_source,
+        p6_pairs=p6.pairs,
+        p6_bad=p6.bad,
+        p6_worst=p6.worst,
         seconds=time.perf_counter() - t0,
     )
 
@@ -722,6 +1133,7 @@ def _add_mesh_report(res: CheckResult, mesh: Any, mesh_tol_mm: float | None, fra
     """Judge P1/P2 from the geometry too (``P1_mesh``, ``P2_mesh``; SPEC §6's distance rule)."""
     from .geometry.detect import mesh_fit
 
+    assert isinstance(res.sym, SymmetryClass)
     R = res.grid.matrices
     C = sarr.canonicalize(R, res.sym, frame_change=frame_change)
     report = mesh_fit(mesh, res.sym, R, C, tol_mm=mesh_tol_mm)
@@ -739,6 +1151,30 @@ def _default_gimbal_deg(space: str, step: float | None) -> float:
     return max(1.0, 0.5 * (step or (10.0 if space.lower().startswith("so") else 5.0)))
 
 
+def _harmonic_target(sym: SymLike) -> SymmetryClass | RotationGroup:
+    """A class where ``sym`` names one (``"II"``, a kappa, ``"CUBE"``), else its group (``"T"``, ``"D6@..."``)."""
+    if isinstance(sym, (SymmetryClass, RotationGroup)):
+        return sym
+    try:
+        return resolve(sym)
+    except SymmetryError:
+        return resolve_group(sym)
+
+
+def _subject_for(sym: SymLike, representation: str, frame_change: bool, n_continuous: int) -> tuple[SymmetryClass | RotationGroup, Subject, bool]:
+    """The row's class or group, the :class:`Subject` measured and whether SARR's frame change applies."""
+    if representation == "harmonic":
+        if frame_change:
+            raise InputError("frame_change applies to SARR only (the harmonic embedding needs no frame change)")
+        target = _harmonic_target(sym)
+        return target, harmonic_subject(target, n_continuous=n_continuous), False
+    if representation != "sarr":
+        raise InputError(f"unknown representation {representation!r}; expected one of {', '.join(REPRESENTATIONS)}")
+    cls = resolve(sym)
+    changed = frame_change and sarr.frame_change_for(cls) is not None
+    return cls, sarr_subject(cls, frame_change=changed, n_continuous=n_continuous), changed
+
+
 def check(
     sym: SymLike,
     space: str = "T",
@@ -753,17 +1189,20 @@ def check(
     max_worst: int = 10,
     mesh_tol_mm: float | None = None,
     frame_change: bool = False,
+    representation: str = "sarr",
 ) -> CheckResult:
-    """Measure P1-P4 of SARR for a class on a rotation space.
+    """Measure P1-P4 and P6 of SARR (or the harmonic embedding) for a class or group on a rotation space.
 
     Args:
-        sym: class name, kappa (``"1,1,inf"``, ``(1, 1, inf)``) or :class:`SymmetryClass`.
+        sym: class name, kappa (``"1,1,inf"``, ``(1, 1, inf)``), :class:`SymmetryClass`, group
+            spec (``"O"``, ``"D6@0.1,0.2,0.3"``; a bare ``"I"`` is T-LESS class I here) or
+            :class:`~sarr_viz.groups.RotationGroup`.  SARR needs a kappa (SPEC §9).
         space: ``"T"``, ``"T1"``, ``"T2"``, ``"so3"`` (Euler grid) or ``"random"``.
         step: grid step in degrees (gamma step for T, default 5; SO(3) default 10).
         n, seed: size and seed of a ``"random"`` grid.
         mesh: a ``trimesh.Trimesh`` (or path): also measure from the geometry itself
             whether ``sym`` fits the mesh (see :func:`sarr_viz.geometry.detect.mesh_fit`),
-            stored in ``result.mesh_report``.
+            stored in ``result.mesh_report`` (SARR only).
         grid: use this grid instead of ``space``/``step`` (the result's space is its name).
         n_continuous: group elements sampled per coset of a continuous group for P2.
         h_deg: the small turn (degrees) of the P4 Lipschitz estimate.
@@ -774,18 +1213,23 @@ def check(
         frame_change: for kappa with a known frame change (CUB_XZ, CUB_YZ, SPEC §3) measure
             SARR in the frame that puts the 4-fold axis on z: ``SARR(R @ F.T)`` with the
             changed kappa, and ``canonicalize(R, frame_change=True)``.
+        representation: ``"sarr"`` or ``"harmonic"`` (:func:`harmonic_subject`).
 
     Returns:
         :class:`CheckResult`.
+
+    Raises:
+        SymmetryError: for SARR and a group no kappa expresses (use ``representation="harmonic"``).
+        InputError: ``mesh`` or ``frame_change`` with the harmonic embedding.
     """
     t0 = time.perf_counter()
-    cls = resolve(sym)
+    if mesh is not None and representation != "sarr":
+        raise InputError("mesh mode judges SARR's canonic poses; use representation 'sarr' with a mesh")
+    target, subject, changed = _subject_for(sym, representation, frame_change, n_continuous)
     g_ = grid if grid is not None else make_grid(space, step=step, n=n, seed=seed)
     space_name = space if grid is None else g_.name
-    changed = frame_change and sarr.frame_change_for(cls) is not None
-    subject = sarr_subject(cls, frame_change=changed, n_continuous=n_continuous)
     res = measure(
-        subject, g_, cls, space_name, h_deg=h_deg,
+        subject, g_, target, space_name, h_deg=h_deg,
         gimbal_deg=gimbal_deg if gimbal_deg is not None else _default_gimbal_deg(space, step), max_worst=max_worst,
     )
     res.frame_change = changed
@@ -795,70 +1239,128 @@ def check(
     return res
 
 
+def random_frames(k: int = 3, seed: int = FRAME_SEED) -> list[str]:
+    """``k`` fixed random frames as rotation vectors (radians, 2 decimals): ``["0.31,-1.2,0.5", ...]``."""
+    rv = np.round(Rotation.random(k, random_state=seed).as_rotvec(), 2) + 0.0
+    return [",".join(f"{v:g}" for v in r) for r in rv]
+
+
+def named_groups(names: Sequence[str] = NAMED_GROUPS, frames: Sequence[str] | None = None) -> list[RotationGroup]:
+    """Every group of ``names`` aligned and in each frame (default :func:`random_frames`): ``T``, ``T@0.31,-1.2,0.5``, ..."""
+    fr = random_frames() if frames is None else list(frames)
+    return [parse_group(name if f is None else f"{name}@{f}") for name in names for f in (None, *fr)]
+
+
+def _shared(res: CheckResult, target: SymmetryClass | RotationGroup) -> CheckResult:
+    """``res`` for another row with the same group and embedding on the same grid (measured once)."""
+    return dataclasses.replace(
+        res, sym=target, holds=dict(res.holds), holds_outside_gimbal=dict(res.holds_outside_gimbal),
+        expected=dict(res.expected), shared_with=res.label, seconds=0.0,
+    )
+
+
+def _check_all_jobs(
+    classes: Iterable[SymLike] | None, spaces: Sequence[str], representations: Sequence[str], groups: Iterable[SymLike] | None
+) -> list[tuple[str, Any, str]]:
+    """``(representation, class or group, space)``: every class on every space per representation, then the groups on SO(3)."""
+    for rep in representations:
+        if rep not in REPRESENTATIONS:
+            raise InputError(f"unknown representation {rep!r}; expected one of {', '.join(REPRESENTATIONS)}")
+    items = list(classes) if classes is not None else list(ALL_CLASSES.values())
+    jobs = [(rep, c, s) for rep in representations for c in items for s in spaces]
+    if "harmonic" in representations:
+        so3 = [s for s in spaces if s.lower().startswith("so")]
+        gs = named_groups() if groups is None else [resolve_group(g, prefer="group") for g in groups]
+        jobs += [("harmonic", g, s) for g in gs for s in so3]
+    return jobs
+
+
 def check_all(
     classes: Iterable[SymLike] | None = None,
     spaces: Sequence[str] = DEFAULT_SPACES,
     step: float | None = 10,
     progress: bool = False,
+    representations: Sequence[str] = REPRESENTATIONS,
+    groups: Iterable[SymLike] | None = None,
     **kwargs: Any,
 ) -> list[CheckResult]:
-    """:func:`check` for every shipped class (or ``classes``) on every space.
+    """:func:`check` for every shipped class (or ``classes``) on every space, per representation,
+    and the harmonic embedding of the named groups on the SO(3) grid.
 
-    ``step`` applies to the SO(3) grid (T keeps its own 5 deg gamma step).  Each space's
-    grid (and its neighbour graph) is built once and shared by all classes.
+    Rows: SARR for every class and space; the harmonic embedding for every class and space;
+    then the harmonic embedding for each of ``groups`` (default :func:`named_groups`: C2-C12,
+    D2-D12, T, O, I, Cinf, Dinf, SO3, each aligned and in three fixed random frames) on each
+    SO(3) space among ``spaces``.  ``step`` applies to the SO(3) grid (T keeps its own 5 deg
+    gamma step).  Each space's grid (and its neighbour graph) is built once and shared; a
+    harmonic row whose group and frame another row already measured on the same grid repeats
+    that measurement (``shared_with``).  ``frame_change`` applies to the SARR rows.
     """
-    items = list(classes) if classes is not None else list(ALL_CLASSES.values())
-    jobs = [(c, s) for c in items for s in spaces]
+    jobs = _check_all_jobs(classes, spaces, representations, groups)
     it: Iterable = jobs
     if progress:
         from tqdm import tqdm
 
-        it = tqdm(jobs, desc="check", unit="class-space")
+        it = tqdm(jobs, desc="check", unit="row")
     grids: dict[str, RotationGrid] = {}
+    done: dict[tuple[str, str], CheckResult] = {}
+    opts = {k: v for k, v in kwargs.items() if k not in ("n", "seed", "frame_change")}
     out = []
-    for c, s in it:
+    for rep, target, s in it:
         st = step if s.lower().startswith("so") else None
         if s not in grids:
             grids[s] = make_grid(s, step=st, n=kwargs.get("n", 5000), seed=kwargs.get("seed", 0))
-        res = check(c, s, step=st, grid=grids[s], **{k: v for k, v in kwargs.items() if k not in ("n", "seed")})
+        if rep == "harmonic":
+            target = _harmonic_target(target)
+            key = ((target.group() if isinstance(target, SymmetryClass) else target).spec(), s)
+            if key in done:
+                out.append(_shared(done[key], target))
+                continue
+        fc = kwargs.get("frame_change", False) if rep == "sarr" else False
+        res = check(target, s, step=st, grid=grids[s], representation=rep, frame_change=fc, **opts)
         res.space = s
+        if rep == "harmonic":
+            done[key] = res
         out.append(res)
     return out
 
 
-def format_table(results: Sequence[CheckResult]) -> str:
-    """The human-readable "where SARR holds" table."""
-    head = ["class", "kappa", "space", "poses", "P1 max deg", "P2 viol.", "P3 max deg", "P4 L max", "L lim", "gimbal L", "P1", "P2", "P3", "P4"]
-    with_mesh = any(r.mesh_report is not None for r in results)
+_MARK = {"holds": "yes", "fails (expected)": "no*", "FAILS": "NO!"}
+
+
+def _fmt(v: float, nan: str = "-") -> str:
+    return nan if math.isnan(v) else f"{v:.3g}"
+
+
+def _table_row(r: CheckResult, with_mesh: bool) -> list[str]:
+    kappa = r.kappa
+    row = [
+        r.representation,
+        r.label + (" (frame change)" if r.frame_change else ""),
+        format_kappa(kappa) if kappa is not None else "-",
+        r.group.type_name,
+        r.space,
+        str(len(r.grid)),
+        f"{r.p1_max_deg:.3g}",
+        str(r.p2_violations),
+        f"{r.p3_max_deg:.3g}",
+        _fmt(r.lipschitz_max, "const"),
+        f"{r.lipschitz_limit:.3g}",
+        _fmt(r.lipschitz_gimbal_max),
+        _fmt(r.p6_margin, "n/a"),
+    ]
+    row += [_MARK[r.status(p)] for p in PROPERTIES]
     if with_mesh:
-        head += ["mesh fits"]
-    rows = []
-    mark = {"holds": "yes", "fails (expected)": "no*", "FAILS": "NO!"}
-    for r in results:
-        rows.append(
-            [
-                r.sym.name + (" (frame change)" if r.frame_change else ""),
-                format_kappa(r.sym.kappa),
-                r.space,
-                str(len(r.grid)),
-                f"{r.p1_max_deg:.3g}",
-                str(r.p2_violations),
-                f"{r.p3_max_deg:.3g}",
-                "const" if math.isnan(r.lipschitz_max) else f"{r.lipschitz_max:.3g}",
-                f"{r.lipschitz_limit:.3g}",
-                "-" if math.isnan(r.lipschitz_gimbal_max) else f"{r.lipschitz_gimbal_max:.3g}",
-            ]
-            + [mark[r.status(p)] for p in PROPERTIES]
-            + ([("yes" if r.mesh_report["fits"] else "NO!") if r.mesh_report else "-"] if with_mesh else [])
-        )
-    widths = [max(len(h), *(len(row[i]) for row in rows)) if rows else len(h) for i, h in enumerate(head)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)), "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths)) for row in rows]
+        row.append(("yes" if r.mesh_report["fits"] else "NO!") if r.mesh_report else "-")
+    return row
+
+
+def _table_notes(results: Sequence[CheckResult]) -> list[str]:
     by_reason: dict[str, list[str]] = {}
     for r in results:
+        name = r.label if r.representation == "sarr" else f"{r.representation} {r.label}"
         for p in PROPERTIES:
             if not r.holds[p] and r.expected.get(p):
-                by_reason.setdefault(str(r.expected[p]), []).append(f"{r.sym.name} {r.space} {p}")
+                by_reason.setdefault(str(r.expected[p]), []).append(f"{name} {r.space} {p}")
     notes = [f"* {reason}: {', '.join(where)}" for reason, where in by_reason.items()]
     for r in results:
         if r.mesh_report is not None:
@@ -868,7 +1370,21 @@ def format_table(results: Sequence[CheckResult]) -> str:
                 f"off (tolerance {m['tolerance_mm']:.3g} mm); {m['p2_violations']} SARR changes under the mesh's symmetries"
                 + (f": {m['why']}" if m["why"] else ": the kappa fits the mesh")
             )
+    return notes
+
+
+def format_table(results: Sequence[CheckResult]) -> str:
+    """The human-readable "where it holds" table: one row per representation, class or group, and space."""
+    head = ["repr", "class / group", "kappa", "G", "space", "poses", "P1 max deg", "P2 viol.", "P3 max deg", "P4 L max", "L lim", "gimbal L", "P6 margin"]
+    head += list(PROPERTIES)
+    with_mesh = any(r.mesh_report is not None for r in results)
+    if with_mesh:
+        head += ["mesh fits"]
+    rows = [_table_row(r, with_mesh) for r in results]
+    widths = [max(len(h), *(len(row[i]) for row in rows)) if rows else len(h) for i, h in enumerate(head)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip(), "  ".join("-" * w for w in widths)]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows]
     lines.append("")
     lines.append("yes = holds on every pose; no* = fails where expected (reason below); NO! = fails unexpectedly")
-    lines += notes
+    lines += _table_notes(results)
     return "\n".join(lines)

@@ -7,10 +7,12 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from sarr_viz import analysis, sarr
+from sarr_viz import analysis, harmonic, sarr
 from sarr_viz.analysis import check, check_all
 from sarr_viz.cli import main
+from sarr_viz.groups import parse_group
 from sarr_viz.symmetry import TLESS_CLASSES, visual_distance
 
 
@@ -166,8 +168,8 @@ def test_random_space_and_to_dict_json():
 
 
 def test_check_all_covers_classes_and_spaces():
-    rs = check_all(classes=["II", "CUBE"], spaces=("T", "so3"), step=30)
-    assert [(r.sym.name, r.space) for r in rs] == [("tless:II", "T"), ("tless:II", "so3"), ("CUBE", "T"), ("CUBE", "so3")]
+    rs = check_all(classes=["II", "CUBE"], spaces=("T", "so3"), step=30, representations=("sarr",))
+    assert [(r.label, r.space) for r in rs] == [("tless:II", "T"), ("tless:II", "so3"), ("CUBE", "T"), ("CUBE", "so3")]
     table = analysis.format_table(rs)
     assert "tless:II" in table and "no*" in table
 
@@ -181,11 +183,11 @@ def test_check_cli_exit_codes_and_json(tmp_path, capsys):
     assert main(["check", "--class", "CUBE", "--space", "so3", "--step", "30", "--strict"]) == 1
     capsys.readouterr()
     out = tmp_path / "holds.json"
-    assert main(["check", "--all", "--space", "T", "--json", "--out", str(out)]) == 0
+    assert main(["check", "--all", "--repr", "sarr", "--space", "T", "--json", "--out", str(out)]) == 0
     recs = json.loads(capsys.readouterr().out)
     assert recs == json.loads(out.read_text())
-    assert {r["space"] for r in recs} == {"T"} and len(recs) == 22
-    assert all({"class", "kappa", "space", "P1", "P2", "P3", "P4"} <= set(r) for r in recs)
+    assert {r["space"] for r in recs} == {"T"} and len(recs) == 22 and {r["repr"] for r in recs} == {"sarr"}
+    assert all({"class", "kappa", "group", "space", "P1", "P2", "P3", "P4", "P6"} <= set(r) for r in recs)
 
 
 def test_check_cli_mesh_mode(capsys):
@@ -205,3 +207,144 @@ def test_frame_change_fixes_P1_P2_for_cub_xz_and_moves_gimbal_lock():
     # the changed frame's gimbal lock is where the 4-fold axis is at beta' = +-90 deg
     assert fixed.holds_outside_gimbal["P4"] and not np.array_equal(fixed.gimbal, plain.gimbal)
     assert fixed.ok and fixed.to_dict()["frame_change"] is True
+
+
+# --------------------------------------------------------------------------------------
+# P6 and the harmonic embedding (issue 11 item 4)
+
+
+def test_sarr_is_injective_on_T_and_loses_it_only_where_nu_vanishes_on_so3():
+    """P6 for SARR: positive on T; on SO(3), kappa_x = 2 has nu_x = cos(alpha) = 0 at alpha = 90 deg, where
+    (90, b, g) and (90, -b, -g) share one SARR vector although they look different (SPEC §4 P5)."""
+    for name in TLESS_CLASSES:
+        r = check(name, "T")
+        assert r.holds["P6"] and r.p6_margin > 0.1, (name, r.p6_sources)
+    r = check("itodd:II", "so3", step=30)
+    assert not r.holds["P6"] and r.expected["P6"] and "nu = 0" in r.expected["P6"] and r.ok
+    R = r.grid.matrices
+    zero = [w for w in r.p6_worst if w["ratio"] <= analysis.P6_TOL and "pose" in w]
+    assert zero
+    for w in zero:
+        i, j = w["pose"], w["partner_pose"]
+        assert 90.0 in (abs(w["euler_deg"][0]), abs(w["partner_euler_deg"][0]))
+        S = sarr.forward(R[[i, j]], "itodd:II").reshape(2, 6)
+        assert np.abs(S[0] - S[1]).max() < 1e-9 and float(visual_distance(R[i], R[j], "itodd:II")) > 0.1
+        assert r.p6_bad[i] and r.p6_bad[j]
+    assert check("itodd:I", "so3", step=30).holds["P6"]  # kappa_x = 1: no nu, injective
+
+
+@pytest.mark.parametrize("spec", ["O", "D6@0.1,0.2,0.3", "C5", "Cinf@0.3,0.2,0.1", "Dinf", "group:I", "T"])
+def test_harmonic_rows_hold_for_any_group(spec):
+    r = check(spec, "random", n=1500, representation="harmonic")
+    assert r.all_hold and r.ok, r.to_dict()
+    assert r.representation == "harmonic" and not r.gimbal.any()
+    bands = harmonic.embedding_info(spec if spec != "group:I" else "I").bands
+    assert 0 < r.lipschitz_max <= max(bands) * (1 + 1e-6) == pytest.approx(r.lipschitz_limit)
+    # The margin is the minimum of |h(R1) - h(R2)| / d_G, computed here independently.
+    G = r.group
+    Q = Rotation.random(400, random_state=5).as_matrix()
+    ratios = harmonic.distance_ratios(Q[:200], Q[200:], G)
+    assert 0.1 < r.p6_margin <= np.nanmin(ratios) + 1e-9
+    assert r.p6_margin == pytest.approx(min(r.p6_sources.values()))
+    d = r.to_dict()
+    assert d["repr"] == "harmonic" and d["group"]["type"] == G.type_name and d["P6"]["holds"]
+
+
+def test_harmonic_rows_on_the_so3_grid_and_the_shipped_class_rows():
+    r = check("D4@0.9,2.92,-0.65", "so3", step=30, representation="harmonic")
+    assert r.all_hold, r.to_dict()
+    assert r.to_dict()["kappa"] is None and r.label == "D4@0.9,2.92,-0.65"
+    # A kappa class: the same embedding as its group (tless:II is C2 about z).
+    c = check("II", "T", representation="harmonic")
+    assert c.all_hold and c.label == "tless:II" and c.group.type_name == "C2"
+    assert c.p6_margin == pytest.approx(0.446, abs=0.01)  # 2 * 0.7 / pi: the flip pair (docs/harmonic.md)
+
+
+@pytest.mark.xfail(strict=True, reason="groups.nearest_to_identity breaks ties by the largest trace alone: at a "
+                   "half-turn R, R @ g and R @ g^-1 are equally near the identity and rounding picks either, so "
+                   "decode(encode(C)) can be another member of C's class (reported; P3 shows NO! until it is fixed)")
+def test_harmonic_canonic_pose_is_idempotent_at_half_turns():
+    r = check("group:I", "so3", step=30, representation="harmonic")
+    assert r.holds["P3"], r.p3_max_deg
+
+
+def test_harmonic_not_invariant_under_the_flips_fails_P2(monkeypatch):
+    real = harmonic.encode
+
+    def broken(R, group):
+        h = np.array(real(R, group), dtype=np.float64)
+        h[..., 0] += 0.05 * np.asarray(R)[..., 2, 2]  # R e_z . e_z: kept by turns about z, reversed by the flips
+        return h
+
+    monkeypatch.setattr(harmonic, "encode", broken)
+    r = check("D6", "so3", step=30, representation="harmonic")
+    assert not r.holds["P2"] and r.expected["P2"] is None and not r.ok
+    flips = {round(w["g_angle_deg"]) for w in r.p2_worst if w["partner"] == "R @ g"}
+    assert flips == {180}
+
+
+def test_harmonic_discontinuous_encode_fails_P4(monkeypatch):
+    real = harmonic.encode
+    monkeypatch.setattr(harmonic, "encode", lambda R, group: real(R, group) * np.where(np.asarray(R)[..., 2, 2] < 0, -1.0, 1.0)[..., None])
+    r = check("C4", "so3", step=30, representation="harmonic")
+    assert r.holds["P2"]  # turns about z keep R[2, 2]: still unique
+    assert not r.holds["P4"] and r.expected["P4"] is None and not r.ok
+    R = r.grid.matrices
+    assert r.jump.any() or (r.lipschitz > r.lipschitz_limit).any()
+    near = np.abs(R[:, 2, 2]) <= np.sin(np.radians(30.0)) + 1e-9  # the jump is where R[2, 2] changes sign
+    assert near[r.jump | (r.lipschitz > r.lipschitz_limit)].all()
+
+
+def test_harmonic_non_injective_encode_fails_P6(monkeypatch):
+    real = harmonic.encode
+    # |R a|: unique and continuous (L <= 1), but a pose and its flip of the axis share one value.
+    monkeypatch.setattr(harmonic, "encode", lambda R, group: np.abs(real(R, group)))
+    r = check("Cinf", "so3", step=30, representation="harmonic")
+    assert r.holds["P2"] and r.holds["P4"]
+    assert not r.holds["P6"] and r.expected["P6"] is None and r.p6_margin <= analysis.P6_TOL and not r.ok
+    assert r.p6_bad.any() and r.p6_sources["collisions"] <= analysis.P6_TOL
+
+
+def test_harmonic_decoder_returning_another_class_member_fails_P3_only(monkeypatch):
+    G = parse_group("O")
+    real = harmonic.decode
+    rng = np.random.default_rng(0)
+    monkeypatch.setattr(harmonic, "decode", lambda y, group: real(y, group) @ G.elements[rng.integers(0, 24, len(y))])
+    r = check("O", "random", n=800, representation="harmonic")
+    assert r.holds["P1"] and not r.holds["P3"] and r.expected["P3"] is None and not r.ok
+
+
+def test_check_all_with_groups_shares_measurements_and_names_frames():
+    rs = check_all(classes=["II"], spaces=("so3",), step=30, groups=["C2", "T@0.31,-1.2,0.5"])
+    assert [(r.representation, r.label) for r in rs] == [
+        ("sarr", "tless:II"), ("harmonic", "tless:II"), ("harmonic", "C2"), ("harmonic", "T@0.31,-1.2,0.5")
+    ]
+    c2, ii = rs[2], rs[1]
+    assert c2.shared_with == "tless:II" and c2.p6_margin == ii.p6_margin and c2.to_dict()["kappa"] == [1, 1, 2]
+    assert rs[3].to_dict()["kappa"] is None and rs[3].group.type_name == "T"
+    gs = analysis.named_groups()
+    assert len(gs) == len(analysis.NAMED_GROUPS) * 4
+    assert [g.spec() for g in gs[:4]][0] == "C2" and all("@" in g.spec() for g in gs[1:4])
+    assert analysis.random_frames() == analysis.random_frames()  # fixed frames
+
+
+def test_check_cli_group_and_repr(tmp_path, capsys):
+    assert main(["check", "--group", "I", "--repr", "sarr"]) == 2
+    err = capsys.readouterr().err
+    assert "--repr harmonic" in err and len(err.strip().splitlines()) == 1
+    assert main(["check", "--group", "I", "--repr", "harmonic", "--space", "random", "-n", "600", "--json"]) == 0
+    (rec,) = json.loads(capsys.readouterr().out)
+    assert rec["repr"] == "harmonic" and rec["group"]["type"] == "I" and rec["group"]["order"] == 60 and rec["kappa"] is None
+    assert main(["check", "--group", "D2", "--space", "T"]) == 0  # a group with a kappa: SARR by default
+    assert "sarr" in capsys.readouterr().out
+    assert main(["check", "--class", "II", "--repr", "harmonic", "--frame-change"]) == 2
+    assert main(["check", "--class", "II", "--repr", "harmonic", "--mesh", "x.ply"]) == 2
+    assert main(["check", "--group", "Q5"]) == 2
+    capsys.readouterr()
+    rc = main(["check", "--all", "--space", "T", "--json"])  # both representations; no SO(3): no named groups
+    recs = json.loads(capsys.readouterr().out)
+    assert len(recs) == 44 and [r["repr"] for r in recs].count("harmonic") == 22
+    assert rc == (0 if all(r["ok"] for r in recs) else 1)  # exit 1 only on an unexpected failure
+    assert {r["class"] for r in recs if r["repr"] == "harmonic" and not r["ok"]} <= {
+        r["class"] for r in recs if r["repr"] == "harmonic" and not r["P3"]["holds"]
+    }  # today only the tie-break of the canonic pose (see the xfail test above)
