@@ -28,6 +28,7 @@ aligned with ``result.grid.euler`` so plots and the web app can colour violation
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -38,6 +39,11 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+
+try:  # optional: BLAS on one thread while measuring (see _one_blas_thread)
+    from threadpoolctl import threadpool_limits
+except ImportError:  # pragma: no cover - then BLAS keeps its own thread count
+    threadpool_limits = None
 
 from . import harmonic, sarr
 from .errors import InputError
@@ -130,6 +136,9 @@ class CheckResult:
         p2_worst: the worst pairs, up to ``max_worst`` of each kind (``partner`` is ``"R @ g"``
             or ``"grid pose"``), as dicts with poses in degrees and the difference.
         p3_deg: per pose, ``angle(C(C(R)), C(R))`` degrees; ``p3_max_deg`` its maximum.
+        p3_same_class: how many poses failing P3 have ``C(C(R))`` looking identical to ``C(R)``
+            (``d_G = 0``): another member of the same class, i.e. the representative is not unique
+            there (a tie), not a wrong decoding.
         lipschitz: per pose local Lipschitz estimate w.r.t. ``d_G`` (nan where undefined).
         lipschitz_max: max over non-gimbal poses; ``lipschitz_quantiles`` 50/90/99 %.
         lipschitz_gimbal_max: max over gimbal poses (nan if none).
@@ -183,6 +192,7 @@ class CheckResult:
     expected: dict[str, str | None]
     p4_worst: list[dict] = field(default_factory=list)
     p4_pairs: int = 0
+    p3_same_class: int = 0
     mesh_report: dict | None = None
     mesh_p1_mm: np.ndarray | None = None
     frame_change: bool = False
@@ -255,7 +265,12 @@ class CheckResult:
                 "worst": self.p2_worst,
                 "holds": self.holds["P2"],
             },
-            "P3": {"max_deg": self.p3_max_deg, "holds": self.holds["P3"]},
+            "P3": {
+                "max_deg": self.p3_max_deg,
+                "bad_poses": int((self.p3_deg > P3_TOL_DEG).sum()),
+                "same_class_poses": int(self.p3_same_class),
+                "holds": self.holds["P3"],
+            },
             "P4": {
                 "lipschitz_max": self.lipschitz_max,
                 "lipschitz_quantiles": self.lipschitz_quantiles,
@@ -360,6 +375,10 @@ class Subject:
         identical_pairs: ``grid -> (M, 2)`` pairs ``(rep, i)`` of grid poses that look identical.
         lipschitz_scale: the P4 bound before ``lipschitz_slack`` and the ``1 / cos(beta)`` factor.
         lipschitz_slack: the factor P4's bound allows over ``lipschitz_scale``.
+        identity_radius: rad; grid pose pairs closer than this by plain angle have ``d_G`` equal to
+            that angle (half the smallest turn of a finite group: ``angle(R1, R2 g) >= angle(g) -
+            angle(R1, R2)`` exceeds ``angle(R1, R2)`` for every other ``g``), so ``distance`` is not
+            called for them.  0: always call it.
         euler_frame: ``F`` such that the representation's Euler angles are those of
             ``R @ F.T`` (gimbal lock is there); None for a representation without gimbal lock.
         explain: ``Findings -> {prop: reason}``: why each failing property is expected to fail,
@@ -381,6 +400,7 @@ class Subject:
     identical_pairs: Callable[[RotationGrid], np.ndarray]
     lipschitz_scale: float = 1.0
     lipschitz_slack: float = P4_SLACK
+    identity_radius: float = 0.0
     euler_frame: np.ndarray | None = None
     explain: Callable[[Findings], dict[str, str | None]] | None = None
     per_rotation: bool = False
@@ -473,11 +493,12 @@ def harmonic_subject(group: SymLike, n_continuous: int = 12, p2_per_pose: int = 
         name="harmonic",
         encode=encode,
         canonicalize=lambda R: decode(encode(R)),
-        distance=_group_distance_near(G),
+        distance=lambda R1, R2: group_distance(R1, R2, G),
         group_elements=_group_samples(G, n_continuous),
         identical_pairs=twins,
         lipschitz_scale=float(max(bands, default=0)),
         lipschitz_slack=1.0 + 1e-6,
+        identity_radius=0.5 * float(rotation_angle(G.elements[1:]).min()) if G.is_finite and len(G.elements) > 1 else 0.0,
         euler_frame=None,
         explain=None,
         per_rotation=True,
@@ -485,27 +506,6 @@ def harmonic_subject(group: SymLike, n_continuous: int = 12, p2_per_pose: int = 
         turn_signs=(1.0,),
         decode=decode,
     )
-
-
-def _group_distance_near(G: RotationGroup) -> Callable[[Rotations, Rotations], np.ndarray]:
-    """``d_G`` that skips the search over a finite ``G`` for pairs closer than half its smallest turn.
-
-    There the identity is the best element: ``angle(R1, R2 g) >= angle(g) - angle(R1, R2)``, which
-    exceeds ``angle(R1, R2)`` for every other ``g``; so ``d_G`` is the plain angle.
-    """
-    if not G.is_finite or len(G.elements) < 2:
-        return lambda R1, R2: group_distance(R1, R2, G)
-    half = 0.5 * float(rotation_angle(G.elements[1:]).min())
-
-    def distance(R1: Rotations, R2: Rotations) -> np.ndarray:
-        A, B = np.broadcast_arrays(np.asarray(R1, dtype=np.float64), np.asarray(R2, dtype=np.float64))
-        d = rotation_angle(np.einsum("...ji,...jk->...ik", A, B))
-        far = d >= half
-        if far.any():
-            d[far] = group_distance(A[far], B[far], G)
-        return d
-
-    return distance
 
 
 def _sarr_explain(cls: SymmetryClass, F: np.ndarray, kappa_f: Kappa, frame_changed: bool) -> Callable[[Findings], dict[str, str | None]]:
@@ -684,8 +684,9 @@ def _p2_assignments(n: int, m: int, k: int | None) -> list[np.ndarray]:
     """For each of ``m`` elements, the rows (of ``n``) it is tested at: all, or ``k`` elements per row round-robin."""
     if k is None or k >= m:
         return [np.arange(n)] * m
-    slots = (np.arange(n)[:, None] * k + np.arange(k)[None, :]) % m  # (n, k) distinct per row
-    return [np.flatnonzero((slots == e).any(axis=1)) for e in range(m)]
+    slots = ((np.arange(n)[:, None] * k + np.arange(k)[None, :]) % m).ravel()  # k distinct elements per row
+    order = np.argsort(slots, kind="stable")
+    return np.split(order // k, np.cumsum(np.bincount(slots, minlength=m))[:-1])
 
 
 def _p2_group(subject: Subject, R: Rotations, S: np.ndarray, max_worst: int) -> tuple[np.ndarray, int, int, list[tuple[float, int, int]]]:
@@ -778,7 +779,30 @@ def _pair_values(subject: Subject, grid: RotationGrid, S: np.ndarray, pairs: np.
     """``(|S_i - S_j|, d_G(R_i, R_j))`` per grid pose pair ``(i, j)``."""
     R = grid.matrices
     i, j = pairs[:, 0], pairs[:, 1]
-    return np.linalg.norm(S[i] - S[j], axis=1), np.asarray(subject.distance(R[i], R[j]), dtype=np.float64)
+    num = np.linalg.norm(S[i] - S[j], axis=1)
+    if subject.identity_radius <= 0.0:
+        return num, np.asarray(subject.distance(R[i], R[j]), dtype=np.float64)
+    den = _pair_angles(grid, pairs).copy()
+    far = den >= subject.identity_radius
+    if far.any():
+        den[far] = subject.distance(R[i[far]], R[j[far]])
+    return num, den
+
+
+_ANGLES: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _pair_angles(grid: RotationGrid, pairs: np.ndarray) -> np.ndarray:
+    """The rotation angle between the poses of each pair (cached per pairs array: the grid's neighbours repeat)."""
+    hit = _ANGLES.get(id(pairs))
+    if hit is not None and hit[0] is pairs:
+        return hit[1]
+    R = grid.matrices
+    ang = rotation_angle(np.einsum("nji,njk->nik", R[pairs[:, 0]], R[pairs[:, 1]]))
+    if len(_ANGLES) > 8:
+        _ANGLES.clear()
+    _ANGLES[id(pairs)] = (pairs, ang)
+    return ang
 
 
 _SEGMENTS: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -1030,6 +1054,7 @@ class _Core:
     S: np.ndarray
     p1: np.ndarray
     p3: np.ndarray
+    p3_same_class: int  # poses failing P3 whose C(C(R)) is another member of C(R)'s class
 
 
 def _measure_core(subject: Subject, R: Rotations, rows: _Rows) -> _Core:
@@ -1040,7 +1065,21 @@ def _measure_core(subject: Subject, R: Rotations, rows: _Rows) -> _Core:
     CC = subject.canonicalize(C)
     p1 = np.degrees(subject.distance(Rr, C))
     p3 = np.degrees(rotation_angle(np.einsum("nji,njk->nik", C, CC)))
-    return _Core(S[rows.back], p1[rows.back], p3[rows.back])
+    bad = np.flatnonzero(p3 > P3_TOL_DEG)
+    tie = np.degrees(subject.distance(C[bad], CC[bad])) <= P1_TOL_DEG if len(bad) else np.zeros(0, dtype=bool)
+    same = int(np.isin(rows.back, bad[tie]).sum())  # counted per grid pose
+    return _Core(S[rows.back], p1[rows.back], p3[rows.back], same)
+
+
+def _one_blas_thread() -> contextlib.AbstractContextManager:
+    """BLAS on one thread for the duration (with threadpoolctl; otherwise unchanged).
+
+    The products here are small (``(22k, 13) @ (13, 39)`` in the decoder's steps, a
+    ``(8192, d) @ (d, 1024)`` lookup): OpenBLAS's threads cost more than they bring, and on this
+    shared 2-core machine the harmonic decoder ran 2.2-2.8x faster on one thread (wall and CPU),
+    SARR's canonicalize 1.6x.
+    """
+    return threadpool_limits(limits=1, user_api="blas") if threadpool_limits is not None else contextlib.nullcontext()
 
 
 def measure(
@@ -1074,7 +1113,7 @@ def measure(
     rows = _Rows.of(subject, grid)
     Re = None if subject.euler_frame is None else R @ subject.euler_frame.T
     gimbal = _gimbal_mask(grid, Re, gimbal_deg)
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _one_blas_thread():
         warnings.simplefilter("ignore", RuntimeWarning)  # known failures are measured, not warned
         core = _measure_core(subject, R, rows)
         p2 = _measure_p2(subject, grid, rows, core.S, max_worst)
@@ -1114,6 +1153,7 @@ def measure(
         expected=expected,
         p4_worst=_p4_worst(grid, p4, gimbal, max_worst),
         p4_pairs=p4.pairs,
+        p3_same_class=core.p3_same_class,
         representation=subject.name,
         p6_margin=p6.margin,
         p6_margin_outside_gimbal=p6.margin_out,
@@ -1362,6 +1402,13 @@ def _table_notes(results: Sequence[CheckResult]) -> list[str]:
             if not r.holds[p] and r.expected.get(p):
                 by_reason.setdefault(str(r.expected[p]), []).append(f"{name} {r.space} {p}")
     notes = [f"* {reason}: {', '.join(where)}" for reason, where in by_reason.items()]
+    ties = [f"{r.representation} {r.label} {r.space}" for r in results if not r.holds["P3"] and not r.expected.get("P3")
+            and r.p3_same_class == int((r.p3_deg > P3_TOL_DEG).sum())]
+    if ties:
+        notes.append(
+            "! P3 (unexpected) where C(C(R)) is, at every failing pose, another member of C(R)'s own class (d_G = 0): the "
+            f"canonic pose is not unique there (two members equally near the identity), not a wrong decoding: {', '.join(ties)}"
+        )
     for r in results:
         if r.mesh_report is not None:
             m = r.mesh_report

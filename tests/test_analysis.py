@@ -268,6 +268,16 @@ def test_harmonic_canonic_pose_is_idempotent_at_half_turns():
     assert r.holds["P3"], r.p3_max_deg
 
 
+def test_harmonic_P3_failures_on_the_grid_are_only_ties_of_the_representative():
+    """Where P3 fails today (see the xfail above), C(C(R)) is another member of C(R)'s class: measured and named."""
+    r = check("group:I", "so3", step=30, representation="harmonic")
+    bad = r.p3_deg > analysis.P3_TOL_DEG
+    assert r.p3_same_class == int(bad.sum()) and r.to_dict()["P3"]["same_class_poses"] == r.p3_same_class
+    if bad.any():
+        assert "not unique there" in analysis.format_table([r])
+    assert r.holds["P1"] and r.holds["P2"] and r.holds["P4"] and r.holds["P6"]
+
+
 def test_harmonic_not_invariant_under_the_flips_fails_P2(monkeypatch):
     real = harmonic.encode
 
@@ -312,6 +322,7 @@ def test_harmonic_decoder_returning_another_class_member_fails_P3_only(monkeypat
     monkeypatch.setattr(harmonic, "decode", lambda y, group: real(y, group) @ G.elements[rng.integers(0, 24, len(y))])
     r = check("O", "random", n=800, representation="harmonic")
     assert r.holds["P1"] and not r.holds["P3"] and r.expected["P3"] is None and not r.ok
+    assert r.p3_same_class == int((r.p3_deg > analysis.P3_TOL_DEG).sum()) > 0  # another member of the same class
 
 
 def test_check_all_with_groups_shares_measurements_and_names_frames():
