@@ -138,10 +138,11 @@ def breakdown(records: list[dict]) -> None:
     print(f"  rows failing unexpectedly: {len(bad)}" + (f" (e.g. {', '.join(bad[:4])})" if bad else ""))
 
 
-def baseline_seconds(root: str, step: float) -> float:
-    """``check_all`` of another checkout, timed in its own process (the same grids and classes)."""
+def sarr_rows_seconds(root: str, step: float, new_api: bool) -> float:
+    """The SARR rows' ``check_all`` of a checkout, timed in its own process (the same grids and classes)."""
+    only = ", representations=('sarr',)" if new_api else ""
     code = ("import time; from sarr_viz.analysis import check_all; t = time.perf_counter(); "
-            f"check_all(spaces=('T', 'so3'), step={step}); print(time.perf_counter() - t)")
+            f"check_all(spaces=('T', 'so3'), step={step}{only}); print(time.perf_counter() - t)")
     env = {**os.environ, "PYTHONPATH": os.path.abspath(root)}
     out = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
@@ -169,10 +170,11 @@ def main() -> None:
             print(f"the same with BLAS's default threads: {wall_d:.1f} s wall, {cpu_d:.1f} s CPU "
                   f"(one thread / default: wall {wall / wall_d:.2f}x, CPU {cpu / cpu_d:.2f}x)")
     if args.baseline:
-        t_old = baseline_seconds(args.baseline, args.step)
-        sarr_now = sum(r["seconds"] for r in records if r["repr"] == "sarr")
-        print(f"baseline {args.baseline}: check_all (SARR rows only) in {t_old:.1f} s; this tree's SARR rows {sarr_now:.1f} s "
-              f"({sarr_now / t_old:.2f}x)")
+        here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        t_new = sarr_rows_seconds(here, args.step, new_api=True)
+        t_old = sarr_rows_seconds(args.baseline, args.step, new_api=False)
+        print(f"the 44 SARR rows alone, one after the other: this tree {t_new:.1f} s (P6 included), {args.baseline} "
+              f"{t_old:.1f} s ({t_new / t_old:.2f}x)")
     print("load average after: " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
 
 

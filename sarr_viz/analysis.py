@@ -775,14 +775,16 @@ class _P4:
     pair_den: np.ndarray  # per neighbour pair, d_G (rad)
 
 
-def _pair_values(subject: Subject, grid: RotationGrid, S: np.ndarray, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(|S_i - S_j|, d_G(R_i, R_j))`` per grid pose pair ``(i, j)``."""
+def _pair_values(subject: Subject, grid: RotationGrid, S: np.ndarray, pairs: np.ndarray, cache: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """``(|S_i - S_j|, d_G(R_i, R_j))`` per grid pose pair ``(i, j)`` (``cache``: keep the pairs' plain angles, for the
+    grid's neighbour pairs, which every row measures)."""
     R = grid.matrices
     i, j = pairs[:, 0], pairs[:, 1]
     num = np.linalg.norm(S[i] - S[j], axis=1)
     if subject.identity_radius <= 0.0:
         return num, np.asarray(subject.distance(R[i], R[j]), dtype=np.float64)
-    den = _pair_angles(grid, pairs).copy()
+    den = _pair_angles(grid, pairs) if cache else _angles(R[i], R[j])
+    den = den.copy()
     far = den >= subject.identity_radius
     if far.any():
         den[far] = subject.distance(R[i[far]], R[j[far]])
@@ -792,13 +794,18 @@ def _pair_values(subject: Subject, grid: RotationGrid, S: np.ndarray, pairs: np.
 _ANGLES: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
+def _angles(R1: Rotations, R2: Rotations) -> np.ndarray:
+    """``angle(R1, R2)`` per pair of ``(N, 3, 3)`` rotations (radians)."""
+    return rotation_angle(np.einsum("nji,njk->nik", R1, R2))
+
+
 def _pair_angles(grid: RotationGrid, pairs: np.ndarray) -> np.ndarray:
     """The rotation angle between the poses of each pair (cached per pairs array: the grid's neighbours repeat)."""
     hit = _ANGLES.get(id(pairs))
     if hit is not None and hit[0] is pairs:
         return hit[1]
     R = grid.matrices
-    ang = rotation_angle(np.einsum("nji,njk->nik", R[pairs[:, 0]], R[pairs[:, 1]]))
+    ang = _angles(R[pairs[:, 0]], R[pairs[:, 1]])
     if len(_ANGLES) > 8:
         _ANGLES.clear()
     _ANGLES[id(pairs)] = (pairs, ang)
@@ -866,7 +873,7 @@ def _measure_p4(subject: Subject, grid: RotationGrid, rows: _Rows, S: np.ndarray
     width = h_deg
     num = den = np.zeros(0)
     if len(nb):
-        num, den = _pair_values(subject, grid, S, nb)
+        num, den = _pair_values(subject, grid, S, nb, cache=True)
         pair_lip, pair_partner = _pair_lipschitz(grid, nb, _ratio(num, den))
         wins = ~np.isnan(pair_lip) & ~(np.nan_to_num(lip, nan=-1.0) >= pair_lip)
         partner = np.where(wins, pair_partner, -1)
@@ -959,8 +966,9 @@ def _p6_worst(grid: RotationGrid, sources: dict[str, tuple[np.ndarray, np.ndarra
         for k in _smallest(r, max_worst):
             i, j = int(pairs[k, 0]), int(pairs[k, 1])
             recs.append({"source": name, "ratio": float(r[k]), "pose": i, "euler_deg": _pose(eul, i), "partner_pose": j, "partner_euler_deg": _pose(eul, j)})
-    for k in _smallest(rq, max_worst):
-        recs.append({"source": "random", "ratio": float(rq[k]), "euler_deg": _deg(Q1[k]), "partner_euler_deg": _deg(Q2[k])})
+    ks = _smallest(rq, max_worst)
+    E1, E2 = (np.round(np.degrees(sarr.matrix_to_euler(Q[ks])), 6) + 0.0 for Q in (Q1, Q2))
+    recs += [{"source": "random", "ratio": float(rq[k]), "euler_deg": E1[n].tolist(), "partner_euler_deg": E2[n].tolist()} for n, k in enumerate(ks)]
     recs.sort(key=lambda d: float(d["ratio"]))
     return recs[:max_worst]
 
@@ -975,10 +983,6 @@ def _nanmin(x: np.ndarray) -> float:
     x = np.asarray(x, dtype=np.float64)
     x = x[~np.isnan(x)]
     return float(x.min()) if len(x) else math.nan
-
-
-def _deg(R: np.ndarray) -> list[float]:
-    return [round(float(v), 6) for v in np.degrees(sarr.matrix_to_euler(R))]
 
 
 def _p6_holds(margin: float) -> bool:
