@@ -1435,7 +1435,8 @@ def format_table(results: Sequence[CheckResult]) -> str:
     widths = [max(len(h), *(len(row[i]) for row in rows)) if rows else len(h) for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip(), "  ".join("-" * w for w in widths)]
     lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows]
+    notes = _table_notes(results)
     lines.append("")
     lines.append("yes = holds on every pose; no* = fails where expected (reason below); NO! = fails unexpectedly")
-    lines += _table_notes(results)
+    lines += notes
     return "\n".join(lines)
