@@ -1107,9 +1107,8 @@ def measure(
         h_deg: the small turn (degrees) of the P4 Lipschitz estimate.
         gimbal_deg: poses with ``|beta|`` this close to 90 deg count as gimbal.
         max_worst: how many worst pairs/poses to list.
-        p6_grid_pairs, p6_random_pairs: how many random pairs of grid poses and of random
-            SO(3) rotations P6 compares (besides the grid's neighbour pairs and the grid poses
-            whose values coincide).
+        p6_grid_pairs, p6_random_pairs: how many random pairs of grid poses and of random SO(3)
+            rotations P6 compares (besides the grid's neighbour pairs and coinciding values).
     """
     t0 = time.perf_counter()
     R = np.asarray(grid.matrices, dtype=np.float64)
