@@ -32,6 +32,9 @@ CASES = [
     (["--class", "1,1,0"], "'1,1,0'"),
     (["--class", "nosuch"], "'nosuch'"),
     (["--class", "II", "--mesh", "no/such/mesh.ply"], "no/such/mesh.ply"),
+    # A detected kappa that is only part of the mesh's group is not its symmetry (issue 11).
+    (["--mesh", str(REPO / "assets" / "primitives" / "TETRAHEDRON.ply")], "covers 4 of 12 turns of T"),
+    (["--group", "T"], "use --repr harmonic"),
 ]
 
 

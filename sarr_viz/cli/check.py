@@ -84,6 +84,11 @@ def _target(args: argparse.Namespace, rep: str) -> Any:
     from ..geometry.detect import detect_symmetry
 
     det = detect_symmetry(args.mesh)
+    if not det.kappa_exact:  # a kappa that is only part of the mesh's group is not its symmetry
+        raise InputError(
+            f"{args.mesh}: detected group {det.group.type_name}; {det.covers}, so SARR cannot express it: "
+            f"check the group with --repr harmonic --group {det.group.spec()}"
+        )
     print(f"{args.mesh}: detected kappa {det.kappa_str}", file=sys.stderr)
     return det.kappa
 
