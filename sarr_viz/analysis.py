@@ -47,6 +47,7 @@ except ImportError:  # pragma: no cover - then BLAS keeps its own thread count
 
 from . import harmonic, sarr
 from .errors import InputError
+from .geometry.detect import mesh_fit
 from .grids import RotationGrid, make_grid
 from .groups import RotationGroup, axis_angle_rotation, group_distance, parse_group
 from .io.jsonfile import to_jsonable
@@ -1174,8 +1175,6 @@ def measure(
 
 def _add_mesh_report(res: CheckResult, mesh: Any, mesh_tol_mm: float | None, frame_change: bool) -> None:
     """Judge P1/P2 from the geometry too (``P1_mesh``, ``P2_mesh``; SPEC §6's distance rule)."""
-    from .geometry.detect import mesh_fit
-
     assert isinstance(res.sym, SymmetryClass)
     R = res.grid.matrices
     C = sarr.canonicalize(R, res.sym, frame_change=frame_change)

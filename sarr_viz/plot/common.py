@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.atomic import atomic_path, check_writable
+from ..io.bop import read_results
 
 __all__ = [
     "FORMATS",
@@ -206,8 +207,6 @@ def read_table(path: str | os.PathLike, what: str = "results") -> Any:
     Raises:
         InputError: the reader's errors, or a file with a header but no rows.
     """
-    from ..io.bop import read_results
-
     table = read_results(path)
     if len(table) == 0:
         raise InputError(f"{path}: {what} file has a header but no rows")

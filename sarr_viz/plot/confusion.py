@@ -16,7 +16,10 @@ from typing import Any, Literal, Sequence
 
 import numpy as np
 
+from ..colors import get_cmap
 from ..errors import InputError
+from ..evaluate import TASK_TITLES
+from ..metrics import best_per_group, group_keys
 from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, read_table, save_figure
 
 __all__ = ["Confusion", "confusion_matrix", "confusion_from_csv", "confusion_figure", "plot_confusion"]
@@ -122,8 +125,6 @@ def confusion_from_csv(
         InputError: unreadable or empty file, missing columns (naming the ones present),
             no row with both classes.
     """
-    from ..metrics import best_per_group, group_keys
-
     table = read_table(path, "prediction")
     for col in (gt_column, pred_column):
         if col not in table.extra:
@@ -149,8 +150,6 @@ def confusion_from_csv(
 
 def confusion_figure(matrices: Sequence[Confusion], cmap: str = "Blues", size: Any = None, dpi: float = DEFAULT_DPI, title: str = "") -> Any:
     """Draw each matrix normalised (percent) and as counts, one row per task."""
-    from ..colors import get_cmap
-    from ..evaluate import TASK_TITLES
 
     dpi = check_dpi(dpi)
     cm = get_cmap(cmap)

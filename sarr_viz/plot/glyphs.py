@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, SymmetryError
+from ..geometry import asset_for_group, glyph_mesh, load_asset, load_mesh
 from ..groups import RotationGroup, named_group
 from ..symmetry import SymLike
 
@@ -88,8 +89,6 @@ def load_glyph(sym: SymLike | None = None, mesh: str | os.PathLike | None = None
     Raises:
         InputError: a bad mesh file (from ``sarr_viz.geometry.load_mesh``).
     """
-    from ..geometry import glyph_mesh, load_mesh
-
     if mesh is not None:
         m = load_mesh(mesh, center=True, max_faces=max_faces)
         name = os.fspath(mesh)
@@ -119,8 +118,6 @@ def group_glyph(group: RotationGroup, max_faces: int = MAX_GLYPH_FACES) -> Glyph
     ``C_n``), turned by the group's frame: a mesh fixed by ``G`` turned by ``F`` is fixed by
     ``F G F^T``.  For groups that no kappa expresses (``T``, ``I``, ``D6@0.1,0.2,0.3``).
     """
-    from ..geometry import asset_for_group, glyph_mesh, load_asset
-
     std = named_group(group.type_name)
     name = asset_for_group(std)
     try:

@@ -21,6 +21,10 @@ import numpy as np
 
 from ..colors import CANONIC_COLOR, GT_COLOR, PRED_COLOR
 from ..errors import InputError
+from ..evaluate import TASK_TITLES, evaluate
+from ..geometry import glyph_mesh, load_asset, load_mesh
+from ..render import fit_distance, get_renderer
+from ..sarr import canonicalize
 from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, read_table, save_figure
 
 __all__ = ["OverlayInstance", "select_instances", "overlay_figure", "plot_overlay", "MeshSource"]
@@ -49,8 +53,6 @@ class MeshSource:
         self.class_map = class_map
         self._cache: dict[int, Any] = {}
         if primitive is not None:
-            from ..geometry import load_asset
-
             self._one = load_asset(primitive)
 
     def __call__(self, obj_id: int) -> Any:
@@ -58,15 +60,11 @@ class MeshSource:
             return self._one
         if obj_id not in self._cache:
             if self.models is not None:
-                from ..geometry import load_mesh
-
                 path = self.models / f"obj_{int(obj_id):06d}.ply"
                 if not path.is_file():
                     raise InputError(f"{path}: no model for obj_id {obj_id} in {self.models}")
                 self._cache[obj_id] = load_mesh(path, center=False)
             else:
-                from ..geometry import glyph_mesh
-
                 self._cache[obj_id] = glyph_mesh(self.class_map(obj_id))
         return self._cache[obj_id]
 
@@ -116,8 +114,6 @@ def select_instances(
     Raises:
         InputError: empty files, an unknown selection, no instance left to draw.
     """
-    from ..evaluate import evaluate
-    from ..sarr import canonicalize
 
     if select not in ("worst", "best", "first", "random"):
         raise InputError(f"unknown selection {select!r}; choose worst, best, first or random")
@@ -163,8 +159,6 @@ def _blend(a: np.ndarray, ma: np.ndarray, b: np.ndarray, mb: np.ndarray) -> np.n
 
 
 def _render_tiles(inst: OverlayInstance, mesh: Any, tile: int) -> list[tuple[str, np.ndarray]]:
-    from ..render import fit_distance, get_renderer
-
     r = get_renderer(tile, tile)
     t = (0.0, 0.0, fit_distance(mesh, r.K, tile, fill=0.9))
     gt_rgba = (*GT_COLOR, 255)
@@ -245,7 +239,6 @@ def plot_overlay(
     check_output(out)
     meshes = MeshSource(models, primitive, class_map)
     instances, unmatched = select_instances(gt, pred, class_map, task, select, count, obj_ids, seed)
-    from ..evaluate import TASK_TITLES
 
     title = f"{Path(pred).name} against {Path(gt).name}: {TASK_TITLES[task]}, the {select} {len(instances)}"
     if unmatched:

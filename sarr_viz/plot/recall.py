@@ -18,6 +18,8 @@ from typing import Any, Callable, Literal, Sequence
 import numpy as np
 
 from ..errors import InputError
+from ..evaluate import TASK_TITLES, evaluate
+from ..metrics import recalls
 from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, read_table, save_figure
 
 __all__ = ["RecallCurves", "recall_curves", "recall_figure", "plot_recall"]
@@ -75,8 +77,6 @@ def recall_curves(
         InputError: empty or malformed files (naming file and line), a label count that does
             not match, ``score="s"`` without classes.
     """
-    from ..evaluate import evaluate
-
     if not preds:
         raise InputError("plot recall needs at least one --pred file")
     if labels and len(labels) != len(preds):
@@ -109,8 +109,6 @@ def recall_curves(
 
 def recall_figure(curves: RecallCurves, max_threshold: float = 60.0, size: Any = None, dpi: float = DEFAULT_DPI) -> Any:
     """Draw :class:`RecallCurves`: recall (%) against the threshold (deg), one panel per task."""
-    from ..evaluate import TASK_TITLES
-    from ..metrics import recalls
 
     dpi = check_dpi(dpi)
     if not (math.isfinite(max_threshold) and 0 < max_threshold <= 180):
