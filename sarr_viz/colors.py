@@ -1,13 +1,17 @@
 """Component -> colour: the one mapping used by the viser app and the matplotlib figures.
 
 SARR components lie in [-1, 1]; they are mapped through a matplotlib colormap with the
-fixed range [-1, 1] so that equal colours mean equal values in every view.  A signed
+fixed range [-1, 1] so that equal colours mean equal values in every view (the harmonic
+embedding's components too: it has unit norm, so each lies in [-1, 1]).  A signed
 component needs a colormap whose two ends differ: cyclic maps (``twilight``, ``hsv``) give
--1 and +1 one colour and are refused for it (:func:`check_signed_cmap`).
+-1 and +1 one colour and are refused for it (:func:`check_signed_cmap`).  An *angle* (the
+in-plane angle of the orbit views) is the opposite case: it needs a cyclic map, so 0 and
+2 pi look alike (:func:`angle_to_rgb`).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -21,6 +25,8 @@ __all__ = [
     "COMPONENT_LABELS",
     "component_values",
     "values_to_rgb",
+    "angle_to_rgb",
+    "HUE_CMAP",
     "get_cmap",
     "check_signed_cmap",
     "colorbar_image",
@@ -34,6 +40,8 @@ __all__ = [
 ]
 
 DEFAULT_CMAP = "turbo"
+# The cyclic colormap of in-plane angles (the orbit views: ``plot so3`` and the explorer's sphere).
+HUE_CMAP = "hsv"
 # Colormaps offered for the signed SARR components: none cyclic (-1 and +1 must differ).
 COLORMAPS = ("turbo", "viridis", "plasma", "coolwarm", "RdBu_r", "cividis", "gray")
 # Rotational errors (degrees) in the predictions overlay: dark = small, yellow = at or above the top.
@@ -95,6 +103,19 @@ def values_to_rgb(values: np.ndarray, cmap: str = DEFAULT_CMAP, vmin: float = -1
     # Sample the colormap once into a 256-entry table: fast for 10^5+ points.
     lut = (cm(np.linspace(0.0, 1.0, 256))[:, :3] * 255.0 + 0.5).astype(np.uint8)
     return lut[np.round(u * 255).astype(np.int64)]
+
+
+def angle_to_rgb(psi: np.ndarray, cmap: str = HUE_CMAP) -> np.ndarray:
+    """Angles ``psi`` (radians, ``(...)``) -> ``(..., 3)`` uint8 RGB on a cyclic colormap.
+
+    ``psi`` is taken modulo ``2 pi`` and mapped linearly onto the whole colormap, so 0 and
+    ``2 pi`` get one colour (the colormap should be cyclic, e.g. ``hsv``).  The colours are
+    those of ``sarr_viz.plot.so3.hue_colors`` (RGBA floats) rounded to 8 bits.
+    """
+    cm = get_cmap(cmap)
+    u = np.mod(np.asarray(psi, dtype=np.float64), 2.0 * math.pi) / (2.0 * math.pi)
+    rgba = np.asarray(cm(u), dtype=np.float64)
+    return (rgba[..., :3] * 255.0 + 0.5).astype(np.uint8)
 
 
 def colorbar_image(cmap: str = DEFAULT_CMAP, width: int = 256, height: int = 16) -> np.ndarray:

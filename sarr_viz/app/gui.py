@@ -16,27 +16,29 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..colors import COLORMAPS, COMPONENT_LABELS, ERROR_CMAP, ERROR_RANGE_DEG, colorbar_with_ticks
-from ..sarr import COMPONENTS
+from ..colors import COLORMAPS, COMPONENT_LABELS, ERROR_CMAP, ERROR_RANGE_DEG, HUE_CMAP, colorbar_with_ticks
 from ..symmetry import ALL_CLASSES
+from .choice import GROUP_OPTIONS
 from .files import MAX_UPLOAD_BYTES, format_mib
 from .inspect import pose_markdown
 from .predictions import Instance, PredictionSet
 from .scene import Part
 from .session import Session, is_software_renderer
-from .state import SPACE_STEPS
-from .text import check_summary, escape, kappa_note, upload_markdown, wrap_error
+from .state import SHOWN_AXES, SPACE_STEPS
+from .text import check_summary, choice_note, escape, orbit_note, upload_markdown, wrap_error
 from .webgl import probe_html
 
-__all__ = ["ExplorerGui", "CLASS_OPTIONS", "HELP", "colorbar_for"]
+__all__ = ["ExplorerGui", "CLASS_OPTIONS", "VIEW_LABELS", "HELP", "colorbar_for"]
 
-CLASS_OPTIONS = tuple(ALL_CLASSES)
+CLASS_OPTIONS = (*ALL_CLASSES, *GROUP_OPTIONS)
+VIEW_LABELS = {"euler": "Euler box", "sphere": "Sphere"}
 SPACE_LABELS = {"T": "T (T-LESS view sphere)", "T1": "T1", "T2": "T2", "so3": "SO(3) Euler grid"}
 HELP = (
-    "**SARR explorer.** Every point is a rotation on the grid, placed at its Euler "
-    "angles (α, β, γ in degrees) and coloured by one SARR component. Glyphs show the "
-    "object in the pose of their grid point: poses that look the same get the same "
-    "colour. Click a glyph or a point to inspect it."
+    "**SARR explorer.** Every point is a rotation: in the Euler box at its Euler angles "
+    "(α, β, γ in degrees), on the sphere at the direction its shown axis points to. It is "
+    "coloured by one SARR or harmonic component; glyphs show the object in their pose: poses "
+    "that look the same get the same colour. Click a glyph or a point to inspect it and see "
+    "its whole orbit R·g as ghost glyphs."
 )
 MESH_TYPES = "PLY, OBJ, STL, OFF, GLB"
 
@@ -93,23 +95,30 @@ class ExplorerGui:
     def _build_view_tab(self) -> None:
         gui, s = self.gui, self.session
         st = s.settings
+        with gui.add_folder("Scene view"):
+            self.view_kind = gui.add_dropdown("Scene view", list(VIEW_LABELS.values()), initial_value=VIEW_LABELS[st.view], hint="Euler angles, or the sphere of viewing directions")
+            self.psi = gui.add_slider("In-plane angle ψ (deg)", 0, 355, 5, float(st.psi), hint="the sphere's poses: rotation about the shown axis's direction")
+            self.shown_axis = gui.add_dropdown("Shown axis", list(SHOWN_AXES), initial_value=st.shown_axis, hint="the model axis whose direction the sphere shows (main: the group's)")
         with gui.add_folder("Symmetry class"):
             classes = CLASS_OPTIONS if st.sym in CLASS_OPTIONS else (*CLASS_OPTIONS, st.sym)
-            self.cls = gui.add_dropdown("Class", classes, initial_value=st.sym, hint="T-LESS, ITODD and primitive classes")
+            self.cls = gui.add_dropdown("Class", classes, initial_value=st.sym, hint="T-LESS, ITODD and primitive classes; group:… any rotation group")
             self.kappa = gui.add_text("Custom κ", "1,1,6", hint="kappa_x,kappa_y,kappa_z: integers >= 1 or inf")
             self.kappa_apply = gui.add_button("Use custom κ")
+            self.group_text = gui.add_text("Group spec", "T@0.1,0.2,0.3", hint="C<n>, D<n>, T, O, I, Cinf, Dinf, SO3, optionally @rx,ry,rz (frame, radians) or @axis=x,y,z")
+            self.group_apply = gui.add_button("Use group")
             self.cls_note = gui.add_markdown("")
         with gui.add_folder("Object"):
             objects = s.model.object_names()
             objects = objects if st.obj in objects else [*objects, st.obj]
             self.obj = gui.add_dropdown("Glyph", objects, initial_value=st.obj, hint="auto: the class's own glyph")
             self.upload = gui.add_upload_button("Upload mesh", hint=f"{MESH_TYPES} (max {format_mib(MAX_UPLOAD_BYTES)})", icon=None)
-            self.use_detected = gui.add_button("Use detected κ", visible=False, hint="explore the upload with the kappa detected on it")
+            self.use_detected_group = gui.add_button("Use detected group", visible=False, hint="explore the upload with the whole rotation group detected on it")
+            self.use_detected = gui.add_button("Use detected κ", visible=False, hint="explore the upload with the kappa detected on it (it is the whole group)")
             self.obj_note = gui.add_markdown("")
         with gui.add_folder("Grid and colours"):
             self.space = gui.add_dropdown("Space", list(SPACE_STEPS), initial_value=st.space)
             self.step = gui.add_dropdown("Step", [_step_label(x) for x in SPACE_STEPS[st.space]], initial_value=_step_label(st.step))
-            self.component = gui.add_dropdown("Component", list(COMPONENTS), initial_value=st.component)
+            self.component = gui.add_dropdown("Component", list(s.choice.components), initial_value=st.component, hint="SARR (s_…, c_…) or harmonic embedding (h:…) components")
             self.cmap = gui.add_dropdown("Colormap", list(COLORMAPS), initial_value=st.cmap, hint="no cyclic maps: −1 and +1 must differ")
             self.colorbar = gui.add_image(colorbar_for(st.cmap, st.component), label=None, format="png")
             self.legend = gui.add_markdown("")
@@ -122,9 +131,10 @@ class ExplorerGui:
                 "glyph_axes": gui.add_checkbox("Glyph axes", st.show_glyph_axes),
                 "axes": gui.add_checkbox("Axes and grid", st.show_axes),
                 "boundaries": gui.add_checkbox("Symmetry boundaries", st.show_boundaries),
+                "orbit": gui.add_checkbox("Orbit ghosts (all R·g)", st.show_orbit, hint="the selected pose's orbit as translucent glyphs"),
             }
             self.reset_cam = gui.add_button("Reset camera")
-            self.front_cam = gui.add_button("Front view (α–γ)", hint="flat alpha-gamma view, as the paper's Fig. 2")
+            self.front_cam = gui.add_button("Front view (α–γ)", hint="flat alpha-gamma view, as the paper's Fig. 2 (sphere: along +y)")
         with gui.add_folder("Check (P2 / P4)"):
             self.check = gui.add_checkbox("Highlight violations", st.check, hint="what `sarr-viz check` finds on this grid")
             self.check_note = gui.add_markdown("")
@@ -152,12 +162,13 @@ class ExplorerGui:
         self.filter = gui.add_dropdown("Show", ["all"], initial_value="all", disabled=True, hint="one class or one object")
         self.rank = gui.add_number("Rank (1 = worst)", 1, min=1, step=1, disabled=True)
         self.instances = gui.add_dropdown("Instance", ["(none)"], initial_value="(none)", disabled=True)
-        self.all_points = gui.add_checkbox("All instances in Euler space", False, hint="they spread over SO(3): the so3 space shows the whole box")
+        self.lenient = gui.add_checkbox("Lenient read", False, hint="read headerless files, score malformed rows 180°, ignore malformed t/score/time; lists what it let through")
+        self.all_points = gui.add_checkbox("All instances in the view", False, hint="Euler box: at their Euler angles (so3 shows the whole box); sphere: their shown axis's direction")
         self.pred_note = gui.add_markdown("")
         lo, hi = ERROR_RANGE_DEG
         self.pred_legend = gui.add_markdown(
             f"All instances: canonic GT green, prediction blue, the line between them coloured by e "
-            f"({ERROR_CMAP}: dark {lo:g}° → yellow ≥ {hi:g}°)."
+            f"({ERROR_CMAP}: dark {lo:g}° → yellow ≥ {hi:g}°); on the sphere a great-circle arc."
         )
 
     # ------------------------------------------------------------------------------------
@@ -183,6 +194,11 @@ class ExplorerGui:
         s = self.session
         self._on(self.cls, lambda: s.set_class(self.cls.value))
         self._on(self.kappa_apply, lambda: s.set_kappa(self.kappa.value))
+        self._on(self.group_apply, lambda: s.set_group(self.group_text.value))
+        self._on(self.use_detected_group, s.use_detected_group)
+        self._on(self.view_kind, lambda: s.set_view(next(k for k, v in VIEW_LABELS.items() if v == self.view_kind.value)))
+        self._on(self.psi, lambda: s.set_psi(float(self.psi.value)))
+        self._on(self.shown_axis, lambda: s.set_shown_axis(self.shown_axis.value))
         self._on(self.obj, lambda: s.set_object(self.obj.value))
         self._on(self.upload, lambda: s.upload_mesh(self.upload.value.name, self.upload.value.content))
         self._on(self.use_detected, s.use_detected_kappa)
@@ -255,6 +271,7 @@ class ExplorerGui:
                 models=self.models.value or None,
                 obj=None if self.pred_mesh.value == "class glyph" else self.pred_mesh.value,
                 targets=self.targets.value or None,
+                lenient=bool(self.lenient.value),
             )
         )
         if ps is None:
@@ -295,6 +312,7 @@ class ExplorerGui:
             self._set_quiet(self._sync)
 
     def _sync(self) -> None:
+        self._sync_view()
         self._sync_class()
         self._sync_object()
         self._sync_grid()
@@ -308,14 +326,24 @@ class ExplorerGui:
             mode = "software (environment lighting off)" if is_software_renderer(r) else "GPU"
             self.renderer_note.content = f"<small>WebGL: {escape(r)} — {mode}</small>"
 
+    def _sync_view(self) -> None:
+        st = self.session.settings
+        self.view_kind.value = VIEW_LABELS[st.view]
+        self.psi.value = float(st.psi)
+        self.shown_axis.value = st.shown_axis
+        on_sphere = st.view == "sphere"
+        self.psi.disabled = not on_sphere
+        self.shown_axis.disabled = not on_sphere
+
     def _sync_class(self) -> None:
         s = self.session
-        st, sym = s.settings, s.sym
+        st, choice = s.settings, s.choice
         if st.sym not in self.cls.options:
             self.cls.options = (*self.cls.options, st.sym)
         self.cls.value = st.sym
         typed = f"{s.kappa_message}\n\n" if s.kappa_message else ""
-        self.cls_note.content = typed + kappa_note(sym) + f"\n\nclass's own space: `{sym.space}`"
+        space = f"\n\nclass's own space: `{choice.cls.space}`" if choice.cls is not None and not st.sym.startswith("group:") else ""
+        self.cls_note.content = typed + choice_note(choice) + space
 
     def _sync_object(self) -> None:
         s = self.session
@@ -325,7 +353,9 @@ class ExplorerGui:
         if st.obj:
             self.obj.value = st.obj
         up = s.upload_info()
-        self.use_detected.visible = up is not None and up.detection is not None
+        detected = up is not None and up.detection is not None
+        self.use_detected_group.visible = detected
+        self.use_detected.visible = detected and bool(up.detection.kappa_exact)  # type: ignore[union-attr]
         g = s._glyph
         if up is not None:
             self.obj_note.content = upload_markdown(up.glyph.name[7:], len(up.glyph.faces), up.offset_mm, up.detection, up.detection_error)
@@ -340,15 +370,21 @@ class ExplorerGui:
         if tuple(steps) != tuple(self.step.options):
             self.step.options = steps
         self.step.value = _step_label(st.step)
+        comps = tuple(s.choice.components)
+        if comps != tuple(self.component.options):
+            self.component.options = comps
         self.component.value = st.component
         self.cmap.value = st.cmap
         if getattr(self, "_cbar_key", None) != (st.cmap, st.component):
             self.colorbar.image = colorbar_for(st.cmap, st.component)
             self._cbar_key = (st.cmap, st.component)
         lay = s.layout
-        drawn = len(s.view.drawn)
+        drawn = len(s.euler.drawn)
         shown = "" if drawn >= len(lay) else f" ({drawn:,} drawn: the faces of the box)"
-        self.legend.content = f"{len(lay):,} poses on `{lay.grid.name}`{shown}, {len(s.view.glyph_index)} glyphs"
+        text = f"Euler box: {len(lay):,} poses on `{lay.grid.name}`{shown}, {len(s.euler.glyph_index)} glyphs"
+        if s.sphere is not None:
+            text += f"; sphere: {len(s.sphere.layout):,} directions, {len(s.sphere.glyph_index)} glyphs"
+        self.legend.content = text + f". Orbit ghosts are tinted by their in-plane angle ({HUE_CMAP}, cyclic)."
 
     def _sync_glyphs(self) -> None:
         s = self.session
@@ -362,8 +398,13 @@ class ExplorerGui:
 
     def _sync_check(self) -> None:
         s = self.session
+        choice = s.choice
         self.check.value = s.settings.check
-        self.check_note.content = check_summary(s.check_counts if s.settings.check else {}, s.check_running)
+        self.check.disabled = choice.cls is None
+        if choice.cls is None:
+            self.check_note.content = f"The check measures SARR on the grid; {choice.group.type_name} has no kappa."
+        else:
+            self.check_note.content = check_summary(s.check_counts if s.settings.check else {}, s.check_running)
 
     def _sync_inspect(self) -> None:
         s = self.session
@@ -371,7 +412,7 @@ class ExplorerGui:
             self.inspect_note.content = "Click a glyph or a grid point."
             self.depth.visible = False
             return
-        text = pose_markdown(s.info, s.sym)
+        text = pose_markdown(s.info, s.choice) + "\n\n" + orbit_note(s.choice, s.orbit_shown)
         if s.why:
             text += "\n\n" + s.why
         elif s.settings.check and s.check_counts:

@@ -9,21 +9,25 @@ ground truth and prediction, rendered with their axes); the functions are plain 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Sequence
 
 import numpy as np
 from PIL import Image, ImageDraw
 
+from .. import harmonic
 from ..analysis import CheckResult, violation_masks
 from ..colors import values_to_rgb
+from ..groups import group_distance, nearest_to_identity
 from ..render import fit_distance, get_renderer
 from ..sarr import COMPONENTS, canonicalize_euler, component_index, euler_to_matrix, forward_from_euler, matrix_to_euler
 from ..symmetry import SymLike, resolve, rotation_angle, symmetry_group, visual_distance
+from .choice import SymChoice
 
 __all__ = [
     "PoseInfo",
     "pose_info",
+    "choice_pose_info",
     "pose_markdown",
     "explain_violation",
     "depth_image",
@@ -41,24 +45,38 @@ AXIS_RGB = ((220, 40, 40), (30, 160, 50), (40, 80, 230))
 
 @dataclass(frozen=True)
 class PoseInfo:
-    """What the inspect panel shows for one grid pose.
+    """What the inspect panel shows for one pose.
 
     Attributes:
-        index: row in the grid.
+        index: row in the grid (-1 for a pose off the grid, e.g. picked on the sphere).
         euler_deg: ``(3,)`` the pose's intrinsic XYZ angles in degrees (as on the grid).
-        sarr: ``(2, 3)`` SARR values (rows sines, cosines; columns alpha, beta, gamma).
-        canonic_deg: ``(3,)`` canonic angles in degrees, each in ``[0, 360/kappa)``.
+        sarr: ``(2, 3)`` SARR values (rows sines, cosines; columns alpha, beta, gamma); None
+            for a group without a kappa.
+        canonic_deg: ``(3,)`` canonic angles in degrees, each in ``[0, 360/kappa)`` (no
+            kappa: the angles of the orbit member nearest the identity).
         R, R_canonic: ``(3, 3)`` raw and canonic rotations.
         d_G_deg: visual distance between them in degrees (0 where P1 holds).
+        harmonic: ``(d,)`` the harmonic embedding (None where not computed); ``harmonic_names``.
+        group: the group in one line (type, order, axes); ``order``: ``|G|`` as text.
+        label: where the pose comes from (``"pose #12"``, ``"sphere direction #40, ψ = 30°"``).
     """
 
     index: int
     euler_deg: np.ndarray
-    sarr: np.ndarray
+    sarr: np.ndarray | None
     canonic_deg: np.ndarray
     R: np.ndarray
     R_canonic: np.ndarray
     d_G_deg: float
+    harmonic: np.ndarray | None = None
+    harmonic_names: tuple[str, ...] = ()
+    group: str = ""
+    order: str = ""
+    label: str = ""
+
+    @property
+    def title(self) -> str:
+        return self.label or f"pose #{self.index}"
 
 
 def pose_info(euler: np.ndarray, sym: SymLike, index: int = -1) -> PoseInfo:
@@ -75,20 +93,50 @@ def pose_info(euler: np.ndarray, sym: SymLike, index: int = -1) -> PoseInfo:
     return PoseInfo(int(index), np.degrees(e), np.asarray(S), np.degrees(ce), R, Rc, d)
 
 
-def pose_markdown(info: PoseInfo, sym: SymLike) -> str:
+def choice_pose_info(choice: SymChoice, R: np.ndarray, euler: np.ndarray | None = None, index: int = -1, label: str = "") -> PoseInfo:
+    """The inspect data of one pose ``R`` (``(3, 3)``) under any symmetry.
+
+    With a kappa: :func:`pose_info` (SARR, the canonic pose), from ``euler`` where given (a
+    grid pose's own angles).  Without: no SARR; the "canonic" pose is the orbit member
+    nearest the identity (:func:`sarr_viz.groups.nearest_to_identity`).  Both add the
+    harmonic embedding, the group and ``|G|``.
+    """
+    R = np.asarray(R, np.float64).reshape(3, 3)
+    e = np.asarray(euler, np.float64) if euler is not None else np.asarray(matrix_to_euler(R))
+    if choice.cls is not None:
+        info = pose_info(e, choice.cls, index)
+    else:
+        Rc = nearest_to_identity(R, choice.group)
+        d = float(np.degrees(group_distance(R, Rc, choice.group)))
+        info = PoseInfo(int(index), np.degrees(e), None, np.degrees(np.asarray(matrix_to_euler(Rc))), R, Rc, d)
+    h = np.asarray(harmonic.encode(info.R, choice.group)) if choice.harmonic else None
+    return replace(info, harmonic=h, harmonic_names=choice.harmonic, group=choice.group.describe(), order=choice.order_text, label=label)
+
+
+def _harmonic_line(info: PoseInfo, shown: int = 9) -> str:
+    if info.harmonic is None or not len(info.harmonic):
+        return ""
+    vals = " · ".join(f"{n.removeprefix('h:')} {v:+.3f}" for n, v in list(zip(info.harmonic_names, info.harmonic))[:shown])
+    more = f" … ({len(info.harmonic)} in all)" if len(info.harmonic) > shown else ""
+    return f"harmonic: {vals}{more}\n\n"
+
+
+def pose_markdown(info: PoseInfo, sym: SymLike | SymChoice) -> str:
     """A compact Markdown table of one pose for the GUI panel."""
-    cls = resolve(sym)
+    name, kappa = (sym.name, None if sym.cls is None else sym.cls.kappa_str) if isinstance(sym, SymChoice) else (resolve(sym).name, resolve(sym).kappa_str)
     a, b, g = info.euler_deg
     ca, cb, cg = info.canonic_deg
-    vals = " · ".join(f"{name} {info.sarr[component_index(name)]:+.3f}" for name in COMPONENTS)
+    canon = "canonic" if info.sarr is not None else "nearest the identity"
+    head = f"κ = {kappa}" if kappa is not None else "no kappa: no SARR"
+    sarr = "" if info.sarr is None else "SARR: " + " · ".join(f"{n} {info.sarr[component_index(n)]:+.3f}" for n in COMPONENTS) + "\n\n"
     ok = "✓" if info.d_G_deg < 1e-3 else f"⚠ {info.d_G_deg:.2f}°"
     return (
-        f"**pose #{info.index}** ({cls.name}, κ = {cls.kappa_str})\n\n"
+        f"**{info.title}** ({name}, {head})\n\n"
         f"| | α | β | γ |\n|---|---|---|---|\n"
         f"| raw (deg) | {a:.1f} | {b:.1f} | {g:.1f} |\n"
-        f"| canonic (deg) | {ca:.1f} | {cb:.1f} | {cg:.1f} |\n\n"
-        f"SARR: {vals}\n\n"
-        f"d_G(raw, canonic) = {info.d_G_deg:.2g}° {ok}"
+        f"| {canon} (deg) | {ca:.1f} | {cb:.1f} | {cg:.1f} |\n\n"
+        f"{sarr}{_harmonic_line(info)}"
+        f"d_G(raw, {canon}) = {info.d_G_deg:.2g}° {ok}"
     )
 
 

@@ -1,29 +1,35 @@
 """What every explorer session shares: readable files, ``--mesh`` glyphs, cached results.
 
-Grid layouts, SARR values of a class on a grid, colours, ``check`` results and glyph
-meshes are computed once and shared through :class:`~sarr_viz.app.state.SharedCache`.
+Grid layouts, the SARR and harmonic values of a symmetry on a set of poses (the drawn grid
+poses, or a sphere view's directions at one in-plane angle), colours, ``check`` results and
+glyph meshes are computed once and shared through :class:`~sarr_viz.app.state.SharedCache`.
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Hashable, Sequence
 
 import numpy as np
 
+from .. import harmonic
 from ..analysis import CheckResult, check
 from ..colors import values_to_rgb
-from ..errors import InputError
-from ..geometry import asset_names, glyph_for_class, load_asset, load_mesh
+from ..errors import InputError, SymmetryError
+from ..geometry import asset_for_group, asset_names, glyph_for_class, load_asset, load_mesh
 from ..geometry.mesh import decimate
-from ..sarr import component_index, forward_from_euler
-from ..symmetry import SymmetryClass, resolve
+from ..groups import RotationGroup
+from ..sarr import component_index, euler_to_matrix, forward, forward_from_euler
+from ..symmetry import SymmetryClass
+from .choice import SymChoice, harmonic_index, symmetry_choice
 from .files import FileAccess
 from .layout import GridLayout, drawn_indices, layout_grid
+from .sphere import DEFAULT_DIRECTIONS, SphereLayout, sphere_layout
 from .state import Glyph, SharedCache, ViewSettings, glyph_from_mesh, readonly
 
-__all__ = ["Model", "DEFAULT_POINT_BUDGET"]
+__all__ = ["Model", "PoseSet", "DEFAULT_POINT_BUDGET"]
 
 # Points one client is sent at most: software WebGL (SwiftShader) on two cores draws
 # about 10^5 points per frame without freezing the page; the 5 deg SO(3) grid has 373,248.
@@ -31,6 +37,33 @@ DEFAULT_POINT_BUDGET = 100_000
 # Glyph triangles one client is sent at most (all glyphs together): a 5,120-face sphere at
 # 729 SO(3) glyphs would be 3.7 million; each glyph is decimated to its share instead.
 DEFAULT_TRIANGLE_BUDGET = 60_000
+
+
+@dataclass(frozen=True, eq=False)
+class PoseSet:
+    """Poses whose component values and colours are cached under ``key``.
+
+    Attributes:
+        key: hashable and unique per set (``("grid", space, step, budget)``, or a sphere
+            view's ``("sphere", n, axis, psi)``).
+        euler: ``(M, 3)`` radians where the angles themselves are given (grids: SARR is then
+            computed from the grid's own angles), else None.
+        matrices: ``(M, 3, 3)`` the rotations (computed from ``euler`` when not given).
+    """
+
+    key: Hashable
+    euler: np.ndarray | None = None
+    R: np.ndarray | None = None
+
+    @property
+    def matrices(self) -> np.ndarray:
+        if self.R is not None:
+            return self.R
+        assert self.euler is not None
+        return euler_to_matrix(self.euler)
+
+    def __len__(self) -> int:
+        return len(self.euler) if self.euler is not None else len(self.matrices)
 
 
 class Model:
@@ -65,6 +98,7 @@ class Model:
         # (on the 5 deg SO(3) grid the 30,248 on the box's faces: 0.7 MB and 0.1 MB).
         self.layouts = SharedCache(maxsize=8)
         self.sarr_cache = SharedCache(maxsize=6)
+        self.harmonic_cache = SharedCache(maxsize=6)
         self.rgb_cache = SharedCache(maxsize=48)
         self.checks = SharedCache(maxsize=16)
         self.glyphs = SharedCache(maxsize=64)
@@ -76,15 +110,15 @@ class Model:
             self.mesh_paths[f"mesh:{p.name}"] = p
         # Load --mesh files now: a bad file is a start-up error, not a surprise later.
         for key in self.mesh_paths:
-            self.glyph(key, "tless:II")
+            self.glyph(key)
 
     def warm(self, settings: ViewSettings) -> None:
         """Compute what the first page needs (grid, colours, glyph), so the first client
         does not wait for it."""
-        sym = resolve(settings.sym)
-        self.colors(sym.kappa, settings.space, settings.step, settings.component, settings.cmap)
+        choice = symmetry_choice(settings.sym)
+        self.colors(choice, settings.component, settings.cmap, self.grid_poses(settings.space, settings.step))
         if not settings.obj.startswith("upload:"):
-            self.glyph(settings.obj, sym)
+            self.glyph(settings.obj, choice)
 
     # -- grids and colours ---------------------------------------------------------------
     def layout(self, space: str, step: float) -> GridLayout:
@@ -95,24 +129,51 @@ class Model:
         above the point budget; increasing)."""
         return self.layouts.get(("drawn", space, float(step), self.point_budget), lambda: readonly(drawn_indices(self.layout(space, step), self.point_budget)))
 
-    def sarr_values(self, kappa: tuple[float, float, float], space: str, step: float) -> np.ndarray:
-        """``(M, 2, 3)`` float32 SARR of the drawn poses (:meth:`drawn`; colours need 8 bits)."""
+    def grid_poses(self, space: str, step: float) -> PoseSet:
+        """The drawn poses of a grid (:meth:`drawn`) as a :class:`PoseSet`."""
+        key = ("grid", space, float(step), self.point_budget)
+        return self.layouts.get(("poses", *key), lambda: PoseSet(key, euler=readonly(self.layout(space, step).grid.euler[self.drawn(space, step)])))
+
+    def sphere_layout(self) -> SphereLayout:
+        """The sphere view's directions: :data:`~sarr_viz.app.sphere.DEFAULT_DIRECTIONS`, or
+        the point budget where that is smaller (cached)."""
+        n = min(DEFAULT_DIRECTIONS, self.point_budget)
+        return self.layouts.get(("sphere", n), lambda: sphere_layout(n))
+
+    def sphere_poses(self, view: Any) -> PoseSet:
+        """A sphere view's poses now (its slice: shown axis and in-plane angle) as a :class:`PoseSet`."""
+        key = ("sphere", len(view.layout), tuple(np.round(view.a, 12)), tuple(np.round(view.b, 12)), round(float(view.psi), 12))
+        return PoseSet(key, R=readonly(np.ascontiguousarray(view.poses)))
+
+    def sarr_values(self, kappa: tuple[float, float, float], poses: PoseSet) -> np.ndarray:
+        """``(M, 2, 3)`` float32 SARR of a pose set (colours need 8 bits)."""
 
         def compute() -> np.ndarray:
-            euler = self.layout(space, step).grid.euler[self.drawn(space, step)]
-            return readonly(np.ascontiguousarray(forward_from_euler(euler, kappa), np.float32))
+            S = forward_from_euler(poses.euler, kappa) if poses.euler is not None else forward(poses.matrices, kappa)
+            return readonly(np.ascontiguousarray(S, np.float32))
 
-        return self.sarr_cache.get((kappa, space, float(step)), compute)
+        return self.sarr_cache.get((kappa, poses.key), compute)
 
-    def colors(self, kappa: tuple[float, float, float], space: str, step: float, component: str, cmap: str) -> np.ndarray:
-        """``(M, 3)`` uint8 colours of the drawn poses: one component through ``cmap`` on [-1, 1]."""
+    def harmonic_values(self, choice: SymChoice, poses: PoseSet) -> np.ndarray:
+        """``(M, d)`` float32 harmonic embedding (:func:`sarr_viz.harmonic.encode`) of a pose set."""
+        return self.harmonic_cache.get(
+            (choice.spec, poses.key), lambda: readonly(np.ascontiguousarray(harmonic.encode(poses.matrices, choice.group), np.float32))
+        )
+
+    def component_values(self, choice: SymChoice, component: str, poses: PoseSet) -> np.ndarray:
+        """``(M,)`` float32: one SARR or harmonic component of a pose set (InputError if not offered)."""
+        k = harmonic_index(choice, component)
+        if k is not None:
+            return self.harmonic_values(choice, poses)[:, k]
+        assert choice.kappa is not None
         row, col = component_index(component)
+        return self.sarr_values(choice.kappa, poses)[:, row, col]
 
-        def compute() -> np.ndarray:
-            S = self.sarr_values(kappa, space, step)
-            return readonly(values_to_rgb(S[:, row, col], cmap))
-
-        return self.rgb_cache.get((kappa, space, float(step), component, cmap), compute)
+    def colors(self, choice: SymChoice, component: str, cmap: str, poses: PoseSet) -> np.ndarray:
+        """``(M, 3)`` uint8 colours of a pose set: one component through ``cmap`` on [-1, 1]."""
+        k = harmonic_index(choice, component)
+        which = ("h", choice.spec) if k is not None else ("sarr", choice.kappa)
+        return self.rgb_cache.get((which, poses.key, component, cmap), lambda: readonly(values_to_rgb(self.component_values(choice, component, poses), cmap)))
 
     def check_key(self, sym: SymmetryClass, space: str, step: float) -> tuple:
         return (sym.kappa, space, float(step))
@@ -128,16 +189,41 @@ class Model:
     def object_names(self) -> list[str]:
         return ["auto", *asset_names(), *self.mesh_paths]
 
-    def glyph(self, obj: str, sym: str | SymmetryClass) -> Glyph:
-        """The glyph mesh for an object choice (``auto`` = the class's own glyph)."""
+    def glyph(self, obj: str, sym: SymChoice | SymmetryClass | None = None) -> Glyph:
+        """The glyph mesh for an object choice (``auto``: the symmetry's own glyph, see
+        :meth:`auto_glyph`; a kappa class's is :func:`sarr_viz.geometry.glyph_for_class`)."""
         if obj == "auto":
-            obj = glyph_for_class(resolve(sym))
+            if isinstance(sym, SymChoice):
+                return self.auto_glyph(sym)
+            if sym is None:
+                raise InputError("the auto glyph needs a symmetry")
+            obj = glyph_for_class(sym)
         if obj.startswith("mesh:"):
             if obj not in self.mesh_paths:
                 raise InputError(f"unknown mesh {obj[5:]!r}; loaded with --mesh: {', '.join(self.mesh_paths) or 'none'}")
             path = self.mesh_paths[obj]
             return self.glyphs.get(obj, lambda: glyph_from_mesh(obj, load_mesh(path, center=True, max_faces=20000), str(path)))
         return self.glyphs.get(obj, lambda: glyph_from_mesh(obj, load_asset(obj), f"asset {obj}"))
+
+    def auto_glyph(self, choice: SymChoice) -> Glyph:
+        """The glyph of a symmetry: the shipped asset whose group it is
+        (:func:`sarr_viz.geometry.asset_for_group`); for a named group in another frame, that
+        type's asset turned into the frame; else the class's glyph
+        (:func:`sarr_viz.geometry.glyph_for_class`), or the asymmetric ``tless_I``."""
+        group = choice.group
+        if choice.cls is not None and not choice.name.startswith("group:"):
+            return self.glyph(glyph_for_class(choice.cls), choice)
+        name = asset_for_group(group)
+        if name is not None:
+            return self.glyph(name, choice)
+        try:
+            base = asset_for_group(group.type_name)
+        except SymmetryError:
+            base = None
+        if base is not None:
+            key = f"{base}@{group.spec().partition('@')[2]}"
+            return self.glyphs.get(key, lambda: _turned_glyph(key, load_asset(base), group, base))
+        return self.glyph(glyph_for_class(choice.cls) if choice.cls is not None else "tless_I", choice)
 
     def display_glyph(self, glyph: Glyph, n_glyphs: int) -> Glyph:
         """The glyph as drawn ``n_glyphs`` times: decimated to its share of the triangle
@@ -148,3 +234,12 @@ class Model:
             return glyph
         key = ("display", glyph.name, hash(glyph.vertices.tobytes()), max_faces)
         return self.glyphs.get(key, lambda: glyph_from_mesh(glyph.name, decimate(glyph.mesh, max_faces), glyph.source))
+
+
+def _turned_glyph(key: str, mesh: object, group: RotationGroup, base: str) -> Glyph:
+    """An asset turned by a group's frame: its standard-frame symmetry becomes the group."""
+    m = mesh.copy()  # type: ignore[attr-defined]
+    T = np.eye(4)
+    T[:3, :3] = group.frame
+    m.apply_transform(T)
+    return glyph_from_mesh(key, m, f"asset {base} turned into the frame of {group.spec()}")

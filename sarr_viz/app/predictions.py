@@ -7,12 +7,19 @@ is).  For each instance the panel shows the raw ground truth (green), its canoni
 (orange) and the matched prediction (blue), with ``e`` (the AR_C error against the canonic
 ground truth) and ``d_G`` (the symmetry-aware visual distance).  The list can be filtered
 to one class (``"class:tless:II"``) or one object (``"object:5"``); ranks count within it.
+
+A lenient load (``lenient=True``: :func:`sarr_viz.io.bop.read_results` and
+:func:`sarr_viz.evaluate.evaluate` with ``lenient=True``) reads headerless files in BOP
+column order, scores malformed rotations 180 deg, ignores malformed ``t``/``score``/``time``
+and drops malformed rows; what it let through is kept in :attr:`PredictionSet.notes` and
+shown in the panel.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,10 +30,11 @@ from ..colors import CANONIC_COLOR, GT_COLOR, PRED_COLOR
 from ..errors import InputError
 from ..evaluate import EvalResult, TaskResult, evaluate
 from ..geometry import load_mesh
-from ..io.bop import filter_targets, read_results, read_targets
+from ..io.bop import BopReadWarning, filter_targets, read_results, read_targets
 from ..mapping import ClassMap
 from ..symmetry import SymmetryClass, resolve
 from .state import Glyph, glyph_from_mesh
+from .text import read_report_markdown
 
 __all__ = ["Instance", "PredictionSet", "load_prediction_set", "FILTER_ALL"]
 
@@ -94,6 +102,9 @@ class PredictionSet:
         order: ``(K,)`` instance positions in ``task``, largest error first.
         R_gt_raw: ``(G, 3, 3)`` the ground-truth rotations as read (rows of ``result.gt``).
         models: a BOP models folder for the meshes; ``glyph`` an asset to draw otherwise.
+        lenient: whether the files were read leniently; ``notes``: what was let through or
+            warned about (each file's :meth:`~sarr_viz.io.bop.ReadReport.summary`, then the
+            scoring's warnings).
     """
 
     gt_path: Path
@@ -105,6 +116,8 @@ class PredictionSet:
     models: Path | None
     glyph: str | None
     targets_path: Path | None = None
+    lenient: bool = False
+    notes: list[str] = field(default_factory=list)
     _meshes: dict = field(default_factory=dict)
     _orders: dict = field(default_factory=dict)
 
@@ -181,6 +194,7 @@ class PredictionSet:
             f"{t.n_missing:,} without a prediction. AR_C **{t.ar_c:.1f}**"
             + (f", AR_S **{ar_s:.1f}**" if ar_s is not None else "")
             + f"; mean e {t.mean_error_deg:.1f}°. Sorted by e, largest first.{targets}{shown}"
+            + ("" if not self.notes else "\n\n" + read_report_markdown(self.notes))
         )
 
     def cloud(self, which: str = FILTER_ALL) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -195,6 +209,10 @@ class PredictionSet:
         ok = ok & np.isfinite(pred_R).all(axis=(1, 2))
         pred_R = np.where(ok[:, None, None], pred_R, np.eye(3))
         return gt_R, pred_R, ok, np.asarray(t.error_deg[k], np.float64)
+
+    def cloud_objects(self, which: str = FILTER_ALL) -> np.ndarray:
+        """``(K,)`` the object id of each instance of :meth:`cloud`, in the same order."""
+        return np.asarray(self.task.obj_id[self.filtered(which)], np.int64)
 
     def mesh_for(self, obj_id: int, model: Any) -> Glyph:
         """The mesh of an object: ``models/obj_XXXXXX.ply`` if given, else a glyph."""
@@ -231,6 +249,7 @@ def load_prediction_set(
     models: str | os.PathLike | None = None,
     glyph: str | None = None,
     targets: str | os.PathLike | None = None,
+    lenient: bool = False,
 ) -> PredictionSet:
     """Read, canonicalize and score a ground truth and a prediction file (BOP CSV).
 
@@ -242,6 +261,8 @@ def load_prediction_set(
         glyph: an asset name to draw every object with when ``models`` is not given.
         targets: a BOP ``test_targets_*.json``: score only the ground-truth instances it
             lists (the first ``inst_count`` rows per key, in file order).
+        lenient: read what can be read and score the rest 180 deg (module docstring); the
+            set's ``notes`` say what was let through, with files and lines.
 
     Raises:
         InputError: unreadable files (file and line named), unknown object ids.
@@ -249,11 +270,13 @@ def load_prediction_set(
     if dataset is None and classes is None:
         raise InputError("choose the objects' classes: a dataset (tless, itodd) or a class map JSON")
     cmap = ClassMap.from_args(dataset=dataset, classes_file=classes)
-    gt_table = read_results(gt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BopReadWarning)  # summarised in the set's notes instead
+        gt_table = read_results(gt, lenient=lenient)
+        pred_table = read_results(pred, lenient=lenient)
     if targets is not None:
         gt_table = filter_targets(gt_table, read_targets(targets), order="file")
-    pred_table = read_results(pred)
-    result = evaluate(gt_table, pred_table, cmap, task="vivo", canonicalize_gt=True)
+    result = evaluate(gt_table, pred_table, cmap, task="vivo", canonicalize_gt=True, lenient=lenient)
     task = result["vivo"]
     return PredictionSet(
         gt_path=Path(gt),
@@ -265,4 +288,6 @@ def load_prediction_set(
         models=Path(models) if models else None,
         glyph=glyph,
         targets_path=Path(targets) if targets else None,
+        lenient=lenient,
+        notes=list(result.warnings),
     )

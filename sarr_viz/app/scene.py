@@ -1,14 +1,17 @@
 """The explorer's 3D scene: views that draw rotation grids with viser.
 
-A *view* places the poses of a grid somewhere in the scene and owns the viser nodes that
-show them.  :class:`PoseView` is what a session needs from a view (so another view, e.g.
-directions on a sphere, can replace the Euler box without the session changing);
+A *view* places poses somewhere in the scene and owns the viser nodes that show them.
+:class:`PoseView` is what a session needs from a view, so views can stand in for each
+other; :class:`ViewNodes` holds what every view shares (the point cloud, the glyph batch
+and its axes, notes, the selection, the orbit ghosts, the predictions overlay, visibility).
 :class:`EulerBoxView` is the Euler-angle box (alpha, beta, gamma as x, y, z; the layout
-maths is in :mod:`sarr_viz.app.layout`).
+maths is in :mod:`sarr_viz.app.layout`); :class:`~sarr_viz.app.sphereview.SphereView` the
+sphere of viewing directions.  A session keeps both views' nodes and switches between
+them with :meth:`ViewNodes.set_active` (visibility only: nothing is rebuilt).
 
 Colours come in as ``(M, 3)`` uint8 per *drawn* pose (``view.drawn``: all grid poses, or
-the faces of the box above the point budget), whatever their source (a SARR component,
-an error, a check verdict).
+the faces of the box above the point budget), whatever their source (a SARR or harmonic
+component, an error, a check verdict).
 """
 
 from __future__ import annotations
@@ -28,14 +31,17 @@ from .layout import (
     box,
     box_pad,
     display_angles,
+    matrix_to_wxyz,
     pick_along_ray,
     planes_mesh,
     ticks,
 )
 
-__all__ = ["PoseView", "EulerBoxView", "Part", "NEUTRAL_GLYPH", "P2_COLOR", "P4_COLOR", "SELECT_COLOR", "fade"]
+__all__ = ["PoseView", "ViewNodes", "EulerBoxView", "Part", "PARTS", "NEUTRAL_GLYPH", "P2_COLOR", "P4_COLOR", "SELECT_COLOR", "GHOST_OPACITY", "fade", "add_prediction_nodes"]
 
-Part = Literal["points", "glyphs", "axes", "boundaries", "glyph_axes"]
+Part = Literal["points", "glyphs", "axes", "boundaries", "glyph_axes", "orbit"]
+PARTS: tuple[Part, ...] = ("points", "glyphs", "axes", "boundaries", "glyph_axes", "orbit")
+GHOST_OPACITY = 0.4
 AXIS_COLORS = ((220, 50, 50), (40, 160, 60), (50, 90, 220))
 NEUTRAL_GLYPH = (205, 205, 215)
 P2_COLOR = (230, 20, 60)
@@ -53,17 +59,232 @@ def fade(rgb: np.ndarray, keep: float = 0.4) -> np.ndarray:
 class PoseView(Protocol):
     """What a session asks of a view (all calls with the session's lock held)."""
 
-    layout: GridLayout | None
+    kind: str
+    active: bool
     drawn: np.ndarray
     glyph_index: np.ndarray
+    points: Any
 
-    def show_grid(self, layout: GridLayout, drawn: np.ndarray, rgb: np.ndarray) -> None: ...
     def set_colors(self, rgb: np.ndarray) -> None: ...
+    def set_glyph_poses(self, wxyz: np.ndarray) -> None: ...
+    def set_glyph_colors(self, colors: np.ndarray) -> None: ...
     def place(self, R: np.ndarray) -> np.ndarray: ...
-    def pick(self, origin: Sequence[float], direction: Sequence[float], glyphs: bool, points: bool) -> tuple[str, int] | None: ...
+    def pick(self, origin: Sequence[float], direction: Sequence[float], glyphs: bool = True, points: bool = True) -> tuple[str, int] | None: ...
+    def show_selection(self, R: np.ndarray, R_canonic: np.ndarray, index: int | None = None) -> None: ...
+    def clear_selection(self) -> None: ...
+    def show_orbit(self, Rg: np.ndarray, colors: np.ndarray, vertices: np.ndarray, faces: np.ndarray, scale: float) -> None: ...
+    def clear_orbit(self) -> None: ...
+    def show_prediction_cloud(self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, axes: np.ndarray | None = None) -> None: ...
+    def clear_prediction_cloud(self) -> None: ...
+    def show_note(self, key: str, text: str | None, row: int = 0) -> None: ...
+    def set_visible(self, part: Part, on: bool) -> None: ...
+    def set_active(self, on: bool) -> None: ...
 
 
-class EulerBoxView:
+class ViewNodes:
+    """The viser nodes every view has, and their visibility.
+
+    A node is shown when its part is on (the user's toggles, :meth:`set_visible`) and the
+    view is the active one (:meth:`set_active`); nodes created while the view is hidden
+    are created hidden.  Subclasses place things: :meth:`glyph_positions`, :meth:`place`,
+    :meth:`_note_position`, :meth:`_orbit_positions`.
+
+    Attributes:
+        kind: ``"euler"`` or ``"sphere"``.
+        drawn: ``(M,)`` what each point of the cloud is (grid indices; sphere: direction indices).
+        glyph_index: ``(G,)`` the same for the glyphs.
+        points: the point cloud handle.
+    """
+
+    ROOT = "/sarr"
+    kind = "view"
+
+    def __init__(self, scene: Any) -> None:
+        self.scene = scene
+        self.active = True
+        self.drawn = np.zeros(0, np.int64)
+        self.points: Any = None
+        self.glyphs: Any = None
+        self.glyph_axes: Any = None
+        self.glyph_index = np.zeros(0, np.int64)
+        self.glyph_radius = 0.0
+        self._glyph_wxyz = np.zeros((0, 4))
+        self.axes: list[Any] = []
+        self.selection: list[Any] = []
+        self.orbit: list[Any] = []
+        self.notes: dict[str, Any] = {}
+        self.prediction_cloud: list[Any] = []
+        self.visible: dict[str, bool] = {p: p != "glyph_axes" for p in PARTS}
+
+    # -- visibility ----------------------------------------------------------------------
+    def _on(self, part: str) -> bool:
+        return self.active and self.visible.get(part, True)
+
+    def _handles(self) -> dict[str, list[Any]]:
+        """Every node by part (``notes``, ``selection``, ``predictions``: always on while active)."""
+        return {
+            "points": [self.points],
+            "glyphs": [self.glyphs],
+            "glyph_axes": [self.glyph_axes],
+            "axes": list(self.axes),
+            "orbit": list(self.orbit),
+            "notes": list(self.notes.values()),
+            "selection": list(self.selection),
+            "predictions": list(self.prediction_cloud),
+        }
+
+    def set_visible(self, part: Part, on: bool) -> None:
+        self.visible[part] = bool(on)
+        for h in self._handles().get(part, []):
+            if h is not None:
+                h.visible = self._on(part)
+
+    def set_active(self, on: bool) -> None:
+        """Show this view's nodes (each as its part's toggle says) or hide them all."""
+        if bool(on) == self.active:
+            return
+        self.active = bool(on)
+        for part, handles in self._handles().items():
+            for h in handles:
+                if h is not None:
+                    h.visible = self._on(part)
+
+    @staticmethod
+    def _clear(handles: list[Any]) -> list[Any]:
+        for h in handles:
+            h.remove()
+        return []
+
+    # -- placing (subclasses) ------------------------------------------------------------
+    def place(self, R: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def glyph_positions(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _orbit_positions(self, Rg: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _note_position(self, row: int) -> tuple[float, float, float] | None:
+        raise NotImplementedError
+
+    def pick(self, origin: Sequence[float], direction: Sequence[float], glyphs: bool = True, points: bool = True) -> tuple[str, int] | None:
+        raise NotImplementedError
+
+    def show_selection(self, R: np.ndarray, R_canonic: np.ndarray, index: int | None = None) -> None:
+        raise NotImplementedError
+
+    def show_prediction_cloud(self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, axes: np.ndarray | None = None) -> None:
+        raise NotImplementedError
+
+    # -- points --------------------------------------------------------------------------
+    def set_colors(self, rgb: np.ndarray) -> None:
+        """Send only the colours ``(M, 3)`` of the drawn points (their positions stay)."""
+        if self.points is None:
+            raise RuntimeError("no points shown yet")
+        self.points.colors = np.ascontiguousarray(rgb, dtype=np.uint8)
+
+    # -- glyphs --------------------------------------------------------------------------
+    def _add_glyph_batch(self, vertices: np.ndarray, faces: np.ndarray, wxyz: np.ndarray, scale: float, colors: np.ndarray, on_click: Callable[[Any], None] | None) -> None:
+        """One batched mesh, the glyph at :meth:`glyph_positions` rotated by ``wxyz``, and its axes."""
+        for h in (self.glyphs, self.glyph_axes):
+            if h is not None:
+                h.remove()
+        self.glyph_radius = float(scale * np.max(np.linalg.norm(vertices, axis=1))) if len(vertices) else 0.0
+        self._glyph_wxyz = np.asarray(wxyz, np.float64)
+        self.glyphs = self.scene.add_batched_meshes_simple(
+            f"{self.ROOT}/glyphs/mesh",
+            np.asarray(vertices, np.float32) * np.float32(scale),
+            np.asarray(faces, np.uint32),
+            np.asarray(wxyz, np.float32),
+            self.glyph_positions(),
+            batched_colors=np.asarray(colors, np.uint8),
+            lod="off",
+            cast_shadow=False,
+            receive_shadow=False,
+            visible=self._on("glyphs"),
+        )
+        if on_click is not None:
+            self.glyphs.on_click(on_click)
+        # Thin lines rather than batched axes meshes: they share the axis lines' shader,
+        # so turning them on compiles nothing new (seconds under software WebGL).
+        self.glyph_axes = self.scene.add_line_segments(
+            f"{self.ROOT}/glyphs/axes", self._axes_segments(), self._axes_colors(),
+            thickness=2.0, thickness_units="screen", visible=self._on("glyph_axes"),
+        )
+
+    def _axes_segments(self) -> np.ndarray:
+        """``(3G, 2, 3)``: each glyph's x, y, z axis from its centre, one glyph radius long."""
+        pos = self.glyph_positions().astype(np.float64)
+        q = self._glyph_wxyz
+        R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix() if len(q) else np.zeros((0, 3, 3))
+        ends = pos[:, None, :] + np.swapaxes(R, 1, 2) * max(self.glyph_radius, 1e-3)  # rows: R's columns
+        seg = np.stack([np.repeat(pos[:, None, :], 3, axis=1), ends], axis=2)
+        return seg.reshape(-1, 2, 3).astype(np.float32)
+
+    def _axes_colors(self) -> np.ndarray:
+        n = len(self.glyph_index)
+        col = np.asarray(AXIS_COLORS, np.uint8)[None, :, None, :]
+        return np.ascontiguousarray(np.broadcast_to(col, (n, 3, 2, 3)).reshape(-1, 2, 3))
+
+    def set_glyph_poses(self, wxyz: np.ndarray) -> None:
+        if self.glyphs is not None:
+            self.glyphs.batched_wxyzs = np.asarray(wxyz, np.float32)
+            self._glyph_wxyz = np.asarray(wxyz, np.float64)
+            self.glyph_axes.points = self._axes_segments()
+
+    def set_glyph_colors(self, colors: np.ndarray) -> None:
+        if self.glyphs is not None:
+            self.glyphs.batched_colors = np.asarray(colors, np.uint8)
+
+    # -- the orbit of the selected pose --------------------------------------------------
+    def show_orbit(self, Rg: np.ndarray, colors: np.ndarray, vertices: np.ndarray, faces: np.ndarray, scale: float) -> None:
+        """Translucent ghost glyphs of every ``R @ g`` (``Rg`` ``(m, 3, 3)``), each at its own
+        place in this view, tinted ``colors`` ``(m, 3)`` (the in-plane angle's hue)."""
+        self.clear_orbit()
+        Rg = np.asarray(Rg, np.float64)
+        if not len(Rg) or not len(vertices):
+            return
+        self.orbit.append(
+            self.scene.add_batched_meshes_simple(
+                f"{self.ROOT}/orbit/ghosts",
+                np.asarray(vertices, np.float32) * np.float32(scale),
+                np.asarray(faces, np.uint32),
+                np.asarray(matrix_to_wxyz(Rg), np.float32),
+                self._orbit_positions(Rg),
+                batched_colors=np.ascontiguousarray(colors, np.uint8),
+                opacity=GHOST_OPACITY,
+                lod="off",
+                cast_shadow=False,
+                receive_shadow=False,
+                visible=self._on("orbit"),
+            )
+        )
+
+    def clear_orbit(self) -> None:
+        self.orbit = self._clear(self.orbit)
+
+    # -- notes on the canvas -------------------------------------------------------------
+    def show_note(self, key: str, text: str | None, row: int = 0) -> None:
+        """A line of text above the view (``row`` 0 at the top); None removes it."""
+        old = self.notes.pop(key, None)
+        if old is not None:
+            old.remove()
+        where = self._note_position(row) if text else None
+        if where is None:
+            return
+        self.notes[key] = self.scene.add_label(
+            f"{self.ROOT}/notes/{key}", str(text), position=where, font_screen_scale=0.9, anchor="bottom-left", visible=self.active,
+        )
+
+    def clear_selection(self) -> None:
+        self.selection = self._clear(self.selection)
+
+    def clear_prediction_cloud(self) -> None:
+        self.prediction_cloud = self._clear(self.prediction_cloud)
+
+
+class EulerBoxView(ViewNodes):
     """The scene nodes of one client's Euler box (or of the shared scene in headless use).
 
     Attributes:
@@ -74,25 +295,19 @@ class EulerBoxView:
         points: the point cloud handle (``M`` points).
     """
 
-    ROOT = "/sarr"
+    kind = "euler"
 
     def __init__(self, scene: Any) -> None:
-        self.scene = scene
+        super().__init__(scene)
         self.layout: GridLayout | None = None
-        self.drawn = np.zeros(0, np.int64)
-        self.points: Any = None
-        self.glyphs: Any = None
-        self.glyph_axes: Any = None
-        self.glyph_index = np.zeros(0, np.int64)
-        self.glyph_radius = 0.0
-        self._glyph_wxyz = np.zeros((0, 4))
         self.boundaries: list[Any] = []
-        self.axes: list[Any] = []
-        self.selection: list[Any] = []
         self.violations: list[Any] = []
-        self.notes: dict[str, Any] = {}
-        self.prediction_cloud: list[Any] = []
-        self.visible = {"points": True, "glyphs": True, "axes": True, "boundaries": True, "glyph_axes": False}
+
+    def _handles(self) -> dict[str, list[Any]]:
+        out = super()._handles()
+        out["points"] = [self.points, *self.violations]
+        out["boundaries"] = list(self.boundaries)
+        return out
 
     # -- placing poses -------------------------------------------------------------------
     def place(self, R: np.ndarray) -> np.ndarray:
@@ -129,16 +344,10 @@ class EulerBoxView:
             point_shape="circle",
             precision="float32",
             point_shading="flat",
-            visible=self.visible["points"],
+            visible=self._on("points"),
         )
         self.show_axes(layout)
         self.show_violations(np.zeros(0, np.int64), np.zeros(0, np.int64), rgb)
-
-    def set_colors(self, rgb: np.ndarray) -> None:
-        """Send only the colours ``(M, 3)`` of the drawn points (their positions stay)."""
-        if self.points is None:
-            raise RuntimeError("no grid shown yet")
-        self.points.colors = np.ascontiguousarray(rgb, dtype=np.uint8)
 
     # -- glyphs --------------------------------------------------------------------------
     def show_glyphs(
@@ -153,47 +362,8 @@ class EulerBoxView:
     ) -> None:
         """One batched mesh: the glyph at the grid points ``index``, rotated by ``wxyz``."""
         assert self.layout is not None
-        for h in (self.glyphs, self.glyph_axes):
-            if h is not None:
-                h.remove()
         self.glyph_index = np.asarray(index, np.int64)
-        self.glyph_radius = float(scale * np.max(np.linalg.norm(vertices, axis=1))) if len(vertices) else 0.0
-        pos = self.glyph_positions()
-        self.glyphs = self.scene.add_batched_meshes_simple(
-            f"{self.ROOT}/glyphs/mesh",
-            np.asarray(vertices, np.float32) * np.float32(scale),
-            np.asarray(faces, np.uint32),
-            np.asarray(wxyz, np.float32),
-            pos,
-            batched_colors=np.asarray(colors, np.uint8),
-            lod="off",
-            cast_shadow=False,
-            receive_shadow=False,
-            visible=self.visible["glyphs"],
-        )
-        if on_click is not None:
-            self.glyphs.on_click(on_click)
-        self._glyph_wxyz = np.asarray(wxyz, np.float64)
-        # Thin lines rather than batched axes meshes: they share the axis lines' shader,
-        # so turning them on compiles nothing new (seconds under software WebGL).
-        self.glyph_axes = self.scene.add_line_segments(
-            f"{self.ROOT}/glyphs/axes", self._axes_segments(), self._axes_colors(),
-            thickness=2.0, thickness_units="screen", visible=self.visible["glyph_axes"],
-        )
-
-    def _axes_segments(self) -> np.ndarray:
-        """``(3G, 2, 3)``: each glyph's x, y, z axis from its centre, one glyph radius long."""
-        pos = self.glyph_positions().astype(np.float64)
-        q = self._glyph_wxyz
-        R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix() if len(q) else np.zeros((0, 3, 3))
-        ends = pos[:, None, :] + np.swapaxes(R, 1, 2) * max(self.glyph_radius, 1e-3)  # rows: R's columns
-        seg = np.stack([np.repeat(pos[:, None, :], 3, axis=1), ends], axis=2)
-        return seg.reshape(-1, 2, 3).astype(np.float32)
-
-    def _axes_colors(self) -> np.ndarray:
-        n = len(self.glyph_index)
-        col = np.asarray(AXIS_COLORS, np.uint8)[None, :, None, :]
-        return np.ascontiguousarray(np.broadcast_to(col, (n, 3, 2, 3)).reshape(-1, 2, 3))
+        self._add_glyph_batch(vertices, faces, wxyz, scale, colors, on_click)
 
     def glyph_positions(self) -> np.ndarray:
         """Where the glyphs sit: at their grid points; on a flat sheet (``T``: beta = 0)
@@ -210,15 +380,9 @@ class EulerBoxView:
             pos[..., axis] -= np.float32(1.1 * self.glyph_radius)
         return pos
 
-    def set_glyph_poses(self, wxyz: np.ndarray) -> None:
-        if self.glyphs is not None:
-            self.glyphs.batched_wxyzs = np.asarray(wxyz, np.float32)
-            self._glyph_wxyz = np.asarray(wxyz, np.float64)
-            self.glyph_axes.points = self._axes_segments()
-
-    def set_glyph_colors(self, colors: np.ndarray) -> None:
-        if self.glyphs is not None:
-            self.glyphs.batched_colors = np.asarray(colors, np.uint8)
+    def _orbit_positions(self, Rg: np.ndarray) -> np.ndarray:
+        """Ghosts sit at the Euler angles of each ``R @ g`` (lifted like the glyphs)."""
+        return self.lift(self.place(Rg))
 
     # -- picking -------------------------------------------------------------------------
     def pick(self, origin: Sequence[float], direction: Sequence[float], glyphs: bool = True, points: bool = True) -> tuple[str, int] | None:
@@ -239,11 +403,6 @@ class EulerBoxView:
         return None
 
     # -- boundaries and axes -----------------------------------------------------------------
-    def _clear(self, handles: list[Any]) -> list[Any]:
-        for h in handles:
-            h.remove()
-        return []
-
     def show_boundaries(self, planes: Sequence[tuple[int, float]]) -> None:
         """Translucent quads at the symmetry boundaries, outlined, with a label naming each."""
         assert self.layout is not None
@@ -251,7 +410,7 @@ class EulerBoxView:
         if not planes:
             return
         V, F = planes_mesh(planes, self.layout)
-        vis = self.visible["boundaries"]
+        vis = self._on("boundaries")
         self.boundaries.append(
             self.scene.add_mesh_simple(
                 f"{self.ROOT}/boundaries/planes", V, F, color=BOUNDARY_COLOR, opacity=0.18, side="double",
@@ -291,7 +450,7 @@ class EulerBoxView:
                 self.scene.add_label(
                     f"{self.ROOT}/axes/flat", ", ".join(flat) + f"  ({layout.space})",
                     position=self._scene_point(origin + np.array([0, 0, -6 * pad])),
-                    font_screen_scale=0.8, anchor="top-left", visible=self.visible["axes"],
+                    font_screen_scale=0.8, anchor="top-left", visible=self._on("axes"),
                 )
             )
         self._grid_lines(layout, lo, hi, pad)
@@ -302,7 +461,7 @@ class EulerBoxView:
 
     def _axis_line(self, i: int, origin: np.ndarray, hi: np.ndarray, pad: float, layout: GridLayout) -> None:
         """One axis: the line from the box's low corner, its tick labels and its name."""
-        vis = self.visible["axes"]
+        vis = self._on("axes")
         b = origin.copy()
         b[i] = hi[i]
         self.axes.append(
@@ -352,25 +511,16 @@ class EulerBoxView:
             self.axes.append(
                 self.scene.add_line_segments(
                     f"{self.ROOT}/axes/gridlines", (np.asarray(segs) * SCENE_UNITS_PER_DEG).astype(np.float32),
-                    (190, 190, 200), thickness=1.0, thickness_units="screen", visible=self.visible["axes"],
+                    (190, 190, 200), thickness=1.0, thickness_units="screen", visible=self._on("axes"),
                 )
             )
 
-    # -- notes on the canvas -------------------------------------------------------------
-    def show_note(self, key: str, text: str | None, row: int = 0) -> None:
-        """A line of text above the box (``row`` 0 at the top); None removes it."""
-        old = self.notes.pop(key, None)
-        if old is not None:
-            old.remove()
-        if not text or self.layout is None:
-            return
-        lay = self.layout
-        pad = box_pad(lay)
-        lo, hi = box(lay, pad)
-        where = np.array([lo[0], lo[1], hi[2] + (10 - 3 * row) * pad])
-        self.notes[key] = self.scene.add_label(
-            f"{self.ROOT}/notes/{key}", text, position=self._scene_point(where), font_screen_scale=0.9, anchor="bottom-left",
-        )
+    def _note_position(self, row: int) -> tuple[float, float, float] | None:
+        if self.layout is None:
+            return None
+        pad = box_pad(self.layout)
+        lo, hi = box(self.layout, pad)
+        return self._scene_point(np.array([lo[0], lo[1], hi[2] + (10 - 3 * row) * pad]))
 
     # -- check overlay -------------------------------------------------------------------
     def show_violations(self, p2: np.ndarray, p4: np.ndarray, rgb: np.ndarray) -> None:
@@ -394,18 +544,23 @@ class EulerBoxView:
                 self.scene.add_point_cloud(
                     f"{self.ROOT}/check/{name}", self.layout.positions[idx], np.ascontiguousarray(np.asarray(rgb)[at], np.uint8),
                     point_size=size * factor, point_shape=shape, precision="float32", point_shading="flat",
-                    visible=self.visible["points"],
+                    visible=self._on("points"),
                 )
             )
 
     # -- selection -----------------------------------------------------------------------
-    def show_selection(self, index: int, canonic_euler: np.ndarray) -> None:
-        """Mark the selected grid pose (and its canonic twin, where it lies in the box)."""
+    def show_selection(self, R: np.ndarray, R_canonic: np.ndarray, index: int | None = None) -> None:
+        """Mark the selected pose (grid pose ``index``, or any ``R`` where it lies in the box)
+        and its canonic twin (where it lies in the box)."""
         assert self.layout is not None
         self.clear_selection()
         lay = self.layout
-        position = self.lift(lay.positions[index])
-        canon = self.place_euler(np.asarray(canonic_euler, np.float64))
+        position: np.ndarray | None = None
+        if index is not None:
+            position = self.lift(lay.positions[index])
+        elif bool(self.inside(self.place(R))):
+            position = self.lift(self.place(R))
+        canon = self.place(R_canonic)
         canon_pos = self.lift(canon) if bool(self.inside(canon)) else None
         # A translucent ball around the glyph (or point): visible through and around it.
         marker = max(self.glyph_radius * 1.25, lay.point_size * 2.0, 0.04)
@@ -415,64 +570,61 @@ class EulerBoxView:
             self.selection.append(
                 self.scene.add_icosphere(
                     f"{self.ROOT}/selection/{name}", radius=marker, color=color, opacity=0.45,
-                    position=tuple(float(x) for x in where), cast_shadow=False, receive_shadow=False,
+                    position=tuple(float(x) for x in where), cast_shadow=False, receive_shadow=False, visible=self.active,
                 )
             )
-        if canon_pos is not None:
+        if canon_pos is not None and position is not None:
             self.selection.append(
                 self.scene.add_line_segments(
                     f"{self.ROOT}/selection/fold", np.asarray([[position, canon_pos]], np.float32), CANONIC_COLOR,
-                    thickness=2.0, thickness_units="screen",
+                    thickness=2.0, thickness_units="screen", visible=self.active,
                 )
             )
 
-    def clear_selection(self) -> None:
-        self.selection = self._clear(self.selection)
-
     # -- predictions overlay -------------------------------------------------------------
-    def show_prediction_cloud(self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray) -> None:
+    def show_prediction_cloud(self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, axes: np.ndarray | None = None) -> None:
         """Instances as points (canonic GT green, prediction blue) joined by lines coloured
-        ``line_rgb`` (one colour per instance, e.g. by error); placed in this view's space.
+        ``line_rgb`` (one colour per instance, e.g. by error); placed at their Euler angles.
 
         Args:
             R_gt, R_pred: ``(K, 3, 3)``; ``ok`` ``(K,)`` marks instances with a prediction.
             line_rgb: ``(K, 3)`` uint8.
+            axes: unused here (the sphere view's shown axis per instance).
         """
-        self.prediction_cloud = self._clear(self.prediction_cloud)
+        self.clear_prediction_cloud()
         if len(R_gt) == 0 or self.layout is None:
             return
         ok = np.asarray(ok, bool)
         gt_pos = self.place(R_gt)
         pred_pos = self.place(np.where(ok[:, None, None], R_pred, np.eye(3)))
-        ps = 0.025  # instances spread over all of SO(3), in front of a T sheet too: small fixed dots
-        self.prediction_cloud.append(
-            self.scene.add_point_cloud(f"{self.ROOT}/prediction/all_gt", gt_pos, GT_COLOR, point_size=ps, precision="float32", point_shape="circle")
+        add_prediction_nodes(self, gt_pos, pred_pos, ok, line_rgb, point_size=0.025)
+
+
+def add_prediction_nodes(view: ViewNodes, gt_pos: np.ndarray, pred_pos: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, point_size: float, segments: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+    """The predictions overlay's nodes: GT points (green), predictions (blue) and lines.
+
+    Args:
+        gt_pos, pred_pos: ``(K, 3)`` scene positions; ``ok`` ``(K,)`` marks those with a prediction.
+        line_rgb: ``(K, 3)`` uint8 line colour per instance.
+        segments: ``(S, 2, 3)`` scene segments and their ``(S,)`` instances (default: one
+            straight segment per instance with a prediction).
+    """
+    vis = view.active
+    view.prediction_cloud.append(
+        view.scene.add_point_cloud(f"{view.ROOT}/prediction/all_gt", gt_pos, GT_COLOR, point_size=point_size, precision="float32", point_shape="circle", visible=vis)
+    )
+    if not ok.any():
+        return
+    view.prediction_cloud.append(
+        view.scene.add_point_cloud(
+            f"{view.ROOT}/prediction/all_pred", pred_pos[ok], PRED_COLOR, point_size=point_size, precision="float32", point_shape="circle", visible=vis,
         )
-        if ok.any():
-            self.prediction_cloud.append(
-                self.scene.add_point_cloud(
-                    f"{self.ROOT}/prediction/all_pred", pred_pos[ok], PRED_COLOR, point_size=ps, precision="float32", point_shape="circle",
-                )
-            )
-            seg = np.stack([gt_pos[ok], pred_pos[ok]], axis=1).astype(np.float32)
-            col = np.repeat(np.asarray(line_rgb, np.uint8)[ok][:, None, :], 2, axis=1)
-            self.prediction_cloud.append(
-                self.scene.add_line_segments(f"{self.ROOT}/prediction/all_lines", seg, col, thickness=1.5, thickness_units="screen")
-            )
-
-    def clear_prediction_cloud(self) -> None:
-        self.prediction_cloud = self._clear(self.prediction_cloud)
-
-    # -- visibility ----------------------------------------------------------------------
-    def set_visible(self, part: Part, on: bool) -> None:
-        self.visible[part] = bool(on)
-        handles = {
-            "points": [self.points, *self.violations],
-            "glyphs": [self.glyphs],
-            "glyph_axes": [self.glyph_axes],
-            "axes": self.axes,
-            "boundaries": self.boundaries,
-        }[part]
-        for h in handles:
-            if h is not None:
-                h.visible = bool(on)
+    )
+    if segments is None:
+        seg, owner = np.stack([gt_pos[ok], pred_pos[ok]], axis=1), np.flatnonzero(ok)
+    else:
+        seg, owner = segments
+    col = np.repeat(np.asarray(line_rgb, np.uint8)[owner][:, None, :], 2, axis=1)
+    view.prediction_cloud.append(
+        view.scene.add_line_segments(f"{view.ROOT}/prediction/all_lines", np.asarray(seg, np.float32), col, thickness=1.5, thickness_units="screen", visible=vis)
+    )

@@ -23,14 +23,14 @@ from typing import Any, Callable, Sequence, TextIO
 
 from ..errors import InputError
 from ..geometry import ASSETS_DIR
-from ..sarr import COMPONENTS
 from ..symmetry import resolve
+from .choice import is_group_name, symmetry_choice
 from .files import FileAccess
 from .gui import ExplorerGui, colorbar_for
 from .model import DEFAULT_POINT_BUDGET, Model
 from .predictions import load_prediction_set
 from .session import Session
-from .state import SPACE_STEPS, ViewSettings, default_sparsity, default_step
+from .state import SPACE_STEPS, VIEWS, ViewSettings, default_sparsity, default_step
 from .webgl import new_token, read_renderer
 
 __all__ = ["ExplorerServer", "serve", "serve_from_options", "initial_settings", "READY_PREFIX", "find_port"]
@@ -312,19 +312,29 @@ def serve(
     return server
 
 
-def initial_settings(sym: str = "tless:II", space: str | None = None, step: float | None = None, component: str = "s_gamma") -> ViewSettings:
-    """The first view from command-line style options (validated: InputError on bad values)."""
-    cls = resolve(sym)
+def initial_settings(
+    sym: str = "tless:II", space: str | None = None, step: float | None = None, component: str = "s_gamma", view: str = "euler"
+) -> ViewSettings:
+    """The first view from command-line style options (validated: InputError on bad values).
+
+    ``sym`` is a class name or kappa, or a group ``group:SPEC`` (:mod:`sarr_viz.app.choice`);
+    ``component`` a SARR or harmonic (``h:l4 m0``) component it offers; ``view`` ``euler`` or ``sphere``."""
+    name = sym if is_group_name(sym) else resolve(sym).name
+    choice = symmetry_choice(name)
+    cls = choice.cls
     if space is None:
-        space = "T" if cls.name.startswith("tless:") and cls.space == "T" else ("T1" if cls.space == "T1" else "so3")
+        own = cls.space if cls is not None and not is_group_name(name) else "so3"
+        space = "T" if name.startswith("tless:") and own == "T" else ("T1" if own == "T1" else "so3")
     if space not in SPACE_STEPS:
         raise InputError(f"unknown space {space!r}; choose from {', '.join(SPACE_STEPS)}")
     st = float(step) if step is not None else default_step(space)
     if st not in SPACE_STEPS[space]:
         raise InputError(f"--step {step:g} is not offered for {space}; choose from {', '.join(f'{s:g}' for s in SPACE_STEPS[space])}")
-    if component not in COMPONENTS:
-        raise InputError(f"unknown component {component!r}; choose from {', '.join(COMPONENTS)}")
-    return ViewSettings(sym=cls.name, space=space, step=st, component=component, sparsity=default_sparsity(space, st))
+    if component not in choice.components:
+        raise InputError(f"unknown component {component!r} for {name}; choose from {', '.join(choice.components)}")
+    if view not in VIEWS:
+        raise InputError(f"unknown view {view!r}; choose from {', '.join(VIEWS)}")
+    return ViewSettings(sym=name, space=space, step=st, component=component, sparsity=default_sparsity(space, st), view=view)
 
 
 def serve_from_options(

@@ -1,11 +1,19 @@
 """One explorer session: the settings and scene of one browser client.
 
-:class:`Session` owns one client's :class:`~sarr_viz.app.state.ViewSettings` and its view
-(:class:`~sarr_viz.app.scene.EulerBoxView`).  Its ``set_*`` methods are the public API (the
-panel's callbacks call them; tests and ``apps/`` can too); each takes the session's lock,
-so viser's thread-pool callbacks never interleave on one client.  The session never
-imports the panel: it tells listeners what changed through :class:`~sarr_viz.app.events.Signal`
-callback lists (``session.changed.connect(cb)``), as viser's handles do.
+:class:`Session` owns one client's :class:`~sarr_viz.app.state.ViewSettings` and its views:
+the Euler box (:class:`~sarr_viz.app.scene.EulerBoxView`, always built) and the sphere of
+viewing directions (:class:`~sarr_viz.app.sphereview.SphereView`, built the first time it is
+shown).  Both keep their nodes; switching views toggles visibility and the camera, and every
+change (class, component, glyph, selection, predictions) reaches every built view.  Its
+``set_*`` methods are the public API (the panel's callbacks call them; tests and ``apps/``
+can too); each takes the session's lock, so viser's thread-pool callbacks never interleave
+on one client.  The session never imports the panel: it tells listeners what changed
+through :class:`~sarr_viz.app.events.Signal` callback lists (``session.changed.connect(cb)``),
+as viser's handles do.
+
+The symmetry is a :class:`~sarr_viz.app.choice.SymChoice`: a kappa class, or any rotation
+group (a group without a kappa has no SARR, canonic pose, boundaries or check; its points
+are coloured by the harmonic embedding).
 
 A ``Session`` can also be bound to the server-wide scene (``client=None``): that is what
 the API tests and the benchmark use, with no browser attached.  Such a session computes
@@ -15,6 +23,8 @@ controls keep answering.
 
 from __future__ import annotations
 
+import functools
+import math
 import threading
 import time
 import traceback
@@ -24,25 +34,31 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..analysis import CheckResult, violation_masks
-from ..colors import CANONIC_COLOR, COLORMAPS, ERROR_CMAP, ERROR_RANGE_DEG, check_signed_cmap, values_to_rgb
-from ..errors import InputError, SarrVizError
+from ..colors import CANONIC_COLOR, COLORMAPS, ERROR_CMAP, ERROR_RANGE_DEG, angle_to_rgb, check_signed_cmap, values_to_rgb
+from ..errors import InputError, SarrVizError, SymmetryError
 from ..geometry.detect import SymmetryDetection, detect_symmetry
-from ..sarr import COMPONENTS, canonicalize_euler, euler_to_matrix
+from ..orbits import direction_inplane, shown_axis
+from ..sarr import canonicalize_euler, euler_to_matrix
 from ..symmetry import SymmetryClass, classes_for_kappa, format_kappa, resolve
 from . import layout as lo
+from .choice import SymChoice, canonic_rotations, group_name, orbit_elements, parse_typed_group, symmetry_choice
 from .events import Signal
 from .files import load_uploaded_mesh
-from .inspect import PoseInfo, depth_image, explain_violation, pose_info, pose_inset, side_by_side
-from .model import Model
+from .inspect import PoseInfo, choice_pose_info, depth_image, explain_violation, pose_inset, side_by_side
+from .model import Model, PoseSet
 from .predictions import Instance, PredictionSet, load_prediction_set
-from .scene import NEUTRAL_GLYPH, P2_COLOR, P4_COLOR, SELECT_COLOR, EulerBoxView, Part, fade
-from .state import SPACE_STEPS, Glyph, Timings, ViewSettings, default_sparsity, default_step, glyph_from_mesh
-from .text import budget_note, check_canvas_note, typed_kappa_note
+from .scene import NEUTRAL_GLYPH, P2_COLOR, P4_COLOR, PARTS, SELECT_COLOR, EulerBoxView, Part, ViewNodes, fade
+from .sphere import sphere_camera
+from .sphereview import SphereView
+from .state import SHOWN_AXES, SPACE_STEPS, VIEWS, Glyph, Timings, ViewSettings, default_sparsity, default_step, glyph_from_mesh
+from .text import budget_note, check_canvas_note, no_kappa_note, sphere_note, typed_kappa_note
 
 __all__ = ["Session", "UploadInfo", "SPACES_SHOWN", "is_software_renderer"]
 
 SPACES_SHOWN = ("T", "T1", "T2", "so3")
 SOFTWARE_RENDERERS = ("swiftshader", "llvmpipe", "softpipe", "software")
+# Ghost glyphs of an orbit share a third of the glyph triangle budget (the I orbit has 60).
+GHOST_SHARE = 3
 
 
 def is_software_renderer(renderer: str) -> bool:
@@ -94,7 +110,8 @@ class Session:
         self.initial_camera = initial_camera
         self.lock = threading.RLock()
         self.settings = settings or ViewSettings()
-        self.view = EulerBoxView(scene)
+        self.euler = EulerBoxView(scene)
+        self.sphere: SphereView | None = None
         self.timings = Timings()
         self._init_state()
         self.changed: Signal[str] = Signal("changed")
@@ -103,14 +120,21 @@ class Session:
         self.predictions_changed: Signal[PredictionSet] = Signal("predictions_changed")
         self.instance_shown: Signal[Instance] = Signal("instance_shown")
         with self.lock:
+            self.settings = self.settings.with_(component=self.choice.default_component(self.settings.component))
             self._configure_lights()
+            self.euler.active = self.settings.view == "euler"
             self._rebuild_all()
+            if self.settings.view == "sphere":
+                self._build_sphere()
             self._point_camera()
 
     def _init_state(self) -> None:
         self.selected: int | None = None
+        self.selected_R: np.ndarray | None = None
+        self.selected_label = ""
         self.info: PoseInfo | None = None
         self.why: str | None = None
+        self.orbit_shown = 0
         self.depth_rgb: np.ndarray | None = None
         self.depth_error: str | None = None
         self.inset_rgb: np.ndarray | None = None
@@ -132,17 +156,34 @@ class Session:
         self.environment_on = False
         self._hemisphere: Any = None
         self._glyph: Glyph | None = None
+        self._glyph_scale = 1.0
+        self._sphere_poses: PoseSet | None = None
         self._glyph_clicked_at = -1e9
         self._closed = False
 
     # ------------------------------------------------------------------------------------
     # derived values
     @property
+    def choice(self) -> SymChoice:
+        """The symmetry explored (:class:`~sarr_viz.app.choice.SymChoice`)."""
+        return symmetry_choice(self.settings.sym, self.custom)
+
+    @property
     def sym(self) -> SymmetryClass:
-        s = self.settings.sym
-        if self.custom is not None and s == self.custom.name:
-            return self.custom
-        return resolve(s)
+        """The kappa class explored (SymmetryError for a group without one: see :attr:`choice`)."""
+        choice = self.choice
+        if choice.cls is None:
+            raise SymmetryError(f"{choice.name} ({choice.group.type_name}) has no kappa: SARR cannot express it")
+        return choice.cls
+
+    @property
+    def view(self) -> ViewNodes:
+        """The view shown now (the Euler box or the sphere)."""
+        return self.sphere if self.settings.view == "sphere" and self.sphere is not None else self.euler
+
+    def _views(self) -> list[ViewNodes]:
+        """Every built view (each is kept up to date, shown or not)."""
+        return [self.euler] if self.sphere is None else [self.euler, self.sphere]
 
     @property
     def layout(self) -> lo.GridLayout:
@@ -157,15 +198,23 @@ class Session:
         """``(poses, points sent)`` of a grid for this server's point budget."""
         return len(self.model.layout(space, float(step))), len(self.model.drawn(space, float(step)))
 
-    def base_colors(self) -> np.ndarray:
-        """``(M, 3)`` uint8: the SARR component of each drawn pose (``view.drawn``) through the colormap."""
-        st = self.settings
-        return self.model.colors(self.sym.kappa, st.space, st.step, st.component, st.cmap)
+    def _poses(self, view: ViewNodes) -> PoseSet:
+        if isinstance(view, SphereView):
+            assert self._sphere_poses is not None
+            return self._sphere_poses
+        return self.model.grid_poses(self.settings.space, self.settings.step)
 
-    def point_colors(self) -> np.ndarray:
-        """The colours of the point cloud now: the component, faded under a check overlay."""
-        rgb = self.base_colors()
-        return fade(rgb) if self._check is not None else rgb
+    def base_colors(self, view: ViewNodes | None = None) -> np.ndarray:
+        """``(M, 3)`` uint8: the component at each drawn pose of a view (default the Euler box)
+        through the colormap."""
+        st = self.settings
+        return self.model.colors(self.choice, st.component, st.cmap, self._poses(view or self.euler))
+
+    def point_colors(self, view: ViewNodes | None = None) -> np.ndarray:
+        """The colours of a view's point cloud now: the component, faded under a check overlay
+        (the Euler box's)."""
+        rgb = self.base_colors(view)
+        return fade(rgb) if self._check is not None and not isinstance(view, SphereView) else rgb
 
     def glyph(self) -> Glyph:
         st = self.settings
@@ -173,24 +222,35 @@ class Session:
             if st.obj not in self.uploads:
                 raise InputError(f"no uploaded mesh {st.obj[7:]!r}")
             return self.uploads[st.obj].glyph
-        return self.model.glyph(st.obj, self.sym)
+        return self.model.glyph(st.obj, self.choice)
 
-    def glyph_rotations(self) -> np.ndarray:
-        """``(M, 3, 3)`` glyph rotations: the grid pose, or its canonic pose."""
-        e = self.layout.grid.euler[self.view.glyph_index]
-        if self.settings.glyph_pose == "canonic":
-            e = canonicalize_euler(e, self.sym)
-        return euler_to_matrix(e)
+    def glyph_rotations(self, view: ViewNodes | None = None) -> np.ndarray:
+        """``(G, 3, 3)`` glyph rotations of a view (default the Euler box): the pose, or its canonic pose."""
+        canonic = self.settings.glyph_pose == "canonic"
+        if isinstance(view, SphereView):
+            R = view.glyph_poses()
+            return canonic_rotations(R, self.choice) if canonic else R
+        e = self.layout.grid.euler[self.euler.glyph_index]
+        if canonic and self.choice.cls is not None:
+            return euler_to_matrix(canonicalize_euler(e, self.choice.cls))
+        R = euler_to_matrix(e)
+        return canonic_rotations(R, self.choice) if canonic else R
 
-    def glyph_colors(self) -> np.ndarray:
-        n = len(self.view.glyph_index)
+    def glyph_colors(self, view: ViewNodes | None = None) -> np.ndarray:
+        v = view or self.euler
+        n = len(v.glyph_index)
         col = np.tile(np.asarray(NEUTRAL_GLYPH, np.uint8), (n, 1))
-        if self._check is not None:
+        if self._check is not None and v is self.euler:
             p2, p4 = violation_masks(self._check)
-            idx = self.view.glyph_index
+            idx = self.euler.glyph_index
             col[p4[idx]] = P4_COLOR
             col[p2[idx]] = P2_COLOR
         return col
+
+    def shown_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The sphere view's shown model axis ``a`` and reference axis ``b`` (:func:`sarr_viz.orbits.shown_axis`)."""
+        a, b, _ = shown_axis(self.choice.group, self.settings.shown_axis)
+        return a, b
 
     # ------------------------------------------------------------------------------------
     # building the scene
@@ -209,17 +269,39 @@ class Session:
         )
 
     def _rebuild_all(self) -> None:
+        """The Euler box from scratch (a new grid), and what depends on the grid elsewhere."""
         lay = self.layout
         drawn = self.model.drawn(self.settings.space, self.settings.step)
-        self.planes = lo.boundary_planes(self.sym.kappa, lay)
+        self.planes = self._planes()
         self._check = None
-        self.view.show_grid(lay, drawn, self.base_colors())
-        self.view.show_note("budget", budget_note(len(lay), len(drawn), self.model.point_budget), row=1)
+        for part in PARTS:
+            self.euler.visible[part] = bool(getattr(self.settings, f"show_{part}"))
+        self.euler.show_grid(lay, drawn, self.base_colors())
+        self.euler.show_note("budget", budget_note(len(lay), len(drawn), self.model.point_budget), row=1)
         self._rebuild_glyphs()
-        self.view.show_boundaries(self.planes)
+        self.euler.show_boundaries(self.planes)
+        self.euler.show_note("boundaries", no_kappa_note(self.choice), row=2)
         self._refresh_check(wait=not self.background)
         self._refresh_prediction_cloud()
-        self._apply_visibility()
+
+    def _planes(self) -> list[tuple[int, float]]:
+        kappa = self.choice.kappa
+        return lo.boundary_planes(kappa, self.layout) if kappa is not None else []
+
+    def _build_sphere(self) -> None:
+        """The sphere view's nodes, once (afterwards they are kept and updated)."""
+        a, b = self.shown_axes()
+        sphere = SphereView(self.scene_api, self.model.sphere_layout(), a, b, math.radians(self.settings.psi))
+        sphere.active = self.settings.view == "sphere"
+        for part in PARTS:
+            sphere.visible[part] = bool(getattr(self.settings, f"show_{part}"))
+        self.sphere = sphere
+        self._sphere_poses = self.model.sphere_poses(sphere)
+        sphere.show_points(self.base_colors(sphere))
+        self._sphere_glyphs()
+        self._sphere_notes()
+        self._refresh_selection()
+        self._refresh_prediction_cloud()
 
     def _rebuild_glyphs(self) -> None:
         st = self.settings
@@ -227,24 +309,52 @@ class Session:
         g = self.glyph()
         self._glyph = g
         idx = lo.glyph_subset(lay, st.sparsity, self.planes)
-        self.view.glyph_index = idx
-        scale = lo.glyph_scale(g.radius, lay, idx)
+        self.euler.glyph_index = idx
+        self._glyph_scale = lo.glyph_scale(g.radius, lay, idx)
         wxyz = lo.matrix_to_wxyz(self.glyph_rotations())
         shown = self.model.display_glyph(g, len(idx))
-        self.view.show_glyphs(shown.vertices, shown.faces, idx, wxyz, scale, self.glyph_colors(), self._on_glyph_click)
+        click = functools.partial(self._on_glyph_click, self.euler)
+        self.euler.show_glyphs(shown.vertices, shown.faces, idx, wxyz, self._glyph_scale, self.glyph_colors(), click)
+        if self.sphere is not None:
+            self._sphere_glyphs()
 
-    def _apply_visibility(self) -> None:
-        st = self.settings
-        parts: tuple[Part, ...] = ("points", "glyphs", "axes", "boundaries", "glyph_axes")
-        for part in parts:
-            self.view.set_visible(part, bool(getattr(st, f"show_{part}")))
+    def _sphere_glyphs(self) -> None:
+        sphere = self.sphere
+        assert sphere is not None
+        g = self._glyph or self.glyph()
+        shown = self.model.display_glyph(g, len(sphere.glyph_index))
+        wxyz = lo.matrix_to_wxyz(self.glyph_rotations(sphere))
+        click = functools.partial(self._on_glyph_click, sphere)
+        sphere.show_glyphs(shown.vertices, shown.faces, wxyz, sphere.glyph_scale(g.radius), self.glyph_colors(sphere), click)
+
+    def _sphere_notes(self) -> None:
+        if self.sphere is not None:
+            st = self.settings
+            _, _, label = shown_axis(self.choice.group, st.shown_axis)
+            self.sphere.show_note("slice", sphere_note(len(self.sphere.layout), st.psi, label, st.component), row=0)
+
+    def _update_sphere_slice(self) -> bool:
+        """Bring the sphere's poses in line with the shown axis and in-plane angle; True when they changed."""
+        sphere = self.sphere
+        if sphere is None:
+            return False
+        a, b = self.shown_axes()
+        psi = math.radians(self.settings.psi)
+        if np.allclose(a, sphere.a) and np.allclose(b, sphere.b) and abs(psi - sphere.psi) < 1e-12:
+            return False
+        sphere.set_pose_slice(a, b, psi)
+        self._sphere_poses = self.model.sphere_poses(sphere)
+        return True
 
     def _point_camera(self, view: str = "default") -> None:
-        """Frame the grid in the part of the view the control panel leaves free."""
+        """Frame the view shown in the part of the canvas the control panel leaves free."""
         fov = 0.9  # viser's default vertical field of view is about 50 degrees
         if self.client is not None:
             fov = float(self.client.camera.fov) or fov
-        pose = lo.camera_pose(self.layout, fov, view)
+        if isinstance(self.view, SphereView):
+            pose = sphere_camera(self.view.layout, fov, view)
+        else:
+            pose = lo.camera_pose(self.layout, fov, view)
         if self.client is not None:
             cam = self.client.camera
             with self.client.atomic():
@@ -258,28 +368,30 @@ class Session:
 
     def _send_colors(self, what: str) -> None:
         t0 = time.perf_counter()
-        self.view.set_colors(self.point_colors())
+        for v in self._views():
+            v.set_colors(self.point_colors(v))
         if self._check is not None:
             self._show_violations()
+        self._sphere_notes()
         self.timings.record(what, time.perf_counter() - t0)
 
     # ------------------------------------------------------------------------------------
-    # the P2/P4 check overlay
+    # the P2/P4 check overlay (the Euler box's grid; a kappa is needed)
     def _refresh_check(self, wait: bool) -> None:
         """Bring the overlay in line with the settings: off, cached, computed now (``wait``)
         or started in the background (the overlay follows when it is done)."""
         st = self.settings
-        if not st.check:
+        cls = self.choice.cls
+        if not st.check or cls is None:
             self._clear_check()
             return
-        sym = self.sym
-        if wait or self.model.has_check(sym, st.space, st.step):
-            self._apply_check(self.model.check(sym, st.space, st.step))
+        if wait or self.model.has_check(cls, st.space, st.step):
+            self._apply_check(self.model.check(cls, st.space, st.step))
             return
         self._clear_check()
         self.check_running = self.layout.grid.name
-        key = (sym.kappa, st.space, st.step)
-        threading.Thread(target=self._check_worker, args=(key, sym), name="sarr-viz-check", daemon=True).start()
+        key = (cls.kappa, st.space, st.step)
+        threading.Thread(target=self._check_worker, args=(key, cls), name="sarr-viz-check", daemon=True).start()
 
     def _check_worker(self, key: tuple, sym: SymmetryClass) -> None:
         try:
@@ -292,7 +404,8 @@ class Session:
             return
         with self.lock:
             st = self.settings
-            if self._closed or not st.check or (self.sym.kappa, st.space, st.step) != key:
+            cls = self.choice.cls
+            if self._closed or not st.check or cls is None or (cls.kappa, st.space, st.step) != key:
                 return  # the tab closed, or the view moved on (its own check is on its way)
             try:
                 self._apply_check(self.model.check(sym, key[1], key[2]))
@@ -307,11 +420,11 @@ class Session:
         self.check_running = None
         p2, p4 = violation_masks(result)
         self.check_counts = {"p2": int(p2.sum()), "p4": int(p4.sum()), "n": int(len(p2)), "gimbal": int(np.sum(result.gimbal))}
-        self.view.set_colors(self.point_colors())
+        self.euler.set_colors(self.point_colors())
         self._show_violations()
-        self.view.set_glyph_colors(self.glyph_colors())
+        self.euler.set_glyph_colors(self.glyph_colors())
         note = check_canvas_note(self.check_counts, self.layout.grid.name)
-        self.view.show_note("check", note)
+        self.euler.show_note("check", note)
         if note and self.client is not None:  # also as a toast over the canvas (labels are drawn in WebGL)
             try:
                 self.client.add_notification("check", note, color="green", auto_close_seconds=10.0)
@@ -321,7 +434,7 @@ class Session:
     def _show_violations(self) -> None:
         assert self._check is not None
         p2, p4 = violation_masks(self._check)
-        self.view.show_violations(np.flatnonzero(p2), np.flatnonzero(p4 & ~p2), self.base_colors())
+        self.euler.show_violations(np.flatnonzero(p2), np.flatnonzero(p4 & ~p2), self.base_colors())
 
     def violations(self, which: str) -> np.ndarray:
         """Grid indices where the current check finds ``"p2"`` or ``"p4"`` violated (empty
@@ -338,32 +451,39 @@ class Session:
         self._check = None
         self.check_counts = {}
         self.check_running = None
-        self.view.show_note("check", None)
+        self.euler.show_note("check", None)
         if was:
-            self.view.set_colors(self.point_colors())
-            self.view.show_violations(np.zeros(0, np.int64), np.zeros(0, np.int64), self.base_colors())
-            self.view.set_glyph_colors(self.glyph_colors())
+            self.euler.set_colors(self.point_colors())
+            self.euler.show_violations(np.zeros(0, np.int64), np.zeros(0, np.int64), self.base_colors())
+            self.euler.set_glyph_colors(self.glyph_colors())
 
     # ------------------------------------------------------------------------------------
     # public API (each call takes the lock)
     def set_class(self, name: str) -> None:
-        """Switch the symmetry class (a shipped name, or ``custom:K``): only colours, glyphs
-        and boundary planes change; the grid's positions stay on the client."""
+        """Switch the symmetry: a shipped class, ``custom:K``, or a group ``group:SPEC``.
+        Colours, glyphs, boundary planes and the orbit change; the grid's positions stay on
+        the client.  A component the new symmetry does not offer falls back to ``s_gamma``
+        (kappa) or the first harmonic one."""
         with self.lock:
             t0 = time.perf_counter()
-            cls = self.custom if self.custom is not None and name == self.custom.name else resolve(name)
+            choice = symmetry_choice(name, self.custom)  # raises on a bad name
             self.kappa_message = None  # what a typed kappa turned into, until the class changes
-            if cls.name == self.settings.sym:
+            if choice.name == self.settings.sym:
                 return
-            self.settings = self.settings.with_(sym=cls.name)
+            component = choice.default_component(self.settings.component)
+            self.settings = self.settings.with_(sym=choice.name, component=component, check=self.settings.check and choice.cls is not None)
             had_check = self._check is not None
             self._clear_check()  # the old class's overlay (sends the new colours)
-            if not had_check:
-                self.view.set_colors(self.point_colors())
+            self._update_sphere_slice()
+            for v in self._views():
+                if v is not self.euler or not had_check:
+                    v.set_colors(self.point_colors(v))
             self.timings.record("class_colors", time.perf_counter() - t0)
-            self.planes = lo.boundary_planes(cls.kappa, self.layout)
+            self.planes = self._planes()
             self._rebuild_glyphs()
-            self.view.show_boundaries(self.planes)
+            self.euler.show_boundaries(self.planes)
+            self.euler.show_note("boundaries", no_kappa_note(choice), row=2)
+            self._sphere_notes()
             self._refresh_check(wait=not self.background)
             self._refresh_selection()
             self.timings.record("class", time.perf_counter() - t0)
@@ -386,11 +506,23 @@ class Session:
             self._emit("view")
             return cls
 
-    def set_component(self, component: str) -> None:
-        """Colour by another SARR component: sends only the colours."""
+    def set_group(self, text: str) -> SymChoice:
+        """A rotation group from a typed spec (``T``, ``D6``, ``T@0.1,0.2,0.3``,
+        ``C4@axis=1,0,0``; SPEC §9); raises on a bad spec, naming it."""
         with self.lock:
-            if component not in COMPONENTS:
-                raise InputError(f"unknown component {component!r}; choose from {', '.join(COMPONENTS)}")
+            name = group_name(parse_typed_group(text))
+            choice = symmetry_choice(name)
+            self.option_added.emit(("class", name))
+            self.set_class(name)
+            return choice
+
+    def set_component(self, component: str) -> None:
+        """Colour by another component (SARR or harmonic): sends only the colours."""
+        with self.lock:
+            choice = self.choice
+            if component not in choice.components:
+                why = "" if choice.cls is not None else f" ({choice.group.type_name} has no kappa, so no SARR components)"
+                raise InputError(f"unknown component {component!r} for {choice.name}{why}; choose from {', '.join(choice.components)}")
             if component == self.settings.component:
                 return
             self.settings = self.settings.with_(component=component)
@@ -410,16 +542,14 @@ class Session:
             self._emit("colors")
 
     def set_space(self, space: str, step: float | None = None) -> None:
-        """Another rotation grid: rebuilds points, glyphs, planes and the instance cloud."""
+        """Another rotation grid: rebuilds the Euler box's points, glyphs, planes and instance cloud."""
         with self.lock:
             st = self.checked_step(space, step)
             if (space, st) == (self.settings.space, self.settings.step):
                 return
             t0 = time.perf_counter()
             self.settings = self.settings.with_(space=space, step=st, sparsity=default_sparsity(space, st))
-            self.selected = None
-            self.info = None
-            self.view.clear_selection()
+            self._clear_selection()
             self._rebuild_all()
             self._point_camera()
             self.timings.record("space", time.perf_counter() - t0)
@@ -443,6 +573,62 @@ class Session:
             raise InputError(f"grid step {step} is not offered for {space}; choose from {', '.join(f'{s:g}' for s in steps)}")
         return st
 
+    def set_view(self, kind: str) -> None:
+        """Show the Euler box (``"euler"``) or the sphere of viewing directions (``"sphere"``).
+
+        The other view's nodes stay (hidden) and are kept up to date, so switching back and
+        forth rebuilds nothing; the sphere is built the first time it is shown."""
+        with self.lock:
+            if kind not in VIEWS:
+                raise InputError(f"unknown view {kind!r}; choose from {', '.join(VIEWS)}")
+            if kind == self.settings.view:
+                return
+            t0 = time.perf_counter()
+            self.settings = self.settings.with_(view=kind)
+            if kind == "sphere" and self.sphere is None:
+                self._build_sphere()
+            for v in self._views():
+                v.set_active(v.kind == kind)
+            self._point_camera()
+            self.timings.record("view", time.perf_counter() - t0)
+            self._emit("view")
+
+    def set_psi(self, degrees: float) -> None:
+        """The sphere view's in-plane angle (degrees): new poses for every direction, so new
+        colours and glyph poses (positions stay)."""
+        with self.lock:
+            psi = float(degrees)
+            if not math.isfinite(psi):
+                raise InputError(f"in-plane angle must be a finite number of degrees, got {degrees!r}")
+            psi = psi % 360.0
+            if psi == self.settings.psi:
+                return
+            t0 = time.perf_counter()
+            self.settings = self.settings.with_(psi=psi)
+            self._refresh_sphere_slice()
+            self.timings.record("psi", time.perf_counter() - t0)
+            self._emit("colors")
+
+    def set_shown_axis(self, axis: str) -> None:
+        """The sphere view's shown model axis: ``main`` (the group's), ``x``, ``y`` or ``z``."""
+        with self.lock:
+            if axis not in SHOWN_AXES:
+                raise InputError(f"unknown axis {axis!r}; choose from {', '.join(SHOWN_AXES)}")
+            if axis == self.settings.shown_axis:
+                return
+            self.settings = self.settings.with_(shown_axis=axis)
+            self._refresh_sphere_slice()
+            self._refresh_orbit()
+            self._refresh_prediction_cloud()
+            self._emit("view")
+
+    def _refresh_sphere_slice(self) -> None:
+        if self.sphere is None or not self._update_sphere_slice():
+            return
+        self.sphere.set_colors(self.point_colors(self.sphere))
+        self.sphere.set_glyph_poses(lo.matrix_to_wxyz(self.glyph_rotations(self.sphere)))
+        self._sphere_notes()
+
     def set_object(self, obj: str) -> None:
         """Another glyph mesh (an asset, a ``--mesh`` file, an upload, or ``auto``)."""
         with self.lock:
@@ -459,7 +645,7 @@ class Session:
             self._emit("view")
 
     def upload_mesh(self, name: str, content: bytes) -> str:
-        """Validate, load, centre and select an uploaded mesh and detect its symmetry
+        """Validate, load, centre and select an uploaded mesh and detect its symmetry group
         (:func:`sarr_viz.geometry.detect.detect_symmetry`); returns its object key."""
         with self.lock:
             up = load_uploaded_mesh(name, content)
@@ -480,13 +666,30 @@ class Session:
         """The current object's upload record (None for a shipped or ``--mesh`` glyph)."""
         return self.uploads.get(self.settings.obj)
 
+    def _detection(self) -> SymmetryDetection:
+        up = self.upload_info()
+        if up is None or up.detection is None:
+            raise InputError("no detected symmetry: upload a mesh first (Object → Upload mesh)")
+        return up.detection
+
     def use_detected_kappa(self) -> SymmetryClass:
-        """Explore the current upload with the kappa detected on it."""
+        """Explore the current upload with the kappa detected on it (where the kappa is the
+        whole group; else InputError saying what it covers: use :meth:`use_detected_group`)."""
         with self.lock:
-            up = self.upload_info()
-            if up is None or up.detection is None:
-                raise InputError("no detected symmetry: upload a mesh first (Object → Upload mesh)")
-            return self.set_kappa(format_kappa(up.detection.kappa))
+            det = self._detection()
+            if not det.kappa_exact:
+                raise InputError(f"the detected kappa {det.kappa_str} is not the object's symmetry: {det.covers}; use the detected group")
+            return self.set_kappa(format_kappa(det.kappa))
+
+    def use_detected_group(self) -> SymChoice:
+        """Explore the current upload with the full rotation group detected on it."""
+        with self.lock:
+            det = self._detection()
+            name = group_name(det.group)
+            choice = symmetry_choice(name)
+            self.option_added.emit(("class", name))
+            self.set_class(name)
+            return choice
 
     def set_sparsity(self, sparsity: Sequence[int]) -> None:
         with self.lock:
@@ -506,7 +709,8 @@ class Session:
             if mode == self.settings.glyph_pose:
                 return
             self.settings = self.settings.with_(glyph_pose=mode)
-            self.view.set_glyph_poses(lo.matrix_to_wxyz(self.glyph_rotations()))
+            for v in self._views():
+                v.set_glyph_poses(lo.matrix_to_wxyz(self.glyph_rotations(v)))
             self._emit("view")
 
     def set_check(self, on: bool, wait: bool | None = None) -> dict[str, int]:
@@ -514,6 +718,9 @@ class Session:
         the check still runs in the background; ``wait`` forces computing it now)."""
         with self.lock:
             on = bool(on)
+            choice = self.choice
+            if on and choice.cls is None:
+                raise InputError(f"the P2/P4 check measures SARR, and {choice.name} ({choice.group.type_name}) has no kappa")
             if on != self.settings.check or (on and self._check is None and not self.check_running):
                 self.settings = self.settings.with_(check=on)
                 self._refresh_check(wait=not self.background if wait is None else wait)
@@ -527,16 +734,17 @@ class Session:
             if not hasattr(self.settings, key):
                 raise InputError(f"unknown scene part {part!r}")
             self.settings = self.settings.with_(**{key: bool(on)})
-            self.view.set_visible(part, bool(on))
+            for v in self._views():
+                v.set_visible(part, bool(on))
             self._emit("view")
 
     def reset_camera(self) -> None:
-        """Back to the default camera of the current grid."""
+        """Back to the default camera of the current view."""
         with self.lock:
             self._point_camera("default")
 
     def front_view(self) -> None:
-        """The flat alpha-gamma view of the paper's Fig. 2 (looking along +beta)."""
+        """The flat alpha-gamma view of the paper's Fig. 2 (looking along +beta); on the sphere, looking along +y."""
         with self.lock:
             self._point_camera("front")
 
@@ -556,13 +764,10 @@ class Session:
 
     # -- inspect ---------------------------------------------------------------------------
     def select(self, index: int | None) -> PoseInfo | None:
-        """Select grid pose ``index`` (None clears): inspect panel, markers, inset."""
+        """Select grid pose ``index`` (None clears): inspect panel, markers, orbit, inset."""
         with self.lock:
             if index is None:
-                self.selected = None
-                self.info = None
-                self.why = None
-                self.view.clear_selection()
+                self._clear_selection()
                 self._emit("selection")
                 return None
             n = len(self.layout)
@@ -571,38 +776,72 @@ class Session:
             if self.selected == int(index) and self.info is not None:
                 return self.info
             self.selected = int(index)
+            self.selected_R = euler_to_matrix(self.layout.grid.euler[self.selected])
+            self.selected_label = ""
             self._refresh_selection()
             return self.info
 
-    def select_glyph(self, instance: int) -> PoseInfo | None:
-        """Select the grid pose of glyph ``instance`` (the batched mesh's instance index)."""
+    def select_pose(self, R: np.ndarray, label: str = "") -> PoseInfo | None:
+        """Select any pose ``R`` (``(3, 3)``, e.g. one picked on the sphere); ``label`` names it."""
         with self.lock:
-            idx = self.view.glyph_index
+            R = np.asarray(R, np.float64)
+            if R.shape != (3, 3) or not np.isfinite(R).all():
+                raise InputError(f"expected a finite (3, 3) rotation, got shape {R.shape}")
+            self.selected = None
+            self.selected_R = R
+            self.selected_label = label or "selected pose"
+            self._refresh_selection()
+            return self.info
+
+    def select_direction(self, index: int) -> PoseInfo | None:
+        """Select the sphere view's pose at direction ``index``: ``Q(d, psi)``."""
+        with self.lock:
+            if self.sphere is None:
+                raise InputError("the sphere view is not built yet: switch to it first")
+            n = len(self.sphere.layout)
+            if not 0 <= int(index) < n:
+                raise InputError(f"direction {index} does not exist (0..{n - 1})")
+            label = f"sphere direction #{int(index)}, ψ = {self.settings.psi:g}°"
+            return self.select_pose(self.sphere.poses[int(index)], label)
+
+    def select_glyph(self, instance: int, view: ViewNodes | None = None) -> PoseInfo | None:
+        """Select the pose of glyph ``instance`` (the batched mesh's instance index) of a view
+        (default the one shown)."""
+        with self.lock:
+            v = view or self.view
+            idx = v.glyph_index
             if not 0 <= int(instance) < len(idx):
                 raise InputError(f"glyph {instance} does not exist ({len(idx)} glyphs)")
+            if isinstance(v, SphereView):
+                return self.select_direction(int(idx[int(instance)]))
             return self.select(int(idx[int(instance)]))
 
     def select_ray(self, origin: Sequence[float], direction: Sequence[float]) -> int | None:
-        """Select what a click ray hits: a glyph, else the nearest drawn grid point along it."""
+        """Select what a click ray hits in the view shown: a glyph, else the nearest drawn
+        point along it; returns the grid index (the direction index on the sphere)."""
         with self.lock:
             st = self.settings
-            hit = self.view.pick(origin, direction, glyphs=st.show_glyphs, points=st.show_points)
+            v = self.view
+            hit = v.pick(origin, direction, glyphs=st.show_glyphs, points=st.show_points)
             if hit is None:
                 return None
             kind, i = hit
             if kind == "glyph":
-                self.select_glyph(i)
-            else:
-                self.select(i)
+                self.select_glyph(i, v)
+                return int(v.glyph_index[i]) if isinstance(v, SphereView) else self.selected
+            if isinstance(v, SphereView):
+                self.select_direction(i)
+                return i
+            self.select(i)
             return self.selected
 
-    def _on_glyph_click(self, event: Any) -> None:
+    def _on_glyph_click(self, view: ViewNodes, event: Any) -> None:
         if event.instance_index is None:
             return
         # The same click also reaches the scene-wide handler (select_ray): the instance
         # index the browser reports wins, whichever callback the thread pool runs first.
         self._glyph_clicked_at = time.monotonic()
-        self.guarded(lambda: self.select_glyph(int(event.instance_index)))
+        self.guarded(lambda: self.select_glyph(int(event.instance_index), view))
 
     def on_scene_click(self, origin: Sequence[float], direction: Sequence[float]) -> None:
         """A click anywhere in this client's scene (viser's scene-wide click event)."""
@@ -613,23 +852,63 @@ class Session:
             return
         self.guarded(lambda: self.select_ray(origin, direction))
 
+    def _clear_selection(self) -> None:
+        self.selected = None
+        self.selected_R = None
+        self.selected_label = ""
+        self.info = None
+        self.why = None
+        self.orbit_shown = 0
+        for v in self._views():
+            v.clear_selection()
+            v.clear_orbit()
+
     def _refresh_selection(self, scene: bool = True) -> None:
-        if self.selected is None:
+        if self.selected_R is None:
             return
-        info = pose_info(self.layout.grid.euler[self.selected], self.sym, self.selected)
+        euler = self.layout.grid.euler[self.selected] if self.selected is not None else None
+        info = choice_pose_info(self.choice, self.selected_R, euler, -1 if self.selected is None else self.selected, self.selected_label)
         self.info = info
-        self.why = explain_violation(self._check, self.selected, self.settings.step) if self._check is not None else None
+        self.why = None
+        if self._check is not None and self.selected is not None:
+            self.why = explain_violation(self._check, self.selected, self.settings.step)
         if scene:
             g = self._glyph or self.glyph()
-            self.view.show_selection(self.selected, np.radians(info.canonic_deg))
+            for v in self._views():
+                v.show_selection(info.R, info.R_canonic, self.selected if v is self.euler else None)
+            self._refresh_orbit()
             self._render_pose_images(g, info)
         self._emit("selection")
 
+    def orbit_rotations(self) -> np.ndarray:
+        """``(m, 3, 3)`` the selected pose's orbit ``R @ g`` as drawn (every element of a finite
+        group; :data:`~sarr_viz.app.choice.ORBIT_TURNS` per coset of a continuous one); empty
+        without a selection."""
+        if self.selected_R is None:
+            return np.zeros((0, 3, 3))
+        return self.selected_R @ orbit_elements(self.choice.group)
+
+    def _refresh_orbit(self) -> None:
+        """Ghost glyphs of the selected pose's orbit in every view, tinted by in-plane angle."""
+        Rg = self.orbit_rotations()
+        self.orbit_shown = len(Rg)
+        if not len(Rg):
+            return
+        a, b = self.shown_axes()
+        _, psi = direction_inplane(Rg, a, b)
+        hue = angle_to_rgb(psi)
+        g = self._glyph or self.glyph()
+        ghost = self.model.display_glyph(g, GHOST_SHARE * len(Rg))
+        for v in self._views():
+            scale = v.glyph_scale(g.radius) if isinstance(v, SphereView) else self._glyph_scale
+            v.show_orbit(Rg, hue, ghost.vertices, ghost.faces, scale)
+
     def _render_pose_images(self, g: Glyph, info: PoseInfo) -> None:
         """The inset (selected | canonic, shaded, with axes) and the depth images."""
+        canon = "canonic" if info.sarr is not None else "nearest the identity"
         try:
-            self.inset_rgb = pose_inset(g.mesh, [("selected", info.R, SELECT_COLOR), ("canonic", info.R_canonic, CANONIC_COLOR)])
-            self.inset_caption = f"pose #{info.index}: selected | canonic (camera view, axes x red, y green, z blue)"
+            self.inset_rgb = pose_inset(g.mesh, [("selected", info.R, SELECT_COLOR), (canon, info.R_canonic, CANONIC_COLOR)])
+            self.inset_caption = f"{info.title}: selected | {canon} (camera view, axes x red, y green, z blue)"
             _, raw = depth_image(g.mesh, info.R)
             _, can = depth_image(g.mesh, info.R_canonic)
             self.depth_rgb = side_by_side(raw, can)
@@ -649,9 +928,12 @@ class Session:
         models: str | None = None,
         obj: str | None = None,
         targets: str | None = None,
+        lenient: bool = False,
     ) -> PredictionSet:
         """Load a ground-truth and a prediction CSV (paths inside the allowed folders; a
-        relative path starts at the data root), optionally a BOP targets file."""
+        relative path starts at the data root), optionally a BOP targets file.  ``lenient``
+        reads what it can (:func:`sarr_viz.io.bop.read_results` ``lenient=True``) and lists
+        what it let through in the panel."""
         with self.lock:
             files = self.model.files
             ps = load_prediction_set(
@@ -662,6 +944,7 @@ class Session:
                 models=files.resolve_dir(models, "models folder") if models else None,
                 glyph=obj or None,
                 targets=files.resolve(targets, "targets file") if targets else None,
+                lenient=lenient,
             )
             return self.show_prediction_set(ps)
 
@@ -725,8 +1008,9 @@ class Session:
             return inst
 
     def show_all_instances(self, on: bool) -> None:
-        """Draw every (filtered) instance's canonic GT and prediction in this view's space,
-        joined by a line coloured by the error ``e``."""
+        """Draw every (filtered) instance's canonic GT and prediction in every view (at their
+        Euler angles; on the sphere at their shown axis's direction), joined by a line
+        coloured by the error ``e``."""
         with self.lock:
             self.show_all = bool(on)
             self._refresh_prediction_cloud()
@@ -735,11 +1019,23 @@ class Session:
     def _refresh_prediction_cloud(self) -> None:
         ps = self.predictions
         if not self.show_all or ps is None:
-            self.view.clear_prediction_cloud()
+            for v in self._views():
+                v.clear_prediction_cloud()
             return
         R_gt, R_pred, ok, err = ps.cloud(self.prediction_filter)
         rgb = values_to_rgb(err, ERROR_CMAP, *ERROR_RANGE_DEG)
-        self.view.show_prediction_cloud(R_gt, R_pred, ok, rgb)
+        axes = self._instance_axes(ps) if self.sphere is not None else None
+        for v in self._views():
+            v.show_prediction_cloud(R_gt, R_pred, ok, rgb, axes)
+
+    def _instance_axes(self, ps: PredictionSet) -> np.ndarray:
+        """``(K, 3)`` the shown model axis of each (filtered) instance: its class's main axis
+        (or the axis chosen for the sphere view)."""
+        obj = ps.cloud_objects(self.prediction_filter)
+        axes: dict[int, np.ndarray] = {}
+        for o in np.unique(obj).tolist():
+            axes[o] = shown_axis(ps.class_for(o).group(), self.settings.shown_axis)[0]
+        return np.asarray([axes[int(o)] for o in obj], np.float64).reshape(-1, 3)
 
     # ------------------------------------------------------------------------------------
     # errors and listeners

@@ -18,9 +18,11 @@ import numpy as np
 from ..colors import DEFAULT_CMAP
 from ..errors import InputError
 
-__all__ = ["ViewSettings", "SharedCache", "SPACE_STEPS", "default_step", "default_sparsity", "Glyph", "glyph_from_mesh"]
+__all__ = ["ViewSettings", "SharedCache", "SPACE_STEPS", "VIEWS", "SHOWN_AXES", "default_step", "default_sparsity", "Glyph", "glyph_from_mesh"]
 
 GlyphPose = Literal["raw", "canonic"]
+VIEWS = ("euler", "sphere")
+SHOWN_AXES = ("main", "x", "y", "z")
 
 # Grid steps offered per space (degrees; the gamma step on the T-LESS spaces).
 SPACE_STEPS: dict[str, tuple[float, ...]] = {
@@ -50,15 +52,20 @@ class ViewSettings:
     """What one client looks at (immutable: a change makes a new value).
 
     Attributes:
-        sym: class name (``"tless:II"``) or ``"custom:1,1,6"``.
+        sym: class name (``"tless:II"``), ``"custom:1,1,6"`` or a group ``"group:T@0.1,0.2,0.3"``
+            (:mod:`sarr_viz.app.choice`).
         obj: glyph choice: ``"auto"`` (the class's glyph), an asset name, ``"mesh:NAME"``
             (a ``--mesh`` file) or ``"upload:NAME"``.
         space, step: rotation grid.
-        component: SARR component that colours the points.
+        component: SARR (``"s_gamma"``) or harmonic (``"h:l4 m-2"``) component that colours the points.
         cmap: colormap name.
         sparsity: glyph every n-th grid value along alpha, beta, gamma.
         glyph_pose: glyphs at the raw grid pose or at its canonic pose.
         check: highlight the P2/P4 violations found by ``sarr-viz check``.
+        view: ``"euler"`` (the Euler box) or ``"sphere"`` (viewing directions).
+        psi: the sphere view's in-plane angle (degrees).
+        shown_axis: the sphere view's shown model axis: ``"main"`` (the group's), ``"x"``, ``"y"``, ``"z"``.
+        show_*: what is drawn (``show_orbit``: the selected pose's orbit as ghost glyphs).
     """
 
     sym: str = "tless:II"
@@ -75,6 +82,10 @@ class ViewSettings:
     show_axes: bool = True
     show_boundaries: bool = True
     show_glyph_axes: bool = False
+    show_orbit: bool = True
+    view: str = "euler"
+    psi: float = 0.0
+    shown_axis: str = "main"
 
     def with_(self, **kw: Any) -> "ViewSettings":
         return replace(self, **kw)

@@ -10,6 +10,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..symmetry import SymmetryClass, format_kappa, known_failure
+from .choice import SymChoice
 
 __all__ = [
     "kappa_note",
@@ -18,6 +19,11 @@ __all__ = [
     "check_canvas_note",
     "budget_note",
     "upload_markdown",
+    "choice_note",
+    "no_kappa_note",
+    "sphere_note",
+    "orbit_note",
+    "read_report_markdown",
     "escape",
     "wrap_error",
 ]
@@ -88,8 +94,57 @@ def budget_note(n_total: int, n_drawn: int, budget: int) -> str | None:
     )
 
 
+def choice_note(choice: SymChoice) -> str:
+    """The class folder's note: the kappa class's (:func:`kappa_note`), or for a group its
+    type, order and axes, its kappa if it has one, and what it offers to colour by."""
+    g = choice.group
+    harm = f"harmonic embedding: {len(choice.harmonic)} components" if choice.harmonic else "no harmonic components (every pose looks the same)"
+    if choice.name.startswith("group:"):
+        base = f"group **{escape(g.describe())}**"
+        if choice.cls is not None:
+            return f"{base}\n\nκ = ({choice.cls.kappa_str}) is this whole group: SARR applies; {harm}" + _failure(choice.cls)
+        sub = g.kappa_subgroup()
+        return f"{base}\n\nno per-axis κ expresses it (the largest, {format_kappa(sub)}, is part of it): no SARR, canonic pose, symmetry boundaries or P2/P4 check; colour by the {harm}"
+    assert choice.cls is not None
+    return kappa_note(choice.cls) + f"\n\n|G| = {choice.order_text} ({g.type_name}); {harm}"
+
+
+def _failure(cls: SymmetryClass) -> str:
+    why = known_failure(cls.kappa)
+    return f"\n\n⚠ SARR is known not to hold on SO(3) here: {why}" if why else ""
+
+
+def no_kappa_note(choice: SymChoice) -> str | None:
+    """The Euler box's canvas line for a group without a kappa (None with a kappa)."""
+    if choice.cls is not None:
+        return None
+    return f"{choice.group.type_name} has no kappa: points coloured by the harmonic embedding; symmetry boundaries: none (it is continuous)"
+
+
+def sphere_note(n: int, psi_deg: float, axis_label: str, component: str) -> str:
+    """The sphere view's canvas line: what its points are."""
+    return f"{n:,} viewing directions of the {axis_label} axis at in-plane angle ψ = {psi_deg:g}°, coloured by {component}"
+
+
+def orbit_note(choice: SymChoice, shown: int) -> str:
+    """The Inspect tab's line about the selected pose's orbit ``{R g}``."""
+    g = choice.group
+    if g.is_so3:
+        return f"orbit: every pose looks the same ({g.type_name}); {shown} random poses shown as ghosts"
+    if not g.is_finite:
+        return f"orbit: |G| infinite ({g.type_name}); {shown} poses shown as ghosts ({len(g.elements)} coset(s), {shown // max(len(g.elements), 1)} turns each)"
+    return f"orbit: |G| = {int(g.order)} ({g.type_name}): all {shown} poses R·g shown as ghost glyphs (tint: in-plane angle)"
+
+
+def read_report_markdown(lines: Sequence[str]) -> str:
+    """What a lenient read let through (one line per file or warning), for the predictions panel."""
+    if not lines:
+        return ""
+    return "Notes from reading and scoring:\n\n" + "\n\n".join(f"⚠ {escape(line)}" for line in lines)
+
+
 def upload_markdown(name: str, faces: int, offset_mm: np.ndarray, detection: Any, error: str | None) -> str:
-    """The object folder's note after an upload: faces, recentring, detected kappa."""
+    """The object folder's note after an upload: faces, recentring, the detected group and kappa."""
     lines = [f"uploaded `{escape(name)}` — {faces:,} faces"]
     off = np.asarray(offset_mm, dtype=np.float64)
     if float(np.linalg.norm(off)) > 1e-3:
@@ -100,8 +155,19 @@ def upload_markdown(name: str, faces: int, offset_mm: np.ndarray, detection: Any
     if error:
         lines.append(f"symmetry detection failed: {escape(error)}")
     elif detection is not None:
-        cls = f" = {', '.join(detection.classes)}" if detection.classes else " (no shipped class)"
-        lines.append(f"detected κ = ({detection.kappa_str}){cls} — press **Use detected κ** to explore it")
-        if detection.problem:
-            lines.append(f"⚠ {escape(detection.problem)}")
+        lines += _detection_lines(detection)
     return "\n\n".join(lines)
+
+
+def _detection_lines(detection: Any) -> list[str]:
+    g = detection.group
+    out = [f"detected group **{escape(g.describe())}** — press **Use detected group** to explore it"]
+    if detection.kappa_exact:
+        cls = f" = {', '.join(detection.classes)}" if detection.classes else " (no shipped class)"
+        out.append(f"detected κ = ({detection.kappa_str}){cls}, the whole group — **Use detected κ** explores it with SARR")
+    else:
+        out.append(f"κ ({detection.kappa_str}) covers only part of it: {escape(str(detection.covers))}; SARR cannot express the group")
+    if detection.problem:
+        out.append(f"⚠ {escape(detection.problem)}")
+    out.append("detection report:\n\n```\n" + detection.summary().replace("`", "'") + "\n```")
+    return out
