@@ -881,3 +881,348 @@ def test_cli_serve_prints_ready_line_and_stops_on_ctrl_c():
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+# --------------------------------------------------------------------------------------
+# Any rotation group, harmonic components, orbits, the sphere view (issues 11.5, 15.2)
+
+
+def test_angle_to_rgb_is_the_cyclic_hue_of_the_orbit_figures():
+    import matplotlib
+
+    from sarr_viz.colors import angle_to_rgb
+    from sarr_viz.plot.so3 import hue_colors
+
+    psi = np.linspace(-3 * np.pi, 5 * np.pi, 997)
+    got = angle_to_rgb(psi)
+    assert got.dtype == np.uint8 and got.shape == (997, 3)
+    rgba = matplotlib.colormaps["hsv"](np.mod(psi, 2 * np.pi) / (2 * np.pi))
+    np.testing.assert_array_equal(got, np.floor(rgba[:, :3] * 255 + 0.5))
+    np.testing.assert_array_equal(got, np.floor(hue_colors(psi)[:, :3] * 255 + 0.5))  # the figures' mapping
+    np.testing.assert_array_equal(angle_to_rgb(np.array([0.0, 2 * np.pi, -2 * np.pi])), [[255, 0, 0]] * 3)  # cyclic
+
+
+def test_sphere_directions_poses_and_error_arcs():
+    from sarr_viz.app import sphere as sp
+    from sarr_viz.groups import parse_group
+    from sarr_viz.orbits import shown_axis
+
+    lay = sp.sphere_layout(4000, 80)
+    d = lay.directions
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
+    octant = (d > 0).astype(int) @ np.array([1, 2, 4])
+    counts = np.bincount(octant, minlength=8)
+    assert counts.min() > 450 and counts.max() < 550  # nearly uniform
+    assert 60 <= len(lay.glyph_index) <= 80 and len(np.unique(lay.glyph_index)) == len(lay.glyph_index)
+    a, b, _ = shown_axis(parse_group("D6@0.3,-0.2,0.5"), "main")
+    psi = math.radians(40.0)
+    Q = sp.sphere_poses(d, psi, a, b)
+    np.testing.assert_allclose(Q @ np.swapaxes(Q, 1, 2), np.broadcast_to(np.eye(3), Q.shape), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(Q), 1.0, atol=1e-12)
+    np.testing.assert_allclose(Q @ a, d, atol=1e-12)  # the shown axis points along d
+    # The in-plane angle (SPEC of the orbit views): Q b measured about d from the local north.
+    north = np.array([0.0, 0.0, 1.0]) - d[:, 2:3] * d
+    north /= np.linalg.norm(north, axis=1, keepdims=True)
+    t = Q @ b
+    got = np.arctan2(np.sum(np.cross(north, t) * d, axis=1), np.sum(north * t, axis=1))
+    np.testing.assert_allclose(np.mod(got - psi + np.pi, 2 * np.pi) - np.pi, 0.0, atol=1e-9)
+    # Great-circle arcs: on the sphere, from p to q, joined, no segment longer than 8 deg.
+    p, q = d[:50], d[-50:]
+    seg, owner = sp.arc_segments(p, q)
+    np.testing.assert_allclose(np.linalg.norm(seg, axis=2), 1.0, atol=1e-12)
+    for k in range(50):
+        s_k = seg[owner == k]
+        np.testing.assert_allclose(s_k[0, 0], p[k], atol=1e-12)
+        np.testing.assert_allclose(s_k[-1, 1], q[k], atol=1e-12)
+        np.testing.assert_allclose(s_k[1:, 0], s_k[:-1, 1], atol=1e-12)
+        assert np.degrees(np.arccos(np.clip(np.sum(s_k[:, 0] * s_k[:, 1], axis=1), -1, 1))).max() <= 8.0 + 1e-9
+    seg, owner = sp.arc_segments(np.array([[0, 0, 1.0]]), np.array([[0, 0, -1.0]]))  # antipodal: still an arc
+    np.testing.assert_allclose(np.linalg.norm(seg, axis=2), 1.0, atol=1e-12)
+    np.testing.assert_allclose(seg[-1, 1], (0, 0, -1.0), atol=1e-12)
+
+
+def test_symmetry_choices_cover_named_typed_and_kappa_groups():
+    from scipy.spatial.transform import Rotation
+
+    from sarr_viz import harmonic
+    from sarr_viz.app.choice import GROUP_OPTIONS, orbit_elements, parse_typed_group, symmetry_choice
+    from sarr_viz.sarr import COMPONENTS
+
+    assert {f"group:{g}" for g in ("T", "O", "I", "D6", "C4", "Cinf", "Dinf")} <= set(GROUP_OPTIONS)
+    T = symmetry_choice("group:T")
+    assert T.cls is None and T.components == tuple("h:" + n for n in harmonic.component_names("T")) and len(T.components) == 7
+    D6 = symmetry_choice("group:D6")  # a kappa expresses D6: 2,2,6
+    assert D6.cls is not None and D6.cls.kappa == (2.0, 2.0, 6.0) and D6.components[:6] == COMPONENTS and len(D6.harmonic) == 13
+    assert symmetry_choice("tless:II").cls.kappa == (1.0, 1.0, 2.0)
+    for name, order in (("group:T", 12), ("group:O", 24), ("group:I", 60), ("group:D6", 12), ("group:C4", 4), ("group:Cinf", 24), ("group:Dinf", 48)):
+        assert len(orbit_elements(symmetry_choice(name).group)) == order, name
+    F = Rotation.from_rotvec([0.1, 0.2, 0.3]).as_matrix()
+    framed = parse_typed_group("T@0.1,0.2,0.3")
+    want = F @ Rotation.create_group("T").as_matrix() @ F.T
+    for g in want:  # the same set of rotations
+        assert np.min(np.linalg.norm(framed.elements - g, axis=(1, 2))) < 1e-9
+    with pytest.raises(InputError, match="no group given"):
+        parse_typed_group("  ")
+    with pytest.raises(InputError, match="not read from the browser"):
+        parse_typed_group("group:../../etc/x.json")
+    for bad in ("T@1,2", "Q7", "C0"):
+        with pytest.raises(SymmetryError, match=bad.split("@")[0]):
+            parse_typed_group(bad)
+
+
+def _scipy_rotations(euler: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_euler("XYZ", euler).as_matrix()  # intrinsic XYZ (SPEC §1)
+
+
+def test_group_without_kappa_is_coloured_by_its_harmonic_embedding(session, panel):
+    from scipy.spatial.transform import Rotation
+
+    from sarr_viz import harmonic
+    from sarr_viz.colors import values_to_rgb
+    from sarr_viz.sarr import COMPONENTS
+
+    session.set_space("so3", 20.0)
+    session.set_class("group:T")
+    comps = session.choice.components
+    assert session.settings.component == comps[0] and tuple(panel.component.options) == comps
+    assert not set(COMPONENTS) & set(panel.component.options)
+    R = _scipy_rotations(session.layout.grid.euler[session.euler.drawn])
+    half = 1.0 / 255.0  # half a colormap entry on [-1, 1]: float32 storage may round to either neighbour
+    for k in (0, 4):
+        session.set_component(comps[k])
+        v = harmonic.encode(R, "T")[:, k]
+        near = [np.all(session.euler.points.colors == values_to_rgb(v + dv, "turbo"), axis=1) for dv in (-half, 0.0, half)]
+        assert np.all(near[0] | near[1] | near[2]) and near[1].mean() > 0.9
+    # No kappa: no boundaries (the canvas says so), no check, no SARR components.
+    assert session.planes == [] and "symmetry boundaries: none" in session.euler.notes["boundaries"].text
+    assert "no per-axis κ" in panel.cls_note.content and "T (order 12)" in panel.cls_note.content
+    with pytest.raises(InputError, match="no kappa"):
+        session.set_check(True)
+    assert panel.check.disabled
+    with pytest.raises(InputError, match="no SARR components"):
+        session.set_component("s_gamma")
+    assert session._glyph.name == "TETRAHEDRON"
+    # Canonic glyphs: the orbit member nearest the identity (largest trace over R g).
+    session.set_glyph_pose("canonic")
+    G = Rotation.create_group("T").as_matrix()
+    Rg = _scipy_rotations(session.layout.grid.euler[session.euler.glyph_index])[:, None] @ G
+    best = Rg[np.arange(len(Rg)), np.argmax(np.trace(Rg, axis1=2, axis2=3), axis=1)]
+    want = Rotation.from_matrix(best).as_quat(scalar_first=True)
+    assert np.all(np.abs(np.sum(session.euler.glyphs.batched_wxyzs * want, axis=1)) > 1 - 1e-5)
+    # Back to a kappa class: SARR returns; a harmonic component it lacks falls back to s_gamma.
+    session.set_class("tless:II")
+    assert session.settings.component == "s_gamma" and tuple(panel.component.options[:6]) == COMPONENTS
+
+
+def _set_of_rows(a: np.ndarray, b: np.ndarray, atol: float) -> bool:
+    """Whether every row of ``a`` has a row of ``b`` within ``atol`` and the counts agree."""
+    a, b = np.asarray(a, float).reshape(len(a), -1), np.asarray(b, float).reshape(len(b), -1)
+    d = np.linalg.norm(a[:, None] - b[None], axis=2)
+    return len(a) == len(b) and bool(np.all(d.min(axis=1) < atol)) and bool(np.all(d.min(axis=0) < atol))
+
+
+@pytest.mark.parametrize("name, scipy_group, order", [("tless:II", "C2", 2), ("group:O", "O", 24), ("group:I", "I", 60), ("group:Cinf", None, 24), ("group:Dinf", None, 48)])
+def test_selecting_a_pose_shows_its_whole_orbit_as_ghost_glyphs(session, panel, name, scipy_group, order):
+    from scipy.spatial.transform import Rotation
+
+    from sarr_viz.symmetry import resolve_group, visual_distance
+
+    session.set_space("so3", 30.0)
+    session.set_class(name)
+    info = session.select_glyph(3)
+    ghosts = next(h for h in session.euler.orbit if h.name.endswith("/orbit/ghosts"))
+    q = np.asarray(ghosts.batched_wxyzs, np.float64)
+    assert len(q) == order and session.orbit_shown == order
+    R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
+    if scipy_group is not None:  # exactly {R g : g in G}, G as scipy builds it
+        want = info.R @ Rotation.create_group(scipy_group).as_matrix()
+        assert _set_of_rows(R, want, 1e-5)
+        # Each ghost sits at the Euler angles of its own R g (compared as rotations: at gimbal
+        # lock the angles are not unique).
+        at = _scipy_rotations(np.radians(np.asarray(ghosts.batched_positions, np.float64) / lo.SCENE_UNITS_PER_DEG))
+        assert _set_of_rows(at, want, 1e-4)
+        assert f"|G| = {order}" in panel.inspect_note.content
+    else:  # a sample of the continuous orbit: every ghost looks like R, and they are distinct
+        group = resolve_group(name, prefer="group")
+        assert np.max(np.degrees(visual_distance(info.R, R, group))) < 1e-3  # float32 quaternions
+        gaps = np.degrees(np.arccos(np.clip((np.einsum("aij,bij->ab", R, R) - 1) / 2, -1, 1)))
+        assert np.min(gaps + 360 * np.eye(order)) > 1.0
+        assert "infinite" in panel.inspect_note.content
+    assert len(np.unique(np.asarray(ghosts.batched_colors), axis=0)) > 1  # tinted by in-plane angle
+    session.set_visible("orbit", False)
+    assert not ghosts.visible
+    session.select(None)
+    assert session.euler.orbit == [] and session.orbit_shown == 0
+
+
+def test_sphere_view_switches_without_rebuilding_and_shows_uniqueness(session, panel, monkeypatch):
+    euler_points = session.euler.points
+    session.set_view("sphere")
+    sph = session.sphere
+    assert session.view is sph and sph.active and not session.euler.active
+    assert not euler_points.visible and sph.points.visible and len(sph.points.points) == 4000
+    assert panel.view_kind.value == "Sphere" and not panel.psi.disabled
+    np.testing.assert_allclose(sph.poses @ np.array([0.0, 0.0, 1.0]), sph.layout.directions, atol=1e-12)  # class II: z shown
+    # Uniqueness on the sphere: the 2-fold turn about z takes psi to psi + 180 deg (same colours);
+    # an asymmetric class gives different colours there.
+    for name, same in (("tless:II", True), ("tless:I", False)):
+        session.set_class(name)
+        session.set_psi(30)
+        c30 = np.asarray(sph.points.colors).copy()
+        session.set_psi(210)
+        c210 = np.asarray(sph.points.colors)
+        agree = np.mean(np.all(c30 == c210, axis=1))
+        assert (agree > 0.99) if same else (agree < 0.5), (name, agree)
+    # Switching back and forth sends visibility only: no point cloud, mesh or label again.
+    sent = _record(session, monkeypatch)
+    session.set_view("euler")
+    session.set_view("sphere")
+    session.set_view("euler")
+    assert sent and {type(m).__name__ for m in sent} == {"SetSceneNodeVisibilityMessage"}
+    assert session.euler.points is euler_points and euler_points.visible and not sph.points.visible
+    # Every change reaches both views (the hidden one too).
+    before = (np.asarray(euler_points.colors).copy(), np.asarray(sph.points.colors).copy())
+    session.set_component("c_gamma")
+    assert not np.array_equal(before[0], euler_points.colors) and not np.array_equal(before[1], sph.points.colors)
+
+
+def test_a_click_on_the_sphere_selects_that_pose_and_draws_its_orbit(session, panel):
+    from scipy.spatial.transform import Rotation
+
+    session.set_class("group:O")
+    session.set_view("sphere")
+    sph = session.sphere
+    session.set_visible("glyphs", False)  # hit a point, not a glyph
+    i = 1234
+    d = sph.layout.directions[i]
+    assert session.select_ray(3.0 * sph.layout.radius * d, -d) == i
+    np.testing.assert_allclose(session.info.R, sph.poses[i], atol=1e-12)
+    assert "sphere direction #1234" in panel.inspect_note.content and "|G| = 24" in panel.inspect_note.content
+    markers = next(h for h in sph.orbit if h.name.endswith("/orbit/markers"))
+    Rg = sph.poses[i] @ Rotation.create_group("O").as_matrix()
+    want = (Rg @ sph.a) * sph.layout.radius * 1.01
+    assert _set_of_rows(np.asarray(markers.points), want, 1e-5)  # the directions R g a of the 24 copies
+    assert len(next(h for h in sph.orbit if h.name.endswith("ghosts")).batched_wxyzs) == 24
+    assert len(next(h for h in session.euler.orbit if h.name.endswith("ghosts")).batched_wxyzs) == 24  # both views
+    session.set_visible("glyphs", True)
+    g = sph.glyph_positions()[5]
+    session.select_ray(3.0 * g, -g / np.linalg.norm(g))
+    np.testing.assert_allclose(session.info.R, sph.poses[sph.glyph_index[5]], atol=1e-12)
+
+
+def test_predictions_on_the_sphere_join_shown_axis_directions_by_error_arcs(pred_server):
+    from sarr_viz.colors import ERROR_CMAP, ERROR_RANGE_DEG, values_to_rgb
+
+    srv, info = pred_server
+    s = srv.headless_session()
+    ps = s.load_predictions("gt.csv", "pred.csv", dataset="tless")
+    s.show_all_instances(True)
+    s.set_view("sphere")
+    sph = s.sphere
+    k = ps.filtered("all")
+    R_gt = ps.result.gt.R[ps.task.gt_index[k]]
+    R_pred = ps.result.pred.R[ps.task.pred_index[k]]
+    # Each object's shown axis is its class's main axis (SPEC §2): II 2-fold z, IV continuous z, V 2-fold y.
+    axis = {5: (0, 0, 1.0), 1: (0, 0, 1.0), 19: (0, 1.0, 0)}
+    a = np.array([axis[int(o)] for o in ps.task.obj_id[k]])
+    r = sph.layout.radius * 1.004
+    nodes = {h.name.rsplit("/", 1)[1]: h for h in sph.prediction_cloud}
+    np.testing.assert_allclose(nodes["all_gt"].points, np.einsum("kij,kj->ki", R_gt, a) * r, atol=1e-5)
+    np.testing.assert_allclose(nodes["all_pred"].points, np.einsum("kij,kj->ki", R_pred, a) * r, atol=1e-5)
+    seg = np.asarray(nodes["all_lines"].points, np.float64)
+    np.testing.assert_allclose(np.linalg.norm(seg, axis=2), r, atol=1e-5)  # arcs on the sphere, not chords
+    e = ps.task.error_deg[k]
+    assert {tuple(c) for c in np.asarray(nodes["all_lines"].colors)[:, 0]} == {tuple(c) for c in values_to_rgb(e, ERROR_CMAP, *ERROR_RANGE_DEG)}
+    assert len(s.euler.prediction_cloud) == 3 and not s.euler.prediction_cloud[0].visible  # kept, hidden
+
+
+def test_lenient_load_reads_a_headerless_csv_and_a_malformed_t(tmp_path):
+    from sarr_viz.app.server import ExplorerServer
+
+    info = _write_prediction_files(tmp_path)
+    lines = (tmp_path / "gt.csv").read_text().splitlines(keepends=True)
+    (tmp_path / "gt_noheader.csv").write_text("".join(lines[1:]))
+    rows = (tmp_path / "pred.csv").read_text().splitlines(keepends=True)
+    f = rows[2].split(",")
+    f[5] = "0 zero 0"  # line 3: t is not three numbers
+    rows[2] = ",".join(f)
+    (tmp_path / "pred_bad_t.csv").write_text("".join(rows))
+    srv = ExplorerServer(port=0, environment_map=False, data_root=tmp_path)
+    try:
+        s = srv.headless_session()
+        panel = srv.panel(s)
+        strict = s.load_predictions("gt.csv", "pred.csv", dataset="tless")
+        for gt, pred, what in (("gt_noheader.csv", "pred.csv", "no header row"), ("gt.csv", "pred_bad_t.csv", "pred_bad_t.csv:3")):
+            assert s.guarded(lambda gt=gt, pred=pred: s.load_predictions(gt, pred, dataset="tless")) is None
+            assert what in s.error, s.error
+        panel.gt.value, panel.pred.value = "gt_noheader.csv", "pred_bad_t.csv"
+        panel.lenient.value = True
+        panel._load_predictions()
+        ps = s.predictions
+        assert ps is not None and ps.lenient and len(ps) == info["n"] and s.error is None
+        assert abs(ps.task.ar_c - strict.task.ar_c) < 1e-9  # t is not scored: the same figures
+        notes = " | ".join(ps.notes)
+        assert "gt_noheader.csv: read leniently: no header row: read in BOP column order" in notes
+        assert "pred_bad_t.csv: read leniently: 1 malformed t ignored (line 3)" in notes
+        assert "no header row" in panel.pred_note.content and "malformed t ignored (line 3)" in panel.pred_note.content
+    finally:
+        srv.stop()
+
+
+def _tetrahedron_ply() -> bytes:
+    from sarr_viz.geometry import platonic_solid
+
+    return platonic_solid("tetrahedron").export(file_type="ply")
+
+
+def test_upload_offers_the_detected_group_and_says_what_its_kappa_misses(session, panel):
+    session.upload_mesh("tet.ply", _tetrahedron_ply())
+    det = session.upload_info().detection
+    assert det.group.type_name == "T" and det.group.order == 12 and not det.kappa_exact
+    note = panel.obj_note.content
+    assert "detected group **T (order 12)" in note and "covers only part" in note and "4 of 12" in note
+    assert "rule: strict" in note  # the detection report (det.summary())
+    assert panel.use_detected_group.visible and not panel.use_detected.visible
+    with pytest.raises(InputError, match="4 of 12"):
+        session.use_detected_kappa()
+    choice = session.use_detected_group()
+    assert choice.group.type_name == "T" and choice.cls is None and session.settings.sym.startswith("group:T")
+    assert session.settings.sym in panel.cls.options and session._glyph.name == "upload:tet.ply"
+    session.select_glyph(0)
+    assert session.orbit_shown == 12
+
+
+def test_typed_group_spec_turns_the_glyph_and_bad_specs_are_one_line_errors(session, panel):
+    from scipy.spatial.transform import Rotation
+
+    panel.group_text.value = "T@0.1,0.2,0.3"
+    session.guarded(lambda: session.set_group(panel.group_text.value))
+    assert session.error is None and session.settings.sym.startswith("group:T@0.1,0.2,0.3")
+    g = session._glyph
+    assert g.name == "TETRAHEDRON@0.1,0.2,0.3"
+    # The glyph has exactly the typed group's symmetry: every F g F^T maps its vertices onto themselves.
+    F = Rotation.from_rotvec([0.1, 0.2, 0.3]).as_matrix()
+    V = np.asarray(g.vertices, np.float64)
+    for h in F @ Rotation.create_group("T").as_matrix() @ F.T:
+        assert _set_of_rows(V @ h.T, V, 1e-3)
+    before = session.settings
+    for bad, what in (("T@1,2", "T@1,2"), ("Q7", "Q7"), ("group:models/x.json", "not read from the browser")):
+        assert session.guarded(lambda bad=bad: session.set_group(bad)) is None
+        assert what in session.error and "\n" not in session.error and panel.error.visible
+        assert session.settings == before
+
+
+def test_initial_settings_take_groups_views_and_harmonic_components():
+    from sarr_viz.app.server import initial_settings
+
+    st = initial_settings("group:T", view="sphere")
+    assert st.sym == "group:T" and st.space == "so3" and st.view == "sphere" and st.component.startswith("h:l3")
+    assert initial_settings("group:O", component="h:l4 m0").component == "h:l4 m0"
+    with pytest.raises(InputError, match="c_alpha"):
+        initial_settings("group:T", component="c_alpha")
+    with pytest.raises(InputError, match="unknown view"):
+        initial_settings(view="cube")
+    with pytest.raises(SymmetryError, match="Q7"):
+        initial_settings("group:Q7")

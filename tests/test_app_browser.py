@@ -299,7 +299,7 @@ def test_predictions_panel_load_rank_filter_cloud_and_failed_load(tab, data_root
     rank.press("Enter")
     _wait(lambda: page.get_by_text("outside 1..12").count() > 0, 20, "the clamp message")
     assert session.prediction_selected == info["n"] - 1
-    page.get_by_label("All instances in Euler space").click()
+    page.get_by_label("All instances in the view").click()
     _wait(lambda: len(session.view.prediction_cloud) == 3, 20, "the instance cloud")
     choose(page, "Show", "object:5")
     def gt_points() -> int:
@@ -324,3 +324,56 @@ def test_upload_detects_the_kappa_and_offers_it(tab, data_root):
     assert page.get_by_text("detected κ = (2,2,6)").count() > 0
     page.get_by_role("button", name="Use detected κ").click()
     _wait(lambda: session.sym.kappa == (2.0, 2.0, 6.0), 20, "the detected kappa in use")
+
+
+def test_sphere_view_renders_and_a_click_shows_the_orbit(tab):
+    """Issue 15.2: the sphere view renders, answers the in-plane slider, and selecting a pose on it
+    draws its whole orbit (the cube's 24 poses R·g) as markers and ghost glyphs."""
+    page, session = tab
+    choose(page, "Class", "group:O")
+    _wait(lambda: session.settings.sym == "group:O", 15, "the cube group")
+    before = _shot(page)
+    t0 = time.monotonic()
+    choose(page, "Scene view", "Sphere")
+    _wait(lambda: session.settings.view == "sphere" and session.sphere is not None, 20, "the sphere view")
+    _wait(lambda: canvas_changed(before, _shot(page), 0.05), 30, "the sphere on the canvas", 0.2)
+    print(f"\nsphere view on the canvas after {time.monotonic() - t0:.2f} s")
+    sph = session.sphere
+    assert _n_colours(_shot(page)) > 60 and not session.euler.points.visible and sph.points.visible
+    # The in-plane angle, typed into the slider's number box (arrow keys would also orbit the camera).
+    before = _shot(page)
+    # (its label carries a <wbr>: find it by its text, then the number box in its row)
+    box = page.locator("label", has_text="plane angle").first.locator(
+        "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]//input[@inputmode='decimal']"
+    )
+    box.fill("10")
+    box.press("Enter")
+    _wait(lambda: session.settings.psi == 10.0, 15, "the in-plane angle 10°")
+    _wait(lambda: canvas_changed(before, _shot(page), 0.01), 20, "new colours for psi = 10°", 0.1)
+    # Click a point on the front of the sphere (glyphs off, so the click reaches a point).
+    page.get_by_label("Glyphs", exact=True).click()
+    _wait(lambda: not session.settings.show_glyphs, 10, "glyphs off")
+    cam = session.client.camera
+    _wait(lambda: cam.image_width > 0, 5, "the client's camera")
+    lay = sph.layout
+    towards = np.asarray(cam.position, float) / np.linalg.norm(cam.position)
+    front = np.flatnonzero(lay.directions @ towards > 0.8)
+    px = _project(cam, lay.positions[front])
+    mid = _project(cam, np.zeros((1, 3)))[0]
+    k = front[np.argmin(np.linalg.norm(px - mid, axis=1))]
+    click = _project(cam, lay.positions[[k]])[0]
+    before = _shot(page)
+    page.mouse.click(float(click[0]), float(click[1]))
+    _wait(lambda: session.info is not None and session.orbit_shown == 24, 15, "the clicked pose's orbit")
+    assert session.info.label.startswith(f"sphere direction #{k},") and session.selected is None  # the point clicked
+    np.testing.assert_allclose(session.info.R, sph.poses[k], atol=1e-12)
+    assert {h.name.rsplit("/", 1)[1] for h in sph.orbit} == {"ghosts", "markers", "spokes"}
+    _wait(lambda: canvas_changed(before, _shot(page), 0.002), 20, "the orbit on the canvas", 0.2)
+    page.get_by_role("tab", name="Inspect").click()
+    _wait(lambda: page.get_by_text("|G| = 24", exact=False).count() > 0, 10, "|G| in Inspect")
+    # And back to the Euler box: its nodes were kept, only shown again.
+    points = session.euler.points
+    page.get_by_role("tab", name="View").click()
+    choose(page, "Scene view", "Euler box")
+    _wait(lambda: session.settings.view == "euler" and points.visible and not sph.points.visible, 15, "the Euler box again")
+    assert session.euler.points is points

@@ -44,6 +44,7 @@ __all__ = [
     "parse_typed_group",
     "orbit_elements",
     "canonic_rotations",
+    "check_component",
     "harmonic_index",
     "component_of",
 ]
@@ -182,19 +183,24 @@ def canonic_rotations(R: np.ndarray, choice: SymChoice) -> np.ndarray:
     return nearest_to_identity(R, choice.group)
 
 
+def check_component(choice: SymChoice, component: str) -> None:
+    """Raise InputError for a component this choice does not offer, naming the choices (and
+    why there are no SARR ones for a group without a kappa)."""
+    if component in choice.components:
+        return
+    offered = ", ".join(choice.components) or "none"
+    why = "" if choice.cls is not None else f" ({choice.group.type_name} has no kappa, so no SARR components)"
+    raise InputError(f"unknown component {component!r} for {choice.name}{why}; choose from {offered}")
+
+
 def harmonic_index(choice: SymChoice, component: str) -> int | None:
     """Position of a harmonic component in :func:`sarr_viz.harmonic.encode`'s output (None for SARR ones).
 
     Raises:
-        InputError: a component this choice does not offer, naming the choices.
+        InputError: a component this choice does not offer (:func:`check_component`).
     """
-    if component in choice.harmonic:
-        return choice.harmonic.index(component)
-    if component in COMPONENTS and choice.cls is not None:
-        return None
-    offered = ", ".join(choice.components) or "none"
-    why = "" if choice.cls is not None else f" ({choice.group.type_name} has no kappa, so no SARR components)"
-    raise InputError(f"unknown component {component!r} for {choice.name}{why}; choose from {offered}")
+    check_component(choice, component)
+    return choice.harmonic.index(component) if component in choice.harmonic else None
 
 
 def component_of(choice: SymChoice, component: str, R: np.ndarray, euler: np.ndarray | None = None) -> np.ndarray:

@@ -24,7 +24,7 @@ from typing import Any, Callable, Sequence, TextIO
 from ..errors import InputError
 from ..geometry import ASSETS_DIR
 from ..symmetry import resolve
-from .choice import is_group_name, symmetry_choice
+from .choice import check_component, is_group_name, symmetry_choice
 from .files import FileAccess
 from .gui import ExplorerGui, colorbar_for
 from .model import DEFAULT_POINT_BUDGET, Model
@@ -330,8 +330,9 @@ def initial_settings(
     st = float(step) if step is not None else default_step(space)
     if st not in SPACE_STEPS[space]:
         raise InputError(f"--step {step:g} is not offered for {space}; choose from {', '.join(f'{s:g}' for s in SPACE_STEPS[space])}")
-    if component not in choice.components:
-        raise InputError(f"unknown component {component!r} for {name}; choose from {', '.join(choice.components)}")
+    if component == "s_gamma" and choice.cls is None and choice.harmonic:
+        component = choice.harmonic[0]  # the default component of a group without a kappa
+    check_component(choice, component)
     if view not in VIEWS:
         raise InputError(f"unknown view {view!r}; choose from {', '.join(VIEWS)}")
     return ViewSettings(sym=name, space=space, step=st, component=component, sparsity=default_sparsity(space, st), view=view)
@@ -355,9 +356,10 @@ def serve_from_options(
     block: bool = True,
     targets: str | None = None,
     point_budget: int | None = None,
+    view: str = "euler",
 ) -> ExplorerServer:
     """What ``sarr-viz serve`` does: validate the options, start, print the ready line, wait."""
-    settings = initial_settings(sym, space, step, component)
+    settings = initial_settings(sym, space, step, component, view)
     if (gt is None) != (pred is None):
         raise InputError("--gt and --pred go together")
     if gt is not None and dataset is None and classes is None:

@@ -41,7 +41,7 @@ from ..orbits import direction_inplane, shown_axis
 from ..sarr import canonicalize_euler, euler_to_matrix
 from ..symmetry import SymmetryClass, classes_for_kappa, format_kappa, resolve
 from . import layout as lo
-from .choice import SymChoice, canonic_rotations, group_name, orbit_elements, parse_typed_group, symmetry_choice
+from .choice import SymChoice, canonic_rotations, check_component, group_name, orbit_elements, parse_typed_group, symmetry_choice
 from .events import Signal
 from .files import load_uploaded_mesh
 from .inspect import PoseInfo, choice_pose_info, depth_image, explain_violation, pose_inset, side_by_side
@@ -59,6 +59,8 @@ SPACES_SHOWN = ("T", "T1", "T2", "so3")
 SOFTWARE_RENDERERS = ("swiftshader", "llvmpipe", "softpipe", "software")
 # Ghost glyphs of an orbit share a third of the glyph triangle budget (the I orbit has 60).
 GHOST_SHARE = 3
+# Ghosts are a little larger than glyphs, so one wraps a glyph at the same pose instead of z-fighting it.
+GHOST_SCALE = 1.15
 
 
 def is_software_renderer(renderer: str) -> bool:
@@ -519,10 +521,7 @@ class Session:
     def set_component(self, component: str) -> None:
         """Colour by another component (SARR or harmonic): sends only the colours."""
         with self.lock:
-            choice = self.choice
-            if component not in choice.components:
-                why = "" if choice.cls is not None else f" ({choice.group.type_name} has no kappa, so no SARR components)"
-                raise InputError(f"unknown component {component!r} for {choice.name}{why}; choose from {', '.join(choice.components)}")
+            check_component(self.choice, component)
             if component == self.settings.component:
                 return
             self.settings = self.settings.with_(component=component)
@@ -901,7 +900,7 @@ class Session:
         ghost = self.model.display_glyph(g, GHOST_SHARE * len(Rg))
         for v in self._views():
             scale = v.glyph_scale(g.radius) if isinstance(v, SphereView) else self._glyph_scale
-            v.show_orbit(Rg, hue, ghost.vertices, ghost.faces, scale)
+            v.show_orbit(Rg, hue, ghost.vertices, ghost.faces, GHOST_SCALE * scale)
 
     def _render_pose_images(self, g: Glyph, info: PoseInfo) -> None:
         """The inset (selected | canonic, shaded, with axes) and the depth images."""

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -35,6 +36,7 @@ __all__ = [
     "sphere_poses",
     "direction_positions",
     "arc_segments",
+    "ray_direction",
     "circle_segments",
     "sphere_camera",
 ]
@@ -42,7 +44,7 @@ __all__ = [
 SPHERE_RADIUS = 1.2
 SPHERE_CENTER = np.array([0.0, 0.0, 0.0])
 DEFAULT_DIRECTIONS = 4000  # about 3.2 deg apart: a few thousand points, far below the point budget
-DEFAULT_GLYPHS = 80
+DEFAULT_GLYPHS = 60
 
 
 def fibonacci_directions(n: int) -> np.ndarray:
@@ -117,12 +119,35 @@ def direction_positions(d: np.ndarray, layout: SphereLayout, lift: float = 1.0) 
     return (np.asarray(layout.center) + u * (layout.radius * lift)).astype(np.float32)
 
 
+def ray_direction(origin: Sequence[float], direction: Sequence[float], layout: SphereLayout, lift: float = 1.0) -> np.ndarray | None:
+    """Where a click ray first meets the sphere (radius times ``lift``), as a unit direction
+    from its centre (``(3,)``), or None when it misses."""
+    o = np.asarray(origin, np.float64) - np.asarray(layout.center)
+    d = np.asarray(direction, np.float64)
+    n = float(np.linalg.norm(d))
+    if n == 0:
+        return None
+    d = d / n
+    r = layout.radius * lift
+    b = float(o @ d)
+    disc = b * b - (float(o @ o) - r * r)
+    if disc < 0:
+        return None
+    t = -b - math.sqrt(disc)
+    if t < 0:
+        t = -b + math.sqrt(disc)  # the origin is inside the sphere
+    if t < 0:
+        return None
+    hit = o + t * d
+    return hit / np.linalg.norm(hit)
+
+
 def arc_segments(d1: np.ndarray, d2: np.ndarray, max_step_deg: float = 8.0, max_steps: int = 24) -> tuple[np.ndarray, np.ndarray]:
-    """Great-circle arcs between pairs of directions, as line segments.
+    """Great-circle arcs between pairs of directions, as line segments of equal angle.
 
     Each arc gets ``ceil(angle / max_step_deg)`` segments (at least 1, at most ``max_steps``),
-    so short arcs (small errors) cost one segment.  Antipodal pairs take an arbitrary great
-    circle.
+    so short arcs (small errors) cost one segment.  Antipodal pairs take a great circle
+    through a perpendicular direction.
 
     Args:
         d1, d2: ``(K, 3)`` unit directions.
@@ -137,22 +162,22 @@ def arc_segments(d1: np.ndarray, d2: np.ndarray, max_step_deg: float = 8.0, max_
         raise ValueError(f"expected two (K, 3) arrays of one shape, got {p.shape} and {q.shape}")
     ang = np.arccos(np.clip(np.sum(p * q, axis=1), -1.0, 1.0))
     steps = np.clip(np.ceil(np.degrees(ang) / max_step_deg), 1, max_steps).astype(np.int64)
+    # The unit tangent at p towards q: q's part perpendicular to p (any perpendicular if antipodal).
+    u = q - np.sum(p * q, axis=1, keepdims=True) * p
+    flat = np.linalg.norm(u, axis=1) < 1e-12
+    if flat.any():
+        pf = p[flat]
+        alt = np.cross(pf, [0.0, 0.0, 1.0])
+        small = np.linalg.norm(alt, axis=1) < 1e-9
+        alt[small] = np.cross(pf[small], [1.0, 0.0, 0.0])
+        u[flat] = alt
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
     owner = np.repeat(np.arange(len(p)), steps)
-    first = np.cumsum(steps) - steps
-    k = np.arange(int(steps.sum())) - np.repeat(first, steps)
-    n = steps[owner].astype(np.float64)
-    # Interpolate along the chord and project back to the sphere (a great-circle arc).
+    k = np.arange(int(steps.sum())) - np.repeat(np.cumsum(steps) - steps, steps)
     pts = []
-    for t in (k / n, (k + 1) / n):
-        v = p[owner] * (1.0 - t)[:, None] + q[owner] * t[:, None]
-        norm = np.linalg.norm(v, axis=1, keepdims=True)
-        bad = norm[:, 0] < 1e-9  # antipodal midpoint: go round through a perpendicular
-        if bad.any():
-            perp = np.cross(p[owner[bad]], np.array([0.0, 0.0, 1.0]))
-            perp[np.linalg.norm(perp, axis=1) < 1e-9] = (1.0, 0.0, 0.0)
-            v[bad] = perp
-            norm[bad] = np.linalg.norm(perp, axis=1, keepdims=True)
-        pts.append(v / norm)
+    for j in (k, k + 1):
+        t = (ang[owner] * j / steps[owner])[:, None]
+        pts.append(np.cos(t) * p[owner] + np.sin(t) * u[owner])
     return np.stack(pts, axis=1), owner
 
 
@@ -177,7 +202,7 @@ def sphere_camera(layout: SphereLayout, fov: float = 0.9, view: str = "default")
     direction = np.array([0.0, -1.0, 0.0]) if view == "front" else np.array([0.55, -1.0, 0.45])
     direction = direction / np.linalg.norm(direction)
     tan = math.tan(fov / 2)
-    d = 1.45 * layout.radius / tan
+    d = 2.0 * layout.radius / tan
     right = np.cross(-direction, np.array([0.0, 0.0, 1.0]))
     right = right / (np.linalg.norm(right) or 1.0)
     look = np.asarray(layout.center) + right * 0.3 * d * tan

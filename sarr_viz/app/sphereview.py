@@ -24,13 +24,13 @@ from ..colors import CANONIC_COLOR
 from ..orbits import direction_inplane, spoke_ends
 from .layout import pick_along_ray
 from .scene import SELECT_COLOR, ViewNodes, add_prediction_nodes
-from .sphere import SphereLayout, arc_segments, circle_segments, direction_positions, sphere_poses
+from .sphere import SphereLayout, arc_segments, circle_segments, direction_positions, ray_direction, sphere_poses
 
 __all__ = ["SphereView", "BALL_COLOR"]
 
 BALL_COLOR = (236, 236, 242)
 LINE_COLOR = (175, 175, 190)
-_GLYPH_FILL = 0.8  # a glyph's diameter in units of the gap between neighbouring glyphs
+_GLYPH_FILL = 0.6  # a glyph's diameter in units of the gap between neighbouring glyphs (the points stay visible)
 _SURFACE = 1.004  # points, markers and arcs just outside the ball
 _SPOKE_DEG = 7.0
 
@@ -151,17 +151,21 @@ class SphereView(ViewNodes):
 
     # -- picking -------------------------------------------------------------------------
     def pick(self, origin: Sequence[float], direction: Sequence[float], glyphs: bool = True, points: bool = True) -> tuple[str, int] | None:
-        """``("glyph", instance)`` or ``("point", direction_index)`` hit by a click ray, or None
-        (the front-most point within 0.75 of a point size of the ray)."""
+        """``("glyph", instance)`` or ``("point", direction_index)`` hit by a click ray, or None.
+
+        Glyphs first (their bounding spheres), then the point nearest where the ray meets
+        the sphere (within one point spacing)."""
         if glyphs and len(self.glyph_index):
             g = pick_along_ray(origin, direction, self.glyph_positions(), self.glyph_radius)
             if g is not None:
                 return ("glyph", int(g))
         if points:
             lay = self.layout
-            hit = pick_along_ray(origin, direction, direction_positions(lay.directions, lay, _SURFACE), lay.point_size * 0.75)
+            hit = ray_direction(origin, direction, lay, _SURFACE)
             if hit is not None:
-                return ("point", int(hit))
+                i = int(np.argmax(lay.directions @ hit))
+                if float(lay.directions[i] @ hit) >= np.cos(np.radians(lay.spacing_deg)):
+                    return ("point", i)
         return None
 
     # -- selection and orbit -------------------------------------------------------------

@@ -123,7 +123,7 @@ def no_kappa_note(choice: SymChoice) -> str | None:
 
 def sphere_note(n: int, psi_deg: float, axis_label: str, component: str) -> str:
     """The sphere view's canvas line: what its points are."""
-    return f"{n:,} viewing directions of the {axis_label} axis at in-plane angle ψ = {psi_deg:g}°, coloured by {component}"
+    return f"sphere: {n:,} directions of the {axis_label} axis · ψ = {psi_deg:g}° · {component}"
 
 
 def orbit_note(choice: SymChoice, shown: int) -> str:

@@ -43,9 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "serve",
         help="start the interactive 3D explorer (a viser web app) and print its URL",
         description=(
-            "Start the SARR explorer: the rotation grid as points in Euler-angle space (degrees), coloured by a "
-            "SARR component, with the object drawn at sparse grid poses, symmetry boundaries, the P2/P4 check, a "
-            "click-to-inspect panel with a rendered depth image, and a predictions panel. It binds 127.0.0.1 "
+            "Start the SARR explorer: the rotation grid as points in Euler-angle space (degrees) or poses on the "
+            "sphere of viewing directions, coloured by a SARR or harmonic component, for a kappa class or any rotation "
+            "group, with the object drawn at sparse poses, symmetry boundaries, the P2/P4 check, a click-to-inspect "
+            "panel with a rendered depth image and the pose's whole orbit as ghost glyphs, and a predictions panel. It binds 127.0.0.1 "
             "(this machine only) unless --host says otherwise, moves to the next free port when --port is taken, "
             "prints one line 'sarr-viz explorer ready: URL' when ready, and stops cleanly on Ctrl-C."
         ),
@@ -58,10 +59,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=_port, default=8080, help="port to try first (default 8080; the next free port is used if taken; 0: any)")
     p.add_argument("--mesh", action="append", default=[], metavar="FILE", help="a mesh (PLY/OBJ/STL/OFF/GLB) offered as a glyph; repeatable")
     p.add_argument("--data-root", metavar="DIR", help="folder the browser may read CSVs, class maps and models from")
-    p.add_argument("--class", dest="sym", default="tless:II", metavar="CLASS", help="first class shown: a name (II, itodd:IX, CUBOID) or a kappa such as 1,1,6 (default tless:II)")
+    p.add_argument(
+        "--class", dest="sym", default="tless:II", metavar="CLASS",
+        help="first symmetry shown: a class name (II, itodd:IX, CUBOID), a kappa such as 1,1,6, or a group group:SPEC (group:T, group:D6@0.1,0.2,0.3) (default tless:II)",
+    )
     p.add_argument("--space", choices=("T", "T1", "T2", "so3"), help="first rotation grid (default: T for T-LESS classes, the class's own space otherwise)")
     p.add_argument("--step", type=float, help="grid step in degrees (T spaces: 5 or 10; so3: 5, 10, 15, 20, 30)")
-    p.add_argument("--component", default="s_gamma", help="SARR component that colours the points (default s_gamma)")
+    p.add_argument("--component", default="s_gamma", help="component that colours the points: SARR (s_gamma, ...) or harmonic ('h:l3 m0', ...) (default s_gamma; a group without a kappa: its first harmonic one)")
+    p.add_argument("--view", choices=("euler", "sphere"), default="euler", help="first scene view: the Euler box or the sphere of viewing directions (default euler)")
     p.add_argument("--gt", metavar="CSV", help="ground-truth CSV to open in the predictions panel (needs --pred)")
     p.add_argument("--pred", metavar="CSV", help="prediction CSV to open in the predictions panel (needs --gt)")
     p.add_argument("--dataset", choices=("tless", "itodd"), help="classes of the objects in --gt/--pred")
@@ -100,5 +105,6 @@ def run(args: argparse.Namespace) -> int:
         environment_map=not args.no_envmap,
         targets=args.targets,
         point_budget=args.point_budget,
+        view=args.view,
     )
     return 0
