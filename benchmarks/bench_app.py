@@ -3,20 +3,24 @@
 Targets (issue 13): the ready line of ``sarr-viz serve`` in <= 3 s (whole process, item 6);
 every control answers in a software-WebGL browser within 3 s on the 5 deg SO(3) grid
 (373,248 poses, item 5); component and class changes stay under 50 ms of server work.
+Issue 15.2 adds the sphere view to the same budget: switching to it and back, the in-plane
+angle and a component change while it is shown (the hidden Euler box at so3@5 included).
 
-    python benchmarks/bench_app.py                    # start-up (this tree vs the baseline) + server side
+    python benchmarks/bench_app.py                    # start-up and server work, this tree vs the baseline
     python benchmarks/bench_app.py --browser          # + headless Chromium at so3@5, this tree
     python benchmarks/bench_app.py --browser --baseline-browser   # + the same with the baseline code
 
 The baseline is the tree at ``--baseline-rev`` (default: the last revision before these
 changes), exported with ``git archive`` into a temporary folder and run side by side in
-the same run.  "Server work" is the time inside the session call; cold = nothing cached
-for that class/component.  Figures are medians over ``--repeat`` runs.
+the same run (its server work in a subprocess importing it; rows it has no feature for are
+left out).  "Server work" is the time inside the session call; cold = nothing cached for
+that class/component.  Figures are medians over ``--repeat`` runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import signal
 import statistics
@@ -29,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-BASELINE_REV = "d263a94"  # before issue 13 items 5-10 and 14 (torch at start, the whole grid sent)
+BASELINE_REV = "0c14bac"  # before issues 11.5 and 15.2 (kappa classes only, the Euler box only)
 SO3_CLASSES = ("tless:II", "itodd:VII", "CUBOID", "tless:V", "itodd:IX", "tless:IV", "CUB_XY", "itodd:II")
 Row = tuple[str, float, str]
 
@@ -89,6 +93,8 @@ def startup(repeat: int, baseline: Path | None) -> list[Row]:
 
 
 def server_side(repeat: int) -> list[Row]:
+    """Server work per change at so3@5 (the tree on ``sys.path``: this one, or the baseline
+    in a subprocess); the sphere and group rows only where the tree has them."""
     from sarr_viz.app.server import ExplorerServer
 
     rows: list[Row] = []
@@ -98,28 +104,88 @@ def server_side(repeat: int) -> list[Row]:
         m = s.model
         t0 = time.perf_counter()
         s.set_space("so3", 5.0)
-        rows.append(("so3@5: switch space (new positions)", 1e3 * (time.perf_counter() - t0), f"{len(s.layout):,} poses, {len(s.view.drawn):,} sent"))
-        comp = []
-        for _ in range(repeat):
-            m.rgb_cache.clear()
-            for c in ("c_gamma", "s_alpha", "s_gamma"):
-                s.set_component(c)
-                comp.append(s.timings.last["component"])
-        rows.append(("so3@5: component change (cold)", _median_ms(comp), "target < 50 ms"))
-        cls, cls_all = [], []
-        for _ in range(repeat):
-            m.rgb_cache.clear()
-            m.sarr_cache.clear()
-            for c in SO3_CLASSES[1:] + SO3_CLASSES[:1]:
-                s.set_class(c)
-                cls.append(s.timings.last["class_colors"])
-                cls_all.append(s.timings.last["class"])
-        rows.append(("so3@5: class change, colours (cold)", _median_ms(cls), "SARR of the drawn poses (numpy); target < 50 ms"))
-        rows.append(("so3@5: class change, all updates", _median_ms(cls_all), "+ glyph mesh, planes"))
+        rows.append(("so3@5: switch space (new positions)", 1e3 * (time.perf_counter() - t0), f"{len(s.layout):,} poses, {len(s.euler.drawn if hasattr(s, 'euler') else s.view.drawn):,} sent"))
+        rows += _component_and_class(s, m, repeat)
         rows.append(("so3@5: colour message", float(s.view.points.colors.nbytes) / 1e3, "kB (the drawn points only)"))
+        if hasattr(s, "set_view"):
+            rows += _groups_and_sphere(s, m, repeat)
     finally:
         srv.stop()
     return rows
+
+
+def _component_and_class(s, m, repeat: int) -> list[Row]:
+    comp, cls, cls_all = [], [], []
+    for _ in range(repeat):
+        m.rgb_cache.clear()
+        for c in ("c_gamma", "s_alpha", "s_gamma"):
+            s.set_component(c)
+            comp.append(s.timings.last["component"])
+    for _ in range(repeat):
+        m.rgb_cache.clear()
+        m.sarr_cache.clear()
+        for c in SO3_CLASSES[1:] + SO3_CLASSES[:1]:
+            s.set_class(c)
+            cls.append(s.timings.last["class_colors"])
+            cls_all.append(s.timings.last["class"])
+    return [
+        ("so3@5: component change (cold)", _median_ms(comp), "target < 50 ms"),
+        ("so3@5: class change, colours (cold)", _median_ms(cls), "SARR of the drawn poses (numpy); target < 50 ms"),
+        ("so3@5: class change, all updates", _median_ms(cls_all), "+ glyph mesh, planes"),
+    ]
+
+
+def _groups_and_sphere(s, m, repeat: int) -> list[Row]:
+    """Groups without a kappa (harmonic colours), orbits and the sphere view, at so3@5."""
+    rows: list[Row] = []
+    grp, harm, sel = [], [], []
+    for _ in range(repeat):
+        m.rgb_cache.clear()
+        m.harmonic_cache.clear()
+        s.set_class("tless:II")
+        s.set_class("group:T")
+        grp.append(s.timings.last["class_colors"])
+        m.rgb_cache.clear()
+        for c in s.choice.components[1:4]:
+            s.set_component(c)
+            harm.append(s.timings.last["component"])
+        t0 = time.perf_counter()
+        s.set_class("group:I")
+        s.select_glyph(7)
+        sel.append(time.perf_counter() - t0)
+        s.select(None)
+    rows.append(("so3@5: class -> group T, colours (cold)", _median_ms(grp), "harmonic embedding of the drawn poses; target < 50 ms"))
+    rows.append(("so3@5: harmonic component change (cold)", _median_ms(harm), "target < 50 ms"))
+    rows.append(("so3@5: group I + select a glyph (60 ghosts, inset)", _median_ms(sel), "includes rendering the inset offscreen"))
+    s.set_class("tless:II")
+    t0 = time.perf_counter()
+    s.set_view("sphere")
+    rows.append(("so3@5: first switch to the sphere (builds it)", 1e3 * (time.perf_counter() - t0), f"{len(s.sphere.layout):,} directions, {len(s.sphere.glyph_index)} glyphs"))
+    sw, psi, comp = [], [], []
+    for k in range(repeat):
+        t0 = time.perf_counter()
+        s.set_view("euler")
+        s.set_view("sphere")
+        sw.append((time.perf_counter() - t0) / 2)
+        s.set_psi(5.0 * (k + 1))
+        psi.append(s.timings.last["psi"])
+        m.rgb_cache.clear()
+        for c in ("c_gamma", "s_alpha", "s_gamma"):
+            s.set_component(c)
+            comp.append(s.timings.last["component"])
+    rows.append(("so3@5: switch view (kept nodes)", _median_ms(sw), "visibility only"))
+    rows.append(("so3@5: sphere in-plane angle change", _median_ms(psi), "new poses, colours, glyph poses"))
+    rows.append(("so3@5: component change in the sphere view (cold)", _median_ms(comp), "both views' colours (the Euler box's hidden); target < 50 ms"))
+    return rows
+
+
+def baseline_server_side(tree: Path, repeat: int) -> list[Row]:
+    """:func:`server_side` run in a subprocess that imports the baseline tree."""
+    env = dict(os.environ, PYTHONPATH=str(tree), PYOPENGL_PLATFORM="egl", MPLBACKEND="Agg")
+    r = subprocess.run([sys.executable, __file__, "--server-only", "--repeat", str(repeat)], capture_output=True, text=True, env=env, cwd=str(tree), timeout=1800)
+    if r.returncode != 0:
+        raise RuntimeError(f"baseline server work failed: {r.stderr[-2000:]}")
+    return [(f"{name} [baseline]", v, note) for name, v, note in json.loads(r.stdout.strip().splitlines()[-1])]
 
 
 # --------------------------------------------------------------------------------------
@@ -149,6 +215,16 @@ def browser_controls(url: str, cap: float) -> list[tuple[str, float]]:
             time.sleep(0.05)
         return time.monotonic() - t0
 
+    def timed(page, steps) -> list[tuple[str, float]]:
+        got = []
+        for name, act, frac in steps:
+            before = canvas_image(page)
+            t0 = time.monotonic()
+            act()
+            until(lambda before=before, frac=frac: canvas_changed(before, canvas_image(page), frac))
+            got.append((name, min(cap, time.monotonic() - t0)))
+        return got
+
     out: list[tuple[str, float]] = []
     with sync_playwright() as p:
         browser = launch_browser(p)
@@ -166,26 +242,38 @@ def browser_controls(url: str, cap: float) -> list[tuple[str, float]]:
         until(settled)
         out.append(("page ready (grid drawn, canvas settled)", min(cap, time.monotonic() - t0)))
         dismiss_notifications(page)
-        steps = [
+        out += timed(page, [
             ("component -> c_alpha", lambda: choose(page, "Component", "c_alpha"), 0.01),
             ("class -> tless:IV", lambda: choose(page, "Class", "tless:IV"), 0.01),
             ("colormap -> viridis", lambda: choose(page, "Colormap", "viridis"), 0.01),
             ("points off", lambda: page.get_by_label("Points", exact=True).click(), 0.01),
             ("points on", lambda: page.get_by_label("Points", exact=True).click(), 0.01),
             ("glyph axes on", lambda: page.get_by_label("Glyph axes", exact=True).click(), 0.001),
-        ]
-        for name, act, frac in steps:
-            before = canvas_image(page)
-            t0 = time.monotonic()
-            act()
-            until(lambda before=before, frac=frac: canvas_changed(before, canvas_image(page), frac))
-            out.append((name, min(cap, time.monotonic() - t0)))
+        ])
+        if page.get_by_label("Scene view", exact=True).count():  # this tree: groups and the sphere view
+            out += timed(page, [
+                ("class -> group:T (harmonic colours)", lambda: choose(page, "Class", "group:T"), 0.01),
+                ("sphere view on (first: builds it)", lambda: choose(page, "Scene view", "Sphere"), 0.01),
+                ("sphere: component change", lambda: choose(page, "Component", "h:l3 m0"), 0.01),
+                ("sphere: in-plane angle typed", lambda: _type_psi(page, "40"), 0.01),
+                ("Euler box again", lambda: choose(page, "Scene view", "Euler box"), 0.01),
+                ("sphere view again (kept nodes)", lambda: choose(page, "Scene view", "Sphere"), 0.01),
+                ("class -> tless:IV again (sphere shown)", lambda: choose(page, "Class", "tless:IV"), 0.01),
+                ("Euler box (for the check)", lambda: choose(page, "Scene view", "Euler box"), 0.01),
+            ])
+        # Last: the check then runs in the background for seconds (5-20 s of CPU at so3@5).
         t0 = time.monotonic()
         page.get_by_label("Highlight violations", exact=True).click()
         until(lambda: page.get_by_text("running the P1").count() > 0 or page.get_by_text("violated at").count() > 0)
         out.append(("check on (panel answers)", min(cap, time.monotonic() - t0)))
         browser.close()
     return out
+
+
+def _type_psi(page, value: str) -> None:
+    box = page.locator("label", has_text="plane angle").first.locator("xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]//input[@inputmode='decimal']")
+    box.fill(value)
+    box.press("Enter")
 
 
 def browser_side(cap: float, baseline: Path | None) -> list[Row]:
@@ -215,11 +303,17 @@ def main() -> None:
     ap.add_argument("--browser", action="store_true", help="also time headless Chromium at so3@5 (needs /usr/bin/chromium)")
     ap.add_argument("--baseline-browser", action="store_true", help="also drive the baseline in the browser (minutes: it freezes)")
     ap.add_argument("--cap", type=float, default=150.0, help="seconds after which a browser step counts as not answering")
+    ap.add_argument("--server-only", action="store_true", help=argparse.SUPPRESS)  # the baseline's server work, as JSON
     args = ap.parse_args()
+    if args.server_only:
+        print(json.dumps(server_side(args.repeat)))
+        return
     with tempfile.TemporaryDirectory(prefix="sarr-viz-baseline-") as tmp:
         baseline = None if args.no_baseline else export_tree(args.baseline_rev, Path(tmp))
         rows = startup(args.repeat, baseline)
         rows += server_side(args.repeat)
+        if baseline is not None:
+            rows += baseline_server_side(baseline, args.repeat)
         if args.browser:
             rows += browser_side(args.cap, baseline if args.baseline_browser else None)
     load = os.getloadavg()[0]

@@ -77,3 +77,13 @@ def test_an_app_runs_as_a_script():
     r = subprocess.run([sys.executable, str(ROOT / "apps" / "01_explore_class.py"), "--smoke"], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert "tless:II (kappa 1,1,2) on T" in r.stdout
+
+
+def test_05_group_orbits_on_the_sphere(capsys):
+    mod = _load(ROOT / "apps" / "05_group_orbits.py")
+    assert mod.main(["--smoke"]) == 0
+    out = capsys.readouterr().out
+    assert "T (order 12)" in out and "no kappa" in out and "7 harmonic components" in out
+    assert "orbit of 12 poses (|G| = 12)" in out and "psi 120 deg" in out
+    assert mod.main(["--smoke", "--group", "I"]) == 0 and "orbit of 60 poses" in capsys.readouterr().out
+    assert mod.main(["--smoke", "--group", "Q7"]) == 2 and "Q7" in capsys.readouterr().err

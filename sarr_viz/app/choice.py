@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -94,13 +94,17 @@ class SymChoice:
         name: what ``ViewSettings.sym`` holds (``"tless:II"``, ``"custom:1,1,6"``, ``"group:T"``).
         group: the rotation group (model frame).
         cls: the kappa class when the group is exactly some ``G(kappa)``, else None.
-        harmonic: the harmonic components as offered (``"h:l4 m-2"``), in encoding order.
     """
 
     name: str
     group: RotationGroup
     cls: SymmetryClass | None
-    harmonic: tuple[str, ...]
+
+    @cached_property
+    def harmonic(self) -> tuple[str, ...]:
+        """The harmonic components as offered (``"h:l4 m-2"``), in encoding order (computed on
+        first use: the embedding's set-up takes up to a second for a new band)."""
+        return tuple(HARMONIC_PREFIX + n for n in harmonic.component_names(self.group))
 
     @property
     def kappa(self) -> Kappa | None:
@@ -123,6 +127,8 @@ class SymChoice:
 
     def default_component(self, current: str) -> str:
         """``current`` where this choice offers it, else ``s_gamma`` (kappa) or the first harmonic one."""
+        if self.cls is not None and current in COMPONENTS:
+            return current
         comps = self.components
         if current in comps:
             return current
@@ -146,8 +152,7 @@ def _choice(name: str) -> SymChoice:
     else:
         cls = resolve(name)
         group = cls.group()
-    names = tuple(HARMONIC_PREFIX + n for n in harmonic.component_names(group))
-    return SymChoice(name, group, cls, names)
+    return SymChoice(name, group, cls)
 
 
 def symmetry_choice(name: str, custom: SymmetryClass | None = None) -> SymChoice:
@@ -158,9 +163,13 @@ def symmetry_choice(name: str, custom: SymmetryClass | None = None) -> SymChoice
         SymmetryError, InputError: an unknown class or a bad group spec, naming it.
     """
     if custom is not None and name == custom.name:
-        names = tuple(HARMONIC_PREFIX + n for n in harmonic.component_names(custom.group()))
-        return SymChoice(name, custom.group(), custom, names)
+        return _custom_choice(custom)
     return _choice(str(name))
+
+
+@lru_cache(maxsize=16)
+def _custom_choice(custom: SymmetryClass) -> SymChoice:
+    return SymChoice(custom.name, custom.group(), custom)
 
 
 def orbit_elements(group: RotationGroup, turns: int = ORBIT_TURNS) -> np.ndarray:
@@ -186,7 +195,7 @@ def canonic_rotations(R: np.ndarray, choice: SymChoice) -> np.ndarray:
 def check_component(choice: SymChoice, component: str) -> None:
     """Raise InputError for a component this choice does not offer, naming the choices (and
     why there are no SARR ones for a group without a kappa)."""
-    if component in choice.components:
+    if (choice.cls is not None and component in COMPONENTS) or component in choice.components:
         return
     offered = ", ".join(choice.components) or "none"
     why = "" if choice.cls is not None else f" ({choice.group.type_name} has no kappa, so no SARR components)"
@@ -200,7 +209,9 @@ def harmonic_index(choice: SymChoice, component: str) -> int | None:
         InputError: a component this choice does not offer (:func:`check_component`).
     """
     check_component(choice, component)
-    return choice.harmonic.index(component) if component in choice.harmonic else None
+    if choice.cls is not None and component in COMPONENTS:
+        return None
+    return choice.harmonic.index(component)
 
 
 def component_of(choice: SymChoice, component: str, R: np.ndarray, euler: np.ndarray | None = None) -> np.ndarray:

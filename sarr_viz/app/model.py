@@ -117,6 +117,9 @@ class Model:
         does not wait for it."""
         choice = symmetry_choice(settings.sym)
         self.colors(choice, settings.component, settings.cmap, self.grid_poses(settings.space, settings.step))
+        # The harmonic embedding's first set-up (imports, the first bands: about 0.6 s) is paid
+        # here, not by the first page; a later group costs 0.05-0.3 s (C18, C23: 0.7 s).
+        _ = choice.harmonic
         if not settings.obj.startswith("upload:"):
             self.glyph(settings.obj, choice)
 

@@ -1,10 +1,12 @@
 """Screenshots of the explorer in headless Chromium (for the README and the browser tests).
 
     python -m sarr_viz.app.screenshot docs/img/explorer.png
+    python -m sarr_viz.app.screenshot docs/img/explorer_sphere.png --view sphere --class group:O --psi 30
 
 Starts the explorer on a free port (environment map off: software WebGL), opens it in the
-system Chromium through Playwright, waits until the grid is drawn, selects one glyph so the
-inspect markers show, and writes the PNG atomically.
+system Chromium through Playwright, waits until the grid is drawn, selects one glyph (on the
+sphere: the direction facing the camera) so the inspect markers and the orbit show, and
+writes the PNG atomically.
 """
 
 from __future__ import annotations
@@ -112,12 +114,29 @@ def dismiss_notifications(page: Any) -> None:
             pass
 
 
-def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool = True) -> Path:
-    """Render the default explorer view to ``path`` (PNG, written atomically)."""
+def _select_for_picture(session: Any) -> None:
+    """Select a pose worth showing: a glyph in the lower half of the Euler box with its
+    canonic twin in view, or on the sphere the direction facing the default camera."""
+    if session.settings.view == "sphere":
+        lay = session.sphere.layout
+        cam = np.asarray(session.initial_camera.position if session.client is None else session.client.camera.position, float)
+        session.select_direction(int(np.argmax(lay.directions @ (cam / np.linalg.norm(cam)))))
+        return
+    lay = session.layout
+    idx = session.euler.glyph_index
+    if len(idx):
+        pick = idx[np.argmin(np.abs(lay.angles_deg[idx, 2] - 250.0) + np.abs(lay.angles_deg[idx, 0] - 25.0))]
+        session.select(int(pick))
+
+
+def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool = True, view: str = "euler", psi: float = 0.0) -> Path:
+    """Render the explorer's first view (``view``: the Euler box or the sphere at in-plane
+    angle ``psi`` degrees) to ``path`` (PNG, written atomically)."""
     from playwright.sync_api import sync_playwright
 
     out = Path(path)
-    server = ExplorerServer(port=0, environment_map=False, settings=initial_settings(sym))
+    settings = initial_settings(sym, view=view).with_(psi=float(psi) % 360.0)
+    server = ExplorerServer(port=0, environment_map=False, settings=settings)
     try:
         with sync_playwright() as p:
             browser = launch_browser(p)
@@ -126,12 +145,8 @@ def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool
                 page.goto(server.url)
                 (session,) = server.wait_for_session(60)
                 wait_until_drawn(page)
-                if select and len(session.view.glyph_index):
-                    lay = session.layout
-                    # A glyph in the lower half, with its canonic twin folded into view.
-                    idx = session.view.glyph_index
-                    pick = idx[np.argmin(np.abs(lay.angles_deg[idx, 2] - 250.0) + np.abs(lay.angles_deg[idx, 0] - 25.0))]
-                    session.select(int(pick))
+                if select:
+                    _select_for_picture(session)
                 dismiss_notifications(page)
                 time.sleep(2.0)
                 with atomic_path(out) as tmp:
@@ -146,10 +161,12 @@ def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sarr_viz.app.screenshot", description=__doc__.splitlines()[0])
     ap.add_argument("out", help="PNG to write, e.g. docs/img/explorer.png")
-    ap.add_argument("--class", dest="sym", default="tless:II")
+    ap.add_argument("--class", dest="sym", default="tless:II", help="a class, kappa or group:SPEC")
+    ap.add_argument("--view", choices=("euler", "sphere"), default="euler")
+    ap.add_argument("--psi", type=float, default=0.0, help="the sphere's in-plane angle (degrees)")
     args = ap.parse_args(argv)
     try:
-        print(take_screenshot(args.out, args.sym))
+        print(take_screenshot(args.out, args.sym, view=args.view, psi=args.psi))
     except InputError as exc:
         print(f"screenshot: error: {exc}", file=sys.stderr)
         return 2
