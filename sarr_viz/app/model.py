@@ -23,7 +23,7 @@ from ..geometry.mesh import decimate
 from ..groups import RotationGroup
 from ..sarr import component_index, euler_to_matrix, forward, forward_from_euler
 from ..symmetry import SymmetryClass
-from .choice import SymChoice, harmonic_index, symmetry_choice
+from .choice import GROUP_OPTIONS, SymChoice, harmonic_index, symmetry_choice
 from .files import FileAccess
 from .layout import GridLayout, drawn_indices, layout_grid
 from .sphere import DEFAULT_DIRECTIONS, SphereLayout, sphere_layout
@@ -117,9 +117,11 @@ class Model:
         does not wait for it."""
         choice = symmetry_choice(settings.sym)
         self.colors(choice, settings.component, settings.cmap, self.grid_poses(settings.space, settings.step))
-        # The harmonic embedding's first set-up (imports, the first bands: about 0.6 s) is paid
-        # here, not by the first page; a later group costs 0.05-0.3 s (C18, C23: 0.7 s).
-        _ = choice.harmonic
+        # The harmonic embedding's set-up (imports and the first bands: about 0.6 s; then
+        # 0.05-0.3 s per group, C18 and C23 0.7 s) is paid here for the first page's symmetry
+        # and the named groups of the class list, not by the first page or a class change.
+        for c in (choice, *(symmetry_choice(g) for g in GROUP_OPTIONS)):
+            _ = c.harmonic
         if not settings.obj.startswith("upload:"):
             self.glyph(settings.obj, choice)
 

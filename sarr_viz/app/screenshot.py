@@ -24,7 +24,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.atomic import atomic_path
+from .choice import orbit_elements
 from .server import ExplorerServer, initial_settings
+from .sphere import sphere_camera
 
 __all__ = [
     "CHROMIUM",
@@ -118,15 +120,27 @@ def _select_for_picture(session: Any) -> None:
     """Select a pose worth showing: a glyph in the lower half of the Euler box with its
     canonic twin in view, or on the sphere the direction facing the default camera."""
     if session.settings.view == "sphere":
-        lay = session.sphere.layout
-        cam = np.asarray(session.initial_camera.position if session.client is None else session.client.camera.position, float)
-        session.select_direction(int(np.argmax(lay.directions @ (cam / np.linalg.norm(cam)))))
+        session.select_direction(_direction_for_picture(session))
         return
     lay = session.layout
     idx = session.euler.glyph_index
     if len(idx):
         pick = idx[np.argmin(np.abs(lay.angles_deg[idx, 2] - 250.0) + np.abs(lay.angles_deg[idx, 0] - 25.0))]
         session.select(int(pick))
+
+
+def _direction_for_picture(session: Any) -> int:
+    """The sphere direction whose pose's orbit shows best from the camera: the most orbit
+    directions well on the front (cosine to the camera above 0.35), then the largest mean cosine."""
+    sph = session.sphere
+    pose = sphere_camera(sph.layout)  # where the view puts the camera (the client may not have reported it yet)
+    c = np.asarray(pose.position) - np.asarray(pose.look_at)
+    c = c / np.linalg.norm(c)
+    G = orbit_elements(session.choice.group)
+    front = np.flatnonzero(sph.layout.directions @ c > 0.5)
+    d = np.einsum("nij,gjk,k->ngi", sph.poses[front], G, sph.a) @ c  # (n, |G|) cosines of the orbit directions
+    score = (d > 0.35).sum(axis=1) + np.where(d > 0.35, d, 0.0).mean(axis=1)
+    return int(front[np.argmax(score)])
 
 
 def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool = True, view: str = "euler", psi: float = 0.0) -> Path:

@@ -202,7 +202,7 @@ def sphere_camera(layout: SphereLayout, fov: float = 0.9, view: str = "default")
     direction = np.array([0.0, -1.0, 0.0]) if view == "front" else np.array([0.55, -1.0, 0.45])
     direction = direction / np.linalg.norm(direction)
     tan = math.tan(fov / 2)
-    d = 2.0 * layout.radius / tan
+    d = 2.4 * layout.radius / tan
     right = np.cross(-direction, np.array([0.0, 0.0, 1.0]))
     right = right / (np.linalg.norm(right) or 1.0)
     look = np.asarray(layout.center) + right * 0.3 * d * tan
