@@ -1,10 +1,12 @@
 """Screenshots of the explorer in headless Chromium (for the README and the browser tests).
 
     python -m sarr_viz.app.screenshot docs/img/explorer.png
+    python -m sarr_viz.app.screenshot docs/img/explorer_sphere.png --view sphere --class group:O --psi 30
 
 Starts the explorer on a free port (environment map off: software WebGL), opens it in the
-system Chromium through Playwright, waits until the grid is drawn, selects one glyph so the
-inspect markers show, and writes the PNG atomically.
+system Chromium through Playwright, waits until the grid is drawn, selects one glyph (on the
+sphere: the direction facing the camera) so the inspect markers and the orbit show, and
+writes the PNG atomically.
 """
 
 from __future__ import annotations
@@ -22,7 +24,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.atomic import atomic_path
+from .choice import orbit_elements
 from .server import ExplorerServer, initial_settings
+from .sphere import sphere_camera
 
 __all__ = [
     "CHROMIUM",
@@ -112,12 +116,41 @@ def dismiss_notifications(page: Any) -> None:
             pass
 
 
-def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool = True) -> Path:
-    """Render the default explorer view to ``path`` (PNG, written atomically)."""
+def _select_for_picture(session: Any) -> None:
+    """Select a pose worth showing: a glyph in the lower half of the Euler box with its
+    canonic twin in view, or on the sphere the direction facing the default camera."""
+    if session.settings.view == "sphere":
+        session.select_direction(_direction_for_picture(session))
+        return
+    lay = session.layout
+    idx = session.euler.glyph_index
+    if len(idx):
+        pick = idx[np.argmin(np.abs(lay.angles_deg[idx, 2] - 250.0) + np.abs(lay.angles_deg[idx, 0] - 25.0))]
+        session.select(int(pick))
+
+
+def _direction_for_picture(session: Any) -> int:
+    """The sphere direction whose pose's orbit shows best from the camera: the most orbit
+    directions well on the front (cosine to the camera above 0.35), then the largest mean cosine."""
+    sph = session.sphere
+    pose = sphere_camera(sph.layout)  # where the view puts the camera (the client may not have reported it yet)
+    c = np.asarray(pose.position) - np.asarray(pose.look_at)
+    c = c / np.linalg.norm(c)
+    G = orbit_elements(session.choice.group)
+    front = np.flatnonzero(sph.layout.directions @ c > 0.5)
+    d = np.einsum("nij,gjk,k->ngi", sph.poses[front], G, sph.a) @ c  # (n, |G|) cosines of the orbit directions
+    score = (d > 0.35).sum(axis=1) + np.where(d > 0.35, d, 0.0).mean(axis=1)
+    return int(front[np.argmax(score)])
+
+
+def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool = True, view: str = "euler", psi: float = 0.0) -> Path:
+    """Render the explorer's first view (``view``: the Euler box or the sphere at in-plane
+    angle ``psi`` degrees) to ``path`` (PNG, written atomically)."""
     from playwright.sync_api import sync_playwright
 
     out = Path(path)
-    server = ExplorerServer(port=0, environment_map=False, settings=initial_settings(sym))
+    settings = initial_settings(sym, view=view).with_(psi=float(psi) % 360.0)
+    server = ExplorerServer(port=0, environment_map=False, settings=settings)
     try:
         with sync_playwright() as p:
             browser = launch_browser(p)
@@ -126,12 +159,8 @@ def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool
                 page.goto(server.url)
                 (session,) = server.wait_for_session(60)
                 wait_until_drawn(page)
-                if select and len(session.view.glyph_index):
-                    lay = session.layout
-                    # A glyph in the lower half, with its canonic twin folded into view.
-                    idx = session.view.glyph_index
-                    pick = idx[np.argmin(np.abs(lay.angles_deg[idx, 2] - 250.0) + np.abs(lay.angles_deg[idx, 0] - 25.0))]
-                    session.select(int(pick))
+                if select:
+                    _select_for_picture(session)
                 dismiss_notifications(page)
                 time.sleep(2.0)
                 with atomic_path(out) as tmp:
@@ -146,10 +175,12 @@ def take_screenshot(path: str | os.PathLike, sym: str = "tless:II", select: bool
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sarr_viz.app.screenshot", description=__doc__.splitlines()[0])
     ap.add_argument("out", help="PNG to write, e.g. docs/img/explorer.png")
-    ap.add_argument("--class", dest="sym", default="tless:II")
+    ap.add_argument("--class", dest="sym", default="tless:II", help="a class, kappa or group:SPEC")
+    ap.add_argument("--view", choices=("euler", "sphere"), default="euler")
+    ap.add_argument("--psi", type=float, default=0.0, help="the sphere's in-plane angle (degrees)")
     args = ap.parse_args(argv)
     try:
-        print(take_screenshot(args.out, args.sym))
+        print(take_screenshot(args.out, args.sym, view=args.view, psi=args.psi))
     except InputError as exc:
         print(f"screenshot: error: {exc}", file=sys.stderr)
         return 2
