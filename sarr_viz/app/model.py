@@ -17,10 +17,9 @@ import numpy as np
 from .. import harmonic
 from ..analysis import CheckResult, check
 from ..colors import values_to_rgb
-from ..errors import InputError, SymmetryError
-from ..geometry import asset_for_group, asset_names, glyph_for_class, load_asset, load_mesh
+from ..errors import InputError
+from ..geometry import asset_for_group, asset_names, glyph_for_class, load_asset, load_mesh, mesh_for_group
 from ..geometry.mesh import decimate
-from ..groups import RotationGroup
 from ..sarr import component_index, euler_to_matrix, forward, forward_from_euler
 from ..symmetry import SymmetryClass
 from .choice import GROUP_OPTIONS, SymChoice, harmonic_index, symmetry_choice
@@ -221,13 +220,10 @@ class Model:
         name = asset_for_group(group)
         if name is not None:
             return self.glyph(name, choice)
-        try:
-            base = asset_for_group(group.type_name)
-        except SymmetryError:
-            base = None
-        if base is not None:
-            key = f"{base}@{group.spec().partition('@')[2]}"
-            return self.glyphs.get(key, lambda: _turned_glyph(key, load_asset(base), group, base))
+        found = mesh_for_group(group)
+        if found is not None:
+            mesh, key = found
+            return self.glyphs.get(key, lambda: glyph_from_mesh(key, mesh, f"{key.partition('@')[0]} turned into the frame of {group.spec()}"))
         return self.glyph(glyph_for_class(choice.cls) if choice.cls is not None else "tless_I", choice)
 
     def display_glyph(self, glyph: Glyph, n_glyphs: int) -> Glyph:
@@ -241,10 +237,3 @@ class Model:
         return self.glyphs.get(key, lambda: glyph_from_mesh(glyph.name, decimate(glyph.mesh, max_faces), glyph.source))
 
 
-def _turned_glyph(key: str, mesh: object, group: RotationGroup, base: str) -> Glyph:
-    """An asset turned by a group's frame: its standard-frame symmetry becomes the group."""
-    m = mesh.copy()  # type: ignore[attr-defined]
-    T = np.eye(4)
-    T[:3, :3] = group.frame
-    m.apply_transform(T)
-    return glyph_from_mesh(key, m, f"asset {base} turned into the frame of {group.spec()}")

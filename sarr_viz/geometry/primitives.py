@@ -25,8 +25,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import InputError
-from ..groups import RotationGroup, group_from_kappa, parse_group, same_group
+from ..errors import InputError, SymmetryError
+from ..groups import RotationGroup, group_from_kappa, named_group, parse_group, same_group
 from ..io.atomic import atomic_write_bytes, atomic_write_text
 from ..io.jsonfile import read_json
 from ..symmetry import SymLike, format_kappa, kappa_to_json, parse_kappa, resolve
@@ -521,6 +521,34 @@ def asset_for_group(group: RotationGroup | str) -> str | None:
         if same_group(spec.group(), g):
             return spec.name
     return None
+
+
+def mesh_for_group(group: RotationGroup):
+    """A mesh whose rotation symmetry group is exactly ``group`` (in the model frame), with a name.
+
+    Returns ``(mesh, name)`` -- the name is the asset's (``"TETRAHEDRON"``) or the asset turned
+    into the frame (``"TETRAHEDRON@0.1,0.2,0.3"``) -- or None where nothing fits.
+
+    The shipped asset of that group where one ships in that frame; else the mesh of the
+    group's type in its standard frame (the asset, ``T -> TETRAHEDRON``, ``D6 -> D6_PRISM``,
+    or :func:`glyph_mesh` of its kappa, e.g. a rim with n teeth for ``C_n``) turned by the
+    group's frame ``F``: a mesh fixed by ``G`` turned by ``F`` is fixed by ``F G F^T``.  The
+    one rule for the explorer's and the figures' glyph of a group.
+    """
+    name = asset_for_group(group)
+    if name is not None:
+        return load_asset(name), name
+    std = named_group(group.type_name)
+    name = asset_for_group(std)
+    try:
+        mesh = load_asset(name) if name is not None else glyph_mesh(std)
+    except SymmetryError:  # no asset and no kappa class for the standard group
+        return None
+    turned = mesh.copy()
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(group.frame, dtype=np.float64)
+    turned.apply_transform(T)
+    return turned, f"{name or glyph_for_class(std)}@{group.spec().partition('@')[2]}"
 
 
 # --------------------------------------------------------------------------------------

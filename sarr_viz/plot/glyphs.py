@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, SymmetryError
-from ..geometry import asset_for_group, glyph_mesh, load_asset, load_mesh
-from ..groups import RotationGroup, named_group
+from ..errors import InputError
+from ..geometry import glyph_mesh, load_mesh, mesh_for_group
+from ..groups import RotationGroup
 from ..symmetry import SymLike
 
 __all__ = ["Glyph", "load_glyph", "group_glyph", "glyph_polygons", "draw_glyphs", "MAX_GLYPH_FACES"]
@@ -111,20 +111,14 @@ def _to_glyph(name: str, v: np.ndarray, f: np.ndarray, max_faces: int) -> Glyph:
 
 
 def group_glyph(group: RotationGroup, max_faces: int = MAX_GLYPH_FACES) -> Glyph | None:
-    """A shipped mesh whose rotation symmetry group is exactly ``group``, as a glyph; None where none ships.
-
-    The mesh of the group's type in its standard frame (the asset, ``T`` -> ``TETRAHEDRON``,
-    ``D6`` -> ``D6_PRISM``; else the glyph of its kappa class, e.g. a rim with n teeth for
-    ``C_n``), turned by the group's frame: a mesh fixed by ``G`` turned by ``F`` is fixed by
-    ``F G F^T``.  For groups that no kappa expresses (``T``, ``I``, ``D6@0.1,0.2,0.3``).
-    """
-    std = named_group(group.type_name)
-    name = asset_for_group(std)
-    try:
-        m = load_asset(name) if name is not None else glyph_mesh(std)
-    except SymmetryError:  # no asset and no kappa class for the standard group
+    """A shipped mesh whose rotation symmetry group is exactly ``group``, as a glyph; None where none ships
+    (:func:`sarr_viz.geometry.mesh_for_group`: the group type's mesh turned by the group's frame).
+    For groups that no kappa expresses (``T``, ``I``, ``D6@0.1,0.2,0.3``)."""
+    found = mesh_for_group(group)
+    if found is None:
         return None
-    v = np.asarray(m.vertices, dtype=np.float64) @ np.asarray(group.frame, dtype=np.float64).T
+    m = found[0]
+    v = np.asarray(m.vertices, dtype=np.float64)
     return _to_glyph(f"glyph of group {group.spec()}", v, np.asarray(m.faces, dtype=np.int64), max_faces)
 
 
