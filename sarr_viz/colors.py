@@ -26,6 +26,7 @@ __all__ = [
     "component_values",
     "values_to_rgb",
     "angle_to_rgb",
+    "angle_to_rgba",
     "HUE_CMAP",
     "get_cmap",
     "check_signed_cmap",
@@ -105,17 +106,20 @@ def values_to_rgb(values: np.ndarray, cmap: str = DEFAULT_CMAP, vmin: float = -1
     return lut[np.round(u * 255).astype(np.int64)]
 
 
-def angle_to_rgb(psi: np.ndarray, cmap: str = HUE_CMAP) -> np.ndarray:
-    """Angles ``psi`` (radians, ``(...)``) -> ``(..., 3)`` uint8 RGB on a cyclic colormap.
+def angle_to_rgba(psi: np.ndarray, cmap: str = HUE_CMAP) -> np.ndarray:
+    """Angles ``psi`` (radians, ``(...)``) -> ``(..., 4)`` RGBA floats on a cyclic colormap.
 
     ``psi`` is taken modulo ``2 pi`` and mapped linearly onto the whole colormap, so 0 and
-    ``2 pi`` get one colour (the colormap should be cyclic, e.g. ``hsv``).  The colours are
-    those of ``sarr_viz.plot.so3.hue_colors`` (RGBA floats) rounded to 8 bits.
+    ``2 pi`` get one colour (the colormap should be cyclic, e.g. ``hsv``).  The one in-plane
+    hue of the orbit figures and the explorer.
     """
-    cm = get_cmap(cmap)
     u = np.mod(np.asarray(psi, dtype=np.float64), 2.0 * math.pi) / (2.0 * math.pi)
-    rgba = np.asarray(cm(u), dtype=np.float64)
-    return (rgba[..., :3] * 255.0 + 0.5).astype(np.uint8)
+    return np.asarray(get_cmap(cmap)(u), dtype=np.float64)
+
+
+def angle_to_rgb(psi: np.ndarray, cmap: str = HUE_CMAP) -> np.ndarray:
+    """:func:`angle_to_rgba` as ``(..., 3)`` uint8 RGB (the explorer's colours)."""
+    return (angle_to_rgba(psi, cmap)[..., :3] * 255.0 + 0.5).astype(np.uint8)
 
 
 def colorbar_image(cmap: str = DEFAULT_CMAP, width: int = 256, height: int = 16) -> np.ndarray:

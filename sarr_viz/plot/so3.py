@@ -26,7 +26,7 @@ from typing import Any, Literal, Sequence
 
 import numpy as np
 
-from ..colors import DEFAULT_CMAP, get_cmap
+from ..colors import DEFAULT_CMAP, HUE_CMAP, angle_to_rgba, get_cmap
 from ..errors import InputError
 from ..symmetry import SymLike
 from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
@@ -50,7 +50,6 @@ from .sphere import SphereMap, default_inplane, sphere_map
 
 __all__ = ["HUE_CMAP", "so3_figure", "plot_so3", "sphere_figure", "plot_sphere", "hue_colors", "orbit_panel_artists", "shared_direction"]
 
-HUE_CMAP = "hsv"
 ERROR_CMAP = "viridis"
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 _MAX_PANELS = 36
@@ -62,8 +61,9 @@ _CURVE_MARKS = 12  # sample markers (with spokes) along each closed curve of a c
 
 
 def hue_colors(psi: np.ndarray, cmap: str = HUE_CMAP) -> np.ndarray:
-    """``(..., 4)`` RGBA of in-plane angles ``psi`` (radians) on a cyclic colormap (0 and 2 pi alike)."""
-    return get_cmap(cmap)(np.mod(np.asarray(psi, dtype=np.float64), 2.0 * math.pi) / (2.0 * math.pi))
+    """``(..., 4)`` RGBA of in-plane angles ``psi`` (radians) on a cyclic colormap (0 and 2 pi alike):
+    :func:`sarr_viz.colors.angle_to_rgba`, the explorer's hue too."""
+    return angle_to_rgba(psi, cmap)
 
 
 def _check_cyclic(cmap: str) -> None:
