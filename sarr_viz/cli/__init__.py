@@ -10,6 +10,9 @@ import importlib
 import sys
 from typing import Sequence
 
+from .. import __version__
+from ..errors import SarrVizError
+
 # Subcommand modules, in --help order.
 COMMANDS = (
     "serve",
@@ -26,7 +29,8 @@ COMMANDS = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
+    """The ``sarr-viz`` parser with the subcommands ``commands`` (module names; default all)."""
     parser = argparse.ArgumentParser(
         prog="sarr-viz",
         description=(
@@ -35,19 +39,32 @@ def build_parser() -> argparse.ArgumentParser:
             "are in degrees; kappa is written like 1,1,inf; a bare class name such as II means T-LESS."
         ),
     )
-    from .. import __version__
-
     parser.add_argument("--version", action="version", version=f"sarr-viz {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMANDS:
+    for name in commands:
         importlib.import_module(f"{__name__}.{name}").register(sub)
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    from ..errors import SarrVizError
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The subcommand module a command line names (``render-dataset`` -> ``render_dataset``), if any.
 
-    parser = build_parser()
+    Only that subcommand's module (and what it imports) is loaded to run it, so ``sarr-viz
+    eval`` does not import the explorer, the trainer or the figures; ``sarr-viz --help``
+    loads them all to list them.
+    """
+    for token in argv:
+        if token.startswith("-"):
+            return None  # a top-level option (--help, --version) comes first
+        name = token.replace("-", "_")
+        return name if name in COMMANDS else None
+    return None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = _command_of(argv)
+    parser = build_parser((command,) if command else COMMANDS)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

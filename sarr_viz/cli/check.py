@@ -7,6 +7,12 @@ import json
 import sys
 from typing import Any
 
+from ..analysis import DEFAULT_SPACES, check, check_all, format_table
+from ..errors import InputError
+from ..geometry.detect import detect_symmetry
+from ..io.jsonfile import write_json
+from ..symmetry import resolve_group
+
 REPRS = ("sarr", "harmonic")
 
 
@@ -65,11 +71,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _target(args: argparse.Namespace, rep: str) -> Any:
     """The class, kappa or group the flags name (a kappa detected from --mesh when none is given)."""
-    from ..errors import InputError
-
     if args.group is not None:
-        from ..symmetry import resolve_group
-
         group = resolve_group(args.group, prefer="group")
         if rep == "sarr" and group.exact_kappa() is None:
             raise InputError(
@@ -81,7 +83,6 @@ def _target(args: argparse.Namespace, rep: str) -> Any:
         return args.sym
     if not args.mesh:
         raise InputError("give --class C (or a kappa), --group SPEC, --all, or --mesh MESH")
-    from ..geometry.detect import detect_symmetry
 
     det = detect_symmetry(args.mesh)
     if not det.kappa_exact:  # a kappa that is only part of the mesh's group is not its symmetry
@@ -94,9 +95,6 @@ def _target(args: argparse.Namespace, rep: str) -> Any:
 
 
 def _results(args: argparse.Namespace) -> list:
-    from ..analysis import DEFAULT_SPACES, check, check_all
-    from ..errors import InputError
-
     if args.all:
         if args.mesh:
             raise InputError("--mesh checks one kappa; give --class with it, not --all")
@@ -122,13 +120,9 @@ def _results(args: argparse.Namespace) -> list:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..analysis import format_table
-
     results = _results(args)
     records = [r.to_dict(per_pose=args.per_pose) for r in results]
     if args.out:
-        from ..io.jsonfile import write_json
-
         write_json(args.out, records, indent=1)
     if args.json:
         print(json.dumps(records))

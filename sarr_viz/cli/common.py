@@ -8,6 +8,8 @@ import sys
 import warnings
 from typing import Iterator
 
+from ..mapping import ClassMap
+
 
 def add_class_map_args(p: argparse.ArgumentParser, required: bool = True) -> None:
     """``--dataset`` / ``--classes`` / ``--kappa``: where each object's symmetry class comes from."""
@@ -19,8 +21,6 @@ def add_class_map_args(p: argparse.ArgumentParser, required: bool = True) -> Non
 
 def class_map_from_args(args: argparse.Namespace, optional: bool = False):
     """The :class:`~sarr_viz.mapping.ClassMap` the flags name; None when ``optional`` and none given."""
-    from ..mapping import ClassMap
-
     if optional and not (args.dataset or args.classes or args.kappa):
         return None
     return ClassMap.from_args(dataset=args.dataset, classes_file=args.classes, kappa=args.kappa)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..mapping import map_file
 from .common import add_class_map_args, add_lenient_arg, class_map_from_args, print_warnings
 
 
@@ -42,8 +43,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..mapping import map_file
-
     cmap = class_map_from_args(args)
     with print_warnings("map"):
         report = map_file(

@@ -9,7 +9,17 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_class_map_args
+from ..colors import COLORMAPS, DEFAULT_CMAP
+from ..plot.check import plot_check
+from ..plot.common import default_output
+from ..plot.confusion import plot_confusion
+from ..plot.curves import plot_curves
+from ..plot.grid import plot_grid
+from ..plot.overlay import plot_overlay
+from ..plot.recall import plot_recall
+from ..plot.representation import representation_names
+from ..plot.so3 import plot_so3, plot_sphere
+from .common import add_class_map_args, class_map_from_args
 
 _FORMATS = "The format follows the extension of --out: .png, .pdf or .svg (byte-identical on every run)."
 
@@ -32,8 +42,6 @@ def _add_class_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_repr_arg(p: argparse.ArgumentParser, what: str) -> None:
-    from ..plot.representation import representation_names
-
     p.add_argument("--repr", default="sarr", choices=representation_names(), help=f"the representation {what} (default sarr)")
 
 
@@ -89,8 +97,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _register_grid(p: argparse.ArgumentParser) -> None:
-    from ..colors import COLORMAPS, DEFAULT_CMAP
-
     _add_class_args(p)
     p.add_argument(
         "--component",
@@ -190,8 +196,6 @@ def _register_so3(kinds: argparse._SubParsersAction) -> None:
 
 
 def _register_sphere(kinds: argparse._SubParsersAction) -> None:
-    from ..colors import COLORMAPS, DEFAULT_CMAP
-
     h = kinds.add_parser(
         "sphere",
         help="a representation component over all viewing directions at fixed in-plane angles, with the symmetry boundaries",
@@ -293,9 +297,6 @@ def _report(path) -> int:
 
 
 def run_grid(args: argparse.Namespace) -> int:
-    from ..plot.common import default_output
-    from ..plot.grid import plot_grid
-
     out = args.out or default_output("grid", _name(args), "" if args.repr == "sarr" else args.repr, args.component or "")
     return _report(
         plot_grid(
@@ -318,9 +319,6 @@ def run_grid(args: argparse.Namespace) -> int:
 
 
 def run_curves(args: argparse.Namespace) -> int:
-    from ..plot.common import default_output
-    from ..plot.curves import plot_curves
-
     out = args.out or default_output("curves", _name(args), "" if args.repr == "sarr" else args.repr)
     return _report(
         plot_curves(
@@ -331,9 +329,6 @@ def run_curves(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    from ..plot.check import plot_check
-    from ..plot.common import default_output
-
     out = args.out or default_output("check", _name(args), args.space or "")
     return _report(plot_check(out, sym=args.sym, kappa=args.kappa, group=args.group, space=args.space, step=args.step, betas=args.beta, size=args.size, dpi=args.dpi))
 
@@ -347,10 +342,6 @@ def _so3_symmetries(args: argparse.Namespace) -> list[str]:
 
 
 def run_so3(args: argparse.Namespace) -> int:
-    from ..plot.common import default_output
-    from ..plot.so3 import plot_so3
-    from .common import class_map_from_args
-
     class_map = None
     if args.dataset or args.classes:
         class_map = class_map_from_args(argparse.Namespace(dataset=args.dataset, classes=args.classes, kappa=None))
@@ -366,9 +357,6 @@ def run_so3(args: argparse.Namespace) -> int:
 
 
 def run_sphere(args: argparse.Namespace) -> int:
-    from ..plot.common import default_output
-    from ..plot.so3 import plot_sphere
-
     out = args.out or default_output("sphere", _name(args), args.component or "")
     sym = args.kappa or args.sym
     return _report(
@@ -380,15 +368,10 @@ def run_sphere(args: argparse.Namespace) -> int:
 
 
 def _class_map(args: argparse.Namespace):
-    from .common import class_map_from_args
-
     return class_map_from_args(args, optional=True)
 
 
 def run_recall(args: argparse.Namespace) -> int:
-    from ..plot.common import default_output
-    from ..plot.recall import plot_recall
-
     out = args.out or default_output("recall")
     return _report(
         plot_recall(
@@ -411,9 +394,6 @@ def run_recall(args: argparse.Namespace) -> int:
 
 
 def run_confusion(args: argparse.Namespace) -> int:
-    from ..plot.common import default_output
-    from ..plot.confusion import plot_confusion
-
     out = args.out or default_output("confusion")
     return _report(
         plot_confusion(out, pred=args.pred, gt_column=args.gt_column, pred_column=args.pred_column, task=args.task, cmap=args.cmap, size=args.size, dpi=args.dpi)
@@ -421,9 +401,6 @@ def run_confusion(args: argparse.Namespace) -> int:
 
 
 def run_overlay(args: argparse.Namespace) -> int:
-    from ..plot.common import default_output
-    from ..plot.overlay import plot_overlay
-
     out = args.out or default_output("overlay")
     return _report(
         plot_overlay(

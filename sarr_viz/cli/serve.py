@@ -6,6 +6,8 @@ import argparse
 import sys
 from typing import NoReturn
 
+from ..app import serve_from_options
+
 
 def _port(text: str) -> int:
     """``--port``: an integer in 0..65535 (0: any free port)."""
@@ -86,8 +88,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..app import serve_from_options
-
     serve_from_options(
         host=args.host,
         port=args.port,
