@@ -39,7 +39,6 @@ LAYERS: dict[str, int] = {
     "sarr_viz.mapping": 7,
     "sarr_viz.evaluate": 7,
     "sarr_viz.representations": 7,
-    "sarr_viz.losses": 7,
     "sarr_viz.datasets": 8,
     "sarr_viz.plot": 9,
     "sarr_viz.app": 9,
