@@ -16,6 +16,11 @@ paper's published T-LESS figures, see ``docs/eval.md``):
 * AR_C is computed on the rotations as given; ``canonicalize_gt`` / ``canonicalize_pred``
   first map them to their canonic poses with the object's class.  AR_S uses ``d_G`` of the
   object's class and is computed whenever a class map is given.
+* Any rotation group (SPEC §9): a class map may give an object a group no per-axis kappa
+  expresses (``T``, ``group:I``, ``O@0.1,0.2,0.3``: a :class:`~sarr_viz.mapping.GroupClass`).
+  Such objects have ``d_G`` -- AR_S, the median ``d_G`` and the accuracy at 5 and 15 deg --
+  but no canonic pose, so their AR_C is ``nan`` (``null`` in JSON) and the overall AR_C is
+  taken over the instances whose class has a kappa (all of them for T-LESS or ITODD).
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ from .errors import InputError
 from .io.bop import BopReadWarning, PoseTable, filter_targets, read_results, read_targets
 from .io.bop_dataset import read_scene_gt, read_scene_gt_info
 from .io.jsonfile import write_json
-from .mapping import ClassMap, canonicalize_table, check_rotations, table_classes
+from .mapping import ClassMap, ObjectClass, canonicalize_table, check_rotations, load_symmetry_map, table_classes
 from .metrics import (
     MISSING_ERROR_DEG,
     THRESHOLDS_DEG,
@@ -46,7 +51,6 @@ from .metrics import (
     rotation_error_deg,
     visual_error_deg,
 )
-from .symmetry import SymmetryClass, load_class_map
 
 __all__ = ["TaskResult", "EvalResult", "evaluate", "load_visibility", "TASKS"]
 
@@ -68,6 +72,18 @@ def _mean(x: np.ndarray) -> float:
     return float(np.mean(x)) if len(x) else math.nan
 
 
+def _median(x: np.ndarray) -> float:
+    return float(np.median(x)) if len(x) else math.nan
+
+
+def _accuracy(x: np.ndarray, th: float) -> float:
+    """Percent of errors strictly below ``th`` degrees (nan for none)."""
+    return float(100.0 * np.mean(x < th)) if len(x) else math.nan
+
+
+ACC_THRESHOLDS_DEG = (5.0, 15.0)  # the accuracies reported on d_G for every group
+
+
 @dataclass
 class TaskResult:
     """Per-instance results of one task (SiSo or ViVo), in ground-truth file order.
@@ -80,6 +96,8 @@ class TaskResult:
         pred_index: ``(K,)`` matched prediction row (for AR_C), -1 where none.
         error_deg: ``(K,)`` rotational error ``e`` in degrees (180 where missing).
         class_name: ``(K,)`` symmetry class of each instance (None without a class map).
+        class_kappa: class name -> its kappa (``"1,1,2"``; ``"none"`` for a group without one).
+        class_group: class name -> its group type (``"C2"``, ``"T"``, ``"Cinf"``).
         pred_index_s: ``(K,)`` matched prediction row for AR_S (ViVo matches on ``d_G``).
         visual_error_deg: ``(K,)`` ``d_G`` in degrees (None without a class map).
         thresholds_deg: the recall thresholds.
@@ -95,6 +113,7 @@ class TaskResult:
     error_deg: np.ndarray
     class_name: np.ndarray | None = None
     class_kappa: dict[str, str] = field(default_factory=dict)
+    class_group: dict[str, str] = field(default_factory=dict)
     pred_index_s: np.ndarray | None = None
     visual_error_deg: np.ndarray | None = None
     thresholds_deg: tuple[float, ...] = THRESHOLDS_DEG
@@ -108,9 +127,27 @@ class TaskResult:
         return int((self.pred_index < 0).sum())
 
     @property
+    def kappa_mask(self) -> np.ndarray:
+        """``(K,)`` instances whose class has a kappa (all of them without a class map)."""
+        if self.class_name is None:
+            return np.ones(len(self), bool)
+        without = [n for n, k in self.class_kappa.items() if k == "none"]
+        return ~np.isin(self.class_name, without) if without else np.ones(len(self), bool)
+
+    @property
     def ar_c(self) -> float:
-        """AR_C in percent."""
-        return average_recall(self.error_deg, self.thresholds_deg)
+        """AR_C in percent, over the instances whose class has a kappa (nan if none has)."""
+        mask = self.kappa_mask
+        return average_recall(self.error_deg[mask], self.thresholds_deg) if mask.any() else math.nan
+
+    @property
+    def median_dg(self) -> float:
+        """The median ``d_G`` in degrees (nan without a class map)."""
+        return _median(self.visual_error_deg) if self.visual_error_deg is not None else math.nan
+
+    def accuracy(self, th: float) -> float:
+        """Percent of instances with ``d_G`` strictly below ``th`` degrees (nan without a class map)."""
+        return _accuracy(self.visual_error_deg, th) if self.visual_error_deg is not None else math.nan
 
     @property
     def ar_s(self) -> float | None:
@@ -141,17 +178,20 @@ class TaskResult:
             return self.visual_error_deg
         raise ValueError(f"score must be 'c' or 's', got {score!r}")
 
-    def _summary(self, sel: np.ndarray | slice) -> dict[str, Any]:
+    def _summary(self, sel: np.ndarray) -> dict[str, Any]:
         e = self.error_deg[sel]
+        ek = self.error_deg[sel & self.kappa_mask]
         out: dict[str, Any] = {
             "n": int(len(e)),
-            "ar_c": average_recall(e, self.thresholds_deg),
+            "ar_c": average_recall(ek, self.thresholds_deg) if len(ek) else math.nan,
             "mean_error_deg": _mean(e),
         }
         if self.visual_error_deg is not None:
             es = self.visual_error_deg[sel]
             out["ar_s"] = average_recall(es, self.thresholds_deg)
             out["mean_visual_error_deg"] = _mean(es)
+            out["median_dg"] = _median(es)
+            out.update({f"acc{th:g}": _accuracy(es, th) for th in ACC_THRESHOLDS_DEG})
         return out
 
     def per_object(self) -> dict[int, dict[str, Any]]:
@@ -172,7 +212,8 @@ class TaskResult:
         out: dict[str, dict[str, Any]] = {}
         for name in sorted(set(self.class_name.tolist()), key=_class_sort_key):
             sel = self.class_name == name
-            d = {"kappa": self.class_kappa.get(name, ""), "objects": sorted(set(self.obj_id[sel].tolist()))}
+            d = {"kappa": self.class_kappa.get(name, ""), "group": self.class_group.get(name, ""),
+                 "objects": sorted(set(self.obj_id[sel].tolist()))}
             d.update(self._summary(sel))
             out[name] = d
         return out
@@ -187,6 +228,8 @@ class TaskResult:
         if self.visual_error_deg is not None:
             d["ar_s"] = self.ar_s
             d["mean_visual_error_deg"] = _mean(self.visual_error_deg)
+            d["median_dg"] = self.median_dg
+            d.update({f"acc{th:g}": self.accuracy(th) for th in ACC_THRESHOLDS_DEG})
             d["recalls_s"] = {
                 _threshold_key(t): 100.0 * r for t, r in zip(self.thresholds_deg, self.recalls("s").tolist())
             }
@@ -248,7 +291,16 @@ def _format_row(label: str, d: dict[str, Any], has_s: bool) -> str:
     s = f"  {label:<22}{d['n']:>6} {d['ar_c']:7.2f}"
     if has_s:
         s += f" {d['ar_s']:7.2f}"
-    return s + f" {d['mean_error_deg']:8.2f}"
+    s += f" {d['mean_error_deg']:8.2f}"
+    if has_s:
+        s += f" {d['median_dg']:8.2f} {d['acc5']:6.1f} {d['acc15']:6.1f}"
+    return s
+
+
+def _class_label(name: str, d: Mapping[str, Any]) -> str:
+    """``"tless:II (1,1,2)"``; a group without a kappa shows its type: ``"group:T (T)"``."""
+    kappa = d.get("kappa", "")
+    return f"{name} ({kappa if kappa != 'none' else d.get('group', '')})"
 
 
 def _format_task(title: str, res: TaskResult, per_object: bool) -> list[str]:
@@ -265,14 +317,21 @@ def _format_task(title: str, res: TaskResult, per_object: bool) -> list[str]:
         ar += f"   mean d_G {_mean(vis):6.2f} deg"
     ths = "  ".join(f"{_threshold_key(t):>5}" for t in res.thresholds_deg)
     lines = [head, ar, f"  recall (%) at   {ths}  deg", "  e        " + "  ".join(f"{100 * r:5.1f}" for r in res.recalls("c"))]
-    if vis is not None:
-        lines.append("  d_G      " + "  ".join(f"{100 * r:5.1f}" for r in res.recalls("s")))
     has_s = vis is not None
+    if has_s:
+        lines.append("  d_G      " + "  ".join(f"{100 * r:5.1f}" for r in res.recalls("s")))
+        lines.append(f"  median d_G {res.median_dg:6.2f} deg   accuracy (d_G) at 5 deg {res.accuracy(5.0):5.1f} %, "
+                     f"at 15 deg {res.accuracy(15.0):5.1f} %")
+        if not res.kappa_mask.all():
+            lines.append(f"  AR_C over the {int(res.kappa_mask.sum())} instances whose class has a kappa "
+                         "(groups without one have no canonic pose)")
     cols = f"{'n':>6} {'AR_C':>7}" + (f" {'AR_S':>7}" if has_s else "") + f" {'mean e':>8}"
+    if has_s:
+        cols += f" {'med d_G':>8} {'acc5':>6} {'acc15':>6}"
     classes = res.per_class()
     if classes:
         lines.append(f"  {'class (kappa)':<22}{cols}")
-        lines += [_format_row(f"{cname} ({d['kappa']})", d, has_s) for cname, d in classes.items()]
+        lines += [_format_row(_class_label(cname, d), d, has_s) for cname, d in classes.items()]
     if per_object:
         lines.append(f"  {'object':<22}{cols}")
         for oid, d in res.per_object().items():
@@ -320,7 +379,7 @@ def _as_class_map(class_map: Any) -> ClassMap | None:
     if isinstance(class_map, str):
         return ClassMap.from_args(dataset=class_map)
     if isinstance(class_map, Mapping):
-        return ClassMap(load_class_map(class_map, "<class map>"), None, "<class map>")
+        return ClassMap(load_symmetry_map(class_map, "<class map>"), None, "<class map>")
     raise TypeError(f"class_map must be a ClassMap, a mapping, a dataset name or None, got {type(class_map).__name__}")
 
 
@@ -489,17 +548,17 @@ class _Scorer:
     """Errors of prediction rows against ground-truth rows.
 
     ``e`` (AR_C) needs nothing else; ``d_G`` (AR_S) needs each ground-truth row's symmetry:
-    ``syms`` are the distinct symmetries (anything :func:`~sarr_viz.metrics.visual_error_deg`
-    takes, with a ``name`` and a ``kappa_str``) and ``code`` the index of each row's.
+    ``syms`` are the distinct object classes (kappa classes or groups, each with a ``name``, a
+    ``kappa_str`` and a ``group()``) and ``code`` the index of each row's.
     """
 
     gt: PoseTable
     pred: PoseTable
-    syms: list[SymmetryClass] | None
+    syms: list[ObjectClass] | None
     code: np.ndarray
 
     @classmethod
-    def build(cls, gt: PoseTable, pred: PoseTable, classes: Mapping[int, SymmetryClass] | None) -> _Scorer:
+    def build(cls, gt: PoseTable, pred: PoseTable, classes: Mapping[int, ObjectClass] | None) -> _Scorer:
         if classes is None:
             return cls(gt, pred, None, np.zeros(len(gt), dtype=np.int64))
         objs, inv = np.unique(gt.obj_id, return_inverse=True)
@@ -518,7 +577,7 @@ class _Scorer:
         codes = self.code[gi]
         for c in np.unique(codes).tolist():
             sel = codes == c
-            out[sel] = visual_error_deg(self.pred.R[pi[sel]], self.gt.R[gi[sel]], self.syms[c])
+            out[sel] = visual_error_deg(self.pred.R[pi[sel]], self.gt.R[gi[sel]], self.syms[c].group())
         return out
 
     @staticmethod
@@ -562,6 +621,7 @@ def _score_task(name: Task, sc: _Scorer, groups: Groups, siso: SisoChoice, gt_in
         error_deg=e,
         class_name=names[sc.code[gi]] if names is not None else None,
         class_kappa={s.name: s.kappa_str for s in sc.syms or []},
+        class_group={s.name: s.group().type_name for s in sc.syms or []},
         pred_index_s=pi_s,
         visual_error_deg=e_s,
         thresholds_deg=ths,
@@ -604,8 +664,8 @@ def evaluate(
     Args:
         gt: ground-truth :class:`PoseTable` or CSV path (canonic, or raw with ``canonicalize_gt``).
         pred: predictions :class:`PoseTable` or CSV path (BOP results format).
-        class_map: :class:`~sarr_viz.mapping.ClassMap`, ``{obj_id: class or kappa}``, a dataset
-            name (``"tless"``) or None.  Needed for AR_S, the per-class breakdown and the
+        class_map: :class:`~sarr_viz.mapping.ClassMap`, ``{obj_id: class, kappa or group spec}``,
+            a dataset name (``"tless"``) or None.  Needed for AR_S, the per-class breakdown and the
             ``canonicalize_*`` options; every object id in both tables must be known.
         task: ``"siso"``, ``"vivo"`` or ``"both"``.
         siso: SiSo instance per key: ``"first"`` in file order, or ``"most-visible"``.
@@ -637,7 +697,7 @@ def evaluate(
     if cmap is None and (canonicalize_gt or canonicalize_pred):
         raise InputError("--canonicalize-gt/--canonicalize-pred need symmetry classes: give --dataset or --classes")
     gt_t = _select_targets(gt_t, targets)
-    classes: dict[int, SymmetryClass] | None = None
+    classes: dict[int, ObjectClass] | None = None
     if cmap is not None:
         classes = table_classes(gt_t, cmap, "ground truth:")
         classes.update(table_classes(pred_t, cmap, "prediction:"))

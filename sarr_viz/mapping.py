@@ -1,7 +1,17 @@
 """``sarr-viz map``: canonicalize every rotation of a BOP results table with its object's class.
 
 The class of each row comes from a :class:`ClassMap`: a shipped dataset (``tless``,
-``itodd``), a JSON file mapping obj_id to a class name or kappa, or one kappa for all rows.
+``itodd``), a JSON file mapping obj_id to a class name, a kappa or a group spec, or one
+symmetry for all rows.
+
+Class maps hold, per object, either a :class:`~sarr_viz.symmetry.SymmetryClass` (a kappa:
+SARR, canonic poses and AR_C exist) or a :class:`GroupClass` (a rotation group no per-axis
+kappa expresses: ``T``, ``I``, a tilted frame; only ``d_G`` and the metrics built on it
+exist).  :func:`resolve_object_class` turns any spec into one of the two, e.g. the values of
+``{"1": "O", "2": "T@0.1,0.2,0.3", "3": "tless:II", "4": "group:I"}`` (a bare ``I`` is T-LESS
+class I, as everywhere a class is meant; the icosahedral group is ``group:I``).  Both have
+``name``, ``short_name``, ``kappa`` (None for a group), ``kappa_str``, ``space`` and a
+``group()`` method.
 """
 
 from __future__ import annotations
@@ -9,15 +19,16 @@ from __future__ import annotations
 import os
 import warnings
 from dataclasses import dataclass, field
-from functools import cache
+from functools import cache, lru_cache
 from pathlib import Path
-from typing import Literal, Mapping, Sequence
+from typing import Any, Literal, Mapping, Sequence, Union
 
 import numpy as np
 
 from .analysis import P1_TOL_DEG
 from .errors import InputError
 from .grids import random_so3
+from .groups import RotationGroup, is_group_spec, parse_group
 from .io.atomic import check_writable
 from .io.bop import PoseTable, filter_targets, read_results, read_targets, write_results
 from .io.jsonfile import read_json
@@ -26,14 +37,22 @@ from .symmetry import (
     DATASET_OBJECTS,
     SymLike,
     SymmetryClass,
+    SymmetryError,
     known_failure,
     load_class_map,
     parse_kappa,
     resolve,
+    resolve_group,
     visual_distance,
 )
 
 __all__ = [
+    "GroupClass",
+    "ObjectClass",
+    "resolve_object_class",
+    "class_for_group",
+    "load_symmetry_map",
+    "has_kappa",
     "ClassMap",
     "MapReport",
     "RotationCheck",
@@ -52,16 +71,140 @@ __all__ = [
 SO3_TOL = 1e-3
 
 
-@dataclass
-class ClassMap:
-    """obj_id -> :class:`SymmetryClass`.
+# --------------------------------------------------------------------------------------
+# Object symmetries: a kappa class, or a group that no kappa expresses
 
-    Build with :meth:`from_args`: exactly one of a dataset name, a JSON class-map file or a
-    kappa for all objects.
+
+@lru_cache(maxsize=256)
+def _group_of_spec(spec: str) -> RotationGroup:
+    return parse_group(spec)
+
+
+@dataclass(frozen=True)
+class GroupClass:
+    """An object's symmetry given by a rotation group that no per-axis kappa expresses.
+
+    The counterpart of :class:`~sarr_viz.symmetry.SymmetryClass` in class maps, for the
+    tetrahedron (``T``), the icosahedron (``I``), any group in a tilted frame...: ``d_G`` and
+    AR_S exist for it, SARR, canonic poses and AR_C do not.
+
+    Attributes:
+        name: ``"group:"`` + the group's spec (``"group:T"``, ``"group:O@0.1,0.2,0.3"``).
+        spec: the spec :func:`~sarr_viz.groups.parse_group` reads.
+        space: default rotation space (``"so3"``).
+        description: one line for humans (type, order, axes).
+        object_ids: dataset object ids of this class (usually empty).
     """
 
-    table: dict[int, SymmetryClass] = field(default_factory=dict)
-    default: SymmetryClass | None = None
+    name: str
+    spec: str
+    space: str = "so3"
+    description: str = ""
+    object_ids: tuple[int, ...] = field(default=())
+
+    kappa = None  # no per-axis kappa (a class attribute, so both kinds of class answer .kappa)
+
+    @property
+    def short_name(self) -> str:
+        """The name without ``group:`` (``"T"``)."""
+        return self.name.split(":", 1)[-1]
+
+    @property
+    def kappa_str(self) -> str:
+        return "none"
+
+    def group(self) -> RotationGroup:
+        """The rotation group (parsed once per spec)."""
+        return _group_of_spec(self.spec)
+
+    def __str__(self) -> str:  # pragma: no cover - cosmetic
+        return f"{self.name} (no kappa)"
+
+
+ObjectClass = Union[SymmetryClass, GroupClass]
+
+
+def has_kappa(c: Any) -> bool:
+    """Whether an object class has a per-axis kappa (SARR, canonic poses and AR_C exist)."""
+    return getattr(c, "kappa", None) is not None
+
+
+def class_for_group(group: RotationGroup) -> ObjectClass:
+    """The class of a group: a :class:`SymmetryClass` named ``group:SPEC`` where the group is
+    exactly some ``G(kappa)`` (``O`` is ``4,4,4``, ``D6`` is ``2,2,6``), else a :class:`GroupClass`."""
+    spec = group.spec()
+    kappa = group.exact_kappa()
+    if kappa is not None:
+        return SymmetryClass(name=f"group:{spec}", kappa=kappa, description=group.describe())
+    return GroupClass(name=f"group:{spec}", spec=spec, description=group.describe())
+
+
+def resolve_object_class(value: Any, prefer: Literal["class", "group"] = "class") -> ObjectClass:
+    """Any symmetry spec -> the class of an object: a kappa class where one exists, else a group.
+
+    Args:
+        value: a :class:`SymmetryClass` or :class:`GroupClass` (returned as is), a
+            :class:`~sarr_viz.groups.RotationGroup`, a kappa (``"1,1,inf"``, ``[1, 1, "inf"]``),
+            a class name (``"tless:II"``, ``"CUBE"``) or a group spec (``"O"``, ``"D6"``,
+            ``"T@0.1,0.2,0.3"``, ``"group:I"``, ``"group:FILE.json"``).
+        prefer: the reading of a bare ``"I"``: T-LESS class I (``"class"``) or the icosahedral
+            group (``"group"``, for ``--groups`` lists).
+
+    Raises:
+        SymmetryError: naming the value and the accepted forms.
+    """
+    if isinstance(value, (SymmetryClass, GroupClass)):
+        return value
+    if isinstance(value, RotationGroup):
+        return class_for_group(value)
+    if not isinstance(value, str):
+        return resolve(value)
+    text = value.strip()
+    group_text = text.lower().startswith("group:") or "@" in text or (prefer == "group" and is_group_spec(text))
+    if not group_text:
+        try:
+            return resolve(text)
+        except SymmetryError:
+            if not is_group_spec(text):
+                raise
+    return class_for_group(resolve_group(text, prefer=prefer))
+
+
+def load_symmetry_map(mapping: Mapping[str, object], source: str = "<class map>") -> dict[int, ObjectClass]:
+    """A ``{obj_id: class, kappa or group spec}`` mapping (as read from JSON) -> ``{int: class}``.
+
+    Like :func:`~sarr_viz.symmetry.load_class_map`, with group specs too: ``{"1": "O",
+    "2": "T@0.1,0.2,0.3", "3": "tless:II", "4": [1, 1, "inf"]}``.
+
+    Raises:
+        SymmetryError: ``"SOURCE: object 2: ..."`` for a bad id or value.
+    """
+    out: dict[int, ObjectClass] = {}
+    for key, val in mapping.items():
+        if not isinstance(val, str):
+            out.update(load_class_map({key: val}, source))
+            continue
+        try:
+            oid = int(key)
+        except (TypeError, ValueError):
+            raise SymmetryError(f"{source}: object id {key!r} is not an integer") from None
+        try:
+            out[oid] = resolve_object_class(val)
+        except SymmetryError as exc:
+            raise SymmetryError(f"{source}: object {oid}: {exc}") from None
+    return out
+
+
+@dataclass
+class ClassMap:
+    """obj_id -> :class:`SymmetryClass` or :class:`GroupClass`.
+
+    Build with :meth:`from_args`: exactly one of a dataset name, a JSON class-map file (values:
+    class names, kappa or group specs) or one symmetry (kappa, class or group) for all objects.
+    """
+
+    table: dict[int, ObjectClass] = field(default_factory=dict)
+    default: ObjectClass | None = None
     source: str = ""
 
     @classmethod
@@ -69,7 +212,7 @@ class ClassMap:
         cls,
         dataset: str | None = None,
         classes_file: str | os.PathLike | None = None,
-        kappa: str | Sequence[float] | SymmetryClass | None = None,
+        kappa: str | Sequence[float] | ObjectClass | None = None,
     ) -> "ClassMap":
         given = [x is not None for x in (dataset, classes_file, kappa)]
         if sum(given) == 0:
@@ -85,12 +228,12 @@ class ClassMap:
             p = Path(classes_file)
             data = read_json(p)
             if not isinstance(data, dict):
-                raise InputError(f"{p}: expected a JSON object mapping obj_id to a class name or kappa")
-            return cls(load_class_map(data, str(p)), None, str(p))
-        sym = resolve(kappa)  # type: ignore[arg-type]
-        return cls({}, sym, f"kappa {sym.kappa_str}")
+                raise InputError(f"{p}: expected a JSON object mapping obj_id to a class name, kappa or group spec")
+            return cls(load_symmetry_map(data, str(p)), None, str(p))
+        sym = resolve_object_class(kappa)
+        return cls({}, sym, f"kappa {sym.kappa_str}" if has_kappa(sym) else sym.name)
 
-    def __call__(self, obj_id: int) -> SymmetryClass:
+    def __call__(self, obj_id: int) -> ObjectClass:
         oid = int(obj_id)
         if oid in self.table:
             return self.table[oid]
@@ -99,13 +242,13 @@ class ClassMap:
         known = ", ".join(str(i) for i in sorted(self.table))
         raise InputError(f"unknown obj_id {oid} for class map {self.source}; known ids: {known}")
 
-    def lookup(self, obj_ids: np.ndarray | Sequence[int]) -> list[SymmetryClass]:
+    def lookup(self, obj_ids: np.ndarray | Sequence[int]) -> list[ObjectClass]:
         return [self(o) for o in np.asarray(obj_ids).tolist()]
 
-    def groups(self, obj_ids: np.ndarray) -> dict[SymmetryClass, np.ndarray]:
+    def groups(self, obj_ids: np.ndarray) -> dict[ObjectClass, np.ndarray]:
         """Row indices per class (so each class is canonicalized in one vectorised call)."""
         obj_ids = np.asarray(obj_ids)
-        out: dict[SymmetryClass, list[np.ndarray]] = {}
+        out: dict[ObjectClass, list[np.ndarray]] = {}
         for oid in np.unique(obj_ids):
             out.setdefault(self(int(oid)), []).append(np.flatnonzero(obj_ids == oid))
         return {c: np.sort(np.concatenate(v)) for c, v in out.items()}
@@ -125,6 +268,8 @@ class MapReport:
         dropped_by_targets: rows not in the targets.
         per_class: rows per class name.
         forced: warnings for classes whose fold is not valid, mapped anyway (``--force``).
+        passed_through: classes without a kappa (groups such as ``T``) whose rows were
+            written unchanged (``--force``; they have no canonic pose).
     """
 
     rows: int = 0
@@ -136,6 +281,7 @@ class MapReport:
     dropped_by_targets: int = 0
     per_class: dict[str, int] = field(default_factory=dict)
     forced: list[str] = field(default_factory=list)
+    passed_through: list[str] = field(default_factory=list)
 
     def summary(self) -> str:
         parts = [f"{self.rows} rows canonicalized"]
@@ -149,6 +295,8 @@ class MapReport:
             parts.append(f"{self.invalid_rows} not rotations, written as nan (--lenient)")
         if self.nan_rows:
             parts.append(f"{self.nan_rows} nan rotations passed through")
+        if self.passed_through:
+            parts.append(f"rows of {', '.join(self.passed_through)} (no kappa, no canonic pose) passed through unchanged")
         return "; ".join(parts)
 
 
@@ -254,14 +402,14 @@ def check_rotations(
 # Symmetry classes: which rows, and is their fold valid
 
 
-def table_classes(table: PoseTable, class_map: ClassMap, what: str = "") -> dict[int, SymmetryClass]:
+def table_classes(table: PoseTable, class_map: ClassMap, what: str = "") -> dict[int, ObjectClass]:
     """The class of every object id in ``table``.
 
     Raises:
         InputError: ``"FILE:LINE: [what] unknown obj_id 99 for class map tless; known ids: ..."``,
             naming the first row of the unknown id.
     """
-    out: dict[int, SymmetryClass] = {}
+    out: dict[int, ObjectClass] = {}
     for oid in np.unique(table.obj_id).tolist():
         try:
             out[int(oid)] = class_map(oid)
@@ -315,14 +463,17 @@ def check_fold(sym: SymLike, frame_change: bool = False) -> FoldCheck:
     return _fold_check(parse_kappa(sym), fc)
 
 
-def fold_problem(sym: SymmetryClass, frame_change: bool, objects: Sequence[int] = ()) -> str | None:
+def fold_problem(sym: ObjectClass, frame_change: bool, objects: Sequence[int] = ()) -> str | None:
     """One line saying why ``sym``'s fold is not valid and how to proceed, or None if it is."""
+    who = f" (obj_id {', '.join(str(o) for o in objects)})" if objects else ""
+    if not isinstance(sym, SymmetryClass):
+        return (f"{sym.name}{who}: a group with no per-axis kappa has no SARR fold and no canonic pose; "
+                "use --force to pass its rows through unchanged")
     fold = check_fold(sym, frame_change)
     if fold.ok:
         return None
     k = sym.kappa_str
     label = f"kappa {k}" if sym.name == f"custom:{k}" else f"class {sym.name} (kappa {k})"
-    who = f" (obj_id {', '.join(str(o) for o in objects)})" if objects else ""
     what = (
         f"{label}{who}: its fold is not valid on SO(3): canonic poses up to "
         f"{fold.max_error_deg:.0f} deg from the input on {100 * fold.fraction:.0f}% of random poses "
@@ -334,15 +485,22 @@ def fold_problem(sym: SymmetryClass, frame_change: bool, objects: Sequence[int] 
     return f"{what}{'; ' + why if why else ''}; use --force to map anyway"
 
 
-def _check_folds(classes: Mapping[int, SymmetryClass], frame_change: bool, force: bool) -> list[str]:
-    """Refuse (or, with ``force``, list) the classes whose fold is not valid."""
-    by_class: dict[SymmetryClass, list[int]] = {}
+def _check_folds(classes: Mapping[int, ObjectClass], frame_change: bool, force: bool) -> tuple[list[str], list[str]]:
+    """Refuse (or, with ``force``, list) the classes whose fold is not valid or that have none.
+
+    Returns:
+        ``(forced, passed)``: lines for kappa classes mapped anyway, and the names of the
+        classes without a kappa whose rows pass through unchanged.
+    """
+    by_class: dict[ObjectClass, list[int]] = {}
     for oid, sym in classes.items():
         by_class.setdefault(sym, []).append(oid)
     problems = [p for sym, oids in by_class.items() if (p := fold_problem(sym, frame_change, oids if len(classes) > 1 else ()))]
     if problems and not force:
         raise InputError(problems[0])
-    return [p.split("; use --")[0] + "; mapped anyway (--force)" for p in problems]
+    passed = [sym.name for sym in by_class if not isinstance(sym, SymmetryClass)]
+    forced = [p.split("; use --")[0] + "; mapped anyway (--force)" for p in problems if "no SARR fold" not in p]
+    return forced, passed
 
 
 # --------------------------------------------------------------------------------------
@@ -377,7 +535,7 @@ def canonicalize_table(
             whose fold is not valid (unless ``force``).
     """
     classes = table_classes(table, class_map)
-    forced = _check_folds(classes, frame_change, force)
+    forced, passed = _check_folds(classes, frame_change, force)
     check = check_rotations(table, "project" if repair else "missing" if lenient else "raise")
     R, finite = check.R, check.finite
     out = np.full_like(R, np.nan)
@@ -389,13 +547,15 @@ def canonicalize_table(
         first_invalid=f"{check.first_where}: {check.first_why}" if check.first_where else "",
         orthonormalised_rows=check.n_orthonormalised,
         forced=forced,
+        passed_through=passed,
     )
     with warnings.catch_warnings():
         if frame_change or force:
             warnings.simplefilter("ignore", RuntimeWarning)  # said once, in report.forced
         for sym, rows in class_map.groups(table.obj_id).items():
             sel = rows[finite[rows]]
-            out[sel] = canonicalize(R[sel], sym, frame_change=frame_change)
+            # A group with no kappa has no canonic pose: its rows pass through (force only).
+            out[sel] = canonicalize(R[sel], sym, frame_change=frame_change) if isinstance(sym, SymmetryClass) else R[sel]
             report.per_class[sym.name] = int(len(rows))
     return table.replace(R=out), report
 
@@ -405,8 +565,9 @@ def sarr_columns(table: PoseTable, class_map: ClassMap) -> dict[str, list[float]
     vals = np.full((len(table), 2, 3), np.nan)
     finite = np.isfinite(table.R).all(axis=(1, 2))
     for sym, rows in class_map.groups(table.obj_id).items():
-        sel = rows[finite[rows]]
-        vals[sel] = forward(table.R[sel], sym)
+        if isinstance(sym, SymmetryClass):  # a group with no kappa has no SARR: nan
+            sel = rows[finite[rows]]
+            vals[sel] = forward(table.R[sel], sym)
     flat = vals.reshape(len(table), 6)
     # COMPONENTS is (s_a, s_b, s_g, c_a, c_b, c_g): the (2, 3) layout read row by row.
     cols: dict[str, list] = {name: flat[:, i].tolist() for i, name in enumerate(COMPONENTS)}
