@@ -51,17 +51,46 @@ this is exactly the paper's column-wise normalisation.
 
 Losses (appendix C.3): cosine distance ``1 - cos(pred, target)`` between the flattened
 vectors, L1 for Euler angles; reduction ``'sum'`` over the batch by default.
+
+Beyond the paper (SPEC §9), for any rotation group -- also those no kappa expresses (``T``,
+``I``, tilted frames), given per sample as :class:`~sarr_viz.mapping.GroupClass` or any spec
+:func:`~sarr_viz.mapping.resolve_object_class` reads:
+
+=================  ==========  ===========================================================
+``harmonic``       dim(G)      the harmonic embedding ``h_G(R)`` (:mod:`sarr_viz.harmonic`),
+                               unit length, invariant: ``h_G(R @ g) = h_G(R)``.  Cosine loss on
+                               the embedding; decoded by :func:`sarr_viz.harmonic.decode` to the
+                               class member nearest the identity.  One network for several
+                               groups: :meth:`Representation.bind` lays the groups' embeddings
+                               side by side (one block per class, ``size`` the sum of their
+                               dims); a sample's loss and decoding use its class's block.  A
+                               group dense in SO(3) (a sphere) has dim 0: no loss, the identity.
+``matrix|min``     9           ``R`` (as ``matrix``), trained with the loss minimised over the
+``6d|min``         6           object's symmetries, ``min_{g in G} loss(pred, encode(R @ g))``
+                               (PoseCNN's ShapeMatch idea; CosyPose, GDR-Net); decoded as the
+                               default form (any member of the pose's class).
+=================  ==========  ===========================================================
+
+The min-over-symmetries loss is exact for every group, with no sampling: the cosine of a
+matrix or 6d prediction against ``encode(R g)`` is ``tr(M g) / (|pred| |encode(R)|)`` with
+``M = Q^T R`` (``Q`` the prediction as a 3x3 matrix, its third column 0 for 6d) and
+``|encode(R g)|`` the same for every ``g``.  Finite groups take the largest ``tr(M g)`` over
+all elements (one batched product); a continuous axis ``u`` with coset representatives ``h``
+has the closed form ``max_phi tr(M h turn(u, phi)) = u.N.u + sqrt(a^2 + b^2)``, ``N = M h``,
+``a = tr N - u.N.u``, ``b = tr(N [u]x)`` (the same maximisation as ``d_G``); a group dense in
+SO(3) gives loss 0 (every pose is right).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from functools import lru_cache
+from typing import Any, Literal, Sequence
 
 import numpy as np
 
-from . import sarr
+from . import harmonic, sarr
 from ._backend import EPS as _EPS
 from ._backend import cat as _cat
 from ._backend import cross as _cross
@@ -75,8 +104,10 @@ from ._backend import swap_last as _swap
 from ._backend import unit as _unit
 from ._backend import where as _where
 from .errors import InputError
+from .groups import RotationGroup, parse_group
+from .mapping import GroupClass, ObjectClass, resolve_object_class
 from .sarr import _check_rot, matrix_to_canonical_euler
-from .symmetry import Kappa, SymmetryClass, parse_kappa
+from .symmetry import Kappa, SymmetryClass, SymmetryError
 
 __all__ = [
     "NAMES",
@@ -85,17 +116,22 @@ __all__ = [
     "REPRESENTATIONS",
     "get_representation",
     "all_representations",
+    "group_representations",
+    "every_representation",
     "matrix_to_quaternion",
     "quaternion_to_matrix",
     "sixd_to_matrix",
 ]
 
-Name = Literal["euler", "matrix", "6d", "quaternion", "trig", "sarr"]
-Form = Literal["default", "canonic"]
+Name = Literal["euler", "matrix", "6d", "quaternion", "trig", "sarr", "harmonic"]
+Form = Literal["default", "canonic", "min", "invariant"]
 Reduction = Literal["sum", "mean", "none"]
-NAMES: tuple[str, ...] = ("euler", "matrix", "6d", "quaternion", "trig", "sarr")
-FORMS: tuple[str, ...] = ("default", "canonic")
+NAMES: tuple[str, ...] = ("euler", "matrix", "6d", "quaternion", "trig", "sarr", "harmonic")
+FORMS: tuple[str, ...] = ("default", "canonic", "min", "invariant")
 _SIZES = {"euler": 3, "matrix": 9, "6d": 6, "quaternion": 4, "trig": 6, "sarr": 6}
+_FORMS_OF: dict[str, tuple[str, ...]] = {n: ("default", "canonic") for n in ("euler", "quaternion", "trig")}
+_FORMS_OF.update({"matrix": ("default", "canonic", "min"), "6d": ("default", "canonic", "min"), "sarr": ("canonic",),
+                  "harmonic": ("invariant",)})
 _ALIASES = {"rotation_matrix": "matrix", "rotmat": "matrix", "mat": "matrix", "quat": "quaternion",
             "trigonometric": "trig", "sixd": "6d", "euler_angles": "euler"}
 
@@ -180,7 +216,7 @@ def _trig(angles: Any) -> Any:
 
 
 # --------------------------------------------------------------------------------------
-# Kappa per batch or per sample
+# The symmetry per batch or per sample
 
 
 def _is_number(v: Any) -> bool:
@@ -191,70 +227,183 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, str) and v.strip().lower() in ("inf", "infinity")
 
 
-def _kappa_groups(kappa: Any, batch_shape: tuple[int, ...]) -> list[tuple[Kappa, Any]]:
-    """``[(kappa, index)]``: one group with index None, or per-sample groups of a 1-d batch."""
-    if kappa is None:
-        raise InputError("this representation needs the symmetry (kappa) of each sample; got kappa=None")
-    if isinstance(kappa, (str, SymmetryClass)):
-        return [(parse_kappa(kappa), None)]
-    if _is_torch(kappa):
-        kappa = kappa.detach().cpu().numpy()
-    if isinstance(kappa, np.ndarray) and kappa.dtype != object:
-        if kappa.shape == (3,):
-            return [(parse_kappa(tuple(float(k) for k in kappa)), None)]
-        if kappa.ndim != 2 or kappa.shape[1] != 3:
-            raise ValueError(f"expected kappa of shape (3,) or (B, 3), got shape {kappa.shape}")
-        per = [tuple(float(k) for k in row) for row in kappa]
+_SINGLE = (str, SymmetryClass, GroupClass, RotationGroup)
+
+
+def _as_class(value: Any) -> ObjectClass:
+    try:
+        return resolve_object_class(value)
+    except SymmetryError as exc:
+        raise InputError(str(exc)) from None
+
+
+def _per_sample_specs(sym: Any, batch_shape: tuple[int, ...]) -> list[Any] | None:
+    """The per-sample symmetries of a 1-d batch, or None where ``sym`` is one for all."""
+    if isinstance(sym, _SINGLE):
+        return None
+    if _is_torch(sym):
+        sym = sym.detach().cpu().numpy()
+    if isinstance(sym, np.ndarray) and sym.dtype != object:
+        if sym.shape == (3,):
+            return None
+        if sym.ndim != 2 or sym.shape[1] != 3:
+            raise ValueError(f"expected kappa of shape (3,) or (B, 3), got shape {sym.shape}")
+        per: list[Any] = [tuple(float(k) for k in row) for row in sym]
     else:
-        seq = list(kappa)
-        if len(seq) == 3 and all(_is_number(v) for v in seq):
-            return [(parse_kappa(seq), None)]
-        per = seq
+        per = list(sym)
+        if len(per) == 3 and all(_is_number(v) for v in per):
+            return None
     if len(batch_shape) != 1 or len(per) != batch_shape[0]:
         raise ValueError(
-            f"per-sample kappa needs a 1-d batch of the same length: {len(per)} kappa for batch shape {batch_shape}"
+            f"per-sample symmetries need a 1-d batch of the same length: {len(per)} for batch shape {batch_shape}"
         )
-    cache: dict[Any, Kappa] = {}
-    parsed = []
-    for k in per:
-        key = k if isinstance(k, (str, tuple, SymmetryClass)) else tuple(k)
-        if key not in cache:
-            cache[key] = parse_kappa(k)
-        parsed.append(cache[key])
-    groups: dict[Kappa, list[int]] = {}
-    for i, k in enumerate(parsed):
-        groups.setdefault(k, []).append(i)
+    return per
+
+
+def _sample_classes(sym: Any, batch_shape: tuple[int, ...]) -> list[tuple[ObjectClass, Any]]:
+    """``[(class, index)]``: one class with index None, or the classes of a 1-d batch's samples.
+
+    ``sym`` is one symmetry (a kappa, class, group spec, :class:`~sarr_viz.mapping.GroupClass`
+    or :class:`~sarr_viz.groups.RotationGroup`) or one per sample (a list of those, or a
+    ``(B, 3)`` kappa array with ``inf`` entries).
+    """
+    if sym is None:
+        raise InputError("this representation needs the symmetry of each sample (a kappa, class or group); got None")
+    per = _per_sample_specs(sym, batch_shape)
+    if per is None:
+        single = tuple(float(k) for k in np.asarray(sym).reshape(3)) if not isinstance(sym, _SINGLE) else sym
+        return [(_as_class(single), None)]
+    cache: dict[Any, ObjectClass] = {}
+    groups: dict[ObjectClass, list[int]] = {}
+    for i, k in enumerate(per):
+        key = k if isinstance(k, (str, tuple, SymmetryClass, GroupClass)) else id(k)
+        c = cache.get(key)
+        if c is None:
+            c = cache[key] = _as_class(tuple(k) if isinstance(k, list) else k)
+        groups.setdefault(c, []).append(i)
     if len(groups) == 1:
         return [(next(iter(groups)), None)]
-    return [(k, np.asarray(idx)) for k, idx in groups.items()]
+    return [(c, np.asarray(idx)) for c, idx in groups.items()]
 
 
-def _per_group(fn: Any, x: Any, kappa: Any, batch_ndim_tail: int) -> Any:
-    """Apply ``fn(x_group, kappa)`` per kappa group and reassemble in batch order."""
-    batch_shape = tuple(x.shape[: x.ndim - batch_ndim_tail])
-    groups = _kappa_groups(kappa, batch_shape)
-    if len(groups) == 1:
-        return fn(x, groups[0][0])
-    parts = []
-    order = []
-    for k, idx in groups:
-        if _is_torch(x):
-            import torch
-
-            ti = torch.as_tensor(idx, device=x.device)
-            parts.append(fn(x.index_select(0, ti), k))
-        else:
-            parts.append(fn(x[idx], k))
-        order.append(idx)
-    allidx = np.concatenate(order)
-    inv = np.empty_like(allidx)
-    inv[allidx] = np.arange(len(allidx))
-    out = _cat(parts, 0)
-    if _is_torch(out):
+def _take(x: Any, idx: Any) -> Any:
+    if idx is None:
+        return x
+    if _is_torch(x):
         import torch
 
-        return out.index_select(0, torch.as_tensor(inv, device=out.device))
-    return out[inv]
+        return x.index_select(0, torch.as_tensor(idx, device=x.device))
+    return x[idx]
+
+
+def _per_group(fn: Any, x: Any, sym: Any, batch_ndim_tail: int, *more: Any) -> Any:
+    """Apply ``fn(x_part, *more_parts, cls)`` per class of the samples; reassemble in batch order."""
+    batch_shape = tuple(x.shape[: x.ndim - batch_ndim_tail])
+    groups = _sample_classes(sym, batch_shape)
+    if len(groups) == 1:
+        return fn(x, *more, groups[0][0])
+    parts = [fn(_take(x, idx), *(_take(m, idx) for m in more), c) for c, idx in groups]
+    allidx = np.concatenate([idx for _, idx in groups])
+    inv = np.empty_like(allidx)
+    inv[allidx] = np.arange(len(allidx))
+    return _take(_cat(parts, 0), inv)
+
+
+def _kappa_of(c: ObjectClass) -> Kappa:
+    """The class's kappa, or one line saying why SARR and the ``|C`` forms cannot be used."""
+    if c.kappa is None:
+        raise InputError(
+            f"class {c.name} ({c.group().type_name}) has no per-axis kappa: SARR and the canonic |C forms cannot "
+            "express it (SPEC §9); use harmonic, matrix|min or 6d|min"
+        )
+    return c.kappa
+
+
+# --------------------------------------------------------------------------------------
+# The min-over-symmetries loss and the harmonic layout
+
+
+def _best_trace(M: Any, group: RotationGroup) -> Any:
+    """``max_{g in G} tr(M g)`` of ``(..., 3, 3)`` matrices -> ``(...)``, exactly.
+
+    Finite groups: every element (one batched product).  A continuous axis ``u`` with coset
+    representatives ``h``: ``max_phi tr(N turn(u, phi)) = u.N.u + sqrt(a^2 + b^2)`` with
+    ``N = M h``, ``a = tr N - u.N.u``, ``b = tr(N [u]x)`` (the maximisation ``d_G`` makes, here
+    the value alone: no angle, so the gradient stays finite where ``a = b = 0``).
+    """
+    u = group.axis
+    consts: list[Any] = [group.elements]
+    if u is not None:
+        consts += [np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]]), np.outer(u, u)]
+    einsum: Any = np.einsum
+    sqrt: Any = np.sqrt
+    if _is_torch(M):
+        import torch
+
+        einsum, sqrt = torch.einsum, lambda x: torch.sqrt(x.clamp_min(1e-30))
+        consts = [torch.as_tensor(c, dtype=M.dtype, device=M.device) for c in consts]
+    if u is None:
+        best = einsum("...ij,gji->...g", M, consts[0])
+    else:
+        els, K, uu = consts
+        N = einsum("...ij,hjk->...hik", M, els)
+        along = einsum("...hij,ij->...h", N, uu)
+        a = N[..., 0, 0] + N[..., 1, 1] + N[..., 2, 2] - along
+        b = einsum("...hij,ji->...h", N, K)
+        best = along + sqrt(a * a + b * b)
+    return best.amax(-1) if _is_torch(best) else best.max(-1)
+
+
+def _min_cosine(name: str, pred: Any, target: Any, group: RotationGroup) -> Any:
+    """Per-sample ``min_{g in G} (1 - cos(pred, encode(R g)))`` for ``matrix`` or ``6d``, ``R``
+    read back from the target: ``(B, size)`` twice -> ``(B,)``."""
+    if group.is_so3:
+        return pred.sum(-1) * 0.0  # every pose is right (kept in the graph)
+    lead = tuple(pred.shape[:-1])
+    if name == "matrix":
+        R, Q = target.reshape(*lead, 3, 3), pred.reshape(*lead, 3, 3)
+    else:
+        R = sixd_to_matrix(target)
+        zero = pred[..., 0:3] * 0.0
+        Q = _stack([pred[..., 0:3], pred[..., 3:6], zero], -1)  # the two predicted columns, then 0
+    M = _swap(Q) @ R
+    # |encode(R g)| = |encode(R)| for every g (its columns are unit and orthogonal).
+    denom = _norm(pred, axis=-1)[..., 0] * _norm(target, axis=-1)[..., 0]
+    if _is_torch(denom):
+        denom = denom.clamp_min(1e-8)
+    else:
+        denom = np.maximum(denom, 1e-8)
+    return 1.0 - _best_trace(M, group) / denom
+
+
+@lru_cache(maxsize=64)
+def _layout(blocks: tuple[tuple[str, str], ...]) -> dict[str, tuple[slice, RotationGroup]]:
+    """Class name -> (its slice of the harmonic output, its group), blocks side by side."""
+    out, start = {}, 0
+    for name, spec in blocks:
+        g = parse_group(spec)
+        d = harmonic.dim(g)
+        out[name] = (slice(start, start + d), g)
+        start += d
+    return out
+
+
+def _plain_loss(kind: str, pred: Any, target: Any) -> Any:
+    """Per-sample cosine distance (``"cosine"``) or summed absolute difference (``"l1"``)."""
+    if _is_torch(pred):
+        import torch
+
+        if kind == "l1":
+            return (pred - target).abs().sum(-1)
+        if pred.shape[-1] == 0:
+            return pred.sum(-1) * 0.0
+        return 1.0 - torch.nn.functional.cosine_similarity(pred, target, dim=-1, eps=1e-8)
+    if kind == "l1":
+        return np.abs(pred - target).sum(-1)
+    if pred.shape[-1] == 0:
+        return np.zeros(pred.shape[:-1])
+    denom = np.maximum(np.linalg.norm(pred, axis=-1) * np.linalg.norm(target, axis=-1), 1e-8)
+    return 1.0 - (pred * target).sum(-1) / denom
 
 
 # --------------------------------------------------------------------------------------
@@ -266,18 +415,35 @@ class Representation:
     """One rotation representation in one form.
 
     Attributes:
-        name: ``"euler"``, ``"matrix"``, ``"6d"``, ``"quaternion"``, ``"trig"`` or ``"sarr"``.
-        form: ``"default"`` or ``"canonic"`` (SARR: ``"canonic"`` only).
+        name: ``"euler"``, ``"matrix"``, ``"6d"``, ``"quaternion"``, ``"trig"``, ``"sarr"`` or
+            ``"harmonic"``.
+        form: ``"default"``, ``"canonic"`` (SARR: only that), ``"min"`` (matrix and 6d: the
+            loss minimised over the symmetries) or ``"invariant"`` (harmonic: only that).
+        blocks: harmonic bound to classes (:meth:`bind`): ``(class name, group spec)`` per
+            block of the output, side by side; ``()`` unbound (one group per call).
         size: number of network outputs (the target's last axis).
         loss_kind: ``"cosine"`` (cosine distance) or ``"l1"`` (Euler angles).
     """
 
     name: str
     form: str
+    blocks: tuple[tuple[str, str], ...] = ()
 
     @property
     def size(self) -> int:
-        return _SIZES[self.name]
+        if self.name != "harmonic":
+            return _SIZES[self.name]
+        if not self.blocks:
+            raise InputError("the harmonic representation's size depends on the groups: bind it to the classes first "
+                             "(rep.bind(classes)), or give the group (rep.size_for(group))")
+        return sum(sl.stop - sl.start for sl, _ in _layout(self.blocks).values())
+
+    def size_for(self, sym: Any = None, batch_shape: tuple[int, ...] = ()) -> int:
+        """The size for the symmetry ``sym`` (an unbound harmonic: its group's dimension;
+        per-sample symmetries of a ``batch_shape`` batch must then share one group)."""
+        if self.name != "harmonic" or self.blocks:
+            return self.size
+        return harmonic.dim(self._single_group(_sample_classes(sym, batch_shape)))
 
     @property
     def loss_kind(self) -> Literal["cosine", "l1"]:
@@ -285,18 +451,43 @@ class Representation:
 
     @property
     def needs_kappa(self) -> bool:
-        """Whether :meth:`encode` / :meth:`decode` need the sample's symmetry."""
+        """Whether :meth:`encode` / :meth:`decode` need each sample's kappa (canonic forms, SARR)."""
         return self.form == "canonic"
 
     @property
+    def needs_symmetry(self) -> bool:
+        """Whether encoding, the loss or decoding need each sample's symmetry (all but default forms)."""
+        return self.form != "default"
+
+    @property
+    def symmetric(self) -> bool:
+        """Symmetry-aware, but predicting any member of the pose's class (harmonic: the one nearest
+        the identity; ``|min``: the network's): canonicalize its output for AR_C."""
+        return self.form in ("min", "invariant")
+
+    @property
     def label(self) -> str:
-        """Display name as in the paper's tables: ``"SARR"``, ``"trig|C"``, ``"6d"``."""
+        """Display name: ``"SARR"``, ``"trig|C"``, ``"6d"``, ``"matrix|min"``, ``"harmonic"``."""
         if self.name == "sarr":
             return "SARR"
-        return f"{self.name}|C" if self.form == "canonic" else self.name
+        return {"canonic": f"{self.name}|C", "min": f"{self.name}|min"}.get(self.form, self.name)
 
     def __str__(self) -> str:
         return self.label
+
+    def bind(self, classes: Sequence[Any]) -> "Representation":
+        """This representation for a network trained on ``classes`` (kappa, class or group specs).
+
+        Harmonic: one output block per distinct class, in order (a sample's loss and decoding
+        use its class's block); every other representation is returned unchanged.
+        """
+        if self.name != "harmonic":
+            return self
+        blocks: dict[str, str] = {}
+        for c in classes:
+            oc = _as_class(c)
+            blocks.setdefault(oc.name, oc.group().spec())
+        return Representation(self.name, self.form, tuple(blocks.items()))
 
     # -- encode --------------------------------------------------------------------------
     def encode(self, R: Any, kappa: Any = None) -> Any:
@@ -304,20 +495,23 @@ class Representation:
 
         Args:
             R: ``(..., 3, 3)`` rotations (numpy or torch; differentiable in torch).
-            kappa: the symmetry, one for all or one per sample of a ``(B, 3, 3)`` batch
-                (ignored by default forms).
+            kappa: the symmetry -- a kappa, class, group spec or
+                :class:`~sarr_viz.mapping.GroupClass` -- one for all or one per sample of a
+                ``(B, 3, 3)`` batch (ignored by default and ``|min`` forms).
 
         Returns:
             ``(..., size)`` targets, same type (and float dtype) as ``R``.
         """
         _check_rot(R)
         R = _float(R)
+        if self.name == "harmonic":
+            return self._encode_harmonic(R, kappa)
         if self.name == "sarr":
-            return _per_group(lambda x, k: sarr.forward(x, k).reshape(*x.shape[:-2], 6), R, kappa, 2)
+            return _per_group(lambda x, c: sarr.forward(x, _kappa_of(c)).reshape(*x.shape[:-2], 6), R, kappa, 2)
         if self.form == "canonic":
             if self.name in ("euler", "trig"):
-                return _per_group(lambda x, k: self._from_angles(matrix_to_canonical_euler(x, k)), R, kappa, 2)
-            return _per_group(lambda x, k: self._from_matrix(sarr.canonicalize(x, k)), R, kappa, 2)
+                return _per_group(lambda x, c: self._from_angles(matrix_to_canonical_euler(x, _kappa_of(c))), R, kappa, 2)
+            return _per_group(lambda x, c: self._from_matrix(sarr.canonicalize(x, _kappa_of(c))), R, kappa, 2)
         if self.name in ("euler", "trig"):
             return self._from_angles(sarr.matrix_to_euler(R))
         return self._from_matrix(R)
@@ -335,15 +529,56 @@ class Representation:
             return matrix_to_quaternion(R)
         raise AssertionError(self.name)
 
+    # -- harmonic ------------------------------------------------------------------------
+    @staticmethod
+    def _single_group(classes: list[tuple[ObjectClass, Any]]) -> RotationGroup:
+        if len(classes) > 1:
+            raise InputError("harmonic: samples of several groups need one output block each: bind the representation "
+                             "to the classes first (rep.bind(classes))")
+        return classes[0][0].group()
+
+    def _block(self, c: ObjectClass) -> tuple[slice, RotationGroup]:
+        """The slice of the output and the group of a class (the whole output when unbound)."""
+        if not self.blocks:
+            return slice(None), c.group()
+        layout = _layout(self.blocks)
+        if c.name not in layout:
+            raise InputError(f"class {c.name} is not one of the harmonic blocks ({', '.join(layout)}): "
+                             "bind the representation to the classes it is trained on")
+        return layout[c.name]
+
+    def _encode_harmonic(self, R: Any, sym: Any) -> Any:
+        lead = tuple(R.shape[:-2])
+        classes = _sample_classes(sym, lead)
+        if not self.blocks:
+            return harmonic.encode(R, self._single_group(classes))
+        xp_torch = _is_torch(R)
+        out: Any
+        if xp_torch:
+            import torch
+
+            out = torch.zeros((*lead, self.size), dtype=R.dtype, device=R.device)
+        else:
+            out = np.zeros((*lead, self.size), dtype=R.dtype)
+        for c, idx in classes:
+            sl, g = self._block(c)
+            if idx is None:
+                out[..., sl] = harmonic.encode(R, g)
+            else:
+                rows = torch.as_tensor(idx, device=R.device) if xp_torch else idx
+                out[rows, sl] = harmonic.encode(_take(R, idx), g)
+        return out
+
     # -- normalise / decode --------------------------------------------------------------
     def normalize(self, output: Any, kappa: Any = None) -> Any:
         """The paper's post-processing of raw network outputs, before decoding.
 
         Trig: each ``(sin, cos)`` pair to unit length; matrix: each column to unit length;
-        quaternion: the whole vector; SARR: see the module notes; Euler, 6d: unchanged
-        (6d is normalised by its Gram-Schmidt decoding).  Returns ``(..., size)``.
+        quaternion: the whole vector; SARR: see the module notes; Euler, 6d, harmonic:
+        unchanged (6d is normalised by its Gram-Schmidt decoding, harmonic by its own).
+        Returns ``(..., size)``.
         """
-        _check_last(output, self.size, f"{self.label} outputs")
+        _check_last(output, self.size_for(kappa, tuple(output.shape[:-1])), f"{self.label} outputs")
         out = _float(output)
         if self.name == "quaternion":
             return _unit(out)
@@ -354,7 +589,7 @@ class Representation:
             lead = tuple(out.shape[:-1])
             return _unit(out.reshape(*lead, 2, 3), axis=-2).reshape(*lead, 6)
         if self.name == "sarr":
-            return _per_group(_normalize_sarr, out, kappa, 1)
+            return _per_group(lambda x, c: _normalize_sarr(x, _kappa_of(c)), out, kappa, 1)
         return out
 
     def decode(self, output: Any, kappa: Any = None) -> Any:
@@ -362,11 +597,13 @@ class Representation:
 
         Args:
             output: ``(..., size)`` raw outputs or targets.
-            kappa: the symmetry (canonic forms need it only to be consistent; SARR needs it).
+            kappa: the symmetry (canonic forms need it only to be consistent; SARR and
+                harmonic need it).
 
         Returns:
-            ``(..., 3, 3)`` rotations: for default forms the encoded rotation, for canonic
-            forms and SARR its canonic rotation.
+            ``(..., 3, 3)`` rotations: for default and ``|min`` forms the encoded rotation, for
+            canonic forms and SARR its canonic rotation, for harmonic the member of its class
+            nearest the identity (the identity for a group dense in SO(3)).
         """
         out = self.normalize(output, kappa)
         lead = tuple(out.shape[:-1])
@@ -382,36 +619,40 @@ class Representation:
         if self.name == "quaternion":
             return quaternion_to_matrix(out)
         if self.name == "sarr":
-            return _per_group(lambda x, k: sarr.inverse(x.reshape(*x.shape[:-1], 2, 3), k), out, kappa, 1)
+            return _per_group(lambda x, c: sarr.inverse(x.reshape(*x.shape[:-1], 2, 3), _kappa_of(c)), out, kappa, 1)
+        if self.name == "harmonic":
+            return _per_group(lambda x, c: harmonic.decode(x[..., self._block(c)[0]], self._block(c)[1]), out, kappa, 1)
         raise AssertionError(self.name)
 
     # -- loss ----------------------------------------------------------------------------
-    def loss(self, pred: Any, target: Any, reduction: Reduction = "sum") -> Any:
+    def loss(self, pred: Any, target: Any, reduction: Reduction = "sum", kappa: Any = None) -> Any:
         """The training loss between ``(..., size)`` predictions and targets.
 
         Cosine distance ``1 - cos(pred, target)`` per sample (L1 summed over the three
         angles for Euler), then ``reduction`` over the samples: ``"sum"`` (the paper),
-        ``"mean"`` or ``"none"`` (per sample, shape ``(...)``).  torch in, a differentiable
-        torch scalar out (finite gradients also for a zero prediction); numpy in, a float.
+        ``"mean"`` or ``"none"`` (per sample, shape ``(...)``).  ``|min`` forms: the smallest
+        cosine distance to ``encode(R @ g)`` over the sample's group ``G`` (``kappa``, one or
+        per sample; ``R`` is read back from the target).  Harmonic: the cosine distance on
+        each sample's block (0 for a group dense in SO(3)).  torch in, a differentiable torch
+        scalar out (finite gradients also for a zero prediction); numpy in, a float.
         """
-        _check_last(pred, self.size, f"{self.label} predictions")
+        _check_last(pred, self.size_for(kappa, tuple(pred.shape[:-1])), f"{self.label} predictions")
         if tuple(pred.shape) != tuple(target.shape):
             raise ValueError(f"prediction shape {tuple(pred.shape)} does not match target shape {tuple(target.shape)}")
         if _is_torch(pred):
             import torch
 
             target = torch.as_tensor(target, dtype=pred.dtype, device=pred.device)
-            if self.loss_kind == "l1":
-                per = (pred - target).abs().sum(-1)
-            else:
-                per = 1.0 - torch.nn.functional.cosine_similarity(pred, target, dim=-1, eps=1e-8)
         else:
-            p, t = np.asarray(pred, np.float64), np.asarray(target, np.float64)
-            if self.loss_kind == "l1":
-                per = np.abs(p - t).sum(-1)
-            else:
-                denom = np.maximum(np.linalg.norm(p, axis=-1) * np.linalg.norm(t, axis=-1), 1e-8)
-                per = 1.0 - (p * t).sum(-1) / denom
+            pred, target = np.asarray(pred, np.float64), np.asarray(target, np.float64)
+        per: Any
+        if self.form == "min":
+            per = _per_group(lambda p, t, c: _min_cosine(self.name, p, t, c.group()), pred, kappa, 1, target)
+        elif self.name == "harmonic":
+            per = _per_group(lambda p, t, c: _plain_loss("cosine", p[..., self._block(c)[0]], t[..., self._block(c)[0]]),
+                             pred, kappa, 1, target)
+        else:
+            per = _plain_loss(self.loss_kind, pred, target)
         if reduction == "none":
             return per
         if reduction == "sum":
@@ -444,50 +685,70 @@ def _normalize_sarr(out: Any, kappa: Kappa) -> Any:
 # Registry
 
 
-REPRESENTATIONS: dict[tuple[str, str], Representation] = {
-    (n, f): Representation(n, f) for n in NAMES for f in FORMS if not (n == "sarr" and f == "default")
-}
+REPRESENTATIONS: dict[tuple[str, str], Representation] = {(n, f): Representation(n, f) for n in NAMES for f in _FORMS_OF[n]}
 
 
 def all_representations() -> list[Representation]:
-    """The 11 representations of the comparison: five default, five canonic, SARR."""
-    return [REPRESENTATIONS[(n, "default")] for n in NAMES if n != "sarr"] + [
-        REPRESENTATIONS[(n, "canonic")] for n in NAMES
-    ]
+    """The 11 representations of the paper's comparison: five default, five canonic, SARR."""
+    paper = [n for n in NAMES if n != "harmonic"]
+    return [REPRESENTATIONS[(n, "default")] for n in paper if n != "sarr"] + [REPRESENTATIONS[(n, "canonic")] for n in paper]
+
+
+def group_representations() -> list[Representation]:
+    """What works for every group (SPEC §9): ``matrix|min``, ``6d|min`` and ``harmonic``."""
+    return [REPRESENTATIONS[("matrix", "min")], REPRESENTATIONS[("6d", "min")], REPRESENTATIONS[("harmonic", "invariant")]]
+
+
+def every_representation() -> list[Representation]:
+    """All 14: the paper's 11 (:func:`all_representations`), then :func:`group_representations`."""
+    return all_representations() + group_representations()
+
+
+_FORM_ALIASES = {"c": "canonic", "|c": "canonic", "canonical": "canonic", "g": "min", "minsym": "min", "min_g": "min"}
+
+
+def _split_suffix(text: str) -> tuple[str, str | None]:
+    """``"trig|C"`` -> ``("trig", "canonic")``; ``"matrix|min"`` -> ``("matrix", "min")``."""
+    for sep in ("|", ":"):
+        if sep in text:
+            head, suf = text.split(sep, 1)
+            return head, _FORM_ALIASES.get(suf.strip().lower(), suf.strip().lower())
+    return text, None
 
 
 def get_representation(name: str | Representation, form: str | None = None) -> Representation:
     """Look a representation up.
 
     Args:
-        name: ``euler``, ``matrix``, ``6d``, ``quaternion``, ``trig``, ``sarr`` (case-insensitive;
-            ``rotation_matrix``, ``quat``, ``trigonometric`` also accepted), optionally with the
-            canonic suffix ``|C`` (``"trig|C"``) or ``:canonic``.
-        form: ``"default"`` or ``"canonic"`` (``"C"`` too); None: from the suffix, else
-            default (SARR: canonic).
+        name: ``euler``, ``matrix``, ``6d``, ``quaternion``, ``trig``, ``sarr``, ``harmonic``
+            (case-insensitive; ``rotation_matrix``, ``quat``, ``trigonometric`` also accepted),
+            optionally with a form suffix: ``|C`` (``"trig|C"``, or ``:canonic``) or ``|min``
+            (``"6d|min"``: the min-over-symmetries loss).
+        form: ``"default"``, ``"canonic"`` (``"C"`` too), ``"min"`` or ``"invariant"``; None:
+            from the suffix, else default (SARR: canonic; harmonic: invariant).
 
     Raises:
-        InputError: an unknown name or form, or SARR in the default form.
+        InputError: an unknown name or form, or a form the representation does not have.
     """
     if isinstance(name, Representation):
         return name
-    text = str(name).strip()
-    suffix_form = None
-    for sep in ("|", ":"):
-        if sep in text:
-            text, suf = text.split(sep, 1)
-            suffix_form = "canonic" if suf.strip().lower() in ("c", "canonic") else suf.strip().lower()
+    text, suffix_form = _split_suffix(str(name).strip())
     key = text.strip().lower()
     key = _ALIASES.get(key, key)
     if key not in NAMES:
-        raise InputError(f"unknown representation {name!r}; choose from {', '.join(NAMES)} (add |C for the canonic form)")
+        raise InputError(f"unknown representation {name!r}; choose from {', '.join(NAMES)} "
+                         "(add |C for the canonic form, |min for the min-over-symmetries loss of matrix and 6d)")
     f = form if form is not None else suffix_form
     if f is None:
-        f = "canonic" if key == "sarr" else "default"
-    f = {"c": "canonic", "|c": "canonic", "canonical": "canonic"}.get(str(f).lower(), str(f).lower())
+        f = _FORMS_OF[key][0]
+    f = _FORM_ALIASES.get(str(f).lower(), str(f).lower())
     if f not in FORMS:
-        raise InputError(f"unknown representation form {form!r}; choose default or canonic")
-    if key == "sarr" and f == "default":
-        raise InputError("SARR is canonic by construction: use form 'canonic' (it has no default form)")
+        raise InputError(f"unknown representation form {form if form is not None else f!r}; choose default, canonic or min")
+    if f not in _FORMS_OF[key]:
+        if key == "sarr":
+            raise InputError("SARR is canonic by construction: use form 'canonic' (it has no default form)")
+        if key == "harmonic":
+            raise InputError("harmonic is invariant by construction: it has one form (write just 'harmonic')")
+        raise InputError(f"{key} has no {f!r} form; it has {', '.join(_FORMS_OF[key])} (the min-over-symmetries "
+                         "form exists for matrix and 6d)")
     return REPRESENTATIONS[(key, f)]
-

@@ -48,7 +48,7 @@ def _angle_deg(A, B) -> np.ndarray:
 
 
 def test_registry():
-    assert len(ALL) == 11 and len(REPRESENTATIONS) == 11
+    assert len(ALL) == 11 and len(REPRESENTATIONS) == 14
     assert {r.size for r in ALL if r.name == "euler"} == {3}
     sizes = {r.name: r.size for r in ALL}
     assert sizes == {"euler": 3, "matrix": 9, "6d": 6, "quaternion": 4, "trig": 6, "sarr": 6}
@@ -147,7 +147,7 @@ def test_per_sample_kappa(rep):
     back = rep.decode(torch.tensor(mixed), kappa)
     ref = np.stack([sarr.canonicalize(R[i], c) for i, c in enumerate(classes)])
     assert _angle_deg(back, ref).max() < 1e-5
-    with pytest.raises(ValueError, match="per-sample kappa"):
+    with pytest.raises(ValueError, match="per-sample symmetries"):
         rep.encode(R, classes[:10])
     with pytest.raises(InputError, match="kappa"):
         rep.encode(R, None)
