@@ -1,12 +1,15 @@
 """Rendered synthetic datasets in the BOP layout: depth (and gray) images of meshes at sampled poses.
 
-``render_dataset`` renders each object (a shipped class glyph or a user's CAD file) at
-``n`` poses sampled from a rotation space, with the camera on the optical axis at a fixed
+``render_dataset`` renders each object (a shipped class glyph, the shipped solid of a rotation
+group -- ``T`` the tetrahedron, ``O`` the cube, ``I`` the icosahedron, ``D6`` the hexagonal
+prism, ``Cinf`` the cone, ``Dinf`` the cylinder, turned into the group's frame where one is
+given -- or a user's CAD file with a given or detected group) at ``n`` poses sampled from a
+rotation space (uniform on SO(3) for groups), with the camera on the optical axis at a fixed
 distance, optional in-plane jitter, depth noise and random occluders, and writes the BOP
 layout of :mod:`sarr_viz.io.bop_dataset` (one scene per object, scene id = obj id)::
 
     OUT/models/obj_000001.ply, models_info.json     (diameter, bounds, BOP symmetries)
-    OUT/classes.json                                {obj_id: class}: what the loader reads
+    OUT/classes.json                                {obj_id: class or group}: what the loader reads
     OUT/<split>/render_config.json                  the settings (checked on resume)
     OUT/<split>/000001/scene_gt.json, scene_gt_info.json, scene_camera.json
     OUT/<split>/000001/depth/, mask/, mask_visib/ [, gray/]
@@ -45,8 +48,10 @@ from typing import Any, Iterable, Iterator, Sequence
 import numpy as np
 
 from .errors import InputError
-from .geometry import entry_for_mesh, glyph_for_class, load_asset, load_mesh
+from .geometry import asset_for_group, asset_group, entry_for_mesh, glyph_for_class, load_asset, load_mesh
+from .geometry.detect import detect_symmetry
 from .grids import make_grid, random_so3
+from .groups import RotationGroup, named_group, same_group
 from .io.atomic import atomic_path, fsync_path
 from .io.bop_dataset import (
     gt_info_from_masks,
@@ -64,9 +69,10 @@ from .io.bop_dataset import (
     write_scene_gt_info,
 )
 from .io.jsonfile import read_json, write_json
+from .mapping import ObjectClass, resolve_object_class
 from .render import RenderError, default_intrinsics, fit_distance, get_renderer
 from .resources import cpu_budget
-from .symmetry import SymmetryClass, resolve
+from .symmetry import SymmetryClass, SymmetryError
 
 __all__ = [
     "RenderConfig",
@@ -77,6 +83,8 @@ __all__ = [
     "sample_rotations",
     "ObjectSpec",
     "parse_objects",
+    "parse_group_list",
+    "group_glyph",
 ]
 
 CONFIG_NAME = "render_config.json"
@@ -91,8 +99,9 @@ class ObjectSpec:
     """One object of a rendered dataset: its symmetry class and, optionally, a mesh file.
 
     Attributes:
-        cls: class name or kappa (``"II"``, ``"itodd:IX"``, ``"1,1,6"``).
-        mesh: a mesh file (mm); None for the class's shipped glyph.
+        cls: class name, kappa or group (``"II"``, ``"itodd:IX"``, ``"1,1,6"``, ``"group:T"``,
+            ``"group:O@0.1,0.2,0.3"``), as :func:`~sarr_viz.mapping.resolve_object_class` reads it.
+        mesh: a mesh file (mm); None for the class's shipped glyph (a group: its solid).
         space: rotation space for this object; None for the dataset's.
     """
 
@@ -170,9 +179,11 @@ class RenderConfig:
         if not self.split or "/" in self.split or "\\" in self.split or self.split.startswith("."):
             raise InputError(f"invalid split name {self.split!r}")
         for o in self.objects:
-            cls = resolve(o.cls)
+            cls = _object_class(o.cls)
             if o.mesh is not None and not Path(o.mesh).is_file():
                 raise InputError(f"{o.mesh}: mesh file not found")
+            if o.mesh is None:
+                _glyph_name(cls)  # a group without a shipped solid needs --mesh: said before rendering
             space = _space_for(cls, o.space or self.space)
             if space.lower() != "random":
                 make_grid(space)  # unknown or bad spaces raise here, before any file is written
@@ -205,7 +216,14 @@ class RenderSummary:
         return self.rendered / self.seconds if self.seconds > 0 else math.nan
 
 
-def _space_for(cls: SymmetryClass, space: str) -> str:
+def _object_class(spec: str) -> ObjectClass:
+    try:
+        return resolve_object_class(spec)
+    except SymmetryError as exc:
+        raise InputError(str(exc)) from None
+
+
+def _space_for(cls: ObjectClass, space: str) -> str:
     if space != "auto":
         return space
     return cls.space if cls.space in ("T", "T1", "T2") else "random"
@@ -228,10 +246,48 @@ def _rz(phi: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def _glyph_name(cls: ObjectClass) -> tuple[str, np.ndarray | None]:
+    """The shipped asset showing ``cls`` and the rotation to apply to it (None: as shipped).
+
+    A shipped class keeps its glyph (:func:`~sarr_viz.geometry.glyph_for_class`); a group
+    (``group:...``) gets the asset with exactly that group, else the asset of its type in the
+    standard frame turned into the group's frame.
+
+    Raises:
+        InputError: a group with no shipped solid of its type (give a mesh).
+    """
+    group = cls.group()
+    if isinstance(cls, SymmetryClass) and not cls.name.startswith("group:"):
+        return glyph_for_class(cls), None
+    exact = asset_for_group(group)
+    if exact is not None:
+        return exact, None
+    base = asset_for_group(named_group(group.type_name)) if not group.is_so3 else None
+    if base is None:
+        raise InputError(f"{cls.name}: no shipped solid has the group {group.type_name}; give a mesh file (--mesh)")
+    turn = group.frame @ asset_group(base).frame.T
+    if not same_group(asset_group(base).conjugate(turn), group):  # pragma: no cover - a frame mismatch is a bug
+        raise InputError(f"{cls.name}: the shipped {base} cannot be turned into this group's frame")
+    return base, turn
+
+
+def group_glyph(cls: ObjectClass | str) -> Any:
+    """The mesh (``trimesh.Trimesh``, mm) rendered for a class or group spec: its glyph, or the
+    shipped solid of its group, turned into the group's frame."""
+    name, turn = _glyph_name(_object_class(cls) if isinstance(cls, str) else cls)
+    mesh = load_asset(name)
+    if turn is not None:
+        T = np.eye(4)
+        T[:3, :3] = turn
+        mesh = mesh.copy()
+        mesh.apply_transform(T)
+    return mesh
+
+
 def _load_object(spec: ObjectSpec) -> Any:
     if spec.mesh is not None:
         return load_mesh(spec.mesh)
-    return load_asset(glyph_for_class(spec.cls))
+    return group_glyph(spec.cls)
 
 
 def _occluder_meshes(radius: float) -> list[Any]:
@@ -241,8 +297,8 @@ def _occluder_meshes(radius: float) -> list[Any]:
     return [trimesh.creation.box(extents=np.array(s) * radius) for s in sizes]
 
 
-def _class_record(cls: SymmetryClass) -> str:
-    """An object's entry in ``classes.json`` (its class name; one place to add more, e.g. a group)."""
+def _class_record(cls: ObjectClass) -> str:
+    """An object's entry in ``classes.json``: its class name (a group: ``group:SPEC``)."""
     return cls.name
 
 
@@ -255,7 +311,7 @@ class _Scene:
     """One object's scene: its mesh, class, poses and camera distance (deterministic)."""
 
     oid: int
-    cls: SymmetryClass
+    cls: ObjectClass
     mesh: Any
     rotations: np.ndarray
     radius: float
@@ -270,7 +326,7 @@ def _scenes(config: RenderConfig, K: np.ndarray) -> list[_Scene]:
     """The objects of ``config`` with their poses and distances (the same in every process)."""
     out = []
     for oid, spec in enumerate(config.objects, start=1):
-        cls = resolve(spec.cls)
+        cls = _object_class(spec.cls)
         mesh = _load_object(spec)
         space = _space_for(cls, spec.space or config.space)
         rotations = sample_rotations(space, config.n, seed=config.seed * 1000 + oid)
@@ -348,7 +404,7 @@ def _prepare_target(out: str | os.PathLike, config: RenderConfig, overwrite: boo
                 "use another --out or --split, the same settings to resume, or --overwrite"
             )
         resume_ok = old == cfg  # with other settings nothing there can be trusted
-    class_map = {str(oid): _class_record(resolve(o.cls)) for oid, o in enumerate(config.objects, start=1)}
+    class_map = {str(oid): _class_record(_object_class(o.cls)) for oid, o in enumerate(config.objects, start=1)}
     classes_path = root / "classes.json"
     if classes_path.is_file() and not overwrite:
         try:
@@ -372,7 +428,7 @@ def _write_dataset_files(t: _Target, config: RenderConfig, scenes: Sequence[_Sce
     for s in scenes:
         with atomic_path(t.root / "models" / f"obj_{s.oid:06d}.ply") as tmp:
             s.mesh.export(tmp, file_type="ply")
-        info[s.oid] = entry_for_mesh(s.mesh, s.cls.kappa)
+        info[s.oid] = entry_for_mesh(s.mesh, s.cls.group())  # BOP symmetries of the object's group
     write_models_info(t.root / "models" / "models_info.json", info)
     write_json(t.root / "classes.json", t.class_map)
 
@@ -740,35 +796,99 @@ def render_splits(
     return [render_dataset(out, c, overwrite=overwrite, progress=progress, workers=workers) for c in runs]
 
 
-def parse_objects(classes: Sequence[str] | str, meshes: Sequence[str] | None = None) -> list[ObjectSpec]:
-    """Objects from a class list and optional mesh files (one per class).
+def _class_list(classes: str) -> list[str]:
+    """``"II,1,1,6,itodd:IX"`` -> ``["II", "1,1,6", "itodd:IX"]`` (three numbers in a row are one kappa)."""
+    names: list[str] = []
+    buf: list[str] = []
+    for tok in (t.strip() for t in classes.split(",")):
+        if not tok:
+            continue
+        numeric = tok.lower() in ("inf", "infinity") or tok.isdigit()
+        if buf or numeric or tok.lower().startswith(("custom:", "kappa:")):
+            buf.append(tok)
+            if len(buf) == 3:
+                names.append(",".join(buf))
+                buf = []
+            continue
+        names.append(tok)
+    if buf:
+        raise InputError(f"invalid class list {classes!r}: a kappa needs three entries such as 1,1,inf")
+    return names
+
+
+def _is_float(tok: str) -> bool:
+    try:
+        float(tok)
+    except ValueError:
+        return False
+    return True
+
+
+def parse_group_list(groups: str | Sequence[str]) -> list[str]:
+    """``"T,O,I,D6@0.1,0.2,0.3,Cinf"`` -> ``["group:T", "group:O", "group:I", "group:D6@0.1,0.2,0.3",
+    "group:Cinf"]``: group specs (a bare ``I`` is the icosahedral group here), the three numbers
+    of a frame (``@rx,ry,rz`` or ``@axis=x,y,z``) kept with their group; ``detect`` stays as it
+    is (the group is detected from the object's mesh).
+
+    Raises:
+        InputError: a token that is no group spec, naming it.
+    """
+    toks = [t.strip() for t in groups.split(",")] if isinstance(groups, str) else [str(t).strip() for t in groups]
+    specs: list[str] = []
+    for tok in (t for t in toks if t):
+        last = specs[-1] if specs else ""
+        frame = last.split("@", 1)[1] if "@" in last else None
+        if frame is not None and _is_float(tok) and frame.count(",") < 2:
+            specs[-1] = f"{last},{tok}"
+            continue
+        specs.append(tok)
+    out = []
+    for spec in specs:
+        if spec.lower() == "detect":
+            out.append("detect")
+            continue
+        text = spec if spec.lower().startswith("group:") else f"group:{spec}"
+        _object_class(text)  # names the bad token
+        out.append(text)
+    return out
+
+
+def _detected(mesh: str) -> str:
+    """The class spec of a mesh's detected rotation group (``group:SPEC``)."""
+    if not Path(mesh).is_file():
+        raise InputError(f"{mesh}: mesh file not found")
+    group: RotationGroup = detect_symmetry(mesh).group
+    return f"group:{group.spec()}"
+
+
+def parse_objects(classes: Sequence[str] | str | None, meshes: Sequence[str] | None = None,
+                  groups: Sequence[str] | str | None = None) -> list[ObjectSpec]:
+    """Objects from class and group lists and optional mesh files (one per object).
 
     Args:
         classes: ``"II,III,IV"``, ``"tless:II,itodd:IX"``, kappa such as ``"1,1,6"`` (three
-            numbers in a row are one kappa), or a list of those.
-        meshes: mesh files, one per class, or None for the shipped glyphs.
+            numbers in a row are one kappa), or a list of those; None for none.
+        meshes: mesh files, one per object (classes first, then groups), or None for the
+            shipped glyphs.  Meshes without any class or group: each one's group is detected
+            (:func:`~sarr_viz.geometry.detect.detect_symmetry`).
+        groups: group specs (:func:`parse_group_list`: ``"T,O,I,D6,Cinf,Dinf"``); ``detect``
+            takes the group of the object's mesh.
+
+    Raises:
+        InputError: an unknown class or group, a mesh count that does not match, nothing given.
     """
-    if isinstance(classes, str):
-        names: list[str] = []
-        buf: list[str] = []
-        for tok in (t.strip() for t in classes.split(",")):
-            if not tok:
-                continue
-            numeric = tok.lower() in ("inf", "infinity") or tok.isdigit()
-            if buf or numeric or tok.lower().startswith(("custom:", "kappa:")):
-                buf.append(tok)
-                if len(buf) == 3:
-                    names.append(",".join(buf))
-                    buf = []
-                continue
-            names.append(tok)
-        if buf:
-            raise InputError(f"invalid class list {classes!r}: a kappa needs three entries such as 1,1,inf")
-    else:
-        names = list(classes)
+    names = (_class_list(classes) if isinstance(classes, str) else list(classes)) if classes else []
     for n in names:
-        resolve(n)
+        _object_class(n)
+    names += parse_group_list(groups) if groups else []
     meshes = list(meshes or [])
+    if meshes and not names:
+        names = ["detect"] * len(meshes)
+    if not names:
+        raise InputError("no objects to render: give --classes, --groups or --mesh")
     if meshes and len(meshes) != len(names):
-        raise InputError(f"give one mesh per class: {len(names)} classes, {len(meshes)} meshes")
+        raise InputError(f"give one mesh per object: {len(names)} classes and groups, {len(meshes)} meshes")
+    if "detect" in names and not meshes:
+        raise InputError("--groups detect finds the group of a mesh: give one --mesh per object")
+    names = [_detected(meshes[i]) if n == "detect" else n for i, n in enumerate(names)]
     return [ObjectSpec(n, meshes[i] if meshes else None) for i, n in enumerate(names)]

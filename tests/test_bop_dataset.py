@@ -326,7 +326,7 @@ def test_parse_objects_and_config_errors(tmp_path):
         parse_objects("II,XII")
     with pytest.raises(InputError, match="three entries"):
         parse_objects("II,1,1")
-    with pytest.raises(InputError, match="one mesh per class"):
+    with pytest.raises(InputError, match="one mesh per object"):
         parse_objects("II,III", ["a.ply"])
     with pytest.raises(InputError, match="nope.ply: mesh file not found"):
         RenderConfig(objects=parse_objects("II", [str(tmp_path / "nope.ply")])).validate()

@@ -10,25 +10,34 @@ def register(sub: argparse._SubParsersAction) -> None:
         "render-dataset",
         help="render depth (and gray) images of class glyphs or CAD meshes at sampled poses, in the BOP layout",
         description=(
-            "Render each object (the shipped glyph of a symmetry class, or your mesh in mm) at --n poses sampled "
-            "from a rotation space, camera on the optical axis at a fixed distance, and write a BOP dataset "
+            "Render each object (the shipped glyph of a symmetry class, the shipped solid of a rotation group -- T "
+            "tetrahedron, O cube, I icosahedron, D6 hexagonal prism, Cinf cone, Dinf cylinder, in the group's frame -- "
+            "or your mesh in mm with a given or detected group) at --n poses sampled "
+            "from a rotation space (uniform on SO(3) for groups), camera on the optical axis at a fixed distance, and write a BOP dataset "
             "(scene_gt.json, scene_gt_info.json, scene_camera.json, depth/, mask/, mask_visib/, models/ with "
             "models_info.json, plus classes.json) that `sarr-viz train` and the BOP loader read. Resumable: run the "
             "same command again to continue after an interruption. Needs offscreen OpenGL (EGL)."
         ),
         epilog=(
             "example: sarr-viz render-dataset --classes II,III,IV --space T --n 2000 --size 128 --out data/glyphs\n"
-            "         sarr-viz render-dataset --classes 1,1,6 --mesh gear.ply --space random --n 500 --out data/gear"
+            "         sarr-viz render-dataset --groups T,O,I,D6,Cinf,Dinf --n 1000 --out data/solids\n"
+            "         sarr-viz render-dataset --classes 1,1,6 --mesh gear.ply --space random --n 500 --out data/gear\n"
+            "         sarr-viz render-dataset --mesh part.ply --n 500 --out data/part     (its group detected)"
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--classes", required=True, metavar="LIST",
+    p.add_argument("--classes", metavar="LIST",
                    help="comma-separated symmetry classes, one object each: II,III,IV, itodd:IX, or a kappa like 1,1,6")
+    p.add_argument("--groups", metavar="LIST",
+                   help="comma-separated rotation groups, one object each (after the classes): T,O,I,D6,Cinf,Dinf, a "
+                        "frame as T@rx,ry,rz or C4@axis=x,y,z (a bare I is the icosahedral group here), or 'detect' "
+                        "(the group of that object's --mesh); recorded in classes.json as group:SPEC")
     p.add_argument("--mesh", action="append", metavar="FILE",
-                   help="mesh file (mm) for the objects instead of the glyphs; repeat once per class, in order")
+                   help="mesh file (mm) for the objects instead of the glyphs; repeat once per object, in order "
+                        "(classes, then groups); meshes alone: each one's group is detected")
     p.add_argument("--space", default="auto",
-                   help="rotation space: T, T1, T2, so3 (Euler grid), random (uniform) or auto (each class's own: "
-                        "T1 for class V, T for T-LESS classes, random otherwise) [auto]")
+                   help="rotation space: T, T1, T2, so3 (Euler grid), random (uniform on SO(3)) or auto (each class's own: "
+                        "T1 for class V, T for T-LESS classes, random otherwise, e.g. for groups) [auto]")
     p.add_argument("--n", type=int, default=1000, help="images per object [1000]")
     p.add_argument("--size", type=int, default=128, help="image width and height in pixels [128]")
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="dataset root folder")
@@ -56,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     from ..datasets import RenderConfig, parse_objects, render_splits
 
     cfg = RenderConfig(
-        objects=parse_objects(args.classes, args.mesh), space=args.space, n=args.n, size=args.size,
+        objects=parse_objects(args.classes, args.mesh, args.groups), space=args.space, n=args.n, size=args.size,
         fov_deg=args.fov, fill=args.fill, distance_mm=args.distance, inplane_deg=args.inplane,
         depth_noise_mm=args.noise, occluders=args.occluders, gray=args.gray, seed=args.seed,
         split=args.split, depth_scale=args.depth_scale,

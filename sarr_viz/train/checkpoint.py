@@ -25,8 +25,9 @@ import torch
 
 from ..errors import InputError
 from ..io.atomic import atomic_path
-from ..representations import get_representation
-from ..symmetry import SymmetryClass, parse_kappa, resolve
+from ..mapping import GroupClass, ObjectClass, resolve_object_class
+from ..representations import Representation, get_representation
+from ..symmetry import SymmetryClass, parse_kappa
 from .config import TrainConfig, load_config
 from .model import ModelSpec, PoseRegressor, build_model
 
@@ -42,6 +43,7 @@ __all__ = [
     "class_to_record",
     "class_from_record",
     "model_from_checkpoint",
+    "representation_from_checkpoint",
 ]
 
 FORMAT = "sarr-viz-checkpoint"
@@ -133,19 +135,27 @@ def check_compatible(ckpt: Mapping[str, Any], representation: str, model: Mappin
             )
 
 
-def class_to_record(c: SymmetryClass) -> dict[str, Any]:
-    """A class as the JSON-able record checkpoints store."""
-    return {"name": c.name, "kappa": c.kappa_str, "space": c.space, "description": c.description, "object_ids": list(c.object_ids)}
+def class_to_record(c: ObjectClass) -> dict[str, Any]:
+    """A class as the JSON-able record checkpoints store (a group without a kappa: ``kappa``
+    None and its ``group`` spec)."""
+    rec = {"name": c.name, "kappa": c.kappa_str if c.kappa is not None else None, "space": c.space,
+           "description": c.description, "object_ids": list(c.object_ids)}
+    if isinstance(c, GroupClass):
+        rec["group"] = c.spec
+    return rec
 
 
-def class_from_record(rec: Mapping[str, Any]) -> SymmetryClass:
+def class_from_record(rec: Mapping[str, Any]) -> ObjectClass:
     """A class from a ``{"name", "kappa", ...}`` record: the shipped class of that name where
-    its kappa agrees, else a class with the recorded fields."""
+    its kappa agrees, else a class with the recorded fields (a group: from its spec)."""
+    if rec.get("kappa") is None:
+        return GroupClass(name=str(rec["name"]), spec=str(rec["group"]), space=str(rec.get("space", "so3")),
+                          description=str(rec.get("description", "")), object_ids=tuple(rec.get("object_ids", ())))
     kappa = parse_kappa(str(rec["kappa"]))
     name = str(rec.get("name", ""))
     try:
-        shipped = resolve(name)
-        if shipped.kappa == kappa:
+        shipped = resolve_object_class(name)
+        if shipped.kappa == kappa and shipped.name == name:
             return shipped
     except Exception:  # a custom or unknown name: keep the record as it is
         pass
@@ -153,7 +163,14 @@ def class_from_record(rec: Mapping[str, Any]) -> SymmetryClass:
                          description=str(rec.get("description", "")), object_ids=tuple(rec.get("object_ids", ())))
 
 
-def model_from_checkpoint(ckpt: Mapping[str, Any]) -> tuple[PoseRegressor, Any, tuple[SymmetryClass, ...], dict[int, SymmetryClass], TrainConfig]:
+def representation_from_checkpoint(ckpt: Mapping[str, Any]) -> Representation:
+    """The checkpoint's representation, with the output blocks it was trained with (harmonic)."""
+    rep = get_representation(ckpt["representation"])
+    blocks = ckpt.get("representation_blocks") or ()
+    return Representation(rep.name, rep.form, tuple((str(n), str(g)) for n, g in blocks)) if blocks else rep
+
+
+def model_from_checkpoint(ckpt: Mapping[str, Any]) -> tuple[PoseRegressor, Any, tuple[ObjectClass, ...], dict[int, ObjectClass], TrainConfig]:
     """Rebuild ``(model, representation, classes, object_class, config)`` from a checkpoint.
 
     Raises:
@@ -167,4 +184,4 @@ def model_from_checkpoint(ckpt: Mapping[str, Any]) -> tuple[PoseRegressor, Any, 
         raise InputError(f"{ckpt.get('path', 'checkpoint')}: weights do not fit the recorded model ({str(exc).splitlines()[0]})") from None
     classes = tuple(class_from_record(c) for c in ckpt["classes"])
     object_class = {int(k): class_from_record(v) for k, v in ckpt["object_class"].items()}
-    return model, get_representation(ckpt["representation"]), classes, object_class, cfg
+    return model, representation_from_checkpoint(ckpt), classes, object_class, cfg

@@ -54,7 +54,7 @@ class TrainConfig:
     max_samples: int = field(default=0, metadata={"help": "use at most this many training instances (0 = all)"})
     cache_data: bool = field(default=False, metadata={"help": "preprocess every sample once and keep it in memory (deterministic preprocessing only)"})
     # -- what to learn ---------------------------------------------------------------
-    representation: str = field(default="sarr", metadata={"help": "sarr, euler, matrix, 6d, quaternion or trig; add |C for the canonic form (trig|C)"})
+    representation: str = field(default="sarr", metadata={"help": "sarr, euler, matrix, 6d, quaternion, trig or harmonic; add |C for the canonic form (trig|C), |min for the min-over-symmetries loss (matrix|min, 6d|min)"})
     scope: Scope = field(default="dataset", metadata={"help": "object, symmetry, dataset or dataset* (adds a symmetry-class head that picks kappa)"})
     # -- model -----------------------------------------------------------------------
     backbone: str = field(default="resnet", metadata={"help": "backbone name (see sarr_viz.train.model.BACKBONES)"})
@@ -76,6 +76,7 @@ class TrainConfig:
     class_loss_weight: float = field(default=1.0, metadata={"help": "weight of the class loss (the paper: 1)"})
     seed: int = field(default=0, metadata={"help": "seed of weights, shuffling and augmentation"})
     max_nonfinite: int = field(default=10, metadata={"help": "stop after this many non-finite losses in a row (each is skipped)"})
+    best_metric: Literal["ar_c", "ar_s"] = field(default="ar_c", metadata={"help": "validation figure that picks best.pt: ar_c (canonic ground truth; the paper) or ar_s (d_G: any group)"})
     # -- machinery -------------------------------------------------------------------
     device: Literal["auto", "cpu", "cuda"] = field(default="auto", metadata={"help": "auto: the GPU when CUDA is available"})
     amp: bool = field(default=False, metadata={"help": "mixed precision on CUDA (bfloat16 autocast)"})

@@ -54,6 +54,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from ..errors import InputError
+from ..groups import same_group
 from ..io.bop_dataset import (
     SplitIndex,
     find_models_info,
@@ -66,11 +67,10 @@ from ..io.bop_dataset import (
     read_split,
     resolve_split,
 )
-from ..mapping import ClassMap
+from ..mapping import ClassMap, GroupClass, ObjectClass, load_symmetry_map, resolve_object_class
 from ..representations import get_representation
 from ..sarr import canonicalize
-from ..symmetry import SymmetryClass, resolve
-from ..symmetry import load_class_map as parse_map
+from ..symmetry import SymmetryClass
 from .checkpoint import class_from_record
 
 __all__ = [
@@ -161,12 +161,12 @@ class Preprocessing:
 # Class maps
 
 
-def resolve_class_map(spec: Any, root: Path) -> tuple[dict[int, SymmetryClass], str]:
+def resolve_class_map(spec: Any, root: Path) -> tuple[dict[int, ObjectClass], str]:
     """obj_id -> class from a spec, and a description of where it came from.
 
     Args:
         spec: None or ``""`` (the dataset's own ``ROOT/classes.json``), ``"tless"`` / ``"itodd"``,
-            a path to a JSON class map, a ``{obj_id: class-or-kappa}`` mapping, or a
+            a path to a JSON class map, a ``{obj_id: class, kappa or group spec}`` mapping, or a
             :class:`~sarr_viz.mapping.ClassMap`.
         root: the dataset root.
 
@@ -178,12 +178,12 @@ def resolve_class_map(spec: Any, root: Path) -> tuple[dict[int, SymmetryClass], 
     if isinstance(spec, Mapping):
         table = {}
         for k, v in spec.items():
-            if isinstance(v, SymmetryClass):
+            if isinstance(v, (SymmetryClass, GroupClass)):
                 table[int(k)] = v
             elif isinstance(v, Mapping) and "kappa" in v:  # a checkpoint's class record
                 table[int(k)] = class_from_record(v)
             else:
-                table.update(parse_map({k: v}, "class map"))
+                table.update(load_symmetry_map({k: v}, "class map"))
         return table, "class map"
     if spec is None or spec == "":
         p = root / "classes.json"
@@ -317,7 +317,7 @@ class BopDataset(Dataset):
             known = ", ".join(str(k) for k in sorted(self.class_table))
             raise InputError(f"{where}: obj_id {unknown[0]} is not in the class map {self.class_source} (known ids: {known})")
         if classes:
-            wanted_cls = [resolve(c) for c in classes]
+            wanted_cls = [resolve_object_class(c) for c in classes]
             names = {c.name for c in wanted_cls}
             kappas = {c.kappa for c in wanted_cls if c.name.startswith("custom:")}
             ok_ids = [o for o, c in self.class_table.items() if c.name in names or c.kappa in kappas]
@@ -356,34 +356,35 @@ class BopDataset(Dataset):
     # -- labels --------------------------------------------------------------------------
     def _setup_labels(self) -> None:
         present = set(np.unique(self.index.obj_id).tolist())
-        order: list[SymmetryClass] = []
+        order: list[ObjectClass] = []
         for oid, c in self.class_table.items():
             if oid in present and c not in order:
                 order.append(c)
-        self.classes: tuple[SymmetryClass, ...] = tuple(order)
-        self.object_class: dict[int, SymmetryClass] = {o: self.class_table[o] for o in sorted(present)}
+        self.classes: tuple[ObjectClass, ...] = tuple(order)
+        self.object_class: dict[int, ObjectClass] = {o: self.class_table[o] for o in sorted(present)}
         n = len(self.index)
         self.class_index = np.zeros(n, np.int64)
-        self.kappa = np.zeros((n, 3), np.float64)
-        self.R_canonic = np.zeros((n, 3, 3), np.float64)
+        self.kappa = np.full((n, 3), np.nan)  # nan rows: a group without a kappa
+        self.R_canonic = self.index.R.astype(np.float64, copy=True)  # such a group has no canonic pose
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # known SO(3) failures warn once elsewhere
             for ci, c in enumerate(self.classes):
                 ids = [o for o, cc in self.object_class.items() if cc == c]
                 rows = np.isin(self.index.obj_id, ids)
                 self.class_index[rows] = ci
-                self.kappa[rows] = c.kappa
-                if rows.any():
+                if rows.any() and c.kappa is not None:
+                    self.kappa[rows] = c.kappa
                     self.R_canonic[rows] = canonicalize(self.index.R[rows], c.kappa)
 
     def set_representation(self, representation: Any) -> None:
-        """Compute ``target`` for every instance with this representation (each object's class)."""
-        rep = get_representation(representation)
+        """Compute ``target`` for every instance with this representation (each object's class;
+        harmonic bound to this dataset's classes)."""
+        rep = get_representation(representation).bind(self.classes)
         targets = np.zeros((len(self.index), rep.size), np.float32)
         for ci, c in enumerate(self.classes):
             rows = self.class_index == ci
             if rows.any():
-                targets[rows] = rep.encode(self.index.R[rows], c.kappa if rep.needs_kappa else None)
+                targets[rows] = rep.encode(self.index.R[rows], c if rep.needs_symmetry else None)
         self.representation = rep
         self.targets = targets
 
@@ -564,8 +565,8 @@ class TrainData:
 
     train: Dataset
     val: Dataset | None
-    classes: tuple[SymmetryClass, ...]
-    object_class: Mapping[int, SymmetryClass]
+    classes: tuple[ObjectClass, ...]
+    object_class: Mapping[int, ObjectClass]
     in_channels: int = 1
     meta: dict[str, Any] = field(default_factory=dict)
     source: str = "<in memory>"
@@ -684,6 +685,16 @@ def _checkpoint_dataset(ckpt: Mapping[str, Any], dataset: str | os.PathLike | No
     return p
 
 
+def _same_symmetry(a: ObjectClass, b: ObjectClass) -> bool:
+    if a.kappa is not None and b.kappa is not None:
+        return a.kappa == b.kappa
+    return a.kappa is None and b.kappa is None and same_group(a.group(), b.group())
+
+
+def _shown(c: ObjectClass) -> str:
+    return f"{c.short_name} ({c.kappa_str if c.kappa is not None else c.group().type_name})"
+
+
 def _warn_class_differences(root: Path, trained: Mapping[str, Any]) -> None:
     """Warn where the dataset's own class map gives an object another kappa than the checkpoint's."""
     try:
@@ -694,8 +705,8 @@ def _warn_class_differences(root: Path, trained: Mapping[str, Any]) -> None:
     for key, rec in trained.items():
         c = class_from_record(rec)
         there = table.get(int(key))
-        if there is not None and there.kappa != c.kappa:
-            differ.append(f"obj_id {int(key)} is {there.short_name} ({there.kappa_str}) there, {c.short_name} ({c.kappa_str}) in the checkpoint")
+        if there is not None and not _same_symmetry(there, c):
+            differ.append(f"obj_id {int(key)} is {_shown(there)} there, {_shown(c)} in the checkpoint")
     if differ:
         more = f" and {len(differ) - 3} more" if len(differ) > 3 else ""
         warnings.warn(f"{source}: the dataset's classes differ from the checkpoint's: {'; '.join(differ[:3])}{more}; "

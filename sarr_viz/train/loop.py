@@ -10,7 +10,7 @@ Each epoch it validates with AR_C and AR_S (SiSo, :func:`~sarr_viz.train.predict
 against the canonic ground truth), logs the metrics to ``metrics.csv`` / ``metrics.jsonl``
 (rewritten atomically from the history the checkpoint holds, so a resumed run's logs are
 exactly an uninterrupted run's) and to TensorBoard when it is installed, and keeps the
-``last.pt`` and ``best.pt`` (highest validation AR_C) checkpoints.
+``last.pt`` and ``best.pt`` (highest validation AR_C, or AR_S with ``best_metric = "ar_s"``) checkpoints.
 
 Reliability:
 
@@ -76,7 +76,7 @@ from .distributed import (
     setup,
     teardown,
 )
-from .losses import LossSettings, batch_classes, batch_loss, encode_targets, kappa_array
+from .losses import LossSettings, batch_classes, batch_loss, encode_targets
 from .model import ModelSpec, build_model, count_parameters
 from .predict import run_inference, score_inference
 
@@ -229,6 +229,15 @@ def _check_data(cfg: TrainConfig, data: TrainData) -> None:
     if missing:
         have = ", ".join(c.short_name for c in data.classes)
         raise InputError(f"{data.source}: no objects of class {', '.join(missing)} in the dataset (classes present: {have})")
+    if cfg.rep.needs_kappa:
+        without = [f"{c.name} ({c.group().type_name})" for c in data.classes if c.kappa is None]
+        if without:
+            objs = sorted(o for o, c in data.object_class.items() if c.kappa is None)
+            raise InputError(
+                f"{data.source}: representation {cfg.rep.label} needs a per-axis kappa, but {', '.join(without)} "
+                f"(obj_id {', '.join(map(str, objs))}) {'has' if len(without) == 1 else 'have'} none (SPEC §9): leave them "
+                "out (--objects, --classes) or use harmonic, matrix|min or 6d|min"
+            )
 
 
 def _prepare_out(cfg: TrainConfig, resume: bool, info: DistInfo) -> Path:
@@ -296,7 +305,7 @@ class _Run:
 
     def __init__(self, cfg: TrainConfig, data: TrainData, spec: ModelSpec, info: DistInfo, out: Path, workers: int) -> None:
         self.cfg, self.data, self.spec, self.info, self.out, self.workers = cfg, data, spec, info, out, workers
-        self.rep = cfg.rep
+        self.rep = cfg.rep.bind(data.classes)
         seed_everything(cfg.seed)
         self.model = build_model(spec).to(info.device)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -311,7 +320,6 @@ class _Run:
         self.accum = self._fresh_accum(0)
         self.checksum = 0.0
         self.sampler = ResumableSampler(dataset_len(data.train), info, seed=cfg.seed, shuffle=True)
-        self.kappas = kappa_array(data.classes)
         self.amp = cfg.amp and info.device.type == "cuda"
         self.loss = LossSettings.from_config(cfg)
         self.last, self.best = out / "last.pt", out / "best.pt"
@@ -351,6 +359,7 @@ class _Run:
             "step": self.step,
             "config": self.cfg.to_dict(),
             "representation": self.rep.label,
+            "representation_blocks": [list(b) for b in self.rep.blocks],
             "model_spec": self.spec.to_dict(),
             "classes": [class_to_record(c) for c in self.data.classes],
             "object_class": {str(k): class_to_record(v) for k, v in self.data.object_class.items()},
@@ -386,10 +395,10 @@ class _Run:
         x = batch["image"].to(info.device, non_blocking=True)
         obj = batch["obj_id"].numpy()
         _, gt_idx = batch_classes(obj, self.data.object_class, self.data.classes)
-        target = encode_targets(self.rep, batch["R"], gt_idx, self.kappas).to(info.device, torch.float32)
+        target = encode_targets(self.rep, batch["R"], gt_idx, self.data.classes).to(info.device, torch.float32)
         with torch.autocast(device_type=info.device.type, dtype=torch.bfloat16, enabled=self.amp):
             rot, logits = self.train_model(x)
-        loss = batch_loss(self.rep, rot.float(), logits, target, gt_idx, self.loss)
+        loss = batch_loss(self.rep, rot.float(), logits, target, gt_idx, self.loss, classes=self.data.classes)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(model.parameters(), float("inf"))
@@ -505,7 +514,7 @@ class _Run:
         self.scheduler.step(val_loss if math.isfinite(val_loss) else train_loss)
         self.checksum = check_in_sync(self.model, self.info)
         self.history.append(rec)
-        score = rec.get("val_ar_c")
+        score = rec.get(f"val_{self.cfg.best_metric}")
         score = float(score) if score is not None and math.isfinite(score) else -train_loss
         improved = score > self.best_metric
         if improved:
@@ -532,7 +541,9 @@ class _Run:
             write_json(self.out / "summary.json", {
                 "epochs": self.epoch,
                 "steps": self.step,
-                "best_val_ar_c": self.best_metric if h and h[-1].get("val_ar_c") is not None else None,
+                "best_val_ar_c": self.best_metric if h and h[-1].get("val_ar_c") is not None and self.cfg.best_metric == "ar_c" else None,
+                "best_metric": self.cfg.best_metric,
+                "best_value": self.best_metric if h and h[-1].get(f"val_{self.cfg.best_metric}") is not None else None,
                 "final": h[-1] if h else None,
                 "nonfinite_skipped": self.nonfinite_total,
                 "world_size": self.info.world_size,
@@ -578,7 +589,7 @@ def _train(cfg: TrainConfig, data: TrainData | None, resume: bool | str, info: D
         if cfg.cache_data:
             data = cache_in_memory(data, progress=cfg.progress and info.is_main)
     _check_data(cfg, data)
-    spec = ModelSpec(cfg.backbone, data.in_channels, cfg.width, cfg.depth, cfg.stages, cfg.rep.size,
+    spec = ModelSpec(cfg.backbone, data.in_channels, cfg.width, cfg.depth, cfg.stages, cfg.rep.bind(data.classes).size,
                      len(data.classes) if cfg.scope == "dataset*" else 0)
     if ckpt is not None:
         _check_resume_config(cfg, ckpt, spec)

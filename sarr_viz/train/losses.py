@@ -2,8 +2,9 @@
 
 One home for what the loop optimises and what validation reports (paper appendix C.2):
 the representation's loss between the network output and the target encoded from each
-sample's ground-truth rotation with its object's kappa, plus, for the ``dataset*`` scope,
-``class_loss_weight`` times the focal (or cross-entropy) loss of the class head.
+sample's ground-truth rotation with its object's class (kappa, or any rotation group for
+harmonic and the ``|min`` forms), plus, for the ``dataset*`` scope, ``class_loss_weight``
+times the focal (or cross-entropy) loss of the class head.
 """
 
 from __future__ import annotations
@@ -14,9 +15,10 @@ from typing import Any, Iterable, Literal, Mapping, Sequence
 import numpy as np
 import torch
 
+from ..mapping import ObjectClass
 from ..symmetry import SymmetryClass
 
-__all__ = ["LossSettings", "kappa_array", "batch_classes", "class_loss", "encode_targets", "batch_loss"]
+__all__ = ["LossSettings", "kappa_array", "batch_classes", "sample_classes", "class_loss", "encode_targets", "batch_loss"]
 
 
 @dataclass(frozen=True)
@@ -35,11 +37,16 @@ class LossSettings:
 
 
 def kappa_array(classes: Sequence[SymmetryClass]) -> np.ndarray:
-    """``(B, 3)`` float kappa (``inf`` entries) of a list of classes."""
-    return np.array([c.kappa for c in classes], dtype=np.float64).reshape(-1, 3)
+    """``(B, 3)`` float kappa (``inf`` entries) of a list of classes (nan rows for groups without one)."""
+    return np.array([c.kappa if c.kappa is not None else (np.nan,) * 3 for c in classes], dtype=np.float64).reshape(-1, 3)
 
 
-def batch_classes(obj_ids: Iterable[int], object_class: Mapping[int, SymmetryClass], classes: Sequence[SymmetryClass]) -> tuple[list[SymmetryClass], np.ndarray]:
+def sample_classes(classes: Sequence[ObjectClass], idx: np.ndarray) -> list[ObjectClass]:
+    """The class of each sample from its ``(B,)`` index into ``classes`` (what representations take per sample)."""
+    return [classes[int(i)] for i in idx]
+
+
+def batch_classes(obj_ids: Iterable[int], object_class: Mapping[int, ObjectClass], classes: Sequence[ObjectClass]) -> tuple[list[ObjectClass], np.ndarray]:
     """Each sample's class and its ``(B,)`` int64 index in ``classes`` (the class-head order)."""
     index = {c: i for i, c in enumerate(classes)}
     cls = [object_class[int(o)] for o in obj_ids]
@@ -64,9 +71,10 @@ def class_loss(logits: torch.Tensor, target: torch.Tensor, kind: str, gamma: flo
     return _focal(logits, target, gamma if kind == "focal" else 0.0)
 
 
-def encode_targets(rep: Any, R: torch.Tensor, gt_idx: np.ndarray, kappas: np.ndarray) -> torch.Tensor:
-    """``(B, rep.size)`` float64 targets of ``(B, 3, 3)`` rotations, each with its class's kappa."""
-    return rep.encode(R.to(torch.float64), kappas[gt_idx] if rep.needs_kappa else None)
+def encode_targets(rep: Any, R: torch.Tensor, gt_idx: np.ndarray, classes: Sequence[ObjectClass]) -> torch.Tensor:
+    """``(B, rep.size)`` float64 targets of ``(B, 3, 3)`` rotations, each with its class
+    (``classes[gt_idx[i]]``: its kappa or group)."""
+    return rep.encode(R.to(torch.float64), sample_classes(classes, gt_idx) if rep.needs_symmetry else None)
 
 
 def batch_loss(
@@ -77,6 +85,7 @@ def batch_loss(
     gt_idx: np.ndarray,
     settings: LossSettings,
     reduction: Literal["sum", "mean"] | None = None,
+    classes: Sequence[ObjectClass] = (),
 ) -> torch.Tensor:
     """The scalar training loss of a batch.
 
@@ -88,12 +97,15 @@ def batch_loss(
         gt_idx: ``(B,)`` each sample's class index.
         settings: :class:`LossSettings`.
         reduction: overrides ``settings.reduction`` (validation sums).
+        classes: the class-head order; the representations that need each sample's symmetry
+            in the loss (harmonic, ``|min``) take ``classes[gt_idx]``.
 
     Returns:
         A 0-d tensor: rotation loss (+ weighted class loss).
     """
     how = reduction or settings.reduction
-    loss = rep.loss(rot, target, reduction=how)
+    sym = sample_classes(classes, gt_idx) if rep.needs_symmetry and rep.form != "canonic" else None
+    loss = rep.loss(rot, target, reduction=how, kappa=sym)
     if logits is not None:
         cl = class_loss(logits, torch.as_tensor(gt_idx, device=logits.device), settings.class_loss, settings.focal_gamma)
         cl = cl.to(loss.dtype)

@@ -2,7 +2,9 @@
 
 Each instance's network output is normalised and decoded by the checkpoint's
 representation with its symmetry class (canonic rotations for SARR and the ``|C`` forms;
-for the ``dataset*`` scope the class head's prediction picks the kappa), the translation
+for the ``dataset*`` scope the class head's prediction picks the kappa or group; harmonic
+and the ``|min`` forms give some member of the pose's class, which is canonicalized where
+the class has a kappa whose fold is valid on SO(3), so that AR_C scores it), the translation
 is the ground truth's (as the paper scores rotations), and the file is written with
 :func:`sarr_viz.io.bop.write_results`, so ``sarr-viz eval`` scores it and ``sarr-viz
 serve`` overlays it.  ``dataset*`` runs add the columns ``pred_sym_cls`` (the predicted
@@ -30,15 +32,28 @@ from ..errors import InputError
 from ..evaluate import evaluate
 from ..io.atomic import check_writable
 from ..io.bop import PoseTable, write_results
-from ..mapping import ClassMap
+from ..mapping import ClassMap, ObjectClass, check_fold
 from ..sarr import canonicalize
 from ..symmetry import SymmetryClass
 from .checkpoint import load_checkpoint, model_from_checkpoint
 from .data import build_data_for_checkpoint
 from .distributed import apply_cpu_threads, want_cuda
-from .losses import LossSettings, batch_classes, batch_loss, encode_targets, kappa_array
+from .losses import LossSettings, batch_classes, batch_loss, encode_targets, sample_classes
 
-__all__ = ["Inference", "run_inference", "score_inference", "predict", "PredictResult"]
+__all__ = ["Inference", "run_inference", "score_inference", "predict", "PredictResult", "canonicalize_where_valid"]
+
+
+def canonicalize_where_valid(R: np.ndarray, classes: Sequence[ObjectClass]) -> np.ndarray:
+    """``(B, 3, 3)`` rotations, each canonicalized with its class where that class has a kappa
+    whose fold is valid on SO(3) (:func:`~sarr_viz.mapping.check_fold`); others as given."""
+    out = np.array(R, dtype=np.float64, copy=True)
+    for c in dict.fromkeys(classes):
+        if isinstance(c, SymmetryClass) and check_fold(c).ok:
+            rows = np.array([cc == c for cc in classes])
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                out[rows] = canonicalize(out[rows], c.kappa)
+    return out
 
 
 @dataclass
@@ -68,7 +83,7 @@ class Inference:
     class_prob: np.ndarray
     time_s: np.ndarray
     loss_sum: float = 0.0
-    classes: tuple[SymmetryClass, ...] = field(default=())
+    classes: tuple[ObjectClass, ...] = field(default=())
 
     def __len__(self) -> int:
         return int(len(self.obj_id))
@@ -105,7 +120,7 @@ class Inference:
         R = self.R_gt.copy()
         for ci, c in enumerate(self.classes):
             rows = self.gt_class == ci
-            if rows.any():
+            if rows.any() and c.kappa is not None:  # a group without a kappa has no canonic pose
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", RuntimeWarning)
                     R[rows] = canonicalize(self.R_gt[rows], c.kappa)
@@ -126,10 +141,10 @@ class Inference:
 _KEYS = ("scene_id", "im_id", "obj_id", "R", "R_gt", "t", "gt", "pred", "prob", "time")
 
 
-def _infer_batch(model: torch.nn.Module, batch: Mapping[str, Any], rep: Any, classes: Sequence[SymmetryClass],
-                 object_class: Mapping[int, SymmetryClass], kappas: np.ndarray, device: torch.device, use_class_head: bool,
+def _infer_batch(model: torch.nn.Module, batch: Mapping[str, Any], rep: Any, classes: Sequence[ObjectClass],
+                 object_class: Mapping[int, ObjectClass], device: torch.device, use_class_head: bool,
                  loss: LossSettings | None, amp: bool) -> tuple[dict[str, np.ndarray], float]:
-    """One batch: forward, decode (with the class head's kappa where asked), the summed loss."""
+    """One batch: forward, decode (with the class head's class where asked), the summed loss."""
     t0 = time.perf_counter()
     x = batch["image"].to(device, non_blocking=True)
     with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=amp and device.type == "cuda"):
@@ -139,20 +154,23 @@ def _infer_batch(model: torch.nn.Module, batch: Mapping[str, Any], rep: Any, cla
     _, gt_idx = batch_classes(obj, object_class, classes)
     pred_idx: np.ndarray | None = None
     prob = np.ones(len(obj))
-    kappa = kappas[gt_idx]
+    decode_idx = gt_idx
     if use_class_head and logits is not None:
         probs = torch.softmax(logits.float(), -1).cpu()
         pred_idx = probs.argmax(-1).numpy()
         prob = probs.max(-1).values.double().numpy()
-        kappa = kappas[pred_idx]
-    R = rep.decode(rot, kappa if rep.needs_kappa else None).numpy()
+        decode_idx = pred_idx
+    syms = sample_classes(classes, decode_idx)
+    R = rep.decode(rot, syms if rep.needs_symmetry else None).numpy()
+    if rep.symmetric:
+        R = canonicalize_where_valid(R, syms)
     dt = (time.perf_counter() - t0) / max(1, len(obj))
     R_gt = batch["R"].double()
     loss_sum = 0.0
     if loss is not None:
-        target = encode_targets(rep, R_gt, gt_idx, kappas)
+        target = encode_targets(rep, R_gt, gt_idx, classes)
         cpu_logits = logits.float().cpu() if logits is not None else None
-        loss_sum = float(batch_loss(rep, rot, cpu_logits, target, gt_idx, loss, reduction="sum"))
+        loss_sum = float(batch_loss(rep, rot, cpu_logits, target, gt_idx, loss, reduction="sum", classes=classes))
     t = batch.get("t")
     out = {
         "scene_id": batch["scene_id"].numpy().astype(np.int64),
@@ -174,8 +192,8 @@ def run_inference(
     model: torch.nn.Module,
     loader: Iterable[Mapping[str, Any]],
     rep: Any,
-    classes: Sequence[SymmetryClass],
-    object_class: Mapping[int, SymmetryClass],
+    classes: Sequence[ObjectClass],
+    object_class: Mapping[int, ObjectClass],
     device: torch.device,
     use_class_head: bool = False,
     loss: LossSettings | None = None,
@@ -205,11 +223,10 @@ def run_inference(
 
     model.eval()
     classes = tuple(classes)
-    kappas = kappa_array(classes)
     out: dict[str, list[np.ndarray]] = {k: [] for k in _KEYS}
     loss_sum = 0.0
     for batch in tqdm(loader, desc=desc, leave=False, disable=not progress, unit="batch"):
-        part, batch_sum = _infer_batch(model, batch, rep, classes, object_class, kappas, device, use_class_head, loss, amp)
+        part, batch_sum = _infer_batch(model, batch, rep, classes, object_class, device, use_class_head, loss, amp)
         loss_sum += batch_sum
         for k in _KEYS:
             out[k].append(part[k])
@@ -233,7 +250,7 @@ def run_inference(
     )
 
 
-def score_inference(inf: Inference, object_class: Mapping[int, SymmetryClass]) -> dict[str, float]:
+def score_inference(inf: Inference, object_class: Mapping[int, ObjectClass]) -> dict[str, float]:
     """AR_C (against the canonic ground truth) and AR_S of an inference pass, SiSo, in percent."""
     if len(inf) == 0:
         return {"ar_c": math.nan, "ar_s": math.nan}
@@ -339,7 +356,7 @@ def _concat(parts: Sequence[Inference]) -> Inference:
     heads = {p.pred_class is None for p in parts}
     if len(heads) > 1:
         raise InputError("cannot combine dataset* checkpoints (with a class head) and others in one prediction file")
-    classes: list[SymmetryClass] = []
+    classes: list[ObjectClass] = []
     for p in parts:
         for c in p.classes:
             if c not in classes:
