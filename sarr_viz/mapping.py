@@ -58,6 +58,8 @@ __all__ = [
     "RotationCheck",
     "FoldCheck",
     "canonicalize_table",
+    "canonicalize_where_valid",
+    "has_valid_fold",
     "map_file",
     "check_rotations",
     "check_fold",
@@ -483,6 +485,25 @@ def fold_problem(sym: ObjectClass, frame_change: bool, objects: Sequence[int] = 
         return f"{what}; use --frame-change (puts the 4-fold axis on z, where the fold works), or --force to map anyway"
     why = known_failure(sym.kappa)
     return f"{what}{'; ' + why if why else ''}; use --force to map anyway"
+
+
+def has_valid_fold(c: ObjectClass) -> bool:
+    """Whether the class has a kappa whose canonicalization keeps every pose equivalent on SO(3)
+    (:func:`check_fold`): then its canonic poses, AR_C and ``|C`` targets mean what they say."""
+    return isinstance(c, SymmetryClass) and check_fold(c).ok
+
+
+def canonicalize_where_valid(R: np.ndarray, classes: Sequence[ObjectClass]) -> np.ndarray:
+    """``(B, 3, 3)`` rotations, each canonicalized with its class (``(B,)`` classes) where
+    :func:`has_valid_fold`; the others as given (a group without a kappa, the cube's ``4,4,4``)."""
+    out = np.array(R, dtype=np.float64, copy=True)
+    for c in dict.fromkeys(classes):
+        if isinstance(c, SymmetryClass) and has_valid_fold(c):
+            rows = np.array([cc == c for cc in classes], dtype=bool)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                out[rows] = canonicalize(out[rows], c)
+    return out
 
 
 def _check_folds(classes: Mapping[int, ObjectClass], frame_change: bool, force: bool) -> tuple[list[str], list[str]]:

@@ -15,26 +15,34 @@ def _key_value(text: str) -> tuple[str, str]:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "compare",
-        help="the paper's representation comparison: train all 11 representations on rendered glyphs, table of AR_C / AR_S",
+        help="the representation comparison: train every representation on rendered glyphs (and group solids), "
+             "tables of AR_C / AR_S per group",
         description=(
-            "Render a dataset of the T-LESS class glyphs (classes I-V, each in its rotation space T / T1), train every "
-            "representation (euler, matrix, 6d, quaternion, trig; their canonic |C forms; SARR) under identical "
-            "settings, predict the test split with each best checkpoint and score SiSo AR_C (canonic ground truth) and "
-            "AR_S (d_G). Writes OUT/compare.md and OUT/compare.json; run it again to resume after an interruption "
-            "(finished runs are not repeated)."
+            "Render a dataset of the T-LESS class glyphs (classes I-V, each in its rotation space T / T1) and, for the "
+            "groups presets, the solids of the groups T, O, I, D6, Cinf, Dinf at poses uniform on SO(3); train every "
+            "representation (euler, matrix, 6d, quaternion, trig; their canonic |C forms; SARR; for the groups presets "
+            "also matrix|min and 6d|min, trained with the loss minimised over the symmetries, and harmonic) under "
+            "identical settings, predict the test split with each best checkpoint and score SiSo AR_C (canonic ground "
+            "truth, where a kappa exists), AR_S, the median d_G and the accuracy at 5 / 15 deg per group. SARR and the "
+            "|C forms train on the objects that have a kappa. Writes OUT/compare.md, OUT/compare.json and, for several "
+            "groups, OUT/compare_recall.png; run it again to resume after an interruption (finished runs are not repeated)."
         ),
         epilog=(
             "examples: sarr-viz compare --preset cpu --out runs/compare; "
-            "sarr-viz compare --preset paper --seeds 3 --device cuda --out runs/compare-paper; "
+            "sarr-viz compare --preset groups-cpu --out runs/groups; "
+            "sarr-viz compare --preset groups-gpu --seeds 3 --device cuda --out runs/groups-gpu; "
             "sarr-viz compare --representations 'sarr,trig|C,trig' --train epochs=4 --out runs/quick"
         ),
     )
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder (dataset, runs, compare.md, compare.json)")
-    p.add_argument("--preset", choices=("cpu", "paper"), default="cpu",
-                   help="cpu: 64x64 depth, 5 x 800 images, minutes per representation on 2 cores; paper: 384x384, 40 epochs (GPU) [cpu]")
+    p.add_argument("--preset", choices=("cpu", "paper", "groups-cpu", "groups-gpu"), default="cpu",
+                   help="cpu: the T-LESS classes, 64x64 depth, minutes per representation on 2 cores; paper: 384x384, 40 "
+                        "epochs (GPU); groups-cpu: T-LESS classes and the T, O, I, D6, Cinf, Dinf solids, all 14 "
+                        "representations, under 45 min on 2 cores; groups-gpu: the same, larger (GPU) [cpu]")
     p.add_argument("--seeds", type=int, default=1, help="training seeds per representation; the table shows mean ± std [1]")
     p.add_argument("--representations", metavar="LIST",
-                   help="comma-separated subset, e.g. 'sarr,trig|C,trig' (default: all 11)")
+                   help="comma-separated subset, e.g. 'sarr,trig|C,harmonic,6d|min' (default: the preset's: the paper's "
+                        "11, or all 14 for the groups presets)")
     p.add_argument("--scope", choices=("dataset", "dataset*"), default="dataset", help="one network for all classes (dataset*: with a class head) [dataset]")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto", help="where to train [auto]")
     p.add_argument("--train", action="append", type=_key_value, default=[], metavar="KEY=VALUE",
@@ -57,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"sarr-viz compare: {exc}", file=sys.stderr)
         return exc.exit_code
     print(res.markdown, end="")
-    print(f"wrote {res.out / 'compare.md'} and {res.out / 'compare.json'} ({res.config['seconds'] / 60:.1f} min now, "
+    fig = res.out / "compare_recall.png"
+    also = f", {fig}" if fig.is_file() else ""
+    print(f"wrote {res.out / 'compare.md'}, {res.out / 'compare.json'}{also} ({res.config['seconds'] / 60:.1f} min now, "
           f"{res.config['train_seconds_total'] / 60:.1f} min of training in all)")
     return 0

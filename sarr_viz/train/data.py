@@ -77,6 +77,7 @@ __all__ = [
     "TrainData",
     "MemoryDataset",
     "cache_in_memory",
+    "subset_objects",
     "build_data_for_checkpoint",
     "Preprocessing",
     "BopDataset",
@@ -608,6 +609,39 @@ class MemoryDataset(Dataset):
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         return {k: v[i] for k, v in self.items.items()}
+
+    def select(self, rows: np.ndarray) -> "MemoryDataset":
+        """The items at ``rows`` (a bool mask or indices), in order, sharing nothing mutable."""
+        sub = MemoryDataset.__new__(MemoryDataset)
+        idx = torch.as_tensor(np.flatnonzero(rows) if np.asarray(rows).dtype == bool else np.asarray(rows), dtype=torch.long)
+        sub.items = {k: v.index_select(0, idx) for k, v in self.items.items()}
+        sub.n = int(len(idx))
+        sub.source = self.source
+        return sub
+
+
+def _dataset_objects(ds: Dataset, keep: np.ndarray) -> Dataset:
+    if isinstance(ds, MemoryDataset):
+        return ds.select(np.isin(ds.items["obj_id"].numpy(), keep))
+    if isinstance(ds, BopDataset):
+        return ds.subset(np.flatnonzero(np.isin(ds.index.obj_id, keep)))
+    raise InputError(f"cannot select objects of a {type(ds).__name__} (a BopDataset or MemoryDataset can)")
+
+
+def subset_objects(data: TrainData, objects: Sequence[int]) -> TrainData:
+    """``data`` restricted to some objects, with the same preprocessing (its statistics are not
+    refitted) and the classes of those objects in the same order.
+
+    Raises:
+        InputError: no object left, or datasets whose objects cannot be selected.
+    """
+    keep = np.asarray(sorted(int(o) for o in objects), dtype=np.int64)
+    object_class = {o: c for o, c in data.object_class.items() if o in set(keep.tolist())}
+    if not object_class:
+        raise InputError(f"{data.source}: none of the objects {keep.tolist()} is in the data")
+    classes = tuple(c for c in data.classes if c in object_class.values())
+    val = _dataset_objects(data.val, keep) if data.val is not None else None
+    return TrainData(_dataset_objects(data.train, keep), val, classes, object_class, data.in_channels, dict(data.meta), data.source)
 
 
 def cache_in_memory(data: TrainData, progress: bool = False) -> TrainData:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 import os
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -32,28 +31,13 @@ from ..errors import InputError
 from ..evaluate import evaluate
 from ..io.atomic import check_writable
 from ..io.bop import PoseTable, write_results
-from ..mapping import ClassMap, ObjectClass, check_fold
-from ..sarr import canonicalize
-from ..symmetry import SymmetryClass
+from ..mapping import ClassMap, ObjectClass, canonicalize_where_valid
 from .checkpoint import load_checkpoint, model_from_checkpoint
 from .data import build_data_for_checkpoint
 from .distributed import apply_cpu_threads, want_cuda
 from .losses import LossSettings, batch_classes, batch_loss, encode_targets, sample_classes
 
-__all__ = ["Inference", "run_inference", "score_inference", "predict", "PredictResult", "canonicalize_where_valid"]
-
-
-def canonicalize_where_valid(R: np.ndarray, classes: Sequence[ObjectClass]) -> np.ndarray:
-    """``(B, 3, 3)`` rotations, each canonicalized with its class where that class has a kappa
-    whose fold is valid on SO(3) (:func:`~sarr_viz.mapping.check_fold`); others as given."""
-    out = np.array(R, dtype=np.float64, copy=True)
-    for c in dict.fromkeys(classes):
-        if isinstance(c, SymmetryClass) and check_fold(c).ok:
-            rows = np.array([cc == c for cc in classes])
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                out[rows] = canonicalize(out[rows], c.kappa)
-    return out
+__all__ = ["Inference", "run_inference", "score_inference", "predict", "PredictResult"]
 
 
 @dataclass
@@ -115,15 +99,10 @@ class Inference:
         return PoseTable(scene_id=self.scene_id, im_id=self.im_id, obj_id=self.obj_id, R=self.R_gt, score=np.ones(len(self)), t=self.t_gt)
 
     def canonic_ground_truth_table(self) -> PoseTable:
-        """The ground truth with each rotation canonicalized by its object's class (what
-        AR_C is scored against, like the authors' canonic T-LESS files)."""
-        R = self.R_gt.copy()
-        for ci, c in enumerate(self.classes):
-            rows = self.gt_class == ci
-            if rows.any() and c.kappa is not None:  # a group without a kappa has no canonic pose
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    R[rows] = canonicalize(self.R_gt[rows], c.kappa)
+        """The ground truth with each rotation canonicalized by its object's class where that
+        class has a kappa whose fold is valid on SO(3) (what AR_C is scored against, like the
+        authors' canonic T-LESS files); other rows raw, so that ``d_G`` stays right."""
+        R = canonicalize_where_valid(self.R_gt, [self.classes[i] for i in self.gt_class.tolist()])
         return self.ground_truth_table().replace(R=R)
 
     def extra_columns(self) -> dict[str, list[str]]:
@@ -255,7 +234,7 @@ def score_inference(inf: Inference, object_class: Mapping[int, ObjectClass]) -> 
     if len(inf) == 0:
         return {"ar_c": math.nan, "ar_s": math.nan}
     cmap = ClassMap(dict(object_class), None, "training classes")
-    res = evaluate(inf.ground_truth_table(), inf.prediction_table(), cmap, task="siso", canonicalize_gt=True)
+    res = evaluate(inf.canonic_ground_truth_table(), inf.prediction_table(), cmap, task="siso")
     siso = res["siso"]
     return {"ar_c": float(siso.ar_c), "ar_s": float(siso.ar_s if siso.ar_s is not None else math.nan)}
 
