@@ -549,22 +549,29 @@ class _Scorer:
 
     ``e`` (AR_C) needs nothing else; ``d_G`` (AR_S) needs each ground-truth row's symmetry:
     ``syms`` are the distinct object classes (kappa classes or groups, each with a ``name``, a
-    ``kappa_str`` and a ``group()``) and ``code`` the index of each row's.
+    ``kappa_str`` and a ``group()``) and ``code`` the index of each row's.  ``d_G`` is taken
+    on the rotations before any canonicalization (``gt_raw``, ``pred_raw``): the same value
+    where a fold is valid, and still the right one where it is not (the cube's ``4,4,4``,
+    whose canonic pose is up to 63 deg from the input).
     """
 
     gt: PoseTable
     pred: PoseTable
     syms: list[ObjectClass] | None
     code: np.ndarray
+    gt_raw: np.ndarray | None = None
+    pred_raw: np.ndarray | None = None
 
     @classmethod
-    def build(cls, gt: PoseTable, pred: PoseTable, classes: Mapping[int, ObjectClass] | None) -> _Scorer:
+    def build(cls, gt: PoseTable, pred: PoseTable, classes: Mapping[int, ObjectClass] | None,
+              raw: tuple[np.ndarray, np.ndarray] | None = None) -> _Scorer:
         if classes is None:
             return cls(gt, pred, None, np.zeros(len(gt), dtype=np.int64))
         objs, inv = np.unique(gt.obj_id, return_inverse=True)
         syms = list(dict.fromkeys(classes[o] for o in objs.tolist()))
         code = np.array([syms.index(classes[o]) for o in objs.tolist()], dtype=np.int64)[inv.reshape(-1)]
-        return cls(gt, pred, syms, code)
+        gt_raw, pred_raw = raw if raw is not None else (gt.R, pred.R)
+        return cls(gt, pred, syms, code, gt_raw, pred_raw)
 
     def cost_c(self, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
         """``e`` in degrees of prediction rows ``pi`` against ground-truth rows ``gi``."""
@@ -577,7 +584,7 @@ class _Scorer:
         codes = self.code[gi]
         for c in np.unique(codes).tolist():
             sel = codes == c
-            out[sel] = visual_error_deg(self.pred.R[pi[sel]], self.gt.R[gi[sel]], self.syms[c].group())
+            out[sel] = visual_error_deg(self.pred_raw[pi[sel]], self.gt_raw[gi[sel]], self.syms[c].group())  # type: ignore[index]
         return out
 
     @staticmethod
@@ -703,13 +710,14 @@ def evaluate(
         classes.update(table_classes(pred_t, cmap, "prediction:"))
     gt_t, gt_invalid = _validated(gt_t, "ground-truth rows", lenient, log)
     pred_t, pred_invalid = _validated(pred_t, "predictions", lenient, log)
+    raw = (gt_t.R, pred_t.R)  # d_G is scored before canonicalization
     if cmap is not None and canonicalize_gt:
         gt_t = _canonicalized(gt_t, cmap, log)
     if cmap is not None and canonicalize_pred:
         pred_t = _canonicalized(pred_t, cmap, log)
     groups = group_keys(gt_t.keys(), pred_t.keys())
     _warn_inputs(gt_t, pred_t, groups[1], (gt_invalid, pred_invalid), log)
-    scorer = _Scorer.build(gt_t, pred_t, classes)
+    scorer = _Scorer.build(gt_t, pred_t, classes, raw)
     results: dict[str, TaskResult] = {}
     for name in TASKS if task == "both" else (task,):
         res = _score_task(name, scorer, groups, siso, gt_info, ths)

@@ -162,6 +162,19 @@ def resolve_object_class(value: Any, prefer: Literal["class", "group"] = "class"
     if not isinstance(value, str):
         return resolve(value)
     text = value.strip()
+    if text.lower().startswith("group:") and text.lower().endswith(".json"):
+        return _resolve_text(text, prefer)  # a file is read again each time (it may change)
+    return _resolve_cached(text, prefer)
+
+
+@lru_cache(maxsize=1024)
+def _resolve_cached(text: str, prefer: str) -> ObjectClass:
+    """:func:`_resolve_text`, cached: classes are immutable, a group's description costs
+    milliseconds, and batches name their classes per sample."""
+    return _resolve_text(text, prefer)
+
+
+def _resolve_text(text: str, prefer: str) -> ObjectClass:
     group_text = text.lower().startswith("group:") or "@" in text or (prefer == "group" and is_group_spec(text))
     if not group_text:
         try:
@@ -169,7 +182,7 @@ def resolve_object_class(value: Any, prefer: Literal["class", "group"] = "class"
         except SymmetryError:
             if not is_group_spec(text):
                 raise
-    return class_for_group(resolve_group(text, prefer=prefer))
+    return class_for_group(resolve_group(text, prefer="group" if prefer == "group" else "class"))
 
 
 def load_symmetry_map(mapping: Mapping[str, object], source: str = "<class map>") -> dict[int, ObjectClass]:

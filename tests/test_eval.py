@@ -377,3 +377,71 @@ def test_eval_checks_the_json_output_before_scoring(tmp_path, capsys):
     os.mknod(null, stat.S_IFCHR | 0o666, os.makedev(1, 3))
     assert main(["eval", "--gt", str(gt), "--pred", str(gt), "--json", str(null)]) == 0
     assert stat.S_ISCHR(os.stat(null).st_mode)
+
+
+# --------------------------------------------------------------------------------------
+# Any group (SPEC §9): class maps with group specs, AR_S / median d_G / accuracy for every group
+
+
+def _group_case():
+    """Objects 1 (O), 2 (T in a tilted frame), 3 (tless:II), 4 (the icosahedral group), ten
+    instances each.  Predictions: a symmetric copy of the pose turned by a known angle about x."""
+    from sarr_viz.mapping import resolve_object_class
+
+    specs = {"1": "O", "2": "T@0.1,0.2,0.3", "3": "tless:II", "4": "group:I"}
+    R = random_rotations(40, seed=30)
+    obj = np.repeat([1, 2, 3, 4], 10)
+    off = np.tile([0.5, 1.0, 3.0, 4.0, 7.0, 12.0, 14.0, 20.0, 26.0, 30.0], 4)  # degrees, below half of any turn of I
+    els = {o: resolve_object_class(specs[str(o)]).group().elements for o in (1, 2, 3, 4)}
+    g = np.stack([els[o][k % len(els[o])] for k, o in enumerate(obj)])
+    pred_R = R @ g @ np.stack([rot("x", a) for a in off])
+    keys = np.stack([np.ones(40), np.arange(40), obj], 1)
+    return specs, table(keys, R, "gt.csv"), table(keys, pred_R, "pred.csv"), off
+
+
+def test_group_class_map_gives_ar_s_median_and_accuracy_for_every_group():
+    specs, gt, pred, off = _group_case()
+    res = evaluate(gt, pred, specs, task="siso")
+    s = res["siso"]
+    # d_G is the known offset for every group (the copy R g is the same pose).
+    np.testing.assert_allclose(s.visual_error_deg, off, atol=1e-6)
+    assert s.ar_s == pytest.approx(average_recall(off)) and s.median_dg == pytest.approx(np.median(off))
+    assert s.accuracy(5.0) == pytest.approx(40.0) and s.accuracy(15.0) == pytest.approx(70.0)
+    pc = s.per_class()
+    assert set(pc) == {"group:O", "group:T@0.1,0.2,0.3", "tless:II", "group:I"}
+    # AR_C only where a kappa exists: O is 4,4,4 and tless:II 1,1,2; T and I have none (nan -> null).
+    assert pc["group:O"]["kappa"] == "4,4,4" and pc["group:T@0.1,0.2,0.3"]["kappa"] == "none"
+    assert pc["group:T@0.1,0.2,0.3"]["group"] == "T" and pc["group:I"]["group"] == "I"
+    assert np.isnan(pc["group:T@0.1,0.2,0.3"]["ar_c"]) and np.isnan(pc["group:I"]["ar_c"])
+    assert not np.isnan(pc["tless:II"]["ar_c"])
+    assert s.ar_c == pytest.approx(average_recall(s.error_deg[np.isin(s.obj_id, [1, 3])]))
+    for d in pc.values():
+        assert d["acc15"] == pytest.approx(70.0) and d["median_dg"] == pytest.approx(np.median(off[:10]))
+    text = res.format_table(per_object=False)
+    assert "group:T@0.1,0.2,0.3 (T)" in text and "median d_G" in text and "AR_C over the 20 instances" in text
+
+
+def test_cli_classes_file_with_group_specs(tmp_path, capsys):
+    from sarr_viz.io.bop import write_results
+
+    specs, gt, pred, off = _group_case()
+    write_results(tmp_path / "gt.csv", gt)
+    write_results(tmp_path / "pred.csv", pred)
+    (tmp_path / "classes.json").write_text(json.dumps(specs))
+    out = tmp_path / "res.json"
+    rc = main(["eval", "--gt", str(tmp_path / "gt.csv"), "--pred", str(tmp_path / "pred.csv"), "--classes",
+               str(tmp_path / "classes.json"), "--task", "siso", "--json", str(out), "--canonicalize-gt"])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    # O's fold is not valid: its ground truth is canonicalized for AR_C only (a warning says so); d_G is not affected.
+    assert "group:O (kappa 4,4,4)" in cap.err and "mapped anyway" in cap.err
+    siso = json.loads(out.read_text())["siso"]
+    assert siso["ar_s"] == pytest.approx(average_recall(off), abs=1e-6) and siso["acc5"] == pytest.approx(40.0)
+    assert siso["median_dg"] == pytest.approx(np.median(off), abs=1e-6)
+    assert siso["per_class"]["group:I"]["ar_c"] is None  # JSON null
+    # A bad spec names the file, the object and the value.
+    (tmp_path / "bad.json").write_text(json.dumps({"1": "O", "2": "Q7"}))
+    assert main(["eval", "--gt", str(tmp_path / "gt.csv"), "--pred", str(tmp_path / "pred.csv"), "--classes",
+                 str(tmp_path / "bad.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.json: object 2" in err[0] and "Q7" in err[0]

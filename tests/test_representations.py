@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 
@@ -13,7 +14,6 @@ from scipy.spatial.transform import Rotation
 from sarr_viz import sarr
 from sarr_viz import symmetry as S
 from sarr_viz.errors import InputError
-from sarr_viz.sarr import matrix_to_canonical_euler
 from sarr_viz.representations import (
     REPRESENTATIONS,
     all_representations,
@@ -21,6 +21,7 @@ from sarr_viz.representations import (
     matrix_to_quaternion,
     quaternion_to_matrix,
 )
+from sarr_viz.sarr import matrix_to_canonical_euler
 
 from .conftest import random_rotations
 
@@ -240,3 +241,186 @@ def test_bad_shapes():
         rep.decode(np.zeros((4, 5)))
     with pytest.raises(ValueError, match="does not match"):
         rep.loss(np.zeros((4, 6)), np.zeros((3, 6)))
+
+
+# --------------------------------------------------------------------------------------
+# Any group (SPEC §9): matrix|min, 6d|min and harmonic
+
+from sarr_viz.mapping import GroupClass, resolve_object_class  # noqa: E402
+from sarr_viz.representations import every_representation, group_representations  # noqa: E402
+
+MIN = [get_representation("matrix|min"), get_representation("6d|min")]
+# Finite groups (every element), continuous axes (closed form), kappa classes and a tilted frame.
+GROUPS = ["group:T", "group:O", "group:I", "group:D6", "group:C5", "group:Cinf", "group:Dinf", "tless:V", "itodd:IX",
+          "group:O@0.3,-1.1,2.0", "group:Dinf@axis=1,1,0"]
+
+
+@functools.cache
+def _group(spec):
+    return resolve_object_class(spec).group()
+
+
+def test_group_registry_and_names():
+    assert [r.label for r in group_representations()] == ["matrix|min", "6d|min", "harmonic"]
+    assert len(every_representation()) == 14 and len(REPRESENTATIONS) == 14
+    assert get_representation("6d|min") is get_representation("6d", "min")
+    assert get_representation("harmonic").form == "invariant" and get_representation("harmonic").label == "harmonic"
+    assert get_representation("matrix|min").needs_symmetry and not get_representation("matrix|min").needs_kappa
+    assert get_representation("matrix|min").symmetric and not get_representation("trig|C").symmetric
+    with pytest.raises(InputError, match="the min-over-symmetries form exists for matrix and 6d"):
+        get_representation("trig|min")
+    with pytest.raises(InputError, match="harmonic is invariant by construction"):
+        get_representation("harmonic", "default")
+    with pytest.raises(InputError, match="bind it to the classes"):
+        _ = get_representation("harmonic").size
+
+
+@pytest.mark.parametrize("rep", MIN, ids=lambda r: r.label)
+@pytest.mark.parametrize("spec", GROUPS)
+def test_min_loss_is_invariant_under_the_group(rep, spec):
+    """min_g loss(pred, encode(R_gt @ g)) does not change when R_gt -> R_gt @ g (each sample its own g)."""
+    R = random_rotations(120, seed=20)
+    pred = np.random.default_rng(3).normal(size=(120, rep.size))
+    els = _group(spec).sample(n_continuous=7)
+    g = els[np.random.default_rng(4).integers(0, len(els), 120)]
+    base = rep.loss(pred, rep.encode(R), reduction="none", kappa=spec)
+    moved = rep.loss(pred, rep.encode(R @ g), reduction="none", kappa=spec)
+    assert np.abs(moved - base).max() < 1e-12
+    # ... while the plain loss does change: the minimum is what removes the ambiguity.
+    plain = get_representation(rep.name)
+    assert np.abs(plain.loss(pred, rep.encode(R @ g), reduction="none") - plain.loss(pred, rep.encode(R), reduction="none")).max() > 0.1
+
+
+@pytest.mark.parametrize("rep", MIN, ids=lambda r: r.label)
+def test_min_loss_is_the_plain_loss_for_the_trivial_group(rep):
+    R = random_rotations(80, seed=21)
+    pred = np.random.default_rng(5).normal(size=(80, rep.size))
+    target = rep.encode(R)
+    plain = get_representation(rep.name).loss(pred, target, reduction="none")
+    for trivial in ("tless:I", "1,1,1", "group:C1"):
+        assert np.abs(rep.loss(pred, target, reduction="none", kappa=trivial) - plain).max() < 1e-12
+    pt = torch.tensor(pred)
+    assert float(rep.loss(pt, torch.tensor(target), kappa="tless:I")) == pytest.approx(float(get_representation(rep.name).loss(pt, torch.tensor(target))), rel=1e-12)
+
+
+@pytest.mark.parametrize("rep", MIN, ids=lambda r: r.label)
+@pytest.mark.parametrize("spec", ["group:O", "group:I", "group:Cinf", "group:Dinf", "itodd:IX", "group:Dinf@axis=1,1,0"])
+def test_min_loss_is_the_minimum_over_the_elements(rep, spec):
+    """Against a brute-force minimum over the group's elements (continuous: 1440 turns per coset,
+    which the closed form must match to the sampling's resolution, and never exceed)."""
+    R = random_rotations(60, seed=22)
+    pred = np.random.default_rng(6).normal(size=(60, rep.size))
+    plain = get_representation(rep.name)
+    dense = _group(spec).sample(n_continuous=1440)
+    every = plain.encode(np.einsum("nij,gjk->gnik", R, dense))  # (G, 60, size): all at once
+    brute = plain.loss(np.broadcast_to(pred, every.shape), every, reduction="none").min(axis=0)
+    closed = rep.loss(pred, rep.encode(R), reduction="none", kappa=spec)
+    assert (closed <= brute + 1e-12).all()
+    assert np.abs(closed - brute).max() < (1e-12 if _group(spec).is_finite else 1e-5)
+
+
+@pytest.mark.parametrize("rep", MIN, ids=lambda r: r.label)
+def test_min_loss_torch_gradients_and_dense_groups(rep):
+    R = torch.tensor(random_rotations(24, seed=23))
+    target = rep.encode(R)
+    syms = ["group:O", "group:Cinf", "group:T", "tless:II"] * 6
+    ref = rep.loss(target.numpy(), target.numpy(), reduction="none", kappa=syms)
+    assert np.abs(ref).max() < 1e-12  # zero at the target
+    for start in (torch.randn(24, rep.size, dtype=torch.float64), torch.zeros(24, rep.size, dtype=torch.float64), target.clone()):
+        pred = start.clone().requires_grad_(True)
+        loss = rep.loss(pred, target, kappa=syms)
+        loss.backward()
+        assert torch.isfinite(pred.grad).all() and torch.isfinite(loss)
+        assert float(loss.detach()) == pytest.approx(rep.loss(start.numpy(), target.numpy(), kappa=syms), rel=1e-10, abs=1e-5)
+    # A sphere: every pose is right, the loss is 0 (and keeps the graph).
+    pred = torch.randn(4, rep.size, requires_grad=True)
+    loss = rep.loss(pred, target[:4].float(), kappa="group:SO3")
+    loss.backward()
+    assert float(loss.detach()) == 0.0 and (pred.grad == 0).all()
+
+
+HARMONIC_CLASSES = ["tless:I", "tless:II", "tless:IV", "tless:V", "group:T", "group:O", "group:I", "group:D6", "group:Dinf",
+                    "group:T@0.1,0.2,0.3", "group:SO3"]
+
+
+def test_harmonic_bound_to_classes_lays_blocks_side_by_side():
+    from sarr_viz import harmonic
+
+    rep = get_representation("harmonic").bind(HARMONIC_CLASSES)
+    assert [name for name, _ in rep.blocks] == [resolve_object_class(c).name for c in HARMONIC_CLASSES]
+    assert rep.size == sum(harmonic.dim(_group(c)) for c in HARMONIC_CLASSES)
+    assert rep.bind(HARMONIC_CLASSES) == rep and get_representation("6d|min").bind(HARMONIC_CLASSES).size == 6
+    R = random_rotations(len(HARMONIC_CLASSES) * 5, seed=24)
+    syms = HARMONIC_CLASSES * 5
+    target = rep.encode(R, syms)
+    start = 0
+    for k, c in enumerate(HARMONIC_CLASSES):
+        d = harmonic.dim(_group(c))
+        rows = np.arange(k, len(R), len(HARMONIC_CLASSES))
+        assert np.abs(target[rows, start : start + d] - harmonic.encode(R[rows], _group(c))).max(initial=0) < 1e-9  # spec: 12 digits
+        assert np.abs(np.delete(target[rows], np.s_[start : start + d], axis=1)).max() == 0  # other blocks empty
+        start += d
+    with pytest.raises(InputError, match="not one of the harmonic blocks"):
+        rep.encode(R[:2], ["group:O", "tless:III"])
+    with pytest.raises(InputError, match="bind the representation"):
+        get_representation("harmonic").encode(R[:2], ["group:O", "group:T"])
+
+
+@pytest.mark.parametrize("kind", ["np64", "t64", "t32"])
+def test_harmonic_predictions_decode_to_equivalent_poses(kind):
+    """decode(encode(R @ g)) is equivalent to R for every group (d_G ~ 0), the same matrix for R and
+    R @ g, a noisy prediction decodes near R, and a sphere decodes to the identity."""
+    rep = get_representation("harmonic").bind(HARMONIC_CLASSES)
+    n = len(HARMONIC_CLASSES) * 20
+    R = random_rotations(n, seed=25)
+    syms = HARMONIC_CLASSES * 20
+    samples = {c: _group(c).sample(n_continuous=5) for c in HARMONIC_CLASSES}
+    g = np.stack([samples[c][i % len(samples[c])] for i, c in enumerate(syms)])
+    tol = 1e-5 if kind.endswith("64") else 2e-2
+    back = rep.decode(rep.encode(_as(R @ g, kind), syms), syms)
+    back0 = rep.decode(rep.encode(_as(R, kind), syms), syms)
+    assert type(back) is type(_as(R, kind))
+    for c in HARMONIC_CLASSES:
+        rows = [i for i, cc in enumerate(syms) if cc == c]
+        d = np.degrees(S.visual_distance(_np(back)[rows], R[rows], _group(c)))
+        assert d.max() < tol, (c, d.max())
+    assert np.abs(_np(back) - _np(back0)).max() < (1e-6 if kind.endswith("64") else 5e-2)  # one matrix per class
+    sphere = [i for i, c in enumerate(syms) if c == "group:SO3"]
+    assert np.abs(_np(back)[sphere] - np.eye(3)).max() < 1e-9
+    noisy = rep.encode(R, syms) + 0.02 * np.random.default_rng(7).normal(size=(n, rep.size))
+    decoded = _np(rep.decode(noisy, syms))
+    for c in HARMONIC_CLASSES:
+        rows = [i for i, cc in enumerate(syms) if cc == c]
+        assert np.degrees(S.visual_distance(decoded[rows], R[rows], _group(c))).max() < 10.0, c
+
+
+def test_harmonic_loss_per_block_and_gradients():
+    rep = get_representation("harmonic").bind(HARMONIC_CLASSES)
+    R = torch.tensor(random_rotations(22, seed=26))
+    syms = HARMONIC_CLASSES * 2
+    target = rep.encode(R, syms)
+    assert float(rep.loss(target, target, kappa=syms)) == pytest.approx(0.0, abs=1e-10)
+    # Only the sample's block counts: the other blocks of a prediction are free.
+    noise = torch.randn_like(target) * (target == 0)
+    assert float(rep.loss(target + noise, target, kappa=syms)) == pytest.approx(0.0, abs=1e-10)
+    per = rep.loss(-target, target, reduction="none", kappa=syms)
+    sphere = torch.tensor([c == "group:SO3" for c in syms])
+    assert torch.allclose(per[~sphere], torch.full_like(per[~sphere], 2.0)) and (per[sphere] == 0).all()
+    for start in (torch.randn_like(target), torch.zeros_like(target)):
+        pred = start.clone().requires_grad_(True)
+        rep.loss(pred, target, kappa=syms).backward()
+        assert torch.isfinite(pred.grad).all()
+    # Harmonic targets are invariant, as SARR's: R and R @ g get one target.
+    g = np.stack([_group(c).sample(n_continuous=3)[-1] for c in syms])
+    assert np.abs(_np(rep.encode(torch.tensor(_np(R) @ g), syms)) - _np(target)).max() < 1e-9
+
+
+def test_sarr_and_canonic_forms_refuse_a_group_without_kappa():
+    R = random_rotations(4, seed=27)
+    t_group = resolve_object_class("T")
+    assert isinstance(t_group, GroupClass) and t_group.kappa is None
+    for label in ("sarr", "trig|C", "matrix|C"):
+        with pytest.raises(InputError, match=r"class group:T \(T\) has no per-axis kappa"):
+            get_representation(label).encode(R, ["tless:II", t_group, "tless:II", "tless:IV"])
+    # Groups that have a kappa are SARR classes too (O is 4,4,4: SPEC §3 says its fold fails).
+    assert resolve_object_class("O").kappa == (4.0, 4.0, 4.0) and resolve_object_class("D6").kappa == (2.0, 2.0, 6.0)
