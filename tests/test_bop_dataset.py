@@ -359,3 +359,75 @@ def test_cli_render_dataset(tmp_path, egl, capsys):
     assert bd.image_path(tmp_path / "d" / "train" / "000001", "gray", 0).is_file()
     assert main(["render-dataset", "--classes", "II", "--mesh", str(tmp_path / "missing.ply"), "--out", str(tmp_path / "e")]) == 2
     assert "missing.ply: mesh file not found" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------
+# Any rotation group (SPEC §9)
+
+
+def test_parse_group_lists():
+    from sarr_viz.datasets import parse_group_list, parse_objects
+
+    assert parse_group_list("T,O,I,D6,Cinf,Dinf") == ["group:T", "group:O", "group:I", "group:D6", "group:Cinf", "group:Dinf"]
+    # A frame's three numbers stay with their group; a bare I is the icosahedral group here.
+    assert parse_group_list("T@0.1,0.2,0.3,I,C4@axis=1,0,0") == ["group:T@0.1,0.2,0.3", "group:I", "group:C4@axis=1,0,0"]
+    objs = parse_objects("II", groups="I,O")
+    assert [o.cls for o in objs] == ["II", "group:I", "group:O"]
+    with pytest.raises(InputError, match="Q7"):
+        parse_group_list("T,Q7")
+    with pytest.raises(InputError, match="give one mesh per object"):
+        parse_objects(None, ["a.ply"], groups="T,O")
+    with pytest.raises(InputError, match="no objects to render"):
+        parse_objects(None)
+
+
+@pytest.mark.parametrize("spec", ["group:T", "group:O", "group:I", "group:D6", "group:Cinf", "group:Dinf", "group:O@0.3,0.2,0.1",
+                                  "group:T@1,-0.5,2"])
+def test_the_solid_of_a_group_has_exactly_that_group(spec):
+    """What --groups renders: the shipped solid of the group's type, turned into its frame; the
+    mesh's detected group is the group asked for, and models_info lists its BOP symmetries."""
+    from sarr_viz.datasets import group_glyph
+    from sarr_viz.geometry import entry_for_mesh
+    from sarr_viz.geometry.detect import detect_symmetry
+    from sarr_viz.groups import group_from_bop, same_group
+    from sarr_viz.mapping import resolve_object_class
+
+    group = resolve_object_class(spec).group()
+    mesh = group_glyph(spec)
+    assert same_group(detect_symmetry(mesh).group, group)
+    entry = entry_for_mesh(mesh, group)
+    assert same_group(group_from_bop(entry), group)
+
+
+@pytest.mark.render
+def test_render_groups_and_a_mesh_with_a_detected_group(tmp_path, egl, capsys):
+    from sarr_viz.cli import main
+    from sarr_viz.groups import group_from_bop, same_group
+    from sarr_viz.mapping import ClassMap, GroupClass
+    from sarr_viz.train.data import BopDataset
+
+    out = tmp_path / "solids"
+    rc = main(["render-dataset", "--classes", "II", "--groups", "T,O@0.3,0.2,0.1,I", "--n", "4", "--size", "32",
+               "--out", str(out), "--no-progress"])
+    assert rc == 0, capsys.readouterr().err
+    classes = json.loads((out / "classes.json").read_text())
+    assert classes == {"1": "tless:II", "2": "group:T", "3": "group:O@0.3,0.2,0.1", "4": "group:I"}
+    cmap = ClassMap.from_args(classes_file=out / "classes.json")
+    assert isinstance(cmap(2), GroupClass) and cmap(3).kappa is None and cmap(1).kappa == (1.0, 1.0, 2.0)
+    info = json.loads((out / "models" / "models_info.json").read_text())
+    for oid in (2, 3, 4):
+        assert same_group(group_from_bop(info[str(oid)]), cmap(oid).group())
+    # Groups are posed uniformly on SO(3) (auto space), the class in T.
+    idx = bd.read_split(out, "train")
+    T = grids.tless_grid("T").matrices
+    on_T = [np.min(np.abs(T - r).reshape(len(T), -1).max(1)) < 1e-9 for r in idx.R]
+    assert all(on_T[i] == (idx.obj_id[i] == 1) for i in range(len(idx)))
+    ds = BopDataset(out, "train", size=16)
+    assert np.isnan(ds[4]["kappa"].numpy()).all() and np.allclose(ds[4]["R_canonic"].numpy(), ds[4]["R"].numpy())
+    # A mesh alone: its group is detected and recorded.
+    rc = main(["render-dataset", "--mesh", str(out / "models" / "obj_000003.ply"), "--n", "2", "--size", "32",
+               "--out", str(tmp_path / "mesh"), "--no-progress"])
+    assert rc == 0
+    rec = json.loads((tmp_path / "mesh" / "classes.json").read_text())["1"]
+    assert rec.startswith("group:O@") and same_group(ClassMap.from_args(classes_file=tmp_path / "mesh" / "classes.json")(1).group(),
+                                                     cmap(3).group())

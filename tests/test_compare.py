@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 import pytest
 
 torch = pytest.importorskip("torch")
@@ -146,3 +148,65 @@ def test_train_cli_resume_takes_the_checkpoints_config(compared, tmp_path):
     lines = (run / "metrics.csv").read_text().splitlines()
     assert [line.split(",")[0] for line in lines[1:]] == ["1", "2"]
     assert main(["train", "--out", str(run), "--resume", "--epochs", "3", "--batch-size", "4"]) == 2
+
+
+# --------------------------------------------------------------------------------------
+# Any group (SPEC §9): the groups presets' machinery end to end, tiny
+
+
+@pytest.fixture(scope="module")
+def compared_groups(tmp_path_factory):
+    from sarr_viz.render import RenderError
+    from sarr_viz.train.compare import ComparePreset, compare
+
+    out = tmp_path_factory.mktemp("cmpg")
+    preset = ComparePreset(classes=("II",), groups=("T", "O", "Cinf"), n_train=12, n_val=4, n_test=6, render_size=32,
+                           train={**TRAIN, "best_metric": "ar_s"}, representations=("trig", "sarr", "6d|min", "harmonic"))
+    try:
+        res = compare(out, preset=preset, seeds=1, device="cpu", progress=False)
+    except RenderError as exc:  # pragma: no cover - machines without EGL
+        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    return out, res
+
+
+def test_groups_compare_rows_per_representation_and_group(compared_groups):
+    out, res = compared_groups
+    doc = json.loads((out / "compare.json").read_text())
+    rows = doc["rows"]
+    keys = {"representation", "form", "group", "ar_s", "median_dg", "acc5", "acc15", "ar_c", "seeds"}
+    assert all(keys <= set(r) for r in rows)
+    got = [(r["label"], r["group"]) for r in rows]
+    groups = ["tless", "T", "O", "Cinf"]
+    # SARR needs a kappa: it runs on tless, O (4,4,4) and Cinf (1,1,inf), not on T.
+    assert got == [("trig", g) for g in groups] + [("SARR", g) for g in ("tless", "O", "Cinf")] + \
+        [("6d|min", g) for g in groups] + [("harmonic", g) for g in groups]
+    for r in rows:
+        assert 0 <= r["ar_s"] <= 100 and 0 <= r["acc5"] <= r["acc15"] <= 100 and 0 <= r["median_dg"] <= 180
+        assert len(r["seeds"][0]["curve"]) == 91 and r["seeds"][0]["curve"] == sorted(r["seeds"][0]["curve"])
+        # AR_C needs a canonic ground truth: none for T (no kappa) nor O (its 4,4,4 fold is not valid).
+        assert (r["ar_c"] is None) == (r["group"] in ("T", "O"))
+    sarr_run = json.loads((out / "runs" / "SARR" / "seed0" / "result.json").read_text())
+    assert sarr_run["objects"] == [1, 3, 4]  # the objects with a kappa
+    md = (out / "compare.md").read_text()
+    assert md == res.markdown and "| Representation | tless | T | O | Cinf |" in md
+    assert "| **SARR** | " in md and "| – |" in md.split("Median d_G")[0]  # no SARR cell for T
+    assert (out / "compare_recall.png").stat().st_size > 10_000
+
+
+def test_groups_compare_scores_agree_with_eval(compared_groups, tmp_path):
+    """The harmonic row's figures for T are those `sarr-viz eval` gives on the run's CSV."""
+    from sarr_viz.cli import main
+    from sarr_viz.io.bop import read_results, write_results
+
+    out, res = compared_groups
+    pred = read_results(out / "runs" / "harmonic" / "seed0" / "pred_test.csv")
+    gt = read_results(out / "gt_test.csv")
+    write_results(tmp_path / "p.csv", pred.subset(np.flatnonzero(pred.obj_id == 2)))
+    write_results(tmp_path / "g.csv", gt.subset(np.flatnonzero(gt.obj_id == 2)))
+    js = tmp_path / "e.json"
+    assert main(["eval", "--gt", str(tmp_path / "g.csv"), "--pred", str(tmp_path / "p.csv"), "--classes",
+                 str(out / "data" / "classes.json"), "--task", "siso", "--json", str(js)]) == 0
+    siso = json.loads(js.read_text())["siso"]
+    row = next(r for r in res.rows if r["label"] == "harmonic" and r["group"] == "T")
+    assert siso["ar_s"] == pytest.approx(row["ar_s"]) and siso["median_dg"] == pytest.approx(row["median_dg"])
+    assert siso["acc15"] == pytest.approx(row["acc15"]) and siso["ar_c"] is None

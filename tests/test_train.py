@@ -19,7 +19,6 @@ torch = pytest.importorskip("torch")
 from torch.utils.data import Dataset  # noqa: E402
 
 from sarr_viz.errors import InputError  # noqa: E402
-from sarr_viz.symmetry import get_class  # noqa: E402
 
 
 class Synth(Dataset):
@@ -67,9 +66,11 @@ class Synth(Dataset):
 
 
 def synth_data(n_train: int = 48, n_val: int = 16, classes=("II", "IV"), **kw):
+    """Objects 1, 2, ... of these classes (class names, kappa or group specs such as ``group:T``)."""
+    from sarr_viz.mapping import resolve_object_class
     from sarr_viz.train.data import TrainData
 
-    cls = tuple(get_class(c) for c in classes)
+    cls = tuple(resolve_object_class(c) for c in classes)
     obj = {i + 1: c for i, c in enumerate(cls)}
     ids = tuple(obj)
     return TrainData(Synth(n_train, obj_ids=ids, **kw), Synth(n_val, seed=1, obj_ids=ids), cls, obj, source="<synth>")
@@ -319,12 +320,59 @@ def test_bad_input_before_training(tmp_path):
         train(tiny_config(tmp_path / "b", epochs=2, batch_size=4), synth_data(8, 4), resume=True)
 
 
-@pytest.mark.parametrize("name", ["euler", "matrix", "6d", "quaternion", "trig", "euler|C", "quaternion|C"])
+@pytest.mark.parametrize("name", ["euler", "matrix", "6d", "quaternion", "trig", "euler|C", "quaternion|C", "harmonic",
+                                  "matrix|min", "6d|min"])
 def test_every_representation_trains_one_step(tmp_path, name):
     from sarr_viz.train.loop import train
 
     res = train(tiny_config(tmp_path / "r", epochs=1, representation=name), synth_data(16, 8))
     assert math.isfinite(res.history[0]["train_loss"]) and 0 <= res.history[0]["val_ar_c"] <= 100
+
+
+GROUP_MIX = ("II", "IV", "group:T", "O", "group:I", "Dinf", "group:SO3")
+
+
+@pytest.mark.parametrize("name", ["harmonic", "6d|min", "matrix|min"])
+def test_one_network_on_a_mix_of_groups(tmp_path, name):
+    """Per-sample groups: a T-LESS class, T, O, I, Dinf and a sphere in one network; the
+    checkpoint rebuilds the same representation (harmonic: the same output blocks) and every
+    prediction is a rotation."""
+    from torch.utils.data import DataLoader
+
+    from sarr_viz import harmonic
+    from sarr_viz.mapping import resolve_object_class
+    from sarr_viz.train.checkpoint import class_from_record, class_to_record, load_checkpoint, model_from_checkpoint
+    from sarr_viz.train.loop import train
+    from sarr_viz.train.predict import run_inference, score_inference
+
+    data = synth_data(56, 21, classes=GROUP_MIX)
+    res = train(tiny_config(tmp_path / "r", epochs=2, representation=name, best_metric="ar_s"), data)
+    assert all(math.isfinite(h["train_loss"]) and 0 <= h["val_ar_s"] <= 100 for h in res.history)
+    ckpt = load_checkpoint(tmp_path / "r" / "best.pt")
+    model, rep, classes, object_class, _ = model_from_checkpoint(ckpt)
+    assert classes == data.classes and object_class == dict(data.object_class)
+    if name == "harmonic":
+        assert [b[0] for b in rep.blocks] == [c.name for c in data.classes]
+        assert model.spec.out_dim == sum(harmonic.dim(resolve_object_class(c).group()) for c in GROUP_MIX)
+    inf = run_inference(model, DataLoader(data.val, batch_size=8), rep, classes, object_class, torch.device("cpu"))
+    assert len(inf) == 21 and np.allclose(inf.R @ np.swapaxes(inf.R, 1, 2), np.eye(3), atol=1e-6)
+    scores = score_inference(inf, object_class)
+    assert 0 <= scores["ar_s"] <= 100 and 0 <= scores["ar_c"] <= 100  # AR_C over the objects with a kappa
+    # Class records round-trip, groups without a kappa included.
+    for c in data.classes:
+        assert class_from_record(class_to_record(c)) == c
+
+
+@pytest.mark.parametrize("name", ["sarr", "trig|C"])
+def test_kappa_representations_refuse_groups_without_one_before_training(tmp_path, name):
+    from sarr_viz.train.loop import train
+
+    with pytest.raises(InputError, match=r"needs a per-axis kappa, but group:T \(T\), group:I \(I\) \(obj_id 3, 5\) have none"):
+        train(tiny_config(tmp_path / "r", representation=name), synth_data(8, 4, classes=GROUP_MIX))
+    assert not (tmp_path / "r").exists()
+    # O (4,4,4) and Dinf (2,2,inf) have a kappa: they train (O's fold is SPEC §3's known failure).
+    res = train(tiny_config(tmp_path / "ok", representation=name, epochs=1), synth_data(8, 4, classes=("II", "O", "Dinf")))
+    assert math.isfinite(res.history[0]["train_loss"])
 
 
 # --------------------------------------------------------------------------------------
