@@ -28,6 +28,7 @@ def world(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("world")
     ds = write_flat(root / "ds")
     ckpt = train_flat(ds, root / "run")
+    (root / "groups.json").write_text('{"1": "tless:II", "2": "group:T"}')  # object 2 a tetrahedron: no kappa
     return {"DS": ds, "CKPT": ckpt, "WORLD": root}
 
 
@@ -50,12 +51,17 @@ CASES = [
     ("render-workers", R + ["--workers", "-1"], "--workers must be >= 0"),
     ("render-fill", R + ["--fill", "inf"], "--fill inf"),
     ("render-class", ["render-dataset", "--classes", "XII", "--out", "{OUT}/ds"], "XII"),
+    ("render-group", ["render-dataset", "--groups", "T,Q7", "--out", "{OUT}/ds"], "Q7"),
+    ("render-group-without-solid", ["render-dataset", "--groups", "D5", "--out", "{OUT}/ds"], "no shipped solid has the group D5"),
+    ("render-nothing", ["render-dataset", "--out", "{OUT}/ds"], "no objects to render: give --classes, --groups or --mesh"),
     # train
     ("train-batch-size", T + ["--batch-size", "0"], "batch_size = 0: must be >= 1"),
     ("train-lr", T + ["--lr", "nan"], "lr = nan: must be a positive number"),
     ("train-threads", T + ["--threads", "-1"], "threads = -1: must be >= 0"),
     ("train-workers", T + ["--workers", "-2"], "workers = -2: must be >= 0 (or -1: auto)"),
     ("train-dataset", ["train", "--dataset", "{OUT}/nowhere", "--out", "{OUT}/run"], "nowhere: no such dataset folder"),
+    ("train-sarr-on-a-group", T + ["--class-map", "{WORLD}/groups.json", "--val-split", "", "--min-visib", "0"],
+     "representation SARR needs a per-axis kappa, but group:T (T) (obj_id 2) has none"),
     # predict: arguments and outputs are checked before anything runs
     ("predict-batch-size", P + ["--batch-size", "0"], "--batch-size must be at least 1, got 0"),
     ("predict-workers", P + ["--workers", "-1"], "--workers must be >= 0, got -1"),

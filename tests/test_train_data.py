@@ -367,3 +367,23 @@ def test_loader_workers_default_from_the_free_cores(flat):
     assert loader_workers(-1, data, CpuBudget(cores=2, load=0.3, free=2)) == 0
     assert loader_workers(3, data, CpuBudget(cores=2, load=0.3, free=2)) == 3  # as asked
     assert loader_workers(-1, cache_in_memory(data), CpuBudget(cores=16, load=0.0, free=16)) == 0  # nothing to read
+
+
+def test_a_held_out_image_may_show_an_object_the_training_images_do_not(flat, tmp_path):
+    """Regression: validation met an object missing from the training classes (KeyError)."""
+    from sarr_viz.train.config import load_config
+    from sarr_viz.train.data import train_data_from_config
+    from sarr_viz.train.loop import train
+
+    index = bd.read_split(flat, "train")
+    seed = next(s for s in range(100) if set(index.obj_id[holdout_split(index, 0.34, s)[1]].tolist()) == {2})
+    cfg = load_config(overrides=dict(dataset=str(flat), val_split="", val_fraction=0.34, min_visib=0.0, seed=seed,
+                                     out=str(tmp_path / "r"), epochs=1, batch_size=2, width=4, depth=1, stages=2,
+                                     input_size=16, progress=False, tensorboard=False, threads=1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # no 'val' split: held out
+        data = train_data_from_config(cfg)
+        assert set(np.unique(data.train.index.obj_id).tolist()) == {1} and sorted(data.object_class) == [1, 2]
+        assert [c.name for c in data.classes] == ["tless:II", "tless:IV"]
+        res = train(cfg, data)
+    assert 0 <= res.history[0]["val_ar_c"] <= 100

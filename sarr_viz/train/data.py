@@ -700,7 +700,11 @@ def train_data_from_config(cfg: Any) -> TrainData:
     meta = train.meta()
     meta.update({"train_split": cfg.train_split, "val_split": val.split_dir.name if val is not None else None,
                  "val_instances": len(val) if val is not None else 0})
-    return TrainData(train=train, val=val, classes=train.classes, object_class=dict(train.object_class),
+    # Objects (and classes) of either split: a held-out image may show an object the training
+    # images do not (validation would otherwise meet an object it has no class for).
+    object_class = {**(val.object_class if val is not None else {}), **train.object_class}
+    classes = tuple(dict.fromkeys(train.classes + (val.classes if val is not None else ())))
+    return TrainData(train=train, val=val, classes=classes, object_class=dict(sorted(object_class.items())),
                      in_channels=1, meta=meta, source=str(train.split_dir))
 
 
