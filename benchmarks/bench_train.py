@@ -16,9 +16,15 @@ from disk with the old default (torch's own: one thread per core), the new defau
 (``threads=0``: the free cores, :mod:`sarr_viz.resources`) and one thread, interleaved, with
 the machine's load average (the figures move with it on a shared machine).
 
+``losses`` (``--losses``): what each representation adds to a training step on the objects of
+the ``groups-cpu`` comparison (the five T-LESS classes and T, O, I, D6, Cinf, Dinf, each
+sample with its own class): milliseconds per batch of 32 to encode the targets and to take
+the loss with its gradient, beside the network's own step, interleaved, median of repeats.
+
     python benchmarks/bench_train.py            # a few minutes on 2 CPU cores
     python benchmarks/bench_train.py --quick    # fewer steps
     python benchmarks/bench_train.py --threads-only
+    python benchmarks/bench_train.py --losses   # seconds
 """
 
 from __future__ import annotations
@@ -125,14 +131,64 @@ def bench_threads(root: Path, repeats: int) -> None:
         print(f"  {name:>34}: {statistics.median(vals):6.1f} samples/s  (runs: {', '.join(f'{v:.1f}' for v in vals)})")
 
 
+GROUP_MIX = ("tless:I", "tless:II", "tless:III", "tless:IV", "tless:V", "group:T", "group:O", "group:I", "group:D6",
+             "group:Cinf", "group:Dinf")
+
+
+def bench_losses(repeats: int) -> None:
+    """Per batch of 32 (one thread): target encoding, loss + gradient, and the network step."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from sarr_viz.mapping import resolve_object_class
+    from sarr_viz.representations import every_representation
+    from sarr_viz.train.losses import LossSettings, batch_loss, encode_targets
+    from sarr_viz.train.model import ModelSpec, build_model
+
+    torch.set_num_threads(1)
+    classes = tuple(resolve_object_class(c) for c in GROUP_MIX)
+    kappa_classes = tuple(c for c in classes if c.kappa is not None)
+    R = torch.tensor(Rotation.random(32, random_state=0).as_matrix())
+    x = torch.randn(32, 1, 64, 64)
+    print(f"per batch of 32, ms (median of {repeats}), one thread, objects: {', '.join(c.short_name for c in classes)}")
+    print(f"{'representation':<16}{'outputs':>8}{'encode':>9}{'loss+grad':>11}{'network step':>14}{'overhead':>10}")
+    for rep0 in every_representation():
+        cls = kappa_classes if rep0.needs_kappa else classes
+        rep = rep0.bind(cls)
+        idx = np.arange(32) % len(cls)
+        model = build_model(ModelSpec(width=16, depth=1, stages=4, out_dim=rep.size))
+        opt = torch.optim.Adam(model.parameters())
+        times: list[tuple[float, float, float]] = []
+        for _ in range(repeats + 1):
+            t0 = time.perf_counter()
+            target = encode_targets(rep, R, idx, cls).float()
+            t1 = time.perf_counter()
+            pred = torch.randn(32, rep.size, requires_grad=True)
+            batch_loss(rep, pred, None, target, idx, LossSettings(), classes=cls).backward()
+            t2 = time.perf_counter()
+            rot, _ = model(x)
+            loss = batch_loss(rep, rot.float(), None, target, idx, LossSettings(), classes=cls)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            t3 = time.perf_counter()
+            times.append((t1 - t0, t2 - t1, t3 - t2))
+        enc, lg, net = (1e3 * statistics.median(t[k] for t in times[1:]) for k in range(3))
+        print(f"{rep.label:<16}{rep.size:>8}{enc:>9.2f}{lg:>11.2f}{net:>14.1f}{(enc + lg) / net:>9.1%}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps")
     ap.add_argument("--width", type=int, default=16, help="network width (the cpu compare preset: 16)")
     ap.add_argument("--depth", type=int, default=1, help="blocks per stage (the cpu compare preset: 1)")
     ap.add_argument("--threads-only", action="store_true", help="only the threads comparison")
+    ap.add_argument("--losses", action="store_true", help="only the cost of each representation's targets and loss")
     args = ap.parse_args()
     steps = 4 if args.quick else 10
+    if args.losses:
+        bench_losses(5 if args.quick else 15)
+        return
     from sarr_viz.datasets import RenderConfig, parse_objects, render_dataset
 
     print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, CUDA: {torch.cuda.is_available()}")

@@ -363,6 +363,35 @@ def test_one_network_on_a_mix_of_groups(tmp_path, name):
         assert class_from_record(class_to_record(c)) == c
 
 
+@pytest.mark.parametrize("name", ["6d|min", "sarr"])
+def test_class_heads_give_each_class_its_own_outputs(tmp_path, name):
+    """class_heads: one rotation block per class; a sample's loss and decoding read its class's block."""
+    from torch.utils.data import DataLoader
+
+    from sarr_viz.representations import get_representation
+    from sarr_viz.train.checkpoint import load_checkpoint, model_from_checkpoint
+    from sarr_viz.train.loop import train
+    from sarr_viz.train.losses import class_outputs
+    from sarr_viz.train.predict import run_inference
+
+    data = synth_data(24, 8, classes=("II", "IV", "O"))
+    res = train(tiny_config(tmp_path / "r", epochs=1, representation=name, class_heads=True), data)
+    assert math.isfinite(res.history[0]["train_loss"])
+    model, rep, classes, object_class, cfg = model_from_checkpoint(load_checkpoint(tmp_path / "r" / "last.pt"))
+    assert cfg.class_heads and model.spec.out_dim == 3 * get_representation(name).size
+    inf = run_inference(model, DataLoader(data.val, batch_size=4), rep, classes, object_class, torch.device("cpu"), class_heads=True)
+    # The same rotations as decoding each sample's block by hand.
+    batch = next(iter(DataLoader(data.val, batch_size=8)))
+    with torch.no_grad():
+        rot, _ = model.eval()(batch["image"])
+    idx = np.array([classes.index(object_class[int(o)]) for o in batch["obj_id"]])
+    own = class_outputs(rot.double(), idx, 3, True)
+    assert torch.equal(own[1], rot.double()[1].reshape(3, -1)[idx[1]])
+    R = rep.decode(own, [classes[i] for i in idx] if rep.needs_symmetry else None).numpy()
+    if name == "sarr":
+        np.testing.assert_allclose(inf.R, R, atol=1e-6)
+
+
 @pytest.mark.parametrize("name", ["sarr", "trig|C"])
 def test_kappa_representations_refuse_groups_without_one_before_training(tmp_path, name):
     from sarr_viz.train.loop import train

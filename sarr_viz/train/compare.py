@@ -342,11 +342,18 @@ def _representations(labels: Sequence[str] | None, preset: ComparePreset) -> lis
     return sorted(dict.fromkeys(reps), key=lambda r: order.get(r, 99))
 
 
+# Training keys added after runs were made: left out of the signature at their default, so
+# that those runs are still reused.
+_LATER_KEYS = {"class_heads": False}
+
+
 def _signature(config: Mapping[str, Any]) -> str:
     """What a finished run's ``result.json`` must match to be reused."""
     keys = ("preset", "classes", "groups", "space", "n_train", "n_val", "n_test", "render_size", "inplane_deg",
             "depth_noise_mm", "train")
-    return json.dumps({k: config.get(k) for k in keys}, sort_keys=True, default=str)
+    sig = {k: config.get(k) for k in keys}
+    sig["train"] = {k: v for k, v in (sig["train"] or {}).items() if not (k in _LATER_KEYS and v == _LATER_KEYS[k])}
+    return json.dumps(sig, sort_keys=True, default=str)
 
 
 @dataclass

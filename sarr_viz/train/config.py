@@ -56,6 +56,7 @@ class TrainConfig:
     # -- what to learn ---------------------------------------------------------------
     representation: str = field(default="sarr", metadata={"help": "sarr, euler, matrix, 6d, quaternion, trig or harmonic; add |C for the canonic form (trig|C), |min for the min-over-symmetries loss (matrix|min, 6d|min)"})
     scope: Scope = field(default="dataset", metadata={"help": "object, symmetry, dataset or dataset* (adds a symmetry-class head that picks kappa)"})
+    class_heads: bool = field(default=False, metadata={"help": "one rotation output block per symmetry class instead of one shared (harmonic has one per class anyway)"})
     # -- model -----------------------------------------------------------------------
     backbone: str = field(default="resnet", metadata={"help": "backbone name (see sarr_viz.train.model.BACKBONES)"})
     width: int = field(default=32, metadata={"help": "channels of the first backbone stage"})

@@ -76,7 +76,7 @@ from .distributed import (
     setup,
     teardown,
 )
-from .losses import LossSettings, batch_classes, batch_loss, encode_targets
+from .losses import LossSettings, batch_classes, batch_loss, class_outputs, encode_targets, uses_class_heads
 from .model import ModelSpec, build_model, count_parameters
 from .predict import run_inference, score_inference
 
@@ -216,7 +216,7 @@ def _catch_stop_signals() -> Iterator[_StopFlag]:
 _FIXED_ON_RESUME = ("dataset", "train_split", "val_split", "val_fraction", "classes", "objects", "class_map", "modality",
                     "input_size", "min_visib", "max_samples", "scope", "batch_size", "lr", "weight_decay", "lr_factor",
                     "lr_patience", "lr_threshold", "lr_cooldown", "loss_reduction", "class_loss", "focal_gamma",
-                    "class_loss_weight", "seed")
+                    "class_loss_weight", "seed", "class_heads")
 
 
 def _check_data(cfg: TrainConfig, data: TrainData) -> None:
@@ -398,7 +398,8 @@ class _Run:
         target = encode_targets(self.rep, batch["R"], gt_idx, self.data.classes).to(info.device, torch.float32)
         with torch.autocast(device_type=info.device.type, dtype=torch.bfloat16, enabled=self.amp):
             rot, logits = self.train_model(x)
-        loss = batch_loss(self.rep, rot.float(), logits, target, gt_idx, self.loss, classes=self.data.classes)
+        rot = class_outputs(rot.float(), gt_idx, len(self.data.classes), uses_class_heads(self.rep, self.cfg.class_heads))
+        loss = batch_loss(self.rep, rot, logits, target, gt_idx, self.loss, classes=self.data.classes)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(model.parameters(), float("inf"))
@@ -491,7 +492,8 @@ class _Run:
         if info.is_main and data.val is not None and dataset_len(data.val):
             vloader = DataLoader(data.val, batch_size=max(self.cfg.batch_size, 32), shuffle=False, num_workers=self.workers)
             inf = run_inference(self.model, vloader, self.rep, data.classes, data.object_class, info.device,
-                                use_class_head=self.cfg.scope == "dataset*", loss=self.loss, amp=self.amp, desc="validate")
+                                use_class_head=self.cfg.scope == "dataset*", loss=self.loss, amp=self.amp, desc="validate",
+                                class_heads=self.cfg.class_heads)
             scores = score_inference(inf, data.object_class)
             val_loss = inf.loss_mean
             rec.update(val_loss=val_loss, val_ar_c=scores["ar_c"], val_ar_s=scores["ar_s"], val_class_acc=inf.class_accuracy)
@@ -589,7 +591,9 @@ def _train(cfg: TrainConfig, data: TrainData | None, resume: bool | str, info: D
         if cfg.cache_data:
             data = cache_in_memory(data, progress=cfg.progress and info.is_main)
     _check_data(cfg, data)
-    spec = ModelSpec(cfg.backbone, data.in_channels, cfg.width, cfg.depth, cfg.stages, cfg.rep.bind(data.classes).size,
+    rep = cfg.rep.bind(data.classes)
+    spec = ModelSpec(cfg.backbone, data.in_channels, cfg.width, cfg.depth, cfg.stages,
+                     rep.size * (len(data.classes) if uses_class_heads(rep, cfg.class_heads) else 1),
                      len(data.classes) if cfg.scope == "dataset*" else 0)
     if ckpt is not None:
         _check_resume_config(cfg, ckpt, spec)

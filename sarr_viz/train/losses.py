@@ -18,7 +18,8 @@ import torch
 from ..mapping import ObjectClass
 from ..symmetry import SymmetryClass
 
-__all__ = ["LossSettings", "kappa_array", "batch_classes", "sample_classes", "class_loss", "encode_targets", "batch_loss"]
+__all__ = ["LossSettings", "kappa_array", "batch_classes", "sample_classes", "class_loss", "encode_targets", "batch_loss",
+           "uses_class_heads", "class_outputs"]
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,22 @@ def batch_classes(obj_ids: Iterable[int], object_class: Mapping[int, ObjectClass
     index = {c: i for i, c in enumerate(classes)}
     cls = [object_class[int(o)] for o in obj_ids]
     return cls, np.array([index[c] for c in cls], dtype=np.int64)
+
+
+def uses_class_heads(rep: Any, class_heads: bool) -> bool:
+    """Whether the network has one rotation output block per class (``class_heads``; harmonic
+    always has, one block per class of its own size: see ``Representation.bind``)."""
+    return bool(class_heads) and rep.name != "harmonic"
+
+
+def class_outputs(rot: torch.Tensor, idx: np.ndarray, n_classes: int, per_class: bool) -> torch.Tensor:
+    """Each sample's rotation outputs: ``(B, n_classes * size) -> (B, size)``, the block of the
+    sample's class ``idx``, where the network has one block per class; else ``rot`` as is."""
+    if not per_class:
+        return rot
+    B = rot.shape[0]
+    rows = torch.arange(B, device=rot.device)
+    return rot.reshape(B, n_classes, -1)[rows, torch.as_tensor(idx, device=rot.device, dtype=torch.long)]
 
 
 def _focal(logits: torch.Tensor, target: torch.Tensor, gamma: float) -> torch.Tensor:

@@ -35,7 +35,7 @@ from ..mapping import ClassMap, ObjectClass, canonicalize_where_valid
 from .checkpoint import load_checkpoint, model_from_checkpoint
 from .data import build_data_for_checkpoint
 from .distributed import apply_cpu_threads, want_cuda
-from .losses import LossSettings, batch_classes, batch_loss, encode_targets, sample_classes
+from .losses import LossSettings, batch_classes, batch_loss, class_outputs, encode_targets, sample_classes, uses_class_heads
 
 __all__ = ["Inference", "run_inference", "score_inference", "predict", "PredictResult"]
 
@@ -122,8 +122,9 @@ _KEYS = ("scene_id", "im_id", "obj_id", "R", "R_gt", "t", "gt", "pred", "prob", 
 
 def _infer_batch(model: torch.nn.Module, batch: Mapping[str, Any], rep: Any, classes: Sequence[ObjectClass],
                  object_class: Mapping[int, ObjectClass], device: torch.device, use_class_head: bool,
-                 loss: LossSettings | None, amp: bool) -> tuple[dict[str, np.ndarray], float]:
-    """One batch: forward, decode (with the class head's class where asked), the summed loss."""
+                 loss: LossSettings | None, amp: bool, class_heads: bool = False) -> tuple[dict[str, np.ndarray], float]:
+    """One batch: forward, decode (with the class head's class where asked; with per-class
+    output blocks, that class's block), the summed loss."""
     t0 = time.perf_counter()
     x = batch["image"].to(device, non_blocking=True)
     with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=amp and device.type == "cuda"):
@@ -140,7 +141,8 @@ def _infer_batch(model: torch.nn.Module, batch: Mapping[str, Any], rep: Any, cla
         prob = probs.max(-1).values.double().numpy()
         decode_idx = pred_idx
     syms = sample_classes(classes, decode_idx)
-    R = rep.decode(rot, syms if rep.needs_symmetry else None).numpy()
+    per_class = uses_class_heads(rep, class_heads)
+    R = rep.decode(class_outputs(rot, decode_idx, len(classes), per_class), syms if rep.needs_symmetry else None).numpy()
     if rep.symmetric:
         R = canonicalize_where_valid(R, syms)
     dt = (time.perf_counter() - t0) / max(1, len(obj))
@@ -149,7 +151,8 @@ def _infer_batch(model: torch.nn.Module, batch: Mapping[str, Any], rep: Any, cla
     if loss is not None:
         target = encode_targets(rep, R_gt, gt_idx, classes)
         cpu_logits = logits.float().cpu() if logits is not None else None
-        loss_sum = float(batch_loss(rep, rot, cpu_logits, target, gt_idx, loss, reduction="sum", classes=classes))
+        loss_sum = float(batch_loss(rep, class_outputs(rot, gt_idx, len(classes), per_class), cpu_logits, target, gt_idx, loss,
+                                    reduction="sum", classes=classes))
     t = batch.get("t")
     out = {
         "scene_id": batch["scene_id"].numpy().astype(np.int64),
@@ -179,6 +182,7 @@ def run_inference(
     amp: bool = False,
     progress: bool = False,
     desc: str = "predict",
+    class_heads: bool = False,
 ) -> Inference:
     """Run ``model`` over ``loader`` and decode every output.
 
@@ -194,6 +198,8 @@ def run_inference(
         loss: also sum the training loss with these settings (None: no loss).
         amp: bfloat16 autocast on CUDA.
         progress: show a tqdm bar.
+        class_heads: the network has one rotation output block per class (the config's
+            ``class_heads``).
 
     Returns:
         :class:`Inference`.
@@ -205,7 +211,7 @@ def run_inference(
     out: dict[str, list[np.ndarray]] = {k: [] for k in _KEYS}
     loss_sum = 0.0
     for batch in tqdm(loader, desc=desc, leave=False, disable=not progress, unit="batch"):
-        part, batch_sum = _infer_batch(model, batch, rep, classes, object_class, device, use_class_head, loss, amp)
+        part, batch_sum = _infer_batch(model, batch, rep, classes, object_class, device, use_class_head, loss, amp, class_heads)
         loss_sum += batch_sum
         for k in _KEYS:
             out[k].append(part[k])
@@ -313,7 +319,7 @@ def predict(
         model.to(dev)
         loader = build_data_for_checkpoint(ckpt, dataset, split, int(batch_size), int(workers))
         inf = run_inference(model, loader, rep, classes, object_class, dev, use_class_head=cfg.scope == "dataset*",
-                            progress=progress, desc=f"predict {Path(p).name}")
+                            progress=progress, desc=f"predict {Path(p).name}", class_heads=cfg.class_heads)
         for oid in np.unique(inf.obj_id).tolist():
             if oid in claimed:
                 raise InputError(f"{p}: object {oid} is also predicted by {claimed[oid]}; give each object to one checkpoint")
