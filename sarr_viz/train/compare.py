@@ -299,8 +299,8 @@ def plot_recall(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike, titl
         for r in (r for r in rows if r["group"] == g):
             curve = np.nanmean(np.asarray([s["curve"] for s in r["seeds"]], dtype=np.float64), axis=0)
             style = "-" if r["representation"] in ("harmonic", "sarr") or r["form"] == "min" else ":"
-            ax.plot(CURVE_DEG, curve, style, color=colors[labels.index(str(r["label"]))],
-                    lw=2.4 if r["representation"] == "harmonic" else 1.3, label=r["label"])
+            color = "black" if r["representation"] == "harmonic" else colors[labels.index(str(r["label"]))]
+            ax.plot(CURVE_DEG, curve, style, color=color, lw=2.4 if r["representation"] == "harmonic" else 1.3, label=r["label"])
         ax.set_title(g)
         ax.set_xlim(0, CURVE_DEG[-1])
         ax.set_xlabel("threshold on d_G (deg)")
@@ -371,6 +371,7 @@ class _Session:
     gt: PoseTable
     class_names: tuple[str, ...] = ()
     done: int = 0
+    trained: int = 0
     total: int = 0
     t0: float = field(default_factory=time.perf_counter)
 
@@ -382,11 +383,13 @@ class _Session:
         """The objects ``rep`` trains on: every one, or (SARR, ``|C``) those whose class has a kappa."""
         return [o for o, c in sorted(self.data.object_class.items()) if c.kappa is not None or not rep.needs_kappa]
 
-    def progress(self) -> str:
+    def progress(self, trained: bool = True) -> str:
+        """``[k/N, minutes so far, minutes left]``: the time left from the runs trained now (reused ones cost nothing)."""
         self.done += 1
+        self.trained += int(trained)
         el = time.perf_counter() - self.t0
-        eta = el / self.done * (self.total - self.done)
-        return f"[{self.done}/{self.total}, {el / 60:.1f} min, about {eta / 60:.0f} min left]"
+        left = f", about {el / self.trained * (self.total - self.done) / 60:.0f} min left" if self.trained else ""
+        return f"[{self.done}/{self.total}, {el / 60:.1f} min{left}]"
 
 
 def _score_group(s: _Session, pred: PoseTable, ids: Sequence[int]) -> dict[str, Any]:
@@ -428,8 +431,13 @@ def _run_one(s: _Session, rep: Representation, seed: int) -> dict[str, Any]:
     if res_path.is_file():
         prev = read_json(res_path)
         if prev.get("signature") == s.signature:
-            print(f"sarr-viz compare: {rep.label} seed {seed}: done before (AR_S {prev['ar_s']:.1f}) {s.progress()}", file=sys.stderr)
-            return prev
+            # Scored again from the kept predictions: a fix in the metrics applies without training again.
+            pred_csv = run_dir / "pred_test.csv"
+            rec = {**prev, **_evaluate(s, pred_csv, prev["objects"])} if pred_csv.is_file() else prev
+            if rec != prev:
+                write_json(res_path, rec)
+            print(f"sarr-viz compare: {rep.label} seed {seed}: done before (AR_S {rec['ar_s']:.1f}) {s.progress(trained=False)}", file=sys.stderr)
+            return rec
         raise InputError(f"{res_path}: made with other settings; use another --out (or delete {run_dir})")
     objects = s.objects_for(rep)
     data = s.data if len(objects) == len(s.data.object_class) else subset_objects(s.data, objects)
