@@ -54,6 +54,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from ..errors import InputError
+from ..groups import same_group
 from ..io.bop_dataset import (
     SplitIndex,
     find_models_info,
@@ -66,17 +67,17 @@ from ..io.bop_dataset import (
     read_split,
     resolve_split,
 )
-from ..mapping import ClassMap
+from ..mapping import ClassMap, GroupClass, ObjectClass, load_symmetry_map, resolve_object_class
 from ..representations import get_representation
 from ..sarr import canonicalize
-from ..symmetry import SymmetryClass, resolve
-from ..symmetry import load_class_map as parse_map
+from ..symmetry import SymmetryClass
 from .checkpoint import class_from_record
 
 __all__ = [
     "TrainData",
     "MemoryDataset",
     "cache_in_memory",
+    "subset_objects",
     "build_data_for_checkpoint",
     "Preprocessing",
     "BopDataset",
@@ -161,12 +162,12 @@ class Preprocessing:
 # Class maps
 
 
-def resolve_class_map(spec: Any, root: Path) -> tuple[dict[int, SymmetryClass], str]:
+def resolve_class_map(spec: Any, root: Path) -> tuple[dict[int, ObjectClass], str]:
     """obj_id -> class from a spec, and a description of where it came from.
 
     Args:
         spec: None or ``""`` (the dataset's own ``ROOT/classes.json``), ``"tless"`` / ``"itodd"``,
-            a path to a JSON class map, a ``{obj_id: class-or-kappa}`` mapping, or a
+            a path to a JSON class map, a ``{obj_id: class, kappa or group spec}`` mapping, or a
             :class:`~sarr_viz.mapping.ClassMap`.
         root: the dataset root.
 
@@ -178,12 +179,12 @@ def resolve_class_map(spec: Any, root: Path) -> tuple[dict[int, SymmetryClass], 
     if isinstance(spec, Mapping):
         table = {}
         for k, v in spec.items():
-            if isinstance(v, SymmetryClass):
+            if isinstance(v, (SymmetryClass, GroupClass)):
                 table[int(k)] = v
             elif isinstance(v, Mapping) and "kappa" in v:  # a checkpoint's class record
                 table[int(k)] = class_from_record(v)
             else:
-                table.update(parse_map({k: v}, "class map"))
+                table.update(load_symmetry_map({k: v}, "class map"))
         return table, "class map"
     if spec is None or spec == "":
         p = root / "classes.json"
@@ -317,7 +318,7 @@ class BopDataset(Dataset):
             known = ", ".join(str(k) for k in sorted(self.class_table))
             raise InputError(f"{where}: obj_id {unknown[0]} is not in the class map {self.class_source} (known ids: {known})")
         if classes:
-            wanted_cls = [resolve(c) for c in classes]
+            wanted_cls = [resolve_object_class(c) for c in classes]
             names = {c.name for c in wanted_cls}
             kappas = {c.kappa for c in wanted_cls if c.name.startswith("custom:")}
             ok_ids = [o for o, c in self.class_table.items() if c.name in names or c.kappa in kappas]
@@ -356,34 +357,35 @@ class BopDataset(Dataset):
     # -- labels --------------------------------------------------------------------------
     def _setup_labels(self) -> None:
         present = set(np.unique(self.index.obj_id).tolist())
-        order: list[SymmetryClass] = []
+        order: list[ObjectClass] = []
         for oid, c in self.class_table.items():
             if oid in present and c not in order:
                 order.append(c)
-        self.classes: tuple[SymmetryClass, ...] = tuple(order)
-        self.object_class: dict[int, SymmetryClass] = {o: self.class_table[o] for o in sorted(present)}
+        self.classes: tuple[ObjectClass, ...] = tuple(order)
+        self.object_class: dict[int, ObjectClass] = {o: self.class_table[o] for o in sorted(present)}
         n = len(self.index)
         self.class_index = np.zeros(n, np.int64)
-        self.kappa = np.zeros((n, 3), np.float64)
-        self.R_canonic = np.zeros((n, 3, 3), np.float64)
+        self.kappa = np.full((n, 3), np.nan)  # nan rows: a group without a kappa
+        self.R_canonic = self.index.R.astype(np.float64, copy=True)  # such a group has no canonic pose
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # known SO(3) failures warn once elsewhere
             for ci, c in enumerate(self.classes):
                 ids = [o for o, cc in self.object_class.items() if cc == c]
                 rows = np.isin(self.index.obj_id, ids)
                 self.class_index[rows] = ci
-                self.kappa[rows] = c.kappa
-                if rows.any():
+                if rows.any() and c.kappa is not None:
+                    self.kappa[rows] = c.kappa
                     self.R_canonic[rows] = canonicalize(self.index.R[rows], c.kappa)
 
     def set_representation(self, representation: Any) -> None:
-        """Compute ``target`` for every instance with this representation (each object's class)."""
-        rep = get_representation(representation)
+        """Compute ``target`` for every instance with this representation (each object's class;
+        harmonic bound to this dataset's classes)."""
+        rep = get_representation(representation).bind(self.classes)
         targets = np.zeros((len(self.index), rep.size), np.float32)
         for ci, c in enumerate(self.classes):
             rows = self.class_index == ci
             if rows.any():
-                targets[rows] = rep.encode(self.index.R[rows], c.kappa if rep.needs_kappa else None)
+                targets[rows] = rep.encode(self.index.R[rows], c if rep.needs_symmetry else None)
         self.representation = rep
         self.targets = targets
 
@@ -564,8 +566,8 @@ class TrainData:
 
     train: Dataset
     val: Dataset | None
-    classes: tuple[SymmetryClass, ...]
-    object_class: Mapping[int, SymmetryClass]
+    classes: tuple[ObjectClass, ...]
+    object_class: Mapping[int, ObjectClass]
     in_channels: int = 1
     meta: dict[str, Any] = field(default_factory=dict)
     source: str = "<in memory>"
@@ -607,6 +609,39 @@ class MemoryDataset(Dataset):
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         return {k: v[i] for k, v in self.items.items()}
+
+    def select(self, rows: np.ndarray) -> "MemoryDataset":
+        """The items at ``rows`` (a bool mask or indices), in order, sharing nothing mutable."""
+        sub = MemoryDataset.__new__(MemoryDataset)
+        idx = torch.as_tensor(np.flatnonzero(rows) if np.asarray(rows).dtype == bool else np.asarray(rows), dtype=torch.long)
+        sub.items = {k: v.index_select(0, idx) for k, v in self.items.items()}
+        sub.n = int(len(idx))
+        sub.source = self.source
+        return sub
+
+
+def _dataset_objects(ds: Dataset, keep: np.ndarray) -> Dataset:
+    if isinstance(ds, MemoryDataset):
+        return ds.select(np.isin(ds.items["obj_id"].numpy(), keep))
+    if isinstance(ds, BopDataset):
+        return ds.subset(np.flatnonzero(np.isin(ds.index.obj_id, keep)))
+    raise InputError(f"cannot select objects of a {type(ds).__name__} (a BopDataset or MemoryDataset can)")
+
+
+def subset_objects(data: TrainData, objects: Sequence[int]) -> TrainData:
+    """``data`` restricted to some objects, with the same preprocessing (its statistics are not
+    refitted) and the classes of those objects in the same order.
+
+    Raises:
+        InputError: no object left, or datasets whose objects cannot be selected.
+    """
+    keep = np.asarray(sorted(int(o) for o in objects), dtype=np.int64)
+    object_class = {o: c for o, c in data.object_class.items() if o in set(keep.tolist())}
+    if not object_class:
+        raise InputError(f"{data.source}: none of the objects {keep.tolist()} is in the data")
+    classes = tuple(c for c in data.classes if c in object_class.values())
+    val = _dataset_objects(data.val, keep) if data.val is not None else None
+    return TrainData(_dataset_objects(data.train, keep), val, classes, object_class, data.in_channels, dict(data.meta), data.source)
 
 
 def cache_in_memory(data: TrainData, progress: bool = False) -> TrainData:
@@ -665,7 +700,11 @@ def train_data_from_config(cfg: Any) -> TrainData:
     meta = train.meta()
     meta.update({"train_split": cfg.train_split, "val_split": val.split_dir.name if val is not None else None,
                  "val_instances": len(val) if val is not None else 0})
-    return TrainData(train=train, val=val, classes=train.classes, object_class=dict(train.object_class),
+    # Objects (and classes) of either split: a held-out image may show an object the training
+    # images do not (validation would otherwise meet an object it has no class for).
+    object_class = {**(val.object_class if val is not None else {}), **train.object_class}
+    classes = tuple(dict.fromkeys(train.classes + (val.classes if val is not None else ())))
+    return TrainData(train=train, val=val, classes=classes, object_class=dict(sorted(object_class.items())),
                      in_channels=1, meta=meta, source=str(train.split_dir))
 
 
@@ -684,6 +723,16 @@ def _checkpoint_dataset(ckpt: Mapping[str, Any], dataset: str | os.PathLike | No
     return p
 
 
+def _same_symmetry(a: ObjectClass, b: ObjectClass) -> bool:
+    if a.kappa is not None and b.kappa is not None:
+        return a.kappa == b.kappa
+    return a.kappa is None and b.kappa is None and same_group(a.group(), b.group())
+
+
+def _shown(c: ObjectClass) -> str:
+    return f"{c.short_name} ({c.kappa_str if c.kappa is not None else c.group().type_name})"
+
+
 def _warn_class_differences(root: Path, trained: Mapping[str, Any]) -> None:
     """Warn where the dataset's own class map gives an object another kappa than the checkpoint's."""
     try:
@@ -694,8 +743,8 @@ def _warn_class_differences(root: Path, trained: Mapping[str, Any]) -> None:
     for key, rec in trained.items():
         c = class_from_record(rec)
         there = table.get(int(key))
-        if there is not None and there.kappa != c.kappa:
-            differ.append(f"obj_id {int(key)} is {there.short_name} ({there.kappa_str}) there, {c.short_name} ({c.kappa_str}) in the checkpoint")
+        if there is not None and not _same_symmetry(there, c):
+            differ.append(f"obj_id {int(key)} is {_shown(there)} there, {_shown(c)} in the checkpoint")
     if differ:
         more = f" and {len(differ) - 3} more" if len(differ) > 3 else ""
         warnings.warn(f"{source}: the dataset's classes differ from the checkpoint's: {'; '.join(differ[:3])}{more}; "

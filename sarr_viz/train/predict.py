@@ -2,7 +2,9 @@
 
 Each instance's network output is normalised and decoded by the checkpoint's
 representation with its symmetry class (canonic rotations for SARR and the ``|C`` forms;
-for the ``dataset*`` scope the class head's prediction picks the kappa), the translation
+for the ``dataset*`` scope the class head's prediction picks the kappa or group; harmonic
+and the ``|min`` forms give some member of the pose's class, which is canonicalized where
+the class has a kappa whose fold is valid on SO(3), so that AR_C scores it), the translation
 is the ground truth's (as the paper scores rotations), and the file is written with
 :func:`sarr_viz.io.bop.write_results`, so ``sarr-viz eval`` scores it and ``sarr-viz
 serve`` overlays it.  ``dataset*`` runs add the columns ``pred_sym_cls`` (the predicted
@@ -18,7 +20,6 @@ from __future__ import annotations
 import math
 import os
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -30,13 +31,11 @@ from ..errors import InputError
 from ..evaluate import evaluate
 from ..io.atomic import check_writable
 from ..io.bop import PoseTable, write_results
-from ..mapping import ClassMap
-from ..sarr import canonicalize
-from ..symmetry import SymmetryClass
+from ..mapping import ClassMap, ObjectClass, canonicalize_where_valid
 from .checkpoint import load_checkpoint, model_from_checkpoint
 from .data import build_data_for_checkpoint
 from .distributed import apply_cpu_threads, want_cuda
-from .losses import LossSettings, batch_classes, batch_loss, encode_targets, kappa_array
+from .losses import LossSettings, batch_classes, batch_loss, class_outputs, encode_targets, sample_classes, uses_class_heads
 
 __all__ = ["Inference", "run_inference", "score_inference", "predict", "PredictResult"]
 
@@ -68,7 +67,7 @@ class Inference:
     class_prob: np.ndarray
     time_s: np.ndarray
     loss_sum: float = 0.0
-    classes: tuple[SymmetryClass, ...] = field(default=())
+    classes: tuple[ObjectClass, ...] = field(default=())
 
     def __len__(self) -> int:
         return int(len(self.obj_id))
@@ -100,15 +99,10 @@ class Inference:
         return PoseTable(scene_id=self.scene_id, im_id=self.im_id, obj_id=self.obj_id, R=self.R_gt, score=np.ones(len(self)), t=self.t_gt)
 
     def canonic_ground_truth_table(self) -> PoseTable:
-        """The ground truth with each rotation canonicalized by its object's class (what
-        AR_C is scored against, like the authors' canonic T-LESS files)."""
-        R = self.R_gt.copy()
-        for ci, c in enumerate(self.classes):
-            rows = self.gt_class == ci
-            if rows.any():
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    R[rows] = canonicalize(self.R_gt[rows], c.kappa)
+        """The ground truth with each rotation canonicalized by its object's class where that
+        class has a kappa whose fold is valid on SO(3) (what AR_C is scored against, like the
+        authors' canonic T-LESS files); other rows raw, so that ``d_G`` stays right."""
+        R = canonicalize_where_valid(self.R_gt, [self.classes[i] for i in self.gt_class.tolist()])
         return self.ground_truth_table().replace(R=R)
 
     def extra_columns(self) -> dict[str, list[str]]:
@@ -126,10 +120,11 @@ class Inference:
 _KEYS = ("scene_id", "im_id", "obj_id", "R", "R_gt", "t", "gt", "pred", "prob", "time")
 
 
-def _infer_batch(model: torch.nn.Module, batch: Mapping[str, Any], rep: Any, classes: Sequence[SymmetryClass],
-                 object_class: Mapping[int, SymmetryClass], kappas: np.ndarray, device: torch.device, use_class_head: bool,
-                 loss: LossSettings | None, amp: bool) -> tuple[dict[str, np.ndarray], float]:
-    """One batch: forward, decode (with the class head's kappa where asked), the summed loss."""
+def _infer_batch(model: torch.nn.Module, batch: Mapping[str, Any], rep: Any, classes: Sequence[ObjectClass],
+                 object_class: Mapping[int, ObjectClass], device: torch.device, use_class_head: bool,
+                 loss: LossSettings | None, amp: bool, class_heads: bool = False) -> tuple[dict[str, np.ndarray], float]:
+    """One batch: forward, decode (with the class head's class where asked; with per-class
+    output blocks, that class's block), the summed loss."""
     t0 = time.perf_counter()
     x = batch["image"].to(device, non_blocking=True)
     with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=amp and device.type == "cuda"):
@@ -139,20 +134,25 @@ def _infer_batch(model: torch.nn.Module, batch: Mapping[str, Any], rep: Any, cla
     _, gt_idx = batch_classes(obj, object_class, classes)
     pred_idx: np.ndarray | None = None
     prob = np.ones(len(obj))
-    kappa = kappas[gt_idx]
+    decode_idx = gt_idx
     if use_class_head and logits is not None:
         probs = torch.softmax(logits.float(), -1).cpu()
         pred_idx = probs.argmax(-1).numpy()
         prob = probs.max(-1).values.double().numpy()
-        kappa = kappas[pred_idx]
-    R = rep.decode(rot, kappa if rep.needs_kappa else None).numpy()
+        decode_idx = pred_idx
+    syms = sample_classes(classes, decode_idx)
+    per_class = uses_class_heads(rep, class_heads)
+    R = rep.decode(class_outputs(rot, decode_idx, len(classes), per_class), syms if rep.needs_symmetry else None).numpy()
+    if rep.symmetric:
+        R = canonicalize_where_valid(R, syms)
     dt = (time.perf_counter() - t0) / max(1, len(obj))
     R_gt = batch["R"].double()
     loss_sum = 0.0
     if loss is not None:
-        target = encode_targets(rep, R_gt, gt_idx, kappas)
+        target = encode_targets(rep, R_gt, gt_idx, classes)
         cpu_logits = logits.float().cpu() if logits is not None else None
-        loss_sum = float(batch_loss(rep, rot, cpu_logits, target, gt_idx, loss, reduction="sum"))
+        loss_sum = float(batch_loss(rep, class_outputs(rot, gt_idx, len(classes), per_class), cpu_logits, target, gt_idx, loss,
+                                    reduction="sum", classes=classes))
     t = batch.get("t")
     out = {
         "scene_id": batch["scene_id"].numpy().astype(np.int64),
@@ -174,14 +174,15 @@ def run_inference(
     model: torch.nn.Module,
     loader: Iterable[Mapping[str, Any]],
     rep: Any,
-    classes: Sequence[SymmetryClass],
-    object_class: Mapping[int, SymmetryClass],
+    classes: Sequence[ObjectClass],
+    object_class: Mapping[int, ObjectClass],
     device: torch.device,
     use_class_head: bool = False,
     loss: LossSettings | None = None,
     amp: bool = False,
     progress: bool = False,
     desc: str = "predict",
+    class_heads: bool = False,
 ) -> Inference:
     """Run ``model`` over ``loader`` and decode every output.
 
@@ -197,6 +198,8 @@ def run_inference(
         loss: also sum the training loss with these settings (None: no loss).
         amp: bfloat16 autocast on CUDA.
         progress: show a tqdm bar.
+        class_heads: the network has one rotation output block per class (the config's
+            ``class_heads``).
 
     Returns:
         :class:`Inference`.
@@ -205,11 +208,10 @@ def run_inference(
 
     model.eval()
     classes = tuple(classes)
-    kappas = kappa_array(classes)
     out: dict[str, list[np.ndarray]] = {k: [] for k in _KEYS}
     loss_sum = 0.0
     for batch in tqdm(loader, desc=desc, leave=False, disable=not progress, unit="batch"):
-        part, batch_sum = _infer_batch(model, batch, rep, classes, object_class, kappas, device, use_class_head, loss, amp)
+        part, batch_sum = _infer_batch(model, batch, rep, classes, object_class, device, use_class_head, loss, amp, class_heads)
         loss_sum += batch_sum
         for k in _KEYS:
             out[k].append(part[k])
@@ -233,12 +235,12 @@ def run_inference(
     )
 
 
-def score_inference(inf: Inference, object_class: Mapping[int, SymmetryClass]) -> dict[str, float]:
+def score_inference(inf: Inference, object_class: Mapping[int, ObjectClass]) -> dict[str, float]:
     """AR_C (against the canonic ground truth) and AR_S of an inference pass, SiSo, in percent."""
     if len(inf) == 0:
         return {"ar_c": math.nan, "ar_s": math.nan}
     cmap = ClassMap(dict(object_class), None, "training classes")
-    res = evaluate(inf.ground_truth_table(), inf.prediction_table(), cmap, task="siso", canonicalize_gt=True)
+    res = evaluate(inf.canonic_ground_truth_table(), inf.prediction_table(), cmap, task="siso")
     siso = res["siso"]
     return {"ar_c": float(siso.ar_c), "ar_s": float(siso.ar_s if siso.ar_s is not None else math.nan)}
 
@@ -317,7 +319,7 @@ def predict(
         model.to(dev)
         loader = build_data_for_checkpoint(ckpt, dataset, split, int(batch_size), int(workers))
         inf = run_inference(model, loader, rep, classes, object_class, dev, use_class_head=cfg.scope == "dataset*",
-                            progress=progress, desc=f"predict {Path(p).name}")
+                            progress=progress, desc=f"predict {Path(p).name}", class_heads=cfg.class_heads)
         for oid in np.unique(inf.obj_id).tolist():
             if oid in claimed:
                 raise InputError(f"{p}: object {oid} is also predicted by {claimed[oid]}; give each object to one checkpoint")
@@ -339,7 +341,7 @@ def _concat(parts: Sequence[Inference]) -> Inference:
     heads = {p.pred_class is None for p in parts}
     if len(heads) > 1:
         raise InputError("cannot combine dataset* checkpoints (with a class head) and others in one prediction file")
-    classes: list[SymmetryClass] = []
+    classes: list[ObjectClass] = []
     for p in parts:
         for c in p.classes:
             if c not in classes:
