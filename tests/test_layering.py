@@ -159,3 +159,36 @@ def test_the_cycle_finder_finds_a_cycle():
     """The oracle itself: a two-module loop and a three-module loop are reported."""
     edges = {"a": {"b"}, "b": {"a"}, "c": {"d"}, "d": {"e"}, "e": {"c"}, "f": set()}
     assert sorted(_cycles(edges)) == [["a", "b"], ["c", "d", "e"]]
+
+
+def _function_level_own_imports(source: str) -> list[tuple[int, str]]:
+    """``(line, text)`` of every import of the package's own modules inside a function that is not
+    marked ``# lazy: <reason>`` (a heavy backend such as torch that ``--help`` should not load)."""
+    lines = source.splitlines()
+    found = []
+    for fn in ast.walk(ast.parse(source)):
+        if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            continue
+        for node in ast.walk(fn):
+            own = (isinstance(node, ast.ImportFrom) and (node.level > 0 or (node.module or "").startswith("sarr_viz"))) or (
+                isinstance(node, ast.Import) and any(a.name.startswith("sarr_viz") for a in node.names)
+            )
+            text = " ".join(lines[node.lineno - 1 : node.end_lineno]) if own else ""
+            if own and "# lazy:" not in text:
+                found.append((node.lineno, text.strip()))
+    return sorted(set(found))
+
+
+def test_own_modules_are_imported_at_the_top(graph):
+    """A dependency between the package's modules shows at the top of the file; inside a function
+    only where it is marked ``# lazy:`` with its reason (it pulls torch into ``--help``)."""
+    mods, _ = graph
+    hidden = [f"{p.relative_to(PKG.parent)}:{line}: {text}" for p in mods.values()
+              for line, text in _function_level_own_imports(p.read_text(encoding="utf-8"))]
+    assert hidden == []
+
+
+def test_the_hidden_import_finder_finds_one():
+    """The oracle: a bare function-level relative import is reported, a marked one and a top-level one are not."""
+    src = "from .a import b\n\ndef f():\n    from .c import d\n    from .e import g  # lazy: torch\n    import sarr_viz.h\n"
+    assert [line for line, _ in _function_level_own_imports(src)] == [4, 6]

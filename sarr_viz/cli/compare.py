@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def _key_value(text: str) -> tuple[str, str]:
@@ -52,10 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
-
-    from ..train.compare import compare
-    from ..train.loop import TrainingInterrupted
+    from ..train.compare import compare  # lazy: torch, not for --help
+    from ..train.loop import TrainingInterrupted  # lazy: torch
 
     reps = [r.strip() for r in args.representations.split(",") if r.strip()] if args.representations else None
     try:

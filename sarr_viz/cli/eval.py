@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import add_class_map_args, add_lenient_arg, print_warnings
+from ..evaluate import evaluate
+from ..io.atomic import check_writable
+from .common import add_class_map_args, add_lenient_arg, class_map_from_args, print_warnings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -55,9 +57,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..evaluate import evaluate
-    from ..io.atomic import check_writable
-    from .common import class_map_from_args
 
     if args.json:
         check_writable(args.json)  # before the work, not after

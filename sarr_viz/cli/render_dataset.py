@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..datasets import RenderConfig, parse_objects, render_splits
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -62,8 +64,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..datasets import RenderConfig, parse_objects, render_splits
-
     cfg = RenderConfig(
         objects=parse_objects(args.classes, args.mesh, args.groups), space=args.space, n=args.n, size=args.size,
         fov_deg=args.fov, fill=args.fill, distance_mm=args.distance, inplane_deg=args.inplane,

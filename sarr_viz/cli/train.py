@@ -11,11 +11,11 @@ import sys
 import typing
 from typing import Any
 
+from ..train.config import TrainConfig, config_fields
+
 
 def add_config_flags(p: argparse.ArgumentParser, skip: tuple[str, ...] = ()) -> None:
     """One flag per config key (default None: only given flags override the file)."""
-    from ..train.config import TrainConfig, config_fields
-
     hints = typing.get_type_hints(TrainConfig)
     g = p.add_argument_group("config keys (also valid in --config files)")
     for f in config_fields():
@@ -43,8 +43,6 @@ def _flag_help(text: str, default: object) -> str:
 
 
 def config_overrides(args: argparse.Namespace, skip: tuple[str, ...] = ()) -> dict[str, object]:
-    from ..train.config import config_fields
-
     return {f.name: getattr(args, f.name) for f in config_fields() if f.name not in skip and getattr(args, f.name, None) is not None}
 
 
@@ -80,7 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..train.loop import TrainingInterrupted, train_from_args
+    from ..train.loop import TrainingInterrupted, train_from_args  # lazy: torch, not for --help
 
     try:
         result = train_from_args(args.config, config_overrides(args), resume=args.resume)

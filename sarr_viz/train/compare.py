@@ -49,7 +49,7 @@ import numpy as np
 from ..datasets import RenderConfig, parse_group_list, parse_objects, render_dataset
 from ..errors import InputError
 from ..evaluate import evaluate
-from ..io.atomic import atomic_write_text
+from ..io.atomic import atomic_path, atomic_write_text
 from ..io.bop import PoseTable, read_results, write_results
 from ..io.bop_dataset import read_split
 from ..io.jsonfile import read_json, write_json
@@ -287,7 +287,6 @@ def plot_recall(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike, titl
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..io.atomic import atomic_path
 
     groups = list(dict.fromkeys(str(r["group"]) for r in rows))
     cols = min(4, len(groups))

@@ -103,7 +103,7 @@ class TrainConfig:
             get_representation(self.representation)
         except InputError as exc:
             raise InputError(f"{source}: representation: {exc}") from None
-        from .model import BACKBONES  # the registry lives with the networks (torch)
+        from .model import BACKBONES  # lazy: torch (the registry lives with the networks; a config loads without it)
 
         if self.backbone not in BACKBONES:
             raise self._bad(source, "backbone", f"unknown backbone; known: {', '.join(sorted(BACKBONES))}")
