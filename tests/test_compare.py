@@ -209,3 +209,24 @@ def test_groups_compare_scores_agree_with_eval(compared_groups, tmp_path):
     row = next(r for r in res.rows if r["label"] == "harmonic" and r["group"] == "T")
     assert siso["ar_s"] == pytest.approx(row["ar_s"]) and siso["median_dg"] == pytest.approx(row["median_dg"])
     assert siso["acc15"] == pytest.approx(row["acc15"]) and siso["ar_c"] is None
+
+
+def test_a_resumed_compare_scores_the_kept_predictions_again(compared_groups):
+    """Resuming scores each finished run from its pred_test.csv (a metric fix applies without
+    training): perfect predictions written there give AR_S 100 and nothing is trained again."""
+    from sarr_viz.io.bop import read_results, write_results
+    from sarr_viz.train.compare import ComparePreset, compare
+
+    out, res = compared_groups
+    run = out / "runs" / "trig" / "seed0"
+    stamp = (run / "best.pt").stat().st_mtime_ns
+    gt = read_results(out / "gt_test.csv")
+    write_results(run / "pred_test.csv", gt)  # the ground truth itself as the prediction
+    preset = ComparePreset(classes=("II",), groups=("T", "O", "Cinf"), n_train=12, n_val=4, n_test=6, render_size=32,
+                           train={**TRAIN, "best_metric": "ar_s"}, representations=("trig", "sarr", "6d|min", "harmonic"))
+    again = compare(out, preset=preset, seeds=1, device="cpu", progress=False)
+    trig = {r["group"]: r for r in again.rows if r["label"] == "trig"}
+    assert all(r["ar_s"] == pytest.approx(100.0) and r["median_dg"] == pytest.approx(0.0, abs=1e-6) for r in trig.values())
+    before = {(r["label"], r["group"]): r["ar_s"] for r in res.rows if r["label"] != "trig"}
+    assert {(r["label"], r["group"]): r["ar_s"] for r in again.rows if r["label"] != "trig"} == before
+    assert (run / "best.pt").stat().st_mtime_ns == stamp
