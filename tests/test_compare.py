@@ -153,16 +153,21 @@ def test_train_cli_resume_takes_the_checkpoints_config(compared, tmp_path):
 # Any group (SPEC §9): the groups presets' machinery end to end, tiny
 
 
+def _tiny_groups_preset():
+    from sarr_viz.train.compare import ComparePreset
+
+    return ComparePreset(classes=("II",), groups=("T", "O", "Cinf"), n_train=12, n_val=4, n_test=6, render_size=32,
+                         train={**TRAIN, "best_metric": "ar_s"}, representations=("trig", "sarr", "6d|min", "harmonic"))
+
+
 @pytest.fixture(scope="module")
 def compared_groups(tmp_path_factory):
     from sarr_viz.render import RenderError
-    from sarr_viz.train.compare import ComparePreset, compare
+    from sarr_viz.train.compare import compare
 
     out = tmp_path_factory.mktemp("cmpg")
-    preset = ComparePreset(classes=("II",), groups=("T", "O", "Cinf"), n_train=12, n_val=4, n_test=6, render_size=32,
-                           train={**TRAIN, "best_metric": "ar_s"}, representations=("trig", "sarr", "6d|min", "harmonic"))
     try:
-        res = compare(out, preset=preset, seeds=1, device="cpu", progress=False)
+        res = compare(out, preset=_tiny_groups_preset(), seeds=1, device="cpu", progress=False)
     except RenderError as exc:  # pragma: no cover - machines without EGL
         pytest.skip(f"offscreen rendering unavailable: {exc}")
     return out, res
@@ -215,16 +220,14 @@ def test_a_resumed_compare_scores_the_kept_predictions_again(compared_groups):
     """Resuming scores each finished run from its pred_test.csv (a metric fix applies without
     training): perfect predictions written there give AR_S 100 and nothing is trained again."""
     from sarr_viz.io.bop import read_results, write_results
-    from sarr_viz.train.compare import ComparePreset, compare
+    from sarr_viz.train.compare import compare
 
     out, res = compared_groups
     run = out / "runs" / "trig" / "seed0"
     stamp = (run / "best.pt").stat().st_mtime_ns
     gt = read_results(out / "gt_test.csv")
     write_results(run / "pred_test.csv", gt)  # the ground truth itself as the prediction
-    preset = ComparePreset(classes=("II",), groups=("T", "O", "Cinf"), n_train=12, n_val=4, n_test=6, render_size=32,
-                           train={**TRAIN, "best_metric": "ar_s"}, representations=("trig", "sarr", "6d|min", "harmonic"))
-    again = compare(out, preset=preset, seeds=1, device="cpu", progress=False)
+    again = compare(out, preset=_tiny_groups_preset(), seeds=1, device="cpu", progress=False)
     trig = {r["group"]: r for r in again.rows if r["label"] == "trig"}
     assert all(r["ar_s"] == pytest.approx(100.0) and r["median_dg"] == pytest.approx(0.0, abs=1e-6) for r in trig.values())
     before = {(r["label"], r["group"]): r["ar_s"] for r in res.rows if r["label"] != "trig"}
