@@ -164,6 +164,14 @@ READ_ONLY = (
 )
 
 
+def same_figures(old: str, new: str) -> bool:
+    """The old table's figures, unchanged, in the new one: the new ``eval`` adds the median
+    ``d_G`` line and columns at the end of each class row (for any group), nothing else."""
+    kept = [line for line in new.splitlines() if not line.startswith("  median d_G")]
+    was = old.splitlines()
+    return len(kept) == len(was) and all(n.startswith(o.rstrip()) for o, n in zip(was, kept))
+
+
 def large(rows: int, runs: int) -> bool:
     """Part 2: whole-process eval on ``rows`` rows, old and new alternately; True if the targets are met."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -193,11 +201,11 @@ def large(rows: int, runs: int) -> bool:
         print(f"  {v:3s} ({'this tree' if v == 'new' else BASELINE:9s}) {w:6.2f} s {c:6.2f} s   {rd:6.3f} s / {ra:6.3f} s")
     ok = best["new"][0] <= 1.5
     if "old" in versions:
-        same = out["old"] == out["new"]
+        same = same_figures(out["old"], out["new"])
         r_wall, r_cpu, r_read, r_auth = (best["old"][i] / best["new"][i] for i in range(4))
         print(
             f"  new is {r_wall:.2f}x faster (wall), {r_cpu:.2f}x (CPU); read_results {r_read:.2f}x (plain), "
-            f"{r_auth:.2f}x (authors' style); printed tables identical: {same}"
+            f"{r_auth:.2f}x (authors' style); old figures unchanged in the new table: {same}"
         )
         rest = best["new"][1] - 2 * best["new"][2]
         print(
