@@ -20,7 +20,9 @@ paper's published T-LESS figures, see ``docs/eval.md``):
   expresses (``T``, ``group:I``, ``O@0.1,0.2,0.3``: a :class:`~sarr_viz.mapping.GroupClass`).
   Such objects have ``d_G`` -- AR_S, the median ``d_G`` and the accuracy at 5 and 15 deg --
   but no canonic pose, so their AR_C is ``nan`` (``null`` in JSON) and the overall AR_C is
-  taken over the instances whose class has a kappa (all of them for T-LESS or ITODD).
+  taken over the instances whose class has one (all of them for T-LESS or ITODD).  The same
+  holds for a kappa whose fold is not valid on SO(3) (``mapping.has_valid_fold``: the cube's
+  ``4,4,4``, CUB_XZ): its canonic pose need not look like the pose.
 """
 
 from __future__ import annotations
@@ -38,7 +40,15 @@ from .errors import InputError
 from .io.bop import BopReadWarning, PoseTable, filter_targets, read_results, read_targets
 from .io.bop_dataset import read_scene_gt, read_scene_gt_info
 from .io.jsonfile import write_json
-from .mapping import ClassMap, ObjectClass, canonicalize_table, check_rotations, load_symmetry_map, table_classes
+from .mapping import (
+    ClassMap,
+    ObjectClass,
+    canonicalize_table,
+    check_rotations,
+    has_valid_fold,
+    load_symmetry_map,
+    table_classes,
+)
 from .metrics import (
     MISSING_ERROR_DEG,
     THRESHOLDS_DEG,
@@ -98,6 +108,9 @@ class TaskResult:
         class_name: ``(K,)`` symmetry class of each instance (None without a class map).
         class_kappa: class name -> its kappa (``"1,1,2"``; ``"none"`` for a group without one).
         class_group: class name -> its group type (``"C2"``, ``"T"``, ``"Cinf"``).
+        class_canonic: class name -> whether it has a canonic pose (:func:`~sarr_viz.mapping.has_valid_fold`:
+            a kappa whose fold keeps every pose equivalent; not a group without a kappa, nor the
+            cube's ``4,4,4``); AR_C counts only those classes.
         pred_index_s: ``(K,)`` matched prediction row for AR_S (ViVo matches on ``d_G``).
         visual_error_deg: ``(K,)`` ``d_G`` in degrees (None without a class map).
         thresholds_deg: the recall thresholds.
@@ -114,6 +127,7 @@ class TaskResult:
     class_name: np.ndarray | None = None
     class_kappa: dict[str, str] = field(default_factory=dict)
     class_group: dict[str, str] = field(default_factory=dict)
+    class_canonic: dict[str, bool] = field(default_factory=dict)
     pred_index_s: np.ndarray | None = None
     visual_error_deg: np.ndarray | None = None
     thresholds_deg: tuple[float, ...] = THRESHOLDS_DEG
@@ -128,15 +142,16 @@ class TaskResult:
 
     @property
     def kappa_mask(self) -> np.ndarray:
-        """``(K,)`` instances whose class has a kappa (all of them without a class map)."""
+        """``(K,)`` instances whose class has a canonic pose (:attr:`class_canonic`; all of them
+        without a class map): the instances AR_C counts."""
         if self.class_name is None:
             return np.ones(len(self), bool)
-        without = [n for n, k in self.class_kappa.items() if k == "none"]
+        without = [n for n, k in self.class_kappa.items() if not self.class_canonic.get(n, k != "none")]
         return ~np.isin(self.class_name, without) if without else np.ones(len(self), bool)
 
     @property
     def ar_c(self) -> float:
-        """AR_C in percent, over the instances whose class has a kappa (nan if none has)."""
+        """AR_C in percent, over the instances whose class has a canonic pose (nan if none has)."""
         mask = self.kappa_mask
         return average_recall(self.error_deg[mask], self.thresholds_deg) if mask.any() else math.nan
 
@@ -323,8 +338,8 @@ def _format_task(title: str, res: TaskResult, per_object: bool) -> list[str]:
         lines.append(f"  median d_G {res.median_dg:6.2f} deg   accuracy (d_G) at 5 deg {res.accuracy(5.0):5.1f} %, "
                      f"at 15 deg {res.accuracy(15.0):5.1f} %")
         if not res.kappa_mask.all():
-            lines.append(f"  AR_C over the {int(res.kappa_mask.sum())} instances whose class has a kappa "
-                         "(groups without one have no canonic pose)")
+            lines.append(f"  AR_C over the {int(res.kappa_mask.sum())} instances whose class has a valid kappa fold "
+                         "(groups without one, and folds such as the cube's 4,4,4, have no canonic pose)")
     cols = f"{'n':>6} {'AR_C':>7}" + (f" {'AR_S':>7}" if has_s else "") + f" {'mean e':>8}"
     if has_s:
         cols += f" {'med d_G':>8} {'acc5':>6} {'acc15':>6}"
@@ -629,6 +644,7 @@ def _score_task(name: Task, sc: _Scorer, groups: Groups, siso: SisoChoice, gt_in
         class_name=names[sc.code[gi]] if names is not None else None,
         class_kappa={s.name: s.kappa_str for s in sc.syms or []},
         class_group={s.name: s.group().type_name for s in sc.syms or []},
+        class_canonic={s.name: has_valid_fold(s) for s in sc.syms or []},
         pred_index_s=pi_s,
         visual_error_deg=e_s,
         thresholds_deg=ths,

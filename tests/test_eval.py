@@ -409,16 +409,18 @@ def test_group_class_map_gives_ar_s_median_and_accuracy_for_every_group():
     assert s.accuracy(5.0) == pytest.approx(40.0) and s.accuracy(15.0) == pytest.approx(70.0)
     pc = s.per_class()
     assert set(pc) == {"group:O", "group:T@0.1,0.2,0.3", "tless:II", "group:I"}
-    # AR_C only where a kappa exists: O is 4,4,4 and tless:II 1,1,2; T and I have none (nan -> null).
+    # AR_C only where a canonic pose exists: tless:II (1,1,2). T and I have no kappa, and O's
+    # 4,4,4 fold is not valid on SO(3) (its canonic pose need not look like the pose): nan -> null.
     assert pc["group:O"]["kappa"] == "4,4,4" and pc["group:T@0.1,0.2,0.3"]["kappa"] == "none"
+    assert np.isnan(pc["group:O"]["ar_c"])
     assert pc["group:T@0.1,0.2,0.3"]["group"] == "T" and pc["group:I"]["group"] == "I"
     assert np.isnan(pc["group:T@0.1,0.2,0.3"]["ar_c"]) and np.isnan(pc["group:I"]["ar_c"])
     assert not np.isnan(pc["tless:II"]["ar_c"])
-    assert s.ar_c == pytest.approx(average_recall(s.error_deg[np.isin(s.obj_id, [1, 3])]))
+    assert s.ar_c == pytest.approx(average_recall(s.error_deg[s.obj_id == 3]))
     for d in pc.values():
         assert d["acc15"] == pytest.approx(70.0) and d["median_dg"] == pytest.approx(np.median(off[:10]))
     text = res.format_table(per_object=False)
-    assert "group:T@0.1,0.2,0.3 (T)" in text and "median d_G" in text and "AR_C over the 20 instances" in text
+    assert "group:T@0.1,0.2,0.3 (T)" in text and "median d_G" in text and "AR_C over the 10 instances" in text
 
 
 def test_cli_classes_file_with_group_specs(tmp_path, capsys):
@@ -445,3 +447,27 @@ def test_cli_classes_file_with_group_specs(tmp_path, capsys):
                  str(tmp_path / "bad.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.json: object 2" in err[0] and "Q7" in err[0]
+
+
+def test_ar_c_leaves_out_a_kappa_whose_fold_is_not_valid():
+    """Predictions equal to the truth up to each object's symmetry score AR_S 100 and, where a
+    canonic pose exists, AR_C 100; the cube's 4,4,4 fold (not valid on SO(3)) gives no AR_C
+    instead of a meaningless one that would pull the overall figure down."""
+    from sarr_viz.mapping import ClassMap, canonicalize_where_valid, resolve_object_class
+
+    n = 120
+    R = random_rotations(n, seed=5)
+    obj = np.repeat([1, 2], n // 2)
+    cls = {1: resolve_object_class("O"), 2: resolve_object_class("tless:IV")}
+    g = cls[1].group().elements[np.random.default_rng(0).integers(24, size=n)]
+    P = np.where((obj == 1)[:, None, None], R @ g, R)
+    classes = [cls[o] for o in obj]
+
+    def tab(M):
+        return PoseTable(scene_id=np.ones(n, int), im_id=np.arange(n), obj_id=obj, R=M, score=np.ones(n), t=np.zeros((n, 3)))
+
+    s = evaluate(tab(canonicalize_where_valid(R, classes)), tab(canonicalize_where_valid(P, classes)),
+                 ClassMap(cls, None, "test"), task="siso")["siso"]
+    assert s.ar_s == pytest.approx(100.0) and s.ar_c == pytest.approx(100.0)
+    pc = s.per_class()
+    assert np.isnan(pc["group:O"]["ar_c"]) and pc["tless:IV"]["ar_c"] == pytest.approx(100.0)
