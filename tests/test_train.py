@@ -318,6 +318,23 @@ def test_bad_input_before_training(tmp_path):
         train(tiny_config(tmp_path / "b", epochs=2, width=6), synth_data(8, 4), resume=True)
     with pytest.raises(InputError, match=r"trained with batch_size = 8, but the config gives 4"):
         train(tiny_config(tmp_path / "b", epochs=2, batch_size=4), synth_data(8, 4), resume=True)
+    # The figure that picks best.pt: a resume comparing AR_S with a best AR_C would keep a wrong best.pt.
+    with pytest.raises(InputError, match=r"trained with best_metric = 'ar_c', but the config gives 'ar_s'"):
+        train(tiny_config(tmp_path / "b", epochs=2, best_metric="ar_s"), synth_data(8, 4), resume=True)
+
+
+def test_best_pt_by_ar_s_where_no_class_has_a_canonic_pose(tmp_path):
+    """Only T and I (no kappa): validation AR_C is nan every epoch, so AR_S picks best.pt under
+    the default best_metric, not the training loss."""
+    from sarr_viz.train.checkpoint import load_checkpoint
+    from sarr_viz.train.loop import train
+
+    res = train(tiny_config(tmp_path / "g", epochs=3, representation="harmonic", lr=3e-3),
+                synth_data(24, 12, classes=("group:T", "group:I")))
+    recs = [json.loads(line) for line in (tmp_path / "g" / "metrics.jsonl").read_text().splitlines()]
+    assert all(r["val_ar_c"] is None or math.isnan(r["val_ar_c"]) for r in recs)
+    assert load_checkpoint(tmp_path / "g" / "best.pt")["best_metric"] == pytest.approx(max(r["val_ar_s"] for r in recs))
+    assert res.best_metric == pytest.approx(max(r["val_ar_s"] for r in recs))
 
 
 @pytest.mark.parametrize("name", ["euler", "matrix", "6d", "quaternion", "trig", "euler|C", "quaternion|C", "harmonic",

@@ -216,7 +216,19 @@ def _catch_stop_signals() -> Iterator[_StopFlag]:
 _FIXED_ON_RESUME = ("dataset", "train_split", "val_split", "val_fraction", "classes", "objects", "class_map", "modality",
                     "input_size", "min_visib", "max_samples", "scope", "batch_size", "lr", "weight_decay", "lr_factor",
                     "lr_patience", "lr_threshold", "lr_cooldown", "loss_reduction", "class_loss", "focal_gamma",
-                    "class_loss_weight", "seed", "class_heads")
+                    "class_loss_weight", "seed", "class_heads", "best_metric")
+
+
+def _selection_score(rec: Mapping[str, Any], metric: str, train_loss: float) -> float:
+    """The figure that picks ``best.pt``: validation ``metric``; where it is undefined, AR_S
+    (AR_C is nan when no validation class has a canonic pose, e.g. only T and I), and without
+    any validation figure the negated training loss.  Each case holds for the whole run, so
+    the epochs compare like with like."""
+    for key in (f"val_{metric}", "val_ar_s"):
+        v = rec.get(key)
+        if v is not None and math.isfinite(v):
+            return float(v)
+    return -train_loss
 
 
 def _check_data(cfg: TrainConfig, data: TrainData) -> None:
@@ -516,8 +528,7 @@ class _Run:
         self.scheduler.step(val_loss if math.isfinite(val_loss) else train_loss)
         self.checksum = check_in_sync(self.model, self.info)
         self.history.append(rec)
-        score = rec.get(f"val_{self.cfg.best_metric}")
-        score = float(score) if score is not None and math.isfinite(score) else -train_loss
+        score = _selection_score(rec, self.cfg.best_metric, train_loss)
         improved = score > self.best_metric
         if improved:
             self.best_metric = score
