@@ -800,8 +800,9 @@ def _class_list(classes: str) -> list[str]:
     """``"II,1,1,6,itodd:IX"`` -> ``["II", "1,1,6", "itodd:IX"]`` (three numbers in a row are one kappa)."""
     names: list[str] = []
     buf: list[str] = []
-    for tok in (t.strip() for t in classes.split(",")):
-        if not tok:
+    for tok in _join_frames(t.strip() for t in classes.split(",")):
+        if "@" in tok:  # a group spec with its frame
+            names.append(tok)
             continue
         numeric = tok.lower() in ("inf", "infinity") or tok.isdigit()
         if buf or numeric or tok.lower().startswith(("custom:", "kappa:")):
@@ -814,6 +815,20 @@ def _class_list(classes: str) -> list[str]:
     if buf:
         raise InputError(f"invalid class list {classes!r}: a kappa needs three entries such as 1,1,inf")
     return names
+
+
+def _join_frames(toks: Iterable[str]) -> list[str]:
+    """Comma-split tokens with the three numbers of a group frame (``O@0.1,0.2,0.3``,
+    ``C4@axis=0,0,1``) joined again to their group; empty tokens dropped."""
+    specs: list[str] = []
+    for tok in (t for t in toks if t):
+        last = specs[-1] if specs else ""
+        frame = last.split("@", 1)[1] if "@" in last else None
+        if frame is not None and _is_float(tok) and frame.count(",") < 2:
+            specs[-1] = f"{last},{tok}"
+            continue
+        specs.append(tok)
+    return specs
 
 
 def _is_float(tok: str) -> bool:
@@ -834,14 +849,7 @@ def parse_group_list(groups: str | Sequence[str]) -> list[str]:
         InputError: a token that is no group spec, naming it.
     """
     toks = [t.strip() for t in groups.split(",")] if isinstance(groups, str) else [str(t).strip() for t in groups]
-    specs: list[str] = []
-    for tok in (t for t in toks if t):
-        last = specs[-1] if specs else ""
-        frame = last.split("@", 1)[1] if "@" in last else None
-        if frame is not None and _is_float(tok) and frame.count(",") < 2:
-            specs[-1] = f"{last},{tok}"
-            continue
-        specs.append(tok)
+    specs = _join_frames(toks)
     out = []
     for spec in specs:
         if spec.lower() == "detect":

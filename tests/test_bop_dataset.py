@@ -322,6 +322,9 @@ def test_parse_objects_and_config_errors(tmp_path):
     from sarr_viz.datasets import RenderConfig, parse_objects
 
     assert [o.cls for o in parse_objects("II,III,1,1,6,itodd:IX")] == ["II", "III", "1,1,6", "itodd:IX"]
+    # A group's frame keeps its three numbers (digits of an axis are not taken for a kappa).
+    assert [o.cls for o in parse_objects("II,group:O@0.1,0.2,0.3,group:C4@axis=0,0,1,1,1,6")] == \
+        ["II", "group:O@0.1,0.2,0.3", "group:C4@axis=0,0,1", "1,1,6"]
     with pytest.raises(SarrVizError, match="unknown symmetry class .XII."):
         parse_objects("II,XII")
     with pytest.raises(InputError, match="three entries"):
