@@ -919,9 +919,22 @@ def _take(xp: Any, P: Any, idx: Any) -> Any:
     return P.gather(-3, idx[..., None, None, None].expand(*idx.shape, 1, 3, 3))[..., 0, :, :]
 
 
+def _closest_product_np(M: np.ndarray, els: np.ndarray) -> np.ndarray:
+    """numpy :func:`_closest_product` of a finite group without forming every product: the
+    traces ``tr(M g) = <M, g^T>`` and the tie-break ``<M g, W> = <M, W g^T>`` are two matrix
+    products of the flattened ``M`` (BLAS), then only the chosen ``M @ g`` is formed."""
+    flat = M.reshape(-1, 9)
+    tr = flat @ np.swapaxes(els, -1, -2).reshape(-1, 9).T  # (n, g)
+    sec = flat @ (_TIE_WEIGHTS @ np.swapaxes(els, -1, -2)).reshape(-1, 9).T
+    idx = np.where(tr >= tr.max(-1, keepdims=True) - 1e-9, sec, -np.inf).argmax(-1)
+    return (M.reshape(-1, 3, 3) @ els[idx]).reshape(M.shape)
+
+
 def _closest_product(xp: Any, M: Any, group: RotationGroup, els: Any) -> Any:
     """``M @ g`` for the ``g`` in ``G`` nearest the identity (the largest trace), ``(..., 3, 3)``."""
     if group.axis is None:
+        if xp is np:
+            return _closest_product_np(M, els)
         P = xp.einsum("...ij,gjk->...gik", M, els)
         tr = P[..., 0, 0] + P[..., 1, 1] + P[..., 2, 2]
         return _take(xp, P, _pick(xp, tr, P))

@@ -700,6 +700,10 @@ def _initial_cyclic(plan: _Plan, y: np.ndarray) -> np.ndarray:
     return turned(np.arctan2(s, c) / n)
 
 
+# A row's refinement ends after a step below this (rad): its error is then ~ step^2.
+_STEP_DONE = 1e-6
+
+
 def _solve_sym3(a: np.ndarray, g: np.ndarray) -> np.ndarray:
     """Solve ``A x = g`` for symmetric positive ``(B, 3, 3)`` ``A`` given as its 6 entries, ``(B, 3)``.
 
@@ -724,8 +728,8 @@ def _refine(plan: _Plan, y: np.ndarray, R: np.ndarray, iterations: int) -> np.nd
 
     The Jacobian is exact: ``d h(exp(omega) R) / d omega_k = L_k h(R)``.  A tiny damping keeps
     the step finite along directions that do not change ``h`` (continuous groups).  A row
-    stops once its step is below 1e-8 rad (Gauss-Newton converges quadratically, so the
-    error after that step is far below it).
+    stops once its step is below :data:`_STEP_DONE` (Gauss-Newton converges quadratically on
+    the image, so the error after that step is of the order of its square, far below it).
     """
     d = plan.info.dim
     Lt = np.ascontiguousarray(plan.generators.transpose(2, 0, 1).reshape(d, 3 * d))  # h @ Lt = (J_0, J_1, J_2)
@@ -736,14 +740,14 @@ def _refine(plan: _Plan, y: np.ndarray, R: np.ndarray, iterations: int) -> np.nd
         h = _encode_flat(plan, Ra)
         r = h - y[active]
         J = (h @ Lt).reshape(len(h), 3, d)  # rows: the Jacobian's columns L_k h
-        JtJ = np.einsum("bkd,bld->bkl", J, J)
+        JtJ = J @ J.transpose(0, 2, 1)  # batched matmul: faster than einsum here
         a = np.stack([JtJ[:, 0, 0], JtJ[:, 1, 1], JtJ[:, 2, 2], JtJ[:, 0, 1], JtJ[:, 0, 2], JtJ[:, 1, 2]])
         g = np.einsum("bkd,bd->bk", J, r)
         damp = 1e-9 * (a[0] + a[1] + a[2]) + 1e-300
         a[:3] += damp
         step = -_solve_sym3(a, g)
         R[active] = Rotation.from_rotvec(step).as_matrix() @ Ra
-        active = active[np.abs(step).max(1) > 1e-8]
+        active = active[np.abs(step).max(1) > _STEP_DONE]
         if not len(active):
             break
     return R
