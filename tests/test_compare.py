@@ -23,17 +23,22 @@ def _tiny_preset():
     return ComparePreset(classes=("II", "IV"), n_train=12, n_val=4, n_test=6, render_size=32, inplane_deg=10.0, train=dict(TRAIN))
 
 
-@pytest.fixture(scope="module")
-def compared(tmp_path_factory):
+def _run_compare(tmp_path_factory, name: str, **kw):
+    """``(out, CompareResult)`` of a tiny compare in a fresh folder (skips without EGL)."""
     from sarr_viz.render import RenderError
     from sarr_viz.train.compare import compare
 
-    out = tmp_path_factory.mktemp("cmp")
+    out = tmp_path_factory.mktemp(name)
     try:
-        res = compare(out, preset=_tiny_preset(), seeds=2, representations=["sarr", "trig|C"], device="cpu", progress=False)
+        res = compare(out, device="cpu", progress=False, **kw)
     except RenderError as exc:  # pragma: no cover - machines without EGL
         pytest.skip(f"offscreen rendering unavailable: {exc}")
     return out, res
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    return _run_compare(tmp_path_factory, "cmp", preset=_tiny_preset(), seeds=2, representations=["sarr", "trig|C"])
 
 
 def test_compare_json_shape_and_table(compared):
@@ -162,15 +167,7 @@ def _tiny_groups_preset():
 
 @pytest.fixture(scope="module")
 def compared_groups(tmp_path_factory):
-    from sarr_viz.render import RenderError
-    from sarr_viz.train.compare import compare
-
-    out = tmp_path_factory.mktemp("cmpg")
-    try:
-        res = compare(out, preset=_tiny_groups_preset(), seeds=1, device="cpu", progress=False)
-    except RenderError as exc:  # pragma: no cover - machines without EGL
-        pytest.skip(f"offscreen rendering unavailable: {exc}")
-    return out, res
+    return _run_compare(tmp_path_factory, "cmpg", preset=_tiny_groups_preset(), seeds=1)
 
 
 def test_groups_compare_rows_per_representation_and_group(compared_groups):
