@@ -90,6 +90,20 @@ def check_writable(path: str | os.PathLike) -> Path:
     """
     target = Path(path)
     kind = _target_kind(target)
+    folder = _folder_for(target, kind)
+    if kind == "file":
+        real = _real_target(target)
+        try:
+            fd, probe = tempfile.mkstemp(prefix=f".{real.name}.", suffix=".probe", dir=folder)
+        except OSError as exc:
+            raise InputError(_refused(target, folder, exc)) from None
+        os.close(fd)
+        os.unlink(probe)
+    return folder
+
+
+def _folder_for(target: Path, kind: TargetKind) -> Path:
+    """The folder of :func:`check_writable`, with every check but the probe file."""
     if kind == "stream":
         try:
             os.fstat(_stream_fd(target))  # type: ignore[arg-type]
@@ -106,13 +120,11 @@ def check_writable(path: str | os.PathLike) -> Path:
         raise InputError(f"cannot write {target}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK):
         raise InputError(f"cannot write {target}: folder {folder} is not writable")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=f".{real.name}.", suffix=".probe", dir=folder)
-    except OSError as exc:
-        raise InputError(f"cannot write {target}: folder {folder} does not accept new files ({exc.strerror or exc})") from None
-    os.close(fd)
-    os.unlink(probe)
     return folder
+
+
+def _refused(target: Path, folder: Path, exc: OSError) -> str:
+    return f"cannot write {target}: folder {folder} does not accept new files ({exc.strerror or exc})"
 
 
 @contextlib.contextmanager
@@ -134,13 +146,15 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None, fsync: bool 
     """
     target = Path(path)
     kind = _target_kind(target)
-    folder = check_writable(target)
+    # The checks of check_writable; its probe file is the temporary file itself here (one
+    # file made per write, not two: render-dataset writes thousands).
+    folder = _folder_for(target, kind)
     real = _real_target(target) if kind == "file" else target
     ext = suffix if suffix is not None else target.suffix
     try:
         fd, tmp_name = tempfile.mkstemp(prefix=f".{real.name}.", suffix=f".tmp{ext}", dir=folder)
     except OSError as exc:
-        raise InputError(f"cannot write {target}: {exc.strerror or exc}") from None
+        raise InputError(_refused(target, folder, exc) if kind == "file" else f"cannot write {target}: {exc.strerror or exc}") from None
     os.close(fd)
     tmp = Path(tmp_name)
     # mkstemp makes a private (0600) file; outputs get the mode a plain open() would give.
