@@ -904,12 +904,17 @@ def _pick(xp: Any, tr: Any, P: Any) -> Any:
     single = xp is not np and P.dtype != xp.float64
     tol = 1e-5 if single else 1e-9
     if xp is np:
-        sec = np.einsum("...gij,ij->...g", P, _TIE_WEIGHTS)
-        return np.where(tr >= tr.max(-1, keepdims=True) - tol, sec, -np.inf).argmax(-1)
+        return _tie_pick_np(tr, np.einsum("...gij,ij->...g", P, _TIE_WEIGHTS), tol)
     W = xp.as_tensor(_TIE_WEIGHTS, dtype=P.dtype, device=P.device)
     sec = xp.einsum("...gij,ij->...g", P, W)
     close = tr >= tr.amax(-1, keepdim=True) - tol
     return xp.where(close, sec, xp.full_like(sec, -float("inf"))).argmax(-1)
+
+
+def _tie_pick_np(tr: np.ndarray, sec: np.ndarray, tol: float) -> np.ndarray:
+    """The index of the largest trace ``tr (..., g)``, ties within ``tol`` broken by the
+    largest tie-break value ``sec (..., g)``."""
+    return np.where(tr >= tr.max(-1, keepdims=True) - tol, sec, -np.inf).argmax(-1)
 
 
 def _take(xp: Any, P: Any, idx: Any) -> Any:
@@ -926,7 +931,7 @@ def _closest_product_np(M: np.ndarray, els: np.ndarray) -> np.ndarray:
     flat = M.reshape(-1, 9)
     tr = flat @ np.swapaxes(els, -1, -2).reshape(-1, 9).T  # (n, g)
     sec = flat @ (_TIE_WEIGHTS @ np.swapaxes(els, -1, -2)).reshape(-1, 9).T
-    idx = np.where(tr >= tr.max(-1, keepdims=True) - 1e-9, sec, -np.inf).argmax(-1)
+    idx = _tie_pick_np(tr, sec, 1e-9)  # float64: _pick's tolerance
     return (M.reshape(-1, 3, 3) @ els[idx]).reshape(M.shape)
 
 
