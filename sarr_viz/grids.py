@@ -10,9 +10,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Literal, Sequence
+from typing import Literal, Sequence
 
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from .errors import InputError
@@ -83,17 +84,6 @@ class RotationGrid:
         return max(gaps) if gaps else None
 
     @cached_property
-    def tree(self) -> Any:
-        """A ``scipy.spatial.cKDTree`` of the flattened ``(N, 9)`` matrices (exact look-ups).
-
-        The Euclidean distance of flattened rotations is the chordal distance
-        ``2 sqrt(2) sin(angle / 2)``, monotone in the rotation angle.
-        """
-        from scipy.spatial import cKDTree
-
-        return cKDTree(self.matrices.reshape(len(self), 9))
-
-    @cached_property
     def distinct(self) -> np.ndarray:
         """``(N,)`` int64: for each pose, the first pose that is the same rotation (itself if none).
 
@@ -152,9 +142,6 @@ class QuaternionIndex:
     """
 
     def __init__(self, R: np.ndarray) -> None:
-        from scipy.spatial import cKDTree
-        from scipy.spatial.transform import Rotation
-
         self.size = len(R)
         self.quats = Rotation.from_matrix(R).as_quat() if len(R) else np.zeros((0, 4))  # (x, y, z, w)
         self.tree = cKDTree(np.concatenate([self.quats, -self.quats]))
@@ -185,8 +172,6 @@ class QuaternionIndex:
 
         ``R @ g`` is the quaternion product ``q_R q_g``, a fixed linear map of ``q_R``.
         """
-        from scipy.spatial.transform import Rotation
-
         px, py, pz, pw = Rotation.from_matrix(g).as_quat()
         right = np.array([[pw, pz, -py, px], [-pz, pw, px, py], [py, -px, pw, pz], [-px, -py, -pz, pw]])
         d, j = self.tree.query(self.quats @ right.T, k=1, distance_upper_bound=tol_rad)
