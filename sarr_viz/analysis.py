@@ -1000,21 +1000,20 @@ def _p4_limit(subject: Subject, Re: Rotations | None, out: np.ndarray) -> float:
 
 
 def _holds_on(mask: np.ndarray, p1: np.ndarray, p2_bad: np.ndarray, p3: np.ndarray, p4: _P4, limit: float, p6_margin: float) -> dict[str, bool]:
-    lip = p4.lipschitz
-    lm = lip[mask & np.isfinite(lip)]
     return {
         "P1": bool(p1[mask].max(initial=0.0) <= P1_TOL_DEG),
         "P2": bool(not p2_bad[mask].any()),
         "P3": bool(p3[mask].max(initial=0.0) <= P3_TOL_DEG),
-        "P4": not bool(p4.jump[mask].any()) and not bool(np.isinf(lip[mask]).any()) and (len(lm) == 0 or float(lm.max()) <= limit),
+        "P4": not bool(_p4_bad(p4.jump, p4.lipschitz, limit)[mask].any()),
         "P6": _p6_holds(p6_margin),
     }
 
 
-def _p4_bad(p4: _P4, limit: float) -> np.ndarray:
-    """Per pose: a jump, an infinite ratio or a Lipschitz estimate over ``limit``."""
+def _p4_bad(jump: np.ndarray, lipschitz: np.ndarray, limit: float) -> np.ndarray:
+    """Per pose: a jump, an infinite ratio or a Lipschitz estimate over ``limit`` (the one P4
+    rule of the table, the findings and the explorer's overlay; nan counts as no ratio)."""
     with np.errstate(invalid="ignore"):
-        return p4.jump | np.isinf(p4.lipschitz) | (np.nan_to_num(p4.lipschitz, nan=0.0) > limit)
+        return jump | np.isinf(lipschitz) | (np.nan_to_num(lipschitz, nan=0.0, posinf=np.inf) > limit)
 
 
 def _lipschitz_summary(lip: np.ndarray, gimbal: np.ndarray) -> tuple[float, dict[str, float], float]:
@@ -1128,7 +1127,7 @@ def measure(
     limit = _p4_limit(subject, Re, out)
     holds = _holds_on(np.ones(N, dtype=bool), core.p1, p2_bad, core.p3, p4, limit, p6.margin)
     holds_out = _holds_on(out, core.p1, p2_bad, core.p3, p4, limit, p6.margin_out)
-    findings = Findings(space, holds, holds_out, _p4_bad(p4, limit) & out, p6.bad_pairs, p6.random_bad, R, p4.width_deg)
+    findings = Findings(space, holds, holds_out, _p4_bad(p4.jump, p4.lipschitz, limit) & out, p6.bad_pairs, p6.random_bad, R, p4.width_deg)
     expected = subject.explain(findings) if subject.explain else dict.fromkeys(PROPERTIES)
     lip_max, quantiles, lip_gmax = _lipschitz_summary(p4.lipschitz, gimbal)
     return CheckResult(
@@ -1454,8 +1453,7 @@ def violation_masks(result: CheckResult) -> tuple[np.ndarray, np.ndarray]:
         is discontinuous) are left out of ``p4`` and counted apart by the caller.
     """
     p2 = np.asarray(result.p2_bad, dtype=bool)
+    jump = np.asarray(result.jump, dtype=bool)
     lip = np.asarray(result.lipschitz, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
-        over = np.isinf(lip) | (np.nan_to_num(lip, nan=0.0, posinf=np.inf) > result.lipschitz_limit)
-    p4 = (np.asarray(result.jump, dtype=bool) | over) & ~np.asarray(result.gimbal, dtype=bool)
+    p4 = _p4_bad(jump, lip, result.lipschitz_limit) & ~np.asarray(result.gimbal, dtype=bool)
     return p2, p4
