@@ -28,7 +28,7 @@ import numpy as np
 from .. import harmonic
 from ..errors import InputError, SymmetryError
 from ..groups import RotationGroup, nearest_to_identity, parse_group
-from ..sarr import COMPONENTS, canonicalize, component_index, forward, forward_from_euler
+from ..sarr import COMPONENTS, canonicalize
 from ..symmetry import Kappa, SymmetryClass, resolve
 
 __all__ = [
@@ -46,7 +46,6 @@ __all__ = [
     "canonic_rotations",
     "check_component",
     "harmonic_index",
-    "component_of",
 ]
 
 GROUP_PREFIX = "group:"
@@ -212,18 +211,3 @@ def harmonic_index(choice: SymChoice, component: str) -> int | None:
     if choice.cls is not None and component in COMPONENTS:
         return None
     return choice.harmonic.index(component)
-
-
-def component_of(choice: SymChoice, component: str, R: np.ndarray, euler: np.ndarray | None = None) -> np.ndarray:
-    """One component of ``(..., 3, 3)`` rotations: ``(...)`` float64.
-
-    SARR components are computed from ``euler`` (radians, ``(..., 3)``) where given (grids:
-    the angles as on the grid), else from ``R``; harmonic ones from ``R``.
-    """
-    k = harmonic_index(choice, component)
-    if k is not None:
-        return np.asarray(harmonic.encode(np.asarray(R, np.float64), choice.group))[..., k]
-    assert choice.cls is not None
-    row, col = component_index(component)
-    S = forward_from_euler(euler, choice.cls) if euler is not None else forward(np.asarray(R, np.float64), choice.cls)
-    return np.asarray(S)[..., row, col]

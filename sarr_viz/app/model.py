@@ -16,11 +16,11 @@ import numpy as np
 
 from .. import harmonic
 from ..analysis import CheckResult, check
-from ..colors import values_to_rgb
+from ..colors import component_values, values_to_rgb
 from ..errors import InputError
 from ..geometry import asset_for_group, asset_names, glyph_for_class, load_asset, load_mesh, mesh_for_group
 from ..geometry.mesh import decimate
-from ..sarr import component_index, euler_to_matrix, forward, forward_from_euler
+from ..sarr import euler_to_matrix, forward, forward_from_euler
 from ..symmetry import SymmetryClass
 from .choice import GROUP_OPTIONS, SymChoice, harmonic_index, symmetry_choice
 from .files import FileAccess
@@ -170,8 +170,7 @@ class Model:
         if k is not None:
             return self.harmonic_values(choice, poses)[:, k]
         assert choice.kappa is not None
-        row, col = component_index(component)
-        return self.sarr_values(choice.kappa, poses)[:, row, col]
+        return component_values(self.sarr_values(choice.kappa, poses), component)
 
     def colors(self, choice: SymChoice, component: str, cmap: str, poses: PoseSet) -> np.ndarray:
         """``(M, 3)`` uint8 colours of a pose set: one component through ``cmap`` on [-1, 1]."""
