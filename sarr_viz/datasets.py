@@ -297,11 +297,6 @@ def _occluder_meshes(radius: float) -> list[Any]:
     return [trimesh.creation.box(extents=np.array(s) * radius) for s in sizes]
 
 
-def _class_record(cls: ObjectClass) -> str:
-    """An object's entry in ``classes.json``: its class name (a group: ``group:SPEC``)."""
-    return cls.name
-
-
 # --------------------------------------------------------------------------------------
 # The objects: what every rendering process derives from the config alone
 
@@ -404,7 +399,7 @@ def _prepare_target(out: str | os.PathLike, config: RenderConfig, overwrite: boo
                 "use another --out or --split, the same settings to resume, or --overwrite"
             )
         resume_ok = old == cfg  # with other settings nothing there can be trusted
-    class_map = {str(oid): _class_record(_object_class(o.cls)) for oid, o in enumerate(config.objects, start=1)}
+    class_map = {str(oid): _object_class(o.cls).name for oid, o in enumerate(config.objects, start=1)}
     classes_path = root / "classes.json"
     if classes_path.is_file() and not overwrite:
         try:

@@ -368,15 +368,10 @@ class _Session:
     groups: dict[str, list[int]]
     cmap: ClassMap
     gt: PoseTable
-    class_names: tuple[str, ...] = ()
     done: int = 0
     trained: int = 0
     total: int = 0
     t0: float = field(default_factory=time.perf_counter)
-
-    @property
-    def gt_csv(self) -> Path:
-        return self.out / "gt_test.csv"
 
     def objects_for(self, rep: Representation) -> list[int]:
         """The objects ``rep`` trains on: every one, or (SARR, ``|C``) those whose class has a kappa."""
@@ -508,7 +503,7 @@ def _session(out: Path, preset: ComparePreset, base: TrainConfig, config: dict[s
     gt = _write_ground_truth(root, out / "gt_test.csv", cmap)
     config.update({"dataset": str(root), "n_train_instances": dataset_len(data.train),
                    "n_val_instances": dataset_len(data.val) if data.val is not None else 0, "n_test_instances": len(gt)})
-    return _Session(out, root, base, data, _signature(config), device, _row_groups(preset), cmap, gt, preset.classes)
+    return _Session(out, root, base, data, _signature(config), device, _row_groups(preset), cmap, gt)
 
 
 def compare(

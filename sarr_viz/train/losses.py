@@ -16,9 +16,8 @@ import numpy as np
 import torch
 
 from ..mapping import ObjectClass
-from ..symmetry import SymmetryClass
 
-__all__ = ["LossSettings", "kappa_array", "batch_classes", "sample_classes", "class_loss", "encode_targets", "batch_loss",
+__all__ = ["LossSettings", "batch_classes", "sample_classes", "class_loss", "encode_targets", "batch_loss",
            "uses_class_heads", "class_outputs"]
 
 
@@ -35,11 +34,6 @@ class LossSettings:
     @classmethod
     def from_config(cls, cfg: Any) -> "LossSettings":
         return cls(cfg.loss_reduction, cfg.class_loss, float(cfg.focal_gamma), float(cfg.class_loss_weight))
-
-
-def kappa_array(classes: Sequence[SymmetryClass]) -> np.ndarray:
-    """``(B, 3)`` float kappa (``inf`` entries) of a list of classes (nan rows for groups without one)."""
-    return np.array([c.kappa if c.kappa is not None else (np.nan,) * 3 for c in classes], dtype=np.float64).reshape(-1, 3)
 
 
 def sample_classes(classes: Sequence[ObjectClass], idx: np.ndarray) -> list[ObjectClass]:
