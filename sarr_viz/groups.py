@@ -238,10 +238,11 @@ class RotationGroup:
         return f"{self.type_name}@" + ",".join(f"{v:.12g}" for v in rv)
 
     def describe(self) -> str:
-        """One line for humans: type, order and the rotation axes with their folds."""
+        """One line for humans: type, order and the rotation axes with their folds (float noise
+        such as ``-0`` or ``1e-17`` in an axis cleaned)."""
         order = "infinite" if not self.is_finite else str(int(self.order))
         axes = self.rotation_axes()
-        shown = ", ".join(f"{_fold_text(f)}-fold [{', '.join(f'{v:.3g}' for v in a)}]" for a, f in axes[:6])
+        shown = ", ".join(f"{_fold_text(f)}-fold [{', '.join(f'{round(float(v), 6) + 0.0:.3g}' for v in a)}]" for a, f in axes[:6])
         more = f" and {len(axes) - 6} more" if len(axes) > 6 else ""
         return f"{self.type_name} (order {order})" + (f": {shown}{more}" if axes else "")
 

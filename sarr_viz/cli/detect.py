@@ -7,7 +7,7 @@ import json
 
 from ..errors import InputError
 from ..geometry import entry_for_mesh, load_mesh
-from ..geometry.detect import MAX_FOLD, detect_symmetry, group_text
+from ..geometry.detect import MAX_FOLD, detect_symmetry
 from ..io.atomic import check_writable
 from ..io.models_info import check_models_info, merge_models_info, object_id_from_path, symmetry_from_models_info
 
@@ -111,7 +111,7 @@ def _from_models_info(args: argparse.Namespace) -> int:
             kappa = f"kappa {','.join(str(v) for v in r.to_dict()['kappa'])}{cls}"
         else:
             kappa = f"{view.covers} (not a kappa class)"
-        line = f"obj {r.obj_id:>3}: group {group_text(r.group)}; {kappa}"
+        line = f"obj {r.obj_id:>3}: group {r.group.describe()}; {kappa}"
         if r.notes:
             line += "  (" + "; ".join(r.notes) + ")"
         print(line)

@@ -52,7 +52,6 @@ __all__ = [
     "mesh_fit",
     "Rule",
     "MAX_FOLD",
-    "group_text",
 ]
 
 Rule = Literal["strict", "bop"]
@@ -193,7 +192,7 @@ class SymmetryDetection:
             f"mesh: {self.path or '<mesh>'} ({self.n_vertices} vertices, {self.n_faces} faces, diameter {self.diameter_mm:.3f} mm)",
             f"rule: {self.rule} ({self.metric} Hausdorff distance < {self.tolerance_mm:.4g} mm)",
             self._kappa_line(),  # line 3: "kappa: ...  class: ..." (apps/03 prints it)
-            f"group: {group_text(self.group)}",
+            f"group: {self.group.describe()}",
         ]
         if self.off_centre:
             c = ", ".join(f"{v:.3f}" for v in self.centre_mm)
@@ -224,19 +223,8 @@ class SymmetryDetection:
                 f"generating turns: {accepted or 'none'}")
 
 
-def group_text(group: RotationGroup, shown: int = 6) -> str:
-    """``"T (order 12): 3-fold [0.577, 0.577, 0.577], ..."`` with float noise cleaned."""
-    order = "infinite" if not group.is_finite else str(int(group.order))
-    axes = group.rotation_axes()
-    cells = [f"{'inf' if math.isinf(f) else int(f)}-fold [{', '.join(f'{round(float(v), 6) + 0.0:.3g}' for v in a)}]" for a, f in axes[:shown]]
-    more = f" and {len(axes) - shown} more" if len(axes) > shown else ""
-    return f"{group.type_name} (order {order})" + (": " + ", ".join(cells) + more if cells else "")
-
-
 def _row_cell(c: dict) -> str:
     d = c["group_distance_mm"] if c["group_distance_mm"] is not None else c["distance_mm"]
-    if c["symmetric"] and c["group_distance_mm"] is None:
-        d = c["distance_mm"]
     return f"{c['fold']}:{d:.3g}{'*' if c['symmetric'] else ''}"
 
 
