@@ -206,6 +206,11 @@ class RotationGroup:
         return float(len(self.elements)) if self.is_finite else math.inf
 
     @property
+    def order_text(self) -> str:
+        """``|G|`` for people: ``"24"``, or ``"infinite"`` for a continuous group."""
+        return str(int(self.order)) if self.is_finite else "infinite"
+
+    @property
     def continuous_axis(self) -> int | None:
         """0, 1, 2 where the continuous axis is the model's x, y or z; None for finite groups.
 
@@ -240,7 +245,7 @@ class RotationGroup:
     def describe(self) -> str:
         """One line for humans: type, order and the rotation axes with their folds (float noise
         such as ``-0`` or ``1e-17`` in an axis cleaned)."""
-        order = "infinite" if not self.is_finite else str(int(self.order))
+        order = self.order_text
         axes = self.rotation_axes()
         shown = ", ".join(f"{_fold_text(f)}-fold [{', '.join(f'{round(float(v), 6) + 0.0:.3g}' for v in a)}]" for a, f in axes[:6])
         more = f" and {len(axes) - 6} more" if len(axes) > 6 else ""

@@ -122,7 +122,7 @@ class SymChoice:
     @property
     def order_text(self) -> str:
         """``|G|`` for people: ``"24"``, or ``"infinite"`` for a continuous group."""
-        return str(int(self.group.order)) if self.group.is_finite else "infinite"
+        return self.group.order_text
 
     def default_component(self, current: str) -> str:
         """``current`` where this choice offers it, else ``s_gamma`` (kappa) or the first harmonic one."""

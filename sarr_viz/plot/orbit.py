@@ -34,7 +34,7 @@ from ..orbits import (  # noqa: F401  (re-exported: the figures' public names)
 )
 from ..symmetry import SymLike, resolve, resolve_group, visual_distance
 from .common import read_table
-from .panels import class_title
+from .panels import class_title, group_title
 
 __all__ = [
     "Symmetry",
@@ -57,10 +57,6 @@ class Symmetry:
     title: str
 
 
-def _order(group: RotationGroup) -> str:
-    return "infinite" if not group.is_finite else str(int(group.order))
-
-
 def symmetry(spec: SymLike, prefer: Literal["class", "group"] = "class") -> Symmetry:
     """Resolve a class, kappa or group spec (:func:`sarr_viz.symmetry.resolve_group`) with a title.
 
@@ -72,14 +68,14 @@ def symmetry(spec: SymLike, prefer: Literal["class", "group"] = "class") -> Symm
         SymmetryError: an unknown spec.
     """
     group = resolve_group(spec, prefer=prefer)
-    order = f"{group.type_name}, order {_order(group)}"
+    order = f"{group.type_name}, order {group.order_text}"
     if isinstance(spec, RotationGroup) or prefer == "group" or (isinstance(spec, str) and spec.strip().lower().startswith("group:")):
         shown = group.spec() if isinstance(spec, RotationGroup) else str(spec).strip().removeprefix("group:")
-        return Symmetry(group, f"group {shown} ({order})")
+        return Symmetry(group, group_title(group, shown))
     try:
         cls = resolve(spec)
     except SymmetryError:  # a group spec no kappa expresses, given where a class is read (``--class T``)
-        return Symmetry(group, f"group {spec} ({order})")
+        return Symmetry(group, group_title(group, str(spec)))
     if cls.name.startswith("group:"):  # a group spec that is some G(kappa) (``--class O``)
         return Symmetry(group, f"group {spec} ({order}; $\\kappa$ = {cls.kappa_str})")
     return Symmetry(group, f"{class_title(cls)}: {order}")

@@ -115,8 +115,7 @@ def class_title(cls: SymmetryClass) -> str:
 
 def group_title(group: RotationGroup, shown: str | None = None) -> str:
     """``"group T (T, order 12)"``: a group by the spec it was given as (default its own spec)."""
-    order = "infinite" if not group.is_finite else str(int(group.order))
-    return f"group {shown if shown is not None else group.spec()} ({group.type_name}, order {order})"
+    return f"group {shown if shown is not None else group.spec()} ({group.type_name}, order {group.order_text})"
 
 
 def symmetry_boundaries(sym: SymLike) -> dict[int, list[float]]:
