@@ -103,7 +103,7 @@ def _axis_matrices(axis: int, theta: np.ndarray) -> np.ndarray:
 def _folds(sym: SymLike | RotationGroup) -> tuple[float, ...]:
     """Turns about x, y, z: a group's fold about each axis, a class's kappa."""
     if isinstance(sym, RotationGroup):
-        return tuple(sym.fold_about(e) for e in np.eye(3).tolist())
+        return tuple(sym.kappa_subgroup())
     return tuple(resolve(sym).kappa)
 
 

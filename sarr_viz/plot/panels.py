@@ -161,7 +161,7 @@ def _subject(cls: SymmetryClass | None, group: RotationGroup, repr_name: str, ti
     if cls is not None:
         folds = (float(cls.kappa[0]), float(cls.kappa[1]), float(cls.kappa[2]))
     else:
-        folds = (group.fold_about((1.0, 0.0, 0.0)), group.fold_about((0.0, 1.0, 0.0)), group.fold_about((0.0, 0.0, 1.0)))
+        folds = group.kappa_subgroup()
     drawn = cls is not None and rep.canonic_angles is not None
     bounds = symmetry_boundaries(cls) if cls is not None and drawn else {0: [], 1: [], 2: []}
     return EulerSubject(title, group, cls, rep, folds, bounds, cls.space if cls is not None else "so3")
