@@ -38,15 +38,23 @@ def add_lenient_arg(p: argparse.ArgumentParser | argparse._ArgumentGroup, effect
 
 
 @contextlib.contextmanager
-def print_warnings(command: str) -> Iterator[None]:
+def print_warnings(command: str, category: type[Warning] | None = None) -> Iterator[None]:
     """Print every Python warning raised inside as one line ``sarr-viz COMMAND: warning: ...``.
 
     Printed once the block succeeds; after an error only the error's one line is shown.
+    With ``category``, only warnings of that class are lines (the library's); the others keep
+    their filters and are shown as Python shows them.
     """
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        warnings.simplefilter("ignore", DeprecationWarning)  # libraries' business, not the user's
-        warnings.simplefilter("ignore", PendingDeprecationWarning)
+        if category is None:
+            warnings.simplefilter("always")
+            warnings.simplefilter("ignore", DeprecationWarning)  # libraries' business, not the user's
+            warnings.simplefilter("ignore", PendingDeprecationWarning)
+        else:
+            warnings.simplefilter("always", category)
         yield
     for w in caught:
-        print(f"sarr-viz {command}: warning: {w.message}", file=sys.stderr)
+        if category is None or w.category is category:
+            print(f"sarr-viz {command}: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
-import warnings
+
+from .common import print_warnings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,15 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..train.predict import predict  # lazy: torch, not for --help
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", UserWarning)
+    with print_warnings("predict", UserWarning):  # the library's warnings as one line each
         res = predict(args.checkpoint, dataset=args.dataset, split=args.split, out=args.out, gt_out=args.gt_out,
                       batch_size=args.batch_size, device=args.device, workers=args.workers, progress=not args.no_progress)
-    for w in caught:  # the library's warnings as one line each; others as Python shows them
-        if w.category is UserWarning:
-            print(f"sarr-viz predict: warning: {w.message}", file=sys.stderr)
-        else:
-            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     msg = f"wrote {res.path}: {len(res.table)} predictions"
     if res.class_accuracy is not None:
         msg += f", symmetry-class accuracy {100 * res.class_accuracy:.1f}%"
