@@ -282,6 +282,14 @@ def _warn_known(plan: _Plan) -> None:
 _WARNED: set[tuple[float, float, float]] = set()
 
 
+def _angles_of(R: Any, plan: _Plan) -> tuple[Any, bool, Any, Any, Any, Any]:
+    """``(xp, single, alpha, beta, gamma, cos beta)`` of ``(..., 3, 3)`` rotations, the coupled
+    angle at gimbal lock going where ``plan`` says (:func:`gimbal_axis`)."""
+    xp = namespace(R)
+    single = is_single_precision(xp, R)
+    return (xp, single, *_euler(xp, xp.asarray(R), single, plan.gimbal_to))
+
+
 def forward(R: Any, sym: SymLike) -> Any:
     """SARR of rotation matrices.
 
@@ -299,9 +307,7 @@ def forward(R: Any, sym: SymLike) -> Any:
     """
     _check_rot(R)
     plan = _plan(sym)
-    xp = namespace(R)
-    single = is_single_precision(xp, R)
-    a, b, g, cb = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
+    xp, single, a, b, g, cb = _angles_of(R, plan)
     a, b, g = _prepare_angles(xp, a, b, g, plan, single, cb)
     return xp.out(_forward_angles(xp, a, b, g, plan), R)
 
@@ -363,9 +369,7 @@ def matrix_to_canonical_euler(R: Any, sym: SymLike) -> Any:
     """
     _check_rot(R)
     plan = _plan(sym)
-    xp = namespace(R)
-    single = is_single_precision(xp, R)
-    a, b, g, cb = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
+    xp, single, a, b, g, cb = _angles_of(R, plan)
     a, b, g = _canonical_angles(xp, a, b, g, plan, single, cb)
     return xp.out(xp.stack([a, b, g], -1), R)
 
@@ -455,9 +459,7 @@ def canonicalize(R: Any, sym: SymLike, frame_change: bool = False) -> Any:
     plan = _plan(sym)
     if known_failure(plan.kappa):
         _warn_known(plan)
-    xp = namespace(R)
-    single = is_single_precision(xp, R)
-    a, b, g, cb = _euler(xp, xp.asarray(R), single, plan.gimbal_to)
+    xp, single, a, b, g, cb = _angles_of(R, plan)
     a, b, g = _canonical_angles(xp, a, b, g, plan, single, cb)
     return xp.out(_euler_to_matrix(xp, a, b, g), R)
 
