@@ -146,7 +146,7 @@ class TaskResult:
         without a class map): the instances AR_C counts."""
         if self.class_name is None:
             return np.ones(len(self), bool)
-        without = [n for n, k in self.class_kappa.items() if not self.class_canonic.get(n, k != "none")]
+        without = [n for n, canonic in self.class_canonic.items() if not canonic]
         return ~np.isin(self.class_name, without) if without else np.ones(len(self), bool)
 
     @property
