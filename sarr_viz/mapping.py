@@ -38,6 +38,7 @@ from .symmetry import (
     SymLike,
     SymmetryClass,
     SymmetryError,
+    class_from_group,
     known_failure,
     load_class_map,
     parse_kappa,
@@ -135,9 +136,8 @@ def class_for_group(group: RotationGroup) -> ObjectClass:
     """The class of a group: a :class:`SymmetryClass` named ``group:SPEC`` where the group is
     exactly some ``G(kappa)`` (``O`` is ``4,4,4``, ``D6`` is ``2,2,6``), else a :class:`GroupClass`."""
     spec = group.spec()
-    kappa = group.exact_kappa()
-    if kappa is not None:
-        return SymmetryClass(name=f"group:{spec}", kappa=kappa, description=group.describe())
+    if group.exact_kappa() is not None:
+        return class_from_group(group, spec)
     return GroupClass(name=f"group:{spec}", spec=spec, description=group.describe())
 
 
