@@ -25,11 +25,11 @@ the report says what it covers ("kappa 1,1,3 covers 3 of 12 turns of T").
 
 from __future__ import annotations
 
-import math
 import os
 import time
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Literal
 
 import numpy as np
@@ -118,8 +118,9 @@ class SymmetryDetection:
     path: str | None = None
     seconds: float = 0.0
 
-    @property
+    @cached_property
     def view(self) -> KappaView:
+        """The kappa view of the group (computed once: every kappa property reads it)."""
         return kappa_view(self.group)
 
     @property
@@ -155,16 +156,10 @@ class SymmetryDetection:
     def to_dict(self) -> dict:
         """JSON record: ``group`` (type, order -- ``"inf"`` if continuous --, axes, frame, spec),
         ``kappa`` (ints, ``"inf"``), ``kappa_exact``, ``covers``, ``class`` (or null) and the details."""
-        view = self.view
         return {
             "mesh": self.path,
             "group": self.group.to_json(),
-            "kappa": kappa_to_json(view.kappa),
-            "kappa_exact": view.exact,
-            "kappa_order": "inf" if math.isinf(view.covered) else int(view.covered),
-            "covers": view.covers,
-            "class": self.class_name,
-            "classes": self.classes,
+            **self.view.to_json(),
             "group_at_origin": self.group_at_origin.to_json(),
             "kappa_at_origin": kappa_to_json(self.kappa_at_origin),
             "off_centre": bool(self.off_centre),

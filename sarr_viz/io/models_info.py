@@ -81,6 +81,18 @@ class KappaView:
             return None
         return f"kappa {format_kappa(self.kappa)} covers {_order_text(self.covered)} of {_order_text(self.order)} turns of {self.group_name}"
 
+    def to_json(self) -> dict[str, Any]:
+        """The kappa part of a detection's or annotation's JSON record: ``kappa``, ``kappa_exact``,
+        ``kappa_order``, ``covers``, ``class`` (only for an exact kappa, else null), ``classes``."""
+        return {
+            "kappa": kappa_to_json(self.kappa),
+            "kappa_exact": self.exact,
+            "kappa_order": "inf" if math.isinf(self.covered) else int(self.covered),
+            "covers": self.covers,
+            "class": self.classes[0] if self.classes else None,
+            "classes": list(self.classes),
+        }
+
 
 def kappa_view(group: RotationGroup) -> KappaView:
     """The largest kappa subgroup of ``group`` and whether it is the whole group."""
@@ -216,12 +228,7 @@ class BopSymmetry:
         return {
             "obj_id": self.obj_id,
             "group": self.group.to_json(),
-            "kappa": kappa_to_json(self.view.kappa),
-            "kappa_exact": self.view.exact,
-            "kappa_order": "inf" if math.isinf(self.view.covered) else int(self.view.covered),
-            "covers": self.view.covers,
-            "class": self.view.classes[0] if self.view.classes else None,
-            "classes": list(self.view.classes),
+            **self.view.to_json(),
             "centre_mm": [round(float(v), 6) + 0.0 for v in self.centre_mm],
             "notes": list(self.notes),
         }
