@@ -17,12 +17,14 @@ import numpy as np
 
 from ..colors import DEFAULT_CMAP
 from ..errors import InputError
+from ..orbits import AXIS_CHOICES
 
 __all__ = ["ViewSettings", "SharedCache", "SPACE_STEPS", "VIEWS", "SHOWN_AXES", "default_step", "default_sparsity", "Glyph", "glyph_from_mesh"]
 
 GlyphPose = Literal["raw", "canonic"]
 VIEWS = ("euler", "sphere")
-SHOWN_AXES = ("main", "x", "y", "z")
+# The shown-axis choices of the sphere view: orbits.AXIS_CHOICES, "main" (the group's) first.
+SHOWN_AXES = ("main", *(a for a in AXIS_CHOICES if a != "main"))
 
 # Grid steps offered per space (degrees; the gamma step on the T-LESS spaces).
 SPACE_STEPS: dict[str, tuple[float, ...]] = {
