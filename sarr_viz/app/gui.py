@@ -418,7 +418,8 @@ class ExplorerGui:
         elif s.settings.check and s.check_counts:
             text += "\n\nP2 and P4 hold at this pose."
         if s.depth_rgb is not None:
-            self.depth.image = s.depth_rgb
+            if s.depth_rgb is not getattr(self, "_depth_sent", None):  # viser encodes a PNG on every assignment
+                self.depth.image = self._depth_sent = s.depth_rgb
             self.depth.visible = True
         else:
             self.depth.visible = False
@@ -430,7 +431,8 @@ class ExplorerGui:
         s = self.session
         has = s.inset_rgb is not None and (s.info is not None or s.prediction_selected is not None)
         if has:
-            self.inset.image = s.inset_rgb
+            if s.inset_rgb is not getattr(self, "_inset_sent", None):  # a new image only when the session made one
+                self.inset.image = self._inset_sent = s.inset_rgb
             self.inset_caption.content = f"<small>{escape(s.inset_caption)}</small>"
         self.inset.visible = has
         self.inset_caption.visible = has
