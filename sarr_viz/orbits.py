@@ -175,15 +175,20 @@ def orbit_directions(R: np.ndarray, group: RotationGroup, axis: AxisChoice | str
         turns ``h @ turn(axis, 2 pi k / n)`` consecutive, so each coset traces a closed curve
         (the sample after the last is the first; :func:`orbit_loops` gives the count).
     """
+    Q, a, b = _orbit_poses(R, group, axis, n_continuous)
+    return direction_inplane(Q, a, b)
+
+
+def _orbit_poses(R: np.ndarray, group: RotationGroup, axis: AxisChoice | str | Sequence[float], n_continuous: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Q, a, b)``: the orbit ``R @ g`` ``(..., m, 3, 3)`` of :func:`orbit_directions` and the
+    shown axis ``a`` with its reference ``b`` (:func:`shown_axis`), arguments checked."""
     R = np.asarray(R, dtype=np.float64)
     if R.shape[-2:] != (3, 3):
         raise ValueError(f"expected (..., 3, 3) rotations, got shape {R.shape}")
     if not (isinstance(n_continuous, int) and 3 <= n_continuous <= 100000):
         raise InputError(f"samples per continuous coset must be an integer in 3..100000, got {n_continuous!r}")
     a, b, _ = shown_axis(group, axis)
-    G = group.sample(n_continuous)
-    Q = R[..., None, :, :] @ G
-    return direction_inplane(Q, a, b)
+    return R[..., None, :, :] @ group.sample(n_continuous), a, b
 
 
 def orbit_loops(group: RotationGroup) -> int:
@@ -226,9 +231,8 @@ def pose_orbit(
 ) -> PoseOrbit:
     """The orbit of one ``(3, 3)`` pose: directions, in-plane angles and spoke ends (see :class:`PoseOrbit`)."""
     R = np.asarray(R, dtype=np.float64).reshape(3, 3)
-    d, psi = orbit_directions(R, group, axis, n_continuous)
-    a, b, _ = shown_axis(group, axis)
-    Q = R @ group.sample(n_continuous)
+    Q, a, b = _orbit_poses(R, group, axis, n_continuous)
+    d, psi = direction_inplane(Q, a, b)
     return PoseOrbit(label, R, d, psi, spoke_ends(Q, b, a, spoke_deg), orbit_loops(group), group.is_so3)
 
 
