@@ -23,6 +23,15 @@ paper's published T-LESS figures, see ``docs/eval.md``):
   taken over the instances whose class has one (all of them for T-LESS or ITODD).  The same
   holds for a kappa whose fold is not valid on SO(3) (``mapping.has_valid_fold``: the cube's
   ``4,4,4``, CUB_XZ): its canonic pose need not look like the pose.
+* AR_G (``grouped_primitives``): the A(M)GPD(-S) AUC of ES6D (:mod:`sarr_viz.amgpd`) of the
+  pairs matched for AR_C; an instance without a prediction fails (``as_published``: is left
+  out, as the authors' code does).
+* ``as_published``: the authors' released semantics (``docs/eval.md``, "Reproducing the
+  paper"): predicted matrices scored as given by the trace formula
+  (:func:`~sarr_viz.metrics.trace_error_deg`; ``d_G`` on their SVD projection), ``nan``
+  predictions are no candidates, SiSo keeps the first prediction of each run of rows with
+  the same ``(im_id, obj_id)`` and then the best match of those, files are read leniently
+  with a one-number ``R`` as the identity; one warning counts what it did.
 """
 
 from __future__ import annotations
@@ -36,6 +45,7 @@ from typing import Any, Iterable, Literal, Mapping, Sequence, Union
 
 import numpy as np
 
+from .amgpd import GroupedPrimitives, amgpd_auc, amgpd_distance, amgpd_rate, class_mean, load_grouped_primitives
 from .errors import InputError
 from .io.bop import BopReadWarning, PoseTable, filter_targets, read_results, read_targets
 from .io.bop_dataset import read_scene_gt, read_scene_gt_info
@@ -59,6 +69,7 @@ from .metrics import (
     group_keys,
     recalls,
     rotation_error_deg,
+    trace_error_deg,
     visual_error_deg,
 )
 
@@ -114,6 +125,10 @@ class TaskResult:
         pred_index_s: ``(K,)`` matched prediction row for AR_S (ViVo matches on ``d_G``).
         visual_error_deg: ``(K,)`` ``d_G`` in degrees (None without a class map).
         thresholds_deg: the recall thresholds.
+        amgpd_m: ``(K,)`` A(M)GPD distance in metres of the AR_C match (inf where none; None
+            without grouped primitives).
+        amgpd_counted: ``(K,)`` the instances AR_G counts (all, or ``as_published`` those with
+            a prediction).
     """
 
     task: str
@@ -131,6 +146,8 @@ class TaskResult:
     pred_index_s: np.ndarray | None = None
     visual_error_deg: np.ndarray | None = None
     thresholds_deg: tuple[float, ...] = THRESHOLDS_DEG
+    amgpd_m: np.ndarray | None = None
+    amgpd_counted: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(len(self.gt_index))
@@ -175,6 +192,37 @@ class TaskResult:
     def mean_error_deg(self) -> float:
         return _mean(self.error_deg)
 
+    def amgpd_counted_m(self, sel: np.ndarray | None = None) -> np.ndarray:
+        """The A(M)GPD distances AR_G counts (of the instances ``sel``), in metres."""
+        if self.amgpd_m is None or self.amgpd_counted is None:
+            raise InputError("AR_G needs grouped primitives (give --grouped-primitives FILE.json)")
+        keep = self.amgpd_counted if sel is None else self.amgpd_counted & sel
+        return self.amgpd_m[keep]
+
+    @property
+    def ar_g(self) -> float | None:
+        """AR_G in percent: the A(M)GPD(-S) AUC over all counted instances (None without primitives)."""
+        return amgpd_auc(self.amgpd_counted_m()) if self.amgpd_m is not None else None
+
+    def _ar_g_objects(self) -> tuple[dict[int, float], dict[int, float]]:
+        """Per object: the A(M)GPD(-S) AUC and the authors' "<2cm" rate (percent)."""
+        auc: dict[int, float] = {}
+        rate: dict[int, float] = {}
+        for oid in np.unique(self.obj_id).tolist():
+            d = self.amgpd_counted_m(self.obj_id == oid)
+            auc[int(oid)], rate[int(oid)] = amgpd_auc(d), amgpd_rate(d)
+        return auc, rate
+
+    @property
+    def ar_g_class_mean(self) -> float | None:
+        """The mean over objects of their A(M)GPD(-S) AUC (the authors' "A(M)GPD(-S) AUC")."""
+        return class_mean(self._ar_g_objects()[0]) if self.amgpd_m is not None else None
+
+    @property
+    def ar_g_2cm(self) -> float | None:
+        """The mean over objects of the percent below 0.01 m (the authors' "<2cm A(M)GPD(-S)")."""
+        return class_mean(self._ar_g_objects()[1]) if self.amgpd_m is not None else None
+
     def recalls(self, score: Literal["c", "s"] = "c") -> np.ndarray:
         """``(T,)`` recalls in [0, 1] at :attr:`thresholds_deg` on ``e`` (``"c"``) or ``d_G`` (``"s"``)."""
         return recalls(self._errors(score), self.thresholds_deg)
@@ -207,6 +255,9 @@ class TaskResult:
             out["mean_visual_error_deg"] = _mean(es)
             out["median_dg"] = _median(es)
             out.update({f"acc{th:g}": _accuracy(es, th) for th in ACC_THRESHOLDS_DEG})
+        if self.amgpd_m is not None:
+            dg = self.amgpd_counted_m(sel)
+            out["ar_g"], out["ar_g_2cm"] = amgpd_auc(dg), amgpd_rate(dg)
         return out
 
     def per_object(self) -> dict[int, dict[str, Any]]:
@@ -248,6 +299,9 @@ class TaskResult:
             d["recalls_s"] = {
                 _threshold_key(t): 100.0 * r for t, r in zip(self.thresholds_deg, self.recalls("s").tolist())
             }
+        if self.amgpd_m is not None:
+            d.update(ar_g=self.ar_g, ar_g_class_mean=self.ar_g_class_mean, ar_g_2cm=self.ar_g_2cm,
+                     n_ar_g=int(len(self.amgpd_counted_m())))
         d["n_instances"] = len(self)
         d["n_missing"] = self.n_missing
         d["thresholds_deg"] = list(self.thresholds_deg)
@@ -309,6 +363,8 @@ def _format_row(label: str, d: dict[str, Any], has_s: bool) -> str:
     s += f" {d['mean_error_deg']:8.2f}"
     if has_s:
         s += f" {d['median_dg']:8.2f} {d['acc5']:6.1f} {d['acc15']:6.1f}"
+    if "ar_g" in d:
+        s += f" {d['ar_g']:7.2f}"
     return s
 
 
@@ -343,6 +399,9 @@ def _format_task(title: str, res: TaskResult, per_object: bool) -> list[str]:
     cols = f"{'n':>6} {'AR_C':>7}" + (f" {'AR_S':>7}" if has_s else "") + f" {'mean e':>8}"
     if has_s:
         cols += f" {'med d_G':>8} {'acc5':>6} {'acc15':>6}"
+    if res.amgpd_m is not None:
+        cols += f" {'AR_G':>7}"
+        lines.append(_ar_g_line(res))
     classes = res.per_class()
     if classes:
         lines.append(f"  {'class (kappa)':<22}{cols}")
@@ -353,6 +412,14 @@ def _format_task(title: str, res: TaskResult, per_object: bool) -> list[str]:
             label = f"obj {oid}" + (f" {d['class']}" if "class" in d else "")
             lines.append(_format_row(label, d, has_s))
     return lines
+
+
+def _ar_g_line(res: TaskResult) -> str:
+    """``AR_G 74.0 (A(M)GPD(-S) AUC over 4904 instances)   class mean ...   <2cm ...``."""
+    n = len(res.amgpd_counted_m())
+    left = f", {len(res) - n} without a prediction left out (--as-published)" if n < len(res) else ""
+    return (f"  AR_G {res.ar_g:6.2f} (A(M)GPD(-S) AUC over {n} instances{left})   class mean {res.ar_g_class_mean:6.2f}"
+            f"   <2cm (the authors' rate below 1 cm, class mean) {res.ar_g_2cm:5.1f} %")
 
 
 # --------------------------------------------------------------------------------------
@@ -372,14 +439,24 @@ class _Log:
         self.lines.append(msg)
 
 
-def _as_table(x: TableLike, lenient: bool, log: _Log) -> PoseTable:
-    """A table from a path (read strictly, or leniently) or as given; a lenient read's summary is logged."""
+_PUBLISHED_HINT = "; eval --as-published reads such files as the authors' evaluation did"
+_NOT_ROTATION_HINT = ("--as-published scores it as the authors did (trace formula), --project scores its SVD projection, "
+                      "--lenient scores such rows 180 deg")
+
+
+def _as_table(x: TableLike, lenient: bool, log: Any, unused: Sequence[str] = (), as_published: bool = False) -> PoseTable:
+    """A table from a path (read strictly, or leniently) or as given; a lenient read's summary is logged.
+
+    ``unused`` columns are read leniently even in a strict read; ``as_published`` reads
+    leniently with a one-number ``R`` as the identity.
+    """
     if isinstance(x, PoseTable):
         table = x
     elif isinstance(x, (str, os.PathLike)):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", BopReadWarning)  # logged below, once
-            table = read_results(x, lenient=lenient)
+            table = read_results(x, lenient=lenient or as_published, unused=unused,
+                                 scalar_r="identity" if as_published else "error", hint=_PUBLISHED_HINT)
     else:
         raise TypeError(f"expected a PoseTable or a path, got {type(x).__name__}")
     if table.read_report is not None and not table.read_report.clean:
@@ -535,6 +612,97 @@ def _validated(table: PoseTable, what: str, lenient: bool, log: _Log) -> tuple[P
     return table.replace(R=check.R), check.invalid
 
 
+Mode = Literal["strict", "lenient", "project", "published"]
+
+
+def _validated_pred(table: PoseTable, mode: Mode, log: Any) -> tuple[PoseTable, np.ndarray, np.ndarray]:
+    """Predicted rotations checked (:func:`_validated`), or projected, or kept as given.
+
+    ``"lenient"`` refuses a file where more than half of the predictions are not rotations
+    (not a small defect: the error names ``--as-published`` and ``--project``);
+    ``"project"`` scores the SVD projection of each non-rotation; ``"published"`` scores
+    the matrices as given (the trace formula) and their projection for ``d_G``.
+
+    Returns:
+        The table to score, the ``(N,)`` mask of non-rotations, and ``(N, 3, 3)`` rotations for ``d_G``.
+    """
+    if mode == "strict":
+        check = check_rotations(table, "raise", hint=_NOT_ROTATION_HINT, project_near=False)
+        return table.replace(R=check.R), check.invalid, check.R
+    check = check_rotations(table, "missing" if mode == "lenient" else "project", hint=_NOT_ROTATION_HINT, project_near=False)
+    n = check.n_invalid
+    first = f"first {check.first_where}: {check.first_why}"
+    n_rows = int(np.isfinite(table.R).any(axis=(1, 2)).sum())
+    if mode == "lenient" and 2 * n > n_rows:
+        raise InputError(
+            f"{table.path or '<predictions>'}: {n} of {n_rows} predictions are not rotation matrices ({first}): too many "
+            "to score 180 deg (--lenient); --as-published scores them as the authors did (trace formula), "
+            "--project scores their SVD projection"
+        )
+    if n and mode == "published":
+        log(f"{n} predictions that are not rotation matrices scored as given by the trace formula ({first}); "
+            "AR_S on their SVD projection")
+        raw = np.where(np.isfinite(table.R).all(axis=(1, 2))[:, None, None], table.R, np.nan)
+        return table.replace(R=raw), check.invalid, check.R
+    if n:
+        how = "scored 180 deg (--lenient)" if mode == "lenient" else "scored their SVD projection (--project)"
+        log(f"{n} predictions are not rotation matrices ({first}); {how}")
+    return table.replace(R=check.R), check.invalid, check.R
+
+
+def _first_of_runs(table: PoseTable, eligible: np.ndarray) -> np.ndarray:
+    """``(N,)`` the authors' SiSo rows: of the ``eligible`` rows in file order, the first of
+    each run with the same ``(im_id, obj_id)`` (they compare with the previous kept row)."""
+    rows = np.flatnonzero(eligible)
+    k = np.stack([table.im_id[rows], table.obj_id[rows]], axis=1)
+    first = np.ones(len(rows), bool)
+    first[1:] = (k[1:] != k[:-1]).any(axis=1)
+    out = np.zeros(len(table), bool)
+    out[rows[first]] = True
+    return out
+
+
+def _split_keys(pred: PoseTable, pred_group: np.ndarray) -> tuple[int, str]:
+    """Keys (with ground truth) whose prediction rows are not contiguous in the file: how many, and the first row."""
+    start = np.ones(len(pred_group), bool)
+    start[1:] = pred_group[1:] != pred_group[:-1]
+    runs = np.bincount(pred_group[start & (pred_group >= 0)], minlength=int(pred_group.max()) + 1 if len(pred_group) else 0)
+    split = runs > 1
+    if not split.any():
+        return 0, ""
+    rows = np.flatnonzero(start & (pred_group >= 0))
+    _, firsts = np.unique(pred_group[rows], return_index=True)
+    again = np.ones(len(rows), bool)
+    again[firsts] = False  # the run starts after the first of their key
+    return int(split.sum()), pred.where(int(rows[again][0]))
+
+
+Matched = tuple[np.ndarray, np.ndarray, np.ndarray, Union[np.ndarray, None], Union[np.ndarray, None]]
+
+
+def _siso_published(sc: _Scorer, groups: Groups, gt_first: np.ndarray, pred_first: np.ndarray) -> Matched:
+    """The authors' SiSo: their instances (``gt_first``) matched to their candidates (``pred_first``) by minimum cost."""
+    gt_group, pred_group, n_groups = groups
+    gi = np.flatnonzero(gt_first)
+    pg = np.where(pred_first, pred_group, -1)
+    pi, e = assign_min_cost(gt_group[gi], pg, n_groups, lambda g, p: sc.cost_c(gi[g], p), return_cost=True)
+    pi_s = e_s = None
+    if sc.syms is not None:
+        pi_s, e_s = assign_min_cost(gt_group[gi], pg, n_groups, lambda g, p: sc.cost_s(gi[g], p), return_cost=True)
+    return gi, pi, e, pi_s, e_s
+
+
+def _add_ar_g(res: TaskResult, sc: _Scorer, prims: GroupedPrimitives, skip_missing: bool) -> None:
+    """Set ``res.amgpd_m`` / ``amgpd_counted``: the A(M)GPD of each instance's AR_C match."""
+    idx = prims.index_of(res.obj_id, f" (ground truth {sc.gt.where(int(res.gt_index[0]))}...)" if len(res) else "")
+    d = np.full(len(res), np.inf)
+    ok = res.pred_index >= 0
+    if ok.any():
+        d[ok] = amgpd_distance(sc.pred.R[res.pred_index[ok]], sc.gt.R[res.gt_index[ok]], idx[ok], prims)
+    res.amgpd_m = np.where(np.isnan(d), np.inf, d)
+    res.amgpd_counted = ok.copy() if skip_missing else np.ones(len(res), bool)
+
+
 def _canonicalized(table: PoseTable, cmap: ClassMap, log: _Log) -> PoseTable:
     out, report = canonicalize_table(table, cmap, force=True)
     for line in report.forced:
@@ -576,6 +744,7 @@ class _Scorer:
     code: np.ndarray
     gt_raw: np.ndarray | None = None
     pred_raw: np.ndarray | None = None
+    trace: bool = False  # e by the trace formula (as published)
 
     @classmethod
     def build(cls, gt: PoseTable, pred: PoseTable, classes: Mapping[int, ObjectClass] | None,
@@ -590,6 +759,8 @@ class _Scorer:
 
     def cost_c(self, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
         """``e`` in degrees of prediction rows ``pi`` against ground-truth rows ``gi``."""
+        if self.trace:
+            return trace_error_deg(self.pred.R[pi], self.gt.R[gi])
         return rotation_error_deg(self.pred.R[pi], self.gt.R[gi])
 
     def cost_s(self, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
@@ -615,11 +786,14 @@ class _Scorer:
 Groups = tuple[np.ndarray, np.ndarray, int]
 
 
-def _score_task(name: Task, sc: _Scorer, groups: Groups, siso: SisoChoice, gt_info: Any, ths: tuple[float, ...]) -> TaskResult:
-    """Match predictions to instances (SiSo: first ones; ViVo: minimum cost) and score them."""
+def _score_task(name: Task, sc: _Scorer, groups: Groups, siso: SisoChoice, gt_info: Any, ths: tuple[float, ...],
+                blocks: tuple[np.ndarray, np.ndarray] | None = None) -> TaskResult:
+    """Match predictions to instances (SiSo: first ones, or the authors' ``blocks``; ViVo: minimum cost) and score them."""
     gt_group, pred_group, n_groups = groups
     pi_s = e_s = None
-    if name == "siso":
+    if name == "siso" and blocks is not None:
+        gi, pi, e, pi_s, e_s = _siso_published(sc, groups, *blocks)
+    elif name == "siso":
         prio = load_visibility(sc.gt, gt_info) if siso == "most-visible" else None
         gi = best_per_group(gt_group, n_groups, prio)
         pi = best_per_group(pred_group, n_groups)
@@ -681,6 +855,9 @@ def evaluate(
     strict: bool = False,
     thresholds_deg: Sequence[float] = THRESHOLDS_DEG,
     lenient: bool = False,
+    as_published: bool = False,
+    project: bool = False,
+    grouped_primitives: str | os.PathLike | GroupedPrimitives | None = None,
 ) -> EvalResult:
     """Score rotation estimates against a ground truth (SiSo and/or ViVo; AR_C and AR_S).
 
@@ -703,6 +880,13 @@ def evaluate(
         thresholds_deg: recall thresholds in degrees.
         lenient: read paths leniently (:func:`~sarr_viz.io.bop.read_results`) and score
             non-rotations (det < 0, off SO(3)) 180 deg instead of failing; each is warned.
+            Refused (one line) where more than half of the predictions are not rotations.
+        as_published: the authors' released semantics (module docstring); one warning
+            counts what it did.  A malformed ``t``, ``score`` or ``time`` (unused) is a
+            counted warning in every mode.
+        project: score the SVD projection of each predicted non-rotation (counted).
+        grouped_primitives: ES6D grouped primitives (JSON path or
+            :class:`~sarr_viz.amgpd.GroupedPrimitives`): adds AR_G to each task.
 
     Returns:
         :class:`EvalResult` with per-instance errors per task.
@@ -712,10 +896,15 @@ def evaluate(
             any warning under ``strict``.
     """
     _check_choices(task, siso, strict, lenient)
+    if as_published and (project or strict):
+        raise InputError(f"--as-published and --{'project' if project else 'strict'} contradict each other: choose one")
     ths = tuple(float(t) for t in thresholds_deg)
     log = _Log(strict)
-    gt_t = _as_table(gt, lenient, log)
-    pred_t = _as_table(pred, lenient, log)
+    published: list[str] = []  # as_published: the parts of its one warning
+    note = published.append if as_published else log
+    gt_t = _as_table(gt, lenient, log, ("time",) if siso == "first" else ())
+    pred_t = _as_table(pred, lenient, note, ("t", "score", "time"), as_published)
+    prims = _as_primitives(grouped_primitives)
     cmap = _as_class_map(class_map)
     if cmap is None and (canonicalize_gt or canonicalize_pred):
         raise InputError("--canonicalize-gt/--canonicalize-pred need symmetry classes: give --dataset or --classes")
@@ -725,18 +914,31 @@ def evaluate(
         classes = table_classes(gt_t, cmap, "ground truth:")
         classes.update(table_classes(pred_t, cmap, "prediction:"))
     gt_t, gt_invalid = _validated(gt_t, "ground-truth rows", lenient, log)
-    pred_t, pred_invalid = _validated(pred_t, "predictions", lenient, log)
-    raw = (gt_t.R, pred_t.R)  # d_G is scored before canonicalization
+    mode: Mode = "published" if as_published else "project" if project else "lenient" if lenient else "strict"
+    pred_t, pred_invalid, pred_rot = _validated_pred(pred_t, mode, note)
+    raw = (gt_t.R, pred_rot)  # d_G is scored before canonicalization
     if cmap is not None and canonicalize_gt:
         gt_t = _canonicalized(gt_t, cmap, log)
     if cmap is not None and canonicalize_pred:
+        if as_published and pred_invalid.any():
+            raise InputError("--canonicalize-pred needs rotations; --as-published scores the matrices as given: choose one")
         pred_t = _canonicalized(pred_t, cmap, log)
     groups = group_keys(gt_t.keys(), pred_t.keys())
     _warn_inputs(gt_t, pred_t, groups[1], (gt_invalid, pred_invalid), log)
+    blocks = _published_groups(gt_t, pred_t, groups, task, note) if as_published else None
+    if blocks is not None:
+        groups = (groups[0], np.where(blocks[0], groups[1], -1), groups[2])  # nan predictions are no candidates
+    elif task != "vivo":
+        _warn_unsorted(pred_t, groups[1], log)
     scorer = _Scorer.build(gt_t, pred_t, classes, raw)
+    scorer.trace = as_published
     results: dict[str, TaskResult] = {}
     for name in TASKS if task == "both" else (task,):
-        res = _score_task(name, scorer, groups, siso, gt_info, ths)
+        res = _score_task(name, scorer, groups, siso, gt_info, ths, (blocks[1], blocks[2]) if blocks is not None else None)
+        if prims is not None:
+            _add_ar_g(res, scorer, prims, skip_missing=as_published)
+            if as_published and res.n_missing:
+                note(f"{TASK_TITLES[name]} AR_G leaves out the {res.n_missing} instances without a prediction")
         if res.n_missing:
             first = int(res.gt_index[np.flatnonzero(res.pred_index < 0)[0]])
             log(
@@ -744,4 +946,31 @@ def evaluate(
                 f"(first {gt_t.where(first)}); scored 180 deg"
             )
         results[name] = res
+    if published:
+        log("--as-published (the authors' evaluation): " + "; ".join(published))
     return EvalResult(tasks=results, gt=gt_t, pred=pred_t, warnings=log.lines)
+
+
+def _as_primitives(x: str | os.PathLike | GroupedPrimitives | None) -> GroupedPrimitives | None:
+    if x is None or isinstance(x, GroupedPrimitives):
+        return x
+    return load_grouped_primitives(x)
+
+
+def _warn_unsorted(pred: PoseTable, pred_group: np.ndarray, log: Any) -> None:
+    n, first = _split_keys(pred, pred_group)
+    if n:
+        log(f"{n} (scene_id, im_id, obj_id) keys have non-contiguous prediction rows (an unsorted file; first {first}): "
+            "SiSo scored the first row of each key in file order (--as-published: the authors' rule, the first row of "
+            "each run, then the best match of those)")
+
+
+def _published_groups(gt: PoseTable, pred: PoseTable, groups: Groups, task: str, note: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """As published: the ``(candidates, gt_first, pred_first)`` masks; notes the split keys."""
+    cand = (groups[1] >= 0) & np.isfinite(pred.R).all(axis=(1, 2))
+    n, first = _split_keys(pred, groups[1])
+    if n and task != "vivo":
+        note(f"SiSo by the authors' rule (the first row of each run of (im_id, obj_id), then the best match) on "
+             f"{n} keys with non-contiguous rows (first {first})")
+    gt_first = _first_of_runs(gt, np.ones(len(gt), bool))
+    return cand, gt_first, _first_of_runs(pred, cand)

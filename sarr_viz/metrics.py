@@ -27,6 +27,7 @@ __all__ = [
     "THRESHOLDS_DEG",
     "MISSING_ERROR_DEG",
     "rotation_error_deg",
+    "trace_error_deg",
     "visual_error_deg",
     "recalls",
     "average_recall",
@@ -64,6 +65,27 @@ def rotation_error_deg(R_pred: np.ndarray, R_gt: np.ndarray) -> np.ndarray:
     # |A - B|_F^2 = 6 - 2 tr(A B^T) = 8 sin^2(e / 2) for rotations.
     half = np.sqrt(np.einsum("...i,...i->...", diff, diff)) / math.sqrt(8.0)
     err = np.degrees(2.0 * np.arcsin(np.minimum(half, 1.0)))
+    return np.where(np.isfinite(err), err, MISSING_ERROR_DEG)
+
+
+def trace_error_deg(R_pred: np.ndarray, R_gt: np.ndarray) -> np.ndarray:
+    """The trace formula ``arccos(clip((tr(R_pred R_gt^T) - 1) / 2, -1, 1))`` in degrees, batched.
+
+    The authors' evaluation applies it to matrices as given (``eval --as-published``): for
+    rotations it is :func:`rotation_error_deg` (less precise near 0 and 180 deg); for other
+    matrices it is whatever the clipped trace gives.  ``R_gt^T`` stands for ``R_gt^-1`` (a
+    ground truth is a rotation).
+
+    Args:
+        R_pred: ``(..., 3, 3)`` matrices (need not be rotations; nan rows allowed).
+        R_gt: ``(..., 3, 3)`` ground-truth rotations (broadcast against ``R_pred``).
+
+    Returns:
+        ``(...)`` float64 errors in [0, 180]; 180 wherever either matrix is not finite.
+    """
+    A, B = _check_rotations(R_pred, R_gt)
+    c = (np.einsum("...ij,...ij->...", A, B) - 1.0) / 2.0  # tr(A B^T) = sum_ij A_ij B_ij
+    err = np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
     return np.where(np.isfinite(err), err, MISSING_ERROR_DEG)
 
 

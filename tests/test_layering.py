@@ -30,6 +30,7 @@ LAYERS: dict[str, int] = {
     "sarr_viz.harmonic": 3,
     "sarr_viz.grids": 4,
     "sarr_viz.metrics": 4,
+    "sarr_viz.amgpd": 4,
     "sarr_viz.colors": 4,
     "sarr_viz.orbits": 4,
     "sarr_viz.io": 5,

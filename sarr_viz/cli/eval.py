@@ -51,9 +51,36 @@ def register(sub: argparse._SubParsersAction) -> None:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--strict", action="store_true", help="fail on skipped predictions, nan rotations or instances without a prediction")
     add_lenient_arg(mode, "predicted or ground-truth matrices that are not rotations (det < 0, off SO(3)) score 180 deg")
+    _add_published_args(p)
     p.add_argument("--json", metavar="OUT.json", help="also write the figures as JSON (AR values in percent, unrounded)")
     p.add_argument("--no-per-object", action="store_true", help="leave the per-object rows out of the printed table")
     p.set_defaults(func=run)
+
+
+def _add_published_args(p: argparse.ArgumentParser) -> None:
+    """``--as-published``, ``--project`` and ``--grouped-primitives`` (AR_G)."""
+    how = p.add_mutually_exclusive_group()
+    how.add_argument(
+        "--as-published",
+        action="store_true",
+        help="the authors' released semantics, to reproduce the paper's figures from their files: predicted matrices "
+        "scored as given by the trace formula arccos(clip((tr(R_pred R_gt^-1) - 1) / 2, -1, 1)) even where they are "
+        "not rotations (AR_S on their SVD projection), nan predictions are no candidates, SiSo keeps the first row of "
+        "each run of (im_id, obj_id) and then the best match, files read as --lenient does with a one-number R as the "
+        "identity, AR_G leaves out instances without a prediction; one warning counts what it did. "
+        "The default refuses non-rotations: they are not poses (docs/eval.md, 'Reproducing the paper')",
+    )
+    how.add_argument(
+        "--project",
+        action="store_true",
+        help="score the SVD projection onto SO(3) of each predicted matrix that is not a rotation (counted in a warning)",
+    )
+    p.add_argument(
+        "--grouped-primitives",
+        metavar="FILE.json",
+        help="ES6D grouped primitives (e.g. ES6D_tless_gp.json): adds AR_G, the A(M)GPD(-S) AUC of the AR_C matches "
+        "(overall, class mean, the '<2cm' rate, per class and per object)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -74,6 +101,9 @@ def run(args: argparse.Namespace) -> int:
             targets=args.targets,
             strict=args.strict,
             lenient=args.lenient,
+            as_published=args.as_published,
+            project=args.project,
+            grouped_primitives=args.grouped_primitives,
         )
     for w in result.warnings:
         print(f"sarr-viz eval: warning: {w}", file=sys.stderr)

@@ -19,6 +19,11 @@ rest in :attr:`PoseTable.read_report` and one :class:`BopReadWarning`:
 * a malformed ``R`` is read as missing (nan: it scores 180 deg);
 * a malformed ``t``, ``score`` or ``time`` is ignored (nan, nan, -1);
 * a row with the wrong number of fields or a malformed id is dropped.
+
+A strict read can still let through what its caller does not use: ``unused=("t", "score",
+"time")`` counts a malformed value of those columns in the report (and the warning) instead
+of refusing the file.  ``scalar_r="identity"`` reads a one-number ``R`` as the identity, as
+the authors' evaluation code does (``sarr-viz eval --as-published``).
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ import warnings
 from dataclasses import dataclass, field
 from itertools import compress, repeat
 from pathlib import Path
-from typing import Callable, Iterable, Mapping, Sequence
+from typing import Callable, Iterable, Literal, Mapping, Sequence
 
 import numpy as np
 
@@ -70,6 +75,7 @@ _KIND_TEXT = {
     "t": "malformed t ignored",
     "score": "malformed score ignored",
     "time": "malformed time ignored",
+    "R1": "one-number R read as the identity",
 }
 
 
@@ -123,7 +129,8 @@ class ReadReport:
                 shown = ", ".join(str(v) for v in self.lines[kind])
                 more = ", ..." if n > len(self.lines[kind]) else ""
                 parts.append(f"{n} {text} (line{'s' if n > 1 else ''} {shown}{more})")
-        return f"{self.path or '<table>'}: read leniently: " + ("; ".join(parts) if parts else "nothing to report")
+        how = "read leniently" if self.lenient else "read"
+        return f"{self.path or '<table>'}: {how}: " + ("; ".join(parts) if parts else "nothing to report")
 
 
 @dataclass(init=False)
@@ -311,7 +318,9 @@ def _fast_columns(lines: list[str], first: int, ncols: int, id_col: int) -> list
     return cols
 
 
-def _tokenize(text: str, p: Path, report: ReadReport) -> tuple[list[str], list[Sequence[str]], list[int], str | None]:
+def _tokenize(
+    text: str, p: Path, report: ReadReport, hint: str = ""
+) -> tuple[list[str], list[Sequence[str]], list[int], str | None]:
     """Header, data columns (text), the line of each data row, and a pending strict error.
 
     The pending error is the first row with the wrong number of fields (strict): the rows
@@ -321,7 +330,7 @@ def _tokenize(text: str, p: Path, report: ReadReport) -> tuple[list[str], list[S
     if lines is not None:
         if not lines:
             raise InputError(f"{p}: empty file, not a BOP results CSV (expected header {','.join(STANDARD_COLUMNS)})")
-        header, first = _header(lines[0].split(","), p, report)
+        header, first = _header(lines[0].split(","), p, report, hint)
         col = {name: i for i, name in enumerate(header)}
         fast = _fast_columns(lines, first, len(header), col["scene_id"])
         if fast is not None:
@@ -331,7 +340,7 @@ def _tokenize(text: str, p: Path, report: ReadReport) -> tuple[list[str], list[S
         rows, starts = _csv_rows(text, p)
         if not rows:
             raise InputError(f"{p}: empty file, not a BOP results CSV (expected header {','.join(STANDARD_COLUMNS)})")
-        header, first = _header(rows[0], p, report)
+        header, first = _header(rows[0], p, report, hint)
         col = {name: i for i, name in enumerate(header)}
         body = rows[first:]
         if body and set(map(len, body)) == {len(header)}:
@@ -355,7 +364,7 @@ def _looks_headerless(row: list[str]) -> bool:
     return True
 
 
-def _header(row: list[str], p: Path, report: ReadReport) -> tuple[list[str], int]:
+def _header(row: list[str], p: Path, report: ReadReport, hint: str = "") -> tuple[list[str], int]:
     """The column names and the index of the first data row (0 for a headerless file)."""
     header = [h.strip() for h in row]
     missing = [c for c in REQUIRED_COLUMNS if c not in header]
@@ -365,10 +374,10 @@ def _header(row: list[str], p: Path, report: ReadReport) -> tuple[list[str], int
     if headerless and report.lenient:
         report.headerless = True
         return list(STANDARD_COLUMNS), 0
-    hint = "; no header row? --lenient reads it in BOP column order" if headerless else ""
+    more = f"; no header row? --lenient reads it in BOP column order{hint}" if headerless else ""
     raise InputError(
         f"{p}:1: not a BOP results CSV: missing column(s) {', '.join(missing)} "
-        f"(header {','.join(header)[:80]!r}; expected {','.join(STANDARD_COLUMNS)}{hint})"
+        f"(header {','.join(header)[:80]!r}; expected {','.join(STANDARD_COLUMNS)}{more})"
     )
 
 
@@ -525,13 +534,31 @@ class _Columns:
     bad: dict[str, Bad]
 
 
-def _convert(fields: list[Sequence[str]], col: dict[str, int]) -> _Columns:
+def _scalar_r(col: Sequence[str], R: np.ndarray, bad: Bad) -> tuple[Bad, Bad]:
+    """The bad ``R`` fields that hold one number, set to the identity; ``(still bad, those)``."""
+    still: Bad = []
+    ones: Bad = []
+    for i, msg in bad:
+        try:
+            float(col[i])
+        except ValueError:
+            still.append((i, msg))
+        else:
+            R[i] = np.eye(3).reshape(9)
+            ones.append((i, msg))
+    return still, ones
+
+
+def _convert(fields: list[Sequence[str]], col: dict[str, int], scalar_r: str = "error") -> _Columns:
     n = len(fields[0]) if fields else 0
     bad: dict[str, Bad] = {}
     ids: dict[str, np.ndarray] = {}
     for name in ID_COLUMNS:
         ids[name], bad[name] = _int_column(fields[col[name]], name)
     R, bad["R"] = _vector_column(fields[col["R"]], "R", 9, finite=False)
+    bad["R1"] = []
+    if scalar_r == "identity":
+        bad["R"], bad["R1"] = _scalar_r(fields[col["R"]], R, bad["R"])
     t, bad["t"] = _vector_column(fields[col["t"]], "t", 3, finite=True) if "t" in col else (np.full((n, 3), np.nan), [])
     score, bad["score"] = _float_column(fields[col["score"]], "score", math.nan) if "score" in col else (np.full(n, np.nan), [])
     time, bad["time"] = _float_column(fields[col["time"]], "time", -1.0) if "time" in col else (np.full(n, -1.0), [])
@@ -565,7 +592,7 @@ def _data_rows(
 def _first_error(cols: _Columns, lines: list[int], p: Path, pending: str | None) -> str | None:
     """The first malformed value in file order (row, then column order), else ``pending``."""
     order = [*ID_COLUMNS, "R", "t", "score", "time"]
-    found = [(bad[0][0], order.index(name), bad[0][1]) for name, bad in cols.bad.items() if bad]
+    found = [(bad[0][0], order.index(name), bad[0][1]) for name, bad in cols.bad.items() if bad and name in order]
     if not found:
         return pending
     row, _, msg = min(found)
@@ -577,7 +604,7 @@ def _apply_lenient(cols: _Columns, lines: np.ndarray, report: ReadReport) -> np.
     keep = np.ones(len(lines), dtype=bool)
     for name, bad in cols.bad.items():
         rows = [i for i, _ in bad]
-        if not rows:
+        if not rows or name == "R1":
             continue
         if name in ID_COLUMNS:
             keep[rows] = False
@@ -591,19 +618,31 @@ def _apply_lenient(cols: _Columns, lines: np.ndarray, report: ReadReport) -> np.
             cols.time[rows] = -1.0
     id_rows = ~keep
     report.add("id", lines[id_rows].tolist())
-    for name in ("R", "t", "score", "time"):
+    for name in ("R", "t", "score", "time", "R1"):
         rows = sorted({i for i, _ in cols.bad[name]} - set(np.flatnonzero(id_rows).tolist()))
         report.add(name, lines[rows].tolist())
     return keep
 
 
-def read_results(path: str | os.PathLike, *, lenient: bool = False) -> PoseTable:
+def read_results(
+    path: str | os.PathLike,
+    *,
+    lenient: bool = False,
+    unused: Sequence[str] = (),
+    scalar_r: Literal["error", "identity"] = "error",
+    hint: str = "",
+) -> PoseTable:
     """Read a BOP results CSV (see the module docstring for what is accepted).
 
     Args:
         path: the CSV file (a FIFO or ``/dev/stdin`` works too).
         lenient: read what can be read (module docstring); the counts are in the table's
             :attr:`~PoseTable.read_report`, and one :class:`BopReadWarning` summarises them.
+        unused: columns among ``t``, ``score``, ``time`` the caller does not use: a malformed
+            value there is ignored and counted (as ``lenient`` does) even in a strict read.
+        scalar_r: ``"identity"`` reads an ``R`` field of one number as the identity (counted).
+        hint: appended to a strict error about the header or an ``R`` value (what the caller
+            offers instead, e.g. ``"; eval --as-published ..."``).
 
     Returns:
         The :class:`PoseTable`, rows in file order, ``read_report`` set.
@@ -616,17 +655,18 @@ def read_results(path: str | os.PathLike, *, lenient: bool = False) -> PoseTable
     """
     p = Path(path)
     report = ReadReport(path=str(p), lenient=lenient)
-    header, fields, line_list, pending = _tokenize(_decode(read_input_bytes(p), p), p, report)
+    header, fields, line_list, pending = _tokenize(_decode(read_input_bytes(p), p), p, report, hint)
     col = {name: i for i, name in enumerate(header)}
-    cols = _convert(fields, col)
+    cols = _convert(fields, col, scalar_r)
     lines = np.asarray(line_list, dtype=np.int64)
     keep = np.ones(len(lines), dtype=bool)
     if lenient:
         keep = _apply_lenient(cols, lines, report)
     else:
+        _ignore_unused(cols, lines, report, unused)
         error = _first_error(cols, line_list, p, pending)
         if error:
-            raise InputError(error)
+            raise InputError(error + (hint if cols.bad["R"] and error.endswith(cols.bad["R"][0][1]) else ""))
     extra_names = [h for h in header if h not in STANDARD_COLUMNS]
     extra = {name: list(compress(fields[col[name]], keep)) for name in extra_names}
     table = PoseTable(
@@ -643,9 +683,24 @@ def read_results(path: str | os.PathLike, *, lenient: bool = False) -> PoseTable
         path=str(p),
         read_report=report,
     )
-    if lenient and not report.clean:
+    if not report.clean:
         warnings.warn(report.summary(), BopReadWarning, stacklevel=2)
     return table
+
+
+def _ignore_unused(cols: _Columns, lines: np.ndarray, report: ReadReport, unused: Sequence[str]) -> None:
+    """Strict read: the malformed values of ``unused`` columns set to their defaults and counted."""
+    defaults = {"t": math.nan, "score": math.nan, "time": -1.0}
+    for name in unused:
+        if name not in defaults:
+            raise ValueError(f"unused columns are among t, score, time; got {name!r}")
+        rows = [i for i, _ in cols.bad[name]]
+        if rows:
+            getattr(cols, name)[rows] = defaults[name]
+            report.add(name, lines[rows].tolist())
+        cols.bad[name] = []
+    if cols.bad["R1"]:
+        report.add("R1", lines[[i for i, _ in cols.bad["R1"]]].tolist())
 
 
 # --------------------------------------------------------------------------------------
