@@ -202,3 +202,23 @@ def test_ar_g_of_eval_matches_a_per_instance_loop(tmp_path):
     pub = evaluate(gt, pred, "tless", task="vivo", grouped_primitives=prims, as_published=True)
     assert pub["vivo"].ar_g == pytest.approx(amgpd_auc(np.array(loop)))  # ... or is left out, as published
     assert any("AR_G leaves out the 1 instances without a prediction" in w for w in pub.warnings)
+
+
+def test_plot_recall_draws_the_amgpd_curve(tmp_path, capsys):
+    if not GP.is_file():
+        pytest.skip(f"ES6D grouped primitives not at {GP}")
+    from sarr_viz.amgpd import amgpd_curve
+    from sarr_viz.plot.recall import recall_curves
+
+    R = random_rotations(4, seed=46)
+    gt = _csv(tmp_path / "gt.csv", [(1, i + 1, 5, R[i]) for i in range(4)])
+    pred = _csv(tmp_path / "pred.csv", [(1, i + 1, 5, R[i] @ rot("x", 4.0 * i)) for i in range(4)])
+    curves = recall_curves(gt, [pred], score="g", grouped_primitives=GP)
+    res = evaluate(gt, pred, grouped_primitives=GP)
+    assert curves.ar["vivo"] == [pytest.approx(res["vivo"].ar_g)]
+    acc = amgpd_curve(curves.errors["siso"][0], np.array([0.0, 1e-9, 0.1]))
+    assert acc[0] == 0.25 and acc[-1] == 1.0  # the exact estimate is at 0; all four within 5 cm
+    out = tmp_path / "g.png"
+    argv = ["plot", "recall", "--gt", str(gt), "--pred", str(pred), "--score", "g", "--out", str(out)]
+    assert main(argv) == 2 and "--grouped-primitives" in capsys.readouterr().err
+    assert main(argv + ["--grouped-primitives", str(GP)]) == 0 and out.stat().st_size > 10_000

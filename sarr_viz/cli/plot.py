@@ -234,7 +234,11 @@ def _register_recall(kinds: argparse._SubParsersAction) -> None:
     r.add_argument("--label", action="append", metavar="NAME", help="legend name of each --pred, in order (default the file name)")
     add_class_map_args(r, required=False)
     r.add_argument("--task", choices=("siso", "vivo", "both"), default="both", help="which task(s) to draw (default both)")
-    r.add_argument("--score", choices=("c", "s"), default="c", help="c: error e against the ground truth (AR_C, default); s: d_G (AR_S, needs classes)")
+    r.add_argument("--score", choices=("c", "s", "g"), default="c",
+                   help="c: error e against the ground truth (AR_C, default); s: d_G (AR_S, needs classes); "
+                   "g: the A(M)GPD curve, accuracy against the distance threshold 0-10 cm (AR_G, needs --grouped-primitives)")
+    r.add_argument("--grouped-primitives", metavar="FILE.json", help="ES6D grouped primitives, for --score g")
+    r.add_argument("--as-published", action="store_true", help="score as the authors did (see sarr-viz eval --help)")
     r.add_argument("--targets", metavar="FILE.json", help="BOP targets: keep the first inst_count ground-truth rows per target")
     r.add_argument("--canonicalize-gt", action="store_true", help="canonicalize the ground truth first (needs classes)")
     r.add_argument("--canonicalize-pred", action="store_true", help="canonicalize the predictions first (needs classes)")
@@ -389,6 +393,8 @@ def run_recall(args: argparse.Namespace) -> int:
             size=args.size,
             dpi=args.dpi,
             log=lambda w: print(f"sarr-viz plot recall: warning: {w}", file=sys.stderr),
+            grouped_primitives=args.grouped_primitives,
+            as_published=args.as_published,
         )
     )
 
