@@ -902,7 +902,7 @@ def evaluate(
     log = _Log(strict)
     published: list[str] = []  # as_published: the parts of its one warning
     note = published.append if as_published else log
-    gt_t = _as_table(gt, lenient, log, ("time",) if siso == "first" else ())
+    gt_t = _as_table(gt, lenient, log, ("t", "score", "time") if siso == "first" else ("time",))
     pred_t = _as_table(pred, lenient, note, ("t", "score", "time"), as_published)
     prims = _as_primitives(grouped_primitives)
     cmap = _as_class_map(class_map)

@@ -79,8 +79,8 @@ EXTRA = [
     ("map", "two_r", "{FILE}:3: R is not a rotation matrix: off SO(3) by 3"),
     ("map", "reflection", "{FILE}:3: R is not a rotation matrix: det -1 < 0; use --repair"),
     ("eval", "unknown_obj", "{FILE}:3: prediction: unknown obj_id 99"),
-    ("eval", "two_r", "{FILE}:3: R is not a rotation matrix: off SO(3) by 3 (> 0.001); use --lenient"),
-    ("eval", "reflection", "{FILE}:3: R is not a rotation matrix: det -1 < 0; use --lenient"),
+    ("eval", "two_r", "{FILE}:3: R is not a rotation matrix: off SO(3) by 3 (> 0.001); --as-published scores it"),
+    ("eval", "reflection", "{FILE}:3: R is not a rotation matrix: det -1 < 0; --as-published scores it"),
     ("plot-recall", "two_r", "{FILE}:3: R is not a rotation matrix"),
 ]
 # Commands that write {OUT}: the output path is the value under test.
@@ -117,9 +117,14 @@ def _run_one_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
     return lines[0]
 
 
+UNUSED_BY_EVAL = {"inf_t": "t", "inf_score": "score", "inf_time": "time"}  # eval ignores and counts them
+
+
 def _cases_in():
     for cmd in READERS:
         for name, text in BAD_INPUTS:
+            if cmd.startswith("eval") and name in UNUSED_BY_EVAL:
+                continue  # test_eval_counts_malformed_unused_fields
             yield pytest.param(cmd, name, text, id=f"{cmd}-{name}")
     for cmd, name, text in EXTRA:
         yield pytest.param(cmd, name, text, id=f"{cmd}-{name}")
@@ -133,6 +138,16 @@ def test_bad_input(files, tmp_path, capsys, cmd, name, expected):
     line = _run_one_line(argv, capsys)
     assert expected.replace("{FILE}", files[name]) in line, line
     assert _listing(tmp_path) == before  # no output, no temporary file
+
+
+@pytest.mark.parametrize("cmd", ["eval", "eval-gt"])
+@pytest.mark.parametrize("name", sorted(UNUSED_BY_EVAL))
+def test_eval_counts_malformed_unused_fields(files, capsys, cmd, name):
+    """A malformed t, score or time (eval does not use them) is a counted warning, not a refusal."""
+    sub = {"{BAD}": files[name], "{GOOD}": files["good"], "{OUT}": files["folder_out"]}
+    assert main([_fill(a, sub) for a in READERS[cmd]]) == 0
+    err = capsys.readouterr().err
+    assert f"{files[name]}: read: 1 malformed {UNUSED_BY_EVAL[name]} ignored (line 3)" in err, err
 
 
 def _cases_out():
