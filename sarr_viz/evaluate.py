@@ -36,6 +36,7 @@ paper's published T-LESS figures, see ``docs/eval.md``):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import warnings
@@ -692,15 +693,18 @@ def _siso_published(sc: _Scorer, groups: Groups, gt_first: np.ndarray, pred_firs
     return gi, pi, e, pi_s, e_s
 
 
-def _add_ar_g(res: TaskResult, sc: _Scorer, prims: GroupedPrimitives, skip_missing: bool) -> None:
-    """Set ``res.amgpd_m`` / ``amgpd_counted``: the A(M)GPD of each instance's AR_C match."""
+def _add_ar_g(res: TaskResult, sc: _Scorer, prims: GroupedPrimitives, published: Any) -> None:
+    """Set ``res.amgpd_m`` / ``amgpd_counted``: the A(M)GPD of each instance's AR_C match; as
+    published (``published``: where its notes go) without the instances that have no prediction."""
     idx = prims.index_of(res.obj_id, f" (ground truth {sc.gt.where(int(res.gt_index[0]))}...)" if len(res) else "")
     d = np.full(len(res), np.inf)
     ok = res.pred_index >= 0
     if ok.any():
         d[ok] = amgpd_distance(sc.pred.R[res.pred_index[ok]], sc.gt.R[res.gt_index[ok]], idx[ok], prims)
     res.amgpd_m = np.where(np.isnan(d), np.inf, d)
-    res.amgpd_counted = ok.copy() if skip_missing else np.ones(len(res), bool)
+    res.amgpd_counted = ok.copy() if published is not None else np.ones(len(res), bool)
+    if published is not None and res.n_missing:
+        published(f"{TASK_TITLES[res.task]} AR_G leaves out the {res.n_missing} instances without a prediction")
 
 
 def _canonicalized(table: PoseTable, cmap: ClassMap, log: _Log) -> PoseTable:
@@ -878,15 +882,12 @@ def evaluate(
         strict: raise :class:`InputError` instead of warning (skipped predictions, ``nan``
             rotations, instances without a prediction).
         thresholds_deg: recall thresholds in degrees.
-        lenient: read paths leniently (:func:`~sarr_viz.io.bop.read_results`) and score
-            non-rotations (det < 0, off SO(3)) 180 deg instead of failing; each is warned.
-            Refused (one line) where more than half of the predictions are not rotations.
-        as_published: the authors' released semantics (module docstring); one warning
-            counts what it did.  A malformed ``t``, ``score`` or ``time`` (unused) is a
-            counted warning in every mode.
+        lenient: read paths leniently (:func:`~sarr_viz.io.bop.read_results`), score non-rotations
+            180 deg (warned; refused where they are more than half of the predictions).
+        as_published: the authors' released semantics (module docstring), counted in one
+            warning.  A malformed ``t``, ``score``, ``time`` (unused) is a counted warning.
         project: score the SVD projection of each predicted non-rotation (counted).
-        grouped_primitives: ES6D grouped primitives (JSON path or
-            :class:`~sarr_viz.amgpd.GroupedPrimitives`): adds AR_G to each task.
+        grouped_primitives: ES6D grouped primitives (JSON path or ``GroupedPrimitives``): adds AR_G.
 
     Returns:
         :class:`EvalResult` with per-instance errors per task.
@@ -895,60 +896,86 @@ def evaluate(
         InputError: bad files, unknown object ids, non-rotations (naming file and line), or
             any warning under ``strict``.
     """
-    _check_choices(task, siso, strict, lenient)
-    if as_published and (project or strict):
-        raise InputError(f"--as-published and --{'project' if project else 'strict'} contradict each other: choose one")
+    mode = _pred_mode(task, siso, strict, lenient, as_published, project)
     ths = tuple(float(t) for t in thresholds_deg)
     log = _Log(strict)
     published: list[str] = []  # as_published: the parts of its one warning
     note = published.append if as_published else log
+    prims = _as_primitives(grouped_primitives)
     gt_t = _as_table(gt, lenient, log, ("t", "score", "time") if siso == "first" else ("time",))
     pred_t = _as_table(pred, lenient, note, ("t", "score", "time"), as_published)
-    prims = _as_primitives(grouped_primitives)
     cmap = _as_class_map(class_map)
     if cmap is None and (canonicalize_gt or canonicalize_pred):
         raise InputError("--canonicalize-gt/--canonicalize-pred need symmetry classes: give --dataset or --classes")
     gt_t = _select_targets(gt_t, targets)
-    classes: dict[int, ObjectClass] | None = None
-    if cmap is not None:
-        classes = table_classes(gt_t, cmap, "ground truth:")
-        classes.update(table_classes(pred_t, cmap, "prediction:"))
+    classes = _object_classes(gt_t, pred_t, cmap)
     gt_t, gt_invalid = _validated(gt_t, "ground-truth rows", lenient, log)
-    mode: Mode = "published" if as_published else "project" if project else "lenient" if lenient else "strict"
     pred_t, pred_invalid, pred_rot = _validated_pred(pred_t, mode, note)
     raw = (gt_t.R, pred_rot)  # d_G is scored before canonicalization
-    if cmap is not None and canonicalize_gt:
-        gt_t = _canonicalized(gt_t, cmap, log)
-    if cmap is not None and canonicalize_pred:
-        if as_published and pred_invalid.any():
-            raise InputError("--canonicalize-pred needs rotations; --as-published scores the matrices as given: choose one")
-        pred_t = _canonicalized(pred_t, cmap, log)
-    groups = group_keys(gt_t.keys(), pred_t.keys())
-    _warn_inputs(gt_t, pred_t, groups[1], (gt_invalid, pred_invalid), log)
-    blocks = _published_groups(gt_t, pred_t, groups, task, note) if as_published else None
-    if blocks is not None:
-        groups = (groups[0], np.where(blocks[0], groups[1], -1), groups[2])  # nan predictions are no candidates
-    elif task != "vivo":
-        _warn_unsorted(pred_t, groups[1], log)
-    scorer = _Scorer.build(gt_t, pred_t, classes, raw)
-    scorer.trace = as_published
-    results: dict[str, TaskResult] = {}
-    for name in TASKS if task == "both" else (task,):
-        res = _score_task(name, scorer, groups, siso, gt_info, ths, (blocks[1], blocks[2]) if blocks is not None else None)
+    gt_t, pred_t = _canonical_inputs(gt_t, pred_t, cmap, (canonicalize_gt, canonicalize_pred), mode, pred_invalid, log)
+    groups, blocks = _matching_groups(gt_t, pred_t, task, (gt_invalid, pred_invalid), note if as_published else None, log)
+    scorer = dataclasses.replace(_Scorer.build(gt_t, pred_t, classes, raw), trace=as_published)
+    names = TASKS if task == "both" else (task,)
+    results: dict[str, TaskResult] = {name: _score_task(name, scorer, groups, siso, gt_info, ths, blocks) for name in names}
+    for res in results.values():
         if prims is not None:
-            _add_ar_g(res, scorer, prims, skip_missing=as_published)
-            if as_published and res.n_missing:
-                note(f"{TASK_TITLES[name]} AR_G leaves out the {res.n_missing} instances without a prediction")
-        if res.n_missing:
-            first = int(res.gt_index[np.flatnonzero(res.pred_index < 0)[0]])
-            log(
-                f"{TASK_TITLES[name]}: {res.n_missing} of {len(res)} ground-truth instances have no prediction "
-                f"(first {gt_t.where(first)}); scored 180 deg"
-            )
-        results[name] = res
+            _add_ar_g(res, scorer, prims, note if as_published else None)
+        _warn_missing(res, gt_t, log)
     if published:
         log("--as-published (the authors' evaluation): " + "; ".join(published))
     return EvalResult(tasks=results, gt=gt_t, pred=pred_t, warnings=log.lines)
+
+
+def _object_classes(gt: PoseTable, pred: PoseTable, cmap: ClassMap | None) -> dict[int, ObjectClass] | None:
+    """The class of every object id in both tables (None without a class map)."""
+    if cmap is None:
+        return None
+    classes = table_classes(gt, cmap, "ground truth:")
+    classes.update(table_classes(pred, cmap, "prediction:"))
+    return classes
+
+
+def _canonical_inputs(gt: PoseTable, pred: PoseTable, cmap: ClassMap | None, which: tuple[bool, bool], mode: Mode,
+                      pred_invalid: np.ndarray, log: _Log) -> tuple[PoseTable, PoseTable]:
+    """The ground truth and the predictions, each canonicalized if asked (``which``)."""
+    if cmap is not None and which[0]:
+        gt = _canonicalized(gt, cmap, log)
+    if cmap is not None and which[1]:
+        if mode == "published" and pred_invalid.any():
+            raise InputError("--canonicalize-pred needs rotations; --as-published scores the matrices as given: choose one")
+        pred = _canonicalized(pred, cmap, log)
+    return gt, pred
+
+
+def _warn_missing(res: TaskResult, gt: PoseTable, log: _Log) -> None:
+    if res.n_missing:
+        first = int(res.gt_index[np.flatnonzero(res.pred_index < 0)[0]])
+        log(
+            f"{TASK_TITLES[res.task]}: {res.n_missing} of {len(res)} ground-truth instances have no prediction "
+            f"(first {gt.where(first)}); scored 180 deg"
+        )
+
+
+def _pred_mode(task: str, siso: str, strict: bool, lenient: bool, as_published: bool, project: bool) -> Mode:
+    """The options checked (:func:`_check_choices`); how predicted non-rotations are scored."""
+    _check_choices(task, siso, strict, lenient)
+    if as_published and (project or strict):
+        raise InputError(f"--as-published and --{'project' if project else 'strict'} contradict each other: choose one")
+    return "published" if as_published else "project" if project else "lenient" if lenient else "strict"
+
+
+def _matching_groups(gt: PoseTable, pred: PoseTable, task: str, invalid: tuple[np.ndarray, np.ndarray], published: Any,
+                     log: Any) -> tuple[Groups, tuple[np.ndarray, np.ndarray] | None]:
+    """The key groups (:func:`~sarr_viz.metrics.group_keys`), the input warnings, and as published
+    (``published``: where its notes go) the authors' SiSo rows; ``nan`` predictions then take no part."""
+    groups = group_keys(gt.keys(), pred.keys())
+    _warn_inputs(gt, pred, groups[1], invalid, log)
+    if published is None:
+        if task != "vivo":
+            _warn_unsorted(pred, groups[1], log)
+        return groups, None
+    cand, gt_first, pred_first = _published_groups(gt, pred, groups, task, published)
+    return (groups[0], np.where(cand, groups[1], -1), groups[2]), (gt_first, pred_first)
 
 
 def _as_primitives(x: str | os.PathLike | GroupedPrimitives | None) -> GroupedPrimitives | None:
@@ -965,7 +992,9 @@ def _warn_unsorted(pred: PoseTable, pred_group: np.ndarray, log: Any) -> None:
             "each run, then the best match of those)")
 
 
-def _published_groups(gt: PoseTable, pred: PoseTable, groups: Groups, task: str, note: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _published_groups(
+    gt: PoseTable, pred: PoseTable, groups: Groups, task: str, note: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """As published: the ``(candidates, gt_first, pred_first)`` masks; notes the split keys."""
     cand = (groups[1] >= 0) & np.isfinite(pred.R).all(axis=(1, 2))
     n, first = _split_keys(pred, groups[1])

@@ -155,7 +155,8 @@ def test_unused_fields_are_a_counted_warning_and_headerless_names_as_published(t
     res = evaluate(gt, pred)  # the default: t, score and time are not used by eval
     np.testing.assert_allclose(res["vivo"].error_deg, [0, 0], atol=1e-6)
     (w,) = [m for m in res.warnings if "pred.csv: read:" in m]
-    assert "1 malformed t ignored (line 2)" in w and "1 malformed score ignored (line 2)" in w and "1 malformed time ignored (line 3)" in w
+    for part in ("1 malformed t ignored (line 2)", "1 malformed score ignored (line 2)", "1 malformed time ignored (line 3)"):
+        assert part in w, w
     headerless = tmp_path / "nohead.csv"
     headerless.write_text(text.split("\n", 1)[1])
     with pytest.raises(InputError, match=r"no header row\? --lenient reads it.*--as-published"):
