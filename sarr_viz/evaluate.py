@@ -696,7 +696,12 @@ def _siso_published(sc: _Scorer, groups: Groups, gt_first: np.ndarray, pred_firs
 def _add_ar_g(res: TaskResult, sc: _Scorer, prims: GroupedPrimitives, published: Any) -> None:
     """Set ``res.amgpd_m`` / ``amgpd_counted``: the A(M)GPD of each instance's AR_C match; as
     published (``published``: where its notes go) without the instances that have no prediction."""
-    idx = prims.index_of(res.obj_id, f" (ground truth {sc.gt.where(int(res.gt_index[0]))}...)" if len(res) else "")
+    unknown = np.flatnonzero(~np.isin(res.obj_id, prims.obj_ids))
+    if unknown.size:
+        i = int(unknown[0])
+        raise InputError(f"{prims.path or '<grouped primitives>'}: no grouped primitives for obj_id {int(res.obj_id[i])} "
+                         f"(ground truth {sc.gt.where(int(res.gt_index[i]))}); the file has ids {_id_range(prims.obj_ids)}")
+    idx = prims.index_of(res.obj_id)
     d = np.full(len(res), np.inf)
     ok = res.pred_index >= 0
     if ok.any():
@@ -935,6 +940,10 @@ def _object_classes(gt: PoseTable, pred: PoseTable, cmap: ClassMap | None) -> di
     return classes
 
 
+def _id_range(ids: np.ndarray) -> str:
+    return f"{int(ids.min())}..{int(ids.max())}" if len(ids) else "none"
+
+
 def _canonical_inputs(gt: PoseTable, pred: PoseTable, cmap: ClassMap | None, which: tuple[bool, bool], mode: Mode,
                       pred_invalid: np.ndarray, log: _Log) -> tuple[PoseTable, PoseTable]:
     """The ground truth and the predictions, each canonicalized if asked (``which``)."""
@@ -959,6 +968,8 @@ def _warn_missing(res: TaskResult, gt: PoseTable, log: _Log) -> None:
 def _pred_mode(task: str, siso: str, strict: bool, lenient: bool, as_published: bool, project: bool) -> Mode:
     """The options checked (:func:`_check_choices`); how predicted non-rotations are scored."""
     _check_choices(task, siso, strict, lenient)
+    if as_published and siso != "first":
+        raise InputError("--as-published scores SiSo by the authors' rule; --siso most-visible contradicts it: choose one")
     if as_published and (project or strict):
         raise InputError(f"--as-published and --{'project' if project else 'strict'} contradict each other: choose one")
     return "published" if as_published else "project" if project else "lenient" if lenient else "strict"

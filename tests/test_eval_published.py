@@ -223,3 +223,15 @@ def test_plot_recall_draws_the_amgpd_curve(tmp_path, capsys):
     argv = ["plot", "recall", "--gt", str(gt), "--pred", str(pred), "--score", "g", "--out", str(out)]
     assert main(argv) == 2 and "--grouped-primitives" in capsys.readouterr().err
     assert main(argv + ["--grouped-primitives", str(GP)]) == 0 and out.stat().st_size > 10_000
+
+
+def test_ar_g_names_an_object_without_primitives_and_contradictions_are_refused(tmp_path):
+    if not GP.is_file():
+        pytest.skip(f"ES6D grouped primitives not at {GP}")
+    R = random_rotations(2, seed=47)
+    gt = _csv(tmp_path / "gt.csv", [(1, 1, 5, R[0]), (1, 2, 31, R[1])])
+    with pytest.raises(InputError, match=r"ES6D_tless_gp.json: no grouped primitives for obj_id 31 \(ground truth .*gt.csv:3\)"):
+        evaluate(gt, gt, grouped_primitives=GP)
+    for kwargs in ({"siso": "most-visible"}, {"strict": True}, {"project": True}):
+        with pytest.raises(InputError, match="contradict"):
+            evaluate(gt, gt, as_published=True, **kwargs)

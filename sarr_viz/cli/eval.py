@@ -26,7 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
             "example (the paper's T-LESS figures, AR_C 22.6 / 19.5): sarr-viz eval "
             "--gt tless_gt_bop19_canonic-test.csv --pred vidal-sensors18_tless-test.csv --dataset tless; "
             "from the raw BOP ground truth: sarr-viz eval --gt gt_tless-test.csv --canonicalize-gt "
-            "--targets test_targets_bop19.json --pred vidal-sensors18_tless-test.csv --dataset tless"
+            "--targets test_targets_bop19.json --pred vidal-sensors18_tless-test.csv --dataset tless; "
+            "a rotation-matrix network's file as the authors scored it, with AR_G (AR_C 38.8 / 36.3, AR_G 64.1 / 63.7): "
+            "sarr-viz eval --gt tless_gt_bop19_canonic-test.csv --pred rotmat-canon-object_tless-test.csv --dataset tless "
+            "--as-published --grouped-primitives ES6D_tless_gp.json"
         ),
     )
     p.add_argument("--gt", required=True, metavar="GT.csv", help="ground truth, BOP results CSV (canonic, or raw with --canonicalize-gt)")
