@@ -130,7 +130,7 @@ def test_trace_formula_on_non_rotations_and_d_g_on_the_projection(tmp_path):
     R = random_rotations(2, seed=42)
     gt = _csv(tmp_path / "gt.csv", [(1, 1, 5, R[0]), (1, 2, 5, R[1])])
     M = 1.3 * R[0] @ rot("z", 20)  # not a rotation: tr(M R^T) = 1.3 (1 + 2 cos 20)
-    pred = _csv(tmp_path / "pred.csv", [(1, 1, 5, M), (1, 2, 5, "1")])  # a one-number R: the identity
+    pred = _csv(tmp_path / "pred.csv", [(1, 1, 5, M), (1, 2, 5, "1"), (1, 2, 5, "nan")])  # one number: the identity
     with pytest.raises(InputError, match=r"pred.csv:3: R has 1 numbers, expected 9.*--as-published"):
         evaluate(gt, pred, "tless")
     with pytest.raises(InputError, match=r"one.csv:2: R is not a rotation matrix.*--as-published"):

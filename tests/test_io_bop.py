@@ -373,3 +373,22 @@ def test_fast_number_parsing_refuses_what_float_refuses(tmp_path, tok):
     R = " ".join(["1", "0", "0", "0", "1", "0", "0", "0", tok])
     with pytest.raises(InputError, match=r"in.csv:2: R (is not numeric|has \d+ numbers)"):
         read_results(_write(tmp_path, f"scene_id,im_id,obj_id,R\n1,1,2,{R}\n"))
+
+
+def test_strict_read_counts_unused_columns_and_reads_a_one_number_r_as_identity(tmp_path):
+    """``unused``: a malformed t/score/time is counted, not refused; ``scalar_r="identity"``: the
+    authors' reading of a one-number R (a lone nan stays missing)."""
+    I9 = "1 0 0 0 1 0 0 0 1"
+    p = tmp_path / "p.csv"
+    p.write_text("scene_id,im_id,obj_id,score,R,t,time\n"
+                 f"1,1,5,x,{I9},0 0,-1\n1,2,5,1,0.5,0 0 500,later\n1,3,5,1,nan,0 0 500,-1\n")
+    with pytest.raises(InputError, match=r"p.csv:2: t has 2 numbers, expected 3"):
+        read_results(p)
+    with pytest.raises(InputError, match=r"p.csv:3: R has 1 numbers, expected 9: '0.5'; try this"):
+        read_results(p, unused=("t", "score", "time"), hint="; try this")
+    with pytest.warns(UserWarning, match=r"p.csv: read: 1 malformed t ignored \(line 2\); .*; 1 one-number R read as the identity \(line 3\)"):
+        table = read_results(p, unused=("t", "score", "time"), scalar_r="identity")
+    rep = table.read_report
+    assert rep is not None and rep.counts == {"score": 1, "t": 1, "time": 1, "R1": 1} and not rep.lenient
+    np.testing.assert_array_equal(table.R[1], np.eye(3))
+    assert np.isnan(table.R[2]).all() and np.isnan(table.score[0]) and np.isnan(table.t[0]).all() and table.time[1] == -1

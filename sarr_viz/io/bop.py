@@ -535,15 +535,19 @@ class _Columns:
 
 
 def _scalar_r(col: Sequence[str], R: np.ndarray, bad: Bad) -> tuple[Bad, Bad]:
-    """The bad ``R`` fields that hold one number, set to the identity; ``(still bad, those)``."""
+    """The bad ``R`` fields that hold one number, set to the identity; ``(still bad, those)``.
+
+    A lone ``nan`` stays a missing pose (the authors' reader drops a row whose ``R`` starts with ``nan``).
+    """
     still: Bad = []
     ones: Bad = []
-    for i, msg in bad:
+    for i, msg in bad:  # only the malformed fields
         try:
-            float(col[i])
+            v = float(col[i])
         except ValueError:
             still.append((i, msg))
-        else:
+            continue
+        if not math.isnan(v):
             R[i] = np.eye(3).reshape(9)
             ones.append((i, msg))
     return still, ones
