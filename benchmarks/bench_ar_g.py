@@ -93,13 +93,15 @@ def main() -> int:
         r = res[t]
         ok = r.pred_index >= 0
         pairs[t] = (res.pred.R[r.pred_index[ok]], res.gt.R[r.gt_index[ok]], r.obj_id[ok])
-    t0 = time.perf_counter()
-    ours = {t: amgpd_distance(Rp, Rg, prims.index_of(o), prims) for t, (Rp, Rg, o) in pairs.items()}
-    ar = {t: amgpd_auc(d) for t, d in ours.items()}
-    t_ours = time.perf_counter() - t0
+    t_ours = cpu_ours = float("inf")
+    for _ in range(args.runs):
+        t0, c0 = time.perf_counter(), time.process_time()
+        ours = {t: amgpd_distance(Rp, Rg, prims.index_of(o), prims) for t, (Rp, Rg, o) in pairs.items()}
+        ar = {t: amgpd_auc(d) for t, d in ours.items()}
+        t_ours, cpu_ours = min(t_ours, time.perf_counter() - t0), min(cpu_ours, time.process_time() - c0)
     n = sum(len(d) for d in ours.values())
-    print(f"in-process, batched A(M)GPD + AUC, both tasks ({n} pairs): {1e3 * t_ours:.1f} ms; "
-          f"AR_G SiSo {ar['siso']:.2f}, ViVo {ar['vivo']:.2f}")
+    print(f"in-process, batched A(M)GPD + AUC, both tasks ({n} pairs), best of {args.runs}: {1e3 * t_ours:.1f} ms wall, "
+          f"{1e3 * cpu_ours:.1f} ms CPU; AR_G SiSo {ar['siso']:.2f}, ViVo {ar['vivo']:.2f}")
     authors = authors_module()
     if authors is not None:
         theirs = authors.load_grouped_primitives(str(gp))

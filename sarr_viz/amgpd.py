@@ -163,9 +163,10 @@ def amgpd_distance(R_pred: np.ndarray, R_gt: np.ndarray, obj_index: np.ndarray, 
     if idx.shape != A.shape[:1]:
         raise ValueError(f"obj_index must have shape ({A.shape[0]},), got {idx.shape}")
     P, M = prims.points[idx], prims.mask[idx]  # (N, G, K, 3), (N, G, K)
-    pred = np.einsum("nij,ngkj->ngki", A, P)
-    gt = np.einsum("nij,ngkj->ngki", B, P)
-    d = np.linalg.norm(gt[:, :, :, None, :] - pred[:, :, None, :, :], axis=-1)  # (N, G, K_gt, K_pred)
+    pred = P @ A.swapaxes(1, 2)[:, None]  # (N, G, K, 3): R p for every point p
+    gt = P @ B.swapaxes(1, 2)[:, None]
+    diff = gt[:, :, :, None, :] - pred[:, :, None, :, :]
+    d = np.sqrt(np.einsum("...i,...i->...", diff, diff))  # (N, G, K_gt, K_pred)
     d = np.where(M[:, :, None, :], d, np.inf).min(axis=3)  # nearest predicted point of the group
     n_pts = M.sum(axis=2)
     mean = np.where(M, d, 0.0).sum(axis=2) / np.maximum(n_pts, 1)
