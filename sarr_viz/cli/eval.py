@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
+from ..errors import InputError
 from ..evaluate import evaluate
 from ..io.atomic import check_writable
 from .common import add_class_map_args, add_lenient_arg, class_map_from_args, print_warnings
@@ -29,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "--targets test_targets_bop19.json --pred vidal-sensors18_tless-test.csv --dataset tless"
         ),
     )
-    p.add_argument("--gt", required=True, metavar="GT.csv", help="ground truth, BOP results CSV (canonic, or raw with --canonicalize-gt)")
+    p.add_argument("--gt", metavar="GT.csv", help="ground truth, BOP results CSV (canonic, or raw with --canonicalize-gt); not with --bop")
     p.add_argument("--pred", required=True, metavar="PRED.csv", help="predictions, BOP results CSV")
     add_class_map_args(p, required=False)
     p.add_argument("--task", choices=("siso", "vivo", "both"), default="both", help="which task(s) to score (default both)")
@@ -53,7 +55,32 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_lenient_arg(mode, "predicted or ground-truth matrices that are not rotations (det < 0, off SO(3)) score 180 deg")
     p.add_argument("--json", metavar="OUT.json", help="also write the figures as JSON (AR values in percent, unrounded)")
     p.add_argument("--no-per-object", action="store_true", help="leave the per-object rows out of the printed table")
+    _add_bop_args(p)
     p.set_defaults(func=run)
+
+
+def _add_bop_args(p: argparse.ArgumentParser) -> None:
+    """``--bop DATASET_DIR``: BOP's own errors (VSD, MSSD, MSPD) beside AR_C / AR_S."""
+    g = p.add_argument_group(
+        "BOP-19 scores (AR_VSD, AR_MSSD, AR_MSPD, AR_BOP)",
+        "with --bop the split's scene_gt.json is the ground truth (no --gt); predictions need translations; "
+        "matching is BOP's (greedy by score, per threshold), see docs/eval.md",
+    )
+    g.add_argument("--bop", metavar="DATASET_DIR", help="a BOP dataset folder: models/ with models_info.json and the split's "
+                   "scenes (scene_gt.json, scene_camera.json, depth/); AR_S uses its classes.json unless --dataset/--classes/--kappa")
+    g.add_argument("--split", default="test", help="the split folder of --bop (default test; train for a rendered dataset)")
+    g.add_argument("--models-info", metavar="FILE.json", help="models_info.json instead of DATASET_DIR/models/models_info.json")
+    g.add_argument("--models", metavar="DIR", help="the folder of obj_<id:06d>.ply (default: the folder of models_info.json)")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar while rendering for VSD")
+
+
+def _run_bop(args: argparse.Namespace, cmap: Any, options: dict[str, Any]) -> Any:
+    from ..bop_eval import evaluate_bop  # lazy: the renderer and the models only where --bop asks
+
+    if args.gt:
+        raise InputError("--gt and --bop exclude each other: with --bop the split's scene_gt.json is the ground truth")
+    return evaluate_bop(args.bop, args.pred, split=args.split, class_map=cmap, models_info=args.models_info,
+                        models=args.models, progress=not args.no_progress, **options)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -61,20 +88,12 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         check_writable(args.json)  # before the work, not after
     cmap = class_map_from_args(args, optional=True)
+    options = dict(task=args.task, siso=args.siso, gt_info=args.gt_info, canonicalize_gt=args.canonicalize_gt,
+                   canonicalize_pred=args.canonicalize_pred, targets=args.targets, strict=args.strict, lenient=args.lenient)
+    if not args.gt and not args.bop:
+        raise InputError("give the ground truth: --gt GT.csv, or --bop DATASET_DIR (its split's scene_gt.json)")
     with print_warnings("eval"):
-        result = evaluate(
-            args.gt,
-            args.pred,
-            cmap,
-            task=args.task,
-            siso=args.siso,
-            gt_info=args.gt_info,
-            canonicalize_gt=args.canonicalize_gt,
-            canonicalize_pred=args.canonicalize_pred,
-            targets=args.targets,
-            strict=args.strict,
-            lenient=args.lenient,
-        )
+        result = _run_bop(args, cmap, options) if args.bop else evaluate(args.gt, args.pred, cmap, **options)
     for w in result.warnings:
         print(f"sarr-viz eval: warning: {w}", file=sys.stderr)
     sys.stdout.write(result.format_table(per_object=not args.no_per_object))
