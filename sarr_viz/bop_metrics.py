@@ -160,7 +160,7 @@ def _poses(R_e: Any, t_e: Any, R_g: Any, t_g: Any) -> tuple[np.ndarray, ...]:
     Re, Rg = np.asarray(R_e, np.float64), np.asarray(R_g, np.float64)
     te, tg = np.asarray(t_e, np.float64), np.asarray(t_g, np.float64)
     if Re.shape[-2:] != (3, 3) or Rg.shape[-2:] != (3, 3) or te.shape[-1:] != (3,) or tg.shape[-1:] != (3,):
-        raise ValueError(f"expected (I, 3, 3) rotations and (I, 3) translations, got {Re.shape}, {te.shape}, {Rg.shape}, {tg.shape}")
+        raise ValueError(f"expected (I, 3, 3) rotations and (I, 3) translations, got shapes {Re.shape}, {te.shape}, {Rg.shape}, {tg.shape}")
     n = np.broadcast_shapes(Re.shape[:-2], te.shape[:-1], Rg.shape[:-2], tg.shape[:-1])
     if len(n) != 1:
         raise ValueError(f"expected one batch dimension (I, ...), got batch shape {n}")
