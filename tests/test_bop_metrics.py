@@ -410,3 +410,20 @@ def test_eval_bop_names_missing_files(rendered, tmp_path):
     assert r.returncode == 2 and "000002/scene_camera.json" in r.stderr
     r = _cli("--pred", pred_path)
     assert r.returncode == 2 and "--bop" in r.stderr
+
+
+def test_render_dataset_then_eval_bop_scores_the_ground_truth_100(tmp_path):
+    """The README's two commands on a fresh folder: the ground truth as predictions scores 100."""
+    root = tmp_path / "d"
+    r = subprocess.run([sys.executable, "-m", "sarr_viz", "render-dataset", "--groups", "O,Dinf", "--classes", "II", "--n", "3",
+                        "--out", str(root), "--no-progress", "--workers", "1"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    s = read_split(root, "train")
+    pred = tmp_path / "p.csv"
+    write_results(pred, PoseTable(scene_id=s.scene_id, im_id=s.im_id, obj_id=s.obj_id, R=s.R, score=np.ones(len(s)), t=s.t))
+    out = tmp_path / "o.json"
+    r = _cli("--bop", root, "--split", "train", "--pred", pred, "--json", out)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(out.read_text())
+    for task in ("siso", "vivo"):
+        assert [d[task][k] for k in ("ar_bop", "ar_vsd", "ar_mssd", "ar_mspd")] == pytest.approx([100.0] * 4)
