@@ -50,7 +50,7 @@ from .io.bop_dataset import SplitIndex, find_models_info, image_path, read_depth
 from .io.jsonfile import write_json
 from .mapping import ClassMap
 from .metrics import group_keys
-from .render import get_renderer
+from .render import get_renderer, projected_boxes, render_depth_crops
 
 __all__ = ["BopData", "BopScores", "BopEvalResult", "load_bop", "bop_scores", "evaluate_bop", "bop_match", "METRICS"]
 
@@ -189,34 +189,112 @@ def _image_width(data: BopData, gi: np.ndarray) -> np.ndarray:
     return width
 
 
+_CHUNK_IMAGES = 64
+
+
+def _depth_images(data: BopData, rows: np.ndarray) -> list[np.ndarray]:
+    """The test depth (mm) of each ground-truth row's image, each file read once."""
+    s = data.split
+    cache: dict[tuple[int, int], np.ndarray] = {}
+    out = []
+    for g in rows.tolist():
+        key = (int(s.scene_id[g]), int(s.im_id[g]))
+        if key not in cache:
+            path = image_path(s.scene_dir(g), "depth", key[1])
+            if not path.is_file():
+                raise InputError(f"{path}: missing (the depth image VSD needs)")
+            cache[key] = read_depth(path, float(s.depth_scale[g]))
+        out.append(cache[key])
+    return out
+
+
+def _render_poses(data: BopData, oid: np.ndarray, R: np.ndarray, t: np.ndarray, K: np.ndarray,
+                  size: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Depth of each pose rendered in its own image, as ``(n, 4)`` clipped boxes and their crops.
+
+    Poses whose whole projection is near the image go into one atlas
+    (:func:`~sarr_viz.render.render_depth_crops`); the others (behind the camera, far off)
+    are rendered full size.
+    """
+    n = len(oid)
+    unclipped = np.zeros((n, 4), np.int64)
+    for o in np.unique(oid).tolist():
+        i = np.flatnonzero(oid == o)
+        unclipped[i] = projected_boxes(data.mesh(o).vertices, R[i], t[i], K[i], 1, 1, clip=False)
+    W, H = size[:, 0], size[:, 1]
+    full = np.stack([W, H, W, H], 1)
+    clipped = np.clip(unclipped, 0, full)
+    clipped[:, 2:] = np.maximum(clipped[:, 2:], clipped[:, :2])
+    near = ((unclipped[:, :2] > -2 * size) & (unclipped[:, 2:] < 3 * size)).all(axis=1) & (unclipped[:, 2:] - unclipped[:, :2] < 2048).all(axis=1)
+    crops: list[np.ndarray] = [np.zeros((0, 0), np.float32)] * n
+    atlas = np.flatnonzero(near & (clipped[:, 2:] > clipped[:, :2]).all(axis=1))
+    for k, c in zip(atlas.tolist(), render_depth_crops([(data.mesh(int(oid[k])), R[k], t[k], K[k], unclipped[k]) for k in atlas])):
+        x0, y0, x1, y1 = clipped[k] - np.tile(unclipped[k, :2], 2)
+        crops[k] = c[y0:y1, x0:x1]
+    for k in np.flatnonzero(~near).tolist():
+        d = get_renderer(int(W[k]), int(H[k])).render_depth(data.mesh(int(oid[k])), R[k], t[k], K[k])
+        x0, y0, x1, y1 = clipped[k]
+        crops[k] = d[y0:y1, x0:x1]
+    return clipped, crops
+
+
+def _paste(box: np.ndarray, crop: np.ndarray, win: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """A crop at ``box`` (image pixels) inside a window at ``win[:2]`` of ``shape`` (rows, cols)."""
+    out = np.zeros(shape, np.float32)
+    x0, y0 = box[0] - win[0], box[1] - win[1]
+    h, w = crop.shape
+    if h and w:
+        out[y0:y0 + h, x0:x0 + w] = crop
+    return out
+
+
+def _vsd_chunk(data: BopData, pred: PoseTable, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+    """VSD of pairs ``(gi, pi)`` (finite estimates): each pose rendered once, in crops; the
+    error computed on the window holding both renders (no other pixel counts)."""
+    s = data.split
+    depths = _depth_images(data, gi)
+    size_of = {int(g): (d.shape[1], d.shape[0]) for g, d in zip(gi.tolist(), depths)}
+    ug, ug_inv = np.unique(gi, return_inverse=True)
+    up, up_inv = np.unique(pi, return_inverse=True)
+    sizes_p = np.array([size_of[int(gi[np.flatnonzero(pi == q)[0]])] for q in up.tolist()], np.int64).reshape(-1, 2)
+    first_gt_of_p = np.array([gi[np.flatnonzero(pi == q)[0]] for q in up.tolist()], np.int64)
+    gbox, gcrop = _render_poses(data, s.obj_id[ug], s.R[ug], s.t[ug], s.K[ug], np.array([size_of[int(g)] for g in ug.tolist()]))
+    pbox, pcrop = _render_poses(data, pred.obj_id[up], pred.R[up], pred.t[up], s.K[first_gt_of_p], sizes_p)
+    a, b = gbox[ug_inv.reshape(-1)], pbox[up_inv.reshape(-1)]
+    seen = np.all(b[:, 2:] > b[:, :2], axis=1)[:, None]  # an estimate seen in its image
+    lo = np.minimum(a[:, :2], np.where(seen, b[:, :2], a[:, :2]))
+    hi = np.maximum(a[:, 2:], np.where(seen, b[:, 2:], a[:, 2:]))
+    img = np.array([d.shape[::-1] for d in depths], np.int64)
+    wh = np.minimum(np.max(hi - lo, axis=0), img.min(axis=0))  # one window size for the chunk
+    x0y0 = np.clip(np.minimum(lo, hi - wh), 0, img - wh)
+    win = np.concatenate([x0y0, x0y0 + wh], 1)
+    shape = (int(wh[1]), int(wh[0]))
+    test = np.stack([d[w[1]:w[3], w[0]:w[2]] for d, w in zip(depths, win)])
+    d_gt = np.stack([_paste(gbox[j], gcrop[j], w, shape) for j, w in zip(ug_inv.reshape(-1).tolist(), win)])
+    d_est = np.stack([_paste(pbox[j], pcrop[j], w, shape) for j, w in zip(up_inv.reshape(-1).tolist(), win)])
+    K = s.K[gi].copy()
+    K[:, 0, 2] -= win[:, 0]
+    K[:, 1, 2] -= win[:, 1]
+    diam = np.array([float(data.models_info[int(o)]["diameter"]) for o in s.obj_id[gi]])
+    return vsd(test, d_est, d_gt, K, data.vsd_delta, diam)
+
+
 def _vsd_errors(data: BopData, pred: PoseTable, p: _Pairs, progress: bool) -> np.ndarray:
-    """``(P, len(VSD_TAUS))`` VSD of every pair: one image at a time, each pose rendered once."""
+    """``(P, len(VSD_TAUS))`` VSD of every pair, in chunks of images of one size (1 where the
+    estimate is not finite)."""
     from tqdm import tqdm
 
     s = data.split
     out = np.ones((len(p.gt), len(VSD_TAUS)))
-    img = s.scene_id[p.gt] * (int(s.im_id.max()) + 1) + s.im_id[p.gt]
+    ok = np.flatnonzero(np.isfinite(pred.R[p.pred]).all(axis=(1, 2)) & np.isfinite(pred.t[p.pred]).all(axis=1))
+    img = s.scene_id[p.gt[ok]] * (int(s.im_id.max()) + 1) + s.im_id[p.gt[ok]]
     images = np.unique(img)
-    for code in tqdm(images.tolist(), desc="VSD", unit="img", disable=not progress or len(images) < 20, dynamic_ncols=True):
-        sel = np.flatnonzero(img == code)
-        first = int(p.gt[sel[0]])
-        path = image_path(s.scene_dir(first), "depth", int(s.im_id[first]))
-        if not path.is_file():
-            raise InputError(f"{path}: missing (the depth image VSD needs)")
-        depth = read_depth(path, float(s.depth_scale[first]))
-        K = s.K[first]
-        ren = get_renderer(depth.shape[1], depth.shape[0])
-        gts = {int(g): ren.render_depth(data.mesh(int(s.obj_id[g])), s.R[g], s.t[g], K) for g in np.unique(p.gt[sel])}
-        ests = {int(q): ren.render_depth(data.mesh(int(pred.obj_id[q])), pred.R[q], pred.t[q], K)
-                for q in np.unique(p.pred[sel]) if np.isfinite(pred.R[q]).all() and np.isfinite(pred.t[q]).all()}
-        ok = np.array([int(q) in ests for q in p.pred[sel]], bool)
-        if not ok.any():
-            continue
-        use = sel[ok]
-        d_gt = np.stack([gts[int(g)] for g in p.gt[use]])
-        d_est = np.stack([ests[int(q)] for q in p.pred[use]])
-        diam = np.array([float(data.models_info[int(o)]["diameter"]) for o in s.obj_id[p.gt[use]]])
-        out[use] = vsd(np.broadcast_to(depth, d_gt.shape), d_est, d_gt, K, data.vsd_delta, diam)
+    chunks = [images[i:i + _CHUNK_IMAGES] for i in range(0, len(images), _CHUNK_IMAGES)]
+    with tqdm(total=len(images), desc="VSD", unit="img", disable=not progress or len(images) < 50, dynamic_ncols=True) as bar:
+        for chunk in chunks:
+            sel = ok[np.isin(img, chunk)]
+            out[sel] = _vsd_chunk(data, pred, p.gt[sel], p.pred[sel])
+            bar.update(len(chunk))
     return out
 
 

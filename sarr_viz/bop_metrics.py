@@ -293,21 +293,25 @@ def _mspd_chunk(Re: np.ndarray, te: np.ndarray, Rg: np.ndarray, tg: np.ndarray, 
         return np.sqrt(np.einsum("iknc,iknc->ikn", d, d).max(axis=-1)).min(axis=-1)
     u = sym.axis
     z_par = (z @ u)[..., None] * u
-    P0 = np.einsum("iab,knb->ikna", Rg, z_par) + base
-    P1 = np.einsum("iab,knb->ikna", Rg, z - z_par)
-    P2 = np.einsum("iab,knb->ikna", Rg, np.cross(u, z))
+    # K (P0 + cos P1 + sin P2): the three terms in pixel-homogeneous coordinates, once, as
+    # contiguous (I, K, N) planes; an evaluation is then a few elementwise operations.
+    KR = np.einsum("iab,ibc->iac", K, Rg)
+    Q = [np.moveaxis(np.einsum("iab,knb->ikna", KR, v) + w, -1, 0).copy()
+         for v, w in ((z_par, np.einsum("iab,ib->ia", K, base[:, 0, 0])[:, None, None]), (z - z_par, 0.0), (np.cross(u, z), 0.0))]
+    ex, ey = (np.ascontiguousarray(p_est[..., j])[:, None] for j in (0, 1))
 
     def f(phi: np.ndarray) -> np.ndarray:
-        co, si = np.cos(phi)[..., None, None], np.sin(phi)[..., None, None]
-        d = p_est[:, None] - _project(P0 + co * P1 + si * P2, Kb)
-        return np.einsum("iknc,iknc->ikn", d, d).max(axis=-1)
+        co, si = np.cos(phi)[..., None], np.sin(phi)[..., None]
+        qx, qy, qz = (Q[0][j] + co * Q[1][j] + si * Q[2][j] for j in range(3))
+        dx, dy = ex - qx / qz, ey - qy / qz
+        return (dx * dx + dy * dy).max(axis=-1)
 
     # Closed-form guess: the angle best aligning the 3-D points (MSSD's sum of squares).
     a = np.einsum("iba,inb->ina", Rg, np.einsum("iab,nb->ina", Re, pts) + te[:, None] - tg[:, None]) - c
     B = -np.einsum("inc,knc->ik", a, z - z_par)
     C = -np.einsum("inc,knc->ik", a, np.cross(u, z))
     guess = np.arctan2(-C, -B)[None]
-    return np.sqrt(np.maximum(_continuous_min(f, guess, P0.shape[:2]), 0.0)).min(axis=-1)
+    return np.sqrt(np.maximum(_continuous_min(f, guess, Q[0].shape[1:3]), 0.0)).min(axis=-1)
 
 
 def mspd(R_e: Any, t_e: Any, R_g: Any, t_g: Any, K: Any, points: Any, sym: SymmetrySet) -> np.ndarray:
@@ -404,11 +408,18 @@ def vsd(depth_test: Any, depth_est: Any, depth_gt: Any, K: Any, delta: float, di
         dists = np.abs(dist_g - dist_e)
         if normalized_by_diameter:
             dists = dists / diam[s, None, None]
-        flat = np.where(inter, dists, np.nan).reshape(len(dists), -1)
+        row, iy, ix = np.nonzero(inter)
+        d = dists[row, iy, ix]
+        costs: np.ndarray
         if cost == "step":
-            costs = (flat[..., None] >= th).sum(axis=1)  # nan compares False
+            # How many taus each pixel's distance reaches (d >= tau), then per tau the pixels
+            # reaching it: a histogram per instance, summed from the top.
+            reach = np.searchsorted(th, d, side="right")
+            hist = np.bincount(row * (len(th) + 1) + reach, minlength=len(dists) * (len(th) + 1)).reshape(len(dists), -1)
+            costs = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1][:, 1:]
         else:
-            costs = np.nansum(np.minimum(flat[..., None] / th, 1.0), axis=1)
+            costs = np.zeros((len(dists), len(th)))
+            np.add.at(costs, row, np.minimum(d[:, None] / th, 1.0))
         with np.errstate(invalid="ignore", divide="ignore"):
             e = (costs + comp[:, None]) / union[:, None]
         out[s] = np.where(union[:, None] > 0, e, 1.0)

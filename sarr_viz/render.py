@@ -48,6 +48,8 @@ __all__ = [
     "default_intrinsics",
     "fit_distance",
     "INSTALL_HINT",
+    "projected_boxes",
+    "render_depth_crops",
 ]
 
 INSTALL_HINT = (
@@ -363,6 +365,105 @@ class _Backend:
                 raise RenderError(f"offscreen rendering failed ({type(exc).__name__}: {exc}); {INSTALL_HINT}") from exc
             finally:
                 self._release()
+
+
+def projected_boxes(vertices: Any, R: Any, t_mm: Any, K: Any, width: int, height: int, pad: int = 2,
+                    clip: bool = True) -> np.ndarray:
+    """Pixel boxes holding a mesh's projection at ``I`` poses, clipped to the image.
+
+    The projection of a triangle lies in the box of its projected corners, so the box of the
+    projected vertices (plus ``pad`` pixels) holds every rendered pixel of a mesh in front of
+    the camera.
+
+    Args:
+        vertices: ``(N, 3)`` mesh vertices (mm).
+        R, t_mm: ``(I, 3, 3)`` and ``(I, 3)`` poses.
+        K: ``(3, 3)`` or ``(I, 3, 3)`` intrinsics.
+        width, height: image size.
+        pad: pixels added on every side.
+        clip: clip the boxes to the image (False: the whole projection, also outside it).
+
+    Returns:
+        ``(I, 4)`` int64 ``[x0, y0, x1, y1]`` (exclusive ends; empty where nothing is seen;
+        the whole image where a vertex is behind the camera, with or without ``clip``).
+    """
+    v = np.asarray(vertices, np.float64).reshape(-1, 3)
+    Rs, ts = np.asarray(R, np.float64), np.asarray(t_mm, np.float64)
+    Ks = np.broadcast_to(np.asarray(K, np.float64), (len(Rs), 3, 3))
+    cam = np.einsum("iab,nb->ina", Rs, v) + ts[:, None]
+    q = np.einsum("iab,inb->ina", Ks, cam)
+    behind = (cam[..., 2] <= 1e-6).any(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = q[..., :2] / q[..., 2:3]
+    lo = np.floor(np.nan_to_num(uv.min(axis=1), nan=0.0)) - pad
+    hi = np.ceil(np.nan_to_num(uv.max(axis=1), nan=0.0)) + pad + 1
+    size = np.array([width, height], np.float64)
+    if clip:
+        lo, hi = np.clip(lo, 0, size), np.clip(hi, 0, size)
+    lo = np.where(behind[:, None], 0.0, lo)
+    hi = np.where(behind[:, None], size, hi)
+    return np.concatenate([lo, np.maximum(hi, lo)], axis=1).astype(np.int64)
+
+
+def _shelves(sizes: np.ndarray, max_width: int) -> tuple[np.ndarray, int, int]:
+    """Shelf packing: ``(n, 2)`` ``(w, h)`` boxes -> ``(n, 2)`` positions, atlas width and height."""
+    pos = np.zeros((len(sizes), 2), np.int64)
+    x = y = shelf = width = 0
+    for k, (w, h) in enumerate(sizes.tolist()):
+        if x + w > max_width and x > 0:
+            x, y, shelf = 0, y + shelf, 0
+        pos[k] = (x, y)
+        x, shelf, width = x + w, max(shelf, h), max(width, x + w)
+    return pos, max(width, 1), max(y + shelf, 1)
+
+
+def render_depth_crops(items: Sequence[tuple[Any, Any, Any, Any, Sequence[int]]], max_side: int = 2048) -> list[np.ndarray]:
+    """Depth of many meshes, each alone in its own camera, in few render passes.
+
+    Each item's crop ``[x0, y0, x1, y1]`` of its own image is laid out in one large image
+    (an atlas), and its camera-frame points ``p`` are mapped by the affine map that keeps
+    ``z`` and moves its pixels there (``x' = (fx x + (cx - x0 + X - cx') z) / fx'``, the same
+    for y), so one pass renders all of them; the depth buffer holds the true ``z``.  A crop
+    must hold the item's whole projection, also where it leaves the image
+    (:func:`projected_boxes` with ``clip=False``), or its pixels show in a neighbour's.  The values equal :meth:`Renderer.render_depth`'s inside the crop up
+    to rounding (the near and far planes span all items of a pass).
+
+    Args:
+        items: ``(mesh, R, t_mm, K, box)`` per object.
+        max_side: the largest atlas side in pixels (more passes beyond it).
+
+    Returns:
+        One ``(y1 - y0, x1 - x0)`` float32 depth crop per item (mm, 0 = background).
+    """
+    boxes = np.array([np.asarray(b, np.int64).reshape(4) for *_, b in items], np.int64).reshape(-1, 4)
+    sizes = np.maximum(boxes[:, 2:] - boxes[:, :2], 0)
+    if (sizes > max_side).any():
+        raise ValueError(f"a crop is larger than the atlas ({sizes.max()} > {max_side} px)")
+    out: list[np.ndarray] = [np.zeros((int(h), int(w)), np.float32) for w, h in sizes.tolist()]
+    todo = [k for k in range(len(items)) if sizes[k].min() > 0]
+    while todo:
+        pos, aw, ah = _shelves(sizes[todo], max_side)
+        fit = [i for i, (x, y) in enumerate(pos.tolist()) if y + sizes[todo[i], 1] <= max_side]
+        batch = [todo[i] for i in fit]
+        pos = pos[fit]
+        ah = int(max(y + sizes[k, 1] for k, (x, y) in zip(batch, pos.tolist())))
+        # Few distinct atlas sizes: a new size reallocates the renderer's framebuffers.
+        aw, ah = max_side if len(todo) > len(batch) or aw > max_side // 2 else aw, min(max_side, -(-ah // 32) * 32)
+        Ka = np.array([[1000.0, 0.0, 0.0], [0.0, 1000.0, 0.0], [0.0, 0.0, 1.0]])
+        placed = []
+        for k, (X, Y) in zip(batch, pos.tolist()):
+            mesh, R, t, K, _ = items[k]
+            Kk = _check_K(K)
+            A = np.eye(4)
+            A[0, 0], A[0, 1], A[0, 2] = Kk[0, 0] / Ka[0, 0], Kk[0, 1] / Ka[0, 0], (Kk[0, 2] - boxes[k, 0] + X - Ka[0, 2]) / Ka[0, 0]
+            A[1, 1], A[1, 2] = Kk[1, 1] / Ka[1, 1], (Kk[1, 2] - boxes[k, 1] + Y - Ka[1, 2]) / Ka[1, 1]
+            placed.append((mesh, A @ _pose_matrix(R, t), None))
+        depth = np.asarray(_BACKEND.render(int(aw), int(ah), Ka, placed, depth_only=True), np.float32)
+        for k, (X, Y) in zip(batch, pos.tolist()):
+            w, h = sizes[k].tolist()
+            out[k] = np.ascontiguousarray(depth[Y:Y + h, X:X + w])
+        todo = [k for k in todo if k not in set(batch)]
+    return out
 
 
 _BACKEND = _Backend()

@@ -427,3 +427,35 @@ def test_render_dataset_then_eval_bop_scores_the_ground_truth_100(tmp_path):
     d = json.loads(out.read_text())
     for task in ("siso", "vivo"):
         assert [d[task][k] for k in ("ar_bop", "ar_vsd", "ar_mssd", "ar_mspd")] == pytest.approx([100.0] * 4)
+
+
+def test_depth_crops_in_one_pass_equal_single_renders():
+    """render_depth_crops (one atlas pass, objects also partly outside their image) gives each
+    mesh's depth inside its box as render_depth does: the same silhouette up to a few edge
+    pixels, depth within 0.05 mm (the near and far planes span all meshes of the pass)."""
+    from sarr_viz.render import projected_boxes, render_depth_crops
+
+    mesh = group_glyph("group:Dinf")
+    ren = get_renderer(96, 80)
+    Kc = np.array([[200.0, 0.0, 47.5], [0.0, 210.0, 39.5], [0.0, 0.0, 1.0]])
+    n = 24
+    rng = np.random.default_rng(2)
+    R = Rotation.random(n, random_state=2).as_matrix()
+    t = np.c_[rng.normal(0, 35, (n, 2)), rng.uniform(250, 400, n)]
+    boxes = projected_boxes(mesh.vertices, R, t, Kc, 96, 80, clip=False)
+    crops = render_depth_crops([(mesh, R[i], t[i], Kc, boxes[i]) for i in range(n)])
+    clipped = projected_boxes(mesh.vertices, R, t, Kc, 96, 80)
+    assert (clipped != boxes).any()  # some leave the image
+    flips = 0
+    for i in range(n):
+        full = ren.render_depth(mesh, R[i], t[i], Kc)
+        x0, y0, x1, y1 = clipped[i]
+        outside = full.copy()
+        outside[y0:y1, x0:x1] = 0
+        assert not outside.any()  # the box holds the whole render
+        mine = crops[i][y0 - boxes[i, 1]:y1 - boxes[i, 1], x0 - boxes[i, 0]:x1 - boxes[i, 0]]
+        ref = full[y0:y1, x0:x1]
+        flips += int(((mine > 0) != (ref > 0)).sum())
+        both = (mine > 0) & (ref > 0)
+        assert np.abs(mine[both] - ref[both]).max() < 5e-2
+    assert flips <= 3 * n
