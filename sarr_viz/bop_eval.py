@@ -505,6 +505,8 @@ def evaluate_bop(dataset_dir: str | os.PathLike, pred: TableLike, split: str = "
         InputError: missing files (naming them), predictions without translations, and what
             :func:`~sarr_viz.evaluate.evaluate` raises.
     """
+    if kwargs.get("targets") is not None:
+        raise InputError("--targets does not combine with --bop: every instance of the split is a target")
     data = load_bop(dataset_dir, split, models_info, models)
     if class_map is None and (Path(data.split.root) / "classes.json").is_file():
         class_map = ClassMap.from_args(classes_file=Path(data.split.root) / "classes.json")
