@@ -367,6 +367,26 @@ class BopScores:
     target: np.ndarray
     matched: dict[str, np.ndarray]
     best_error: dict[str, np.ndarray]
+    pairs: _Pairs | None = field(default=None, repr=False)
+    errors: dict[str, np.ndarray] | None = field(default=None, repr=False)
+
+    def recall_curve(self, metric: str, thresholds: Any) -> np.ndarray:
+        """``(T,)`` recall (fraction) of ``metric`` at each threshold, by BOP's matching redone at
+        each one (VSD: the mean over the taus, as AR_VSD averages them).
+
+        Raises:
+            ValueError: scores made without their pairs and errors (``bop_scores`` keeps them).
+        """
+        if self.pairs is None or self.errors is None:
+            raise ValueError("these scores were made without their pairs and errors")
+        th = np.asarray(thresholds, np.float64).reshape(-1)
+        e = self.errors[metric]
+        if metric == "vsd":
+            err, ths = np.repeat(e, len(th), axis=1), np.tile(th, e.shape[1])
+        else:
+            err, ths = np.repeat(e[:, None], len(th), axis=1), th
+        m = bop_match(self.pairs.gt, self.pairs.pred, self.pairs.rank, err, ths, len(self.obj_id))
+        return (m.sum(axis=0) / max(int(self.target.sum()), 1)).reshape(-1, len(th)).mean(axis=0)
 
     def ar(self, metric: str, sel: np.ndarray | None = None) -> float:
         """AR of ``metric`` (``"vsd"``, ``"mssd"``, ``"mspd"`` or ``"bop"``) in percent, over ``sel``."""
@@ -424,7 +444,7 @@ def bop_scores(data: BopData, pred: PoseTable, task: str = "vivo", progress: boo
         np.minimum.at(b, p.gt, flat)
         best[m] = b
     target = _one_per_key(gt_group, n_groups) if task == "siso" else np.ones(len(s), bool)
-    return BopScores(task, s.obj_id.copy(), target, matched, best), (p, errs)
+    return BopScores(task, s.obj_id.copy(), target, matched, best, p, errs), (p, errs)
 
 
 def _one_per_key(gt_group: np.ndarray, n_groups: int) -> np.ndarray:

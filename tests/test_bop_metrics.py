@@ -459,3 +459,22 @@ def test_depth_crops_in_one_pass_equal_single_renders():
         both = (mine > 0) & (ref > 0)
         assert np.abs(mine[both] - ref[both]).max() < 5e-2
     assert flips <= 3 * n
+
+
+def test_plot_recall_bop_curve_passes_through_the_ar_points(rendered, tmp_path):
+    """plot recall --bop: the curve at BOP's thresholds gives the recalls whose mean is AR_MSSD."""
+    from sarr_viz.bop_metrics import MSSD_THRESHOLDS
+    from sarr_viz.plot.recall import bop_recall_curves
+
+    root, pred_path = rendered
+    curves = bop_recall_curves(root, [pred_path], score="mssd", split="train", task="vivo")
+    at = curves.recall("vivo", 0, np.asarray(MSSD_THRESHOLDS))
+    assert 100.0 * at.mean() == pytest.approx(curves.ar["vivo"][0], abs=1e-9)
+    assert np.all(np.diff(curves.recall("vivo", 0, np.linspace(0, 0.6, 61))) >= 0)
+    r = subprocess.run([sys.executable, "-m", "sarr_viz", "plot", "recall", "--bop", str(root), "--split", "train", "--pred", str(pred_path),
+                        "--score", "vsd", "--out", str(tmp_path / "r.png")], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "r.png").stat().st_size > 10_000
+    r = subprocess.run([sys.executable, "-m", "sarr_viz", "plot", "recall", "--pred", str(pred_path), "--score", "mssd",
+                        "--gt", str(pred_path), "--out", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 2 and "--bop" in r.stderr

@@ -229,16 +229,21 @@ def _register_recall(kinds: argparse._SubParsersAction) -> None:
         ),
         epilog="example: sarr-viz plot recall --gt tless_gt_bop19_canonic-test.csv --pred vidal.csv --pred mine.csv --out recall.png",
     )
-    r.add_argument("--gt", required=True, metavar="GT.csv", help="ground truth, BOP results CSV (canonic, or raw with --canonicalize-gt)")
+    r.add_argument("--gt", metavar="GT.csv", help="ground truth, BOP results CSV (canonic, or raw with --canonicalize-gt); not with --bop")
     r.add_argument("--pred", required=True, action="append", metavar="PRED.csv", help="predictions (repeat for several files)")
+    r.add_argument("--bop", metavar="DATASET_DIR", help="a BOP dataset folder for --score vsd/mssd/mspd: BOP's errors and matching "
+                   "(as sarr-viz eval --bop), recall redone at every threshold")
+    r.add_argument("--split", default="test", help="the split of --bop (default test)")
     r.add_argument("--label", action="append", metavar="NAME", help="legend name of each --pred, in order (default the file name)")
     add_class_map_args(r, required=False)
     r.add_argument("--task", choices=("siso", "vivo", "both"), default="both", help="which task(s) to draw (default both)")
-    r.add_argument("--score", choices=("c", "s"), default="c", help="c: error e against the ground truth (AR_C, default); s: d_G (AR_S, needs classes)")
+    r.add_argument("--score", choices=("c", "s", "vsd", "mssd", "mspd"), default="c",
+                   help="c: error e against the ground truth (AR_C, default); s: d_G (AR_S, needs classes); vsd, mssd, mspd: "
+                   "BOP's errors (need --bop)")
     r.add_argument("--targets", metavar="FILE.json", help="BOP targets: keep the first inst_count ground-truth rows per target")
     r.add_argument("--canonicalize-gt", action="store_true", help="canonicalize the ground truth first (needs classes)")
     r.add_argument("--canonicalize-pred", action="store_true", help="canonicalize the predictions first (needs classes)")
-    r.add_argument("--max-threshold", type=float, default=60.0, metavar="DEG", help="right end of the threshold axis (default 60)")
+    r.add_argument("--max-threshold", type=float, metavar="X", help="right end of the threshold axis (default 60 deg; BOP scores: 0.6, MSPD 60 px)")
     _add_figure_args(r, "recall")
     r.set_defaults(func=run_recall)
 
@@ -389,6 +394,8 @@ def run_recall(args: argparse.Namespace) -> int:
             size=args.size,
             dpi=args.dpi,
             log=lambda w: print(f"sarr-viz plot recall: warning: {w}", file=sys.stderr),
+            bop=args.bop,
+            split=args.split,
         )
     )
 

@@ -9,6 +9,7 @@ gives each file's AR_C (or AR_S with ``score="s"``).
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -17,12 +18,22 @@ from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
 
+from ..bop_eval import evaluate_bop
+from ..bop_metrics import MSPD_THRESHOLDS_PX, MSSD_THRESHOLDS, VSD_TAUS
 from ..errors import InputError
 from ..evaluate import TASK_TITLES, evaluate
 from ..metrics import recalls
 from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, read_table, save_figure
 
-__all__ = ["RecallCurves", "recall_curves", "recall_figure", "plot_recall"]
+__all__ = ["RecallCurves", "recall_curves", "bop_recall_curves", "recall_figure", "plot_recall", "BOP_SCORES"]
+
+BOP_SCORES = ("vsd", "mssd", "mspd")
+# Per BOP score: its AR thresholds, the axis label and unit, the default right end of the axis.
+_BOP_AXES = {
+    "vsd": ("AR$_{VSD}$", "VSD (mean over taus 0.05-0.5)", "", 0.6),
+    "mssd": ("AR$_{MSSD}$", "MSSD / object diameter", "", 0.6),
+    "mspd": ("AR$_{MSPD}$", "MSPD (px at 640 px width)", " px", 60.0),
+}
 
 _LINE_COLORS = ("#1f5fd6", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#7f7f7f", "#bcbd22")
 _LINE_STYLES = ("-", "--", "-.", ":")
@@ -37,8 +48,11 @@ class RecallCurves:
         errors: ``{task: [(K,) errors in degrees per file]}``.
         ar: ``{task: [AR in percent per file]}``.
         thresholds_deg: the AR thresholds.
-        score: ``"c"`` (e against the ground truth) or ``"s"`` (d_G).
+        score: ``"c"`` (e against the ground truth), ``"s"`` (d_G), or a BOP error
+            (``"vsd"``, ``"mssd"``, ``"mspd"``: :func:`bop_recall_curves`).
         warnings: what evaluation skipped or counted as missing, one line each.
+        recall_at: for a BOP score, ``{task: [recall at thresholds, per file]}`` (the
+            matching depends on the threshold, so no per-instance errors are kept).
     """
 
     labels: list[str]
@@ -47,6 +61,14 @@ class RecallCurves:
     thresholds_deg: tuple[float, ...]
     score: str
     warnings: list[str]
+    recall_at: dict[str, list[Callable[[np.ndarray], np.ndarray]]] | None = None
+
+    def recall(self, task: str, i: int, thresholds: Any) -> np.ndarray:
+        """``(T,)`` recall (fraction) of file ``i`` at ``thresholds``: ``mean(e < th)`` of its
+        errors, or BOP's matching redone at each threshold for a BOP score."""
+        if self.recall_at is not None:
+            return self.recall_at[task][i](np.asarray(thresholds, np.float64))
+        return recalls(self.errors[task][i], list(thresholds))
 
 
 def recall_curves(
@@ -107,35 +129,84 @@ def recall_curves(
     return RecallCurves(names, errors, ar, ths, score, warn)
 
 
-def recall_figure(curves: RecallCurves, max_threshold: float = 60.0, size: Any = None, dpi: float = DEFAULT_DPI) -> Any:
-    """Draw :class:`RecallCurves`: recall (%) against the threshold (deg), one panel per task."""
+def bop_recall_curves(
+    dataset_dir: str | os.PathLike,
+    preds: Sequence[str | os.PathLike],
+    labels: Sequence[str] | None = None,
+    score: Literal["vsd", "mssd", "mspd"] = "mssd",
+    split: str = "test",
+    task: Literal["siso", "vivo", "both"] = "both",
+    class_map: Any = None,
+) -> RecallCurves:
+    """BOP recall curves: each file scored by :func:`~sarr_viz.bop_eval.evaluate_bop` on the
+    dataset's split, its recall of ``score`` by BOP's matching at every threshold.
+
+    Raises:
+        InputError: as :func:`~sarr_viz.bop_eval.evaluate_bop`, a label count that does not match.
+    """
+    if not preds:
+        raise InputError("plot recall needs at least one --pred file")
+    if labels and len(labels) != len(preds):
+        raise InputError(f"got {len(labels)} --label for {len(preds)} --pred files; give one label per file or none")
+    if score not in BOP_SCORES:
+        raise InputError(f"unknown BOP score {score!r}; choose {', '.join(BOP_SCORES)}")
+    names = list(labels) if labels else [Path(p).stem for p in preds]
+    tasks = ("siso", "vivo") if task == "both" else (task,)
+    at: dict[str, list[Callable[[np.ndarray], np.ndarray]]] = {t: [] for t in tasks}
+    ar: dict[str, list[float]] = {t: [] for t in tasks}
+    n: dict[str, list[np.ndarray]] = {t: [] for t in tasks}
+    warn: list[str] = []
+    for p, name in zip(preds, names):
+        res = evaluate_bop(dataset_dir, read_table(p, "prediction"), split=split, class_map=class_map, task=task)
+        warn += [f"{name}: {w}" for w in res.warnings]
+        for t in tasks:
+            sc = res.bop[t]
+            at[t].append(functools.partial(sc.recall_curve, score))
+            ar[t].append(sc.ar(score))
+            n[t].append(np.zeros(int(sc.target.sum())))  # the instance count the titles show
+    ths = VSD_TAUS if score == "vsd" else (MSSD_THRESHOLDS if score == "mssd" else MSPD_THRESHOLDS_PX)
+    return RecallCurves(names, n, ar, tuple(ths), score, warn, at)
+
+
+def recall_figure(curves: RecallCurves, max_threshold: float | None = None, size: Any = None, dpi: float = DEFAULT_DPI) -> Any:
+    """Draw :class:`RecallCurves`: recall (%) against the threshold, one panel per task.
+
+    ``max_threshold``: the right end of the axis (default 60 deg; for a BOP score 0.6, or
+    60 px for MSPD).
+    """
 
     dpi = check_dpi(dpi)
+    if max_threshold is None:
+        max_threshold = _BOP_AXES[curves.score][3] if curves.score in _BOP_AXES else 60.0
     if not (math.isfinite(max_threshold) and 0 < max_threshold <= 180):
         raise InputError(f"--max-threshold must lie in (0, 180] degrees, got {max_threshold}")
     tasks = list(curves.errors)
     metric = "AR$_C$" if curves.score == "c" else "AR$_S$"
     err_name = "rotational error $e$" if curves.score == "c" else "visual distance $d_G$"
+    unit, axis_unit = "°", " (deg)"
+    if curves.score in _BOP_AXES:
+        metric, err_name, unit, _ = _BOP_AXES[curves.score]
+        axis_unit = f" ({unit.strip()})" if unit else ""
     with plot_style():
         fig = new_figure(parse_size(size, dpi, (5.2 * len(tasks) + 0.4, 4.4)), dpi)
         axes = np.atleast_1d(fig.subplots(1, len(tasks), sharey=True))
-        th = np.linspace(0.0, max_threshold, int(round(max_threshold * 8)) + 1)
+        th = np.linspace(0.0, max_threshold, 481)
         for ax, t in zip(axes, tasks):
-            for i, (name, e) in enumerate(zip(curves.labels, curves.errors[t])):
+            for i, name in enumerate(curves.labels):
                 color = _LINE_COLORS[i % len(_LINE_COLORS)]
                 ls = _LINE_STYLES[(i // len(_LINE_COLORS)) % len(_LINE_STYLES)]
-                ax.plot(th, 100.0 * recalls(e, th.tolist()), color=color, ls=ls, lw=1.6, label=f"{name}: {metric} {curves.ar[t][i]:.1f}", zorder=3)
+                ax.plot(th, 100.0 * curves.recall(t, i, th), color=color, ls=ls, lw=1.6, label=f"{name}: {metric} {curves.ar[t][i]:.1f}", zorder=3)
                 at = [x for x in curves.thresholds_deg if x <= max_threshold]
-                ax.scatter(at, 100.0 * recalls(e, at), color=color, s=18, zorder=4, edgecolors="white", linewidths=0.5)
+                ax.scatter(at, 100.0 * curves.recall(t, i, at), color=color, s=18, zorder=4, edgecolors="white", linewidths=0.5)
             for x in curves.thresholds_deg:
                 if x <= max_threshold:
                     ax.axvline(x, color="0.6", lw=0.7, ls=":", zorder=1)
-                    ax.text(x, 101.5, f"{x:g}°", ha="center", va="bottom", fontsize=7, color="0.4")
+                    ax.text(x, 101.5, f"{x:g}{unit}", ha="center", va="bottom", fontsize=7, color="0.4")
             n = len(curves.errors[t][0]) if curves.errors[t] else 0
             ax.set_title(f"{TASK_TITLES.get(t, t)} ({n} instances)", pad=14)
             ax.set_xlim(0, max_threshold)
             ax.set_ylim(0, 100)
-            ax.set_xlabel(f"threshold on the {err_name} (deg)")
+            ax.set_xlabel(f"threshold on the {err_name}{axis_unit}")
             ax.grid(True, color="0.93", lw=0.6, zorder=0)
             ax.legend(loc="lower right", frameon=True, framealpha=0.9)
         axes[0].set_ylabel("recall (%)")
@@ -145,27 +216,38 @@ def recall_figure(curves: RecallCurves, max_threshold: float = 60.0, size: Any =
 
 def plot_recall(
     out: str | os.PathLike,
-    gt: str | os.PathLike,
+    gt: str | os.PathLike | None,
     preds: Sequence[str | os.PathLike],
     labels: Sequence[str] | None = None,
     class_map: Any = None,
     task: Literal["siso", "vivo", "both"] = "both",
-    score: Literal["c", "s"] = "c",
+    score: Literal["c", "s", "vsd", "mssd", "mspd"] = "c",
     targets: str | os.PathLike | None = None,
     canonicalize_gt: bool = False,
     canonicalize_pred: bool = False,
-    max_threshold: float = 60.0,
+    max_threshold: float | None = None,
     size: Any = None,
     dpi: float = DEFAULT_DPI,
     log: Callable[[str], None] | None = None,
+    bop: str | os.PathLike | None = None,
+    split: str = "test",
 ) -> Path:
-    """Score the files (:func:`recall_curves`), draw (:func:`recall_figure`) and save the figure.
+    """Score the files (:func:`recall_curves`, or :func:`bop_recall_curves` for a BOP score on
+    the dataset ``bop``), draw (:func:`recall_figure`) and save the figure.
 
     Args:
         log: called with each evaluation warning (e.g. ``print`` to stderr).
+        bop, split: a BOP dataset folder and split, for ``score`` vsd, mssd or mspd (``gt`` unused).
     """
     check_output(out)
-    curves = recall_curves(gt, preds, labels, class_map, task, score, targets, canonicalize_gt, canonicalize_pred)
+    if bop is None and gt is None:
+        raise InputError("give the ground truth: --gt GT.csv (or --bop DATASET_DIR with --score vsd, mssd or mspd)")
+    if (score in BOP_SCORES) != (bop is not None):
+        raise InputError("--score vsd/mssd/mspd needs --bop DATASET_DIR, and --bop one of those scores")
+    if bop is not None:
+        curves = bop_recall_curves(bop, preds, labels, score, split, task, class_map)  # type: ignore[arg-type]
+    else:
+        curves = recall_curves(gt, preds, labels, class_map, task, score, targets, canonicalize_gt, canonicalize_pred)  # type: ignore[arg-type]
     if log is not None:
         for w in curves.warnings:
             log(w)
