@@ -15,7 +15,10 @@ imports, reading the dataset and the errors), alternately, best of ``--runs``; w
 time of the child.  The children save their errors and the parent checks that they agree
 (discrete objects equal, the cylinder's ours <= the toolkit's).
 
-    python benchmarks/bench_bop.py [--n 170] [--size 128] [--runs 3] [--out /tmp/bench_bop]
+    python benchmarks/bench_bop.py [--n 170] [--size 128] [--runs 3] [--out /tmp/bench_bop] [--in-process-only]
+
+Also prints both sides' in-process CPU time with the imports warm (the whole-process figures
+add the interpreter's start and the imports, about 1-1.5 s per child).
 
 Needs ``../shared/reference/bop_toolkit_lib`` (the toolkit) and offscreen rendering.
 """
@@ -162,6 +165,23 @@ def run_child(side: str, root: Path, pred: Path, out: Path) -> tuple[float, floa
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+def in_process(root: Path, pred: Path, runs: int) -> None:
+    """Both sides in this process, imports warm (reading the dataset and the errors; the
+    whole-process figures add interpreter start and imports): best CPU time of ``runs``."""
+    for kind in ("points", "vsd"):
+        best = {}
+        for side in (f"toolkit-{kind}", f"ours-{kind}"):
+            CHILDREN[side](root, pred)  # warm: imports, the renderer's context
+            times = []
+            for _ in range(runs):
+                t0 = time.process_time()
+                CHILDREN[side](root, pred)
+                times.append(time.process_time() - t0)
+            best[side] = min(times)
+        t, o = best[f"toolkit-{kind}"], best[f"ours-{kind}"]
+        print(f"{kind}, in-process (warm imports), CPU: toolkit {t:.2f} s, ours {o:.2f} s: {t / o:.1f}x; load {os.getloadavg()}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=170, help="images (instances) per object [170: 1020 in all]")
@@ -171,6 +191,7 @@ def main() -> None:
     ap.add_argument("--child", choices=sorted(CHILDREN))
     ap.add_argument("--root", type=Path)
     ap.add_argument("--pred", type=Path)
+    ap.add_argument("--in-process-only", action="store_true", help="only the in-process timings (imports warm)")
     args = ap.parse_args()
     if args.child:
         np.save(args.out / f"{args.child}.npy", CHILDREN[args.child](args.root, args.pred))
@@ -178,6 +199,9 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     root, pred = make_dataset(args.out, args.n, args.size)
     print(f"dataset: {len(SPECS) * args.n} instances, {args.size}x{args.size} px; load {os.getloadavg()}")
+    in_process(root, pred, args.runs)
+    if args.in_process_only:
+        return
     for kind in ("points", "vsd"):
         best: dict[str, tuple[float, float]] = {}
         for _ in range(args.runs):
