@@ -445,11 +445,13 @@ _NOT_ROTATION_HINT = ("--as-published scores it as the authors did (trace formul
                       "--lenient scores such rows 180 deg")
 
 
-def _as_table(x: TableLike, lenient: bool, log: Any, unused: Sequence[str] = (), as_published: bool = False) -> PoseTable:
+def _as_table(x: TableLike, lenient: bool, log: Any, unused: Sequence[str] = (), as_published: bool = False,
+              hint: str = "") -> PoseTable:
     """A table from a path (read strictly, or leniently) or as given; a lenient read's summary is logged.
 
     ``unused`` columns are read leniently even in a strict read; ``as_published`` reads
-    leniently with a one-number ``R`` as the identity.
+    leniently with a one-number ``R`` as the identity; ``hint`` ends a strict read's error
+    (the predictions: what ``--as-published`` would read; not the ground truth, which it reads as the default does).
     """
     if isinstance(x, PoseTable):
         table = x
@@ -457,7 +459,7 @@ def _as_table(x: TableLike, lenient: bool, log: Any, unused: Sequence[str] = (),
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", BopReadWarning)  # logged below, once
             table = read_results(x, lenient=lenient or as_published, unused=unused,
-                                 scalar_r="identity" if as_published else "error", hint=_PUBLISHED_HINT)
+                                 scalar_r="identity" if as_published else "error", hint=hint)
     else:
         raise TypeError(f"expected a PoseTable or a path, got {type(x).__name__}")
     if table.read_report is not None and not table.read_report.clean:
@@ -908,7 +910,7 @@ def evaluate(
     note = published.append if as_published else log
     prims = _as_primitives(grouped_primitives)
     gt_t = _as_table(gt, lenient, log, ("t", "score", "time") if siso == "first" else ("time",))
-    pred_t = _as_table(pred, lenient, note, ("t", "score", "time"), as_published)
+    pred_t = _as_table(pred, lenient, note, ("t", "score", "time"), as_published, _PUBLISHED_HINT)
     cmap = _as_class_map(class_map)
     if cmap is None and (canonicalize_gt or canonicalize_pred):
         raise InputError("--canonicalize-gt/--canonicalize-pred need symmetry classes: give --dataset or --classes")

@@ -235,3 +235,21 @@ def test_ar_g_names_an_object_without_primitives_and_contradictions_are_refused(
     for kwargs in ({"siso": "most-visible"}, {"strict": True}, {"project": True}):
         with pytest.raises(InputError, match="contradict"):
             evaluate(gt, gt, as_published=True, **kwargs)
+
+
+def test_a_ground_truth_error_does_not_send_the_user_to_as_published(tmp_path):
+    """--as-published reads the predictions as the authors did, the ground truth as the default does:
+    a headerless or one-number-R ground truth is refused naming --lenient, never --as-published
+    (which would refuse it again)."""
+    R = random_rotations(2, seed=48)
+    gt = _csv(tmp_path / "gt.csv", [(1, 1, 5, R[0]), (1, 2, 5, R[1])])
+    headerless = tmp_path / "gt_nohead.csv"
+    headerless.write_text(gt.read_text().split("\n", 1)[1])
+    one = _csv(tmp_path / "gt_one.csv", [(1, 1, 5, R[0]), (1, 2, 5, "1")])
+    for bad in (headerless, one):
+        for as_published in (False, True):
+            with pytest.raises(InputError) as err:
+                evaluate(bad, gt, as_published=as_published)
+            assert bad.name in str(err.value) and "--as-published" not in str(err.value), str(err.value)
+            assert bad is one or "--lenient reads it" in str(err.value)
+    assert evaluate(headerless, gt, as_published=True, lenient=True)["vivo"].ar_c == 100.0  # what the error offers works
