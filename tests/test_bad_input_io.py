@@ -118,12 +118,13 @@ def _run_one_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
 
 
 UNUSED_BY_EVAL = {"inf_t": "t", "inf_score": "score", "inf_time": "time"}  # eval ignores and counts them
+UNUSED_BY_CMDS = ("eval", "eval-gt", "plot-recall")  # plot recall reads the predictions as eval does
 
 
 def _cases_in():
     for cmd in READERS:
         for name, text in BAD_INPUTS:
-            if cmd.startswith("eval") and name in UNUSED_BY_EVAL:
+            if cmd in UNUSED_BY_CMDS and name in UNUSED_BY_EVAL:
                 continue  # test_eval_counts_malformed_unused_fields
             yield pytest.param(cmd, name, text, id=f"{cmd}-{name}")
     for cmd, name, text in EXTRA:
@@ -140,7 +141,7 @@ def test_bad_input(files, tmp_path, capsys, cmd, name, expected):
     assert _listing(tmp_path) == before  # no output, no temporary file
 
 
-@pytest.mark.parametrize("cmd", ["eval", "eval-gt"])
+@pytest.mark.parametrize("cmd", UNUSED_BY_CMDS)
 @pytest.mark.parametrize("name", sorted(UNUSED_BY_EVAL))
 def test_eval_counts_malformed_unused_fields(files, capsys, cmd, name):
     """A malformed t, score or time (eval does not use them) is a counted warning, not a refusal."""

@@ -253,3 +253,27 @@ def test_a_ground_truth_error_does_not_send_the_user_to_as_published(tmp_path):
             assert bad.name in str(err.value) and "--as-published" not in str(err.value), str(err.value)
             assert bad is one or "--lenient reads it" in str(err.value)
     assert evaluate(headerless, gt, as_published=True, lenient=True)["vivo"].ar_c == 100.0  # what the error offers works
+
+
+def test_plot_recall_reads_the_predictions_as_eval_does(tmp_path):
+    """plot recall --as-published scores a headerless file (and the default one with a malformed,
+    unused t) as eval does, with eval's warning, instead of refusing it."""
+    from sarr_viz.plot.recall import recall_curves
+
+    R = random_rotations(3, seed=49)
+    gt = _csv(tmp_path / "gt.csv", [(1, i + 1, 5, R[i]) for i in range(3)])
+    rows = [f"1,{i + 1},5,1,{_r(R[i] @ rot('x', 3.0 * i))},0 0 500,-1\n" for i in range(3)]
+    headerless = tmp_path / "nohead.csv"
+    headerless.write_text("".join(rows))
+    bad_t = tmp_path / "bad_t.csv"
+    bad_t.write_text(HEADER + rows[0].replace("0 0 500", "0 0") + "".join(rows[1:]))
+    for pred, kwargs in ((headerless, {"as_published": True}), (bad_t, {})):
+        curves = recall_curves(gt, [pred], **kwargs)
+        res = evaluate(gt, pred, **kwargs)
+        assert curves.ar["siso"] == [pytest.approx(res["siso"].ar_c)]
+        np.testing.assert_allclose(curves.errors["vivo"][0], res["vivo"].error_deg)
+        assert any(pred.name in w and ("no header row" in w or "malformed t ignored" in w) for w in curves.warnings)
+    empty = tmp_path / "empty.csv"
+    empty.write_text(HEADER)
+    with pytest.raises(InputError, match=r"empty.csv: prediction file has no rows"):
+        recall_curves(gt, [empty])

@@ -102,11 +102,13 @@ def recall_curves(
     warn: list[str] = []
     ths: tuple[float, ...] = ()
     for p, name in zip(preds, names):
-        res = evaluate(
-            gt_t, read_table(p, "prediction"), class_map, task=task, targets=targets,
+        res = evaluate(  # the path: eval's reader (unused fields counted, --as-published's reading)
+            gt_t, p, class_map, task=task, targets=targets,
             canonicalize_gt=canonicalize_gt, canonicalize_pred=canonicalize_pred,
             grouped_primitives=grouped_primitives if score == "g" else None, as_published=as_published,
         )
+        if len(res.pred) == 0:
+            raise InputError(f"{p}: prediction file has no rows to score")
         warn += [f"{name}: {w}" for w in res.warnings]
         for t in tasks:
             tr = res[t]
