@@ -50,6 +50,7 @@ __all__ = [
 MAX_DIST_M = 0.05  # distances above count as failures
 AUC_RANGE_M = 0.1  # the threshold range the AUC integrates over (VOCap's last recall 0.1)
 RATE_THRESHOLD_M = 0.01  # the authors' "<2cm" rate threshold (thr_m in their code)
+_PAIRS_PER_BLOCK = 1 << 19  # point pairs held at once by amgpd_distance (about 12 MB of differences)
 
 
 @dataclass(frozen=True)
@@ -153,7 +154,9 @@ def amgpd_distance(R_pred: np.ndarray, R_gt: np.ndarray, obj_index: np.ndarray, 
         prims: the grouped primitives.
 
     Returns:
-        ``(N,)`` float64 distances in metres; nan where a matrix is not finite.
+        ``(N,)`` float64 distances in metres; nan where a matrix is not finite.  Computed in
+        blocks of instances (at most :data:`_PAIRS_PER_BLOCK` point pairs at once), so objects
+        of many points need bounded memory.
     """
     A = np.asarray(R_pred, dtype=np.float64)
     B = np.asarray(R_gt, dtype=np.float64)
@@ -162,6 +165,17 @@ def amgpd_distance(R_pred: np.ndarray, R_gt: np.ndarray, obj_index: np.ndarray, 
     idx = np.asarray(obj_index, dtype=np.int64).reshape(-1)
     if idx.shape != A.shape[:1]:
         raise ValueError(f"obj_index must have shape ({A.shape[0]},), got {idx.shape}")
+    _, G, K, _ = prims.points.shape
+    step = max(1, _PAIRS_PER_BLOCK // max(G * K * K, 1))  # instances per block: bounded memory for many points
+    out = np.concatenate([_block_distance(A[i:i + step], B[i:i + step], idx[i:i + step], prims)
+                          for i in range(0, len(idx), step)]) if len(idx) else np.zeros(0)
+    finite = np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2))
+    return np.where(finite, out, np.nan)
+
+
+
+def _block_distance(A: np.ndarray, B: np.ndarray, idx: np.ndarray, prims: GroupedPrimitives) -> np.ndarray:
+    """:func:`amgpd_distance` of a block of pairs (checked shapes; non-finite rows not masked)."""
     P, M = prims.points[idx], prims.mask[idx]  # (N, G, K, 3), (N, G, K)
     pred = P @ A.swapaxes(1, 2)[:, None]  # (N, G, K, 3): R p for every point p
     gt = P @ B.swapaxes(1, 2)[:, None]
@@ -176,9 +190,7 @@ def amgpd_distance(R_pred: np.ndarray, R_gt: np.ndarray, obj_index: np.ndarray, 
     has = n_pts > 0
     avg = np.where(has, per_group, 0.0).sum(axis=1) / np.maximum(has.sum(axis=1), 1)
     mx = np.where(has, per_group, -np.inf).max(axis=1)
-    out = np.where(prims.combine_max[idx], mx, avg)
-    finite = np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2))
-    return np.where(finite, out, np.nan)
+    return np.where(prims.combine_max[idx], mx, avg)
 
 
 def _failed(d: np.ndarray) -> np.ndarray:

@@ -156,3 +156,25 @@ def test_the_es6d_file_agrees_with_the_authors_code(monkeypatch):
     np.testing.assert_allclose(d, ref, rtol=1e-5, atol=1e-8)  # their points are float32
     assert amgpd_auc(d) == pytest.approx(authors.compute_auc(ref)[0], abs=1e-4)
     assert amgpd_rate(d) == pytest.approx(authors.compute_auc(ref)[1], abs=1e-9)
+
+
+def test_many_points_per_group_stay_in_bounded_memory():
+    """Grouped primitives of many points (a user's file, not ES6D's 1-4): the (N, G, K, K) point
+    pairs are not all held at once (here 100 x 200 x 200 pairs, 96 MB of differences at once)."""
+    import tracemalloc
+
+    pts = np.random.default_rng(12).normal(0, 0.03, (200, 3))
+    prims = GroupedPrimitives.from_groups({1: [pts]})
+    n = 100
+    R_gt = random_rotations(n, seed=13)
+    R_pred = np.einsum("nij,njk->nik", R_gt, _small(n))
+    idx = np.zeros(n, int)
+    tracemalloc.start()
+    try:
+        d = amgpd_distance(R_pred, R_gt, idx, prims)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 48e6, f"peak {peak / 1e6:.0f} MB"
+    one_by_one = np.concatenate([amgpd_distance(R_pred[i:i + 1], R_gt[i:i + 1], idx[:1], prims) for i in range(n)])
+    np.testing.assert_allclose(d, one_by_one, rtol=1e-12)
