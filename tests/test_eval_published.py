@@ -277,3 +277,12 @@ def test_plot_recall_reads_the_predictions_as_eval_does(tmp_path):
     empty.write_text(HEADER)
     with pytest.raises(InputError, match=r"empty.csv: prediction file has no rows"):
         recall_curves(gt, [empty])
+
+
+def test_eval_help_says_what_ar_g_counts_and_when_lenient_refuses(capsys):
+    with pytest.raises(SystemExit):
+        main(["eval", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "threshold is 1 cm" in text  # the '<2cm' column is not a 2 cm rate
+    assert "an instance without a prediction fails" in text
+    assert "more than half of the predictions are not rotations is refused" in text

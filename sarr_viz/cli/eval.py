@@ -53,7 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--strict", action="store_true", help="fail on skipped predictions, nan rotations or instances without a prediction")
-    add_lenient_arg(mode, "predicted or ground-truth matrices that are not rotations (det < 0, off SO(3)) score 180 deg")
+    add_lenient_arg(mode, "predicted or ground-truth matrices that are not rotations (det < 0, off SO(3)) score 180 deg "
+                    "(a file where more than half of the predictions are not rotations is refused: see --as-published, --project)")
     _add_published_args(p)
     p.add_argument("--json", metavar="OUT.json", help="also write the figures as JSON (AR values in percent, unrounded)")
     p.add_argument("--no-per-object", action="store_true", help="leave the per-object rows out of the printed table")
@@ -81,8 +82,10 @@ def _add_published_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--grouped-primitives",
         metavar="FILE.json",
-        help="ES6D grouped primitives (e.g. ES6D_tless_gp.json): adds AR_G, the A(M)GPD(-S) AUC of the AR_C matches "
-        "(overall, class mean, the '<2cm' rate, per class and per object)",
+        help="ES6D grouped primitives (e.g. ES6D_tless_gp.json, points in metres): adds AR_G, the A(M)GPD(-S) AUC "
+        "(0-10 cm, distances above 5 cm fail) of the AR_C matches: overall, class mean, the authors' '<2cm' rate "
+        "(their code's threshold is 1 cm), per class and per object; an instance without a prediction fails "
+        "(--as-published: left out)",
     )
 
 
