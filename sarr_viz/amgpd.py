@@ -45,11 +45,13 @@ __all__ = [
     "MAX_DIST_M",
     "AUC_RANGE_M",
     "RATE_THRESHOLD_M",
+    "MAX_RADIUS_M",
 ]
 
 MAX_DIST_M = 0.05  # distances above count as failures
 AUC_RANGE_M = 0.1  # the threshold range the AUC integrates over (VOCap's last recall 0.1)
 RATE_THRESHOLD_M = 0.01  # the authors' "<2cm" rate threshold (thr_m in their code)
+MAX_RADIUS_M = 2.0  # a grouped-primitives file with a point farther from its object's origin is refused (units)
 _PAIRS_PER_BLOCK = 1 << 19  # point pairs held at once by amgpd_distance (about 12 MB of differences)
 
 
@@ -125,7 +127,8 @@ def load_grouped_primitives(path: str | os.PathLike) -> GroupedPrimitives:
     authors' code reads it); points are in metres.
 
     Raises:
-        InputError: not such a list, or a group that is not a list of 3-D points (naming the entry).
+        InputError: not such a list, a group that is not a list of 3-D points, or a point farther
+            than :data:`MAX_RADIUS_M` from the origin (millimetres, not metres), naming the entry.
     """
     data = read_json(path)
     if not isinstance(data, list) or not data:
@@ -139,6 +142,10 @@ def load_grouped_primitives(path: str | os.PathLike) -> GroupedPrimitives:
             arrs = []
         if not arrs or any(a.ndim != 2 or a.shape[0] == 0 or a.shape[1] != 3 or not np.isfinite(a).all() for a in arrs):
             raise InputError(f"{path}: entry #{k} needs \"groups\": a list of lists of finite [x, y, z] points")
+        radius = max(float(np.linalg.norm(a, axis=1).max()) for a in arrs)
+        if radius > MAX_RADIUS_M:
+            raise InputError(f"{path}: entry #{k}: a point {radius:g} from the object origin; grouped primitives are in "
+                             f"metres (at most {MAX_RADIUS_M:g}; millimetres, as BOP models? divide by 1000)")
         groups[k + 1] = arrs
     return GroupedPrimitives.from_groups(groups, str(path))
 

@@ -178,3 +178,14 @@ def test_many_points_per_group_stay_in_bounded_memory():
     assert peak < 48e6, f"peak {peak / 1e6:.0f} MB"
     one_by_one = np.concatenate([amgpd_distance(R_pred[i:i + 1], R_gt[i:i + 1], idx[:1], prims) for i in range(n)])
     np.testing.assert_allclose(d, one_by_one, rtol=1e-12)
+
+
+def test_grouped_primitives_in_millimetres_are_refused(tmp_path):
+    """BOP models are in millimetres, ES6D's primitives in metres: a file in millimetres would fail
+    every distance (AR_G 0, exit 0); it is refused naming the file and the largest radius."""
+    p = tmp_path / "gp_mm.json"
+    p.write_text(json.dumps([{"obj_id": 0, "groups": [[[0, 0, 35.0]], [[12.0, -40.0, 3.0]]]}]))
+    with pytest.raises(InputError, match=r"gp_mm.json: entry #0: a point 41\.\d+ from the object origin.*metres"):
+        load_grouped_primitives(p)
+    p.write_text(json.dumps([{"obj_id": 0, "groups": [[[0, 0, 0.035]], [[0.012, -0.04, 0.003]]]}]))
+    assert load_grouped_primitives(p).obj_ids.tolist() == [1]
