@@ -642,15 +642,26 @@ def _validated_pred(table: PoseTable, mode: Mode, log: Any) -> tuple[PoseTable, 
             "to score 180 deg (--lenient); --as-published scores them as the authors did (trace formula), "
             "--project scores their SVD projection"
         )
-    if n and mode == "published":
-        log(f"{n} predictions that are not rotation matrices scored as given by the trace formula ({first}); "
-            "AR_S on their SVD projection")
+    if n:
+        log(_invalid_note(n, int((check.invalid & ~np.isfinite(table.R).all(axis=(1, 2))).sum()), first, mode))
+    if mode == "published":
         raw = np.where(np.isfinite(table.R).all(axis=(1, 2))[:, None, None], table.R, np.nan)
         return table.replace(R=raw), check.invalid, check.R
-    if n:
-        how = "scored 180 deg (--lenient)" if mode == "lenient" else "scored their SVD projection (--project)"
-        log(f"{n} predictions are not rotation matrices ({first}); {how}")
     return table.replace(R=check.R), check.invalid, check.R
+
+
+def _invalid_note(n: int, partial: int, first: str, mode: Mode) -> str:
+    """What was done to the ``n`` predicted non-rotations, of which ``partial`` have some non-finite
+    entries (--project and --as-published read those as missing: there is nothing to project)."""
+    if mode == "lenient":
+        return f"{n} predictions are not rotation matrices ({first}); scored 180 deg (--lenient)"
+    gone = f"{partial} with some non-finite entries read as missing" if partial else ""
+    if mode == "published":
+        done = (f"{n - partial} predictions that are not rotation matrices scored as given by the trace formula "
+                f"({first}); AR_S on their SVD projection") if n > partial else ""
+        return "; ".join(x for x in (done, gone and gone + " (no candidates)") if x)
+    done = f"{n} predictions are not rotation matrices ({first}); " + (f"{n - partial} " if partial else "")
+    return done + "scored their SVD projection (--project)" + (f", {gone} (180 deg)" if partial else "")
 
 
 def _first_of_runs(table: PoseTable, eligible: np.ndarray) -> np.ndarray:

@@ -286,3 +286,21 @@ def test_eval_help_says_what_ar_g_counts_and_when_lenient_refuses(capsys):
     assert "threshold is 1 cm" in text  # the '<2cm' column is not a 2 cm rate
     assert "an instance without a prediction fails" in text
     assert "more than half of the predictions are not rotations is refused" in text
+
+
+def test_partly_non_finite_matrices_are_counted_as_missing_not_as_scored(tmp_path):
+    """A matrix with some nan entries cannot be scored as given nor projected: the warnings of
+    --as-published and --project count it apart from the non-rotations they scored."""
+    R = random_rotations(2, seed=50)
+    gt = _csv(tmp_path / "gt.csv", [(1, 1, 5, R[0]), (1, 2, 5, R[1])])
+    partial = _r(R[0]).rsplit(" ", 1)[0] + " nan"
+    pred = _csv(tmp_path / "pred.csv", [(1, 1, 5, partial), (1, 2, 5, 2 * R[1])])
+    pub = evaluate(gt, pred, task="vivo", as_published=True)
+    (note,) = [m for m in pub.warnings if m.startswith("--as-published")]
+    assert "1 predictions that are not rotation matrices scored as given" in note, note
+    assert "1 with some non-finite entries read as missing (no candidates)" in note, note
+    assert pub["vivo"].pred_index.tolist() == [-1, 1]
+    proj = evaluate(gt, pred, task="vivo", project=True)
+    (w,) = [m for m in proj.warnings if "--project" in m]
+    assert "1 scored their SVD projection (--project), 1 with some non-finite entries read as missing" in w, w
+    np.testing.assert_allclose(proj["vivo"].error_deg, [180.0, 0.0], atol=1e-6)
