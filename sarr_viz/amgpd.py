@@ -45,11 +45,14 @@ __all__ = [
     "MAX_DIST_M",
     "AUC_RANGE_M",
     "RATE_THRESHOLD_M",
+    "MAX_RADIUS_M",
 ]
 
 MAX_DIST_M = 0.05  # distances above count as failures
 AUC_RANGE_M = 0.1  # the threshold range the AUC integrates over (VOCap's last recall 0.1)
 RATE_THRESHOLD_M = 0.01  # the authors' "<2cm" rate threshold (thr_m in their code)
+MAX_RADIUS_M = 2.0  # a grouped-primitives file with a point farther from its object's origin is refused (units)
+_PAIRS_PER_BLOCK = 1 << 19  # point pairs held at once by amgpd_distance (about 12 MB of differences)
 
 
 @dataclass(frozen=True)
@@ -124,7 +127,8 @@ def load_grouped_primitives(path: str | os.PathLike) -> GroupedPrimitives:
     authors' code reads it); points are in metres.
 
     Raises:
-        InputError: not such a list, or a group that is not a list of 3-D points (naming the entry).
+        InputError: not such a list, a group that is not a list of 3-D points, or a point farther
+            than :data:`MAX_RADIUS_M` from the origin (millimetres, not metres), naming the entry.
     """
     data = read_json(path)
     if not isinstance(data, list) or not data:
@@ -138,6 +142,10 @@ def load_grouped_primitives(path: str | os.PathLike) -> GroupedPrimitives:
             arrs = []
         if not arrs or any(a.ndim != 2 or a.shape[0] == 0 or a.shape[1] != 3 or not np.isfinite(a).all() for a in arrs):
             raise InputError(f"{path}: entry #{k} needs \"groups\": a list of lists of finite [x, y, z] points")
+        radius = max(float(np.linalg.norm(a, axis=1).max()) for a in arrs)
+        if radius > MAX_RADIUS_M:
+            raise InputError(f"{path}: entry #{k}: a point {radius:g} from the object origin; grouped primitives are in "
+                             f"metres (at most {MAX_RADIUS_M:g}; millimetres, as BOP models? divide by 1000)")
         groups[k + 1] = arrs
     return GroupedPrimitives.from_groups(groups, str(path))
 
@@ -153,7 +161,9 @@ def amgpd_distance(R_pred: np.ndarray, R_gt: np.ndarray, obj_index: np.ndarray, 
         prims: the grouped primitives.
 
     Returns:
-        ``(N,)`` float64 distances in metres; nan where a matrix is not finite.
+        ``(N,)`` float64 distances in metres; nan where a matrix is not finite.  Computed in
+        blocks of instances (at most :data:`_PAIRS_PER_BLOCK` point pairs at once), so objects
+        of many points need bounded memory.
     """
     A = np.asarray(R_pred, dtype=np.float64)
     B = np.asarray(R_gt, dtype=np.float64)
@@ -162,6 +172,17 @@ def amgpd_distance(R_pred: np.ndarray, R_gt: np.ndarray, obj_index: np.ndarray, 
     idx = np.asarray(obj_index, dtype=np.int64).reshape(-1)
     if idx.shape != A.shape[:1]:
         raise ValueError(f"obj_index must have shape ({A.shape[0]},), got {idx.shape}")
+    _, G, K, _ = prims.points.shape
+    step = max(1, _PAIRS_PER_BLOCK // max(G * K * K, 1))  # instances per block: bounded memory for many points
+    out = np.concatenate([_block_distance(A[i:i + step], B[i:i + step], idx[i:i + step], prims)
+                          for i in range(0, len(idx), step)]) if len(idx) else np.zeros(0)
+    finite = np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2))
+    return np.where(finite, out, np.nan)
+
+
+
+def _block_distance(A: np.ndarray, B: np.ndarray, idx: np.ndarray, prims: GroupedPrimitives) -> np.ndarray:
+    """:func:`amgpd_distance` of a block of pairs (checked shapes; non-finite rows not masked)."""
     P, M = prims.points[idx], prims.mask[idx]  # (N, G, K, 3), (N, G, K)
     pred = P @ A.swapaxes(1, 2)[:, None]  # (N, G, K, 3): R p for every point p
     gt = P @ B.swapaxes(1, 2)[:, None]
@@ -176,9 +197,7 @@ def amgpd_distance(R_pred: np.ndarray, R_gt: np.ndarray, obj_index: np.ndarray, 
     has = n_pts > 0
     avg = np.where(has, per_group, 0.0).sum(axis=1) / np.maximum(has.sum(axis=1), 1)
     mx = np.where(has, per_group, -np.inf).max(axis=1)
-    out = np.where(prims.combine_max[idx], mx, avg)
-    finite = np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2))
-    return np.where(finite, out, np.nan)
+    return np.where(prims.combine_max[idx], mx, avg)
 
 
 def _failed(d: np.ndarray) -> np.ndarray:

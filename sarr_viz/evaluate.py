@@ -445,11 +445,13 @@ _NOT_ROTATION_HINT = ("--as-published scores it as the authors did (trace formul
                       "--lenient scores such rows 180 deg")
 
 
-def _as_table(x: TableLike, lenient: bool, log: Any, unused: Sequence[str] = (), as_published: bool = False) -> PoseTable:
+def _as_table(x: TableLike, lenient: bool, log: Any, unused: Sequence[str] = (), as_published: bool = False,
+              hint: str = "") -> PoseTable:
     """A table from a path (read strictly, or leniently) or as given; a lenient read's summary is logged.
 
     ``unused`` columns are read leniently even in a strict read; ``as_published`` reads
-    leniently with a one-number ``R`` as the identity.
+    leniently with a one-number ``R`` as the identity; ``hint`` ends a strict read's error
+    (the predictions: what ``--as-published`` would read; not the ground truth, which it reads as the default does).
     """
     if isinstance(x, PoseTable):
         table = x
@@ -457,7 +459,7 @@ def _as_table(x: TableLike, lenient: bool, log: Any, unused: Sequence[str] = (),
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", BopReadWarning)  # logged below, once
             table = read_results(x, lenient=lenient or as_published, unused=unused,
-                                 scalar_r="identity" if as_published else "error", hint=_PUBLISHED_HINT)
+                                 scalar_r="identity" if as_published else "error", hint=hint)
     else:
         raise TypeError(f"expected a PoseTable or a path, got {type(x).__name__}")
     if table.read_report is not None and not table.read_report.clean:
@@ -640,15 +642,26 @@ def _validated_pred(table: PoseTable, mode: Mode, log: Any) -> tuple[PoseTable, 
             "to score 180 deg (--lenient); --as-published scores them as the authors did (trace formula), "
             "--project scores their SVD projection"
         )
-    if n and mode == "published":
-        log(f"{n} predictions that are not rotation matrices scored as given by the trace formula ({first}); "
-            "AR_S on their SVD projection")
+    if n:
+        log(_invalid_note(n, int((check.invalid & ~np.isfinite(table.R).all(axis=(1, 2))).sum()), first, mode))
+    if mode == "published":
         raw = np.where(np.isfinite(table.R).all(axis=(1, 2))[:, None, None], table.R, np.nan)
         return table.replace(R=raw), check.invalid, check.R
-    if n:
-        how = "scored 180 deg (--lenient)" if mode == "lenient" else "scored their SVD projection (--project)"
-        log(f"{n} predictions are not rotation matrices ({first}); {how}")
     return table.replace(R=check.R), check.invalid, check.R
+
+
+def _invalid_note(n: int, partial: int, first: str, mode: Mode) -> str:
+    """What was done to the ``n`` predicted non-rotations, of which ``partial`` have some non-finite
+    entries (--project and --as-published read those as missing: there is nothing to project)."""
+    if mode == "lenient":
+        return f"{n} predictions are not rotation matrices ({first}); scored 180 deg (--lenient)"
+    gone = f"{partial} with some non-finite entries read as missing" if partial else ""
+    if mode == "published":
+        done = (f"{n - partial} predictions that are not rotation matrices scored as given by the trace formula "
+                f"({first}); AR_S on their SVD projection") if n > partial else ""
+        return "; ".join(x for x in (done, gone and gone + " (no candidates)") if x)
+    done = f"{n} predictions are not rotation matrices ({first}); " + (f"{n - partial} " if partial else "")
+    return done + "scored their SVD projection (--project)" + (f", {gone} (180 deg)" if partial else "")
 
 
 def _first_of_runs(table: PoseTable, eligible: np.ndarray) -> np.ndarray:
@@ -908,7 +921,7 @@ def evaluate(
     note = published.append if as_published else log
     prims = _as_primitives(grouped_primitives)
     gt_t = _as_table(gt, lenient, log, ("t", "score", "time") if siso == "first" else ("time",))
-    pred_t = _as_table(pred, lenient, note, ("t", "score", "time"), as_published)
+    pred_t = _as_table(pred, lenient, note, ("t", "score", "time"), as_published, _PUBLISHED_HINT)
     cmap = _as_class_map(class_map)
     if cmap is None and (canonicalize_gt or canonicalize_pred):
         raise InputError("--canonicalize-gt/--canonicalize-pred need symmetry classes: give --dataset or --classes")

@@ -156,3 +156,36 @@ def test_the_es6d_file_agrees_with_the_authors_code(monkeypatch):
     np.testing.assert_allclose(d, ref, rtol=1e-5, atol=1e-8)  # their points are float32
     assert amgpd_auc(d) == pytest.approx(authors.compute_auc(ref)[0], abs=1e-4)
     assert amgpd_rate(d) == pytest.approx(authors.compute_auc(ref)[1], abs=1e-9)
+
+
+def test_many_points_per_group_stay_in_bounded_memory():
+    """Grouped primitives of many points (a user's file, not ES6D's 1-4): the (N, G, K, K) point
+    pairs are not all held at once (here 100 x 200 x 200 pairs, 96 MB of differences at once)."""
+    import tracemalloc
+
+    pts = np.random.default_rng(12).normal(0, 0.03, (200, 3))
+    prims = GroupedPrimitives.from_groups({1: [pts]})
+    n = 100
+    R_gt = random_rotations(n, seed=13)
+    R_pred = np.einsum("nij,njk->nik", R_gt, _small(n))
+    idx = np.zeros(n, int)
+    tracemalloc.start()
+    try:
+        d = amgpd_distance(R_pred, R_gt, idx, prims)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 48e6, f"peak {peak / 1e6:.0f} MB"
+    one_by_one = np.concatenate([amgpd_distance(R_pred[i:i + 1], R_gt[i:i + 1], idx[:1], prims) for i in range(n)])
+    np.testing.assert_allclose(d, one_by_one, rtol=1e-12)
+
+
+def test_grouped_primitives_in_millimetres_are_refused(tmp_path):
+    """BOP models are in millimetres, ES6D's primitives in metres: a file in millimetres would fail
+    every distance (AR_G 0, exit 0); it is refused naming the file and the largest radius."""
+    p = tmp_path / "gp_mm.json"
+    p.write_text(json.dumps([{"obj_id": 0, "groups": [[[0, 0, 35.0]], [[12.0, -40.0, 3.0]]]}]))
+    with pytest.raises(InputError, match=r"gp_mm.json: entry #0: a point 41\.\d+ from the object origin.*metres"):
+        load_grouped_primitives(p)
+    p.write_text(json.dumps([{"obj_id": 0, "groups": [[[0, 0, 0.035]], [[0.012, -0.04, 0.003]]]}]))
+    assert load_grouped_primitives(p).obj_ids.tolist() == [1]

@@ -235,3 +235,72 @@ def test_ar_g_names_an_object_without_primitives_and_contradictions_are_refused(
     for kwargs in ({"siso": "most-visible"}, {"strict": True}, {"project": True}):
         with pytest.raises(InputError, match="contradict"):
             evaluate(gt, gt, as_published=True, **kwargs)
+
+
+def test_a_ground_truth_error_does_not_send_the_user_to_as_published(tmp_path):
+    """--as-published reads the predictions as the authors did, the ground truth as the default does:
+    a headerless or one-number-R ground truth is refused naming --lenient, never --as-published
+    (which would refuse it again)."""
+    R = random_rotations(2, seed=48)
+    gt = _csv(tmp_path / "gt.csv", [(1, 1, 5, R[0]), (1, 2, 5, R[1])])
+    headerless = tmp_path / "gt_nohead.csv"
+    headerless.write_text(gt.read_text().split("\n", 1)[1])
+    one = _csv(tmp_path / "gt_one.csv", [(1, 1, 5, R[0]), (1, 2, 5, "1")])
+    for bad in (headerless, one):
+        for as_published in (False, True):
+            with pytest.raises(InputError) as err:
+                evaluate(bad, gt, as_published=as_published)
+            assert bad.name in str(err.value) and "--as-published" not in str(err.value), str(err.value)
+            assert bad is one or "--lenient reads it" in str(err.value)
+    assert evaluate(headerless, gt, as_published=True, lenient=True)["vivo"].ar_c == 100.0  # what the error offers works
+
+
+def test_plot_recall_reads_the_predictions_as_eval_does(tmp_path):
+    """plot recall --as-published scores a headerless file (and the default one with a malformed,
+    unused t) as eval does, with eval's warning, instead of refusing it."""
+    from sarr_viz.plot.recall import recall_curves
+
+    R = random_rotations(3, seed=49)
+    gt = _csv(tmp_path / "gt.csv", [(1, i + 1, 5, R[i]) for i in range(3)])
+    rows = [f"1,{i + 1},5,1,{_r(R[i] @ rot('x', 3.0 * i))},0 0 500,-1\n" for i in range(3)]
+    headerless = tmp_path / "nohead.csv"
+    headerless.write_text("".join(rows))
+    bad_t = tmp_path / "bad_t.csv"
+    bad_t.write_text(HEADER + rows[0].replace("0 0 500", "0 0") + "".join(rows[1:]))
+    for pred, kwargs in ((headerless, {"as_published": True}), (bad_t, {})):
+        curves = recall_curves(gt, [pred], **kwargs)
+        res = evaluate(gt, pred, **kwargs)
+        assert curves.ar["siso"] == [pytest.approx(res["siso"].ar_c)]
+        np.testing.assert_allclose(curves.errors["vivo"][0], res["vivo"].error_deg)
+        assert any(pred.name in w and ("no header row" in w or "malformed t ignored" in w) for w in curves.warnings)
+    empty = tmp_path / "empty.csv"
+    empty.write_text(HEADER)
+    with pytest.raises(InputError, match=r"empty.csv: prediction file has no rows"):
+        recall_curves(gt, [empty])
+
+
+def test_eval_help_says_what_ar_g_counts_and_when_lenient_refuses(capsys):
+    with pytest.raises(SystemExit):
+        main(["eval", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "threshold is 1 cm" in text  # the '<2cm' column is not a 2 cm rate
+    assert "an instance without a prediction fails" in text
+    assert "more than half of the predictions are not rotations is refused" in text
+
+
+def test_partly_non_finite_matrices_are_counted_as_missing_not_as_scored(tmp_path):
+    """A matrix with some nan entries cannot be scored as given nor projected: the warnings of
+    --as-published and --project count it apart from the non-rotations they scored."""
+    R = random_rotations(2, seed=50)
+    gt = _csv(tmp_path / "gt.csv", [(1, 1, 5, R[0]), (1, 2, 5, R[1])])
+    partial = _r(R[0]).rsplit(" ", 1)[0] + " nan"
+    pred = _csv(tmp_path / "pred.csv", [(1, 1, 5, partial), (1, 2, 5, 2 * R[1])])
+    pub = evaluate(gt, pred, task="vivo", as_published=True)
+    (note,) = [m for m in pub.warnings if m.startswith("--as-published")]
+    assert "1 predictions that are not rotation matrices scored as given" in note, note
+    assert "1 with some non-finite entries read as missing (no candidates)" in note, note
+    assert pub["vivo"].pred_index.tolist() == [-1, 1]
+    proj = evaluate(gt, pred, task="vivo", project=True)
+    (w,) = [m for m in proj.warnings if "--project" in m]
+    assert "1 scored their SVD projection (--project), 1 with some non-finite entries read as missing" in w, w
+    np.testing.assert_allclose(proj["vivo"].error_deg, [180.0, 0.0], atol=1e-6)
