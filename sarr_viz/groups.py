@@ -60,6 +60,7 @@ __all__ = [
     "is_group_spec",
     "group_distance",
     "nearest_to_identity",
+    "nearest_member",
 ]
 
 GroupKind = Literal["C", "D", "T", "O", "I", "Cinf", "Dinf", "SO3"]
@@ -896,6 +897,33 @@ def nearest_to_identity(R: np.ndarray, group: RotationGroup) -> np.ndarray:
     if group.is_so3:
         return np.broadcast_to(np.eye(3), R.shape).copy()
     return _closest_product(np, R, group, group.elements)
+
+
+def nearest_member(R: np.ndarray, ref: np.ndarray, group: RotationGroup) -> np.ndarray:
+    """The member ``R @ g`` of each pose's class nearest ``ref``: ``(..., 3, 3), (..., 3, 3) -> (..., 3, 3)``.
+
+    The ``g`` maximising ``tr(ref^T R g)`` (:func:`nearest_to_identity` of ``M = ref^T R``,
+    continuous axes in closed form), so ``angle(ref, result) == d_G(ref, R)`` and
+    ``d_G(result, R) == 0`` up to rounding.  The result is ``R @ g`` with ``g`` the rotation
+    nearest ``M^T (M g)`` (SVD), not ``ref @ M g``: chained (each output the next ``ref``),
+    the rounding of ``ref`` would otherwise double at every step.  ``SO3`` gives ``ref``.
+    Broadcast over ``...``; rows with a non-finite entry give nan.
+    """
+    R = np.asarray(R, dtype=np.float64)
+    ref = np.asarray(ref, dtype=np.float64)
+    if R.shape[-2:] != (3, 3) or ref.shape[-2:] != (3, 3):
+        raise ValueError(f"expected (..., 3, 3) rotations, got shapes {R.shape} and {ref.shape}")
+    R, ref = np.broadcast_arrays(R, ref)
+    out = np.full(R.shape, np.nan)
+    ok = np.isfinite(R).all(axis=(-1, -2)) & np.isfinite(ref).all(axis=(-1, -2))
+    if group.is_so3:
+        out[ok] = ref[ok]
+        return out
+    M = np.swapaxes(ref[ok], -1, -2) @ R[ok]
+    U, _, Vt = np.linalg.svd(np.swapaxes(M, -1, -2) @ nearest_to_identity(M, group))
+    U[..., :, 2] *= np.sign(np.linalg.det(U @ Vt))[..., None]
+    out[ok] = R[ok] @ (U @ Vt)
+    return out
 
 
 # Ties (a half-turn: tr(R g) = tr(R g^-1)) are broken by a fixed generic linear function of

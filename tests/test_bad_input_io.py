@@ -58,6 +58,7 @@ def files(tmp_path: Path) -> dict[str, str]:
 # Commands that read a BOP CSV given as {BAD}; {GOOD} is a clean file; {OUT} an output path.
 READERS = {
     "map": ["map", "{BAD}", "--dataset", "tless", "--out", "{OUT}/o.csv"],
+    "track": ["track", "{BAD}", "--dataset", "tless", "--out", "{OUT}/o.csv"],
     "eval": ["eval", "--gt", "{GOOD}", "--pred", "{BAD}", "--dataset", "tless", "--json", "{OUT}/o.json"],
     "eval-gt": ["eval", "--gt", "{BAD}", "--pred", "{GOOD}"],
     "plot-recall": ["plot", "recall", "--gt", "{GOOD}", "--pred", "{BAD}", "--out", "{OUT}/o.png"],
@@ -78,6 +79,8 @@ EXTRA = [
     ("map", "unknown_obj", "{FILE}:3: unknown obj_id 99 for class map tless"),
     ("map", "two_r", "{FILE}:3: R is not a rotation matrix: off SO(3) by 3"),
     ("map", "reflection", "{FILE}:3: R is not a rotation matrix: det -1 < 0; use --repair"),
+    ("track", "unknown_obj", "{FILE}:3: unknown obj_id 99 for class map tless"),
+    ("track", "reflection", "{FILE}:3: R is not a rotation matrix: det -1 < 0; use --lenient"),
     ("eval", "unknown_obj", "{FILE}:3: prediction: unknown obj_id 99"),
     ("eval", "two_r", "{FILE}:3: R is not a rotation matrix: off SO(3) by 3 (> 0.001); use --lenient"),
     ("eval", "reflection", "{FILE}:3: R is not a rotation matrix: det -1 < 0; use --lenient"),
@@ -86,6 +89,7 @@ EXTRA = [
 # Commands that write {OUT}: the output path is the value under test.
 WRITERS = {
     "map": ["map", "{GOOD}", "--dataset", "tless", "--out", "{OUT}"],
+    "track": ["track", "{GOOD}", "--dataset", "tless", "--out", "{OUT}"],
     "eval": ["eval", "--gt", "{GOOD}", "--pred", "{GOOD}", "--json", "{OUT}"],
     "check": ["check", "--class", "II", "--space", "T1", "--step", "30", "--out", "{OUT}"],
     "plot-recall": ["plot", "recall", "--gt", "{GOOD}", "--pred", "{GOOD}", "--out", "{OUT}"],
@@ -95,7 +99,7 @@ BAD_OUTPUTS = [
     ("/proc/sarr_viz_out{EXT}", "cannot write /proc/sarr_viz_out{EXT}: folder /proc does not accept new files"),
     ("missing/o{EXT}", "folder {TMP}/missing does not exist"),
 ]
-EXT = {"map": ".csv", "eval": ".json", "check": ".json", "plot-recall": ".png"}
+EXT = {"map": ".csv", "track": ".csv", "eval": ".json", "check": ".json", "plot-recall": ".png"}
 
 
 def _listing(root: Path) -> list[str]:

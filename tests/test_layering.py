@@ -38,6 +38,7 @@ LAYERS: dict[str, int] = {
     "sarr_viz.analysis": 7,
     "sarr_viz.mapping": 7,
     "sarr_viz.evaluate": 7,
+    "sarr_viz.track": 7,
     "sarr_viz.representations": 7,
     "sarr_viz.datasets": 8,
     "sarr_viz.plot": 9,

@@ -18,6 +18,7 @@ COMMANDS = (
     "serve",
     "plot",
     "map",
+    "track",
     "eval",
     "check",
     "detect",

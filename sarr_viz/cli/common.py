@@ -11,12 +11,14 @@ from typing import Iterator
 from ..mapping import ClassMap
 
 
-def add_class_map_args(p: argparse.ArgumentParser, required: bool = True) -> None:
-    """``--dataset`` / ``--classes`` / ``--kappa``: where each object's symmetry class comes from."""
+def add_class_map_args(p: argparse.ArgumentParser, required: bool = True) -> argparse._MutuallyExclusiveGroup:
+    """``--dataset`` / ``--classes`` / ``--kappa``: where each object's symmetry class comes from
+    (the group is returned, so a subcommand can add one more alternative)."""
     g = p.add_mutually_exclusive_group(required=required)
     g.add_argument("--dataset", choices=("tless", "itodd"), help="use the shipped classes of a BOP dataset")
     g.add_argument("--classes", metavar="FILE.json", help='JSON object mapping obj_id to a class or kappa, e.g. {"1": "tless:IV", "7": "1,1,6"}')
     g.add_argument("--kappa", metavar="K", help="one symmetry class for every row: a kappa such as 1,1,6 or a class name")
+    return g
 
 
 def class_map_from_args(args: argparse.Namespace, optional: bool = False):

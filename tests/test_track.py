@@ -1,0 +1,205 @@
+"""``sarr-viz track``: the same symmetric copy over a sequence (issue 21.1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from sarr_viz.analysis import NAMED_GROUPS
+from sarr_viz.cli import main
+from sarr_viz.evaluate import evaluate
+from sarr_viz.groups import group_distance, nearest_member
+from sarr_viz.io.bop import PoseTable, read_results, write_results
+from sarr_viz.mapping import ClassMap, resolve_object_class
+from sarr_viz.metrics import average_recall, rotation_error_deg
+from sarr_viz.symmetry import ALL_CLASSES
+from sarr_viz.track import FLIP_DG_DEG, count_flips, link_tracks, track_table
+
+from .conftest import REFERENCE
+
+VIDAL = REFERENCE / "predictions" / "vidal-sensors18_tless-test.csv"
+SHIPPED = [f"group:{g}" for g in NAMED_GROUPS] + list(ALL_CLASSES)
+
+
+def _random_members(cls, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` random elements of the class's group (continuous axes: random turns)."""
+    els = cls.group().sample(n_continuous=360)
+    return els[rng.integers(0, len(els), n)]
+
+
+def _crossing(n_frames: int = 30) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Two instances of one object crossing (x from -150 to 150 and back, 30 mm apart in y):
+    ``(im_id, instance, t)`` rows, two per frame, the instances' file order swapped on odd frames."""
+    x = np.linspace(-150.0, 150.0, n_frames)
+    im, inst, t = [], [], []
+    for k in range(n_frames):
+        rows = [(0, [x[k], 0.0, 700.0]), (1, [-x[k], 30.0, 700.0])]
+        for i, tt in rows[:: (-1 if k % 2 else 1)]:
+            im.append(k)
+            inst.append(i)
+            t.append(tt)
+    return np.array(im), np.array(inst), np.array(t)
+
+
+def _sequence(spec: str, seed: int = 0):
+    """Truth (smooth, 3 deg per frame) and predictions (truth @ random member @ 1 deg noise) of
+    two crossing instances of obj 1, with the class map."""
+    rng = np.random.default_rng(seed)
+    cls = resolve_object_class(spec, prefer="group")
+    im, inst, t = _crossing()
+    start = Rotation.random(2, random_state=seed).as_matrix()
+    w = Rotation.random(2, random_state=seed + 1).as_rotvec()
+    w *= np.radians(3.0) / np.linalg.norm(w, axis=1, keepdims=True)
+    truth = start[inst] @ Rotation.from_rotvec(w[inst] * im[:, None]).as_matrix()
+    noise = Rotation.from_rotvec(rng.normal(scale=np.radians(1.0) / np.sqrt(3), size=(len(im), 3))).as_matrix()
+    pred = truth @ _random_members(cls, len(im), rng) @ noise
+    n = len(im)
+    table = PoseTable(scene_id=np.ones(n, int), im_id=im, obj_id=np.ones(n, int), R=pred, score=np.ones(n), t=t)
+    return table, truth, inst, ClassMap({1: cls}, None, spec)
+
+
+@pytest.mark.parametrize("spec", SHIPPED)
+def test_tracked_copies_look_the_same_never_flip_and_score_the_same(spec):
+    table, truth, inst, cmap = _sequence(spec)
+    out, links, report = track_table(table, cmap, motion="none")
+    cls = cmap(1)
+    group = cls.group()
+    # Nothing changes visually: d_G 0 to the input on every row.
+    assert np.degrees(group_distance(out.R, table.R, group)).max() < 1e-6
+    # The two crossing instances keep their own tracks.
+    assert links.n_tracks == 2
+    linked = links.prev >= 0
+    assert (inst[linked] == inst[links.prev[linked]]).all()
+    # The raw change between consecutive outputs is their d_G: no flips are left.
+    raw = rotation_error_deg(out.R[linked], out.R[links.prev[linked]])
+    dg = np.degrees(group_distance(table.R[linked], table.R[links.prev[linked]], group))
+    np.testing.assert_allclose(raw, dg, atol=1e-6)
+    assert raw.max() < FLIP_DG_DEG
+    assert report.flips_after == 0 and not count_flips(out.R, links, [cls] * len(out)).any()
+    if group.order > 1:  # random members: the input flips
+        assert report.flips_before > 0
+    # The same AR_S against the truth.
+    for R in (table.R, out.R):
+        np.testing.assert_allclose(
+            average_recall(np.degrees(group_distance(R, truth, group))),
+            average_recall(np.degrees(group_distance(table.R, truth, group))),
+        )
+
+
+def test_first_pose_of_a_track_is_canonic_or_nearest_identity():
+    from sarr_viz.mapping import has_valid_fold
+    from sarr_viz.sarr import canonicalize
+
+    for spec in ("tless:II", "tless:IV", "group:T", "CUBE"):
+        table, _, _, cmap = _sequence(spec, seed=3)
+        out, links, _ = track_table(table, cmap, motion="none")
+        first = np.flatnonzero(links.depth == 0)
+        cls = cmap(1)
+        want = canonicalize(table.R[first], cls) if has_valid_fold(cls) else nearest_member(table.R[first], np.eye(3), cls.group())
+        np.testing.assert_allclose(out.R[first], want, atol=1e-9)
+
+
+def _static_scene(n_frames: int = 12, seed: int = 5):
+    """A static scene of 5 objects (two instances of obj 1, 80 mm apart) seen by a camera that
+    turns 40 deg per frame about the scene centre: translations in the camera frame."""
+    rng = np.random.default_rng(seed)
+    world = np.array([[150, 0, 0], [150, 80, 0], [-90, 60, 10], [40, -100, 0], [-30, -60, 40]], dtype=float)
+    obj = np.array([1, 1, 2, 3, 4])
+    rows = []
+    for k in range(n_frames):
+        cam = Rotation.from_rotvec([0.2, 0.3, np.radians(40.0) * k]).as_matrix()
+        t = world @ cam.T + [0.0, 0.0, 700.0]
+        for i in rng.permutation(len(obj)):
+            rows.append((k, obj[i], i, t[i]))
+    im, o, inst, t = (np.array(v) for v in zip(*rows))
+    n = len(im)
+    R = Rotation.random(n, random_state=seed).as_matrix()
+    return PoseTable(scene_id=np.ones(n, int), im_id=im, obj_id=o, R=R, t=np.stack(t)), inst
+
+
+def test_camera_motion_keeps_instances_apart_where_nearest_translation_swaps_them():
+    table, inst = _static_scene()
+    good = link_tracks(table, 150.0, motion="camera")
+    linked = good.prev >= 0
+    assert good.n_tracks == 5 and (inst[linked] == inst[good.prev[linked]]).all()
+    naive = link_tracks(table, 150.0, motion="none")
+    ok = naive.prev >= 0
+    assert not (inst[ok] == inst[naive.prev[ok]]).all()  # the camera moves more than the instances' gap
+
+
+def _write(tmp_path, table, name="pred.csv"):
+    p = tmp_path / name
+    write_results(p, table)
+    return p
+
+
+def test_cli_writes_tracked_csv_and_prints_flips_per_object(tmp_path, capsys):
+    table, _, _, _ = _sequence("tless:II", seed=1)
+    src = _write(tmp_path, table)
+    out = tmp_path / "out.csv"
+    assert main(["track", str(src), "--kappa", "tless:II", "--out", str(out), "--motion", "none", "--track-ids"]) == 0
+    text = capsys.readouterr().out
+    assert "obj 1 (tless:II): 60 rows, 2 tracks, 58 links;" in text and "flips removed" in text
+    got = read_results(out)
+    assert got.columns[-1] == "track" and sorted(set(got.extra["track"])) == ["0", "1"]
+    np.testing.assert_array_equal(got.t, table.t)
+    assert np.degrees(group_distance(got.R, table.R, ALL_CLASSES["tless:II"].group())).max() < 1e-6
+    assert main(["track", str(src), "--group", "D2", "--out", str(out), "--motion", "none"]) == 0
+    assert "obj 1 (group:D2)" in capsys.readouterr().out
+
+
+def test_cli_bad_input_one_line_exit_2_never_clobbers(tmp_path, capsys):
+    table, _, _, _ = _sequence("tless:II")
+    R = table.R.copy()
+    R[4] = -R[4]  # det -1, line 6
+    src = _write(tmp_path, table.replace(R=R))
+    out = tmp_path / "out.csv"
+    out.write_text("precious")
+    assert main(["track", str(src), "--kappa", "II", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{src}:6: R is not a rotation matrix" in err and "--lenient" in err and err.count("\n") == 1
+    assert out.read_text() == "precious"
+    bad = _write(tmp_path, table.replace(obj_id=np.full(len(table), 99)), "bad.csv")
+    assert main(["track", str(bad), "--dataset", "tless", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}:2: unknown obj_id 99" in err and err.count("\n") == 1
+    assert main(["track", str(src), "--kappa", "II", "--out", str(out), "--max-distance", "0"]) == 2
+    assert "--max-distance must be positive" in capsys.readouterr().err
+    assert out.read_text() == "precious"
+    assert main(["track", str(src), "--kappa", "II", "--out", str(out), "--lenient"]) == 0
+    captured = capsys.readouterr()
+    assert "1 rows are not rotations" in captured.err
+    assert np.isnan(read_results(out).R[4]).all()
+
+
+def test_vidal_tless_flips_removed_and_ar_s_unchanged(reference_dir, tmp_path, capsys):
+    """The counts reported in docs/eval.md ("Flips between symmetric copies")."""
+    out = tmp_path / "tracked.csv"
+    assert main(["track", str(VIDAL), "--dataset", "tless", "--out", str(out)]) == 0
+    summary = capsys.readouterr().out.strip().splitlines()[-1]
+    assert summary.endswith("6423 rows in 388 tracks (linked within 150 mm); 542 flips removed (542 before, 0 after)")
+    raw, tracked = read_results(VIDAL), read_results(out)
+    cmap = ClassMap.from_args(dataset="tless")
+    for oid in np.unique(raw.obj_id).tolist():
+        sel = raw.obj_id == oid
+        # The file's R has 6 digits (off SO(3) by ~1e-6, re-orthonormalised as map does).
+        assert np.degrees(group_distance(tracked.R[sel], raw.R[sel], cmap(oid).group())).max() < 1e-3
+    gt = reference_dir / "gt_tless-test.csv"
+    targets = reference_dir / "test_targets_bop19.json"
+    for task in ("siso", "vivo"):
+        a = evaluate(gt, raw, "tless", task=task, targets=targets).tasks[task]
+        b = evaluate(gt, tracked, "tless", task=task, targets=targets).tasks[task]
+        assert a.ar_s == pytest.approx(b.ar_s, abs=1e-9) and a.ar_s > 0
+
+
+@pytest.mark.parametrize("spec", ["group:C5", "group:D3", "group:T", "group:O", "group:I", "group:Cinf", "group:Dinf", "group:SO3", "1,2,1"])
+def test_nearest_member_is_in_the_class_and_as_near_as_d_g_says(spec):
+    group = resolve_object_class(spec, prefer="group").group()
+    R = Rotation.random(500, random_state=1).as_matrix()
+    ref = Rotation.random(500, random_state=2).as_matrix()
+    out = nearest_member(R, ref, group)
+    assert np.degrees(group_distance(out, R, group)).max() < 1e-6
+    np.testing.assert_allclose(rotation_error_deg(out, ref), np.degrees(group_distance(ref, R, group)), atol=1e-6)
+    R[3] = np.nan
+    assert np.isnan(nearest_member(R, ref, group)[3]).all() and np.isfinite(nearest_member(R, ref, group)[4]).all()
