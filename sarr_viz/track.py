@@ -25,7 +25,7 @@ from typing import Literal, Sequence
 import numpy as np
 
 from .errors import InputError
-from .groups import group_distance, nearest_member, nearest_to_identity
+from .groups import RotationGroup, group_distance, nearest_member, nearest_to_identity
 from .io.atomic import check_writable
 from .io.bop import PoseTable, read_results, write_results
 from .mapping import ClassMap, ObjectClass, canonicalize_where_valid, check_rotations, has_valid_fold, table_classes
@@ -44,6 +44,8 @@ __all__ = [
     "track_table",
     "track_file",
     "count_flips",
+    "TrackPath",
+    "track_path",
 ]
 
 FLIP_RAW_DEG = 90.0  # a consecutive raw change above this ...
@@ -456,3 +458,88 @@ def track_file(
     extra = {"track": links.track.tolist()} if with_track_ids else None
     write_results(out, tracked, extra_columns=extra)
     return report
+
+
+# --------------------------------------------------------------------------------------
+# One object's tracks in one scene, for the figures and the explorer
+
+
+@dataclass
+class TrackPath:
+    """One object's predictions over the frames of one scene, raw and tracked.
+
+    Attributes:
+        scene_id, obj_id: what is shown.
+        class_name: the object's class.
+        group: its rotation group.
+        im_id: ``(K,)`` the frame of each row, ascending (rows of one frame by track).
+        track: ``(K,)`` track ids (renumbered 0, 1, ... in order of appearance).
+        prev: ``(K,)`` the previous row of the same track among these ``K`` (-1 at a start).
+        raw, tracked: ``(K, 3, 3)`` the rotations in the file and after tracking.
+        raw_change_deg, tracked_change_deg: ``(K,)`` the angle to the previous pose of the
+            track (nan at a start); tracked equals ``d_G`` of the raw pair.
+        flips, tracked_flips: ``(K,)`` the raw (tracked) pair is a flip (:func:`count_flips`).
+        rows: ``(K,)`` the rows of the table.
+    """
+
+    scene_id: int
+    obj_id: int
+    class_name: str
+    group: RotationGroup
+    im_id: np.ndarray
+    track: np.ndarray
+    prev: np.ndarray
+    raw: np.ndarray
+    tracked: np.ndarray
+    raw_change_deg: np.ndarray
+    tracked_change_deg: np.ndarray
+    flips: np.ndarray
+    tracked_flips: np.ndarray
+    rows: np.ndarray
+
+    @property
+    def n_tracks(self) -> int:
+        return int(self.track.max(initial=-1)) + 1
+
+
+def track_path(
+    table: PoseTable, class_map: ClassMap, scene_id: int, obj_id: int, max_distance: float = MAX_LINK_MM, motion: Motion = "camera"
+) -> TrackPath:
+    """:func:`track_table` on the whole table (the camera motion needs every object), then the
+    rows of one object in one scene (untracked rows, without a rotation, left out).
+
+    Raises:
+        InputError: the scene or the object is not in the table (naming what is).
+    """
+    scenes = np.unique(table.scene_id)
+    if scene_id not in scenes:
+        raise InputError(f"{table.path or '<table>'}: no scene {scene_id}; scenes: {_id_list(scenes)}")
+    here = table.scene_id == scene_id
+    if obj_id not in table.obj_id[here]:
+        raise InputError(f"{table.path or '<table>'}: no obj_id {obj_id} in scene {scene_id}; objects there: {_id_list(np.unique(table.obj_id[here]))}")
+    out, links, _ = track_table(table, class_map, max_distance=max_distance, motion=motion)
+    rows = np.flatnonzero(here & (table.obj_id == obj_id) & (links.track >= 0))
+    rows = rows[np.lexsort((links.track[rows], table.im_id[rows]))]
+    pos = np.full(len(table), -1, dtype=np.int64)
+    pos[rows] = np.arange(len(rows))
+    prev = np.where(links.prev[rows] >= 0, pos[np.maximum(links.prev[rows], 0)], -1)
+    _, track = np.unique(links.track[rows], return_inverse=True)
+    first_seen = np.unique(track.ravel(), return_index=True)[1]
+    renumber = np.empty_like(first_seen)
+    renumber[np.argsort(first_seen)] = np.arange(len(first_seen))
+    cls = class_map(obj_id)
+    raw, tracked = table.R[rows], out.R[rows]
+    has = prev >= 0
+    change = [np.full(len(rows), np.nan), np.full(len(rows), np.nan)]
+    for k, R in enumerate((raw, tracked)):
+        change[k][has] = rotation_error_deg(R[has], R[prev[has]])
+    sub = Links(track.ravel(), prev, np.zeros(len(rows), np.int64))
+    return TrackPath(
+        int(scene_id), int(obj_id), cls.name, cls.group(), table.im_id[rows], renumber[track.ravel()], prev, raw, tracked,
+        change[0], change[1], count_flips(raw, sub, [cls] * len(rows)), count_flips(tracked, sub, [cls] * len(rows)), rows,
+    )
+
+
+def _id_list(ids: np.ndarray, most: int = 20) -> str:
+    shown = ", ".join(str(int(v)) for v in ids[:most])
+    return shown + (", ..." if len(ids) > most else "")

@@ -203,3 +203,42 @@ def test_nearest_member_is_in_the_class_and_as_near_as_d_g_says(spec):
     np.testing.assert_allclose(rotation_error_deg(out, ref), np.degrees(group_distance(ref, R, group)), atol=1e-6)
     R[3] = np.nan
     assert np.isnan(nearest_member(R, ref, group)[3]).all() and np.isfinite(nearest_member(R, ref, group)[4]).all()
+
+
+def _gids(fig) -> dict[str, object]:
+    return {a.get_gid(): a for ax in fig.axes for a in [*ax.collections, *ax.lines] if a.get_gid()}
+
+
+def test_plot_so3_track_draws_raw_and_tracked_paths_headless(tmp_path, capsys):
+    from sarr_viz.plot.so3 import track_figure
+    from sarr_viz.track import track_path
+
+    table, _, _, _ = _sequence("tless:II", seed=2)
+    src = _write(tmp_path, table)
+    cmap = ClassMap.from_args(kappa="tless:II")
+    path = track_path(read_results(src), cmap, 1, 1, motion="camera")
+    assert path.n_tracks == 2 and path.flips.sum() > 0 and not path.tracked_flips.any()
+    fig = track_figure(src, cmap, 1, 1, axis="x", size="10x6", dpi=40)
+    g = _gids(fig)
+    assert {"track-raw-path", "track-tracked-path", "track-raw-points", "track-tracked-points", "track-flips", "change-raw-0", "change-tracked-1"} <= set(g)
+    assert len(g["track-flips"].get_offsets()) == path.flips.sum()  # one red ring per raw flip
+    # Paths are drawn along the shortest way: no segment jumps across the map (the seam is broken).
+    for which in ("raw", "tracked"):
+        segs = g[f"track-{which}-path"].get_segments()
+        assert len(segs) > 0 and max(abs(s[1, 0] - s[0, 0]) for s in segs) < np.pi
+    np.testing.assert_allclose(g["change-tracked-0"].get_ydata().max(), np.nanmax(path.tracked_change_deg[path.track == 0]))
+    out = tmp_path / "t.png"
+    argv = ["plot", "so3", "--track", str(src), "--kappa", "tless:II", "--scene", "1", "--obj", "1", "--axis", "x", "--size", "8x5", "--dpi", "40", "--out", str(out)]
+    assert main(argv) == 0
+    first = out.read_bytes()
+    assert main(argv) == 0 and out.read_bytes() == first  # deterministic
+    capsys.readouterr()
+    for bad, text in ((["--scene", "7"], "no scene 7; scenes: 1"), (["--obj", "3"], "no obj_id 3 in scene 1; objects there: 1")):
+        args = [a for a in argv]
+        i = args.index(bad[0])
+        args[i + 1] = bad[1]
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert text in err and err.count("\n") == 1
+    assert main(["plot", "so3", "--track", str(src), "--kappa", "II", "--obj", "1", "--out", str(out)]) == 2
+    assert "--track needs --scene N and one --obj K" in capsys.readouterr().err

@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from ..colors import COLORMAPS, DEFAULT_CMAP
+from ..errors import InputError
+from ..mapping import ClassMap, resolve_object_class
 from ..plot.check import plot_check
 from ..plot.common import default_output
 from ..plot.confusion import plot_confusion
@@ -18,7 +21,7 @@ from ..plot.grid import plot_grid
 from ..plot.overlay import plot_overlay
 from ..plot.recall import plot_recall
 from ..plot.representation import representation_names
-from ..plot.so3 import plot_so3, plot_sphere
+from ..plot.so3 import plot_so3, plot_sphere, plot_track
 from .common import add_class_map_args, class_map_from_args
 
 _FORMATS = "The format follows the extension of --out: .png, .pdf or .svg (byte-identical on every run)."
@@ -189,6 +192,8 @@ def _register_so3(kinds: argparse._SubParsersAction) -> None:
     o.add_argument("--panels", choices=("class", "object"), default="class", help="with --gt: one panel per class (default) or per object")
     o.add_argument("--obj", type=int, action="append", metavar="ID", help="with --gt: only these object ids (repeatable)")
     o.add_argument("--max-error", type=float, default=45.0, metavar="DEG", help="with --pred: top of the error colour scale (default 45)")
+    o.add_argument("--track", metavar="PRED.csv", help="predictions over frames: one object's path in one scene, raw and tracked (sarr-viz track); needs --scene, one --obj and the classes")
+    o.add_argument("--scene", type=int, metavar="N", help="with --track: the scene_id")
     o.add_argument("--hue-cmap", default="hsv", metavar="NAME", help="cyclic colormap of the in-plane angle (default hsv; twilight, twilight_shifted)")
     o.add_argument("--samples", type=int, default=360, metavar="N", help="samples per closed curve of a continuous symmetry (default 360)")
     _add_figure_args(o, "so3")
@@ -341,10 +346,32 @@ def _so3_symmetries(args: argparse.Namespace) -> list[str]:
     return out
 
 
+def _run_track(args: argparse.Namespace, class_map: Any) -> int:
+    """``plot so3 --track PRED.csv --scene N --obj K``: one object's track, raw and tracked."""
+    if args.gt or args.pred or args.pose:
+        raise InputError("give either --track (a track) or --gt/--pred/--pose, not both")
+    if args.scene is None or not args.obj or len(args.obj) != 1:
+        raise InputError("--track needs --scene N and one --obj K")
+    syms = _so3_symmetries(args)
+    if class_map is None and len(syms) == 1:
+        class_map = ClassMap.from_args(kappa=resolve_object_class(syms[0]))
+    if class_map is None or syms and len(syms) != 1:
+        raise InputError("--track needs the objects' symmetry once: --dataset, --classes, or one --class/--kappa/--group")
+    out = args.out or default_output("so3", f"track_{args.scene}_{args.obj[0]}")
+    return _report(
+        plot_track(out, pred=args.track, class_map=class_map, scene_id=args.scene, obj_id=args.obj[0], axis=args.axis,
+                   hue_cmap=args.hue_cmap, size=args.size, dpi=args.dpi)
+    )
+
+
 def run_so3(args: argparse.Namespace) -> int:
     class_map = None
     if args.dataset or args.classes:
         class_map = class_map_from_args(argparse.Namespace(dataset=args.dataset, classes=args.classes, kappa=None))
+    if args.track:
+        return _run_track(args, class_map)
+    if args.scene is not None:
+        raise InputError("--scene goes with --track")
     name = "_".join(t for _, t in (args.syms or [])) or ("gt" if args.gt else "II")
     out = args.out or default_output("so3", name)
     return _report(

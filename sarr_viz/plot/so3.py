@@ -28,8 +28,10 @@ import numpy as np
 
 from ..colors import DEFAULT_CMAP, HUE_CMAP, angle_to_rgba, get_cmap
 from ..errors import InputError
+from ..orbits import direction_inplane, spoke_ends
 from ..symmetry import SymLike
-from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, save_figure
+from ..track import TrackPath, track_path
+from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, read_table, save_figure
 from .grid import BOUNDARY_RGB
 from .orbit import (
     DEFAULT_POSES_DEG,
@@ -48,7 +50,7 @@ from .orbit import (
 from .representation import pick_component, value_range
 from .sphere import SphereMap, default_inplane, sphere_map
 
-__all__ = ["HUE_CMAP", "so3_figure", "plot_so3", "sphere_figure", "plot_sphere", "hue_colors", "orbit_panel_artists", "shared_direction"]
+__all__ = ["HUE_CMAP", "so3_figure", "plot_so3", "track_figure", "plot_track", "sphere_figure", "plot_sphere", "hue_colors", "orbit_panel_artists", "shared_direction"]
 
 ERROR_CMAP = "viridis"
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
@@ -270,6 +272,117 @@ def _instances_figure(panels: Sequence[InstancePanel], axis: str, hue_cmap: str,
         "in the camera frame", fontsize=9,
     )
     return fig
+
+
+# --------------------------------------------------------------------------------------
+# A track over the frames of a scene (sarr-viz track)
+
+
+def _track_panel(ax: Any, path: TrackPath, R: np.ndarray, which: str, axis: AxisChoice | str, hue_cmap: str) -> None:
+    """One object's tracks on the map: a path per track (in frame order, broken at the seam),
+    points coloured by the in-plane angle with spokes, flips ringed in red (gids ``track-WHICH-*``)."""
+    from matplotlib.colors import to_rgba
+
+    a, b, label = shown_axis(path.group, axis)
+    d, psi = direction_inplane(R, a, b)
+    hue = hue_colors(psi, hue_cmap)
+    segs, cols = [], []
+    for k in range(path.n_tracks):
+        mine = np.flatnonzero(path.track == k)
+        s, _ = _segments(*map_polyline(d[mine]))
+        segs.append(s)
+        cols.append(np.repeat(np.array([to_rgba(f"C{k % 10}", 0.8)]), len(s), axis=0))
+    ax.add_collection(_line_collection(segs, cols, 1.3, 3, f"track-{which}-path"), autolim=False)
+    tips = spoke_ends(R, b, a)
+    spokes = [_segments(*map_polyline(np.stack([d[i], 0.5 * (d[i] + tips[i]), tips[i]])))[0] for i in range(len(d))]
+    ax.add_collection(_line_collection(spokes, [np.repeat(hue[i][None], len(sp), 0) for i, sp in enumerate(spokes)], 1.4, 4, f"track-{which}-spokes"), autolim=False)
+    lon, lat = lonlat(d)
+    sc = ax.scatter(lon, lat, s=18, c=hue, edgecolors="black", linewidths=0.4, zorder=5)
+    sc.set_gid(f"track-{which}-points")
+    if which == "raw" and path.flips.any():
+        fl = ax.scatter(lon[path.flips], lat[path.flips], s=60, facecolors="none", edgecolors="red", linewidths=1.0, zorder=6)
+        fl.set_gid("track-flips")
+    n_flip = int((path.flips if which == "raw" else path.tracked_flips).sum())
+    ax.set_title(f"{which}: {n_flip} flip{'' if n_flip == 1 else 's'} (red rings); shown axis {label}", fontsize=8.5)
+
+
+def _change_panel(ax: Any, path: TrackPath) -> None:
+    """The angle to the previous pose of the track over the frames: raw (grey) and tracked (colour)."""
+    from ..track import FLIP_RAW_DEG
+
+    for k in range(path.n_tracks):
+        mine = np.flatnonzero((path.track == k) & (path.prev >= 0))
+        raw = ax.plot(path.im_id[mine], path.raw_change_deg[mine], ls="", marker="x", ms=4, color="0.45", zorder=3)[0]
+        raw.set_gid(f"change-raw-{k}")
+        tr = ax.plot(path.im_id[mine], path.tracked_change_deg[mine], marker="o", ms=3, lw=1.0, color=f"C{k % 10}", zorder=4)[0]
+        tr.set_gid(f"change-tracked-{k}")
+    ax.axhline(FLIP_RAW_DEG, color="red", lw=0.8, ls="--", zorder=2)
+    ax.set_ylim(0.0, 180.0)
+    ax.set_yticks([0, 45, 90, 135, 180])
+    ax.set_xlabel("im_id", fontsize=8)
+    ax.set_ylabel("change from the track's previous pose (deg)", fontsize=7.5)
+    ax.tick_params(labelsize=7)
+    ax.grid(True, color="0.85", lw=0.5)
+    ax.set_title("×: raw change, lines: tracked (= d_G of the raw pair); dashed: the flip threshold", fontsize=8)
+
+
+def _track_figure(path: TrackPath, source: str, axis: AxisChoice | str, hue_cmap: str, size: Any, dpi: float) -> Any:
+    fig = new_figure(parse_size(size, dpi, (12.5, 7.6)), dpi)
+    gs = fig.add_gridspec(2, 3, width_ratios=[1.0, 1.0, 0.26], height_ratios=[1.0, 0.62])
+    for col, (which, R) in enumerate((("raw", path.raw), ("tracked", path.tracked))):
+        ax = fig.add_subplot(gs[0, col], projection="mollweide")
+        _style_map(ax)
+        _track_panel(ax, path, R, which, axis, hue_cmap)
+    _hue_wheel(fig.add_subplot(gs[0, 2], projection="polar"), hue_cmap)
+    _change_panel(fig.add_subplot(gs[1, :2]), path)
+    fig.suptitle(
+        f"{source}: scene {path.scene_id}, obj {path.obj_id} ({path.class_name}), {len(path.im_id)} predictions in "
+        f"{path.n_tracks} track{'' if path.n_tracks == 1 else 's'}\nraw (left) and tracked by sarr-viz track (right): the same "
+        "poses up to symmetry; position = direction of the shown model axis, hue and spoke = in-plane angle ψ", fontsize=9,
+    )
+    return fig
+
+
+def track_figure(
+    pred: str | os.PathLike,
+    class_map: Any,
+    scene_id: int,
+    obj_id: int,
+    axis: AxisChoice | str = "main",
+    hue_cmap: str = HUE_CMAP,
+    size: str | tuple[float, float] | None = None,
+    dpi: float = DEFAULT_DPI,
+    max_distance: float | None = None,
+) -> Any:
+    """One object's predictions over the frames of one scene, raw and tracked (:func:`sarr_viz.track.track_path`).
+
+    Args:
+        pred: BOP results CSV of predictions.
+        class_map: obj_id -> class (:class:`~sarr_viz.mapping.ClassMap`).
+        scene_id, obj_id: what to show.
+        axis: the shown model axis (``"x"``, ``"y"``, ``"z"``, ``"main"``); a non-main axis
+            shows a flip about the main axis as a jump of the point.
+        hue_cmap, size, dpi: as :func:`so3_figure`.
+        max_distance: the linking threshold in mm (default :data:`sarr_viz.track.MAX_LINK_MM`).
+
+    Returns:
+        ``matplotlib.figure.Figure``.
+    """
+    from ..track import MAX_LINK_MM
+
+    dpi = check_dpi(dpi)
+    _check_cyclic(hue_cmap)
+    table = read_table(pred)
+    path = track_path(table, class_map, scene_id, obj_id, MAX_LINK_MM if max_distance is None else max_distance)
+    shown_axis(path.group, axis)
+    with plot_style():
+        return _track_figure(path, Path(pred).name, axis, hue_cmap, size, dpi)
+
+
+def plot_track(out: str | os.PathLike, **kwargs: Any) -> Path:
+    """Build :func:`track_figure` (same keyword arguments) and save it; the path is checked first."""
+    check_output(out)
+    return save_figure(track_figure(**kwargs), out)
 
 
 # --------------------------------------------------------------------------------------
