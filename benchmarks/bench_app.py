@@ -9,6 +9,7 @@ angle and a component change while it is shown (the hidden Euler box at so3@5 in
     python benchmarks/bench_app.py                    # start-up and server work, this tree vs the baseline
     python benchmarks/bench_app.py --browser          # + headless Chromium at so3@5, this tree
     python benchmarks/bench_app.py --browser --baseline-browser   # + the same with the baseline code
+    python benchmarks/bench_app.py --no-baseline --repeat 1 --overlay   # + the predictions overlay (issue 21.3)
 
 The baseline is the tree at ``--baseline-rev`` (default: the last revision before these
 changes), exported with ``git archive`` into a temporary folder and run side by side in
@@ -287,11 +288,69 @@ def browser_side(cap: float, baseline: Path | None) -> list[Row]:
             for what, sec in browser_controls(url, cap):
                 rows.append((f"browser so3@5, {name}: {what}", 1e3 * sec, f"target <= 3000 ms{' (capped)' if sec >= cap else ''}"))
         finally:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(60)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+            _stop(proc)
+    return rows
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """Stop a server started by :func:`_serve` (Ctrl-C, then kill after 60 s)."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+# In the browser: the predictions overlay with Vidal et al.'s T-LESS file (issue 21.3)
+REFERENCE = ROOT.parent / "shared" / "data" / "reference" / "tless"
+
+
+def browser_overlay(cap: float) -> list[Row]:
+    """Seconds from ticking "All instances in the view" to the overlay on the canvas (and its
+    status line), Vidal et al.'s 6,423 T-LESS instances against the ground truth, default cap."""
+    from playwright.sync_api import sync_playwright
+
+    from sarr_viz.app.screenshot import (
+        VIEWPORT,
+        canvas_changed,
+        canvas_colours,
+        canvas_image,
+        dismiss_notifications,
+        launch_browser,
+    )
+
+    pred = REFERENCE / "predictions" / "vidal-sensors18_tless-test.csv"
+    if not pred.is_file():
+        return [("browser overlay: Vidal's T-LESS file", float("nan"), f"skipped: {pred} not found")]
+    proc = _serve(ROOT, ["--no-envmap", "--data-root", str(REFERENCE), "--gt", "gt_tless-test.csv", "--pred", str(pred.relative_to(REFERENCE)), "--dataset", "tless"])
+    rows: list[Row] = []
+    try:
+        url = (proc.stdout.readline() if proc.stdout else "").strip().rsplit(" ", 1)[-1]
+        with sync_playwright() as p:
+            browser = launch_browser(p)
+            page = browser.new_page(viewport=VIEWPORT)
+            page.set_default_timeout(cap * 1000)
+            page.goto(url)
+            t0 = time.monotonic()
+            while canvas_colours(canvas_image(page)) <= 60 and time.monotonic() - t0 < cap:
+                time.sleep(0.2)
+            dismiss_notifications(page)
+            page.get_by_role("tab", name="Predictions").click()
+            while page.get_by_text("Sorted by e").count() == 0 and time.monotonic() - t0 < cap:
+                time.sleep(0.2)
+            time.sleep(1.0)
+            before = canvas_image(page)
+            t1 = time.monotonic()
+            page.get_by_label("All instances in the view").click()
+            while not canvas_changed(before, canvas_image(page), 0.002) and time.monotonic() - t1 < cap:
+                time.sleep(0.05)
+            drawn = time.monotonic() - t1
+            status = page.get_by_text("showing 2,000 of").count() > 0
+            rows.append(("browser T, all instances (Vidal, 6,423; cap 2,000)", 1e3 * min(cap, drawn),
+                         f"target <= 3000 ms{' (capped)' if drawn >= cap else ''}; status line {'shown' if status else 'missing'}"))
+            browser.close()
+    finally:
+        _stop(proc)
     return rows
 
 
@@ -301,6 +360,7 @@ def main() -> None:
     ap.add_argument("--baseline-rev", default=BASELINE_REV, help="git revision to compare with (exported with git archive)")
     ap.add_argument("--no-baseline", action="store_true", help="time this tree only")
     ap.add_argument("--browser", action="store_true", help="also time headless Chromium at so3@5 (needs /usr/bin/chromium)")
+    ap.add_argument("--overlay", action="store_true", help="also time the predictions overlay in headless Chromium (Vidal's T-LESS file in ../shared)")
     ap.add_argument("--baseline-browser", action="store_true", help="also drive the baseline in the browser (minutes: it freezes)")
     ap.add_argument("--cap", type=float, default=150.0, help="seconds after which a browser step counts as not answering")
     ap.add_argument("--server-only", action="store_true", help=argparse.SUPPRESS)  # the baseline's server work, as JSON
@@ -316,6 +376,8 @@ def main() -> None:
             rows += baseline_server_side(baseline, args.repeat)
         if args.browser:
             rows += browser_side(args.cap, baseline if args.baseline_browser else None)
+        if args.overlay:
+            rows += browser_overlay(args.cap)
     load = os.getloadavg()[0]
     w = max(len(r[0]) for r in rows)
     print(f"load average {load:.1f} on {os.cpu_count()} cores")

@@ -134,16 +134,18 @@ def colorbar_with_ticks(
     ticks: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0),
     width_px: int = 320,
     height_px: int = 64,
+    vrange: tuple[float, float] = (-1.0, 1.0),
 ) -> np.ndarray:
-    """A horizontal colour bar from -1 to +1 with tick marks and labels, as an image.
+    """A horizontal colour bar from -1 to +1 (or ``vrange``) with tick marks and labels, as an image.
 
     Drawn by matplotlib (no pyplot, so it is safe in server threads).
 
     Args:
         cmap: colormap name.
         label: text under the bar (e.g. the component).
-        ticks: tick values in [-1, 1].
+        ticks: tick values in ``vrange``.
         width_px, height_px: image size.
+        vrange: the values at the bar's ends.
 
     Returns:
         ``(height_px, width_px, 3)`` uint8 RGB.
@@ -157,9 +159,10 @@ def colorbar_with_ticks(
     fig = Figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_axes((0.04, 0.52, 0.92, 0.38))
-    bar = ColorbarBase(ax, cmap=get_cmap(cmap), norm=Normalize(-1.0, 1.0), orientation="horizontal", ticks=list(ticks))
+    bar = ColorbarBase(ax, cmap=get_cmap(cmap), norm=Normalize(*vrange), orientation="horizontal", ticks=list(ticks))
     bar.ax.tick_params(labelsize=8, length=4, width=1)
-    bar.ax.set_xticklabels([f"{t:+g}".replace("+0", "0").replace("-", "−") for t in ticks])
+    fmt = "{:+g}" if vrange[0] < 0 else "{:g}"
+    bar.ax.set_xticklabels([fmt.format(t).replace("+0", "0").replace("-", "−") for t in ticks])
     if label:
         bar.set_label(label, fontsize=8, labelpad=1)
     canvas.draw()

@@ -1226,3 +1226,73 @@ def test_initial_settings_take_groups_views_and_harmonic_components():
         initial_settings(view="cube")
     with pytest.raises(SymmetryError, match="Q7"):
         initial_settings("group:Q7")
+
+
+# --------------------------------------------------------------------------------------
+# The predictions overlay, readable (issue 21.3)
+
+
+def test_shortest_way_segments_wrap_across_the_nearest_edge():
+    rng = np.random.default_rng(3)
+    low = lo.display_low("so3")
+    a = rng.uniform(0, 1, (400, 3)) * 360 + np.asarray(low)
+    b = rng.uniform(0, 1, (400, 3)) * 360 + np.asarray(low)
+    seg, owner = lo.wrapped_segments(a, b, low)
+    assert set(owner.tolist()) == set(range(400)) and len(seg) > 400  # some pairs wrap
+    # Every piece lies in the box and is short: no line across the whole box.
+    assert (seg >= np.asarray(low) - 1e-9).all() and (seg <= np.asarray(low) + 360 + 1e-9).all()
+    length = np.abs(seg[:, 1] - seg[:, 0]).max(axis=1)
+    assert length.max() <= 180 + 1e-9
+    # The pieces of each pair add up to the shortest change on the torus.
+    shortest = np.linalg.norm(np.mod(b - a + 180, 360) - 180, axis=1)
+    total = np.bincount(owner, weights=np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1), minlength=400)
+    np.testing.assert_allclose(total, shortest, atol=1e-6)
+    # First piece starts at the GT, last ends at the prediction.
+    first = np.r_[True, owner[1:] != owner[:-1]]
+    last = np.r_[owner[1:] != owner[:-1], True]
+    np.testing.assert_allclose(seg[first, 0], a, atol=1e-9)
+    np.testing.assert_allclose(seg[last, 1], b, atol=1e-9)
+
+
+def test_overlay_colours_by_d_g_caps_samples_filters_by_range_and_highlights(pred_server):
+    from sarr_viz.colors import ERROR_CMAP, ERROR_RANGE_DEG, values_to_rgb
+
+    srv, info = pred_server
+    s = srv.headless_session()
+    panel = srv.panel(s)
+    ps = s.load_predictions("gt.csv", "pred.csv", dataset="tless")
+    s.show_all_instances(True)
+    ov = s.overlay
+    assert ov.color_by == "dG" and len(ov) == info["n"]
+    np.testing.assert_allclose(ov.value, ps.task.visual_error_deg[ov.positions])
+    lines = next(h for h in s.view.prediction_cloud if h.name.endswith("all_lines"))
+    assert {tuple(c) for c in lines.colors[:, 0]} == {tuple(c) for c in values_to_rgb(ov.value, ERROR_CMAP, *ERROR_RANGE_DEG)}
+    # No line crosses the whole box: every segment is at most half a turn per axis.
+    seg = np.asarray(lines.points, np.float64) / lo.SCENE_UNITS_PER_DEG
+    assert np.abs(seg[:, 1] - seg[:, 0]).max() <= 180 + 1e-3
+    # e instead, and a cap with a fixed sample.
+    ov = s.set_overlay(color_by="e", cap=5)
+    assert ov.color_by == "e" and len(ov) == 5 and ov.total == info["n"]
+    np.testing.assert_allclose(ov.value, ps.task.error_deg[ov.positions])
+    assert "showing 5 of 12 instances" in panel.overlay_status.content
+    assert np.array_equal(s.set_overlay(cap=5).positions, ov.positions)  # the same sample every time
+    gt_cloud = next(h for h in s.view.prediction_cloud if h.name.endswith("all_gt"))
+    assert len(gt_cloud.points) == 5
+    # An error range keeps only the instances whose coloured error lies in it.
+    ov = s.set_overlay(cap=2000, error_range=(20.0, 50.0))
+    assert len(ov) == int(np.sum((info["err_deg"] >= 20) & (info["err_deg"] <= 50))) and ((ov.value >= 20) & (ov.value <= 50)).all()
+    # The selected instance is highlighted where the overlay draws it.
+    inst = s.select_instance(3)
+    nodes = {h.name.rsplit("/", 1)[1]: h for h in s.view.prediction_highlight}
+    assert {"selected_gt", "selected_gt_ring", "selected_pred", "selected_line"} <= set(nodes)
+    np.testing.assert_allclose(nodes["selected_gt"].points[0], s.view.place(inst.R_gt_canonic), atol=1e-5)
+    assert nodes["selected_gt_ring"].point_size > gt_cloud.point_size
+    s.set_overlay(point_scale=2.0, line_width=4.0)
+    lines = next(h for h in s.view.prediction_cloud if h.name.endswith("all_lines"))
+    assert lines.thickness == 4.0
+    for bad, msg in (({"color_by": "rgb"}, "dG or e"), ({"error_range": (50.0, 10.0)}, "error range"), ({"cap": 0}, "at least 1"),
+                     ({"point_scale": 50.0}, "point size")):
+        with pytest.raises(InputError, match=msg):
+            s.set_overlay(**bad)
+    s.show_all_instances(False)
+    assert s.overlay is None and not s.view.prediction_highlight

@@ -377,3 +377,28 @@ def test_sphere_view_renders_and_a_click_shows_the_orbit(tab):
     choose(page, "Scene view", "Euler box")
     _wait(lambda: session.settings.view == "euler" and points.visible and not sph.points.visible, 15, "the Euler box again")
     assert session.euler.points is points
+
+
+def test_overlay_colour_cap_message_and_highlight_in_the_browser(tab):
+    """Issue 21.3: the overlay coloured by d_G (default) or e, the cap message, the highlight."""
+    page, session = tab
+    page.get_by_role("tab", name="Predictions").click()
+    _text_input(page, "Ground truth CSV").fill("gt.csv")
+    _text_input(page, "Prediction CSV").fill("pred.csv")
+    page.get_by_role("button", name="Load").click()
+    _wait(lambda: session.predictions is not None, 30, "the scored predictions")
+    before = _shot(page)
+    t0 = time.monotonic()
+    page.get_by_label("All instances in the view").click()
+    _wait(lambda: page.get_by_text("showing all 12 instances").count() > 0, 20, "the overlay status line")
+    _wait(lambda: canvas_changed(before, _shot(page), 0.002), 20, "the overlay on the canvas", 0.2)
+    print(f"\nall instances visible on the canvas after {time.monotonic() - t0:.2f} s")
+    assert session.overlay.color_by == "dG" and page.get_by_label("Colour lines by").input_value().startswith("d_G")
+    assert {"selected_gt", "selected_line"} <= {h.name.rsplit("/", 1)[1] for h in session.view.prediction_highlight}
+    choose(page, "Colour lines by", "e (raw, vs canonic GT)")
+    _wait(lambda: session.overlay is not None and session.overlay.color_by == "e", 20, "colour by e")
+    cap = page.get_by_label("Draw at most")
+    cap.fill("5")
+    cap.press("Enter")
+    _wait(lambda: page.get_by_text("showing 5 of 12 instances").count() > 0, 20, "the cap message")
+    assert len(session.overlay) == 5

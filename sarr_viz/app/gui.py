@@ -21,14 +21,14 @@ from ..symmetry import ALL_CLASSES
 from .choice import GROUP_OPTIONS
 from .files import MAX_UPLOAD_BYTES, format_mib
 from .inspect import pose_markdown
-from .predictions import Instance, PredictionSet
+from .predictions import ColorBy, Instance, PredictionSet
 from .scene import Part
 from .session import Session, is_software_renderer
 from .state import SHOWN_AXES, SPACE_STEPS
 from .text import check_summary, choice_note, escape, orbit_note, upload_markdown, wrap_error
 from .webgl import probe_html
 
-__all__ = ["ExplorerGui", "CLASS_OPTIONS", "VIEW_LABELS", "HELP", "colorbar_for"]
+__all__ = ["ExplorerGui", "CLASS_OPTIONS", "VIEW_LABELS", "HELP", "colorbar_for", "error_colorbar", "OVERLAY_COLOR_LABELS"]
 
 CLASS_OPTIONS = (*ALL_CLASSES, *GROUP_OPTIONS)
 VIEW_LABELS = {"euler": "Euler box", "sphere": "Sphere"}
@@ -45,6 +45,16 @@ MESH_TYPES = "PLY, OBJ, STL, OFF, GLB"
 
 def _step_label(step: float) -> str:
     return f"{step:g}°"
+
+
+OVERLAY_COLOR_LABELS: dict[ColorBy, str] = {"dG": "d_G (symmetry-aware)", "e": "e (raw, vs canonic GT)"}
+
+
+@functools.lru_cache(maxsize=4)
+def error_colorbar(label: str) -> np.ndarray:
+    """The overlay's colour bar: :data:`~sarr_viz.colors.ERROR_CMAP` over :data:`~sarr_viz.colors.ERROR_RANGE_DEG`, labelled."""
+    lo, hi = ERROR_RANGE_DEG
+    return colorbar_with_ticks(ERROR_CMAP, f"{label} (deg)", ticks=tuple(np.linspace(lo, hi, 4)), vrange=(lo, hi))
 
 
 @functools.lru_cache(maxsize=64)
@@ -165,11 +175,26 @@ class ExplorerGui:
         self.lenient = gui.add_checkbox("Lenient read", False, hint="read headerless files, score malformed rows 180°, ignore malformed t/score/time; lists what it let through")
         self.all_points = gui.add_checkbox("All instances in the view", False, hint="Euler box: at their Euler angles (so3 shows the whole box); sphere: their shown axis's direction")
         self.pred_note = gui.add_markdown("")
+        self._build_overlay_controls()
+
+    def _build_overlay_controls(self) -> None:
+        """The "all instances" overlay: colour, colour bar, cap, error range, sizes and what is shown."""
+        gui, s = self.gui, self.session
+        self.overlay_color = gui.add_dropdown("Colour lines by", list(OVERLAY_COLOR_LABELS.values()), initial_value=OVERLAY_COLOR_LABELS["dG"],
+                                              hint="d_G: the symmetry-aware distance (what looks wrong); e: the raw error against the canonic GT")
+        self.overlay_cap = gui.add_number("Draw at most", s.overlay_cap, min=1, step=100, hint="instances drawn; a fixed sample above it")
+        self.overlay_range = gui.add_multi_slider("Error range (°)", min=0.0, max=180.0, step=1.0, initial_value=s.overlay_range,
+                                                  hint="only instances whose coloured error lies in this range")
+        self.overlay_points = gui.add_slider("Point size", min=0.2, max=4.0, step=0.1, initial_value=s.overlay_point_scale)
+        self.overlay_lines = gui.add_slider("Line width", min=0.5, max=6.0, step=0.5, initial_value=s.overlay_line_width)
         lo, hi = ERROR_RANGE_DEG
+        self.overlay_bar = gui.add_image(error_colorbar("d_G"), label=None, format="png")
         self.pred_legend = gui.add_markdown(
-            f"All instances: canonic GT green, prediction blue, the line between them coloured by e "
-            f"({ERROR_CMAP}: dark {lo:g}° → yellow ≥ {hi:g}°); on the sphere a great-circle arc."
+            f"All instances: canonic GT green, prediction blue, the line between them coloured by the error "
+            f"({ERROR_CMAP}: dark {lo:g}° → yellow ≥ {hi:g}°; the shortest way in the Euler box, a great-circle arc on the sphere); "
+            "the selected instance ringed in magenta."
         )
+        self.overlay_status = gui.add_markdown("")
 
     # ------------------------------------------------------------------------------------
     def _quiet(self) -> bool:
@@ -221,6 +246,11 @@ class ExplorerGui:
         self._on(self.instances, self._instance_changed)
         self._on(self.rank, lambda: s.select_instance(int(self.rank.value) - 1))
         self._on(self.all_points, lambda: s.show_all_instances(self.all_points.value))
+        self._on(self.overlay_color, lambda: s.set_overlay(color_by=next(k for k, v in OVERLAY_COLOR_LABELS.items() if v == self.overlay_color.value)))
+        self._on(self.overlay_cap, lambda: s.set_overlay(cap=int(self.overlay_cap.value)))
+        self._on(self.overlay_range, lambda: s.set_overlay(error_range=tuple(self.overlay_range.value)))
+        self._on(self.overlay_points, lambda: s.set_overlay(point_scale=float(self.overlay_points.value)))
+        self._on(self.overlay_lines, lambda: s.set_overlay(line_width=float(self.overlay_lines.value)))
 
     def _toggle(self, part: Part, box: Any) -> None:
         self.session.set_visible(part, bool(box.value))
@@ -437,9 +467,26 @@ class ExplorerGui:
         self.inset.visible = has
         self.inset_caption.visible = has
 
+    def _sync_overlay(self) -> None:
+        s = self.session
+        ov = s.overlay
+        shown = ov.color_by if ov is not None else s.overlay_color
+        if self.overlay_color.value != OVERLAY_COLOR_LABELS[shown]:
+            self.overlay_color.value = OVERLAY_COLOR_LABELS[shown]
+            self.overlay_bar.image = error_colorbar("d_G" if shown == "dG" else "e")
+        self.overlay_cap.value = s.overlay_cap
+        self.overlay_range.value = s.overlay_range
+        if ov is None:
+            self.overlay_status.content = ""
+            return
+        what = "d_G" if ov.color_by == "dG" else "e"
+        lo, hi = ov.error_range
+        self.overlay_status.content = f"**All instances: {ov.message}**, {what} in {lo:g}–{hi:g}° ({s.prediction_filter})."
+
     def _sync_predictions(self) -> None:
         s = self.session
         self.all_points.value = s.show_all
+        self._sync_overlay()
         ps = s.predictions
         if ps is None:
             return

@@ -28,6 +28,7 @@ __all__ = [
     "GridLayout",
     "layout_grid",
     "display_angles",
+    "display_low",
     "glyph_subset",
     "glyph_scale",
     "matrix_to_wxyz",
@@ -40,6 +41,7 @@ __all__ = [
     "drawn_indices",
     "CameraPose",
     "camera_pose",
+    "wrapped_segments",
 ]
 
 SCENE_UNITS_PER_DEG = 0.01
@@ -51,6 +53,12 @@ _DISPLAY_LOW = {"tless": (-180.0, -180.0, 0.0), "so3": (0.0, -180.0, 0.0)}
 
 def _space_kind(space: str) -> str:
     return "tless" if space in ("T", "T1", "T2") else "so3"
+
+
+def display_low(space: str) -> tuple[float, float, float]:
+    """The lower end (degrees) of each displayed axis of ``space`` (:func:`display_angles` wraps to ``[low, low + 360)``)."""
+    lo = _DISPLAY_LOW[_space_kind(space)]
+    return (lo[0], lo[1], lo[2])
 
 
 def display_angles(euler: np.ndarray, space: str) -> np.ndarray:
@@ -460,3 +468,38 @@ def camera_pose(layout: GridLayout, fov: float = 0.9, view: str = "default") -> 
     look = c + right * 0.3 * d * tan
     pos = look + direction * d
     return CameraPose(tuple(float(x) for x in pos), tuple(float(x) for x in look), (0.0, 0.0, 1.0))  # type: ignore[arg-type]
+
+
+def wrapped_segments(start_deg: np.ndarray, end_deg: np.ndarray, low: Sequence[float], period: float = 360.0) -> tuple[np.ndarray, np.ndarray]:
+    """Segments from each start to its end the shortest way on the torus of angles.
+
+    Each axis is periodic (``[low, low + period)``); a pair farther apart than half a period
+    on some axis is joined across that edge of the box instead of across the whole box: the
+    path leaves at one edge and comes back at the opposite one (one piece more per edge crossed).
+
+    Args:
+        start_deg, end_deg: ``(K, 3)`` displayed angles in degrees (inside the box).
+        low: ``(3,)`` the lower end of each axis.
+        period: the period of every axis (degrees).
+
+    Returns:
+        ``(segments (S, 2, 3) degrees, owner (S,))``: the pieces and the pair each belongs to
+        (``S`` = ``K`` where nothing wraps, at most ``4 K``).
+    """
+    a = np.asarray(start_deg, np.float64).reshape(-1, 3)
+    b = np.asarray(end_deg, np.float64).reshape(-1, 3)
+    lo = np.asarray(low, np.float64)
+    delta = np.mod(b - a + period / 2, period) - period / 2  # the shortest change per axis
+    with np.errstate(divide="ignore", invalid="ignore"):
+        edge = np.where(delta > 0, lo + period, lo)  # the edge each axis heads to
+        t = np.where(np.abs(delta) > 1e-12, (edge - a) / delta, np.inf)
+    t = np.where((t > 0) & (t < 1), t, np.nan)
+    ts = np.sort(np.concatenate([np.zeros((len(a), 1)), t, np.ones((len(a), 1))], axis=1), axis=1)  # nan last
+    t0, t1 = ts[:, :-1], ts[:, 1:]
+    keep = np.isfinite(t0) & np.isfinite(t1) & (t1 - t0 > 1e-12)
+    owner, piece = np.nonzero(keep)
+    p0 = a[owner] + t0[owner, piece, None] * delta[owner]
+    p1 = a[owner] + t1[owner, piece, None] * delta[owner]
+    mid = 0.5 * (p0 + p1)
+    shift = np.mod(mid - lo, period) + lo - mid  # brings the piece into the box
+    return np.stack([p0 + shift, p1 + shift], axis=1), owner

@@ -22,7 +22,7 @@ import os
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -36,7 +36,7 @@ from ..symmetry import SymmetryClass, resolve
 from .state import Glyph, glyph_from_mesh
 from .text import read_report_markdown
 
-__all__ = ["Instance", "PredictionSet", "load_prediction_set", "FILTER_ALL"]
+__all__ = ["Instance", "PredictionSet", "Overlay", "load_prediction_set", "FILTER_ALL", "OVERLAY_CAP"]
 
 FILTER_ALL = "all"
 
@@ -90,6 +90,46 @@ class Instance:
             f"e (vs canonic GT) = **{self.error_deg:.2f}°**{pred}; d_G (symmetry-aware) = **{vis}**\n\n"
             "green: ground truth · orange: canonic ground truth · blue: prediction"
         )
+
+
+ColorBy = Literal["dG", "e"]
+OVERLAY_CAP = 2000  # instances drawn at most by the "all instances" overlay (software WebGL)
+
+
+@dataclass
+class Overlay:
+    """What the "all instances" overlay draws (:meth:`PredictionSet.overlay`).
+
+    Attributes:
+        R_gt, R_pred: ``(K, 3, 3)`` canonic ground truth and prediction (identity where none).
+        ok: ``(K,)`` instances with a prediction.
+        value: ``(K,)`` the coloured error in degrees (``d_G`` or ``e``).
+        positions: ``(K,)`` instance positions in the task (as :meth:`PredictionSet.filtered`).
+        obj_id: ``(K,)`` object ids.
+        total: instances that passed the filters before the cap.
+        color_by: ``"dG"`` or ``"e"`` (what ``value`` is).
+        error_range: the range applied (degrees).
+    """
+
+    R_gt: np.ndarray
+    R_pred: np.ndarray
+    ok: np.ndarray
+    value: np.ndarray
+    positions: np.ndarray
+    obj_id: np.ndarray
+    total: int
+    color_by: ColorBy
+    error_range: tuple[float, float]
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    @property
+    def message(self) -> str:
+        """``"showing 2,000 of 6,423 instances (a fixed sample)"``, or all of them."""
+        if len(self) < self.total:
+            return f"showing {len(self):,} of {self.total:,} instances (a fixed sample)"
+        return f"showing all {self.total:,} instances"
 
 
 @dataclass
@@ -200,15 +240,60 @@ class PredictionSet:
     def cloud(self, which: str = FILTER_ALL) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The filtered instances for the overlay: canonic GT ``(K, 3, 3)``, prediction
         ``(K, 3, 3)`` (identity where none), ``ok`` ``(K,)`` and the error ``e`` ``(K,)`` degrees."""
-        t = self.task
         k = self.filtered(which)
+        gt_R, pred_R, ok = self._pairs(k)
+        return gt_R, pred_R, ok, np.asarray(self.task.error_deg[k], np.float64)
+
+    def _pairs(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Canonic GT and prediction ``(K, 3, 3)`` (identity where none) and ``ok`` of positions ``k``."""
+        t = self.task
         gt_R = self.result.gt.R[t.gt_index[k]]
         pi = t.pred_index[k]
         ok = pi >= 0
         pred_R = np.where(ok[:, None, None], self.result.pred.R[np.maximum(pi, 0)], np.eye(3))
         ok = ok & np.isfinite(pred_R).all(axis=(1, 2))
-        pred_R = np.where(ok[:, None, None], pred_R, np.eye(3))
-        return gt_R, pred_R, ok, np.asarray(t.error_deg[k], np.float64)
+        return gt_R, np.where(ok[:, None, None], pred_R, np.eye(3)), ok
+
+    def overlay(
+        self,
+        which: str = FILTER_ALL,
+        color_by: ColorBy = "dG",
+        error_range: tuple[float, float] = (0.0, 180.0),
+        cap: int = OVERLAY_CAP,
+    ) -> Overlay:
+        """The "all instances" overlay: the filtered instances whose coloured error lies in
+        ``error_range`` (degrees, both ends included), at most ``cap`` of them.
+
+        Above the cap, ``cap`` instances are sampled (seeded, so the same every time; kept in
+        the list's order) and :attr:`Overlay.message` says so ("showing 2,000 of 6,423").
+        ``color_by="dG"`` needs the objects' classes (:attr:`has_dg`); it falls back to ``e``.
+
+        Raises:
+            InputError: an unknown filter, an empty or inverted range, a cap below 1.
+        """
+        lo, hi = (float(v) for v in error_range)
+        if not (0.0 <= lo <= hi <= 180.0):
+            raise InputError(f"error range must satisfy 0 <= low <= high <= 180 degrees, got {lo:g}..{hi:g}")
+        if int(cap) < 1:
+            raise InputError(f"the overlay cap must be at least 1 instance, got {cap}")
+        color_by = "dG" if color_by == "dG" and self.has_dg else "e"
+        t = self.task
+        pos = self.filtered(which)
+        src = t.visual_error_deg if color_by == "dG" and t.visual_error_deg is not None else t.error_deg
+        value = np.asarray(src[pos], np.float64)
+        inside = (value >= lo) & (value <= hi)
+        pos, value = pos[inside], value[inside]
+        total = len(pos)
+        if total > cap:
+            pick = np.sort(np.random.default_rng(0).choice(total, int(cap), replace=False))
+            pos, value = pos[pick], value[pick]
+        gt_R, pred_R, ok = self._pairs(pos)
+        return Overlay(gt_R, pred_R, ok, value, pos, np.asarray(t.obj_id[pos], np.int64), total, color_by, (lo, hi))
+
+    @property
+    def has_dg(self) -> bool:
+        """Whether ``d_G`` is known (the objects' classes were given)."""
+        return self.task.visual_error_deg is not None
 
     def cloud_objects(self, which: str = FILTER_ALL) -> np.ndarray:
         """``(K,)`` the object id of each instance of :meth:`cloud`, in the same order."""

@@ -16,6 +16,7 @@ component, an error, a check verdict).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Callable, Literal, Protocol, Sequence
 
 import numpy as np
@@ -31,13 +32,18 @@ from .layout import (
     box,
     box_pad,
     display_angles,
+    display_low,
     matrix_to_wxyz,
     pick_along_ray,
     planes_mesh,
     ticks,
+    wrapped_segments,
 )
 
-__all__ = ["PoseView", "ViewNodes", "EulerBoxView", "Part", "PARTS", "NEUTRAL_GLYPH", "P2_COLOR", "P4_COLOR", "SELECT_COLOR", "GHOST_OPACITY", "fade", "add_prediction_nodes"]
+__all__ = [
+    "PoseView", "ViewNodes", "EulerBoxView", "Part", "PARTS", "NEUTRAL_GLYPH", "P2_COLOR", "P4_COLOR", "SELECT_COLOR", "GHOST_OPACITY", "fade",
+    "add_prediction_nodes", "add_selected_nodes", "OverlayStyle", "SELECTED_COLOR",
+]
 
 Part = Literal["points", "glyphs", "axes", "boundaries", "glyph_axes", "orbit"]
 PARTS: tuple[Part, ...] = ("points", "glyphs", "axes", "boundaries", "glyph_axes", "orbit")
@@ -74,8 +80,12 @@ class PoseView(Protocol):
     def clear_selection(self) -> None: ...
     def show_orbit(self, Rg: np.ndarray, colors: np.ndarray, vertices: np.ndarray, faces: np.ndarray, scale: float) -> None: ...
     def clear_orbit(self) -> None: ...
-    def show_prediction_cloud(self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, axes: np.ndarray | None = None) -> None: ...
+    def show_prediction_cloud(
+        self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, axes: np.ndarray | None = None,
+        style: OverlayStyle | None = None,
+    ) -> None: ...
     def clear_prediction_cloud(self) -> None: ...
+    def show_prediction_highlight(self, style: OverlayStyle) -> None: ...
     def show_note(self, key: str, text: str | None, row: int = 0) -> None: ...
     def set_visible(self, part: Part, on: bool) -> None: ...
     def set_active(self, on: bool) -> None: ...
@@ -114,6 +124,7 @@ class ViewNodes:
         self.orbit: list[Any] = []
         self.notes: dict[str, Any] = {}
         self.prediction_cloud: list[Any] = []
+        self.prediction_highlight: list[Any] = []
         self.visible: dict[str, bool] = {p: p != "glyph_axes" for p in PARTS}
 
     # -- visibility ----------------------------------------------------------------------
@@ -130,7 +141,7 @@ class ViewNodes:
             "orbit": list(self.orbit),
             "notes": list(self.notes.values()),
             "selection": list(self.selection),
-            "predictions": list(self.prediction_cloud),
+            "predictions": [*self.prediction_cloud, *self.prediction_highlight],
         }
 
     def set_visible(self, part: Part, on: bool) -> None:
@@ -172,9 +183,6 @@ class ViewNodes:
         raise NotImplementedError
 
     def show_selection(self, R: np.ndarray, R_canonic: np.ndarray, index: int | None = None) -> None:
-        raise NotImplementedError
-
-    def show_prediction_cloud(self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, axes: np.ndarray | None = None) -> None:
         raise NotImplementedError
 
     # -- points --------------------------------------------------------------------------
@@ -282,6 +290,64 @@ class ViewNodes:
 
     def clear_prediction_cloud(self) -> None:
         self.prediction_cloud = self._clear(self.prediction_cloud)
+        self.prediction_highlight = self._clear(self.prediction_highlight)
+
+    def show_prediction_highlight(self, style: OverlayStyle) -> None:
+        """Redraw only the highlighted instance of the overlay (``style.selected``; none: removed)."""
+        self.prediction_highlight = self._clear(self.prediction_highlight)
+        if style.selected is None or not self._can_place():
+            return
+        sg, sp, sok, sax = style.selected
+        gt_pos, pred_pos, segments = self.prediction_positions(sg[None], sp[None], np.array([sok]), None if sax is None else sax[None])
+        add_selected_nodes(self, gt_pos, pred_pos, np.array([sok]), segments, self._overlay_point_size() * max(style.point_scale, 1.0))
+
+    def prediction_positions(
+        self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, axes: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """Scene positions of instances: GT ``(K, 3)``, prediction ``(K, 3)`` and the segments
+        joining them with their instances (``(S, 2, 3)``, ``(S,)``; only where ``ok``)."""
+        raise NotImplementedError
+
+    def show_prediction_cloud(
+        self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, axes: np.ndarray | None = None,
+        style: OverlayStyle | None = None,
+    ) -> None:
+        """Instances as points (canonic GT green, prediction blue) joined by lines coloured
+        ``line_rgb`` (``(K, 3)`` uint8, one colour per instance: by error), placed by
+        :meth:`prediction_positions`; ``style`` sets the sizes and the highlighted instance.
+
+        Args:
+            R_gt, R_pred: ``(K, 3, 3)``; ``ok`` ``(K,)`` marks instances with a prediction.
+            axes: ``(K, 3)`` each instance's shown model axis (the sphere view; unused in the box).
+        """
+        self.clear_prediction_cloud()
+        st = style or OverlayStyle()
+        if len(R_gt) and self._can_place():
+            ok = np.asarray(ok, bool)
+            gt_pos, pred_pos, segments = self.prediction_positions(R_gt, np.where(ok[:, None, None], R_pred, np.eye(3)), ok, axes)
+            add_prediction_nodes(self, gt_pos, pred_pos, ok, line_rgb, self._overlay_point_size() * st.point_scale, segments, st.line_width)
+        self.show_prediction_highlight(st)
+
+    def _can_place(self) -> bool:
+        return True
+
+    def _overlay_point_size(self) -> float:
+        return 0.025
+
+
+@dataclass(frozen=True)
+class OverlayStyle:
+    """How the "all instances" overlay is drawn.
+
+    Attributes:
+        point_scale: the points' size relative to the view's default.
+        line_width: the lines' width in screen pixels.
+        selected: the highlighted instance: ``(R_gt (3, 3), R_pred (3, 3), has_prediction, axis (3,) or None)``.
+    """
+
+    point_scale: float = 1.0
+    line_width: float = 1.5
+    selected: tuple[np.ndarray, np.ndarray, bool, np.ndarray | None] | None = None
 
 
 class EulerBoxView(ViewNodes):
@@ -582,25 +648,28 @@ class EulerBoxView(ViewNodes):
             )
 
     # -- predictions overlay -------------------------------------------------------------
-    def show_prediction_cloud(self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, axes: np.ndarray | None = None) -> None:
-        """Instances as points (canonic GT green, prediction blue) joined by lines coloured
-        ``line_rgb`` (one colour per instance, e.g. by error); placed at their Euler angles.
+    def prediction_positions(
+        self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, axes: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """At their Euler angles; the lines go the shortest way on the torus of angles
+        (:func:`~sarr_viz.app.layout.wrapped_segments`: across an edge of the box, not
+        across the whole box, where an angle wraps)."""
+        assert self.layout is not None
+        gt_deg = display_angles(matrix_to_euler(np.asarray(R_gt, np.float64)), self.layout.space)
+        pred_deg = display_angles(matrix_to_euler(np.asarray(R_pred, np.float64)), self.layout.space)
+        keep = np.flatnonzero(ok)
+        seg, owner = wrapped_segments(gt_deg[keep], pred_deg[keep], display_low(self.layout.space))
+        units = SCENE_UNITS_PER_DEG
+        return (gt_deg * units).astype(np.float32), (pred_deg * units).astype(np.float32), ((seg * units).astype(np.float32), keep[owner])
 
-        Args:
-            R_gt, R_pred: ``(K, 3, 3)``; ``ok`` ``(K,)`` marks instances with a prediction.
-            line_rgb: ``(K, 3)`` uint8.
-            axes: unused here (the sphere view's shown axis per instance).
-        """
-        self.clear_prediction_cloud()
-        if len(R_gt) == 0 or self.layout is None:
-            return
-        ok = np.asarray(ok, bool)
-        gt_pos = self.place(R_gt)
-        pred_pos = self.place(np.where(ok[:, None, None], R_pred, np.eye(3)))
-        add_prediction_nodes(self, gt_pos, pred_pos, ok, line_rgb, point_size=0.025)
+    def _can_place(self) -> bool:
+        return self.layout is not None
 
 
-def add_prediction_nodes(view: ViewNodes, gt_pos: np.ndarray, pred_pos: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, point_size: float, segments: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+def add_prediction_nodes(
+    view: ViewNodes, gt_pos: np.ndarray, pred_pos: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, point_size: float,
+    segments: tuple[np.ndarray, np.ndarray] | None = None, line_width: float = 1.5,
+) -> None:
     """The predictions overlay's nodes: GT points (green), predictions (blue) and lines.
 
     Args:
@@ -626,5 +695,30 @@ def add_prediction_nodes(view: ViewNodes, gt_pos: np.ndarray, pred_pos: np.ndarr
         seg, owner = segments
     col = np.repeat(np.asarray(line_rgb, np.uint8)[owner][:, None, :], 2, axis=1)
     view.prediction_cloud.append(
-        view.scene.add_line_segments(f"{view.ROOT}/prediction/all_lines", np.asarray(seg, np.float32), col, thickness=1.5, thickness_units="screen", visible=vis)
+        view.scene.add_line_segments(f"{view.ROOT}/prediction/all_lines", np.asarray(seg, np.float32), col, thickness=line_width, thickness_units="screen", visible=vis)
     )
+
+
+SELECTED_COLOR = (255, 40, 200)  # the highlighted instance: magenta, apart from green, blue and the error colours
+
+
+def add_selected_nodes(view: ViewNodes, gt_pos: np.ndarray, pred_pos: np.ndarray, ok: np.ndarray, segments: tuple[np.ndarray, np.ndarray], point_size: float) -> None:
+    """The selected instance over the overlay: its GT and prediction as large magenta-ringed
+    points (``selected_gt``, ``selected_pred``) joined by a thick magenta line (``selected_line``),
+    in ``view.prediction_highlight``."""
+    vis = view.active
+    for name, pos, rgb in (("selected_gt", gt_pos, GT_COLOR), ("selected_pred", pred_pos[ok], PRED_COLOR)):
+        if len(pos):
+            view.prediction_highlight.append(view.scene.add_point_cloud(
+                f"{view.ROOT}/prediction/{name}_ring", np.asarray(pos, np.float32), SELECTED_COLOR, point_size=point_size * 3.2,
+                precision="float32", point_shape="circle", visible=vis,
+            ))
+            view.prediction_highlight.append(view.scene.add_point_cloud(
+                f"{view.ROOT}/prediction/{name}", np.asarray(pos, np.float32), rgb, point_size=point_size * 2.0,
+                precision="float32", point_shape="circle", visible=vis,
+            ))
+    seg, _ = segments
+    if len(seg):
+        view.prediction_highlight.append(view.scene.add_line_segments(
+            f"{view.ROOT}/prediction/selected_line", np.asarray(seg, np.float32), SELECTED_COLOR, thickness=4.0, thickness_units="screen", visible=vis,
+        ))

@@ -46,8 +46,8 @@ from .events import Signal
 from .files import load_uploaded_mesh
 from .inspect import PoseInfo, choice_pose_info, depth_image, explain_violation, pose_inset, side_by_side
 from .model import Model, PoseSet
-from .predictions import Instance, PredictionSet, load_prediction_set
-from .scene import NEUTRAL_GLYPH, P2_COLOR, P4_COLOR, PARTS, SELECT_COLOR, EulerBoxView, Part, ViewNodes, fade
+from .predictions import OVERLAY_CAP, ColorBy, Instance, Overlay, PredictionSet, load_prediction_set
+from .scene import NEUTRAL_GLYPH, P2_COLOR, P4_COLOR, PARTS, SELECT_COLOR, EulerBoxView, OverlayStyle, Part, ViewNodes, fade
 from .sphere import sphere_camera
 from .sphereview import SphereView
 from .state import SHOWN_AXES, SPACE_STEPS, VIEWS, Glyph, Timings, ViewSettings, default_sparsity, default_step, glyph_from_mesh
@@ -153,6 +153,12 @@ class Session:
         self.prediction_filter = "all"
         self.prediction_message: str | None = None
         self.show_all = False
+        self.overlay_color: ColorBy = "dG"
+        self.overlay_range = (0.0, 180.0)
+        self.overlay_cap = OVERLAY_CAP
+        self.overlay_point_scale = 1.0
+        self.overlay_line_width = 1.5
+        self.overlay: Overlay | None = None
         self.planes: list[tuple[int, float]] = []
         self.renderer: str | None = None
         self.environment_on = False
@@ -1003,6 +1009,10 @@ class Session:
                 self.inset_rgb = None
                 self.inset_caption = f"(no inset: {exc})"
             self.instance_shown.emit(inst)
+            if self.show_all and self.overlay is not None:
+                style = OverlayStyle(self.overlay_point_scale, self.overlay_line_width, self._selected_for_overlay(ps))
+                for v in self._views():
+                    v.show_prediction_highlight(style)  # only the highlight follows the selection
             self._emit("instance")
             return inst
 
@@ -1015,22 +1025,63 @@ class Session:
             self._refresh_prediction_cloud()
             self._emit("instance")
 
+    def set_overlay(
+        self,
+        color_by: ColorBy | None = None,
+        error_range: tuple[float, float] | None = None,
+        cap: int | None = None,
+        point_scale: float | None = None,
+        line_width: float | None = None,
+    ) -> Overlay | None:
+        """The "all instances" overlay's settings (None keeps one): colour by ``"dG"`` (the
+        default where the classes are known) or ``"e"``, the error range shown (degrees, of
+        the coloured error), the cap (instances drawn at most: a fixed sample above it), the
+        points' size (relative) and the lines' width (pixels).  Returns what is drawn."""
+        with self.lock:
+            if color_by is not None and color_by not in ("dG", "e"):
+                raise InputError(f"colour the overlay by dG or e, not {color_by!r}")
+            for name, v, low, high in (("point size", point_scale, 0.1, 10.0), ("line width", line_width, 0.5, 10.0)):
+                if v is not None and not low <= float(v) <= high:
+                    raise InputError(f"overlay {name} must lie in {low:g}..{high:g}, got {v}")
+            if self.predictions is not None and (error_range is not None or cap is not None):
+                self.predictions.overlay(self.prediction_filter, error_range=error_range or self.overlay_range, cap=cap or self.overlay_cap)  # checks
+            self.overlay_color = color_by or self.overlay_color
+            self.overlay_range = tuple(float(v) for v in error_range) if error_range is not None else self.overlay_range  # type: ignore[assignment]
+            self.overlay_cap = int(cap) if cap is not None else self.overlay_cap
+            self.overlay_point_scale = float(point_scale) if point_scale is not None else self.overlay_point_scale
+            self.overlay_line_width = float(line_width) if line_width is not None else self.overlay_line_width
+            self._refresh_prediction_cloud()
+            self._emit("instance")
+            return self.overlay
+
     def _refresh_prediction_cloud(self) -> None:
         ps = self.predictions
         if not self.show_all or ps is None:
+            self.overlay = None
             for v in self._views():
                 v.clear_prediction_cloud()
             return
-        R_gt, R_pred, ok, err = ps.cloud(self.prediction_filter)
-        rgb = values_to_rgb(err, ERROR_CMAP, *ERROR_RANGE_DEG)
-        axes = self._instance_axes(ps) if self.sphere is not None else None
+        ov = ps.overlay(self.prediction_filter, self.overlay_color, self.overlay_range, self.overlay_cap)
+        self.overlay = ov
+        rgb = values_to_rgb(ov.value, ERROR_CMAP, *ERROR_RANGE_DEG)
+        axes = self._instance_axes(ps, ov.obj_id) if self.sphere is not None else None
+        style = OverlayStyle(self.overlay_point_scale, self.overlay_line_width, self._selected_for_overlay(ps))
         for v in self._views():
-            v.show_prediction_cloud(R_gt, R_pred, ok, rgb, axes)
+            v.show_prediction_cloud(ov.R_gt, ov.R_pred, ov.ok, rgb, axes, style)
 
-    def _instance_axes(self, ps: PredictionSet) -> np.ndarray:
-        """``(K, 3)`` the shown model axis of each (filtered) instance: its class's main axis
-        (or the axis chosen for the sphere view)."""
-        obj = ps.cloud_objects(self.prediction_filter)
+    def _selected_for_overlay(self, ps: PredictionSet) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray | None] | None:
+        """The selected instance as :class:`~sarr_viz.app.scene.OverlayStyle` wants it (highlighted over the overlay)."""
+        if self.prediction_selected is None or not ps.count(self.prediction_filter):
+            return None
+        inst = ps.instance(self.prediction_selected, self.prediction_filter)
+        axis = self._instance_axes(ps, np.array([inst.obj_id]))[0] if self.sphere is not None else None
+        R_pred = inst.R_pred if inst.has_prediction else np.eye(3)
+        return inst.R_gt_canonic, R_pred, inst.has_prediction, axis
+
+    def _instance_axes(self, ps: PredictionSet, obj: np.ndarray | None = None) -> np.ndarray:
+        """``(K, 3)`` the shown model axis of each instance of objects ``obj`` (default: the
+        filtered list): its class's main axis (or the axis chosen for the sphere view)."""
+        obj = ps.cloud_objects(self.prediction_filter) if obj is None else obj
         axes: dict[int, np.ndarray] = {}
         for o in np.unique(obj).tolist():
             axes[o] = shown_axis(ps.class_for(o).group(), self.settings.shown_axis)[0]

@@ -23,7 +23,7 @@ import numpy as np
 from ..colors import CANONIC_COLOR
 from ..orbits import direction_inplane, spoke_ends
 from .layout import pick_along_ray
-from .scene import SELECT_COLOR, ViewNodes, add_prediction_nodes
+from .scene import SELECT_COLOR, ViewNodes
 from .sphere import SphereLayout, arc_segments, circle_segments, direction_positions, ray_direction, sphere_poses
 
 __all__ = ["SphereView", "BALL_COLOR"]
@@ -218,26 +218,21 @@ class SphereView(ViewNodes):
         )
 
     # -- predictions ---------------------------------------------------------------------
-    def show_prediction_cloud(self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, axes: np.ndarray | None = None) -> None:
-        """Each instance's shown-axis direction: canonic GT (green) and prediction (blue),
-        joined by a great-circle arc coloured ``line_rgb`` (``(K, 3)``, by error).
-
-        Args:
-            R_gt, R_pred: ``(K, 3, 3)``; ``ok`` ``(K,)`` marks instances with a prediction.
-            axes: ``(K, 3)`` each instance's shown model axis (its class's main axis); default
-                this view's axis for all.
-        """
-        self.clear_prediction_cloud()
-        if len(R_gt) == 0:
-            return
-        ok = np.asarray(ok, bool)
+    def prediction_positions(
+        self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, axes: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """Each instance's shown-axis direction (canonic GT and prediction), joined by a
+        great-circle arc; ``axes`` ``(K, 3)`` each instance's shown model axis (its class's
+        main axis), default this view's axis for all."""
         a = np.broadcast_to(self.a, (len(R_gt), 3)) if axes is None else np.asarray(axes, np.float64)
         d_gt = np.einsum("kij,kj->ki", np.asarray(R_gt, np.float64), a)
-        d_pred = np.einsum("kij,kj->ki", np.where(ok[:, None, None], R_pred, np.eye(3)), a)
+        d_pred = np.einsum("kij,kj->ki", np.asarray(R_pred, np.float64), a)
         lay = self.layout
         seg, owner = arc_segments(d_gt[ok], d_pred[ok])
-        segments = (direction_positions(seg, lay, _SURFACE), np.flatnonzero(ok)[owner])
-        add_prediction_nodes(
-            self, direction_positions(d_gt, lay, _SURFACE), direction_positions(d_pred, lay, _SURFACE), ok, line_rgb,
-            point_size=lay.point_size * 1.6, segments=segments,
+        return (
+            direction_positions(d_gt, lay, _SURFACE), direction_positions(d_pred, lay, _SURFACE),
+            (direction_positions(seg, lay, _SURFACE), np.flatnonzero(ok)[owner]),
         )
+
+    def _overlay_point_size(self) -> float:
+        return self.layout.point_size * 1.6

@@ -30,7 +30,7 @@ from ..colors import DEFAULT_CMAP, HUE_CMAP, angle_to_rgba, get_cmap
 from ..errors import InputError
 from ..orbits import direction_inplane, spoke_ends
 from ..symmetry import SymLike
-from ..track import TrackPath, track_path
+from ..track import FLIP_RAW_DEG, MAX_LINK_MM, TrackPath, track_path
 from .common import DEFAULT_DPI, check_dpi, check_output, new_figure, parse_size, plot_style, read_table, save_figure
 from .grid import BOUNDARY_RGB
 from .orbit import (
@@ -308,8 +308,6 @@ def _track_panel(ax: Any, path: TrackPath, R: np.ndarray, which: str, axis: Axis
 
 def _change_panel(ax: Any, path: TrackPath) -> None:
     """The angle to the previous pose of the track over the frames: raw (grey) and tracked (colour)."""
-    from ..track import FLIP_RAW_DEG
-
     for k in range(path.n_tracks):
         mine = np.flatnonzero((path.track == k) & (path.prev >= 0))
         raw = ax.plot(path.im_id[mine], path.raw_change_deg[mine], ls="", marker="x", ms=4, color="0.45", zorder=3)[0]
@@ -368,8 +366,6 @@ def track_figure(
     Returns:
         ``matplotlib.figure.Figure``.
     """
-    from ..track import MAX_LINK_MM
-
     dpi = check_dpi(dpi)
     _check_cyclic(hue_cmap)
     table = read_table(pred)
