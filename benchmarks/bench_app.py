@@ -322,10 +322,13 @@ def browser_overlay(cap: float) -> list[Row]:
     pred = REFERENCE / "predictions" / "vidal-sensors18_tless-test.csv"
     if not pred.is_file():
         return [("browser overlay: Vidal's T-LESS file", float("nan"), f"skipped: {pred} not found")]
-    proc = _serve(ROOT, ["--no-envmap", "--data-root", str(REFERENCE), "--gt", "gt_tless-test.csv", "--pred", str(pred.relative_to(REFERENCE)), "--dataset", "tless"])
+    proc = _serve(ROOT, ["--no-envmap", "--data-root", str(REFERENCE), "--gt", str(REFERENCE / "gt_tless-test.csv"), "--pred", str(pred), "--dataset", "tless"])
     rows: list[Row] = []
     try:
-        url = (proc.stdout.readline() if proc.stdout else "").strip().rsplit(" ", 1)[-1]
+        line = proc.stdout.readline() if proc.stdout else ""
+        if "http" not in line:
+            raise RuntimeError(f"the server did not start: {line!r} {proc.stderr.read() if proc.stderr else ''}")
+        url = line.strip().rsplit(" ", 1)[-1]
         with sync_playwright() as p:
             browser = launch_browser(p)
             page = browser.new_page(viewport=VIEWPORT)

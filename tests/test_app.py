@@ -1296,3 +1296,46 @@ def test_overlay_colours_by_d_g_caps_samples_filters_by_range_and_highlights(pre
             s.set_overlay(**bad)
     s.show_all_instances(False)
     assert s.overlay is None and not s.view.prediction_highlight
+
+
+def test_track_in_the_sphere_view_follows_the_frame_slider(tmp_path):
+    """Issue 21.2: one object's predictions over a scene's frames, raw and tracked, with the frame slider."""
+    from scipy.spatial.transform import Rotation as Rot
+
+    from sarr_viz.app.server import ExplorerServer
+    from sarr_viz.groups import group_distance
+    from sarr_viz.io.bop import PoseTable, write_results
+    from sarr_viz.symmetry import class_for_object
+
+    n = 20
+    truth = Rot.from_rotvec(np.radians(3.0) * np.arange(n)[:, None] * np.array([0.3, 0.5, 0.2])).as_matrix()
+    flip = Rot.from_rotvec(np.pi * (np.arange(n) % 3 == 1)[:, None] * np.array([0, 0, 1.0])).as_matrix()  # class II copies
+    t = np.tile([10.0, 0.0, 700.0], (n, 1))
+    ids = np.arange(n)
+    write_results(tmp_path / "gt.csv", PoseTable(np.ones(n, int), ids, np.full(n, 5), truth, t=t))
+    write_results(tmp_path / "pred.csv", PoseTable(np.ones(n, int), ids, np.full(n, 5), truth @ flip, score=np.ones(n), t=t))
+    srv = ExplorerServer(port=0, environment_map=False, data_root=tmp_path)
+    try:
+        s = srv.headless_session()
+        panel = srv.panel(s)
+        s.load_predictions("gt.csv", "pred.csv", dataset="tless")
+        path = s.show_track(1, 5)
+        assert s.settings.view == "sphere" and path.n_tracks == 1 and path.flips.sum() > 0 and not path.tracked_flips.any()
+        group = class_for_object(5, "tless").group()
+        assert np.degrees(group_distance(path.tracked, path.raw, group)).max() < 1e-6
+        nodes = {h.name.rsplit("/", 1)[1]: h for h in s.sphere.track_nodes}
+        assert {"raw_path", "tracked_path", "raw_spokes", "tracked_spokes", "raw_current", "tracked_current"} <= set(nodes)
+        assert len(nodes["tracked_spokes"].points) == n  # every frame drawn at the last frame
+        assert "Flips so far: raw" in panel.track_note.content and "tracked 0" in panel.track_note.content
+        s.set_track_frame(4)
+        nodes = {h.name.rsplit("/", 1)[1]: h for h in s.sphere.track_nodes}
+        assert len(nodes["tracked_spokes"].points) == 5 and "frame 5/20" in panel.track_note.content
+        np.testing.assert_allclose(nodes["tracked_current"].points[0] / np.linalg.norm(nodes["tracked_current"].points[0]),
+                                   path.tracked[4] @ np.array([0, 0, 1.0]), atol=1e-5)
+        s.set_shown_axis("x")  # the tracked spokes move with the axis, raw ones jump at the flips
+        s.clear_track()
+        assert not s.sphere.track_nodes and s.track is None
+        with pytest.raises(InputError, match="no scene 9"):
+            s.show_track(9, 5)
+    finally:
+        srv.stop()

@@ -78,7 +78,23 @@ def data_root(tmp_path_factory):
     info = _write_prediction_files(root)
     (root / "prism.ply").write_bytes(_hex_prism_bytes(offset=(12.0, -7.0, 3.0)))
     (root / "info.json").write_text(json.dumps({k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in info.items()}))
+    _write_track_files(root)
     return root
+
+
+def _write_track_files(root: Path) -> None:
+    """``track_gt.csv`` / ``track_pred.csv``: obj 5 (class II) over 20 frames of scene 1, the
+    predictions flipping to the other copy every third frame."""
+    from scipy.spatial.transform import Rotation
+
+    from sarr_viz.io.bop import PoseTable, write_results
+
+    n = 20
+    truth = Rotation.from_rotvec(np.radians(4.0) * np.arange(n)[:, None] * np.array([0.3, 0.5, 0.2])).as_matrix()
+    flip = Rotation.from_rotvec(np.pi * (np.arange(n) % 3 == 1)[:, None] * np.array([0, 0, 1.0])).as_matrix()
+    t = np.tile([10.0, 0.0, 700.0], (n, 1))
+    write_results(root / "track_gt.csv", PoseTable(np.ones(n, int), np.arange(n), np.full(n, 5), truth, t=t))
+    write_results(root / "track_pred.csv", PoseTable(np.ones(n, int), np.arange(n), np.full(n, 5), truth @ flip, score=np.ones(n), t=t))
 
 
 @pytest.fixture(scope="module")
@@ -379,14 +395,19 @@ def test_sphere_view_renders_and_a_click_shows_the_orbit(tab):
     assert session.euler.points is points
 
 
+def _load_in_panel(page, session, gt: str, pred: str) -> None:
+    """Load a ground truth and a prediction file through the Predictions tab, as a user does."""
+    page.get_by_role("tab", name="Predictions").click()
+    _text_input(page, "Ground truth CSV").fill(gt)
+    _text_input(page, "Prediction CSV").fill(pred)
+    page.get_by_role("button", name="Load").click()
+    _wait(lambda: session.predictions is not None and session.predictions.pred_path.name == pred, 30, "the scored predictions")
+
+
 def test_overlay_colour_cap_message_and_highlight_in_the_browser(tab):
     """Issue 21.3: the overlay coloured by d_G (default) or e, the cap message, the highlight."""
     page, session = tab
-    page.get_by_role("tab", name="Predictions").click()
-    _text_input(page, "Ground truth CSV").fill("gt.csv")
-    _text_input(page, "Prediction CSV").fill("pred.csv")
-    page.get_by_role("button", name="Load").click()
-    _wait(lambda: session.predictions is not None, 30, "the scored predictions")
+    _load_in_panel(page, session, "gt.csv", "pred.csv")
     before = _shot(page)
     t0 = time.monotonic()
     page.get_by_label("All instances in the view").click()
@@ -402,3 +423,23 @@ def test_overlay_colour_cap_message_and_highlight_in_the_browser(tab):
     cap.press("Enter")
     _wait(lambda: page.get_by_text("showing 5 of 12 instances").count() > 0, 20, "the cap message")
     assert len(session.overlay) == 5
+
+
+def test_track_path_in_the_sphere_view_with_the_frame_slider(tab):
+    """Issue 21.2: a track drawn in the sphere view, raw and tracked, the frame slider moves it."""
+    page, session = tab
+    _load_in_panel(page, session, "track_gt.csv", "track_pred.csv")
+    for label, value in (("Track: scene", "1"), ("Track: object", "5")):
+        box = page.get_by_label(label)
+        box.fill(value)
+        box.press("Enter")
+    before = _shot(page)
+    page.get_by_role("button", name="Show track (sphere view)").click()
+    _wait(lambda: session.track is not None and session.settings.view == "sphere", 30, "the track")
+    _wait(lambda: page.get_by_text("Flips so far: raw").count() > 0, 20, "the track note")
+    _wait(lambda: canvas_changed(before, _shot(page), 0.01), 30, "the sphere with the track on the canvas", 0.3)
+    assert session.track.flips.sum() > 0 and not session.track.tracked_flips.any()
+    with session.lock:
+        assert len(next(h for h in session.sphere.track_nodes if h.name.endswith("tracked_spokes")).points) == 20
+    session.guarded(lambda: session.set_track_frame(3))  # the slider's callback, as a drag would call it
+    _wait(lambda: page.get_by_text("frame 4/20").count() > 0, 20, "the slider's frame in the note")

@@ -195,6 +195,18 @@ class ExplorerGui:
             "the selected instance ringed in magenta."
         )
         self.overlay_status = gui.add_markdown("")
+        self._build_track_controls()
+
+    def _build_track_controls(self) -> None:
+        """A track over the frames of a scene (sarr-viz track), in the sphere view."""
+        gui = self.gui
+        self.track_scene = gui.add_number("Track: scene", 1, min=0, step=1, hint="a scene_id of the prediction file")
+        self.track_obj = gui.add_number("Track: object", 1, min=0, step=1, hint="an obj_id in that scene")
+        self.track_show = gui.add_button("Show track (sphere view)")
+        self.track_frame = gui.add_slider("Track frame", min=0, max=1, step=1, initial_value=0, disabled=True,
+                                          hint="the path up to this frame; its poses drawn large")
+        self.track_clear = gui.add_button("Hide track", color="gray", disabled=True)
+        self.track_note = gui.add_markdown("")
 
     # ------------------------------------------------------------------------------------
     def _quiet(self) -> bool:
@@ -251,6 +263,9 @@ class ExplorerGui:
         self._on(self.overlay_range, lambda: s.set_overlay(error_range=tuple(self.overlay_range.value)))
         self._on(self.overlay_points, lambda: s.set_overlay(point_scale=float(self.overlay_points.value)))
         self._on(self.overlay_lines, lambda: s.set_overlay(line_width=float(self.overlay_lines.value)))
+        self._on(self.track_show, lambda: s.show_track(int(self.track_scene.value), int(self.track_obj.value)))
+        self._on(self.track_frame, lambda: s.set_track_frame(int(self.track_frame.value)))
+        self._on(self.track_clear, s.clear_track)
 
     def _toggle(self, part: Part, box: Any) -> None:
         self.session.set_visible(part, bool(box.value))
@@ -483,10 +498,31 @@ class ExplorerGui:
         lo, hi = ov.error_range
         self.overlay_status.content = f"**All instances: {ov.message}**, {what} in {lo:g}–{hi:g}° ({s.prediction_filter})."
 
+    def _sync_track(self) -> None:
+        s = self.session
+        path = s.track
+        self.track_clear.disabled = path is None
+        self.track_frame.disabled = path is None
+        if path is None:
+            self.track_note.content = ""
+            return
+        frames = s.track_frames()
+        self.track_frame.max = max(1, len(frames) - 1)
+        self.track_frame.value = s.track_frame
+        now = int(frames[s.track_frame])
+        upto = path.im_id <= now
+        raw, after = int((path.flips & upto).sum()), int((path.tracked_flips & upto).sum())
+        self.track_note.content = (
+            f"**Track: scene {path.scene_id}, obj {path.obj_id}** ({path.class_name}): {len(path.im_id)} poses in {path.n_tracks} "
+            f"track{'' if path.n_tracks == 1 else 's'} over {len(frames)} frames; frame {s.track_frame + 1}/{len(frames)} (im_id {now}). "
+            f"Flips so far: raw {raw}, tracked {after}. Grey: raw, orange: tracked (spokes: in-plane angle)."
+        )
+
     def _sync_predictions(self) -> None:
         s = self.session
         self.all_points.value = s.show_all
         self._sync_overlay()
+        self._sync_track()
         ps = s.predictions
         if ps is None:
             return

@@ -37,9 +37,11 @@ from ..analysis import CheckResult, violation_masks
 from ..colors import CANONIC_COLOR, COLORMAPS, ERROR_CMAP, ERROR_RANGE_DEG, angle_to_rgb, check_signed_cmap, values_to_rgb
 from ..errors import InputError, SarrVizError, SymmetryError
 from ..geometry.detect import SymmetryDetection, detect_symmetry
+from ..mapping import ClassMap
 from ..orbits import direction_inplane, shown_axis
 from ..sarr import canonicalize_euler, euler_to_matrix
 from ..symmetry import SymmetryClass, classes_for_kappa, format_kappa, resolve
+from ..track import TrackPath, track_path
 from . import layout as lo
 from .choice import SymChoice, canonic_rotations, check_component, group_name, orbit_elements, parse_typed_group, symmetry_choice
 from .events import Signal
@@ -159,6 +161,8 @@ class Session:
         self.overlay_point_scale = 1.0
         self.overlay_line_width = 1.5
         self.overlay: Overlay | None = None
+        self.track: TrackPath | None = None
+        self.track_frame = 0
         self.planes: list[tuple[int, float]] = []
         self.renderer: str | None = None
         self.environment_on = False
@@ -625,6 +629,7 @@ class Session:
             self._refresh_sphere_slice()
             self._refresh_orbit()
             self._refresh_prediction_cloud()
+            self._draw_track()
             self._emit("view")
 
     def _refresh_sphere_slice(self) -> None:
@@ -957,6 +962,9 @@ class Session:
         """Show an already scored :class:`~sarr_viz.app.predictions.PredictionSet`."""
         with self.lock:
             self.predictions = ps
+            self.track = None
+            if self.sphere is not None:
+                self.sphere.clear_track()
             self.prediction_selected = None
             self.prediction_filter = "all"
             self.prediction_message = None
@@ -1077,6 +1085,50 @@ class Session:
         axis = self._instance_axes(ps, np.array([inst.obj_id]))[0] if self.sphere is not None else None
         R_pred = inst.R_pred if inst.has_prediction else np.eye(3)
         return inst.R_gt_canonic, R_pred, inst.has_prediction, axis
+
+    # -- a track over the frames of a scene (issue 21.2) ----------------------------------
+    def show_track(self, scene_id: int, obj_id: int, frame: int | None = None) -> TrackPath:
+        """Show one object's predictions over the frames of a scene in the sphere view, raw
+        (grey) and tracked (orange, :func:`sarr_viz.track.track_path`), up to frame ``frame``
+        (an index into the scene's frames; default the last).  Switches to the sphere view."""
+        with self.lock:
+            ps = self._require_predictions()
+            table = ps.result.pred
+            cmap = ClassMap({int(o): ps.class_for(int(o)) for o in np.unique(table.obj_id).tolist()}, None, "the loaded classes")
+            self.track = track_path(table, cmap, int(scene_id), int(obj_id))
+            self.set_view("sphere")
+            return self.set_track_frame(len(self.track_frames()) - 1 if frame is None else frame)
+
+    def track_frames(self) -> np.ndarray:
+        """The im_ids of the shown track's frames, ascending (empty without a track)."""
+        return np.unique(self.track.im_id) if self.track is not None else np.zeros(0, np.int64)
+
+    def set_track_frame(self, frame: int) -> TrackPath:
+        """Draw the shown track up to frame index ``frame`` (clamped to the frames), that
+        frame's poses highlighted."""
+        with self.lock:
+            if self.track is None:
+                raise InputError("show a track first (scene and object)")
+            frames = self.track_frames()
+            self.track_frame = min(max(int(frame), 0), len(frames) - 1)
+            self._draw_track()
+            self._emit("instance")
+            return self.track
+
+    def clear_track(self) -> None:
+        with self.lock:
+            self.track = None
+            if self.sphere is not None:
+                self.sphere.clear_track()
+            self._emit("instance")
+
+    def _draw_track(self) -> None:
+        if self.track is None or self.sphere is None:
+            return
+        path = self.track
+        now = self.track_frames()[self.track_frame]
+        a, b, _ = shown_axis(path.group, self.settings.shown_axis)
+        self.sphere.show_track(path.raw, path.tracked, path.prev, path.im_id <= now, path.im_id == now, a, b)
 
     def _instance_axes(self, ps: PredictionSet, obj: np.ndarray | None = None) -> np.ndarray:
         """``(K, 3)`` the shown model axis of each instance of objects ``obj`` (default: the

@@ -32,6 +32,8 @@ BALL_COLOR = (236, 236, 242)
 LINE_COLOR = (175, 175, 190)
 _GLYPH_FILL = 0.6  # a glyph's diameter in units of the gap between neighbouring glyphs (the points stay visible)
 _SURFACE = 1.004  # points, markers and arcs just outside the ball
+TRACK_RAW_COLOR = (120, 120, 120)  # a track's raw predictions (grey) ...
+TRACK_COLOR = (255, 140, 0)  # ... and the same tracked (orange)
 _SPOKE_DEG = 7.0
 
 
@@ -56,6 +58,7 @@ class SphereView(ViewNodes):
         self.drawn = np.arange(len(layout), dtype=np.int64)
         self.glyph_index = np.asarray(layout.glyph_index, np.int64)
         self.ball: Any = None
+        self.track_nodes: list[Any] = []
         self.set_pose_slice(a, b, psi)
 
     def set_pose_slice(self, a: np.ndarray, b: np.ndarray, psi: float) -> np.ndarray:
@@ -74,6 +77,7 @@ class SphereView(ViewNodes):
     def _handles(self) -> dict[str, list[Any]]:
         out = super()._handles()
         out["points"] = [self.points, self.ball]
+        out["predictions"] = [*out["predictions"], *self.track_nodes]
         return out
 
     # -- placing -------------------------------------------------------------------------
@@ -236,3 +240,46 @@ class SphereView(ViewNodes):
 
     def _overlay_point_size(self) -> float:
         return self.layout.point_size * 1.6
+
+    # -- a track over the frames of a scene (issue 21.2) ----------------------------------
+    def show_track(self, raw: np.ndarray, tracked: np.ndarray, prev: np.ndarray, shown: np.ndarray, current: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
+        """One object's predictions over the frames, raw and tracked: each path of the shown
+        axis's direction (great-circle arcs between consecutive poses of a track, ``raw_path``
+        grey, ``tracked_path`` orange), a spoke per pose towards ``b`` (the in-plane angle:
+        ``raw_spokes``, ``tracked_spokes``), and the poses of the current frame as large points
+        (``current``).
+
+        Args:
+            raw, tracked: ``(K, 3, 3)`` rotations; ``prev`` ``(K,)`` the previous pose of each
+                one's track (-1 at a start).
+            shown: ``(K,)`` bool the poses drawn (the frames up to the slider's).
+            current: ``(K,)`` bool the poses of the slider's frame.
+            a, b: the shown model axis and its reference axis.
+        """
+        self.clear_track()
+        lay = self.layout
+        for name, R, rgb, lift in (("raw", raw, TRACK_RAW_COLOR, 1.012), ("tracked", tracked, TRACK_COLOR, 1.02)):
+            d, _ = direction_inplane(np.asarray(R, np.float64), a, b)
+            link = np.flatnonzero(shown & (prev >= 0))
+            link = link[shown[prev[link]]]
+            seg, _ = arc_segments(d[prev[link]], d[link])
+            if len(seg):
+                self.track_nodes.append(self.scene.add_line_segments(
+                    f"{self.ROOT}/track/{name}_path", direction_positions(seg, lay, lift), rgb, thickness=2.5 if name == "tracked" else 1.5,
+                    thickness_units="screen", visible=self.active,
+                ))
+            idx = np.flatnonzero(shown)
+            ends = spoke_ends(np.asarray(R, np.float64)[idx], b, a, _SPOKE_DEG)
+            spokes = np.stack([direction_positions(d[idx], lay, lift), direction_positions(ends, lay, lift)], axis=1)
+            self.track_nodes.append(self.scene.add_line_segments(
+                f"{self.ROOT}/track/{name}_spokes", spokes, rgb, thickness=2.0, thickness_units="screen", visible=self.active,
+            ))
+            cur = np.flatnonzero(current)
+            if len(cur):
+                self.track_nodes.append(self.scene.add_point_cloud(
+                    f"{self.ROOT}/track/{name}_current", direction_positions(d[cur], lay, lift), rgb, point_size=lay.point_size * 3.0,
+                    point_shape="circle", precision="float32", visible=self.active,
+                ))
+
+    def clear_track(self) -> None:
+        self.track_nodes = self._clear(self.track_nodes)
