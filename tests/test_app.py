@@ -1339,3 +1339,51 @@ def test_track_in_the_sphere_view_follows_the_frame_slider(tmp_path):
             s.show_track(9, 5)
     finally:
         srv.stop()
+
+
+# --------------------------------------------------------------------------------------
+# Rough edges found in a real browser (issue 21.4)
+
+
+def test_typed_kappa_with_an_invalid_fold_warns_as_map_does_and_detected_kappa_says_so(session, panel):
+    session.set_kappa("1,3,1")
+    assert "its fold is not valid on SO(3)" in session.kappa_message and "sarr-viz map refuses it" in session.kappa_message
+    assert "its fold is not valid on SO(3)" in panel.cls_note.content
+    session.set_kappa("1,1,6")
+    assert "fold is not valid" not in session.kappa_message and session.kappa_message.startswith("typed κ")
+    session.set_kappa("1,1,2", source="detected")
+    assert session.kappa_message.startswith("detected κ = (1,1,2) is the shipped class **tless:II**")
+
+
+def test_group_errors_in_the_browser_do_not_offer_group_files(session):
+    from sarr_viz.errors import SymmetryError
+
+    with pytest.raises(SymmetryError) as exc:
+        session.set_group("Q7")
+    assert "invalid group 'Q7'" in str(exc.value) and "FILE.json" not in str(exc.value)
+
+
+def test_canonic_beta_is_shown_in_the_box_range(session):
+    from sarr_viz.app.inspect import choice_pose_info, pose_markdown
+    from sarr_viz.sarr import euler_to_matrix
+
+    session.set_class("CUBOID")  # kappa 2,2,2 on so3: beta folds into [0, 180)
+    e = np.radians([10.0, -140.0, 20.0])
+    info = choice_pose_info(session.choice, euler_to_matrix(e), e)
+    row = next(line for line in pose_markdown(info, session.choice).splitlines() if line.startswith("| canonic"))
+    betas = [float(v) for v in row.split("|")[3:4]]
+    assert -180.0 <= betas[0] < 180.0
+    assert abs(np.mod(info.canonic_deg[1] + 180, 360) - 180 - betas[0]) < 0.06
+
+
+def test_sphere_selection_follows_the_in_plane_angle(session):
+    session.set_view("sphere")
+    session.select_direction(7)
+    R0 = session.info.R.copy()
+    session.set_psi(40.0)
+    np.testing.assert_allclose(session.info.R, session.sphere.poses[7], atol=1e-12)
+    assert not np.allclose(session.info.R, R0) and "ψ = 40°" in session.selected_label
+    session.select(3)  # a grid pose: the in-plane angle no longer moves it
+    R1 = session.info.R.copy()
+    session.set_psi(80.0)
+    np.testing.assert_allclose(session.info.R, R1)

@@ -443,3 +443,33 @@ def test_track_path_in_the_sphere_view_with_the_frame_slider(tab):
         assert len(next(h for h in session.sphere.track_nodes if h.name.endswith("tracked_spokes")).points) == 20
     session.guarded(lambda: session.set_track_frame(3))  # the slider's callback, as a drag would call it
     _wait(lambda: page.get_by_text("frame 4/20").count() > 0, 20, "the slider's frame in the note")
+
+
+def test_rough_edges_fold_warning_group_error_and_sphere_selection_in_the_browser(tab):
+    """Issue 21.4: a kappa map refuses is warned about, a group error offers no file, the
+    sphere selection takes the slider's in-plane angle."""
+    page, session = tab
+    box = _text_input(page, "Custom κ")
+    box.fill("1,3,1")
+    box.press("Enter")
+    page.get_by_role("button", name="Use custom κ").click()
+    _wait(lambda: page.get_by_text("its fold is not valid on SO(3)").count() > 0, 20, "the fold warning in the panel")
+    assert page.get_by_text("sarr-viz map refuses it").count() > 0
+    group = _text_input(page, "Group spec")
+    group.fill("Q7")
+    group.press("Enter")
+    page.get_by_role("button", name="Use group").click()
+    _wait(lambda: session.error is not None and "Q7" in session.error, 10, "the group error")
+    _wait(lambda: page.get_by_text("invalid group 'Q7'").count() > 0, 10, "the group error in the panel")
+    assert "FILE.json" not in session.error and page.get_by_text("FILE.json").count() == 0
+    choose(page, "Scene view", "Sphere")
+    _wait(lambda: session.sphere is not None and session.settings.view == "sphere", 30, "the sphere view")
+    session.guarded(lambda: session.select_direction(5))  # as a click on the sphere does
+    _wait(lambda: page.get_by_text("ψ = 0°").count() > 0, 20, "the selection's label")
+    psi = page.locator("label", has_text="plane angle").first.locator(
+        "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]//input[@inputmode='decimal']"
+    )
+    psi.fill("40")
+    psi.press("Enter")
+    _wait(lambda: page.get_by_text("ψ = 40°").count() > 0, 20, "the selection at the new in-plane angle")
+    np.testing.assert_allclose(session.info.R, session.sphere.poses[5], atol=1e-12)

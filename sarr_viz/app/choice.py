@@ -82,7 +82,10 @@ def parse_typed_group(text: str) -> RotationGroup:
         raise InputError("no group given: type a group spec such as T, O, I, D6, C4, Cinf, Dinf or T@0.1,0.2,0.3")
     if t.lower().endswith(".json") or "/" in t or "\\" in t:
         raise InputError(f"group {text!r}: group files are not read from the browser; type a spec such as T@0.1,0.2,0.3")
-    return parse_group(t)
+    try:
+        return parse_group(t)
+    except SymmetryError as exc:  # the browser refuses files: do not offer group:FILE.json
+        raise SymmetryError(str(exc).replace(", or group:FILE.json", "")) from None
 
 
 @dataclass(frozen=True, eq=False)

@@ -465,6 +465,10 @@ class ExplorerGui:
         if s.depth_rgb is not None:
             if s.depth_rgb is not getattr(self, "_depth_sent", None):  # viser encodes a PNG on every assignment
                 self.depth.image = self._depth_sent = s.depth_rgb
+            # A group without a kappa has no canonic pose: the right image is the orbit member nearest the identity.
+            label = "depth: selected | canonic" if s.info.sarr is not None else "depth: selected | nearest the identity"
+            if self.depth.label != label:
+                self.depth.label = label
             self.depth.visible = True
         else:
             self.depth.visible = False

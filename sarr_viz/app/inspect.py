@@ -126,6 +126,7 @@ def pose_markdown(info: PoseInfo, sym: SymLike | SymChoice) -> str:
     name, kappa = (sym.name, None if sym.cls is None else sym.cls.kappa_str) if isinstance(sym, SymChoice) else (resolve(sym).name, resolve(sym).kappa_str)
     a, b, g = info.euler_deg
     ca, cb, cg = info.canonic_deg
+    cb = float(np.mod(cb + 180.0, 360.0) - 180.0)  # beta as the box shows it, in [-180, 180): -140, not 220
     canon = "canonic" if info.sarr is not None else "nearest the identity"
     head = f"κ = {kappa}" if kappa is not None else "no kappa: no SARR"
     sarr = "" if info.sarr is None else "SARR: " + " · ".join(f"{n} {info.sarr[component_index(n)]:+.3f}" for n in COMPONENTS) + "\n\n"

@@ -37,7 +37,7 @@ from ..analysis import CheckResult, violation_masks
 from ..colors import CANONIC_COLOR, COLORMAPS, ERROR_CMAP, ERROR_RANGE_DEG, angle_to_rgb, check_signed_cmap, values_to_rgb
 from ..errors import InputError, SarrVizError, SymmetryError
 from ..geometry.detect import SymmetryDetection, detect_symmetry
-from ..mapping import ClassMap
+from ..mapping import ClassMap, fold_problem
 from ..orbits import direction_inplane, shown_axis
 from ..sarr import canonicalize_euler, euler_to_matrix
 from ..symmetry import SymmetryClass, classes_for_kappa, format_kappa, resolve
@@ -136,6 +136,7 @@ class Session:
         self.selected: int | None = None
         self.selected_R: np.ndarray | None = None
         self.selected_label = ""
+        self.selected_direction: int | None = None  # a sphere direction picked: follows the in-plane angle
         self.info: PoseInfo | None = None
         self.why: str | None = None
         self.orbit_shown = 0
@@ -501,9 +502,11 @@ class Session:
             self.timings.record("class", time.perf_counter() - t0)
             self._emit("view")
 
-    def set_kappa(self, text: str) -> SymmetryClass:
+    def set_kappa(self, text: str, source: str = "typed") -> SymmetryClass:
         """A class from a typed kappa (``1,1,6``): the shipped class with that kappa where one
-        exists (``inf,inf,inf`` is SPHERE), else a custom class; raises on bad input."""
+        exists (``inf,inf,inf`` is SPHERE), else a custom class; raises on bad input.  A kappa
+        whose fold is not valid on SO(3) (``1,3,1``: ``map`` refuses it) is explored with a
+        warning in the note; ``source`` names where the kappa came from (``"detected"``)."""
         with self.lock:
             kappa = resolve(text if "," in text else f"custom:{text}").kappa
             shipped = classes_for_kappa(kappa)
@@ -514,7 +517,8 @@ class Session:
                 self.custom = cls
                 self.option_added.emit(("class", cls.name))
             self.set_class(cls.name)
-            self.kappa_message = typed_kappa_note(kappa, shipped)
+            fold = fold_problem(cls, frame_change=False)
+            self.kappa_message = typed_kappa_note(kappa, shipped, source, fold.split("; use --")[0] + " (sarr-viz map refuses it)" if fold else None)
             self._emit("view")
             return cls
 
@@ -615,6 +619,8 @@ class Session:
             t0 = time.perf_counter()
             self.settings = self.settings.with_(psi=psi)
             self._refresh_sphere_slice()
+            if self.selected_direction is not None and self.sphere is not None:
+                self.select_direction(self.selected_direction)  # the selection takes the new ψ
             self.timings.record("psi", time.perf_counter() - t0)
             self._emit("colors")
 
@@ -689,7 +695,7 @@ class Session:
             det = self._detection()
             if not det.kappa_exact:
                 raise InputError(f"the detected kappa {det.kappa_str} is not the object's symmetry: {det.covers}; use the detected group")
-            return self.set_kappa(format_kappa(det.kappa))
+            return self.set_kappa(format_kappa(det.kappa), source="detected")
 
     def use_detected_group(self) -> SymChoice:
         """Explore the current upload with the full rotation group detected on it."""
@@ -788,6 +794,7 @@ class Session:
             self.selected = int(index)
             self.selected_R = euler_to_matrix(self.layout.grid.euler[self.selected])
             self.selected_label = ""
+            self.selected_direction = None
             self._refresh_selection()
             return self.info
 
@@ -800,6 +807,7 @@ class Session:
             self.selected = None
             self.selected_R = R
             self.selected_label = label or "selected pose"
+            self.selected_direction = None
             self._refresh_selection()
             return self.info
 
@@ -812,7 +820,9 @@ class Session:
             if not 0 <= int(index) < n:
                 raise InputError(f"direction {index} does not exist (0..{n - 1})")
             label = f"sphere direction #{int(index)}, ψ = {self.settings.psi:g}°"
-            return self.select_pose(self.sphere.poses[int(index)], label)
+            info = self.select_pose(self.sphere.poses[int(index)], label)
+            self.selected_direction = int(index)
+            return info
 
     def select_glyph(self, instance: int, view: ViewNodes | None = None) -> PoseInfo | None:
         """Select the pose of glyph ``instance`` (the batched mesh's instance index) of a view
@@ -864,6 +874,7 @@ class Session:
 
     def _clear_selection(self) -> None:
         self.selected = None
+        self.selected_direction = None
         self.selected_R = None
         self.selected_label = ""
         self.info = None

@@ -54,13 +54,15 @@ def kappa_note(sym: SymmetryClass) -> str:
     return base
 
 
-def typed_kappa_note(kappa: Sequence[float], classes: Sequence[str]) -> str:
-    """What a typed kappa turned into: the shipped class with that kappa, or a custom one."""
+def typed_kappa_note(kappa: Sequence[float], classes: Sequence[str], source: str = "typed", fold: str | None = None) -> str:
+    """What a typed (or ``source="detected"``) kappa turned into: the shipped class with that
+    kappa, or a custom one; ``fold``: why its fold is not valid on SO(3), if it is not."""
     k = format_kappa(tuple(float(x) for x in kappa))
+    warn = f"\n\n⚠ {fold}" if fold else ""
     if not classes:
-        return f"typed κ = ({k}): a custom class"
+        return f"{source} κ = ({k}): a custom class{warn}"
     others = f" (also {', '.join(classes[1:])})" if len(classes) > 1 else ""
-    return f"typed κ = ({k}) is the shipped class **{classes[0]}**{others}"
+    return f"{source} κ = ({k}) is the shipped class **{classes[0]}**{others}{warn}"
 
 
 def check_summary(counts: Mapping[str, int], running: str | None = None) -> str:
