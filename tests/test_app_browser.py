@@ -340,6 +340,10 @@ def test_upload_detects_the_kappa_and_offers_it(tab, data_root):
     assert page.get_by_text("detected κ = (2,2,6)").count() > 0
     page.get_by_role("button", name="Use detected κ").click()
     _wait(lambda: session.sym.kappa == (2.0, 2.0, 6.0), 20, "the detected kappa in use")
+    # Issue 21.4: the note says where the kappa came from, and that the upload stays the glyph.
+    _wait(lambda: page.get_by_text("detected κ = (2,2,6): a custom class").count() > 0, 20, "the detected-kappa note")
+    assert page.get_by_text("typed κ").count() == 0
+    assert page.get_by_text("The upload stays the glyph for every class").count() > 0
 
 
 def test_sphere_view_renders_and_a_click_shows_the_orbit(tab):

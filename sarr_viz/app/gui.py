@@ -403,7 +403,9 @@ class ExplorerGui:
         self.use_detected.visible = detected and bool(up.detection.kappa_exact)  # type: ignore[union-attr]
         g = s._glyph
         if up is not None:
-            self.obj_note.content = upload_markdown(up.glyph.name[7:], len(up.glyph.faces), up.offset_mm, up.detection, up.detection_error)
+            self.obj_note.content = upload_markdown(up.glyph.name[7:], len(up.glyph.faces), up.offset_mm, up.detection, up.detection_error) + (
+                f"\n\nThe upload stays the glyph for every class (now **{escape(st.sym)}**); choose `auto` under Glyph for each class's own glyph."
+            )
         elif g is not None:
             self.obj_note.content = f"`{g.name}` — {len(g.faces)} faces, radius {g.radius:.1f} mm ({escape(g.source)})"
 
