@@ -1387,3 +1387,19 @@ def test_sphere_selection_follows_the_in_plane_angle(session):
     R1 = session.info.R.copy()
     session.set_psi(80.0)
     np.testing.assert_allclose(session.info.R, R1)
+
+
+def test_orbit_dims_the_other_glyphs_and_counts_the_stacks_on_the_sphere(session, panel):
+    from sarr_viz.app.scene import DIMMED_OPACITY
+
+    session.set_group("O")
+    session.set_view("sphere")
+    session.select_direction(11)
+    assert session.orbit_shown == 24 and session.orbit_stacks == [4] * 6
+    assert "stack on **6 directions** (4 each" in panel.inspect_note.content
+    assert session.sphere.glyphs.opacity == DIMMED_OPACITY and session.euler.glyphs.opacity == DIMMED_OPACITY
+    session.select(None)
+    assert session.sphere.glyphs.opacity is None and session.euler.glyphs.opacity is None
+    session.set_view("euler")
+    session.select(5)
+    assert "stack on" not in panel.inspect_note.content  # the Euler box shows each copy at its own angles

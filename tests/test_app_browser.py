@@ -391,6 +391,12 @@ def test_sphere_view_renders_and_a_click_shows_the_orbit(tab):
     _wait(lambda: canvas_changed(before, _shot(page), 0.002), 20, "the orbit on the canvas", 0.2)
     page.get_by_role("tab", name="Inspect").click()
     _wait(lambda: page.get_by_text("|G| = 24", exact=False).count() > 0, 10, "|G| in Inspect")
+    # Issue 21.4: the cube's 24 copies stack on 6 directions, said in Inspect; the other glyphs fade.
+    _wait(lambda: page.get_by_text("copies stack on", exact=False).count() > 0, 10, "the stacks in Inspect")
+    assert session.orbit_stacks == [4] * 6
+    from sarr_viz.app.scene import DIMMED_OPACITY
+
+    assert sph.glyphs.opacity == DIMMED_OPACITY
     # And back to the Euler box: its nodes were kept, only shown again.
     points = session.euler.points
     page.get_by_role("tab", name="View").click()

@@ -459,7 +459,8 @@ class ExplorerGui:
             self.inspect_note.content = "Click a glyph or a grid point."
             self.depth.visible = False
             return
-        text = pose_markdown(s.info, s.choice) + "\n\n" + orbit_note(s.choice, s.orbit_shown)
+        stacks = s.orbit_stacks if s.settings.view == "sphere" else []
+        text = pose_markdown(s.info, s.choice) + "\n\n" + orbit_note(s.choice, s.orbit_shown, stacks)
         if s.why:
             text += "\n\n" + s.why
         elif s.settings.check and s.check_counts:

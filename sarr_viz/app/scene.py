@@ -41,13 +41,14 @@ from .layout import (
 )
 
 __all__ = [
-    "PoseView", "ViewNodes", "EulerBoxView", "Part", "PARTS", "NEUTRAL_GLYPH", "P2_COLOR", "P4_COLOR", "SELECT_COLOR", "GHOST_OPACITY", "fade",
+    "PoseView", "ViewNodes", "EulerBoxView", "Part", "PARTS", "NEUTRAL_GLYPH", "P2_COLOR", "P4_COLOR", "SELECT_COLOR", "GHOST_OPACITY", "DIMMED_OPACITY", "fade",
     "add_prediction_nodes", "add_selected_nodes", "OverlayStyle", "SELECTED_COLOR",
 ]
 
 Part = Literal["points", "glyphs", "axes", "boundaries", "glyph_axes", "orbit"]
 PARTS: tuple[Part, ...] = ("points", "glyphs", "axes", "boundaries", "glyph_axes", "orbit")
 GHOST_OPACITY = 0.4
+DIMMED_OPACITY = 0.12  # the ordinary glyphs while an orbit's ghosts are shown
 AXIS_COLORS = ((220, 50, 50), (40, 160, 60), (50, 90, 220))
 NEUTRAL_GLYPH = (205, 205, 215)
 P2_COLOR = (230, 20, 60)
@@ -211,6 +212,7 @@ class ViewNodes:
             cast_shadow=False,
             receive_shadow=False,
             visible=self._on("glyphs"),
+            opacity=DIMMED_OPACITY if self.orbit else None,
         )
         if on_click is not None:
             self.glyphs.on_click(on_click)
@@ -268,9 +270,19 @@ class ViewNodes:
                 visible=self._on("orbit"),
             )
         )
+        self._dim_glyphs(True)
 
     def clear_orbit(self) -> None:
         self.orbit = self._clear(self.orbit)
+        self._dim_glyphs(False)
+
+    def _dim_glyphs(self, on: bool) -> None:
+        """While an orbit is shown the ordinary glyphs fade (:data:`DIMMED_OPACITY`), so its
+        ghosts stand out; they come back when it goes."""
+        if self.glyphs is not None:
+            want = DIMMED_OPACITY if on else None
+            if self.glyphs.opacity != want:
+                self.glyphs.opacity = want
 
     # -- notes on the canvas -------------------------------------------------------------
     def show_note(self, key: str, text: str | None, row: int = 0) -> None:

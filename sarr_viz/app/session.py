@@ -140,6 +140,7 @@ class Session:
         self.info: PoseInfo | None = None
         self.why: str | None = None
         self.orbit_shown = 0
+        self.orbit_stacks: list[int] = []
         self.depth_rgb: np.ndarray | None = None
         self.depth_error: str | None = None
         self.inset_rgb: np.ndarray | None = None
@@ -913,10 +914,14 @@ class Session:
         """Ghost glyphs of the selected pose's orbit in every view, tinted by in-plane angle."""
         Rg = self.orbit_rotations()
         self.orbit_shown = len(Rg)
+        self.orbit_stacks = []
         if not len(Rg):
             return
         a, b = self.shown_axes()
-        _, psi = direction_inplane(Rg, a, b)
+        d, psi = direction_inplane(Rg, a, b)
+        if self.choice.group.is_finite:  # copies sharing a direction on the sphere: one stack each
+            _, counts = np.unique(np.round(d, 6) + 0.0, axis=0, return_counts=True)
+            self.orbit_stacks = sorted(counts.tolist(), reverse=True)
         hue = angle_to_rgb(psi)
         g = self._glyph or self.glyph()
         ghost = self.model.display_glyph(g, GHOST_SHARE * len(Rg))

@@ -128,8 +128,19 @@ def sphere_note(n: int, psi_deg: float, axis_label: str, component: str) -> str:
     return f"sphere: {n:,} directions of the {axis_label} axis · ψ = {psi_deg:g}° · {component}"
 
 
-def orbit_note(choice: SymChoice, shown: int) -> str:
-    """The Inspect tab's line about the selected pose's orbit ``{R g}``."""
+def orbit_note(choice: SymChoice, shown: int, stacks: Sequence[int] = ()) -> str:
+    """The Inspect tab's line about the selected pose's orbit ``{R g}``; ``stacks``: how many
+    copies share each direction in the sphere view, where some do (the cube: six of 4)."""
+    note = _orbit_line(choice, shown)
+    if len(stacks) and max(stacks) > 1:
+        sizes = sorted(set(int(k) for k in stacks))
+        each = f"{sizes[0]}" if len(sizes) == 1 else "/".join(str(k) for k in sizes)
+        note += (f"\n\nsphere view: the {sum(stacks)} copies stack on **{len(stacks)} directions** ({each} each, told apart by "
+                 "their in-plane angle: one spoke per copy); the other glyphs are dimmed")
+    return note
+
+
+def _orbit_line(choice: SymChoice, shown: int) -> str:
     g = choice.group
     if g.is_so3:
         return f"orbit: every pose looks the same ({g.type_name}); {shown} random poses shown as ghosts"
