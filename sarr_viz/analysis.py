@@ -157,6 +157,8 @@ class CheckResult:
             ``p2_violations``, ``fits``, ``why``); ``holds`` then also has ``P1_mesh``/``P2_mesh``.
         mesh_p1_mm: with ``mesh``: per pose, how far (mm) the canonic pose looks from ``R``.
         representation: ``"sarr"`` or ``"harmonic"`` (the :class:`Subject`'s name).
+        p4_partner: per pose, the grid pose of the pair that gives its Lipschitz estimate
+            (-1 where a small turn gives it); None for a result built without it.
         p6_margin: the injectivity margin (``d_G`` in radians; nan where no pair of poses looks
             different, e.g. ``SO3``); ``p6_margin_outside_gimbal`` without gimbal poses.
         p6_sources: the margin per source (``neighbours``, ``grid_pairs``, ``collisions``, ``random``).
@@ -198,6 +200,7 @@ class CheckResult:
     mesh_p1_mm: np.ndarray | None = None
     frame_change: bool = False
     representation: str = "sarr"
+    p4_partner: np.ndarray | None = None
     p6_margin: float = math.nan
     p6_margin_outside_gimbal: float = math.nan
     p6_sources: dict[str, float] = field(default_factory=dict)
@@ -1156,6 +1159,7 @@ def measure(
         expected=expected,
         p4_worst=_p4_worst(grid, p4, gimbal, max_worst),
         p4_pairs=p4.pairs,
+        p4_partner=p4.partner,
         p3_same_class=core.p3_same_class,
         representation=subject.name,
         p6_margin=p6.margin,

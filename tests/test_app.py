@@ -1403,3 +1403,25 @@ def test_orbit_dims_the_other_glyphs_and_counts_the_stacks_on_the_sphere(session
     session.set_view("euler")
     session.select(5)
     assert "stack on" not in panel.inspect_note.content  # the Euler box shows each copy at its own angles
+
+
+def test_inspect_names_the_pair_that_gives_l_where_p4_fails(session):
+    """Issue 21.4: the pair named for a P4 failure is the one the check took L from."""
+    from sarr_viz.sarr import forward_from_euler
+    from sarr_viz.symmetry import visual_distance
+
+    session.set_space("so3", 30.0)
+    session.set_class("tless:V")
+    session.set_check(True)
+    res = session._check
+    p4 = session.violations("p4")
+    pairs = [int(i) for i in p4 if res.p4_partner[int(i)] >= 0]
+    assert pairs
+    i = pairs[0]
+    j = int(res.p4_partner[i])
+    session.select(i)
+    assert f"L comes from the pair with grid pose #{j} " in session.why
+    e = res.grid.euler
+    gap = np.linalg.norm(forward_from_euler(e[j], "tless:V") - forward_from_euler(e[i], "tless:V"))
+    d = float(visual_distance(res.grid.matrices[i], res.grid.matrices[j], "tless:V"))
+    np.testing.assert_allclose(gap / d, res.lipschitz[i], rtol=1e-6)  # that pair's ratio is L

@@ -483,3 +483,18 @@ def test_rough_edges_fold_warning_group_error_and_sphere_selection_in_the_browse
     psi.press("Enter")
     _wait(lambda: page.get_by_text("ψ = 40°").count() > 0, 20, "the selection at the new in-plane angle")
     np.testing.assert_allclose(session.info.R, session.sphere.poses[5], atol=1e-12)
+
+
+def test_p4_failure_names_the_pair_that_gives_l_in_the_browser(tab):
+    """Issue 21.4: Inspect names the pair the check took L from."""
+    page, session = tab
+    session.guarded(lambda: session.set_space("so3", 30.0))
+    choose(page, "Class", "tless:V")
+    _wait(lambda: session.settings.sym == "tless:V", 15, "class V")
+    page.get_by_label("Highlight violations", exact=True).click()
+    _wait(lambda: session._check is not None and session.check_running is None, 90, "the check")
+    res = session._check
+    i = next(int(k) for k in session.violations("p4") if res.p4_partner[int(k)] >= 0)
+    session.guarded(lambda: session.select(i))
+    page.get_by_role("tab", name="Inspect").click()
+    _wait(lambda: page.get_by_text(f"L comes from the pair with grid pose #{int(res.p4_partner[i])}", exact=False).count() > 0, 20, "the pair in Inspect")

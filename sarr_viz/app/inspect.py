@@ -182,6 +182,14 @@ def _p4_reason(result: CheckResult, euler: np.ndarray, index: int, d_deg: np.nda
     text = f"**P4 fails**: local Lipschitz estimate L = **{L:.3g}**, above the limit {result.lipschitz_limit:.3g}"
     if bool(result.jump[index]):
         text += " (a jump: SARR changes by more than 1e-3 under a 1e-6 rad turn)"
+    partner = -1 if result.p4_partner is None else int(result.p4_partner[index])
+    if partner >= 0:  # the pair the check took L from (not another neighbour)
+        j = partner
+        gap_j = float(np.linalg.norm(forward_from_euler(euler[j], sym) - forward_from_euler(euler[index], sym))) if result.representation == "sarr" else math.nan
+        shown = f"|ΔSARR| = {gap_j:.3f}, " if math.isfinite(gap_j) else ""
+        return text + f"; L comes from the pair with grid pose #{j} {_angles(np.degrees(euler[j]))}: d_G = {d_deg[j]:.2f}°, {shown}ratio {L:.3g}"
+    if result.p4_partner is not None:
+        return text + "; L comes from a small turn at this pose (the check's 1e-6 rad turns), not from a grid neighbour"
     near = np.flatnonzero((d_deg > TWIN_DEG) & (d_deg <= 1.5 * step_deg))
     if len(near):
         gap = np.linalg.norm((forward_from_euler(euler[near], sym) - forward_from_euler(euler[index], sym)).reshape(len(near), 6), axis=1)
