@@ -395,6 +395,11 @@ def _per_object(table: PoseTable, links: Links, flips: tuple[np.ndarray, np.ndar
     return out
 
 
+def _check_distance(max_distance: float) -> None:
+    if not max_distance > 0:
+        raise InputError(f"--max-distance must be positive (mm), got {max_distance:g}")
+
+
 def track_table(
     table: PoseTable, class_map: ClassMap, max_distance: float = MAX_LINK_MM, lenient: bool = False, motion: Motion = "camera"
 ) -> tuple[PoseTable, Links, TrackReport]:
@@ -416,8 +421,7 @@ def track_table(
         InputError: unknown obj_id or (strict) a non-rotation, naming file and line; a
             ``max_distance`` that is not positive.
     """
-    if not max_distance > 0:
-        raise InputError(f"--max-distance must be positive (mm), got {max_distance:g}")
+    _check_distance(max_distance)
     classes = table_classes(table, class_map)
     check = check_rotations(table, "missing" if lenient else "raise", hint="use --lenient to write it as nan")
     links = link_tracks(table.replace(R=check.R), max_distance, valid=check.finite, motion=motion)
@@ -450,6 +454,7 @@ def track_file(
     ``out`` is checked first; ``lenient`` reads ``src`` leniently (one
     :class:`~sarr_viz.io.bop.BopReadWarning`) and writes non-rotations as nan.
     """
+    _check_distance(max_distance)
     check_writable(out)
     table = read_results(src, lenient=lenient)
     if len(table) == 0:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from ..mapping import ClassMap, resolve_object_class
@@ -50,10 +49,9 @@ def run(args: argparse.Namespace) -> int:
         cmap = ClassMap.from_args(kappa=resolve_object_class(args.group, prefer="group"))
     else:
         cmap = class_map_from_args(args)
-    dist = args.max_distance if not math.isnan(args.max_distance) else -1.0
     with print_warnings("track"):
         report = track_file(
-            args.input, args.out, cmap, max_distance=dist, lenient=args.lenient, with_track_ids=args.track_ids, motion=args.motion
+            args.input, args.out, cmap, max_distance=args.max_distance, lenient=args.lenient, with_track_ids=args.track_ids, motion=args.motion
         )
     if report.invalid_rows:
         print(f"sarr-viz track: warning: {report.invalid_rows} rows are not rotations (first {report.first_invalid}); "
