@@ -1425,3 +1425,13 @@ def test_inspect_names_the_pair_that_gives_l_where_p4_fails(session):
     gap = np.linalg.norm(forward_from_euler(e[j], "tless:V") - forward_from_euler(e[i], "tless:V"))
     d = float(visual_distance(res.grid.matrices[i], res.grid.matrices[j], "tless:V"))
     np.testing.assert_allclose(gap / d, res.lipschitz[i], rtol=1e-6)  # that pair's ratio is L
+
+
+def test_canvas_notes_also_show_as_a_status_line_in_the_panel(session, panel):
+    """Issue 21.4: the canvas notes (clipped or under toasts in a browser) are a status line too."""
+    session.set_group("T")
+    assert panel.status.visible and "T has no kappa" in panel.status.content
+    session.set_class("tless:II")
+    assert "has no kappa" not in panel.status.content
+    session.set_view("sphere")
+    assert session.sphere.notes["slice"].text.split(":")[0] in panel.status.content  # the shown view's notes

@@ -498,3 +498,14 @@ def test_p4_failure_names_the_pair_that_gives_l_in_the_browser(tab):
     session.guarded(lambda: session.select(i))
     page.get_by_role("tab", name="Inspect").click()
     _wait(lambda: page.get_by_text(f"L comes from the pair with grid pose #{int(res.p4_partner[i])}", exact=False).count() > 0, 20, "the pair in Inspect")
+
+
+def test_canvas_notes_show_as_a_status_line_in_the_browser(tab):
+    """Issue 21.4: a canvas note (here: a group without a kappa) is also a line at the top of the panel."""
+    page, session = tab
+    group = _text_input(page, "Group spec")
+    group.fill("T")
+    group.press("Enter")
+    page.get_by_role("button", name="Use group").click()
+    _wait(lambda: session.settings.sym == "group:T", 20, "the group T")
+    _wait(lambda: page.locator("small", has_text="T has no kappa: points coloured by the harmonic embedding").count() > 0, 20, "the status line")

@@ -82,6 +82,7 @@ class ExplorerGui:
         if webgl_token is not None:
             gui.add_html(probe_html(webgl_token))
         self.error = gui.add_html("", visible=False)
+        self.status = gui.add_markdown("", visible=False)  # the canvas notes, also here: never clipped nor under a toast
         self.inset = gui.add_image(np.full((8, 16, 3), 255, np.uint8), label=None, format="png", visible=False)
         self.inset_caption = gui.add_markdown("", visible=False)
         tabs = gui.add_tab_group()
@@ -366,10 +367,20 @@ class ExplorerGui:
         self._sync_inspect()
         self._sync_inset()
         self._sync_predictions()
+        self._sync_status()
         r = self.session.renderer
         if r is not None:
             mode = "software (environment lighting off)" if is_software_renderer(r) else "GPU"
             self.renderer_note.content = f"<small>WebGL: {escape(r)} — {mode}</small>"
+
+    def _sync_status(self) -> None:
+        """The shown view's canvas notes as a status line at the top of the panel (row order)."""
+        view = self.session.view
+        texts = [str(h.text) for _, h in sorted(view.notes.items(), key=lambda kv: getattr(kv[1], "row", 0)) if getattr(h, "text", "")]
+        content = "<small>" + " · ".join(escape(t) for t in texts) + "</small>" if texts else ""
+        if self.status.content != content:
+            self.status.content = content
+        self.status.visible = bool(texts)
 
     def _sync_view(self) -> None:
         st = self.session.settings
