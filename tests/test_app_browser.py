@@ -455,20 +455,22 @@ def test_track_path_in_the_sphere_view_with_the_frame_slider(tab):
     _wait(lambda: page.get_by_text("frame 4/20").count() > 0, 20, "the slider's frame in the note")
 
 
+def _type_and_apply(page, label: str, text: str, button: str) -> None:
+    """Type into a text field of the panel and press its button, as a user does."""
+    box = _text_input(page, label)
+    box.fill(text)
+    box.press("Enter")
+    page.get_by_role("button", name=button).click()
+
+
 def test_rough_edges_fold_warning_group_error_and_sphere_selection_in_the_browser(tab):
     """Issue 21.4: a kappa map refuses is warned about, a group error offers no file, the
     sphere selection takes the slider's in-plane angle."""
     page, session = tab
-    box = _text_input(page, "Custom κ")
-    box.fill("1,3,1")
-    box.press("Enter")
-    page.get_by_role("button", name="Use custom κ").click()
+    _type_and_apply(page, "Custom κ", "1,3,1", "Use custom κ")
     _wait(lambda: page.get_by_text("its fold is not valid on SO(3)").count() > 0, 20, "the fold warning in the panel")
     assert page.get_by_text("sarr-viz map refuses it").count() > 0
-    group = _text_input(page, "Group spec")
-    group.fill("Q7")
-    group.press("Enter")
-    page.get_by_role("button", name="Use group").click()
+    _type_and_apply(page, "Group spec", "Q7", "Use group")
     _wait(lambda: session.error is not None and "Q7" in session.error, 10, "the group error")
     _wait(lambda: page.get_by_text("invalid group 'Q7'").count() > 0, 10, "the group error in the panel")
     assert "FILE.json" not in session.error and page.get_by_text("FILE.json").count() == 0
@@ -503,9 +505,6 @@ def test_p4_failure_names_the_pair_that_gives_l_in_the_browser(tab):
 def test_canvas_notes_show_as_a_status_line_in_the_browser(tab):
     """Issue 21.4: a canvas note (here: a group without a kappa) is also a line at the top of the panel."""
     page, session = tab
-    group = _text_input(page, "Group spec")
-    group.fill("T")
-    group.press("Enter")
-    page.get_by_role("button", name="Use group").click()
+    _type_and_apply(page, "Group spec", "T", "Use group")
     _wait(lambda: session.settings.sym == "group:T", 20, "the group T")
     _wait(lambda: page.locator("small", has_text="T has no kappa: points coloured by the harmonic embedding").count() > 0, 20, "the status line")
