@@ -1435,3 +1435,14 @@ def test_canvas_notes_also_show_as_a_status_line_in_the_panel(session, panel):
     assert "has no kappa" not in panel.status.content
     session.set_view("sphere")
     assert session.sphere.notes["slice"].text.split(":")[0] in panel.status.content  # the shown view's notes
+
+
+def test_depth_caption_says_nearest_the_identity_for_a_group_without_a_kappa(session, panel):
+    """Issue 21.4: no "canonic" depth image is offered where the group has no canonic pose."""
+    session.select(5)
+    if session.depth_rgb is None:
+        pytest.skip(f"no offscreen renderer here: {session.depth_error}")
+    assert panel.depth.label == "depth: selected | canonic"
+    session.set_group("T")
+    session.select(7)
+    assert session.depth_rgb is not None and panel.depth.label == "depth: selected | nearest the identity"
