@@ -1226,3 +1226,223 @@ def test_initial_settings_take_groups_views_and_harmonic_components():
         initial_settings(view="cube")
     with pytest.raises(SymmetryError, match="Q7"):
         initial_settings("group:Q7")
+
+
+# --------------------------------------------------------------------------------------
+# The predictions overlay, readable (issue 21.3)
+
+
+def test_shortest_way_segments_wrap_across_the_nearest_edge():
+    rng = np.random.default_rng(3)
+    low = lo.display_low("so3")
+    a = rng.uniform(0, 1, (400, 3)) * 360 + np.asarray(low)
+    b = rng.uniform(0, 1, (400, 3)) * 360 + np.asarray(low)
+    seg, owner = lo.wrapped_segments(a, b, low)
+    assert set(owner.tolist()) == set(range(400)) and len(seg) > 400  # some pairs wrap
+    # Every piece lies in the box and is short: no line across the whole box.
+    assert (seg >= np.asarray(low) - 1e-9).all() and (seg <= np.asarray(low) + 360 + 1e-9).all()
+    length = np.abs(seg[:, 1] - seg[:, 0]).max(axis=1)
+    assert length.max() <= 180 + 1e-9
+    # The pieces of each pair add up to the shortest change on the torus.
+    shortest = np.linalg.norm(np.mod(b - a + 180, 360) - 180, axis=1)
+    total = np.bincount(owner, weights=np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1), minlength=400)
+    np.testing.assert_allclose(total, shortest, atol=1e-6)
+    # First piece starts at the GT, last ends at the prediction.
+    first = np.r_[True, owner[1:] != owner[:-1]]
+    last = np.r_[owner[1:] != owner[:-1], True]
+    np.testing.assert_allclose(seg[first, 0], a, atol=1e-9)
+    np.testing.assert_allclose(seg[last, 1], b, atol=1e-9)
+
+
+def test_overlay_colours_by_d_g_caps_samples_filters_by_range_and_highlights(pred_server):
+    from sarr_viz.colors import ERROR_CMAP, ERROR_RANGE_DEG, values_to_rgb
+
+    srv, info = pred_server
+    s = srv.headless_session()
+    panel = srv.panel(s)
+    ps = s.load_predictions("gt.csv", "pred.csv", dataset="tless")
+    s.show_all_instances(True)
+    ov = s.overlay
+    assert ov.color_by == "dG" and len(ov) == info["n"]
+    np.testing.assert_allclose(ov.value, ps.task.visual_error_deg[ov.positions])
+    lines = next(h for h in s.view.prediction_cloud if h.name.endswith("all_lines"))
+    assert {tuple(c) for c in lines.colors[:, 0]} == {tuple(c) for c in values_to_rgb(ov.value, ERROR_CMAP, *ERROR_RANGE_DEG)}
+    # No line crosses the whole box: every segment is at most half a turn per axis.
+    seg = np.asarray(lines.points, np.float64) / lo.SCENE_UNITS_PER_DEG
+    assert np.abs(seg[:, 1] - seg[:, 0]).max() <= 180 + 1e-3
+    # e instead, and a cap with a fixed sample.
+    ov = s.set_overlay(color_by="e", cap=5)
+    assert ov.color_by == "e" and len(ov) == 5 and ov.total == info["n"]
+    np.testing.assert_allclose(ov.value, ps.task.error_deg[ov.positions])
+    assert "showing 5 of 12 instances" in panel.overlay_status.content
+    assert np.array_equal(s.set_overlay(cap=5).positions, ov.positions)  # the same sample every time
+    gt_cloud = next(h for h in s.view.prediction_cloud if h.name.endswith("all_gt"))
+    assert len(gt_cloud.points) == 5
+    # An error range keeps only the instances whose coloured error lies in it.
+    ov = s.set_overlay(cap=2000, error_range=(20.0, 50.0))
+    assert len(ov) == int(np.sum((info["err_deg"] >= 20) & (info["err_deg"] <= 50))) and ((ov.value >= 20) & (ov.value <= 50)).all()
+    # The selected instance is highlighted where the overlay draws it.
+    inst = s.select_instance(3)
+    nodes = {h.name.rsplit("/", 1)[1]: h for h in s.view.prediction_highlight}
+    assert {"selected_gt", "selected_gt_ring", "selected_pred", "selected_line"} <= set(nodes)
+    np.testing.assert_allclose(nodes["selected_gt"].points[0], s.view.place(inst.R_gt_canonic), atol=1e-5)
+    assert nodes["selected_gt_ring"].point_size > gt_cloud.point_size
+    s.set_overlay(point_scale=2.0, line_width=4.0)
+    lines = next(h for h in s.view.prediction_cloud if h.name.endswith("all_lines"))
+    assert lines.thickness == 4.0
+    for bad, msg in (({"color_by": "rgb"}, "dG or e"), ({"error_range": (50.0, 10.0)}, "error range"), ({"cap": 0}, "at least 1"),
+                     ({"point_scale": 50.0}, "point size")):
+        with pytest.raises(InputError, match=msg):
+            s.set_overlay(**bad)
+    s.show_all_instances(False)
+    assert s.overlay is None and not s.view.prediction_highlight
+
+
+def test_track_in_the_sphere_view_follows_the_frame_slider(tmp_path):
+    """Issue 21.2: one object's predictions over a scene's frames, raw and tracked, with the frame slider."""
+    from scipy.spatial.transform import Rotation as Rot
+
+    from sarr_viz.app.server import ExplorerServer
+    from sarr_viz.groups import group_distance
+    from sarr_viz.io.bop import PoseTable, write_results
+    from sarr_viz.symmetry import class_for_object
+
+    n = 20
+    truth = Rot.from_rotvec(np.radians(3.0) * np.arange(n)[:, None] * np.array([0.3, 0.5, 0.2])).as_matrix()
+    flip = Rot.from_rotvec(np.pi * (np.arange(n) % 3 == 1)[:, None] * np.array([0, 0, 1.0])).as_matrix()  # class II copies
+    t = np.tile([10.0, 0.0, 700.0], (n, 1))
+    ids = np.arange(n)
+    write_results(tmp_path / "gt.csv", PoseTable(np.ones(n, int), ids, np.full(n, 5), truth, t=t))
+    write_results(tmp_path / "pred.csv", PoseTable(np.ones(n, int), ids, np.full(n, 5), truth @ flip, score=np.ones(n), t=t))
+    srv = ExplorerServer(port=0, environment_map=False, data_root=tmp_path)
+    try:
+        s = srv.headless_session()
+        panel = srv.panel(s)
+        s.load_predictions("gt.csv", "pred.csv", dataset="tless")
+        path = s.show_track(1, 5)
+        assert s.settings.view == "sphere" and path.n_tracks == 1 and path.flips.sum() > 0 and not path.tracked_flips.any()
+        group = class_for_object(5, "tless").group()
+        assert np.degrees(group_distance(path.tracked, path.raw, group)).max() < 1e-6
+        nodes = {h.name.rsplit("/", 1)[1]: h for h in s.sphere.track_nodes}
+        assert {"raw_path", "tracked_path", "raw_spokes", "tracked_spokes", "raw_current", "tracked_current"} <= set(nodes)
+        assert len(nodes["tracked_spokes"].points) == n  # every frame drawn at the last frame
+        assert "Flips so far: raw" in panel.track_note.content and "tracked 0" in panel.track_note.content
+        s.set_track_frame(4)
+        nodes = {h.name.rsplit("/", 1)[1]: h for h in s.sphere.track_nodes}
+        assert len(nodes["tracked_spokes"].points) == 5 and "frame 5/20" in panel.track_note.content
+        np.testing.assert_allclose(nodes["tracked_current"].points[0] / np.linalg.norm(nodes["tracked_current"].points[0]),
+                                   path.tracked[4] @ np.array([0, 0, 1.0]), atol=1e-5)
+        s.set_shown_axis("x")  # the tracked spokes move with the axis, raw ones jump at the flips
+        s.clear_track()
+        assert not s.sphere.track_nodes and s.track is None
+        with pytest.raises(InputError, match="no scene 9"):
+            s.show_track(9, 5)
+    finally:
+        srv.stop()
+
+
+# --------------------------------------------------------------------------------------
+# Rough edges found in a real browser (issue 21.4)
+
+
+def test_typed_kappa_with_an_invalid_fold_warns_as_map_does_and_detected_kappa_says_so(session, panel):
+    session.set_kappa("1,3,1")
+    assert "its fold is not valid on SO(3)" in session.kappa_message and "sarr-viz map refuses it" in session.kappa_message
+    assert "its fold is not valid on SO(3)" in panel.cls_note.content
+    session.set_kappa("1,1,6")
+    assert "fold is not valid" not in session.kappa_message and session.kappa_message.startswith("typed κ")
+    session.set_kappa("1,1,2", source="detected")
+    assert session.kappa_message.startswith("detected κ = (1,1,2) is the shipped class **tless:II**")
+
+
+def test_group_errors_in_the_browser_do_not_offer_group_files(session):
+    from sarr_viz.errors import SymmetryError
+
+    with pytest.raises(SymmetryError) as exc:
+        session.set_group("Q7")
+    assert "invalid group 'Q7'" in str(exc.value) and "FILE.json" not in str(exc.value)
+
+
+def test_canonic_beta_is_shown_in_the_box_range(session):
+    from sarr_viz.app.inspect import choice_pose_info, pose_markdown
+    from sarr_viz.sarr import euler_to_matrix
+
+    session.set_class("CUBOID")  # kappa 2,2,2 on so3: beta folds into [0, 180)
+    e = np.radians([10.0, -140.0, 20.0])
+    info = choice_pose_info(session.choice, euler_to_matrix(e), e)
+    row = next(line for line in pose_markdown(info, session.choice).splitlines() if line.startswith("| canonic"))
+    betas = [float(v) for v in row.split("|")[3:4]]
+    assert -180.0 <= betas[0] < 180.0
+    assert abs(np.mod(info.canonic_deg[1] + 180, 360) - 180 - betas[0]) < 0.06
+
+
+def test_sphere_selection_follows_the_in_plane_angle(session):
+    session.set_view("sphere")
+    session.select_direction(7)
+    R0 = session.info.R.copy()
+    session.set_psi(40.0)
+    np.testing.assert_allclose(session.info.R, session.sphere.poses[7], atol=1e-12)
+    assert not np.allclose(session.info.R, R0) and "ψ = 40°" in session.selected_label
+    session.select(3)  # a grid pose: the in-plane angle no longer moves it
+    R1 = session.info.R.copy()
+    session.set_psi(80.0)
+    np.testing.assert_allclose(session.info.R, R1)
+
+
+def test_orbit_dims_the_other_glyphs_and_counts_the_stacks_on_the_sphere(session, panel):
+    from sarr_viz.app.scene import DIMMED_OPACITY
+
+    session.set_group("O")
+    session.set_view("sphere")
+    session.select_direction(11)
+    assert session.orbit_shown == 24 and session.orbit_stacks == [4] * 6
+    assert "stack on **6 directions** (4 each" in panel.inspect_note.content
+    assert session.sphere.glyphs.opacity == DIMMED_OPACITY and session.euler.glyphs.opacity == DIMMED_OPACITY
+    session.select(None)
+    assert session.sphere.glyphs.opacity is None and session.euler.glyphs.opacity is None
+    session.set_view("euler")
+    session.select(5)
+    assert "stack on" not in panel.inspect_note.content  # the Euler box shows each copy at its own angles
+
+
+def test_inspect_names_the_pair_that_gives_l_where_p4_fails(session):
+    """Issue 21.4: the pair named for a P4 failure is the one the check took L from."""
+    from sarr_viz.sarr import forward_from_euler
+    from sarr_viz.symmetry import visual_distance
+
+    session.set_space("so3", 30.0)
+    session.set_class("tless:V")
+    session.set_check(True)
+    res = session._check
+    p4 = session.violations("p4")
+    pairs = [int(i) for i in p4 if res.p4_partner[int(i)] >= 0]
+    assert pairs
+    i = pairs[0]
+    j = int(res.p4_partner[i])
+    session.select(i)
+    assert f"L comes from the pair with grid pose #{j} " in session.why
+    e = res.grid.euler
+    gap = np.linalg.norm(forward_from_euler(e[j], "tless:V") - forward_from_euler(e[i], "tless:V"))
+    d = float(visual_distance(res.grid.matrices[i], res.grid.matrices[j], "tless:V"))
+    np.testing.assert_allclose(gap / d, res.lipschitz[i], rtol=1e-6)  # that pair's ratio is L
+
+
+def test_canvas_notes_also_show_as_a_status_line_in_the_panel(session, panel):
+    """Issue 21.4: the canvas notes (clipped or under toasts in a browser) are a status line too."""
+    session.set_group("T")
+    assert panel.status.visible and "T has no kappa" in panel.status.content
+    session.set_class("tless:II")
+    assert "has no kappa" not in panel.status.content
+    session.set_view("sphere")
+    assert session.sphere.notes["slice"].text.split(":")[0] in panel.status.content  # the shown view's notes
+
+
+def test_depth_caption_says_nearest_the_identity_for_a_group_without_a_kappa(session, panel):
+    """Issue 21.4: no "canonic" depth image is offered where the group has no canonic pose."""
+    session.select(5)
+    if session.depth_rgb is None:
+        pytest.skip(f"no offscreen renderer here: {session.depth_error}")
+    assert panel.depth.label == "depth: selected | canonic"
+    session.set_group("T")
+    session.select(7)
+    assert session.depth_rgb is not None and panel.depth.label == "depth: selected | nearest the identity"

@@ -78,7 +78,23 @@ def data_root(tmp_path_factory):
     info = _write_prediction_files(root)
     (root / "prism.ply").write_bytes(_hex_prism_bytes(offset=(12.0, -7.0, 3.0)))
     (root / "info.json").write_text(json.dumps({k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in info.items()}))
+    _write_track_files(root)
     return root
+
+
+def _write_track_files(root: Path) -> None:
+    """``track_gt.csv`` / ``track_pred.csv``: obj 5 (class II) over 20 frames of scene 1, the
+    predictions flipping to the other copy every third frame."""
+    from scipy.spatial.transform import Rotation
+
+    from sarr_viz.io.bop import PoseTable, write_results
+
+    n = 20
+    truth = Rotation.from_rotvec(np.radians(4.0) * np.arange(n)[:, None] * np.array([0.3, 0.5, 0.2])).as_matrix()
+    flip = Rotation.from_rotvec(np.pi * (np.arange(n) % 3 == 1)[:, None] * np.array([0, 0, 1.0])).as_matrix()
+    t = np.tile([10.0, 0.0, 700.0], (n, 1))
+    write_results(root / "track_gt.csv", PoseTable(np.ones(n, int), np.arange(n), np.full(n, 5), truth, t=t))
+    write_results(root / "track_pred.csv", PoseTable(np.ones(n, int), np.arange(n), np.full(n, 5), truth @ flip, score=np.ones(n), t=t))
 
 
 @pytest.fixture(scope="module")
@@ -324,6 +340,10 @@ def test_upload_detects_the_kappa_and_offers_it(tab, data_root):
     assert page.get_by_text("detected κ = (2,2,6)").count() > 0
     page.get_by_role("button", name="Use detected κ").click()
     _wait(lambda: session.sym.kappa == (2.0, 2.0, 6.0), 20, "the detected kappa in use")
+    # Issue 21.4: the note says where the kappa came from, and that the upload stays the glyph.
+    _wait(lambda: page.get_by_text("detected κ = (2,2,6): a custom class").count() > 0, 20, "the detected-kappa note")
+    assert page.get_by_text("typed κ").count() == 0
+    assert page.get_by_text("The upload stays the glyph for every class").count() > 0
 
 
 def test_sphere_view_renders_and_a_click_shows_the_orbit(tab):
@@ -371,9 +391,120 @@ def test_sphere_view_renders_and_a_click_shows_the_orbit(tab):
     _wait(lambda: canvas_changed(before, _shot(page), 0.002), 20, "the orbit on the canvas", 0.2)
     page.get_by_role("tab", name="Inspect").click()
     _wait(lambda: page.get_by_text("|G| = 24", exact=False).count() > 0, 10, "|G| in Inspect")
+    # Issue 21.4: the cube's 24 copies stack on 6 directions, said in Inspect; the other glyphs fade.
+    _wait(lambda: page.get_by_text("copies stack on", exact=False).count() > 0, 10, "the stacks in Inspect")
+    assert session.orbit_stacks == [4] * 6
+    from sarr_viz.app.scene import DIMMED_OPACITY
+
+    assert sph.glyphs.opacity == DIMMED_OPACITY
     # And back to the Euler box: its nodes were kept, only shown again.
     points = session.euler.points
     page.get_by_role("tab", name="View").click()
     choose(page, "Scene view", "Euler box")
     _wait(lambda: session.settings.view == "euler" and points.visible and not sph.points.visible, 15, "the Euler box again")
     assert session.euler.points is points
+
+
+def _load_in_panel(page, session, gt: str, pred: str) -> None:
+    """Load a ground truth and a prediction file through the Predictions tab, as a user does."""
+    page.get_by_role("tab", name="Predictions").click()
+    _text_input(page, "Ground truth CSV").fill(gt)
+    _text_input(page, "Prediction CSV").fill(pred)
+    page.get_by_role("button", name="Load").click()
+    _wait(lambda: session.predictions is not None and session.predictions.pred_path.name == pred, 30, "the scored predictions")
+
+
+def test_overlay_colour_cap_message_and_highlight_in_the_browser(tab):
+    """Issue 21.3: the overlay coloured by d_G (default) or e, the cap message, the highlight."""
+    page, session = tab
+    _load_in_panel(page, session, "gt.csv", "pred.csv")
+    before = _shot(page)
+    t0 = time.monotonic()
+    page.get_by_label("All instances in the view").click()
+    _wait(lambda: page.get_by_text("showing all 12 instances").count() > 0, 20, "the overlay status line")
+    _wait(lambda: canvas_changed(before, _shot(page), 0.002), 20, "the overlay on the canvas", 0.2)
+    print(f"\nall instances visible on the canvas after {time.monotonic() - t0:.2f} s")
+    assert session.overlay.color_by == "dG" and page.get_by_label("Colour lines by").input_value().startswith("d_G")
+    assert {"selected_gt", "selected_line"} <= {h.name.rsplit("/", 1)[1] for h in session.view.prediction_highlight}
+    choose(page, "Colour lines by", "e (raw, vs canonic GT)")
+    _wait(lambda: session.overlay is not None and session.overlay.color_by == "e", 20, "colour by e")
+    cap = page.get_by_label("Draw at most")
+    cap.fill("5")
+    cap.press("Enter")
+    _wait(lambda: page.get_by_text("showing 5 of 12 instances").count() > 0, 20, "the cap message")
+    assert len(session.overlay) == 5
+
+
+def test_track_path_in_the_sphere_view_with_the_frame_slider(tab):
+    """Issue 21.2: a track drawn in the sphere view, raw and tracked, the frame slider moves it."""
+    page, session = tab
+    _load_in_panel(page, session, "track_gt.csv", "track_pred.csv")
+    for label, value in (("Track: scene", "1"), ("Track: object", "5")):
+        box = page.get_by_label(label)
+        box.fill(value)
+        box.press("Enter")
+    before = _shot(page)
+    page.get_by_role("button", name="Show track (sphere view)").click()
+    _wait(lambda: session.track is not None and session.settings.view == "sphere", 30, "the track")
+    _wait(lambda: page.get_by_text("Flips so far: raw").count() > 0, 20, "the track note")
+    _wait(lambda: canvas_changed(before, _shot(page), 0.01), 30, "the sphere with the track on the canvas", 0.3)
+    assert session.track.flips.sum() > 0 and not session.track.tracked_flips.any()
+    with session.lock:
+        assert len(next(h for h in session.sphere.track_nodes if h.name.endswith("tracked_spokes")).points) == 20
+    session.guarded(lambda: session.set_track_frame(3))  # the slider's callback, as a drag would call it
+    _wait(lambda: page.get_by_text("frame 4/20").count() > 0, 20, "the slider's frame in the note")
+
+
+def _type_and_apply(page, label: str, text: str, button: str) -> None:
+    """Type into a text field of the panel and press its button, as a user does."""
+    box = _text_input(page, label)
+    box.fill(text)
+    box.press("Enter")
+    page.get_by_role("button", name=button).click()
+
+
+def test_rough_edges_fold_warning_group_error_and_sphere_selection_in_the_browser(tab):
+    """Issue 21.4: a kappa map refuses is warned about, a group error offers no file, the
+    sphere selection takes the slider's in-plane angle."""
+    page, session = tab
+    _type_and_apply(page, "Custom κ", "1,3,1", "Use custom κ")
+    _wait(lambda: page.get_by_text("its fold is not valid on SO(3)").count() > 0, 20, "the fold warning in the panel")
+    assert page.get_by_text("sarr-viz map refuses it").count() > 0
+    _type_and_apply(page, "Group spec", "Q7", "Use group")
+    _wait(lambda: session.error is not None and "Q7" in session.error, 10, "the group error")
+    _wait(lambda: page.get_by_text("invalid group 'Q7'").count() > 0, 10, "the group error in the panel")
+    assert "FILE.json" not in session.error and page.get_by_text("FILE.json").count() == 0
+    choose(page, "Scene view", "Sphere")
+    _wait(lambda: session.sphere is not None and session.settings.view == "sphere", 30, "the sphere view")
+    session.guarded(lambda: session.select_direction(5))  # as a click on the sphere does
+    _wait(lambda: page.get_by_text("ψ = 0°").count() > 0, 20, "the selection's label")
+    psi = page.locator("label", has_text="plane angle").first.locator(
+        "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]//input[@inputmode='decimal']"
+    )
+    psi.fill("40")
+    psi.press("Enter")
+    _wait(lambda: page.get_by_text("ψ = 40°").count() > 0, 20, "the selection at the new in-plane angle")
+    np.testing.assert_allclose(session.info.R, session.sphere.poses[5], atol=1e-12)
+
+
+def test_p4_failure_names_the_pair_that_gives_l_in_the_browser(tab):
+    """Issue 21.4: Inspect names the pair the check took L from."""
+    page, session = tab
+    session.guarded(lambda: session.set_space("so3", 30.0))
+    choose(page, "Class", "tless:V")
+    _wait(lambda: session.settings.sym == "tless:V", 15, "class V")
+    page.get_by_label("Highlight violations", exact=True).click()
+    _wait(lambda: session._check is not None and session.check_running is None, 90, "the check")
+    res = session._check
+    i = next(int(k) for k in session.violations("p4") if res.p4_partner[int(k)] >= 0)
+    session.guarded(lambda: session.select(i))
+    page.get_by_role("tab", name="Inspect").click()
+    _wait(lambda: page.get_by_text(f"L comes from the pair with grid pose #{int(res.p4_partner[i])}", exact=False).count() > 0, 20, "the pair in Inspect")
+
+
+def test_canvas_notes_show_as_a_status_line_in_the_browser(tab):
+    """Issue 21.4: a canvas note (here: a group without a kappa) is also a line at the top of the panel."""
+    page, session = tab
+    _type_and_apply(page, "Group spec", "T", "Use group")
+    _wait(lambda: session.settings.sym == "group:T", 20, "the group T")
+    _wait(lambda: page.locator("small", has_text="T has no kappa: points coloured by the harmonic embedding").count() > 0, 20, "the status line")

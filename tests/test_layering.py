@@ -41,6 +41,7 @@ LAYERS: dict[str, int] = {
     "sarr_viz.mapping": 7,
     "sarr_viz.evaluate": 7,
     "sarr_viz.bop_eval": 7,
+    "sarr_viz.track": 7,
     "sarr_viz.representations": 7,
     "sarr_viz.datasets": 8,
     "sarr_viz.plot": 9,

@@ -21,14 +21,14 @@ from ..symmetry import ALL_CLASSES
 from .choice import GROUP_OPTIONS
 from .files import MAX_UPLOAD_BYTES, format_mib
 from .inspect import pose_markdown
-from .predictions import Instance, PredictionSet
+from .predictions import ColorBy, Instance, PredictionSet
 from .scene import Part
 from .session import Session, is_software_renderer
 from .state import SHOWN_AXES, SPACE_STEPS
 from .text import check_summary, choice_note, escape, orbit_note, upload_markdown, wrap_error
 from .webgl import probe_html
 
-__all__ = ["ExplorerGui", "CLASS_OPTIONS", "VIEW_LABELS", "HELP", "colorbar_for"]
+__all__ = ["ExplorerGui", "CLASS_OPTIONS", "VIEW_LABELS", "HELP", "colorbar_for", "error_colorbar", "OVERLAY_COLOR_LABELS"]
 
 CLASS_OPTIONS = (*ALL_CLASSES, *GROUP_OPTIONS)
 VIEW_LABELS = {"euler": "Euler box", "sphere": "Sphere"}
@@ -45,6 +45,16 @@ MESH_TYPES = "PLY, OBJ, STL, OFF, GLB"
 
 def _step_label(step: float) -> str:
     return f"{step:g}°"
+
+
+OVERLAY_COLOR_LABELS: dict[ColorBy, str] = {"dG": "d_G (symmetry-aware)", "e": "e (raw, vs canonic GT)"}
+
+
+@functools.lru_cache(maxsize=4)
+def error_colorbar(label: str) -> np.ndarray:
+    """The overlay's colour bar: :data:`~sarr_viz.colors.ERROR_CMAP` over :data:`~sarr_viz.colors.ERROR_RANGE_DEG`, labelled."""
+    lo, hi = ERROR_RANGE_DEG
+    return colorbar_with_ticks(ERROR_CMAP, f"{label} (deg)", ticks=tuple(np.linspace(lo, hi, 4)), vrange=(lo, hi))
 
 
 @functools.lru_cache(maxsize=64)
@@ -72,6 +82,7 @@ class ExplorerGui:
         if webgl_token is not None:
             gui.add_html(probe_html(webgl_token))
         self.error = gui.add_html("", visible=False)
+        self.status = gui.add_markdown("", visible=False)  # the canvas notes, also here: never clipped nor under a toast
         self.inset = gui.add_image(np.full((8, 16, 3), 255, np.uint8), label=None, format="png", visible=False)
         self.inset_caption = gui.add_markdown("", visible=False)
         tabs = gui.add_tab_group()
@@ -165,11 +176,38 @@ class ExplorerGui:
         self.lenient = gui.add_checkbox("Lenient read", False, hint="read headerless files, score malformed rows 180°, ignore malformed t/score/time; lists what it let through")
         self.all_points = gui.add_checkbox("All instances in the view", False, hint="Euler box: at their Euler angles (so3 shows the whole box); sphere: their shown axis's direction")
         self.pred_note = gui.add_markdown("")
+        self._build_overlay_controls()
+
+    def _build_overlay_controls(self) -> None:
+        """The "all instances" overlay: colour, colour bar, cap, error range, sizes and what is shown."""
+        gui, s = self.gui, self.session
+        self.overlay_color = gui.add_dropdown("Colour lines by", list(OVERLAY_COLOR_LABELS.values()), initial_value=OVERLAY_COLOR_LABELS["dG"],
+                                              hint="d_G: the symmetry-aware distance (what looks wrong); e: the raw error against the canonic GT")
+        self.overlay_cap = gui.add_number("Draw at most", s.overlay_cap, min=1, step=100, hint="instances drawn; a fixed sample above it")
+        self.overlay_range = gui.add_multi_slider("Error range (°)", min=0.0, max=180.0, step=1.0, initial_value=s.overlay_range,
+                                                  hint="only instances whose coloured error lies in this range")
+        self.overlay_points = gui.add_slider("Point size", min=0.2, max=4.0, step=0.1, initial_value=s.overlay_point_scale)
+        self.overlay_lines = gui.add_slider("Line width", min=0.5, max=6.0, step=0.5, initial_value=s.overlay_line_width)
         lo, hi = ERROR_RANGE_DEG
+        self.overlay_bar = gui.add_image(error_colorbar("d_G"), label=None, format="png")
         self.pred_legend = gui.add_markdown(
-            f"All instances: canonic GT green, prediction blue, the line between them coloured by e "
-            f"({ERROR_CMAP}: dark {lo:g}° → yellow ≥ {hi:g}°); on the sphere a great-circle arc."
+            f"All instances: canonic GT green, prediction blue, the line between them coloured by the error "
+            f"({ERROR_CMAP}: dark {lo:g}° → yellow ≥ {hi:g}°; the shortest way in the Euler box, a great-circle arc on the sphere); "
+            "the selected instance ringed in magenta."
         )
+        self.overlay_status = gui.add_markdown("")
+        self._build_track_controls()
+
+    def _build_track_controls(self) -> None:
+        """A track over the frames of a scene (sarr-viz track), in the sphere view."""
+        gui = self.gui
+        self.track_scene = gui.add_number("Track: scene", 1, min=0, step=1, hint="a scene_id of the prediction file")
+        self.track_obj = gui.add_number("Track: object", 1, min=0, step=1, hint="an obj_id in that scene")
+        self.track_show = gui.add_button("Show track (sphere view)")
+        self.track_frame = gui.add_slider("Track frame", min=0, max=1, step=1, initial_value=0, disabled=True,
+                                          hint="the path up to this frame; its poses drawn large")
+        self.track_clear = gui.add_button("Hide track", color="gray", disabled=True)
+        self.track_note = gui.add_markdown("")
 
     # ------------------------------------------------------------------------------------
     def _quiet(self) -> bool:
@@ -221,6 +259,14 @@ class ExplorerGui:
         self._on(self.instances, self._instance_changed)
         self._on(self.rank, lambda: s.select_instance(int(self.rank.value) - 1))
         self._on(self.all_points, lambda: s.show_all_instances(self.all_points.value))
+        self._on(self.overlay_color, lambda: s.set_overlay(color_by=next(k for k, v in OVERLAY_COLOR_LABELS.items() if v == self.overlay_color.value)))
+        self._on(self.overlay_cap, lambda: s.set_overlay(cap=int(self.overlay_cap.value)))
+        self._on(self.overlay_range, lambda: s.set_overlay(error_range=tuple(self.overlay_range.value)))
+        self._on(self.overlay_points, lambda: s.set_overlay(point_scale=float(self.overlay_points.value)))
+        self._on(self.overlay_lines, lambda: s.set_overlay(line_width=float(self.overlay_lines.value)))
+        self._on(self.track_show, lambda: s.show_track(int(self.track_scene.value), int(self.track_obj.value)))
+        self._on(self.track_frame, lambda: s.set_track_frame(int(self.track_frame.value)))
+        self._on(self.track_clear, s.clear_track)
 
     def _toggle(self, part: Part, box: Any) -> None:
         self.session.set_visible(part, bool(box.value))
@@ -321,10 +367,20 @@ class ExplorerGui:
         self._sync_inspect()
         self._sync_inset()
         self._sync_predictions()
+        self._sync_status()
         r = self.session.renderer
         if r is not None:
             mode = "software (environment lighting off)" if is_software_renderer(r) else "GPU"
             self.renderer_note.content = f"<small>WebGL: {escape(r)} — {mode}</small>"
+
+    def _sync_status(self) -> None:
+        """The shown view's canvas notes as a status line at the top of the panel (row order)."""
+        view = self.session.view
+        texts = [str(h.text) for _, h in sorted(view.notes.items(), key=lambda kv: getattr(kv[1], "row", 0)) if getattr(h, "text", "")]
+        content = "<small>" + " · ".join(escape(t) for t in texts) + "</small>" if texts else ""
+        if self.status.content != content:
+            self.status.content = content
+        self.status.visible = bool(texts)
 
     def _sync_view(self) -> None:
         st = self.session.settings
@@ -358,7 +414,9 @@ class ExplorerGui:
         self.use_detected.visible = detected and bool(up.detection.kappa_exact)  # type: ignore[union-attr]
         g = s._glyph
         if up is not None:
-            self.obj_note.content = upload_markdown(up.glyph.name[7:], len(up.glyph.faces), up.offset_mm, up.detection, up.detection_error)
+            self.obj_note.content = upload_markdown(up.glyph.name[7:], len(up.glyph.faces), up.offset_mm, up.detection, up.detection_error) + (
+                f"\n\nThe upload stays the glyph for every class (now **{escape(st.sym)}**); choose `auto` under Glyph for each class's own glyph."
+            )
         elif g is not None:
             self.obj_note.content = f"`{g.name}` — {len(g.faces)} faces, radius {g.radius:.1f} mm ({escape(g.source)})"
 
@@ -412,7 +470,8 @@ class ExplorerGui:
             self.inspect_note.content = "Click a glyph or a grid point."
             self.depth.visible = False
             return
-        text = pose_markdown(s.info, s.choice) + "\n\n" + orbit_note(s.choice, s.orbit_shown)
+        stacks = s.orbit_stacks if s.settings.view == "sphere" else []
+        text = pose_markdown(s.info, s.choice) + "\n\n" + orbit_note(s.choice, s.orbit_shown, stacks)
         if s.why:
             text += "\n\n" + s.why
         elif s.settings.check and s.check_counts:
@@ -420,6 +479,10 @@ class ExplorerGui:
         if s.depth_rgb is not None:
             if s.depth_rgb is not getattr(self, "_depth_sent", None):  # viser encodes a PNG on every assignment
                 self.depth.image = self._depth_sent = s.depth_rgb
+            # A group without a kappa has no canonic pose: the right image is the orbit member nearest the identity.
+            label = "depth: selected | canonic" if s.info.sarr is not None else "depth: selected | nearest the identity"
+            if self.depth.label != label:
+                self.depth.label = label
             self.depth.visible = True
         else:
             self.depth.visible = False
@@ -437,9 +500,47 @@ class ExplorerGui:
         self.inset.visible = has
         self.inset_caption.visible = has
 
+    def _sync_overlay(self) -> None:
+        s = self.session
+        ov = s.overlay
+        shown = ov.color_by if ov is not None else s.overlay_color
+        if self.overlay_color.value != OVERLAY_COLOR_LABELS[shown]:
+            self.overlay_color.value = OVERLAY_COLOR_LABELS[shown]
+            self.overlay_bar.image = error_colorbar("d_G" if shown == "dG" else "e")
+        self.overlay_cap.value = s.overlay_cap
+        self.overlay_range.value = s.overlay_range
+        if ov is None:
+            self.overlay_status.content = ""
+            return
+        what = "d_G" if ov.color_by == "dG" else "e"
+        lo, hi = ov.error_range
+        self.overlay_status.content = f"**All instances: {ov.message}**, {what} in {lo:g}–{hi:g}° ({s.prediction_filter})."
+
+    def _sync_track(self) -> None:
+        s = self.session
+        path = s.track
+        self.track_clear.disabled = path is None
+        self.track_frame.disabled = path is None
+        if path is None:
+            self.track_note.content = ""
+            return
+        frames = s.track_frames()
+        self.track_frame.max = max(1, len(frames) - 1)
+        self.track_frame.value = s.track_frame
+        now = int(frames[s.track_frame])
+        upto = path.im_id <= now
+        raw, after = int((path.flips & upto).sum()), int((path.tracked_flips & upto).sum())
+        self.track_note.content = (
+            f"**Track: scene {path.scene_id}, obj {path.obj_id}** ({path.class_name}): {len(path.im_id)} poses in {path.n_tracks} "
+            f"track{'' if path.n_tracks == 1 else 's'} over {len(frames)} frames; frame {s.track_frame + 1}/{len(frames)} (im_id {now}). "
+            f"Flips so far: raw {raw}, tracked {after}. Grey: raw, orange: tracked (spokes: in-plane angle)."
+        )
+
     def _sync_predictions(self) -> None:
         s = self.session
         self.all_points.value = s.show_all
+        self._sync_overlay()
+        self._sync_track()
         ps = s.predictions
         if ps is None:
             return

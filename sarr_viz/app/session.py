@@ -37,17 +37,19 @@ from ..analysis import CheckResult, violation_masks
 from ..colors import CANONIC_COLOR, COLORMAPS, ERROR_CMAP, ERROR_RANGE_DEG, angle_to_rgb, check_signed_cmap, values_to_rgb
 from ..errors import InputError, SarrVizError, SymmetryError
 from ..geometry.detect import SymmetryDetection, detect_symmetry
+from ..mapping import ClassMap, fold_problem
 from ..orbits import direction_inplane, shown_axis
 from ..sarr import canonicalize_euler, euler_to_matrix
 from ..symmetry import SymmetryClass, classes_for_kappa, format_kappa, resolve
+from ..track import TrackPath, track_path
 from . import layout as lo
 from .choice import SymChoice, canonic_rotations, check_component, group_name, orbit_elements, parse_typed_group, symmetry_choice
 from .events import Signal
 from .files import load_uploaded_mesh
 from .inspect import PoseInfo, choice_pose_info, depth_image, explain_violation, pose_inset, side_by_side
 from .model import Model, PoseSet
-from .predictions import Instance, PredictionSet, load_prediction_set
-from .scene import NEUTRAL_GLYPH, P2_COLOR, P4_COLOR, PARTS, SELECT_COLOR, EulerBoxView, Part, ViewNodes, fade
+from .predictions import OVERLAY_CAP, ColorBy, Instance, Overlay, PredictionSet, load_prediction_set
+from .scene import NEUTRAL_GLYPH, P2_COLOR, P4_COLOR, PARTS, SELECT_COLOR, EulerBoxView, OverlayStyle, Part, ViewNodes, fade
 from .sphere import sphere_camera
 from .sphereview import SphereView
 from .state import SHOWN_AXES, SPACE_STEPS, VIEWS, Glyph, Timings, ViewSettings, default_sparsity, default_step, glyph_from_mesh
@@ -134,9 +136,11 @@ class Session:
         self.selected: int | None = None
         self.selected_R: np.ndarray | None = None
         self.selected_label = ""
+        self.selected_direction: int | None = None  # a sphere direction picked: follows the in-plane angle
         self.info: PoseInfo | None = None
         self.why: str | None = None
         self.orbit_shown = 0
+        self.orbit_stacks: list[int] = []
         self.depth_rgb: np.ndarray | None = None
         self.depth_error: str | None = None
         self.inset_rgb: np.ndarray | None = None
@@ -153,6 +157,14 @@ class Session:
         self.prediction_filter = "all"
         self.prediction_message: str | None = None
         self.show_all = False
+        self.overlay_color: ColorBy = "dG"
+        self.overlay_range = (0.0, 180.0)
+        self.overlay_cap = OVERLAY_CAP
+        self.overlay_point_scale = 1.0
+        self.overlay_line_width = 1.5
+        self.overlay: Overlay | None = None
+        self.track: TrackPath | None = None
+        self.track_frame = 0
         self.planes: list[tuple[int, float]] = []
         self.renderer: str | None = None
         self.environment_on = False
@@ -491,9 +503,11 @@ class Session:
             self.timings.record("class", time.perf_counter() - t0)
             self._emit("view")
 
-    def set_kappa(self, text: str) -> SymmetryClass:
+    def set_kappa(self, text: str, source: str = "typed") -> SymmetryClass:
         """A class from a typed kappa (``1,1,6``): the shipped class with that kappa where one
-        exists (``inf,inf,inf`` is SPHERE), else a custom class; raises on bad input."""
+        exists (``inf,inf,inf`` is SPHERE), else a custom class; raises on bad input.  A kappa
+        whose fold is not valid on SO(3) (``1,3,1``: ``map`` refuses it) is explored with a
+        warning in the note; ``source`` names where the kappa came from (``"detected"``)."""
         with self.lock:
             kappa = resolve(text if "," in text else f"custom:{text}").kappa
             shipped = classes_for_kappa(kappa)
@@ -504,7 +518,8 @@ class Session:
                 self.custom = cls
                 self.option_added.emit(("class", cls.name))
             self.set_class(cls.name)
-            self.kappa_message = typed_kappa_note(kappa, shipped)
+            fold = fold_problem(cls, frame_change=False)
+            self.kappa_message = typed_kappa_note(kappa, shipped, source, fold.split("; use --")[0] + " (sarr-viz map refuses it)" if fold else None)
             self._emit("view")
             return cls
 
@@ -605,6 +620,8 @@ class Session:
             t0 = time.perf_counter()
             self.settings = self.settings.with_(psi=psi)
             self._refresh_sphere_slice()
+            if self.selected_direction is not None and self.sphere is not None:
+                self.select_direction(self.selected_direction)  # the selection takes the new ψ
             self.timings.record("psi", time.perf_counter() - t0)
             self._emit("colors")
 
@@ -619,6 +636,7 @@ class Session:
             self._refresh_sphere_slice()
             self._refresh_orbit()
             self._refresh_prediction_cloud()
+            self._draw_track()
             self._emit("view")
 
     def _refresh_sphere_slice(self) -> None:
@@ -678,7 +696,7 @@ class Session:
             det = self._detection()
             if not det.kappa_exact:
                 raise InputError(f"the detected kappa {det.kappa_str} is not the object's symmetry: {det.covers}; use the detected group")
-            return self.set_kappa(format_kappa(det.kappa))
+            return self.set_kappa(format_kappa(det.kappa), source="detected")
 
     def use_detected_group(self) -> SymChoice:
         """Explore the current upload with the full rotation group detected on it."""
@@ -777,6 +795,7 @@ class Session:
             self.selected = int(index)
             self.selected_R = euler_to_matrix(self.layout.grid.euler[self.selected])
             self.selected_label = ""
+            self.selected_direction = None
             self._refresh_selection()
             return self.info
 
@@ -789,6 +808,7 @@ class Session:
             self.selected = None
             self.selected_R = R
             self.selected_label = label or "selected pose"
+            self.selected_direction = None
             self._refresh_selection()
             return self.info
 
@@ -801,7 +821,9 @@ class Session:
             if not 0 <= int(index) < n:
                 raise InputError(f"direction {index} does not exist (0..{n - 1})")
             label = f"sphere direction #{int(index)}, ψ = {self.settings.psi:g}°"
-            return self.select_pose(self.sphere.poses[int(index)], label)
+            info = self.select_pose(self.sphere.poses[int(index)], label)
+            self.selected_direction = int(index)
+            return info
 
     def select_glyph(self, instance: int, view: ViewNodes | None = None) -> PoseInfo | None:
         """Select the pose of glyph ``instance`` (the batched mesh's instance index) of a view
@@ -853,6 +875,7 @@ class Session:
 
     def _clear_selection(self) -> None:
         self.selected = None
+        self.selected_direction = None
         self.selected_R = None
         self.selected_label = ""
         self.info = None
@@ -891,10 +914,14 @@ class Session:
         """Ghost glyphs of the selected pose's orbit in every view, tinted by in-plane angle."""
         Rg = self.orbit_rotations()
         self.orbit_shown = len(Rg)
+        self.orbit_stacks = []
         if not len(Rg):
             return
         a, b = self.shown_axes()
-        _, psi = direction_inplane(Rg, a, b)
+        d, psi = direction_inplane(Rg, a, b)
+        if self.choice.group.is_finite:  # copies sharing a direction on the sphere: one stack each
+            _, counts = np.unique(np.round(d, 6) + 0.0, axis=0, return_counts=True)
+            self.orbit_stacks = sorted(counts.tolist(), reverse=True)
         hue = angle_to_rgb(psi)
         g = self._glyph or self.glyph()
         ghost = self.model.display_glyph(g, GHOST_SHARE * len(Rg))
@@ -951,6 +978,9 @@ class Session:
         """Show an already scored :class:`~sarr_viz.app.predictions.PredictionSet`."""
         with self.lock:
             self.predictions = ps
+            self.track = None
+            if self.sphere is not None:
+                self.sphere.clear_track()
             self.prediction_selected = None
             self.prediction_filter = "all"
             self.prediction_message = None
@@ -1003,6 +1033,10 @@ class Session:
                 self.inset_rgb = None
                 self.inset_caption = f"(no inset: {exc})"
             self.instance_shown.emit(inst)
+            if self.show_all and self.overlay is not None:
+                style = OverlayStyle(self.overlay_point_scale, self.overlay_line_width, self._selected_for_overlay(ps))
+                for v in self._views():
+                    v.show_prediction_highlight(style)  # only the highlight follows the selection
             self._emit("instance")
             return inst
 
@@ -1015,22 +1049,107 @@ class Session:
             self._refresh_prediction_cloud()
             self._emit("instance")
 
+    def set_overlay(
+        self,
+        color_by: ColorBy | None = None,
+        error_range: tuple[float, float] | None = None,
+        cap: int | None = None,
+        point_scale: float | None = None,
+        line_width: float | None = None,
+    ) -> Overlay | None:
+        """The "all instances" overlay's settings (None keeps one): colour by ``"dG"`` (the
+        default where the classes are known) or ``"e"``, the error range shown (degrees, of
+        the coloured error), the cap (instances drawn at most: a fixed sample above it), the
+        points' size (relative) and the lines' width (pixels).  Returns what is drawn."""
+        with self.lock:
+            if color_by is not None and color_by not in ("dG", "e"):
+                raise InputError(f"colour the overlay by dG or e, not {color_by!r}")
+            for name, v, low, high in (("point size", point_scale, 0.1, 10.0), ("line width", line_width, 0.5, 10.0)):
+                if v is not None and not low <= float(v) <= high:
+                    raise InputError(f"overlay {name} must lie in {low:g}..{high:g}, got {v}")
+            if self.predictions is not None and (error_range is not None or cap is not None):
+                self.predictions.overlay(self.prediction_filter, error_range=error_range or self.overlay_range, cap=cap or self.overlay_cap)  # checks
+            self.overlay_color = color_by or self.overlay_color
+            self.overlay_range = tuple(float(v) for v in error_range) if error_range is not None else self.overlay_range  # type: ignore[assignment]
+            self.overlay_cap = int(cap) if cap is not None else self.overlay_cap
+            self.overlay_point_scale = float(point_scale) if point_scale is not None else self.overlay_point_scale
+            self.overlay_line_width = float(line_width) if line_width is not None else self.overlay_line_width
+            self._refresh_prediction_cloud()
+            self._emit("instance")
+            return self.overlay
+
     def _refresh_prediction_cloud(self) -> None:
         ps = self.predictions
         if not self.show_all or ps is None:
+            self.overlay = None
             for v in self._views():
                 v.clear_prediction_cloud()
             return
-        R_gt, R_pred, ok, err = ps.cloud(self.prediction_filter)
-        rgb = values_to_rgb(err, ERROR_CMAP, *ERROR_RANGE_DEG)
-        axes = self._instance_axes(ps) if self.sphere is not None else None
+        ov = ps.overlay(self.prediction_filter, self.overlay_color, self.overlay_range, self.overlay_cap)
+        self.overlay = ov
+        rgb = values_to_rgb(ov.value, ERROR_CMAP, *ERROR_RANGE_DEG)
+        axes = self._instance_axes(ps, ov.obj_id) if self.sphere is not None else None
+        style = OverlayStyle(self.overlay_point_scale, self.overlay_line_width, self._selected_for_overlay(ps))
         for v in self._views():
-            v.show_prediction_cloud(R_gt, R_pred, ok, rgb, axes)
+            v.show_prediction_cloud(ov.R_gt, ov.R_pred, ov.ok, rgb, axes, style)
 
-    def _instance_axes(self, ps: PredictionSet) -> np.ndarray:
-        """``(K, 3)`` the shown model axis of each (filtered) instance: its class's main axis
-        (or the axis chosen for the sphere view)."""
-        obj = ps.cloud_objects(self.prediction_filter)
+    def _selected_for_overlay(self, ps: PredictionSet) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray | None] | None:
+        """The selected instance as :class:`~sarr_viz.app.scene.OverlayStyle` wants it (highlighted over the overlay)."""
+        if self.prediction_selected is None or not ps.count(self.prediction_filter):
+            return None
+        inst = ps.instance(self.prediction_selected, self.prediction_filter)
+        axis = self._instance_axes(ps, np.array([inst.obj_id]))[0] if self.sphere is not None else None
+        R_pred = inst.R_pred if inst.has_prediction else np.eye(3)
+        return inst.R_gt_canonic, R_pred, inst.has_prediction, axis
+
+    # -- a track over the frames of a scene (issue 21.2) ----------------------------------
+    def show_track(self, scene_id: int, obj_id: int, frame: int | None = None) -> TrackPath:
+        """Show one object's predictions over the frames of a scene in the sphere view, raw
+        (grey) and tracked (orange, :func:`sarr_viz.track.track_path`), up to frame ``frame``
+        (an index into the scene's frames; default the last).  Switches to the sphere view."""
+        with self.lock:
+            ps = self._require_predictions()
+            table = ps.result.pred
+            cmap = ClassMap({int(o): ps.class_for(int(o)) for o in np.unique(table.obj_id).tolist()}, None, "the loaded classes")
+            self.track = track_path(table, cmap, int(scene_id), int(obj_id))
+            self.set_view("sphere")
+            return self.set_track_frame(len(self.track_frames()) - 1 if frame is None else frame)
+
+    def track_frames(self) -> np.ndarray:
+        """The im_ids of the shown track's frames, ascending (empty without a track)."""
+        return np.unique(self.track.im_id) if self.track is not None else np.zeros(0, np.int64)
+
+    def set_track_frame(self, frame: int) -> TrackPath:
+        """Draw the shown track up to frame index ``frame`` (clamped to the frames), that
+        frame's poses highlighted."""
+        with self.lock:
+            if self.track is None:
+                raise InputError("show a track first (scene and object)")
+            frames = self.track_frames()
+            self.track_frame = min(max(int(frame), 0), len(frames) - 1)
+            self._draw_track()
+            self._emit("instance")
+            return self.track
+
+    def clear_track(self) -> None:
+        with self.lock:
+            self.track = None
+            if self.sphere is not None:
+                self.sphere.clear_track()
+            self._emit("instance")
+
+    def _draw_track(self) -> None:
+        if self.track is None or self.sphere is None:
+            return
+        path = self.track
+        now = self.track_frames()[self.track_frame]
+        a, b, _ = shown_axis(path.group, self.settings.shown_axis)
+        self.sphere.show_track(path.raw, path.tracked, path.prev, path.im_id <= now, path.im_id == now, a, b)
+
+    def _instance_axes(self, ps: PredictionSet, obj: np.ndarray | None = None) -> np.ndarray:
+        """``(K, 3)`` the shown model axis of each instance of objects ``obj`` (default: the
+        filtered list): its class's main axis (or the axis chosen for the sphere view)."""
+        obj = ps.cloud_objects(self.prediction_filter) if obj is None else obj
         axes: dict[int, np.ndarray] = {}
         for o in np.unique(obj).tolist():
             axes[o] = shown_axis(ps.class_for(o).group(), self.settings.shown_axis)[0]

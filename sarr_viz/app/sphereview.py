@@ -23,7 +23,7 @@ import numpy as np
 from ..colors import CANONIC_COLOR
 from ..orbits import direction_inplane, spoke_ends
 from .layout import pick_along_ray
-from .scene import SELECT_COLOR, ViewNodes, add_prediction_nodes
+from .scene import SELECT_COLOR, ViewNodes
 from .sphere import SphereLayout, arc_segments, circle_segments, direction_positions, ray_direction, sphere_poses
 
 __all__ = ["SphereView", "BALL_COLOR"]
@@ -32,6 +32,8 @@ BALL_COLOR = (236, 236, 242)
 LINE_COLOR = (175, 175, 190)
 _GLYPH_FILL = 0.6  # a glyph's diameter in units of the gap between neighbouring glyphs (the points stay visible)
 _SURFACE = 1.004  # points, markers and arcs just outside the ball
+TRACK_RAW_COLOR = (120, 120, 120)  # a track's raw predictions (grey) ...
+TRACK_COLOR = (255, 140, 0)  # ... and the same tracked (orange)
 _SPOKE_DEG = 7.0
 
 
@@ -56,6 +58,7 @@ class SphereView(ViewNodes):
         self.drawn = np.arange(len(layout), dtype=np.int64)
         self.glyph_index = np.asarray(layout.glyph_index, np.int64)
         self.ball: Any = None
+        self.track_nodes: list[Any] = []
         self.set_pose_slice(a, b, psi)
 
     def set_pose_slice(self, a: np.ndarray, b: np.ndarray, psi: float) -> np.ndarray:
@@ -74,6 +77,7 @@ class SphereView(ViewNodes):
     def _handles(self) -> dict[str, list[Any]]:
         out = super()._handles()
         out["points"] = [self.points, self.ball]
+        out["predictions"] = [*out["predictions"], *self.track_nodes]
         return out
 
     # -- placing -------------------------------------------------------------------------
@@ -218,26 +222,64 @@ class SphereView(ViewNodes):
         )
 
     # -- predictions ---------------------------------------------------------------------
-    def show_prediction_cloud(self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, line_rgb: np.ndarray, axes: np.ndarray | None = None) -> None:
-        """Each instance's shown-axis direction: canonic GT (green) and prediction (blue),
-        joined by a great-circle arc coloured ``line_rgb`` (``(K, 3)``, by error).
-
-        Args:
-            R_gt, R_pred: ``(K, 3, 3)``; ``ok`` ``(K,)`` marks instances with a prediction.
-            axes: ``(K, 3)`` each instance's shown model axis (its class's main axis); default
-                this view's axis for all.
-        """
-        self.clear_prediction_cloud()
-        if len(R_gt) == 0:
-            return
-        ok = np.asarray(ok, bool)
+    def prediction_positions(
+        self, R_gt: np.ndarray, R_pred: np.ndarray, ok: np.ndarray, axes: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """Each instance's shown-axis direction (canonic GT and prediction), joined by a
+        great-circle arc; ``axes`` ``(K, 3)`` each instance's shown model axis (its class's
+        main axis), default this view's axis for all."""
         a = np.broadcast_to(self.a, (len(R_gt), 3)) if axes is None else np.asarray(axes, np.float64)
         d_gt = np.einsum("kij,kj->ki", np.asarray(R_gt, np.float64), a)
-        d_pred = np.einsum("kij,kj->ki", np.where(ok[:, None, None], R_pred, np.eye(3)), a)
+        d_pred = np.einsum("kij,kj->ki", np.asarray(R_pred, np.float64), a)
         lay = self.layout
         seg, owner = arc_segments(d_gt[ok], d_pred[ok])
-        segments = (direction_positions(seg, lay, _SURFACE), np.flatnonzero(ok)[owner])
-        add_prediction_nodes(
-            self, direction_positions(d_gt, lay, _SURFACE), direction_positions(d_pred, lay, _SURFACE), ok, line_rgb,
-            point_size=lay.point_size * 1.6, segments=segments,
+        return (
+            direction_positions(d_gt, lay, _SURFACE), direction_positions(d_pred, lay, _SURFACE),
+            (direction_positions(seg, lay, _SURFACE), np.flatnonzero(ok)[owner]),
         )
+
+    def _overlay_point_size(self) -> float:
+        return self.layout.point_size * 1.6
+
+    # -- a track over the frames of a scene (issue 21.2) ----------------------------------
+    def show_track(self, raw: np.ndarray, tracked: np.ndarray, prev: np.ndarray, shown: np.ndarray, current: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
+        """One object's predictions over the frames, raw and tracked: each path of the shown
+        axis's direction (great-circle arcs between consecutive poses of a track, ``raw_path``
+        grey, ``tracked_path`` orange), a spoke per pose towards ``b`` (the in-plane angle:
+        ``raw_spokes``, ``tracked_spokes``), and the poses of the current frame as large points
+        (``current``).
+
+        Args:
+            raw, tracked: ``(K, 3, 3)`` rotations; ``prev`` ``(K,)`` the previous pose of each
+                one's track (-1 at a start).
+            shown: ``(K,)`` bool the poses drawn (the frames up to the slider's).
+            current: ``(K,)`` bool the poses of the slider's frame.
+            a, b: the shown model axis and its reference axis.
+        """
+        self.clear_track()
+        lay = self.layout
+        for name, R, rgb, lift in (("raw", raw, TRACK_RAW_COLOR, 1.012), ("tracked", tracked, TRACK_COLOR, 1.02)):
+            d, _ = direction_inplane(np.asarray(R, np.float64), a, b)
+            link = np.flatnonzero(shown & (prev >= 0))
+            link = link[shown[prev[link]]]
+            seg, _ = arc_segments(d[prev[link]], d[link])
+            if len(seg):
+                self.track_nodes.append(self.scene.add_line_segments(
+                    f"{self.ROOT}/track/{name}_path", direction_positions(seg, lay, lift), rgb, thickness=2.5 if name == "tracked" else 1.5,
+                    thickness_units="screen", visible=self.active,
+                ))
+            idx = np.flatnonzero(shown)
+            ends = spoke_ends(np.asarray(R, np.float64)[idx], b, a, _SPOKE_DEG)
+            spokes = np.stack([direction_positions(d[idx], lay, lift), direction_positions(ends, lay, lift)], axis=1)
+            self.track_nodes.append(self.scene.add_line_segments(
+                f"{self.ROOT}/track/{name}_spokes", spokes, rgb, thickness=2.0, thickness_units="screen", visible=self.active,
+            ))
+            cur = np.flatnonzero(current)
+            if len(cur):
+                self.track_nodes.append(self.scene.add_point_cloud(
+                    f"{self.ROOT}/track/{name}_current", direction_positions(d[cur], lay, lift), rgb, point_size=lay.point_size * 3.0,
+                    point_shape="circle", precision="float32", visible=self.active,
+                ))
+
+    def clear_track(self) -> None:
+        self.track_nodes = self._clear(self.track_nodes)
