@@ -48,7 +48,7 @@ from typing import Any, Iterable, Iterator, Sequence
 import numpy as np
 
 from .errors import InputError
-from .geometry import asset_for_group, asset_group, entry_for_mesh, glyph_for_class, load_asset, load_mesh
+from .geometry import asset_for_group, asset_group, check_mesh_path, entry_for_mesh, glyph_for_class, load_asset, load_mesh
 from .geometry.detect import detect_symmetry
 from .grids import make_grid, random_so3
 from .groups import RotationGroup, named_group, same_group
@@ -93,6 +93,8 @@ MAX_IMAGES_PER_OBJECT = 1_000_000
 # CPU on a 2-core machine, where 2 workers beat 1 from about 2000 images on).
 IMAGES_PER_WORKER = 1000
 
+
+MAX_SEED = (2**32 - 1) // 1000 - 1  # the poses of object k use seed * 1000 + k (numpy's legacy seeds are 32-bit)
 
 @dataclass
 class ObjectSpec:
@@ -174,14 +176,16 @@ class RenderConfig:
         _check_number("--depth-scale", self.depth_scale, lambda v: v > 0, "must be a positive number of mm per depth unit")
         _check_number("--inplane", self.inplane_deg, lambda v: 0 <= v <= 180, "must lie in [0, 180] degrees")
         _check_number("--noise", self.depth_noise_mm, lambda v: v >= 0, "must be >= 0 mm")
+        if not 0 <= self.seed <= MAX_SEED:
+            raise InputError(f"--seed must lie in [0, {MAX_SEED}], got {self.seed}")
         if not 0 <= self.occluders <= 100:
             raise InputError(f"--occluders must lie in [0, 100], got {self.occluders}")
         if not self.split or "/" in self.split or "\\" in self.split or self.split.startswith("."):
             raise InputError(f"invalid split name {self.split!r}")
         for o in self.objects:
             cls = _object_class(o.cls)
-            if o.mesh is not None and not Path(o.mesh).is_file():
-                raise InputError(f"{o.mesh}: mesh file not found")
+            if o.mesh is not None:
+                check_mesh_path(o.mesh)
             if o.mesh is None:
                 _glyph_name(cls)  # a group without a shipped solid needs --mesh: said before rendering
             space = _space_for(cls, o.space or self.space)
@@ -330,6 +334,20 @@ def _scenes(config: RenderConfig, K: np.ndarray) -> list[_Scene]:
         occ = _occluder_meshes(radius) if config.occluders else []
         out.append(_Scene(oid, cls, mesh, rotations, radius, float(dist), occ))
     return out
+
+
+def _check_distance(config: RenderConfig, scenes: Sequence[_Scene]) -> None:
+    """A fixed ``--distance`` puts the camera outside every object's bounding sphere (inside it,
+    every image would be blank or clipped)."""
+    if config.distance_mm is None:
+        return
+    big = max(scenes, key=lambda s: s.radius)
+    if config.distance_mm <= 1.05 * big.radius:
+        raise InputError(
+            f"--distance {config.distance_mm:g}: the camera is inside or touching object {big.oid} (it reaches "
+            f"{big.radius:.1f} mm from its centre); use more than {1.05 * big.radius:.0f} mm, or leave --distance "
+            "out to fit the object with --fill"
+        )
 
 
 def _check_depth_scale(config: RenderConfig, scenes: Sequence[_Scene]) -> None:
@@ -698,6 +716,7 @@ def render_dataset(
     target = _prepare_target(out, config, overwrite)
     scenes = _scenes(config, default_intrinsics(config.size, config.size, config.fov_deg))
     _check_depth_scale(config, scenes)
+    _check_distance(config, scenes)
     target.root.mkdir(parents=True, exist_ok=True)
     _remove_stale_temporaries(target)
     _write_dataset_files(target, config, scenes)
@@ -858,8 +877,7 @@ def parse_group_list(groups: str | Sequence[str]) -> list[str]:
 
 def _detected(mesh: str) -> str:
     """The class spec of a mesh's detected rotation group (``group:SPEC``)."""
-    if not Path(mesh).is_file():
-        raise InputError(f"{mesh}: mesh file not found")
+    check_mesh_path(mesh)
     group: RotationGroup = detect_symmetry(mesh).group
     return f"group:{group.spec()}"
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["SarrVizError", "InputError", "SymmetryError"]
+__all__ = ["SarrVizError", "InputError", "SymmetryError", "SarrVizWarning"]
 
 
 class SarrVizError(Exception):
@@ -15,3 +15,7 @@ class InputError(SarrVizError, ValueError):
 
 class SymmetryError(SarrVizError, ValueError):
     """A kappa, class name or object id that cannot be resolved."""
+
+
+class SarrVizWarning(UserWarning):
+    """Something a user should know that does not stop the work (the CLI prints it as one line)."""

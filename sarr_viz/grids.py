@@ -280,6 +280,8 @@ def random_so3(n: int, seed: int = 0) -> RotationGrid:
     """``n`` uniformly random rotations (Haar measure), reproducible by ``seed``."""
     if not 1 <= n <= MAX_POSES:
         raise InputError(f"number of random rotations must lie in [1, {MAX_POSES:,}], got {n}")
+    if not 0 <= seed <= 2**32 - 1:
+        raise InputError(f"seed {seed} of a random grid must lie in [0, {2**32 - 1}]")
     R = Rotation.random(n, random_state=seed).as_matrix()
     grid = RotationGrid(f"random({n})", matrix_to_euler(R))
     grid.__dict__["matrices"] = R

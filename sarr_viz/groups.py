@@ -38,7 +38,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ._backend import is_tensor
-from .errors import InputError, SymmetryError
+from .errors import InputError, SarrVizWarning, SymmetryError
 from .io.jsonfile import read_json  # a base utility (errors and atomic writes only), not the BOP layer
 
 __all__ = [
@@ -54,6 +54,8 @@ __all__ = [
     "group_from_rotations",
     "group_from_bop",
     "group_from_file",
+    "group_from_elements",
+    "validate_group_elements",
     "identify_group",
     "same_group",
     "parse_group",
@@ -71,6 +73,8 @@ GROUP_SPEC_FORMS = (
 )
 _MAX_N = 360  # C_n / D_n up to 360-fold: beyond that a continuous axis is the better model
 _ELEMENT_TOL = 1e-6
+_MAX_ROTVEC = 1e6  # radians; past this, float64 keeps too few digits of the angle modulo 2 pi
+_FILE_TOL = 1e-4  # how far a group file's element may be from SO(3), and products from each other
 
 
 # --------------------------------------------------------------------------------------
@@ -518,6 +522,11 @@ def _frame_from(frame: Any, axis: Any, shown: str) -> np.ndarray:
     if F.shape == (3,):
         if not np.all(np.isfinite(F)):
             raise SymmetryError(f"group {shown!r}: frame rotation vector {F.tolist()} is not finite")
+        if np.abs(F).max() > _MAX_ROTVEC:
+            raise SymmetryError(
+                f"group {shown!r}: frame rotation vector {F.tolist()} is longer than {_MAX_ROTVEC:g} rad "
+                "(its angle would be lost to rounding); give it modulo 2 pi"
+            )
         return Rotation.from_rotvec(F).as_matrix()
     try:
         return _as_rotation(F, f"group {shown!r} frame")
@@ -769,7 +778,9 @@ def is_group_spec(text: str) -> bool:
     t = text.strip()
     if t.lower().startswith("group:"):
         return True
-    name = t.split("@", 1)[0]
+    name = t.split("@", 1)[0].strip()
+    if re.fullmatch(r"[CD]\d+", name):
+        return True  # C<n>/D<n> even out of bounds: parse_group names the bound
     try:
         _parse_name(name)
     except SymmetryError:
@@ -803,10 +814,12 @@ def parse_group(spec: str | RotationGroup, base_dir: str | os.PathLike | None = 
             path = Path(body) if base_dir is None or Path(body).is_absolute() else Path(base_dir) / body
             return group_from_file(path)
         text = body
-    name, _, frame_text = text.partition("@")
+    name, at, frame_text = text.partition("@")
+    frame_text = frame_text.strip()
+    if at and not frame_text:
+        raise SymmetryError(f"invalid group {spec!r}: nothing after '@'; expected {GROUP_SPEC_FORMS}")
     if not frame_text:
         return named_group(name)
-    frame_text = frame_text.strip()
     if frame_text.lower().startswith("axis="):
         return named_group(name, axis=_three_numbers(frame_text[5:], spec))
     return named_group(name, frame=np.array(_three_numbers(frame_text, spec)))
@@ -821,6 +834,68 @@ def _three_numbers(text: str, spec: object) -> list[float]:
     if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
         raise SymmetryError(f"invalid group {spec!r}: frame {text!r} is not three finite numbers; expected {GROUP_SPEC_FORMS}")
     return vals
+
+
+def validate_group_elements(elements: Any, source: str) -> np.ndarray:
+    """The rotations a group file lists, checked one by one: ``(m, 3, 3)`` float64.
+
+    Args:
+        elements: a list of ``3x3`` (or 9-number) matrices, as read from JSON.
+        source: what to name in errors (the file).
+
+    Returns:
+        ``(m, 3, 3)``, each projected onto SO(3) (they are within ``1e-4`` of it).
+
+    Raises:
+        SymmetryError: an empty list, a malformed list, or an element that is not finite,
+            not orthonormal (``diag(2, 1, 1)``) or a reflection (``det < 0``), naming
+            ``source`` and the element's index.
+    """
+    try:
+        mats = np.asarray(elements, dtype=np.float64)
+        mats = mats.reshape(-1, 3, 3) if mats.size else mats.reshape(0, 3, 3)
+    except (TypeError, ValueError):
+        raise SymmetryError(f"{source}: 'elements' must be a list of 3x3 (or 9-number) rotations") from None
+    if len(mats) == 0:
+        raise SymmetryError(f"{source}: 'elements' is empty; list the group's rotations (at least the identity)")
+    finite = np.asarray(np.isfinite(mats).reshape(len(mats), 9).all(axis=1))
+    safe = np.where(finite[:, None, None], mats, np.eye(3))
+    off = np.abs(safe @ np.swapaxes(safe, -1, -2) - np.eye(3)).reshape(len(mats), 9).max(axis=1)
+    det = np.linalg.det(safe)
+    problems = [(~finite, "has a non-finite entry"), (off > _FILE_TOL, "is not a rotation (not orthonormal)"),
+                (det < 0, "is a reflection (det < 0), not a rotation")]
+    for bad, why in problems:
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise SymmetryError(f"{source}: elements[{k}] {why}: {np.round(mats[k], 6).tolist()}")
+    return np.stack([_project(m) for m in mats])
+
+
+def group_from_elements(elements: Any, source: str) -> RotationGroup:
+    """The group of a file's ``elements``: validated, closed and identified.
+
+    A set that is not closed under products is closed, with a
+    :class:`~sarr_viz.errors.SarrVizWarning` naming
+    the group it became (``{I, Rz90}`` lists 2 rotations and closes to C4's 4).
+
+    Raises:
+        SymmetryError: see :func:`validate_group_elements`; or a set that generates no finite group.
+    """
+    import warnings
+
+    mats = validate_group_elements(elements, source)
+    group = group_from_rotations(mats, tol=_FILE_TOL)
+    with_id = np.concatenate([np.eye(3)[None], mats])  # the identity need not be listed
+    near = np.abs(with_id[:, None] - with_id[None]).reshape(len(with_id), len(with_id), 9).max(axis=-1) < _FILE_TOL
+    listed = int((~np.tril(near, -1).any(axis=1)).sum())  # distinct rotations listed
+    if group.is_finite and len(group.elements) > listed:
+        warnings.warn(
+            f"{source}: the {len(mats)} elements are not closed under products; read as their closure "
+            f"{group.describe()} ({len(group.elements)} rotations)",
+            SarrVizWarning,
+            stacklevel=2,
+        )
+    return group
 
 
 def group_from_file(path: str | os.PathLike) -> RotationGroup:
@@ -839,11 +914,7 @@ def group_from_file(path: str | os.PathLike) -> RotationGroup:
             return named_group(str(g["type"]), frame=g.get("frame"), axis=g.get("axis"))
         raise SymmetryError(f"{src}: 'group' must be a spec string or an object with 'type' (and 'frame')")
     if "elements" in data:
-        try:
-            mats = np.asarray(data["elements"], dtype=np.float64).reshape(-1, 3, 3)
-        except (TypeError, ValueError):
-            raise SymmetryError(f"{src}: 'elements' must be a list of 3x3 (or 9-number) rotations") from None
-        return group_from_rotations(mats, tol=1e-4)
+        return group_from_elements(data["elements"], src)
     if "symmetries_discrete" in data or "symmetries_continuous" in data:
         try:
             return group_from_bop(data, source=src)

@@ -23,8 +23,9 @@ from typing import Any, Callable, Sequence, TextIO
 
 from ..errors import InputError
 from ..geometry import ASSETS_DIR
+from ..groups import parse_group
 from ..symmetry import resolve
-from .choice import check_component, is_group_name, symmetry_choice
+from .choice import check_component, group_name, is_group_name, symmetry_choice
 from .files import FileAccess
 from .gui import ExplorerGui, colorbar_for
 from .model import DEFAULT_POINT_BUDGET, Model
@@ -312,6 +313,15 @@ def serve(
     return server
 
 
+def _command_line_group(sym: str) -> str:
+    """``group:FILE.json`` read here (the command line may name files, the browser may not) and
+    returned as the settings name of its group (``group:SPEC``); any other ``group:`` name as is."""
+    body = sym[len("group:"):].strip()
+    if body.lower().endswith(".json") or "/" in body or os.sep in body:
+        return group_name(parse_group(sym))
+    return sym
+
+
 def initial_settings(
     sym: str = "tless:II", space: str | None = None, step: float | None = None, component: str = "s_gamma", view: str = "euler"
 ) -> ViewSettings:
@@ -319,7 +329,7 @@ def initial_settings(
 
     ``sym`` is a class name or kappa, or a group ``group:SPEC`` (:mod:`sarr_viz.app.choice`);
     ``component`` a SARR or harmonic (``h:l4 m0``) component it offers; ``view`` ``euler`` or ``sphere``."""
-    name = sym if is_group_name(sym) else resolve(sym).name
+    name = _command_line_group(sym) if is_group_name(sym) else resolve(sym).name
     choice = symmetry_choice(name)
     cls = choice.cls
     if space is None:

@@ -8,10 +8,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from typing import Sequence
+import warnings
+from typing import Any, NoReturn, Sequence
 
 from .. import __version__
-from ..errors import SarrVizError
+from ..errors import SarrVizError, SarrVizWarning
 
 # Subcommand modules, in --help order.
 COMMANDS = (
@@ -29,9 +30,26 @@ COMMANDS = (
 )
 
 
+class Parser(argparse.ArgumentParser):
+    """The parser of ``sarr-viz`` and of every subcommand (argparse makes subparsers of the same class).
+
+    Options are never abbreviated (``--gt`` is not ``--gt-column``), and a usage error is one
+    line on stderr, ``PROG: error: MESSAGE (see PROG --help)``, exit status 2, as every other
+    bad input (argparse would print the whole usage first).
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs["allow_abbrev"] = False
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        sys.exit(2)
+
+
 def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
     """The ``sarr-viz`` parser with the subcommands ``commands`` (module names; default all)."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="sarr-viz",
         description=(
             "Interactive 3D symmetry visualisation toolkit for SARR, the Symmetry-Aware Rotation "
@@ -61,16 +79,45 @@ def _command_of(argv: Sequence[str]) -> str | None:
     return None
 
 
+def _innermost(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:
+    """The parser of the (sub)subcommand ``args`` names (``sarr-viz plot recall``)."""
+    while True:
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        name = getattr(args, subs[0].dest, None) if subs else None
+        if name not in (subs[0].choices if subs else {}):
+            return parser
+        parser = subs[0].choices[name]
+
+
+def _one_line_warnings(command: str) -> None:
+    """Show every :class:`~sarr_viz.errors.SarrVizWarning` at once as ``sarr-viz COMMAND: warning: ...``
+    (inside ``warnings.catch_warnings``, which restores Python's own display afterwards)."""
+    shown = warnings.showwarning
+
+    def show(message: Warning | str, category: type[Warning], *rest: Any, **kw: Any) -> None:
+        if issubclass(category, SarrVizWarning):
+            print(f"sarr-viz {command}: warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, *rest, **kw)
+
+    warnings.showwarning = show
+    warnings.simplefilter("always", SarrVizWarning)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = _command_of(argv)
     parser = build_parser((command,) if command else COMMANDS)
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # said by the (sub)command that was given them, with its --help
+        _innermost(parser, args).error(f"unrecognized arguments: {' '.join(extra)}")
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            _one_line_warnings(args.command)
+            return int(args.func(args) or 0)
     except SarrVizError as exc:
         print(f"sarr-viz {args.command}: error: {exc}", file=sys.stderr)
         return 2

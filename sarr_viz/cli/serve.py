@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
-from typing import NoReturn
 
 from ..app import serve_from_options
 
@@ -29,15 +27,6 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{value} must be at least 1")
     return value
 
-
-def _one_line_errors(p: argparse.ArgumentParser) -> None:
-    """Usage errors as one line on stderr and exit status 2 (argparse prints the usage too)."""
-
-    def error(message: str) -> NoReturn:
-        print(f"sarr-viz serve: error: {message}", file=sys.stderr)
-        sys.exit(2)
-
-    p.error = error  # type: ignore[method-assign]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -84,7 +73,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="never use viser's environment lighting (it is already off for browsers with software WebGL)",
     )
     p.set_defaults(func=run)
-    _one_line_errors(p)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,7 +5,7 @@
 
 from __future__ import annotations
 
-from .mesh import MESH_FORMATS, entry_for_mesh, load_mesh, mesh_diameter, surface_centroid
+from .mesh import MESH_FORMATS, check_mesh_path, entry_for_mesh, load_mesh, mesh_diameter, surface_centroid
 from .primitives import (
     ASSET_SPECS,
     ASSETS_DIR,
@@ -42,6 +42,7 @@ __all__ = [
     "glyph_mesh",
     "load_asset",
     "load_mesh",
+    "check_mesh_path",
     "manifest",
     "mesh_diameter",
     "platonic_solid",

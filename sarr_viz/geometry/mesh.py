@@ -17,9 +17,24 @@ from ..errors import InputError
 from ..groups import RotationGroup
 from ..io.models_info import models_info_entry
 
-__all__ = ["load_mesh", "surface_centroid", "mesh_diameter", "entry_for_mesh", "MESH_FORMATS"]
+_MAX_COORD_MM = 1e9  # 1000 km: squared distances stay far inside float64
+__all__ = ["load_mesh", "check_mesh_path", "surface_centroid", "mesh_diameter", "entry_for_mesh", "MESH_FORMATS"]
 
 MESH_FORMATS = ("ply", "obj", "stl", "glb", "gltf", "off")
+
+
+def check_mesh_path(path: str | os.PathLike) -> Path:
+    """``path`` as a Path when it names an existing file; else one line saying what it is.
+
+    Raises:
+        InputError: ``FILE: mesh file not found`` or ``FILE: is a folder, not a mesh file``.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"{p}: mesh file not found")
+    if p.is_dir():
+        raise InputError(f"{p}: is a folder, not a mesh file")
+    return p
 
 
 def load_mesh(
@@ -47,11 +62,7 @@ def load_mesh(
     """
     import trimesh
 
-    p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: mesh file not found")
-    if p.is_dir():
-        raise InputError(f"{p}: is a folder, not a mesh file")
+    p = check_mesh_path(path)
     if p.stat().st_size == 0:
         raise InputError(f"{p}: mesh file is empty")
     ext = p.suffix.lower().lstrip(".")
@@ -66,6 +77,12 @@ def load_mesh(
     if scale is not None:
         if not np.isfinite(scale) or scale <= 0:
             raise InputError(f"mesh scale must be a positive number, got {scale}")
+        reach = float(np.abs(np.asarray(mesh.vertices)).max(initial=0.0)) * float(scale)
+        if not reach <= _MAX_COORD_MM:
+            raise InputError(
+                f"{p}: scale {scale:g} puts vertices {reach:.3g} mm from the origin, over the {_MAX_COORD_MM:g} mm "
+                "a mesh may reach (give the scale from the file's unit to mm, e.g. 1000 for metres)"
+            )
         mesh.apply_scale(float(scale))
     if center:
         mesh.apply_translation(-surface_centroid(mesh))

@@ -4,7 +4,8 @@ Format: header ``scene_id,im_id,obj_id,score,R,t,time``; ``R`` nine numbers, row
 space-separated; ``t`` three numbers in mm; ``time`` seconds per image (-1 if unknown).
 Columns are read **by header name**; extra columns are kept as text.  Real files have
 CRLF line endings, quoted fields containing a line break (the authors' ``time`` field),
-``nan`` rotations and empty ``t`` fields: all are accepted.
+``nan`` rotations and empty ``t`` fields: all are accepted.  An ``inf`` anywhere and a
+written ``nan`` ``t`` (which the writer could only write back as an empty field) are malformed.
 
 The reader works column-wise: the text is split into rows once (by ``str.split`` when the
 file has no quotes, else by the :mod:`csv` module), then each column is converted with
@@ -404,7 +405,7 @@ def _float_value(text: str, what: str, default: float) -> float:
     return v
 
 
-def _vector_value(text: str, what: str, count: int, finite: bool) -> list[float]:
+def _vector_value(text: str, what: str, count: int, finite: bool, allow_nan: bool = True) -> list[float]:
     s = text.strip()
     if not s:
         return [math.nan] * count
@@ -415,7 +416,7 @@ def _vector_value(text: str, what: str, count: int, finite: bool) -> list[float]
         vals = [float(v) for v in parts]
     except ValueError:
         raise _Bad(f"{what} is not numeric: {s[:60]!r}") from None
-    if finite and any(math.isinf(v) for v in vals):
+    if (finite and any(math.isinf(v) for v in vals)) or (not allow_nan and any(math.isnan(v) for v in vals)):
         raise _Bad(f"{what} is not finite: {s[:60]!r}")
     return vals
 
@@ -486,8 +487,9 @@ def _floats(text: str, size: int) -> np.ndarray:
     return np.array(text.split(" "), dtype=np.float64)
 
 
-def _vector_column(col: Sequence[str], what: str, count: int, finite: bool) -> tuple[np.ndarray, Bad]:
-    """``(N, count)`` floats; an empty field is nan; wrong counts and non-numbers are bad.
+def _vector_column(col: Sequence[str], what: str, count: int, finite: bool, allow_nan: bool = True) -> tuple[np.ndarray, Bad]:
+    """``(N, count)`` floats; an empty field is nan; wrong counts and non-numbers are bad, and
+    with ``finite`` an ``inf``, without ``allow_nan`` a written ``nan``.
 
     Fields with ``count`` numbers at single spaces are converted in one numpy call; only the
     others (and, where the conversion fails, all) are converted one by one.
@@ -510,7 +512,9 @@ def _vector_column(col: Sequence[str], what: str, count: int, finite: bool) -> t
             check = filled & ~full
             if finite:
                 check |= np.isinf(out).any(axis=1)
-    return out, _one_by_one(col, np.flatnonzero(check).tolist(), lambda s: _vector_value(s, what, count, finite), out)
+            if not allow_nan:
+                check |= full & np.isnan(out).any(axis=1)
+    return out, _one_by_one(col, np.flatnonzero(check).tolist(), lambda s: _vector_value(s, what, count, finite, allow_nan), out)
 
 
 @dataclass
@@ -531,8 +535,10 @@ def _convert(fields: list[Sequence[str]], col: dict[str, int]) -> _Columns:
     ids: dict[str, np.ndarray] = {}
     for name in ID_COLUMNS:
         ids[name], bad[name] = _int_column(fields[col[name]], name)
-    R, bad["R"] = _vector_column(fields[col["R"]], "R", 9, finite=False)
-    t, bad["t"] = _vector_column(fields[col["t"]], "t", 3, finite=True) if "t" in col else (np.full((n, 3), np.nan), [])
+    # nan is R's "no rotation" (it scores 180 deg); a written nan t would be lost (an empty field
+    # is written for nan): both are refused, as every inf
+    R, bad["R"] = _vector_column(fields[col["R"]], "R", 9, finite=True)
+    t, bad["t"] = _vector_column(fields[col["t"]], "t", 3, finite=True, allow_nan=False) if "t" in col else (np.full((n, 3), np.nan), [])
     score, bad["score"] = _float_column(fields[col["score"]], "score", math.nan) if "score" in col else (np.full(n, np.nan), [])
     time, bad["time"] = _float_column(fields[col["time"]], "time", -1.0) if "time" in col else (np.full(n, -1.0), [])
     return _Columns(ids, R.reshape(n, 3, 3), t, score, time, bad)
