@@ -89,3 +89,24 @@ def cpu_budget(processes: int = 1, cores: int | None = None, load: float | None 
         ld = 0.0
     free = int(min(c, max(1, round(c - ld))))
     return CpuBudget(cores=c, load=ld, free=free, processes=max(1, int(processes)))
+
+
+def available_memory_bytes() -> int:
+    """Memory a new allocation may use: ``MemAvailable`` of ``/proc/meminfo``, capped by a
+    cgroup v2 limit (``memory.max`` less ``memory.current``); 8 GiB where neither is readable."""
+    avail = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                avail = int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        limit = (_CPU_MAX.parent / "memory.max").read_text().strip()
+        used = int((_CPU_MAX.parent / "memory.current").read_text().strip())
+        if limit != "max":
+            avail = min(avail if avail is not None else 1 << 62, max(0, int(limit) - used))
+    except (OSError, ValueError):
+        pass
+    return int(avail) if avail is not None else 8 << 30
+

@@ -114,5 +114,51 @@ def test_killed_run_resumes_to_identical_weights(tmp_path, sig, reference):
     assert [r["train_loss"] for r in resumed["history"]] == ref_log
 
 
+def _slow_steps(seconds: float) -> None:
+    """Make every training forward pass take ``seconds`` (a network too large for the machine)."""
+    from sarr_viz.train import model
+
+    forward = model.PoseRegressor.forward
+
+    def slow(self, x):
+        if self.training:
+            time.sleep(seconds)
+        return forward(self, x)
+
+    model.PoseRegressor.forward = slow  # type: ignore[method-assign]
+
+
+@pytest.mark.slow
+def test_sigterm_inside_a_long_step_stops_at_once_and_resumes_exactly(tmp_path, reference):
+    """Issue 24.6: SIGTERM used to wait for the step to end (140 s for a huge network).  Now the
+    step is abandoned, ``last.pt`` (atomic) holds the position before it, and the resumed run
+    ends with the uninterrupted run's weights."""
+    out = tmp_path / "slow"
+    cmd = [sys.executable, "-m", "tests.test_train_resume", str(out), "fresh", "0", "60"]
+    proc = subprocess.Popen(cmd, cwd=REPO, env={**os.environ, "OMP_NUM_THREADS": "1"}, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not (out / "config.json").exists() and time.time() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+        time.sleep(1.0)  # inside the first (60 s) step
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=50)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 128 + signal.SIGTERM, err[-2000:]
+    assert took < 20, f"stopped {took:.1f} s after SIGTERM"
+    assert "stopped by signal SIGTERM at epoch 1, step 0" in err
+    assert _position(out) == (0, 0)
+    resumed = _finish(out, resume=True)
+    for name, ref in reference["model"].items():
+        assert torch.equal(resumed["model"][name], ref), name
+
+
 if __name__ == "__main__":
+    if len(sys.argv) > 4:
+        _slow_steps(float(sys.argv[4]))
     _run(sys.argv[1], sys.argv[2] == "resume", float(sys.argv[3]))

@@ -36,6 +36,7 @@ in Python (any torch datasets whose items are dicts with ``image (C,H,W)``, ``R 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -54,7 +55,7 @@ from torch.utils.data import DataLoader
 from ..errors import InputError, SarrVizError
 from ..io.atomic import atomic_write_text
 from ..io.jsonfile import to_jsonable, write_json
-from ..resources import CpuBudget, cpu_budget
+from ..resources import CpuBudget, available_memory_bytes, cpu_budget
 from .checkpoint import (
     check_compatible,
     class_to_record,
@@ -77,7 +78,7 @@ from .distributed import (
     teardown,
 )
 from .losses import LossSettings, batch_classes, batch_loss, class_outputs, encode_targets, uses_class_heads
-from .model import ModelSpec, build_model, count_parameters
+from .model import ModelSpec, build_model, count_parameters, training_memory
 from .predict import run_inference, score_inference
 
 __all__ = [
@@ -184,12 +185,24 @@ def _epoch_message(rec: Mapping[str, Any], epochs: int) -> str:
 # Signals
 
 
+class _StopNow(BaseException):
+    """Raised by the signal handler inside a step that may be abandoned (see :class:`_StopFlag`)."""
+
+
 class _StopFlag:
+    """The signal handler: records the signal; inside an abandonable part of a step (``abandonable``
+    True: forward and backward of a single process, before the optimiser changes a weight) it also
+    raises :class:`_StopNow`, so a long step does not delay the stop by its whole length."""
+
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.abandonable = False
 
     def __call__(self, signum: int, frame: Any) -> None:
         self.signum = signum
+        if self.abandonable:
+            self.abandonable = False
+            raise _StopNow
 
 
 @contextmanager
@@ -399,11 +412,32 @@ class _Run:
 
     # -- one step ------------------------------------------------------------------------
     def _step(self, batch: Mapping[str, Any], stop: _StopFlag) -> _Step:
+        """One step; a stop signal during its forward or backward pass (one process) abandons
+        it: the model is as before it, ``last.pt`` is written and :class:`TrainingInterrupted` raised."""
+        # Batch-norm statistics change in the forward pass: keep a copy so that a skipped
+        # (non-finite or abandoned) step leaves no trace in the model.
+        if stop.signum is not None and self.info.world_size == 1:
+            raise self._interrupted(stop)  # a signal between steps: none more
+        saved_buffers = [b.detach().clone() for b in self.model.buffers()]
+        try:
+            stop.abandonable = self.info.world_size == 1 and stop.signum is None
+            return self._step_parts(batch, stop, saved_buffers)
+        except _StopNow:
+            self._undo(saved_buffers)
+            raise self._interrupted(stop) from None
+        finally:
+            stop.abandonable = False
+
+    def _undo(self, saved_buffers: list[torch.Tensor]) -> None:
+        """Forget a step: no gradients, the batch-norm statistics from before it."""
+        self.optimizer.zero_grad(set_to_none=True)
+        with torch.no_grad():
+            for b, v in zip(self.model.buffers(), saved_buffers):
+                b.copy_(v)
+
+    def _step_parts(self, batch: Mapping[str, Any], stop: _StopFlag, saved_buffers: list[torch.Tensor]) -> _Step:
         """Forward, backward and (unless a rank saw a non-finite value) the optimiser step."""
         model, info = self.model, self.info
-        # Batch-norm statistics change in the forward pass: keep a copy so that a skipped
-        # (non-finite) step leaves no trace in the model.
-        saved_buffers = [b.detach().clone() for b in model.buffers()]
         x = batch["image"].to(info.device, non_blocking=True)
         obj = batch["obj_id"].numpy()
         _, gt_idx = batch_classes(obj, self.data.object_class, self.data.classes)
@@ -422,14 +456,12 @@ class _Run:
             float(loss.item()) if local_ok else 0.0, float(len(obj)), 0.0 if local_ok else 1.0,
             1.0 if stop.signum is not None else 0.0,
         ], dtype=torch.float64), info)
+        stop.abandonable = False  # from here on the step completes
         result = _Step(float(stats[0]), int(stats[1]), stats[2].item() == 0, stats[3].item() > 0)
         if result.ok:
             self.optimizer.step()
         else:
-            self.optimizer.zero_grad(set_to_none=True)
-            with torch.no_grad():
-                for b, v in zip(model.buffers(), saved_buffers):
-                    b.copy_(v)
+            self._undo(saved_buffers)
         return result
 
     def _count(self, st: _Step, seconds: float) -> None:
@@ -514,6 +546,12 @@ class _Run:
     def end_epoch(self, t_epoch: float) -> None:
         """Validate, step the scheduler, check the replicas agree, checkpoint and log."""
         a = self.accum
+        if 2 * a["nonfinite"] > self.step_in_epoch:
+            raise TrainingError(
+                f"{a['nonfinite']} of the {self.step_in_epoch} steps of epoch {self.epoch + 1} had a non-finite loss or "
+                f"gradient (skipped); stopped instead of reporting a run that did not train. Lower lr "
+                f"(now {self.optimizer.param_groups[0]['lr']:g}) or check the data"
+            )
         train_loss = a["loss"] / max(1, a["n"])
         rec: dict[str, Any] = {
             "epoch": self.epoch + 1,
@@ -568,6 +606,51 @@ class _Run:
                            self.info.world_size, self.checksum, self.info.rank)
 
 
+def _memory_of(device: torch.device) -> int:
+    """Bytes free for this run on ``device`` (the GPU's free memory, else the machine's)."""
+    if device.type == "cuda":
+        return int(torch.cuda.mem_get_info(device)[0])
+    return available_memory_bytes()
+
+
+def _check_fits(cfg: TrainConfig, spec: ModelSpec, info: DistInfo) -> None:
+    """Refuse a network that does not fit in memory (``stages``, ``width``, ``input_size``), before any file.
+
+    Raises:
+        InputError: one line with the estimate, what is free, and the largest ``stages`` and
+            ``width`` that fit with the other settings as given.
+    """
+    free = int(_MEMORY_SHARE * _memory_of(info.device))
+    params, need = training_memory(spec, cfg.input_size, cfg.batch_size)
+    if need <= free:
+        return
+
+    def fits(**change: int) -> bool:
+        size = change.pop("input_size", cfg.input_size)
+        return training_memory(dataclasses.replace(spec, **change), size, cfg.batch_size)[1] <= free  # type: ignore[arg-type]
+
+    hints = [f"{key} = {best}" for key, now in (("stages", spec.stages), ("width", spec.width), ("input_size", cfg.input_size))
+             if (best := _largest(now, lambda v, k=key: fits(**{k: v})))]
+    raise InputError(
+        f"stages = {spec.stages}, width = {spec.width}, input_size = {cfg.input_size}, batch_size = {cfg.batch_size}: "
+        f"the network has {params:,} parameters and training needs about {need / 2**30:.3g} GiB, "
+        f"over the {free / 2**30:.3g} GiB free on {info.device}; "
+        + (f"with the other settings as given, at most {' or '.join(hints)} fit" if hints else "nothing this size fits")
+    )
+
+
+_MEMORY_SHARE = 0.8  # of the free memory a run may plan to use
+
+
+def _largest(now: int, fits: Any) -> int:
+    """The largest ``v`` in ``[1, now)`` with ``fits(v)`` (memory grows with each setting: bisection), 0 if none."""
+    lo, hi = 0, now  # fits(lo) (or lo = 0), not fits(hi)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+    return lo
+
+
 def train(cfg: TrainConfig, data: TrainData | None = None, resume: bool | str = False) -> TrainResult:
     """Train one network as configured.
 
@@ -598,6 +681,7 @@ def _train(cfg: TrainConfig, data: TrainData | None, resume: bool | str, info: D
     if cfg.dataset:  # checkpoints name the dataset wherever predict runs from
         cfg = cfg.replace(dataset=str(Path(cfg.dataset).resolve()))
     if data is None:
+        _check_fits(cfg, ModelSpec(cfg.backbone, 1, cfg.width, cfg.depth, cfg.stages, 1, 0), info)  # before reading images
         data = train_data_from_config(cfg)
         if cfg.cache_data:
             data = cache_in_memory(data, progress=cfg.progress and info.is_main)
@@ -608,6 +692,7 @@ def _train(cfg: TrainConfig, data: TrainData | None, resume: bool | str, info: D
                      len(data.classes) if cfg.scope == "dataset*" else 0)
     if ckpt is not None:
         _check_resume_config(cfg, ckpt, spec)
+    _check_fits(cfg, spec, info)
     out = _prepare_out(cfg, bool(resume), info)
     workers = loader_workers(cfg.workers, data, budget)
     threads = apply_cpu_threads(cfg.threads, budget, reserve=workers)

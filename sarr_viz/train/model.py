@@ -18,7 +18,9 @@ representation normalises and decodes it (:mod:`sarr_viz.representations`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 from typing import Any, Callable
 
 import torch
@@ -178,3 +180,33 @@ def build_model(spec: ModelSpec) -> PoseRegressor:
 
 def count_parameters(model: nn.Module) -> int:
     return int(sum(p.numel() for p in model.parameters()))
+
+
+# Bytes of float32 per parameter while training: weights, gradient and Adam's two moments.
+_TRAIN_BYTES_PER_PARAM = 16
+# Tensors autograd keeps per block output (conv, bn, relu of two convolutions, the sum).
+_SAVED_PER_BLOCK = 8
+
+
+@lru_cache(maxsize=256)
+def _meta_parameters(spec: ModelSpec) -> int:
+    with torch.device("meta"):
+        return count_parameters(PoseRegressor(spec))
+
+
+def training_memory(spec: ModelSpec, input_size: int, batch_size: int) -> tuple[int, int]:
+    """``(parameters, bytes)`` one training process needs for ``spec`` (an estimate, before building it).
+
+    The parameters are counted on torch's meta device (shapes only, no memory); the bytes are
+    the weights, gradients and Adam moments (16 per parameter) plus the activations autograd
+    keeps for a batch of ``input_size`` x ``input_size`` images (float32).
+    """
+    params = _meta_parameters(spec)
+    side = math.ceil(input_size / 2)  # after the stride-2 stem
+    acts = spec.width * side * side * 3
+    for s in range(spec.stages):
+        if s > 0:
+            side = math.ceil(side / 2)
+        acts += spec.depth * _SAVED_PER_BLOCK * spec.width * 2**s * side * side
+    return params, _TRAIN_BYTES_PER_PARAM * params + 4 * batch_size * (acts + spec.in_channels * input_size**2)
+
