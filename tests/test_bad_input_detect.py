@@ -1,18 +1,18 @@
-"""Bad input to ``sarr-viz detect`` and ``sarr-viz primitives``, as a new user types it (issue 13).
+"""Bad input to ``sarr-viz detect`` and ``sarr-viz primitives``, as a new user types it (issue 13, 24).
 
-Each case runs the real command (``sys.executable -m sarr_viz ...``) and must end in exit code
-2 with exactly one stderr line that names the bad value, no traceback, and nothing written.
+Each case runs ``sarr_viz.cli.main`` in-process and must end in exit code 2 with exactly one
+stderr line that names the bad value, no traceback, and nothing written; the first case of
+each subcommand also runs as a real process (``sys.executable -m sarr_viz ...``).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from .conftest import assert_one_line_error, first_per_command, run_cli, run_cli_process
 
 REPO = Path(__file__).resolve().parents[1]
 CUBE = REPO / "assets" / "primitives" / "CUBE.ply"
@@ -55,6 +55,8 @@ CASES = {
     "NaN tolerance": ({}, ["detect", str(CUBE), "--tol-mm", "nan"], "got nan"),
     "infinite tolerance": ({}, ["detect", str(CUBE), "--tol-mm", "inf"], "got inf"),
     "zero scale": ({}, ["detect", str(CUBE), "--scale", "0"], "got 0.0"),
+    "huge scale": ({}, ["detect", str(CUBE), "--scale", "1e300"], "scale 1e+300 puts vertices"),  # issue 24.6: ValueError
+    "scale not a number": ({}, ["detect", str(CUBE), "--scale", "big"], "argument --scale: invalid float value: 'big'"),
     "mesh missing": ({}, ["detect", "{d}/missing.ply"], "missing.ply: mesh file not found"),
     "mesh is a folder": ({}, ["detect", "{d}"], "is a folder"),
     "mesh that is not a mesh": ({"junk.ply": "this is not a ply file"}, ["detect", "{d}/junk.ply"], "junk.ply"),
@@ -71,6 +73,8 @@ CASES = {
         {}, ["detect", str(CUBE), "--write-models-info", "{d}/m.json"], "pass --obj-id"),
     "unknown asset": ({}, ["primitives", "--out", "{d}/assets", "--name", "NOPE"], "unknown asset 'NOPE'"),
     "unknown asset in --list": ({}, ["primitives", "--list", "--name", "NOPE"], "unknown asset 'NOPE'"),
+    "a manifest that is not ours in --out": (  # issue 24.2: it is merged into, so it must be a manifest
+        {"a/manifest.json": {"x": 1}}, ["primitives", "--out", "{d}/a", "--name", "CUBE"], "not a sarr-viz assets manifest"),
     "assets folder that is a file": ({"f.txt": "x"}, ["primitives", "--out", "{d}/f.txt", "--name", "CUBE"], "f.txt: is a file"),
 }
 
@@ -79,26 +83,47 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
-@pytest.mark.parametrize("case", list(CASES))
-def test_bad_input_ends_in_one_line_exit_2_and_writes_nothing(case, tmp_path):
+def _prepare(case: str, tmp_path: Path) -> tuple[list[str], str]:
     files, argv, needle = CASES[case]
     for name, content in files.items():
         p = tmp_path / name
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(content if isinstance(content, str) else json.dumps(content))
+    return [a.replace("{d}", str(tmp_path)) for a in argv], needle.replace("{d}", str(tmp_path))
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_bad_input_ends_in_one_line_exit_2_and_writes_nothing(case, tmp_path, capsys, monkeypatch):
+    args, needle = _prepare(case, tmp_path)
+    monkeypatch.chdir(tmp_path)
     before = _snapshot(tmp_path)
-    args = [a.replace("{d}", str(tmp_path)) for a in argv]
-    env = {**os.environ, "PYTHONPATH": str(REPO), "PYOPENGL_PLATFORM": "egl", "MPLBACKEND": "Agg"}
-    proc = subprocess.run([sys.executable, "-m", "sarr_viz", *args], capture_output=True, text=True, cwd=tmp_path, env=env, timeout=120)
-    lines = proc.stderr.strip().splitlines()
-    assert proc.returncode == 2, (case, proc.returncode, proc.stderr[-2000:])
-    assert "Traceback" not in proc.stderr
-    assert len(lines) == 1, (case, lines)
-    assert needle.replace("{d}", str(tmp_path)) in lines[0], (case, lines[0])
+    code, _, err = run_cli(args, capsys)
+    assert_one_line_error(code, err, args[0], needle)
     assert _snapshot(tmp_path) == before, case  # nothing written, nothing changed
 
 
-def test_detect_help_shows_percent_once():
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    out = subprocess.run([sys.executable, "-m", "sarr_viz", "detect", "--help"], capture_output=True, text=True, env=env, timeout=120).stdout
+@pytest.mark.parametrize("case", first_per_command([(k, v[1]) for k, v in CASES.items()]))
+def test_bad_input_as_a_process(case, tmp_path):
+    args, needle = _prepare(case, tmp_path)
+    before = _snapshot(tmp_path)
+    code, _, err = run_cli_process(args, tmp_path, timeout=120)
+    assert_one_line_error(code, err, args[0], needle)
+    assert _snapshot(tmp_path) == before, case
+
+
+def test_detect_help_shows_percent_once(capsys):
+    code, out, _ = run_cli(["detect", "--help"], capsys)
+    assert code == 0
     assert "0.2%" in out.replace("\n", " ") and "%%" not in out
+
+
+def test_one_asset_into_a_full_folder_keeps_every_manifest_record(tmp_path, capsys):
+    """Issue 24.2: ``primitives --name CUBE`` into the shipped folder (its default --out) used to
+    leave a manifest of that one asset; the manifest now keeps all, byte-identical."""
+    shipped = (REPO / "assets" / "primitives" / "manifest.json").read_bytes()
+    (tmp_path / "manifest.json").write_bytes(shipped)
+    code, out, err = run_cli(["primitives", "--out", str(tmp_path), "--name", "CUBE"], capsys)
+    assert code == 0, err
+    assert (tmp_path / "manifest.json").read_bytes() == shipped
+    assert (tmp_path / "CUBE.ply").read_bytes() == (REPO / "assets" / "primitives" / "CUBE.ply").read_bytes()
+    assert len(json.loads(shipped)["assets"]) > 20  # all of them, not one

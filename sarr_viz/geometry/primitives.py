@@ -571,8 +571,28 @@ def _glb_bytes(mesh) -> bytes:
     return export_glb(scene, include_normals=False)
 
 
+def _merged_records(path: Path, fresh: list[dict]) -> list[dict]:
+    """``fresh`` records merged into those of the manifest at ``path`` (if any), in shipped order.
+
+    Raises:
+        InputError: a manifest that is there but not a sarr-viz manifest (it is not overwritten).
+    """
+    if not path.is_file():
+        return fresh
+    data = read_json(path)
+    old = data.get("assets") if isinstance(data, dict) else None
+    if not isinstance(old, list) or not all(isinstance(r, dict) and "name" in r for r in old):
+        raise InputError(f"{path}: not a sarr-viz assets manifest (no 'assets' list of records); move it away first")
+    by_name = {str(r["name"]): r for r in old} | {r["name"]: r for r in fresh}
+    order = [n for n in ASSET_SPECS if n in by_name] + [n for n in by_name if n not in ASSET_SPECS]
+    return [by_name[n] for n in order]
+
+
 def generate_primitives(out_dir: str | os.PathLike = ASSETS_DIR, names: list[str] | None = None) -> list[Path]:
     """Write ``NAME.ply``, ``NAME.glb`` per asset and ``manifest.json`` into ``out_dir``.
+
+    With ``names``, a ``manifest.json`` already in ``out_dir`` keeps its other assets' records
+    (the shipped folder stays whole when one asset is regenerated).
 
     Deterministic: the same bytes on every run (the generator has no randomness and the
     writers add no timestamps).  Files are written atomically.
@@ -591,6 +611,7 @@ def generate_primitives(out_dir: str | os.PathLike = ASSETS_DIR, names: list[str
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"{out}: cannot create the folder ({exc.strerror or exc})") from None
+    records = _merged_records(out / "manifest.json", [r for r in manifest() if r["name"] in chosen])
     written: list[Path] = []
     for name in chosen:
         mesh = _built(name)
@@ -598,7 +619,6 @@ def generate_primitives(out_dir: str | os.PathLike = ASSETS_DIR, names: list[str
             p = out / f"{name}.{ext}"
             atomic_write_bytes(p, data)
             written.append(p)
-    records = [r for r in manifest() if r["name"] in chosen]
     doc = {
         "description": "sarr-viz primitives and symmetry-class glyphs; mm, centred at the symmetry centre; "
         "regenerate with `sarr-viz primitives --out DIR`",
