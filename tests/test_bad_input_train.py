@@ -1,20 +1,19 @@
 """Bad input to render-dataset, train, predict and compare, as a user types it: every case ends
 in exactly one stderr line naming the value, exit code 2, no traceback, nothing left behind.
 
-Each case runs ``python -m sarr_viz ...`` in a subprocess (what a user sees, interpreter
-tracebacks included) in a fresh folder; a small BOP dataset and a trained checkpoint are
-shared.  "Nothing left behind": the files under the case's folder and the shared ones are
-the same before and after.
+Each case runs ``sarr_viz.cli.main`` in-process in a fresh folder (the first case of each
+subcommand also as ``python -m sarr_viz ...``, what a user sees, interpreter tracebacks
+included); a small BOP dataset and a trained checkpoint are shared.  "Nothing left behind":
+the files under the case's folder and the shared ones are the same before and after.
 """
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from .conftest import assert_one_line_error, first_per_command, run_cli, run_cli_process
 
 pytest.importorskip("torch")
 
@@ -54,11 +53,22 @@ CASES = [
     ("render-group", ["render-dataset", "--groups", "T,Q7", "--out", "{OUT}/ds"], "Q7"),
     ("render-group-without-solid", ["render-dataset", "--groups", "D5", "--out", "{OUT}/ds"], "no shipped solid has the group D5"),
     ("render-nothing", ["render-dataset", "--out", "{OUT}/ds"], "no objects to render: give --classes, --groups or --mesh"),
+    # issue 24.5, 24.6, 24.8: blank images, tracebacks, messages
+    ("render-distance-inside", R + ["--distance", "1"], "--distance 1: the camera is inside or touching object 1"),
+    ("render-seed", R + ["--seed", "-1"], "--seed must lie in [0, 4294966], got -1"),
+    ("render-frame", ["render-dataset", "--groups", "T@1e300,0,0", "--out", "{OUT}/ds"], "is longer than 1e+06 rad"),
+    ("render-empty-frame", ["render-dataset", "--groups", "O@", "--out", "{OUT}/ds"], "nothing after '@'"),
+    ("render-mesh-folder", R + ["--mesh", "{WORLD}"], "{WORLD}: is a folder, not a mesh file"),
+    ("render-n-type", R + ["--n", "many"], "argument --n: invalid int value: 'many' (see sarr-viz render-dataset --help)"),
     # train
     ("train-batch-size", T + ["--batch-size", "0"], "batch_size = 0: must be >= 1"),
     ("train-lr", T + ["--lr", "nan"], "lr = nan: must be a positive number"),
     ("train-threads", T + ["--threads", "-1"], "threads = -1: must be >= 0"),
     ("train-workers", T + ["--workers", "-2"], "workers = -2: must be >= 0 (or -1: auto)"),
+    ("train-stages", T + ["--stages", "20"], "training needs about"),  # issue 24.6: ran out of memory
+    ("train-width", T + ["--width", "100000"], "at most width = "),
+    ("train-input-size", T + ["--input-size", "1000000"], "at most input_size = "),
+    ("train-abbreviation", T + ["--represent", "sarr"], "unrecognized arguments: --represent"),  # issue 24.8
     ("train-dataset", ["train", "--dataset", "{OUT}/nowhere", "--out", "{OUT}/run"], "nowhere: no such dataset folder"),
     ("train-sarr-on-a-group", T + ["--class-map", "{WORLD}/groups.json", "--val-split", "", "--min-visib", "0"],
      "representation SARR needs a per-axis kappa, but group:T (T) (obj_id 2) has none"),
@@ -81,22 +91,45 @@ def _files(root: Path) -> dict[str, int]:
     return {str(p.relative_to(root)): p.stat().st_size for p in root.rglob("*")} if root.exists() else {}
 
 
+def _args(argv: list[str], world: dict[str, Path], case: Path) -> tuple[list[str], dict[str, str]]:
+    subs = {**{k: str(v) for k, v in world.items()}, "OUT": str(case)}
+    return [a.format(**subs) for a in argv], subs
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("argv, message", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
-def test_bad_input_is_one_line_exit_2_and_leaves_nothing(tmp_path, world, argv, message):
+def test_bad_input_is_one_line_exit_2_and_leaves_nothing(tmp_path, world, argv, message, capsys, monkeypatch):
     case = tmp_path / "case"
     case.mkdir()
-    subs = {**{k: str(v) for k, v in world.items()}, "OUT": str(case)}
-    args = [a.format(**subs) for a in argv]
+    monkeypatch.chdir(tmp_path)
+    args, subs = _args(argv, world, case)
     before, shared = _files(case), _files(world["WORLD"])
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
-           "PYTHONWARNINGS": "ignore::DeprecationWarning"}
-    proc = subprocess.run([sys.executable, "-m", "sarr_viz", *args], cwd=tmp_path, env=env, capture_output=True, text=True,
-                          timeout=180)
-    err = [line for line in proc.stderr.splitlines() if line.strip()]
-    assert proc.returncode == 2, proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert len(err) == 1, proc.stderr
-    assert err[0].startswith(f"sarr-viz {args[0]}: error: ") and message.format(**subs) in err[0], err[0]
+    code, _, err = run_cli(args, capsys)
+    assert_one_line_error(code, err, args[0], message.format(**subs))
     assert _files(case) == before, "left files behind"
     assert _files(world["WORLD"]) == shared, "changed the shared dataset or checkpoint"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case_id", first_per_command([(c[0], c[1]) for c in CASES]))
+def test_bad_input_as_a_process(tmp_path, world, case_id):
+    _, argv, message = next(c for c in CASES if c[0] == case_id)
+    case = tmp_path / "case"
+    case.mkdir()
+    args, subs = _args(argv, world, case)
+    code, _, err = run_cli_process(args, tmp_path)
+    assert_one_line_error(code, err, args[0], message.format(**subs))
+    assert _files(case) == {}
+
+
+@pytest.mark.slow
+def test_a_run_whose_steps_are_mostly_non_finite_stops_with_one_line(tmp_path, world, capsys, monkeypatch):
+    """Issue 24.5: ``--lr 1e30`` made 9 of 10 steps non-finite, then said "done" with exit 0."""
+    monkeypatch.chdir(tmp_path)
+    args, _ = _args(T + ["--lr", "1e30", "--batch-size", "1", "--val-split", ""], world, tmp_path)
+    code, out, err = run_cli(args, capsys)
+    assert code == 2, err
+    assert "done" not in out
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("sarr-viz train: error: ") and "had a non-finite loss or gradient" in last, last
+    assert "Lower lr (now 1e+30)" in last

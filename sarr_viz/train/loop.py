@@ -16,10 +16,15 @@ Reliability:
 
 * Resume is exact: the checkpoint holds weights, optimiser, scheduler, RNG states and the
   position inside the epoch; the sample order depends only on ``(seed, epoch)``.  SIGTERM
-  or SIGINT stop the run after the current step with a ``last.pt`` at that step (exit 143
-  / 130); ``checkpoint_every`` also writes it every N steps, for a ``kill -9``.
+  or SIGINT stop the run at once with a ``last.pt`` at the last finished step (exit 143
+  / 130): a step in its forward or backward pass is abandoned (one process; under DDP the
+  ranks finish the step together); ``checkpoint_every`` also writes it every N steps, for a
+  ``kill -9``.
 * A non-finite loss or gradient skips the step (counted in the logs); after
-  ``max_nonfinite`` in a row the run stops with :class:`TrainingError`.
+  ``max_nonfinite`` in a row, or when half the steps of an epoch or more were skipped, the
+  run stops with :class:`TrainingError`.
+* A network whose training would not fit in the free memory (``stages``, ``width``,
+  ``input_size``) is refused before any file is written, saying what would fit.
 * Under ``torchrun`` it runs DistributedDataParallel (:mod:`.distributed`); only rank 0
   logs, validates and writes files, and reports for every rank (the ranks meet at a final
   barrier, and their weights are checked to agree after every epoch).
@@ -546,7 +551,7 @@ class _Run:
     def end_epoch(self, t_epoch: float) -> None:
         """Validate, step the scheduler, check the replicas agree, checkpoint and log."""
         a = self.accum
-        if 2 * a["nonfinite"] > self.step_in_epoch:
+        if a["nonfinite"] and 2 * a["nonfinite"] >= self.step_in_epoch:  # half the steps or more
             raise TrainingError(
                 f"{a['nonfinite']} of the {self.step_in_epoch} steps of epoch {self.epoch + 1} had a non-finite loss or "
                 f"gradient (skipped); stopped instead of reporting a run that did not train. Lower lr "
