@@ -53,6 +53,8 @@ CASES = [
     (["--class", "group:Q7"], "Q7"),
     (["--class", "group:T@1,2"], "T@1,2"),
     (["--class", "group:T", "--component", "c_alpha"], "no kappa"),
+    (["--class", "group:{tmp}/none.json"], "none.json: no such file"),  # issue 24.8: "not read from the browser"
+    (["--class", "group:O@"], "nothing after '@'"),  # issue 24.4: read as O
     (["--view", "cube"], "cube"),
     (["--data-root", "{missing}"], "nope.ply: not a folder"),
     (["--gt", "{gt}"], "--pred"),

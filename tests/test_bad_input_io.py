@@ -45,6 +45,8 @@ def files(tmp_path: Path) -> dict[str, str]:
         "unknown_obj": _row(R[0], obj=99),
         "two_r": _row(2 * R[0]),
         "reflection": _row(R[0] @ np.diag([1.0, 1.0, -1.0])),
+        "inf_r": _row(np.full((3, 3), np.inf)),  # issue 24.5: was counted as a nan (missing) rotation
+        "nan_t": _row(R[0], t="nan nan nan"),  # issue 24.5: was written back as an empty t
     }
     out = {"good": str(inp / "good.csv"), "dir": str(inp), "mem": "/proc/self/mem"}
     for name, row in bad.items():
@@ -70,6 +72,8 @@ BAD_INPUTS = [
     ("inf_score", "{FILE}:3: score 'inf' is not finite"),
     ("inf_time", "{FILE}:3: time 'inf' is not finite"),
     ("huge_id", "{FILE}:3: im_id '99999999999999999999' is out of range"),
+    ("inf_r", "{FILE}:3: R is not finite: 'inf inf inf"),
+    ("nan_t", "{FILE}:3: t is not finite: 'nan nan nan'"),
     ("mem", "/proc/self/mem: cannot read ("),
     ("dir", "{FILE}: is a folder, not a file"),
 ]
@@ -96,6 +100,24 @@ BAD_OUTPUTS = [
     ("missing/o{EXT}", "folder {TMP}/missing does not exist"),
 ]
 EXT = {"map": ".csv", "eval": ".json", "check": ".json", "plot-recall": ".png"}
+
+
+# Usage errors (issue 24.8): argparse's own, as one line naming the flag and --help.
+USAGE = [
+    (["plot", "confusion", "--gt", "{GOOD}", "--pred", "{GOOD}"], "plot confusion", "unrecognized arguments: --gt"),  # was --gt-column
+    (["eval", "--gt", "{GOOD}", "--pred", "{GOOD}", "--thresholds", "x", "--dataset", "tless"], "eval", "(see sarr-viz eval --help)"),
+    (["map", "{GOOD}", "--kap", "1,1,2", "--out", "{OUT}/o.csv"], "map", "--kap"),
+    (["plot", "--dpi", "x"], "plot", "argument --dpi: invalid float value: 'x' (see sarr-viz plot --help)"),
+    (["nosuch"], "", "invalid choice: 'nosuch'"),
+]
+
+
+@pytest.mark.parametrize("argv, command, expected", USAGE, ids=[" ".join(a[:2]) for a, _, _ in USAGE])
+def test_usage_errors_are_one_line(files, tmp_path, capsys, argv, command, expected):
+    argv = [_fill(a, {"{GOOD}": files["good"], "{OUT}": files["folder_out"]}) for a in argv]
+    line = _run_one_line(argv, capsys)
+    assert line.startswith(" ".join(["sarr-viz", command]).strip() + ": error: "), line
+    assert expected in line and line.endswith("--help)"), line
 
 
 def _listing(root: Path) -> list[str]:
