@@ -37,6 +37,7 @@ from typing import Any, Iterable, Literal, Mapping, Sequence, Union
 import numpy as np
 
 from .errors import InputError
+from .groups import group_trace_matrix, named_group
 from .io.bop import BopReadWarning, PoseTable, filter_targets, read_results, read_targets
 from .io.bop_dataset import read_scene_gt, read_scene_gt_info
 from .io.jsonfile import write_json
@@ -63,6 +64,8 @@ from .metrics import (
 )
 
 __all__ = ["TaskResult", "EvalResult", "evaluate", "load_visibility", "TASKS"]
+
+_TRIVIAL = named_group("C1")  # e is d_G of the trivial group
 
 Task = Literal["siso", "vivo"]
 TaskChoice = Literal["siso", "vivo", "both"]
@@ -602,6 +605,35 @@ class _Scorer:
             out[sel] = visual_error_deg(self.pred_raw[pi[sel]], self.gt_raw[gi[sel]], self.syms[c].group())  # type: ignore[index]
         return out
 
+    def block_c(self, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+        """``e`` in degrees of all pairs of ground-truth rows ``gi`` and prediction rows ``pi``: ``(a, b)``."""
+        return self._block(self.gt.R[gi], self.pred.R[pi], None)
+
+    def block_s(self, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
+        """``d_G`` in degrees of all pairs (the rows of one key: one object, one symmetry): ``(a, b)``."""
+        assert self.syms is not None and self.gt_raw is not None and self.pred_raw is not None
+        codes = np.unique(self.code[gi])
+        if len(codes) > 1:  # not one key's rows: pair by pair
+            return self.cost_s(np.repeat(gi, len(pi)), np.tile(pi, len(gi))).reshape(len(gi), len(pi))
+        return self._block(self.gt_raw[gi], self.pred_raw[pi], self.syms[int(codes[0])].group())
+
+    @staticmethod
+    def _block(R_gt: np.ndarray, R_pred: np.ndarray, group: Any) -> np.ndarray:
+        """Errors in degrees from the all-pairs traces (180 where a rotation is not finite)."""
+        ok_g = np.isfinite(R_gt).all(axis=(1, 2))
+        ok_p = np.isfinite(R_pred).all(axis=(1, 2))
+        A = R_gt if ok_g.all() else np.where(ok_g[:, None, None], R_gt, np.eye(3))
+        B = R_pred if ok_p.all() else np.where(ok_p[:, None, None], R_pred, np.eye(3))
+        e = group_trace_matrix(A, B, group if group is not None else _TRIVIAL)
+        e -= 1.0  # in place: arccos((tr - 1) / 2) in degrees
+        e *= 0.5
+        np.clip(e, -1.0, 1.0, out=e)
+        np.arccos(e, out=e)
+        e *= 180.0 / math.pi
+        if not (ok_g.all() and ok_p.all()):
+            e[~(ok_g[:, None] & ok_p[None, :])] = MISSING_ERROR_DEG
+        return e
+
     @staticmethod
     def errors(cost: PairCost, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
         """Errors of matched pairs; 180 deg where ``pi`` is -1 (no prediction)."""
@@ -628,9 +660,9 @@ def _score_task(name: Task, sc: _Scorer, groups: Groups, siso: SisoChoice, gt_in
             pi_s, e_s = pi, sc.errors(sc.cost_s, gi, pi)
     else:
         gi = np.arange(len(sc.gt))
-        pi, e = assign_min_cost(gt_group, pred_group, n_groups, sc.cost_c, return_cost=True)
+        pi, e = assign_min_cost(gt_group, pred_group, n_groups, sc.cost_c, return_cost=True, block_cost=sc.block_c)
         if sc.syms is not None:
-            pi_s, e_s = assign_min_cost(gt_group, pred_group, n_groups, sc.cost_s, return_cost=True)
+            pi_s, e_s = assign_min_cost(gt_group, pred_group, n_groups, sc.cost_s, return_cost=True, block_cost=sc.block_s)
     names = np.array([s.name for s in sc.syms], dtype=object) if sc.syms is not None else None
     return TaskResult(
         task=name,

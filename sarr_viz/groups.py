@@ -61,6 +61,7 @@ __all__ = [
     "parse_group",
     "is_group_spec",
     "group_distance",
+    "group_trace_matrix",
     "nearest_to_identity",
 ]
 
@@ -955,6 +956,44 @@ def group_distance(R1: Any, R2: Any, group: RotationGroup) -> Any:
     with np.errstate(over="ignore", invalid="ignore"):  # garbage in (huge entries) gives pi, not a warning
         M = np.einsum("...ji,...jk->...ik", R1, R2)
         return _stable_angle(np, _closest_product(np, M, group, group.elements))
+
+
+def group_trace_matrix(R1: np.ndarray, R2: np.ndarray, group: RotationGroup) -> np.ndarray:
+    """``max_{g in G} tr(R1[i]^T R2[j] g)`` for all pairs: ``(m, 3, 3), (n, 3, 3) -> (m, n)``.
+
+    The all-pairs form of :func:`group_distance` (``d_G = arccos((t - 1) / 2)``), as matrix
+    products: each trace is a Frobenius product ``<R1, R2 W>`` with ``W`` one of the group's
+    elements (finite part), so an ``m x n`` block costs ``O((m + n) |G|)`` matrix work and no
+    ``(m n, 3, 3)`` arrays.  A continuous axis ``u`` has the closed form per coset
+    representative ``h`` (``N = R1^T R2 h``): ``u.N.u + sqrt((tr N - u.N.u)^2 + tr(N [u]x)^2)``.
+    ``SO3`` gives 3 (every pair coincides).  For a ranking or an assignment; the angle near 0
+    from ``arccos`` of this trace keeps only half the digits (use :func:`group_distance` there).
+
+    Args:
+        R1: ``(m, 3, 3)`` rotations (finite).
+        R2: ``(n, 3, 3)`` rotations (finite).
+        group: the symmetry group.
+
+    Returns:
+        ``(m, n)`` float64 traces in [-1, 3].
+    """
+    A = np.asarray(R1, dtype=np.float64)
+    B = np.asarray(R2, dtype=np.float64)
+    if A.ndim != 3 or B.ndim != 3 or A.shape[1:] != (3, 3) or B.shape[1:] != (3, 3):
+        raise ValueError(f"expected (m, 3, 3) and (n, 3, 3) rotations, got shapes {A.shape} and {B.shape}")
+    if group.is_so3:
+        return np.full((len(A), len(B)), 3.0)
+    a9 = A.reshape(len(A), 9)
+    g, n = len(group.elements), len(B)
+    Bh = B[None] @ group.elements[:, None]  # (g, n, 3, 3): R2 h for each element / coset representative
+    if group.axis is None:
+        return (a9 @ Bh.reshape(g * n, 9).T).reshape(len(A), g, n).max(axis=1)
+    u = np.asarray(group.axis, dtype=np.float64)
+    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    W = np.stack([np.eye(3), np.outer(u, u), ux])  # tr N, u.N.u, tr(N [u]x) as <R1, R2 h W>
+    f = (a9 @ (Bh[None] @ W[:, None, None]).reshape(3 * g * n, 9).T).reshape(len(A), 3, g, n)
+    tr, uu, sk = f[:, 0], f[:, 1], f[:, 2]
+    return (uu + np.sqrt((tr - uu) ** 2 + sk**2)).max(axis=1)
 
 
 def nearest_to_identity(R: np.ndarray, group: RotationGroup) -> np.ndarray:

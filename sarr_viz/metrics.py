@@ -21,6 +21,7 @@ from typing import Callable, Literal, Sequence, overload
 
 import numpy as np
 
+from .resources import one_blas_thread
 from .symmetry import SymLike, visual_distance
 
 __all__ = [
@@ -191,15 +192,22 @@ def _ranges(start: np.ndarray, count: np.ndarray) -> np.ndarray:
     return np.repeat(start, count) + (np.arange(total) - offs)
 
 
+BlockCost = Callable[[np.ndarray, np.ndarray], np.ndarray]
+_CHUNK_PAIRS = 1 << 19  # pairs per pair_cost call: bounds the memory of the (pairs, 3, 3) arrays
+_BLOCK_PAIRS = 4096  # keys with more pairs than this use block_cost (one matrix per key)
+
+
 @overload
 def assign_min_cost(
-    gt_group: np.ndarray, pred_group: np.ndarray, n_groups: int, pair_cost: PairCost, return_cost: Literal[False] = False
+    gt_group: np.ndarray, pred_group: np.ndarray, n_groups: int, pair_cost: PairCost, return_cost: Literal[False] = False,
+    block_cost: BlockCost | None = None,
 ) -> np.ndarray: ...
 
 
 @overload
 def assign_min_cost(
-    gt_group: np.ndarray, pred_group: np.ndarray, n_groups: int, pair_cost: PairCost, return_cost: Literal[True]
+    gt_group: np.ndarray, pred_group: np.ndarray, n_groups: int, pair_cost: PairCost, return_cost: Literal[True],
+    block_cost: BlockCost | None = None,
 ) -> tuple[np.ndarray, np.ndarray]: ...
 
 
@@ -209,6 +217,7 @@ def assign_min_cost(
     n_groups: int,
     pair_cost: PairCost,
     return_cost: bool = False,
+    block_cost: BlockCost | None = None,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Minimum-cost one-to-one matching of predictions to ground truths within each group.
 
@@ -217,59 +226,108 @@ def assign_min_cost(
         pred_group: ``(M,)`` group id of each prediction row, -1 to ignore it.
         n_groups: number of groups.
         pair_cost: ``pair_cost(gt_idx (P,), pred_idx (P,)) -> (P,)`` finite costs (degrees),
-            called at most twice with all needed pairs at once.
-
+            called with at most about 500k pairs at a time (the memory stays bounded).
         return_cost: also return the cost of each match (saves computing it again).
+        block_cost: optional ``block_cost(gt_idx (a,), pred_idx (b,)) -> (a, b)``, the same
+            costs for all pairs of one group as a matrix (e.g. from matrix products), used for
+            groups of more than 4096 pairs; ``pair_cost`` then gives the matched pairs' costs.
 
     Returns:
         ``(N,)`` int64: the matched prediction row of each ground truth, -1 where its group
         has fewer predictions than instances (or none).  A group with one instance takes its
         cheapest prediction (first in file order on ties); larger groups are solved with
-        ``scipy.optimize.linear_sum_assignment``.  With ``return_cost``, also ``(N,)``
-        float64 costs of the matches, :data:`MISSING_ERROR_DEG` where unmatched.
+        ``scipy.optimize.linear_sum_assignment``, one group at a time for the large ones, so
+        no array spans all pairs of all groups.  With ``return_cost``, also ``(N,)`` float64
+        costs of the matches, :data:`MISSING_ERROR_DEG` where unmatched.
     """
     gt_group = np.asarray(gt_group, dtype=np.int64).reshape(-1)
     pred_group = np.asarray(pred_group, dtype=np.int64).reshape(-1)
     match = np.full(len(gt_group), -1, dtype=np.int64)
     matched_cost = np.full(len(gt_group), MISSING_ERROR_DEG)
-    g_order, g_start, g_count = _segments(gt_group, n_groups)
-    p_order, p_start, p_count = _segments(pred_group, n_groups)
+    g_seg = _segments(gt_group, n_groups)
+    p_seg = _segments(pred_group, n_groups)
+    g_count, p_count = g_seg[2], p_seg[2]
     has_pred = p_count > 0
 
     # Single instance: argmin over its group's predictions.
     single = np.flatnonzero((g_count == 1) & has_pred)
-    if single.size:
-        gi = g_order[g_start[single]]
-        n_p = p_count[single]
-        pi = p_order[_ranges(p_start[single], n_p)]
-        seg = np.repeat(np.arange(single.size), n_p)
-        cost = np.asarray(pair_cost(np.repeat(gi, n_p), pi), dtype=np.float64)
-        best = np.lexsort((pi, cost, seg))  # per segment: lowest cost, then earliest row
-        first = np.ones(best.size, bool)
-        first[1:] = seg[best[1:]] != seg[best[:-1]]
-        match[gi] = pi[best[first]]
-        matched_cost[gi] = cost[best[first]]
+    for part in _chunked(single, p_count[single]):
+        _assign_single(part, g_seg, p_seg, pair_cost, match, matched_cost)
 
-    # Several instances: one cost evaluation for all blocks, then an assignment per group.
+    # Several instances: small groups in chunks of pairs, large ones one matrix each.
     multi = np.flatnonzero((g_count > 1) & has_pred)
-    if multi.size:
-        from scipy.optimize import linear_sum_assignment
-
-        n_g, n_p = g_count[multi], p_count[multi]
-        sizes = n_g * n_p
-        gi_all = np.repeat(g_order[_ranges(g_start[multi], n_g)], np.repeat(n_p, n_g))
-        # Predictions of each group, tiled once per instance of the group (row-major blocks).
-        pred_rows = p_order[_ranges(p_start[multi], n_p)]
-        p_off = np.concatenate([[0], np.cumsum(n_p)[:-1]])
-        tile = _ranges(np.repeat(p_off, n_g), np.repeat(n_p, n_g))
-        pi_all = pred_rows[tile]
-        cost = np.asarray(pair_cost(gi_all, pi_all), dtype=np.float64)
-        offs = np.concatenate([[0], np.cumsum(sizes)])
-        for k in range(multi.size):
-            a, b = int(n_g[k]), int(n_p[k])
-            lo = int(offs[k])
-            block = cost[lo : lo + a * b].reshape(a, b)
-            r, c = linear_sum_assignment(block)
-            match[gi_all[lo + r * b]] = pi_all[lo + r * b + c]
-            matched_cost[gi_all[lo + r * b]] = block[r, c]
+    sizes = g_count[multi] * p_count[multi]
+    large = sizes > _BLOCK_PAIRS if block_cost is not None else np.zeros(multi.size, bool)
+    for part in _chunked(multi[~large], sizes[~large]):
+        _assign_pairs(part, g_seg, p_seg, pair_cost, match, matched_cost)
+    if large.any():
+        assert block_cost is not None
+        rows = _assign_blocks(multi[large], g_seg, p_seg, block_cost, match)
+        matched_cost[rows] = np.asarray(pair_cost(rows, match[rows]), dtype=np.float64)
     return (match, matched_cost) if return_cost else match
+
+
+Segments = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _chunked(keys: np.ndarray, pairs: np.ndarray) -> list[np.ndarray]:
+    """``keys`` cut into runs of at most :data:`_CHUNK_PAIRS` pairs (a larger key alone)."""
+    if keys.size == 0:
+        return []
+    cut = np.cumsum(pairs) // _CHUNK_PAIRS
+    bounds = np.flatnonzero(np.diff(cut)) + 1
+    return np.split(keys, bounds)
+
+
+def _assign_single(keys: np.ndarray, g_seg: Segments, p_seg: Segments, pair_cost: PairCost,
+                   match: np.ndarray, matched_cost: np.ndarray) -> None:
+    (g_order, g_start, _), (p_order, p_start, p_count) = g_seg, p_seg
+    gi = g_order[g_start[keys]]
+    n_p = p_count[keys]
+    pi = p_order[_ranges(p_start[keys], n_p)]
+    seg = np.repeat(np.arange(keys.size), n_p)
+    cost = np.asarray(pair_cost(np.repeat(gi, n_p), pi), dtype=np.float64)
+    best = np.lexsort((pi, cost, seg))  # per segment: lowest cost, then earliest row
+    first = np.ones(best.size, bool)
+    first[1:] = seg[best[1:]] != seg[best[:-1]]
+    match[gi] = pi[best[first]]
+    matched_cost[gi] = cost[best[first]]
+
+
+def _assign_pairs(keys: np.ndarray, g_seg: Segments, p_seg: Segments, pair_cost: PairCost,
+                  match: np.ndarray, matched_cost: np.ndarray) -> None:
+    """One cost evaluation for all blocks of ``keys``, then an assignment per group."""
+    from scipy.optimize import linear_sum_assignment
+
+    (g_order, g_start, g_count), (p_order, p_start, p_count) = g_seg, p_seg
+    n_g, n_p = g_count[keys], p_count[keys]
+    gi_all = np.repeat(g_order[_ranges(g_start[keys], n_g)], np.repeat(n_p, n_g))
+    # Predictions of each group, tiled once per instance of the group (row-major blocks).
+    pred_rows = p_order[_ranges(p_start[keys], n_p)]
+    p_off = np.concatenate([[0], np.cumsum(n_p)[:-1]])
+    pi_all = pred_rows[_ranges(np.repeat(p_off, n_g), np.repeat(n_p, n_g))]
+    cost = np.asarray(pair_cost(gi_all, pi_all), dtype=np.float64)
+    offs = np.concatenate([[0], np.cumsum(n_g * n_p)])
+    for k in range(keys.size):
+        a, b = int(n_g[k]), int(n_p[k])
+        lo = int(offs[k])
+        block = cost[lo : lo + a * b].reshape(a, b)
+        r, c = linear_sum_assignment(block)
+        match[gi_all[lo + r * b]] = pi_all[lo + r * b + c]
+        matched_cost[gi_all[lo + r * b]] = block[r, c]
+
+
+def _assign_blocks(keys: np.ndarray, g_seg: Segments, p_seg: Segments, block_cost: BlockCost, match: np.ndarray) -> np.ndarray:
+    """An assignment per group from its cost matrix; returns the matched ground-truth rows."""
+    from scipy.optimize import linear_sum_assignment
+
+    (g_order, g_start, g_count), (p_order, p_start, p_count) = g_seg, p_seg
+    rows = []
+    with one_blas_thread():
+        for k in keys.tolist():
+            gi = g_order[g_start[k] : g_start[k] + g_count[k]]
+            pi = p_order[p_start[k] : p_start[k] + p_count[k]]
+            r, c = linear_sum_assignment(np.asarray(block_cost(gi, pi), dtype=np.float64))
+            match[gi[r]] = pi[c]
+            rows.append(gi[r])
+    return np.concatenate(rows)

@@ -14,6 +14,7 @@ so the default is what is free, not what exists.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from dataclasses import dataclass
@@ -109,4 +110,18 @@ def available_memory_bytes() -> int:
     except (OSError, ValueError):
         pass
     return int(avail) if avail is not None else 8 << 30
+
+
+def one_blas_thread() -> contextlib.AbstractContextManager:
+    """BLAS on one thread inside the block (threadpoolctl; a no-op where it is missing).
+
+    Many small matrix products (an assignment's ``200 x 200`` cost blocks) run several times
+    slower with OpenBLAS's threads on a loaded machine: measured 3.8 s against 1.1 s CPU for
+    ViVo on 40k rows (``benchmarks/bench_vivo.py``).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a dependency; then BLAS keeps its own thread count
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
 

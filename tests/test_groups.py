@@ -293,3 +293,22 @@ def test_visual_distance_takes_any_group_spec():
     assert S.visual_distance(R1, R2, "O").max() < 1e-9
     assert S.visual_distance(R1, R2, "CUBE").max() < 1e-9  # the same group as a kappa
     assert S.visual_distance(R1, R2, "T").max() > 0.1  # a turn T does not have
+
+
+@pytest.mark.parametrize("spec", ["C1", "C4", "D6", "T", "O", "I", "Cinf", "Dinf", "SO3", "Cinf@0.3,0.2,0.1",
+                                  "Dinf@axis=1,1,0", "D3@0.4,0.1,0.9", "O@1,2,3"])
+def test_group_trace_matrix_is_d_g_of_every_pair(spec):
+    """The all-pairs traces (ViVo's cost blocks, issue 24.7) give group_distance for every pair."""
+    group = G.parse_group(spec)
+    A = Rotation.random(40, random_state=3).as_matrix()
+    B = np.concatenate([Rotation.random(30, random_state=4).as_matrix(), A[:5] @ group.sample(4)[-1]])  # coinciding poses too
+    tr = G.group_trace_matrix(A, B, group)
+    assert tr.shape == (40, 35)
+    d = np.arccos(np.clip((tr - 1) / 2, -1, 1))
+    ref = G.group_distance(A[:, None], B[None], group)
+    assert np.abs(d - ref).max() < 2e-7  # arccos near 0 keeps half the digits
+
+
+def test_group_trace_matrix_rejects_bad_shapes():
+    with pytest.raises(ValueError, match=r"\(m, 3, 3\)"):
+        G.group_trace_matrix(np.eye(3), np.eye(3)[None], G.named_group("C2"))

@@ -224,3 +224,25 @@ def test_nan_predictions_lose_the_matching_to_finite_ones():
 
     m = assign_min_cost(np.array([0, 0]), np.array([0, 0, 0]), 1, cost)
     assert m.tolist() == [2, 1]
+
+
+def test_assignment_from_cost_blocks_is_the_pairwise_one():
+    """Large keys are assigned from one cost matrix each (issue 24.7): the same matches and
+    costs as from the pairs, with no array over all pairs of all keys."""
+    rng = np.random.default_rng(5)
+    gt_group = np.repeat(np.arange(4), [80, 70, 1, 3])  # two large keys, a single, a small one
+    pred_group = np.concatenate([np.repeat(np.arange(4), [90, 60, 4, 3]), [-1]])
+    rng.shuffle(pred_group)
+    G = random_rotations(len(gt_group), seed=6)
+    P = random_rotations(len(pred_group), seed=7)
+
+    def pair(gi, pi):
+        return rotation_error_deg(P[pi], G[gi])
+
+    def block(gi, pi):
+        return rotation_error_deg(P[pi][None], G[gi][:, None])
+
+    ref, ref_cost = assign_min_cost(gt_group, pred_group, 4, pair, return_cost=True)
+    got, got_cost = assign_min_cost(gt_group, pred_group, 4, pair, return_cost=True, block_cost=block)
+    assert np.array_equal(got, ref) and np.array_equal(got_cost, ref_cost)
+    assert (got[gt_group == 1] >= 0).sum() == 60  # 70 instances, 60 predictions
