@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up sarr-viz in ./.venv on a fresh machine.
-#   bash scripts/setup.sh          # the explorer and figures (viser, pyrender, matplotlib)
-#   bash scripts/setup.sh --dev    # everything: training (torch CPU), tests, headless Chromium
+#   bash scripts/setup.sh          # the explorer, figures and training (viser, pyrender, matplotlib, torch CPU)
+#   bash scripts/setup.sh --dev    # everything: also the tests' tools and headless Chromium
 # System packages (EGL for offscreen rendering, Chromium for browser tests) are installed with
 # apt-get when run as root on Debian/Ubuntu; otherwise the script says what is missing.
 set -euo pipefail
@@ -31,10 +31,15 @@ fi
 PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
+# The CPU build of torch first (train, predict, compare need it): a plain `torch` requirement
+# would pull a multi-GB CUDA build.  Where no torch can be had, the rest still installs and
+# those commands say in one line how to get it.
+.venv/bin/python -m pip install -q "torch==2.13.0" || .venv/bin/python -m pip install -q "torch>=2.1" \
+  || echo "setup: warning: no torch installed: train, predict and compare need it (pip install torch)" >&2
 if [ "$DEV" = 1 ]; then
-  # The CPU build first: a plain `torch` requirement would pull a multi-GB CUDA build.
-  .venv/bin/python -m pip install -q "torch==2.13.0" || .venv/bin/python -m pip install -q "torch>=2.1"
   .venv/bin/python -m pip install -q -e ".[all]"
+elif .venv/bin/python -c "import torch" >/dev/null 2>&1; then
+  .venv/bin/python -m pip install -q -e ".[viz,train]"
 else
   .venv/bin/python -m pip install -q -e ".[viz]"
 fi

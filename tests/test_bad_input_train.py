@@ -133,3 +133,37 @@ def test_a_run_whose_steps_are_mostly_non_finite_stops_with_one_line(tmp_path, w
     last = err.strip().splitlines()[-1]
     assert last.startswith("sarr-viz train: error: ") and "had a non-finite loss or gradient" in last, last
     assert "Lower lr (now 1e+30)" in last
+
+
+def _without(monkeypatch: pytest.MonkeyPatch, module: str) -> None:
+    """Make ``import MODULE`` fail as where it is not installed (a finder that refuses it, the
+    loaded copy hidden), and forget the project's modules that hold it."""
+    import sys
+
+    class Refuse:
+        @staticmethod
+        def find_spec(name, path=None, target=None):
+            if name == module or name.startswith(module + "."):
+                raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+            return None
+
+    monkeypatch.setattr(sys, "meta_path", [Refuse(), *sys.meta_path])
+    for name in [m for m in sys.modules if m == module or m.startswith((module + ".", "sarr_viz.train"))
+                 or m in ("sarr_viz.cli.compare", "sarr_viz.cli.train", "sarr_viz.cli.predict")]:
+        monkeypatch.delitem(sys.modules, name)
+
+
+@pytest.mark.parametrize("argv", [["train", "--dataset", "ds"], ["predict", "-c", "x.pt", "--out", "p.csv"], ["compare", "--out", "c"]],
+                         ids=["train", "predict", "compare"])
+def test_without_torch_the_commands_say_how_to_get_it(argv, tmp_path, capsys, monkeypatch):
+    """Issue 24.1: plain `setup.sh` used to install no torch, and these ended in ModuleNotFoundError."""
+    monkeypatch.chdir(tmp_path)
+    _without(monkeypatch, "torch")
+    code, _, err = run_cli(argv, capsys)
+    assert_one_line_error(code, err, argv[0], "needs PyTorch, which is not installed: run `bash scripts/setup.sh`")
+
+
+def test_train_help_needs_no_torch(capsys, monkeypatch):
+    _without(monkeypatch, "torch")
+    code, out, _ = run_cli(["train", "--help"], capsys)
+    assert code == 0 and "--representation" in out

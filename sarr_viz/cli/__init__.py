@@ -79,6 +79,15 @@ def _command_of(argv: Sequence[str]) -> str | None:
     return None
 
 
+# Optional dependencies a subcommand may need, and how to get them (one line).
+_OPTIONAL = {
+    "torch": "this command needs PyTorch, which is not installed: run `bash scripts/setup.sh` (it installs the CPU "
+    "build) or `.venv/bin/pip install torch`",
+    "viser": "this command needs viser, which is not installed: run `bash scripts/setup.sh` or `.venv/bin/pip install -e '.[viz]'`",
+    "pyrender": "this command needs pyrender, which is not installed: run `bash scripts/setup.sh` or `.venv/bin/pip install -e '.[viz]'`",
+}
+
+
 def _innermost(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:
     """The parser of the (sub)subcommand ``args`` names (``sarr-viz plot recall``)."""
     while True:
@@ -120,6 +129,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(args.func(args) or 0)
     except SarrVizError as exc:
         print(f"sarr-viz {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:
+        if exc.name not in _OPTIONAL:
+            raise
+        print(f"sarr-viz {args.command}: error: {_OPTIONAL[exc.name]}", file=sys.stderr)
         return 2
     except OSError as exc:
         # A file-system error the library did not turn into an InputError: still one line.
