@@ -57,6 +57,7 @@ CASES = [
     (["--group", "group:{in}/empty.json", *H], "empty.json: 'elements' is empty"),
     # issue 24.6: tracebacks
     (["--group", "T@1e300,0,0", *H], "frame rotation vector [1e+300, 0.0, 0.0] is longer than 1e+06 rad"),
+    (["--group", "group:{in}/frame.json", *H], "frame rotation vector [1e+300, 0.0, 0.0] is longer than 1e+06 rad"),
     (["--class", "II", "--space", "random", "--seed", "-1"], "seed -1 of a random grid must lie in [0, 4294967295]"),
     # issue 24.8: the bound, not the generic message; argparse errors in one line
     (["--group", "C100000", *H], "invalid group 'C100000': C<n> needs 1 <= n <= 360"),
@@ -74,6 +75,7 @@ def folders(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[Path, Path
     for name, elements in GROUP_FILES.items():
         text = elements if isinstance(elements, str) else json.dumps(elements)
         (inp / f"{name}.json").write_text(f'{{"elements": {text}}}')
+    (inp / "frame.json").write_text('{"group": {"type": "T", "frame": [1e300, 0, 0]}}')  # as detect --json writes it
     monkeypatch.chdir(cwd)
     return inp, cwd
 
