@@ -38,7 +38,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ._backend import is_tensor
-from .errors import InputError, SymmetryError
+from .errors import InputError, SarrVizWarning, SymmetryError
 from .io.jsonfile import read_json  # a base utility (errors and atomic writes only), not the BOP layer
 
 __all__ = [
@@ -54,11 +54,14 @@ __all__ = [
     "group_from_rotations",
     "group_from_bop",
     "group_from_file",
+    "group_from_elements",
+    "validate_group_elements",
     "identify_group",
     "same_group",
     "parse_group",
     "is_group_spec",
     "group_distance",
+    "group_trace_matrix",
     "nearest_to_identity",
     "nearest_member",
 ]
@@ -72,6 +75,8 @@ GROUP_SPEC_FORMS = (
 )
 _MAX_N = 360  # C_n / D_n up to 360-fold: beyond that a continuous axis is the better model
 _ELEMENT_TOL = 1e-6
+_MAX_ROTVEC = 1e6  # radians; past this, float64 keeps too few digits of the angle modulo 2 pi
+_FILE_TOL = 1e-4  # how far a group file's element may be from SO(3), and products from each other
 
 
 # --------------------------------------------------------------------------------------
@@ -519,6 +524,11 @@ def _frame_from(frame: Any, axis: Any, shown: str) -> np.ndarray:
     if F.shape == (3,):
         if not np.all(np.isfinite(F)):
             raise SymmetryError(f"group {shown!r}: frame rotation vector {F.tolist()} is not finite")
+        if np.abs(F).max() > _MAX_ROTVEC:
+            raise SymmetryError(
+                f"group {shown!r}: frame rotation vector {F.tolist()} is longer than {_MAX_ROTVEC:g} rad "
+                "(its angle would be lost to rounding); give it modulo 2 pi"
+            )
         return Rotation.from_rotvec(F).as_matrix()
     try:
         return _as_rotation(F, f"group {shown!r} frame")
@@ -770,7 +780,9 @@ def is_group_spec(text: str) -> bool:
     t = text.strip()
     if t.lower().startswith("group:"):
         return True
-    name = t.split("@", 1)[0]
+    name = t.split("@", 1)[0].strip()
+    if re.fullmatch(r"[CD]\d+", name):
+        return True  # C<n>/D<n> even out of bounds: parse_group names the bound
     try:
         _parse_name(name)
     except SymmetryError:
@@ -804,10 +816,12 @@ def parse_group(spec: str | RotationGroup, base_dir: str | os.PathLike | None = 
             path = Path(body) if base_dir is None or Path(body).is_absolute() else Path(base_dir) / body
             return group_from_file(path)
         text = body
-    name, _, frame_text = text.partition("@")
+    name, at, frame_text = text.partition("@")
+    frame_text = frame_text.strip()
+    if at and not frame_text:
+        raise SymmetryError(f"invalid group {spec!r}: nothing after '@'; expected {GROUP_SPEC_FORMS}")
     if not frame_text:
         return named_group(name)
-    frame_text = frame_text.strip()
     if frame_text.lower().startswith("axis="):
         return named_group(name, axis=_three_numbers(frame_text[5:], spec))
     return named_group(name, frame=np.array(_three_numbers(frame_text, spec)))
@@ -822,6 +836,68 @@ def _three_numbers(text: str, spec: object) -> list[float]:
     if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
         raise SymmetryError(f"invalid group {spec!r}: frame {text!r} is not three finite numbers; expected {GROUP_SPEC_FORMS}")
     return vals
+
+
+def validate_group_elements(elements: Any, source: str) -> np.ndarray:
+    """The rotations a group file lists, checked one by one: ``(m, 3, 3)`` float64.
+
+    Args:
+        elements: a list of ``3x3`` (or 9-number) matrices, as read from JSON.
+        source: what to name in errors (the file).
+
+    Returns:
+        ``(m, 3, 3)``, each projected onto SO(3) (they are within ``1e-4`` of it).
+
+    Raises:
+        SymmetryError: an empty list, a malformed list, or an element that is not finite,
+            not orthonormal (``diag(2, 1, 1)``) or a reflection (``det < 0``), naming
+            ``source`` and the element's index.
+    """
+    try:
+        mats = np.asarray(elements, dtype=np.float64)
+        mats = mats.reshape(-1, 3, 3) if mats.size else mats.reshape(0, 3, 3)
+    except (TypeError, ValueError):
+        raise SymmetryError(f"{source}: 'elements' must be a list of 3x3 (or 9-number) rotations") from None
+    if len(mats) == 0:
+        raise SymmetryError(f"{source}: 'elements' is empty; list the group's rotations (at least the identity)")
+    finite = np.asarray(np.isfinite(mats).reshape(len(mats), 9).all(axis=1))
+    safe = np.where(finite[:, None, None], mats, np.eye(3))
+    off = np.abs(safe @ np.swapaxes(safe, -1, -2) - np.eye(3)).reshape(len(mats), 9).max(axis=1)
+    det = np.linalg.det(safe)
+    problems = [(~finite, "has a non-finite entry"), (off > _FILE_TOL, "is not a rotation (not orthonormal)"),
+                (det < 0, "is a reflection (det < 0), not a rotation")]
+    for bad, why in problems:
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise SymmetryError(f"{source}: elements[{k}] {why}: {np.round(mats[k], 6).tolist()}")
+    return np.stack([_project(m) for m in mats])
+
+
+def group_from_elements(elements: Any, source: str) -> RotationGroup:
+    """The group of a file's ``elements``: validated, closed and identified.
+
+    A set that is not closed under products is closed, with a
+    :class:`~sarr_viz.errors.SarrVizWarning` naming
+    the group it became (``{I, Rz90}`` lists 2 rotations and closes to C4's 4).
+
+    Raises:
+        SymmetryError: see :func:`validate_group_elements`; or a set that generates no finite group.
+    """
+    import warnings
+
+    mats = validate_group_elements(elements, source)
+    group = group_from_rotations(mats, tol=_FILE_TOL)
+    with_id = np.concatenate([np.eye(3)[None], mats])  # the identity need not be listed
+    near = np.abs(with_id[:, None] - with_id[None]).reshape(len(with_id), len(with_id), 9).max(axis=-1) < _FILE_TOL
+    listed = int((~np.tril(near, -1).any(axis=1)).sum())  # distinct rotations listed
+    if group.is_finite and len(group.elements) > listed:
+        warnings.warn(
+            f"{source}: the {len(mats)} elements are not closed under products; read as their closure "
+            f"{group.describe()} ({len(group.elements)} rotations)",
+            SarrVizWarning,
+            stacklevel=2,
+        )
+    return group
 
 
 def group_from_file(path: str | os.PathLike) -> RotationGroup:
@@ -840,11 +916,7 @@ def group_from_file(path: str | os.PathLike) -> RotationGroup:
             return named_group(str(g["type"]), frame=g.get("frame"), axis=g.get("axis"))
         raise SymmetryError(f"{src}: 'group' must be a spec string or an object with 'type' (and 'frame')")
     if "elements" in data:
-        try:
-            mats = np.asarray(data["elements"], dtype=np.float64).reshape(-1, 3, 3)
-        except (TypeError, ValueError):
-            raise SymmetryError(f"{src}: 'elements' must be a list of 3x3 (or 9-number) rotations") from None
-        return group_from_rotations(mats, tol=1e-4)
+        return group_from_elements(data["elements"], src)
     if "symmetries_discrete" in data or "symmetries_continuous" in data:
         try:
             return group_from_bop(data, source=src)
@@ -885,6 +957,44 @@ def group_distance(R1: Any, R2: Any, group: RotationGroup) -> Any:
     with np.errstate(over="ignore", invalid="ignore"):  # garbage in (huge entries) gives pi, not a warning
         M = np.einsum("...ji,...jk->...ik", R1, R2)
         return _stable_angle(np, _closest_product(np, M, group, group.elements))
+
+
+def group_trace_matrix(R1: np.ndarray, R2: np.ndarray, group: RotationGroup) -> np.ndarray:
+    """``max_{g in G} tr(R1[i]^T R2[j] g)`` for all pairs: ``(m, 3, 3), (n, 3, 3) -> (m, n)``.
+
+    The all-pairs form of :func:`group_distance` (``d_G = arccos((t - 1) / 2)``), as matrix
+    products: each trace is a Frobenius product ``<R1, R2 W>`` with ``W`` one of the group's
+    elements (finite part), so an ``m x n`` block costs ``O((m + n) |G|)`` matrix work and no
+    ``(m n, 3, 3)`` arrays.  A continuous axis ``u`` has the closed form per coset
+    representative ``h`` (``N = R1^T R2 h``): ``u.N.u + sqrt((tr N - u.N.u)^2 + tr(N [u]x)^2)``.
+    ``SO3`` gives 3 (every pair coincides).  For a ranking or an assignment; the angle near 0
+    from ``arccos`` of this trace keeps only half the digits (use :func:`group_distance` there).
+
+    Args:
+        R1: ``(m, 3, 3)`` rotations (finite).
+        R2: ``(n, 3, 3)`` rotations (finite).
+        group: the symmetry group.
+
+    Returns:
+        ``(m, n)`` float64 traces in [-1, 3].
+    """
+    A = np.asarray(R1, dtype=np.float64)
+    B = np.asarray(R2, dtype=np.float64)
+    if A.ndim != 3 or B.ndim != 3 or A.shape[1:] != (3, 3) or B.shape[1:] != (3, 3):
+        raise ValueError(f"expected (m, 3, 3) and (n, 3, 3) rotations, got shapes {A.shape} and {B.shape}")
+    if group.is_so3:
+        return np.full((len(A), len(B)), 3.0)
+    a9 = A.reshape(len(A), 9)
+    g, n = len(group.elements), len(B)
+    Bh = B[None] @ group.elements[:, None]  # (g, n, 3, 3): R2 h for each element / coset representative
+    if group.axis is None:
+        return (a9 @ Bh.reshape(g * n, 9).T).reshape(len(A), g, n).max(axis=1)
+    u = np.asarray(group.axis, dtype=np.float64)
+    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    W = np.stack([np.eye(3), np.outer(u, u), ux])  # tr N, u.N.u, tr(N [u]x) as <R1, R2 h W>
+    f = (a9 @ (Bh[None] @ W[:, None, None]).reshape(3 * g * n, 9).T).reshape(len(A), 3, g, n)
+    tr, uu, sk = f[:, 0], f[:, 1], f[:, 2]
+    return (uu + np.sqrt((tr - uu) ** 2 + sk**2)).max(axis=1)
 
 
 def nearest_to_identity(R: np.ndarray, group: RotationGroup) -> np.ndarray:

@@ -14,6 +14,7 @@ so the default is what is free, not what exists.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from dataclasses import dataclass
@@ -89,3 +90,38 @@ def cpu_budget(processes: int = 1, cores: int | None = None, load: float | None 
         ld = 0.0
     free = int(min(c, max(1, round(c - ld))))
     return CpuBudget(cores=c, load=ld, free=free, processes=max(1, int(processes)))
+
+
+def available_memory_bytes() -> int:
+    """Memory a new allocation may use: ``MemAvailable`` of ``/proc/meminfo``, capped by a
+    cgroup v2 limit (``memory.max`` less ``memory.current``); 8 GiB where neither is readable."""
+    avail = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                avail = int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        limit = (_CPU_MAX.parent / "memory.max").read_text().strip()
+        used = int((_CPU_MAX.parent / "memory.current").read_text().strip())
+        if limit != "max":
+            avail = min(avail if avail is not None else 1 << 62, max(0, int(limit) - used))
+    except (OSError, ValueError):
+        pass
+    return int(avail) if avail is not None else 8 << 30
+
+
+def one_blas_thread() -> contextlib.AbstractContextManager:
+    """BLAS on one thread inside the block (threadpoolctl; a no-op where it is missing).
+
+    Many small matrix products (an assignment's ``200 x 200`` cost blocks) run several times
+    slower with OpenBLAS's threads on a loaded machine: measured 3.8 s against 1.1 s CPU for
+    ViVo on 40k rows (``benchmarks/bench_vivo.py``).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a dependency; then BLAS keeps its own thread count
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
