@@ -26,6 +26,8 @@ __all__ = [
     "swap_last",
     "where",
     "rows_at_max",
+    "arccos_clipped",
+    "project_so3",
     "EPS",
 ]
 
@@ -94,6 +96,19 @@ class _Numpy:
         best = np.argmax(score, axis=-1)
         return np.take_along_axis(M, best[..., None, None], axis=-2)[..., 0, :]
 
+    @staticmethod
+    def arccos_clipped(x: np.ndarray) -> np.ndarray:
+        return np.arccos(np.clip(x, -1.0, 1.0))
+
+    @staticmethod
+    def project_so3(R: Any) -> np.ndarray:
+        a = np.asarray(R)
+        U, _, Vh = np.linalg.svd(np.asarray(a, dtype=np.float64))
+        d = np.sign(np.linalg.det(U @ Vh))
+        U = U.copy()
+        U[..., :, 2] *= d[..., None]
+        return (U @ Vh).astype(a.dtype if a.dtype == np.float32 else np.float64)
+
 
 class _Torch:
     name = "torch"
@@ -103,6 +118,7 @@ class _Torch:
         import torch
 
         self.t = torch
+        self._procrustes: Any = None
 
     def asarray(self, x: Any, like: Any = None) -> Any:
         return self.floating(x)
@@ -179,6 +195,58 @@ class _Torch:
         best = score.argmax(dim=-1)
         return self.t.gather(M, -2, best[..., None, None].expand(*best.shape, 1, M.shape[-1])).squeeze(-2)
 
+    def arccos_clipped(self, x: Any) -> Any:
+        t = self.t
+        # Double-where: arccos only sees |x| < 1 (its derivative is infinite at +-1), so the
+        # gradient is finite everywhere, 0 where the input is clipped; values as arccos(clip(x)).
+        inside = x.abs() < 1.0
+        safe = t.where(inside, x, t.zeros_like(x))
+        ends = t.where(x > 0, t.zeros_like(x), t.full_like(x, math.pi))
+        return t.where(inside, t.arccos(safe), ends)
+
+    def project_so3(self, R: Any) -> Any:
+        if self._procrustes is None:
+            self._procrustes = _procrustes_function(self.t)
+        return self._procrustes.apply(R)
+
+
+def _procrustes_function(torch: Any) -> Any:
+    """The torch autograd function of :func:`project_so3` (built once, when torch is first used).
+
+    Forward: ``U diag(1, 1, d) V^T`` with ``d = sign det(U V^T)``.  Backward: with the signed
+    singular values ``s' = (s1, s2, d s3)`` the result is the orthogonal polar factor of
+    ``M = U' diag(s') V^T`` (``U' = U diag(1, 1, d)``), whose differential is
+    ``U' Omega V^T`` with ``Omega_ij = (X_ij - X_ji) / (s'_i + s'_j)``, ``X = U'^T dM V``.  Its
+    adjoint for an upstream gradient ``G`` is ``U' A V^T``, ``A_ij = (H_ij - H_ji) / (s'_i + s'_j)``,
+    ``H = U'^T G V``: finite for repeated singular values (an exact rotation, all ``s = 1``),
+    where torch's SVD backward divides by ``s_i^2 - s_j^2 = 0``.  Sums ``|s'_i + s'_j|`` below
+    ``1e-12`` (float64; 1e-6 single precision) are damped to that floor with their sign, as
+    roma's ``special_procrustes`` regularises; there the projection is not unique anyway.
+    """
+
+    class SpecialProcrustes(torch.autograd.Function):
+        @staticmethod
+        def forward(ctx: Any, M: Any) -> Any:
+            U, S, Vh = torch.linalg.svd(M)
+            d = torch.sign(torch.det(U @ Vh))
+            D = torch.ones(M.shape[:-1], dtype=M.dtype, device=M.device)
+            D[..., 2] = d
+            Ud = U * D[..., None, :]
+            ctx.save_for_backward(Ud, S * D, Vh)
+            return Ud @ Vh
+
+        @staticmethod
+        def backward(ctx: Any, G: Any) -> Any:
+            Ud, Sd, Vh = ctx.saved_tensors
+            floor = 1e-12 if Sd.dtype == torch.float64 else 1e-6
+            den = Sd[..., :, None] + Sd[..., None, :]
+            den = torch.where(den.abs() < floor, torch.where(den < 0, -floor, floor), den)
+            H = Ud.transpose(-1, -2) @ G @ Vh.transpose(-1, -2)
+            A = (H - H.transpose(-1, -2)) / den
+            return Ud @ A @ Vh
+
+    return SpecialProcrustes
+
 
 _NP = _Numpy()
 _TORCH: _Torch | None = None
@@ -247,6 +315,22 @@ def swap_last(x: Any) -> Any:
 
 def where(c: Any, a: Any, b: Any) -> Any:
     return namespace(c).where(c, a, b)
+
+
+def arccos_clipped(x: Any) -> Any:
+    """``arccos(clip(x, -1, 1))`` with finite torch gradients (0 where ``|x| >= 1``, where the
+    derivative of arccos is infinite); the values are exactly those of the clipped arccos."""
+    return namespace(x).arccos_clipped(x)
+
+
+def project_so3(R: Any) -> Any:
+    """Nearest rotation (SVD, det +1) to each ``(..., 3, 3)`` matrix.
+
+    numpy: computed in float64, float32 stays float32.  torch: the dtype and device are kept
+    and the backward is the damped polar-factor formula of :mod:`sarr_viz._procrustes`, finite
+    at exact rotations (torch's SVD backward is NaN there: repeated singular values).
+    """
+    return namespace(R).project_so3(R)
 
 
 def rows_at_max(M: Any, score: Any) -> Any:

@@ -41,7 +41,7 @@ from typing import Any, Literal, Sequence
 
 import numpy as np
 
-from ._backend import is_single_precision, namespace
+from ._backend import is_single_precision, namespace, project_so3
 from .symmetry import SymLike, format_kappa, known_failure, needs_y_fold, parse_kappa
 
 __all__ = [
@@ -162,22 +162,13 @@ def _euler_to_matrix(xp: Any, a: Any, b: Any, g: Any) -> Any:
 
 
 def project_to_so3(R: Any) -> Any:
-    """Nearest rotation (SVD, det +1) to each ``(..., 3, 3)`` matrix."""
+    """Nearest rotation (SVD, det +1) to each ``(..., 3, 3)`` matrix.
+
+    torch tensors keep their dtype and device and have finite gradients at exact rotations
+    (a damped polar-factor backward, :func:`sarr_viz._backend.project_so3`).
+    """
     _check_rot(R)
-    xp = namespace(R)
-    if xp.name == "torch":
-        t = xp.t
-        U, _, Vh = t.linalg.svd(R)
-        d = t.sign(t.det(U @ Vh))
-        D = t.ones(R.shape[:-1], dtype=R.dtype, device=R.device)
-        D[..., 2] = d
-        return (U * D[..., None, :]) @ Vh
-    Rf = np.asarray(R, dtype=np.float64)
-    U, _, Vh = np.linalg.svd(Rf)
-    d = np.sign(np.linalg.det(U @ Vh))
-    U = U.copy()
-    U[..., :, 2] *= d[..., None]
-    return (U @ Vh).astype(np.asarray(R).dtype if np.asarray(R).dtype == np.float32 else np.float64)
+    return project_so3(R)
 
 
 # --------------------------------------------------------------------------------------
@@ -491,7 +482,7 @@ def inverse_to_euler(S: Any, sym: SymLike) -> Any:
         if math.isinf(k_axis):
             theta = 0.0 * c
         else:
-            base = xp.arccos(xp.clip(c, -1.0, 1.0))
+            base = xp.arccos_clipped(c)  # finite torch gradients at c = +-1 (identity, half-turns)
             theta = xp.where(s * nu_sign < 0, TWO_PI - base, base) / k_axis
             theta = xp.where(theta > plan.period[axis] - tol, 0.0 * theta, theta)
         angles.append(theta)
