@@ -37,7 +37,7 @@ from typing import Any, Literal, Mapping, Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ._backend import is_tensor
+from ._backend import is_tensor, project_so3
 from .errors import InputError, SymmetryError
 from .io.jsonfile import read_json  # a base utility (errors and atomic writes only), not the BOP layer
 
@@ -109,9 +109,8 @@ def rotation_angle(R: np.ndarray) -> np.ndarray:
 
 
 def _project(m: np.ndarray) -> np.ndarray:
-    U, _, Vt = np.linalg.svd(m)
-    d = np.sign(np.linalg.det(U @ Vt))
-    return (U * np.array([1.0, 1.0, d])) @ Vt
+    """The nearest rotation: the one projection, :func:`sarr_viz._backend.project_so3`."""
+    return project_so3(m)
 
 
 def group_closure(gens: Sequence[np.ndarray], cap: int = 5000, tol: float = 1e-6) -> np.ndarray | None:
