@@ -27,6 +27,20 @@ __all__ = [
     "where",
     "rows_at_max",
     "arccos_clipped",
+    "check_rotations",
+    "einsum",
+    "const_like",
+    "complex_of",
+    "take_rows",
+    "amax",
+    "clamp_min",
+    "sqrt_floor",
+    "cosine_similarity",
+    "zeros_like_shape",
+    "to_numpy",
+    "as_scalar",
+    "take_along",
+    "grad_floor",
     "project_so3",
     "EPS",
 ]
@@ -99,6 +113,53 @@ class _Numpy:
     @staticmethod
     def arccos_clipped(x: np.ndarray) -> np.ndarray:
         return np.arccos(np.clip(x, -1.0, 1.0))
+
+    einsum = staticmethod(np.einsum)
+
+    @staticmethod
+    def const(value: Any, like: Any) -> Any:
+        return value
+
+    @staticmethod
+    def complex(re: Any, im: Any) -> Any:
+        return re + 1j * im
+
+    @staticmethod
+    def take_rows(x: Any, idx: Any) -> Any:
+        return x[idx]
+
+    @staticmethod
+    def amax(x: np.ndarray, axis: int = -1) -> np.ndarray:
+        return x.max(axis)
+
+    sqrt_floor = staticmethod(np.sqrt)
+
+    @staticmethod
+    def cosine_similarity(a: np.ndarray, b: np.ndarray, eps: float) -> np.ndarray:
+        denom = np.maximum(np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1), eps)
+        return (a * b).sum(-1) / denom
+
+    @staticmethod
+    def zeros(shape: tuple[int, ...], like: Any) -> np.ndarray:
+        return np.zeros(shape, dtype=like.dtype)
+
+    @staticmethod
+    def to_numpy(x: Any) -> np.ndarray:
+        return np.asarray(x)
+
+    @staticmethod
+    def as_scalar(x: Any) -> Any:
+        return float(x)
+
+    @staticmethod
+    def take_along(P: np.ndarray, idx: np.ndarray, axis: int) -> np.ndarray:
+        tail = P.ndim + axis  # idx covers the leading axes
+        sel = idx.reshape(idx.shape + (1,) * (P.ndim - tail))
+        return np.take_along_axis(P, sel, axis=axis).squeeze(axis)
+
+    @staticmethod
+    def grad_floor(x: np.ndarray) -> np.ndarray:
+        return np.maximum(x, 0.0)
 
     @staticmethod
     def project_so3(R: Any) -> np.ndarray:
@@ -194,6 +255,50 @@ class _Torch:
     def rows_at_max(self, M: Any, score: Any) -> Any:
         best = score.argmax(dim=-1)
         return self.t.gather(M, -2, best[..., None, None].expand(*best.shape, 1, M.shape[-1])).squeeze(-2)
+
+    def einsum(self, spec: str, *ops: Any) -> Any:
+        return self.t.einsum(spec, *ops)
+
+    def const(self, value: Any, like: Any) -> Any:
+        return self.t.as_tensor(value, dtype=like.dtype, device=like.device)
+
+    def complex(self, re: Any, im: Any) -> Any:
+        return self.t.complex(re, im)
+
+    def take_rows(self, x: Any, idx: Any) -> Any:
+        return x.index_select(0, self.t.as_tensor(idx, device=x.device))
+
+    @staticmethod
+    def amax(x: Any, axis: int = -1) -> Any:
+        return x.amax(axis)
+
+    def sqrt_floor(self, x: Any) -> Any:
+        return self.t.sqrt(x.clamp_min(1e-30))
+
+    def cosine_similarity(self, a: Any, b: Any, eps: float) -> Any:
+        return self.t.nn.functional.cosine_similarity(a, b, dim=-1, eps=eps)
+
+    def zeros(self, shape: tuple[int, ...], like: Any) -> Any:
+        return self.t.zeros(shape, dtype=like.dtype, device=like.device)
+
+    @staticmethod
+    def to_numpy(x: Any) -> np.ndarray:
+        return x.detach().cpu().numpy()
+
+    @staticmethod
+    def as_scalar(x: Any) -> Any:
+        return x
+
+    @staticmethod
+    def take_along(P: Any, idx: Any, axis: int) -> Any:
+        tail = P.ndim + axis
+        sel = idx.reshape(idx.shape + (1,) * (P.ndim - tail))
+        shape = list(P.shape)
+        shape[axis] = 1
+        return P.gather(axis, sel.expand(*shape)).squeeze(axis)
+
+    def grad_floor(self, x: Any) -> Any:
+        return x.clamp_min(1e-30 if x.dtype == self.t.float64 else 1e-20)
 
     def arccos_clipped(self, x: Any) -> Any:
         t = self.t
@@ -315,6 +420,83 @@ def swap_last(x: Any) -> Any:
 
 def where(c: Any, a: Any, b: Any) -> Any:
     return namespace(c).where(c, a, b)
+
+
+def check_rotations(R: Any) -> None:
+    """``ValueError`` naming the shape unless ``R`` is ``(..., 3, 3)`` (the one shape check)."""
+    shape = tuple(R.shape)
+    if len(shape) < 2 or shape[-2:] != (3, 3):
+        raise ValueError(f"expected (..., 3, 3) rotation matrices, got shape {shape}")
+
+
+def einsum(spec: str, *ops: Any) -> Any:
+    """``np.einsum`` or ``torch.einsum``, by the first operand (the others must be of its kind)."""
+    return namespace(ops[0]).einsum(spec, *ops)
+
+
+def const_like(value: Any, like: Any) -> Any:
+    """A numpy constant ``value`` as an array of ``like``'s kind (torch: its dtype and device)."""
+    return namespace(like).const(value, like)
+
+
+def complex_of(re: Any, im: Any) -> Any:
+    """The complex array ``re + i im``."""
+    return namespace(re).complex(re, im)
+
+
+def take_rows(x: Any, idx: Any) -> Any:
+    """``x[idx]`` along the first axis for an integer index array ``idx`` (torch: ``index_select``)."""
+    return namespace(x).take_rows(x, idx)
+
+
+def amax(x: Any, axis: int = -1) -> Any:
+    """The largest entry along ``axis`` (the axis dropped)."""
+    return namespace(x).amax(x, axis)
+
+
+def clamp_min(x: Any, lo: float) -> Any:
+    """``max(x, lo)`` elementwise."""
+    return namespace(x).clamp_min(x, lo)
+
+
+def sqrt_floor(x: Any) -> Any:
+    """``sqrt(x)`` of ``x >= 0``; torch floors ``x`` at 1e-30 first, so the gradient stays finite
+    at 0 (numpy: the plain square root)."""
+    return namespace(x).sqrt_floor(x)
+
+
+def cosine_similarity(a: Any, b: Any, eps: float = 1e-8) -> Any:
+    """Cosine of the angle between ``(..., n)`` vectors -> ``(...)``; torch's
+    ``cosine_similarity`` for tensors, ``a.b / max(|a| |b|, eps)`` for numpy."""
+    return namespace(a).cosine_similarity(a, b, eps)
+
+
+def zeros_like_shape(shape: tuple[int, ...], like: Any) -> Any:
+    """Zeros of ``shape`` with ``like``'s kind and dtype (torch: and device)."""
+    return namespace(like).zeros(shape, like)
+
+
+def to_numpy(x: Any) -> np.ndarray:
+    """A numpy array of ``x`` (a tensor is detached and copied to the CPU)."""
+    return namespace(x).to_numpy(x)
+
+
+def as_scalar(x: Any) -> Any:
+    """A 0-d result as the caller's kind expects it: numpy a Python float, torch the 0-d tensor
+    (kept in the graph)."""
+    return namespace(x).as_scalar(x)
+
+
+def take_along(P: Any, idx: Any, axis: int) -> Any:
+    """``P[..., idx, ...]`` per leading index: ``idx`` has the shape of ``P``'s axes before
+    ``axis`` (negative); that axis is dropped.  E.g. ``(..., g, 3, 3), (...)`` -> ``(..., 3, 3)``."""
+    return namespace(P).take_along(P, idx, axis)
+
+
+def grad_floor(x: Any) -> Any:
+    """``x >= 0`` floored for a square root: numpy at 0 (rounding), torch at 1e-30 (float64) or
+    1e-20 (single precision), so the square root's gradient stays finite at 0."""
+    return namespace(x).grad_floor(x)
 
 
 def arccos_clipped(x: Any) -> Any:

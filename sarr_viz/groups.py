@@ -37,7 +37,19 @@ from typing import Any, Literal, Mapping, Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ._backend import is_tensor, project_so3
+from ._backend import (
+    amax,
+    const_like,
+    einsum,
+    grad_floor,
+    is_single_precision,
+    is_tensor,
+    namespace,
+    project_so3,
+    sqrt_floor,
+    take_along,
+    where,
+)
 from .errors import InputError, SymmetryError
 from .io.jsonfile import read_json  # a base utility (errors and atomic writes only), not the BOP layer
 
@@ -906,27 +918,19 @@ _TIE_WEIGHTS = np.array([[0.31, -0.73, 0.17], [0.59, 0.11, -0.41], [-0.23, 0.67,
 def _pick(xp: Any, tr: Any, P: Any) -> Any:
     """Of candidate products ``P (..., g, 3, 3)`` with traces ``tr (..., g)``: the largest trace,
     ties within rounding broken by ``_TIE_WEIGHTS``.  Returns the index ``(...)``."""
-    single = xp is not np and P.dtype != xp.float64
-    tol = 1e-5 if single else 1e-9
-    if xp is np:
-        return _tie_pick_np(tr, np.einsum("...gij,ij->...g", P, _TIE_WEIGHTS), tol)
-    W = xp.as_tensor(_TIE_WEIGHTS, dtype=P.dtype, device=P.device)
-    sec = xp.einsum("...gij,ij->...g", P, W)
-    close = tr >= tr.amax(-1, keepdim=True) - tol
-    return xp.where(close, sec, xp.full_like(sec, -float("inf"))).argmax(-1)
+    tol = 1e-5 if is_single_precision(namespace(P), P) else 1e-9
+    return _tie_pick_np(tr, einsum("...gij,ij->...g", P, const_like(_TIE_WEIGHTS, P)), tol)
 
 
 def _tie_pick_np(tr: np.ndarray, sec: np.ndarray, tol: float) -> np.ndarray:
     """The index of the largest trace ``tr (..., g)``, ties within ``tol`` broken by the
-    largest tie-break value ``sec (..., g)``."""
-    return np.where(tr >= tr.max(-1, keepdims=True) - tol, sec, -np.inf).argmax(-1)
+    largest tie-break value ``sec (..., g)`` (numpy or torch)."""
+    return where(tr >= amax(tr, -1)[..., None] - tol, sec, -math.inf).argmax(-1)
 
 
 def _take(xp: Any, P: Any, idx: Any) -> Any:
     """``P[..., idx, :, :]`` per leading index: ``(..., g, 3, 3), (...) -> (..., 3, 3)``."""
-    if xp is np:
-        return np.take_along_axis(P, idx[..., None, None, None], axis=-3)[..., 0, :, :]
-    return P.gather(-3, idx[..., None, None, None].expand(*idx.shape, 1, 3, 3))[..., 0, :, :]
+    return take_along(P, idx, -3)
 
 
 def _closest_product_np(M: np.ndarray, els: np.ndarray) -> np.ndarray:
@@ -950,32 +954,28 @@ def _closest_product(xp: Any, M: Any, group: RotationGroup, els: Any) -> Any:
         return _take(xp, P, _pick(xp, tr, P))
     u = group.axis
     K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    uu = np.outer(u, u)
-    eye = np.eye(3)
-    if xp is not np:
-        K, uu, eye = (xp.as_tensor(x, dtype=M.dtype, device=M.device) for x in (K, uu, eye))
-    N = xp.einsum("...ij,hjk->...hik", M, els)
-    along = xp.einsum("...ij,ij->...", N, uu)  # u.N.u
+    K, uu, eye = (const_like(x, M) for x in (K, np.outer(u, u), np.eye(3)))
+    ns = namespace(M)
+    N = einsum("...ij,hjk->...hik", M, els)
+    along = einsum("...ij,ij->...", N, uu)  # u.N.u
     a = N[..., 0, 0] + N[..., 1, 1] + N[..., 2, 2] - along
-    b = xp.einsum("...ij,ji->...", N, K)  # tr(N [u]x)
+    b = einsum("...ij,ji->...", N, K)  # tr(N [u]x)
     # tr(N turn(u, phi)) = along + a cos phi + b sin phi, largest at phi = atan2(b, a).
-    best = along + (xp.sqrt(a**2 + b**2) if xp is np else xp.sqrt(xp.clamp(a**2 + b**2, min=1e-30)))
-    phi = np.arctan2(b, a) if xp is np else xp.atan2(b, a)
-    c, s = xp.cos(phi)[..., None, None], xp.sin(phi)[..., None, None]
+    best = along + sqrt_floor(a**2 + b**2)
+    phi = ns.atan2(b, a)
+    c, s = ns.cos(phi)[..., None, None], ns.sin(phi)[..., None, None]
     P = N @ (c * eye + s * K + (1.0 - c) * uu)  # the best member of each coset
     return _take(xp, P, _pick(xp, best, P))
 
 
 def _stable_angle(xp: Any, P: Any) -> Any:
     """Rotation angle of ``(..., 3, 3)``: ``2 atan2(|P - I|_F / sqrt 8, sqrt(1 + tr P) / 2)``."""
-    eye = np.eye(3) if xp is np else xp.eye(3, dtype=P.dtype, device=P.device)
-    sq = ((P - eye) ** 2).sum(-1).sum(-1)
+    ns = namespace(P)
+    sq = ((P - const_like(np.eye(3), P)) ** 2).sum(-1).sum(-1)
     tr1 = 1.0 + P[..., 0, 0] + P[..., 1, 1] + P[..., 2, 2]
-    if xp is np:
-        return 2.0 * np.arctan2(np.sqrt(np.maximum(sq, 0.0) / 8.0), np.sqrt(np.clip(tr1, 0.0, 4.0)) / 2.0)
-    # Clamped away from 0 inside the square roots, so gradients stay finite at d = 0 and pi.
-    eps = 1e-30 if P.dtype == xp.float64 else 1e-20
-    return 2.0 * xp.atan2(xp.sqrt(xp.clamp(sq, min=eps) / 8.0), xp.sqrt(xp.clamp(tr1, eps, 4.0)) / 2.0)
+    # torch: floored above 0 inside the square roots, so gradients stay finite at d = 0 and pi.
+    sq, tr1 = grad_floor(sq), grad_floor(tr1)
+    return 2.0 * ns.atan2(ns.sqrt(sq / 8.0), ns.sqrt(ns.clip(tr1, 0.0, 4.0)) / 2.0)
 
 
 def _group_distance_torch(R1: Any, R2: Any, group: RotationGroup) -> Any:

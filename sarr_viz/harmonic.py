@@ -63,7 +63,10 @@ import numpy as np
 from scipy.linalg import logm
 from scipy.spatial.transform import Rotation
 
-from ._backend import is_tensor
+from ._backend import cat as _concat
+from ._backend import check_rotations as _check_rot
+from ._backend import complex_of, const_like, einsum, is_tensor, namespace
+from ._backend import stack as _stack
 from .groups import RotationGroup, group_distance, nearest_to_identity
 from .symmetry import SymLike, resolve_group
 
@@ -156,39 +159,6 @@ def _legendre_q(deg: int, z: Any) -> list:
     return out
 
 
-def _const(like: Any, value: np.ndarray) -> Any:
-    """``value`` as an array of ``like``'s kind, dtype and device."""
-    if is_tensor(like):
-        import torch
-
-        return torch.as_tensor(value, dtype=like.dtype, device=like.device)
-    return value
-
-
-def _stack(xs: list, axis: int) -> Any:
-    if is_tensor(xs[0]):
-        import torch
-
-        return torch.stack(xs, dim=axis)
-    return np.stack(xs, axis=axis)
-
-
-def _einsum(like: Any, spec: str, *ops: Any) -> Any:
-    if is_tensor(like):
-        import torch
-
-        return torch.einsum(spec, *ops)
-    return np.einsum(spec, *ops)
-
-
-def _concat(xs: list, axis: int) -> Any:
-    if is_tensor(xs[0]):
-        import torch
-
-        return torch.cat(xs, dim=axis)
-    return np.concatenate(xs, axis=axis)
-
-
 def _sh_xyz(deg: int, x: Any, y: Any, z: Any, w: Any = None) -> Any:
     """Band-``deg`` real harmonics of points ``(x, y, z)`` (same shapes ``S``) -> ``(*S, 2 deg + 1)``.
 
@@ -224,7 +194,7 @@ def real_sph_harm(deg: int, points: Any) -> Any:
         raise ValueError(f"band deg must be a non-negative integer, got {deg!r}")
     if tuple(points.shape[-1:]) != (3,):
         raise ValueError(f"expected (..., 3) points, got shape {tuple(points.shape)}")
-    P = points if is_tensor(points) else np.asarray(points, dtype=np.float64)
+    P = namespace(points).asarray(points)
     return _sh_xyz(int(deg), P[..., 0], P[..., 1], P[..., 2])
 
 
@@ -242,9 +212,9 @@ def _sectoral_raw(n: int, c0: Any, c1: Any) -> Any:
     in the orthonormal basis built from ``S^0``, ``Re S^m``, ``Im S^m`` follow.
     :func:`_ring_basis` turns them into real-harmonic coordinates.
     """
-    A = _complex((c0[..., 0] + c1[..., 1]) * 0.5, (c1[..., 0] - c0[..., 1]) * 0.5)
-    B = _complex((c1[..., 1] - c0[..., 0]) * 0.5, -(c1[..., 0] + c0[..., 1]) * 0.5)
-    C = _complex(c0[..., 2] * 0.5, c1[..., 2] * 0.5)
+    A = complex_of((c0[..., 0] + c1[..., 1]) * 0.5, (c1[..., 0] - c0[..., 1]) * 0.5)
+    B = complex_of((c1[..., 1] - c0[..., 0]) * 0.5, -(c1[..., 0] + c0[..., 1]) * 0.5)
+    C = complex_of(c0[..., 2] * 0.5, c1[..., 2] * 0.5)
     pa, pb, pc = _powers(A, n), _powers(B, n), _powers(C, n)  # [a^1 .. a^n]
     out = [pc[-1].real * math.sqrt(math.comb(2 * n, n))]
     im = []
@@ -257,14 +227,6 @@ def _sectoral_raw(n: int, c0: Any, c1: Any) -> Any:
         out.append(d.real * k)
         im.append(d.imag * -k)
     return _stack(out + im, 0)
-
-
-def _complex(re: Any, im: Any) -> Any:
-    if is_tensor(re):
-        import torch
-
-        return torch.complex(re, im)
-    return re + 1j * im
 
 
 def _powers(a: Any, n: int) -> list:
@@ -528,12 +490,12 @@ def _component_block(c: Component, R: Any) -> Any:
     """The unscaled block of ``c`` for ``(B, 3, 3)`` rotations -> ``(B, 2l + 1)``."""
     block = None
     if len(c.points):
-        P = _const(R, c.points.T)  # (3, k)
-        x, y, z = _einsum(R, "bij,jk->ikb", R, P)  # (k, B) each: points first, for the weighted sum
-        block = _sh_xyz(c.band, x, y, z, _const(R, c.weights))
+        P = const_like(c.points.T, R)  # (3, k)
+        x, y, z = einsum("bij,jk->ikb", R, P)  # (k, B) each: points first, for the weighted sum
+        block = _sh_xyz(c.band, x, y, z, const_like(c.weights, R))
     if c.ring is not None:
-        RF = R @ _const(R, c.ring[:, :2])  # (B, 3, 2)
-        ring = (_const(R, _ring_basis(c.band)) @ _sectoral_raw(c.band, RF[..., 0], RF[..., 1])).T
+        RF = R @ const_like(c.ring[:, :2], R)  # (B, 3, 2)
+        ring = (const_like(_ring_basis(c.band), R) @ _sectoral_raw(c.band, RF[..., 0], RF[..., 1])).T
         ring = ring * c.ring_weight
         block = ring if block is None else block + ring
     assert block is not None
@@ -546,12 +508,6 @@ def _encode_flat(plan: _Plan, R: Any) -> Any:
     if not blocks:
         return R[..., 0, :0] * 0.0  # (B, 0)
     return _concat(blocks, -1)
-
-
-def _check_rot(R: Any) -> None:
-    shape = tuple(R.shape)
-    if len(shape) < 2 or shape[-2:] != (3, 3):
-        raise ValueError(f"expected (..., 3, 3) rotation matrices, got shape {shape}")
 
 
 def encode(R: Any, group: SymLike) -> Any:

@@ -92,11 +92,23 @@ import numpy as np
 
 from . import harmonic, sarr
 from ._backend import EPS as _EPS
+from ._backend import (
+    amax,
+    as_scalar,
+    clamp_min,
+    cosine_similarity,
+    einsum,
+    namespace,
+    sqrt_floor,
+    take_rows,
+    to_numpy,
+    zeros_like_shape,
+)
 from ._backend import cat as _cat
+from ._backend import check_rotations as _check_rot
+from ._backend import const_like as _const
 from ._backend import cross as _cross
 from ._backend import floating as _float
-from ._backend import is_tensor as _is_torch
-from ._backend import namespace
 from ._backend import norm as _norm
 from ._backend import rows_at_max as _rows_at_max
 from ._backend import stack as _stack
@@ -106,7 +118,7 @@ from ._backend import where as _where
 from .errors import InputError
 from .groups import RotationGroup, parse_group
 from .mapping import GroupClass, ObjectClass, resolve_object_class
-from .sarr import _check_rot, matrix_to_canonical_euler
+from .sarr import matrix_to_canonical_euler
 from .symmetry import Kappa, SymmetryClass, SymmetryError
 
 __all__ = [
@@ -208,11 +220,8 @@ def sixd_to_matrix(v: Any) -> Any:
 
 
 def _trig(angles: Any) -> Any:
-    if _is_torch(angles):
-        import torch
-
-        return torch.cat([torch.sin(angles), torch.cos(angles)], dim=-1)
-    return np.concatenate([np.sin(angles), np.cos(angles)], axis=-1)
+    xp = namespace(angles)
+    return _cat([xp.sin(angles), xp.cos(angles)], -1)
 
 
 # --------------------------------------------------------------------------------------
@@ -241,8 +250,8 @@ def _per_sample_specs(sym: Any, batch_shape: tuple[int, ...]) -> list[Any] | Non
     """The per-sample symmetries of a 1-d batch, or None where ``sym`` is one for all."""
     if isinstance(sym, _SINGLE):
         return None
-    if _is_torch(sym):
-        sym = sym.detach().cpu().numpy()
+    if hasattr(sym, "shape"):  # a kappa array or tensor
+        sym = to_numpy(sym)
     if isinstance(sym, np.ndarray) and sym.dtype != object:
         if sym.shape == (3,):
             return None
@@ -289,11 +298,7 @@ def _sample_classes(sym: Any, batch_shape: tuple[int, ...]) -> list[tuple[Object
 def _take(x: Any, idx: Any) -> Any:
     if idx is None:
         return x
-    if _is_torch(x):
-        import torch
-
-        return x.index_select(0, torch.as_tensor(idx, device=x.device))
-    return x[idx]
+    return take_rows(x, idx)
 
 
 def _per_group(fn: Any, x: Any, sym: Any, batch_ndim_tail: int, *more: Any) -> Any:
@@ -335,13 +340,7 @@ def _best_trace(M: Any, group: RotationGroup) -> Any:
     consts: list[Any] = [group.elements]
     if u is not None:
         consts += [np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]]), np.outer(u, u)]
-    einsum: Any = np.einsum
-    sqrt: Any = np.sqrt
-    if _is_torch(M):
-        import torch
-
-        einsum, sqrt = torch.einsum, lambda x: torch.sqrt(x.clamp_min(1e-30))
-        consts = [torch.as_tensor(c, dtype=M.dtype, device=M.device) for c in consts]
+    consts = [_const(c, M) for c in consts]
     if u is None:
         best = einsum("...ij,gji->...g", M, consts[0])
     else:
@@ -350,8 +349,8 @@ def _best_trace(M: Any, group: RotationGroup) -> Any:
         along = einsum("...hij,ij->...h", N, uu)
         a = N[..., 0, 0] + N[..., 1, 1] + N[..., 2, 2] - along
         b = einsum("...hij,ji->...h", N, K)
-        best = along + sqrt(a * a + b * b)
-    return best.amax(-1) if _is_torch(best) else best.max(-1)
+        best = along + sqrt_floor(a * a + b * b)
+    return amax(best, -1)
 
 
 def _min_cosine(name: str, pred: Any, target: Any, group: RotationGroup) -> Any:
@@ -369,11 +368,7 @@ def _min_cosine(name: str, pred: Any, target: Any, group: RotationGroup) -> Any:
     M = _swap(Q) @ R
     # |encode(R g)| = |encode(R)| for every g (its columns are unit and orthogonal).
     denom = _norm(pred, axis=-1)[..., 0] * _norm(target, axis=-1)[..., 0]
-    if _is_torch(denom):
-        denom = denom.clamp_min(1e-8)
-    else:
-        denom = np.maximum(denom, 1e-8)
-    return 1.0 - _best_trace(M, group) / denom
+    return 1.0 - _best_trace(M, group) / clamp_min(denom, 1e-8)
 
 
 @lru_cache(maxsize=64)
@@ -390,20 +385,11 @@ def _layout(blocks: tuple[tuple[str, str], ...]) -> dict[str, tuple[slice, Rotat
 
 def _plain_loss(kind: str, pred: Any, target: Any) -> Any:
     """Per-sample cosine distance (``"cosine"``) or summed absolute difference (``"l1"``)."""
-    if _is_torch(pred):
-        import torch
-
-        if kind == "l1":
-            return (pred - target).abs().sum(-1)
-        if pred.shape[-1] == 0:
-            return pred.sum(-1) * 0.0
-        return 1.0 - torch.nn.functional.cosine_similarity(pred, target, dim=-1, eps=1e-8)
     if kind == "l1":
-        return np.abs(pred - target).sum(-1)
+        return namespace(pred).abs(pred - target).sum(-1)
     if pred.shape[-1] == 0:
-        return np.zeros(pred.shape[:-1])
-    denom = np.maximum(np.linalg.norm(pred, axis=-1) * np.linalg.norm(target, axis=-1), 1e-8)
-    return 1.0 - (pred * target).sum(-1) / denom
+        return pred.sum(-1) * 0.0  # kept in the graph
+    return 1.0 - cosine_similarity(pred, target, 1e-8)
 
 
 # --------------------------------------------------------------------------------------
@@ -552,21 +538,13 @@ class Representation:
         classes = _sample_classes(sym, lead)
         if not self.blocks:
             return harmonic.encode(R, self._single_group(classes))
-        xp_torch = _is_torch(R)
-        out: Any
-        if xp_torch:
-            import torch
-
-            out = torch.zeros((*lead, self.size), dtype=R.dtype, device=R.device)
-        else:
-            out = np.zeros((*lead, self.size), dtype=R.dtype)
+        out = zeros_like_shape((*lead, self.size), R)
         for c, idx in classes:
             sl, g = self._block(c)
             if idx is None:
                 out[..., sl] = harmonic.encode(R, g)
             else:
-                rows = torch.as_tensor(idx, device=R.device) if xp_torch else idx
-                out[rows, sl] = harmonic.encode(_take(R, idx), g)
+                out[idx, sl] = harmonic.encode(_take(R, idx), g)
         return out
 
     # -- normalise / decode --------------------------------------------------------------
@@ -639,12 +617,9 @@ class Representation:
         _check_last(pred, self.size_for(kappa, tuple(pred.shape[:-1])), f"{self.label} predictions")
         if tuple(pred.shape) != tuple(target.shape):
             raise ValueError(f"prediction shape {tuple(pred.shape)} does not match target shape {tuple(target.shape)}")
-        if _is_torch(pred):
-            import torch
-
-            target = torch.as_tensor(target, dtype=pred.dtype, device=pred.device)
-        else:
-            pred, target = np.asarray(pred, np.float64), np.asarray(target, np.float64)
+        xp = namespace(pred)
+        pred = xp.asarray(pred)  # numpy: float64; torch: kept
+        target = xp.asarray(_const(target, pred))
         per: Any
         if self.form == "min":
             per = _per_group(lambda p, t, c: _min_cosine(self.name, p, t, c.group()), pred, kappa, 1, target)
@@ -656,9 +631,9 @@ class Representation:
         if reduction == "none":
             return per
         if reduction == "sum":
-            return per.sum() if _is_torch(per) else float(np.sum(per))
+            return as_scalar(per.sum())
         if reduction == "mean":
-            return per.mean() if _is_torch(per) else float(np.mean(per))
+            return as_scalar(per.mean())
         raise ValueError(f"unknown reduction {reduction!r}; choose sum, mean or none")
 
 
@@ -674,11 +649,7 @@ def _normalize_sarr(out: Any, kappa: Kappa) -> Any:
     # The network's overall scale, read off the unit-length columns.
     scale = sum(norms[..., i : i + 1] for i in range(3) if unit[i]) / sum(unit)
     divisors = _cat([norms[..., i : i + 1] if unit[i] else scale for i in range(3)], -1)
-    if _is_torch(divisors):
-        divisors = divisors.clamp_min(_EPS)
-    else:
-        divisors = np.maximum(divisors, _EPS)
-    return (S / divisors).reshape(*lead, 6)
+    return (S / clamp_min(divisors, _EPS)).reshape(*lead, 6)
 
 
 # --------------------------------------------------------------------------------------

@@ -41,6 +41,7 @@ from typing import Any, Literal, Sequence
 
 import numpy as np
 
+from ._backend import check_rotations as _check_rot
 from ._backend import is_single_precision, namespace, project_so3
 from .symmetry import SymLike, format_kappa, known_failure, needs_y_fold, parse_kappa
 
@@ -77,12 +78,6 @@ def component_index(name: str) -> tuple[int, int]:
     row = 0 if name.startswith("s_") else 1
     col = ("alpha", "beta", "gamma").index(name[2:])
     return row, col
-
-
-def _check_rot(R: Any) -> None:
-    shape = tuple(R.shape)
-    if len(shape) < 2 or shape[-2:] != (3, 3):
-        raise ValueError(f"expected (..., 3, 3) rotation matrices, got shape {shape}")
 
 
 def _check_angles(a: Any) -> None:
