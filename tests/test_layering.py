@@ -192,3 +192,77 @@ def test_the_hidden_import_finder_finds_one():
     """The oracle: a bare function-level relative import is reported, a marked one and a top-level one are not."""
     src = "from .a import b\n\ndef f():\n    from .c import d\n    from .e import g  # lazy: torch\n    import sarr_viz.h\n"
     assert [line for line, _ in _function_level_own_imports(src)] == [4, 6]
+
+
+# ---------------------------------------------------------------- one numpy/torch backend
+# A numpy/torch switch (``isinstance(x, torch.Tensor)``, ``torch.is_tensor(x)``, the backend's
+# ``is_tensor`` under any name, ``xp is np``) belongs in ``sarr_viz._backend``; elsewhere the
+# maths is written once against its operations.  The places that must still decide, with why:
+SWITCH_ALLOWED: dict[str, tuple[int, str]] = {
+    "sarr_viz.groups": (4, "group_distance takes a numpy and a tensor argument mixed (the tensor's kind, dtype "
+                           "and device win), and _closest_product keeps numpy's BLAS fast path that forms only "
+                           "the chosen product"),
+    "sarr_viz.harmonic": (2, "encode fills a preallocated float64 numpy array chunk by chunk where torch "
+                             "concatenates (keeping the graph); decode runs in numpy (not differentiable, "
+                             "documented) and converts a tensor there and back"),
+}
+
+
+def _numpy_torch_switches(source: str) -> list[int]:
+    """Lines of every numpy/torch switch in ``source``."""
+    tree = ast.parse(source)
+    aliases = {a.asname or a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)
+               and (n.module or "").endswith("_backend") for a in n.names if a.name == "is_tensor"}
+    found = []
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Call):
+            f = n.func
+            if isinstance(f, ast.Name) and f.id == "isinstance" and len(n.args) == 2:
+                kinds = n.args[1].elts if isinstance(n.args[1], ast.Tuple) else [n.args[1]]
+                if any((isinstance(k, ast.Attribute) and k.attr == "Tensor") or (isinstance(k, ast.Name) and k.id == "Tensor")
+                       for k in kinds):
+                    found.append(n.lineno)
+            elif (isinstance(f, ast.Attribute) and f.attr == "is_tensor") or (isinstance(f, ast.Name) and f.id in aliases):
+                found.append(n.lineno)
+        elif isinstance(n, ast.Compare) and any(isinstance(op, (ast.Is, ast.IsNot)) for op in n.ops):
+            if any(isinstance(x, ast.Name) and x.id == "np" for x in [n.left, *n.comparators]):
+                found.append(n.lineno)
+    return sorted(found)
+
+
+def test_no_numpy_torch_switch_outside_the_backend(graph):
+    mods, _ = graph
+    over = {}
+    for m, p in sorted(mods.items()):
+        if m == "sarr_viz._backend":
+            continue
+        lines = _numpy_torch_switches(p.read_text(encoding="utf-8"))
+        allowed = SWITCH_ALLOWED.get(m, (0, ""))[0]
+        if len(lines) != allowed:
+            over[m] = (lines, allowed)
+    assert over == {}, "numpy/torch switches outside sarr_viz._backend (lines, allowed): " + repr(over)
+
+
+def test_the_switch_finder_finds_each_kind():
+    src = ("import torch\nfrom ._backend import is_tensor as t\n\nif isinstance(x, torch.Tensor): pass\n"
+           "if torch.is_tensor(x): pass\nif t(x): pass\nif xp is np: pass\nif isinstance(x, (int, float)): pass\n")
+    assert _numpy_torch_switches(src) == [4, 5, 6, 7]
+
+
+# ---------------------------------------------------------------- module size
+MAX_MODULE_LINES = 800
+SIZE_ALLOWED: dict[str, str] = {
+    "sarr_viz.app.session": "split in the explorer work of issue 21",
+    "sarr_viz.analysis": "the split into result / subjects / measurements / report (issue 22 item 4) is not done yet",
+    "sarr_viz.groups": "group_from_file's file reading moves up to symmetry (issue 22 item 4) after issue 24's "
+                       "group-spec validation lands in groups; the rest is the group maths",
+    "sarr_viz.datasets": "the comma-list parsing moves to the spec parsing (issue 22 item 4), not done yet",
+}
+
+
+def test_no_module_over_800_lines(graph):
+    mods, _ = graph
+    long = {m: n for m, p in mods.items() if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES}
+    assert {m: n for m, n in long.items() if m not in SIZE_ALLOWED} == {}
+    # An allow-listed module that shrank below the limit leaves the list.
+    assert sorted(m for m in SIZE_ALLOWED if m not in long) == []
