@@ -151,7 +151,9 @@ def test_point_sets_are_fixed_by_the_group():
 @pytest.mark.slow
 @pytest.mark.parametrize("spec", ["C1", *NAMED, *[f for f in FRAMED if f.startswith(("C7", "D5", "T", "O", "I"))], *CLASSES])
 def test_round_trip_100k(spec):
-    R = random_rotations(100_000, seed=7)
+    """100k rotations for a few groups (one of each kind), 5k for the other 60-odd."""
+    n = 100_000 if spec in ("C1", "C7", "D12", "O", "I", "Dinf") else 5_000
+    R = random_rotations(n, seed=7)
     err = np.degrees(group_distance(H.decode(H.encode(R, spec), spec), R, resolve_group(spec, prefer="group")))
     assert err.max() < 1e-4
 

@@ -345,6 +345,7 @@ HARMONIC_CLASSES = ["tless:I", "tless:II", "tless:IV", "tless:V", "group:T", "gr
 
 def test_harmonic_bound_to_classes_lays_blocks_side_by_side():
     from sarr_viz import harmonic
+    from sarr_viz.groups import group_distance
 
     rep = get_representation("harmonic").bind(HARMONIC_CLASSES)
     assert [name for name, _ in rep.blocks] == [resolve_object_class(c).name for c in HARMONIC_CLASSES]
@@ -355,9 +356,19 @@ def test_harmonic_bound_to_classes_lays_blocks_side_by_side():
     target = rep.encode(R, syms)
     start = 0
     for k, c in enumerate(HARMONIC_CLASSES):
-        d = harmonic.dim(_group(c))
+        g = _group(c)
+        d = harmonic.dim(g)
         rows = np.arange(k, len(R), len(HARMONIC_CLASSES))
-        assert np.abs(target[rows, start : start + d] - harmonic.encode(R[rows], _group(c))).max(initial=0) < 1e-9  # spec: 12 digits
+        block = target[rows, start : start + d]
+        # The class's own block, judged by its properties rather than by encoding again: unit
+        # length (empty for SO3), the same for every pose R @ g of the class, and decoding to
+        # a pose equivalent to R.
+        if d:
+            np.testing.assert_allclose(np.linalg.norm(block, axis=1), 1.0, atol=1e-9)
+            for el in g.sample(4):
+                turned = rep.encode(R[rows] @ el, [c] * len(rows))[:, start : start + d]
+                assert np.abs(turned - block).max() < 1e-9
+            assert np.degrees(group_distance(harmonic.decode(block, g), R[rows], g)).max() < 1e-4
         assert np.abs(np.delete(target[rows], np.s_[start : start + d], axis=1)).max() == 0  # other blocks empty
         start += d
     with pytest.raises(InputError, match="not one of the harmonic blocks"):

@@ -373,8 +373,14 @@ def test_torch_matches_numpy_and_has_finite_gradients(sym):
 
 def test_torch_float32_and_cuda_when_available():
     torch = pytest.importorskip("torch")
-    R = torch.tensor(random_rotations(100, 13), dtype=torch.float32)
-    assert sarr.forward(R, "II").dtype == torch.float32
+    R64 = random_rotations(100, 13)
+    R = torch.tensor(R64, dtype=torch.float32)
+    S32 = sarr.forward(R, "II")
+    assert S32.dtype == torch.float32 and sarr.canonicalize(R, "II").dtype == torch.float32
+    # Single precision gives the float64 values to single-precision accuracy, round trip included.
+    assert np.abs(S32.double().numpy() - sarr.forward(R64, "II")).max() < 1e-5
+    R_c = sarr.canonicalize(R64, "II")
+    assert np.abs(sarr.inverse(S32, "II").double().numpy() - R_c).max() < 1e-4
     if torch.cuda.is_available():
         Rc = sarr.canonicalize(R.cuda(), "II")
         assert Rc.is_cuda

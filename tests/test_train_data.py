@@ -145,9 +145,15 @@ def test_items_targets_and_labels(flat):
     assert item["R"].dtype == torch.float64 and item["target"].shape == (6,)
     assert int(item["obj_id"]) == 2 and int(item["scene_id"]) == 2 and int(item["im_id"]) == 0 and int(item["gt_idx"]) == 0
     assert int(item["class_index"]) == 1 and torch.isinf(item["kappa"][2])
-    rep = get_representation("trig|C")
-    assert np.allclose(item["target"].numpy(), rep.encode(item["R"].numpy()[None], "tless:IV")[0], atol=1e-6)
-    assert np.allclose(item["R_canonic"].numpy(), sarr.canonicalize(item["R"].numpy(), "tless:IV"))
+    # tless:IV turns freely about z: the canonic pose keeps the z axis and has gamma = 0, and the
+    # target is (sin, cos) of its XYZ Euler angles (checked with scipy, not with the code under test).
+    from scipy.spatial.transform import Rotation
+
+    R, Rc = item["R"].numpy(), item["R_canonic"].numpy()
+    assert np.allclose(Rc[:, 2], R[:, 2], atol=1e-9) and np.allclose(Rc.T @ Rc, np.eye(3), atol=1e-9)
+    angles = Rotation.from_matrix(Rc).as_euler("XYZ")
+    assert abs(angles[2]) < 1e-9
+    assert np.allclose(item["target"].numpy(), np.concatenate([np.sin(angles), np.cos(angles)]), atol=1e-6)
     assert float(item["visib_fract"]) == 1.0
     with pytest.raises(IndexError):
         ds[3]
