@@ -130,8 +130,8 @@ __all__ = [
     "all_representations",
     "group_representations",
     "every_representation",
-    "matrix_to_quaternion",
-    "quaternion_to_matrix",
+    "matrix_to_quaternion_xyzw",
+    "quaternion_xyzw_to_matrix",
     "sixd_to_matrix",
 ]
 
@@ -162,8 +162,12 @@ def _check_last(x: Any, size: int, what: str) -> None:
 # Conversions
 
 
-def matrix_to_quaternion(R: Any) -> Any:
+def matrix_to_quaternion_xyzw(R: Any) -> Any:
     """Unit quaternions ``(x, y, z, w)`` (scalar last) on the single cover ``w >= 0``.
+
+    Named by its order (as scipy's ``scalar_first`` names it): pytorch3d's
+    ``matrix_to_quaternion`` is scalar first ``(w, x, y, z)``; this one is scalar last, as
+    scipy's default and roma's ``rotmat_to_unitquat``.
 
     Args:
         R: ``(..., 3, 3)`` rotations, numpy or torch.
@@ -195,7 +199,7 @@ def matrix_to_quaternion(R: Any) -> Any:
     return _where(flip[..., None], -q, q)
 
 
-def quaternion_to_matrix(q: Any) -> Any:
+def quaternion_xyzw_to_matrix(q: Any) -> Any:
     """Rotations from ``(..., 4)`` quaternions ``(x, y, z, w)`` (normalised first) -> ``(..., 3, 3)``."""
     _check_last(q, 4, "quaternions (x, y, z, w)")
     q = _unit(_float(q))
@@ -512,7 +516,7 @@ class Representation:
         if self.name == "6d":
             return _swap(R[..., :, :2]).reshape(*lead, 6)
         if self.name == "quaternion":
-            return matrix_to_quaternion(R)
+            return matrix_to_quaternion_xyzw(R)
         raise AssertionError(self.name)
 
     # -- harmonic ------------------------------------------------------------------------
@@ -595,7 +599,7 @@ class Representation:
         if self.name == "6d":
             return sixd_to_matrix(out)
         if self.name == "quaternion":
-            return quaternion_to_matrix(out)
+            return quaternion_xyzw_to_matrix(out)
         if self.name == "sarr":
             return _per_group(lambda x, c: sarr.inverse(x.reshape(*x.shape[:-1], 2, 3), _kappa_of(c)), out, kappa, 1)
         if self.name == "harmonic":

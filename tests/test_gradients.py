@@ -65,8 +65,8 @@ MAPS = {
     "harmonic.encode O": (lambda R: harmonic.encode(R, "O"), lambda R: R),
     "harmonic.encode D6": (lambda R: harmonic.encode(R, "D6"), lambda R: R),
     "harmonic.encode Dinf": (lambda R: harmonic.encode(R, "Dinf"), lambda R: R),
-    "representations.matrix_to_quaternion": (rep.matrix_to_quaternion, lambda R: R),
-    "representations.quaternion_to_matrix": (rep.quaternion_to_matrix, lambda R: rep.matrix_to_quaternion(R)),
+    "representations.matrix_to_quaternion_xyzw": (rep.matrix_to_quaternion_xyzw, lambda R: R),
+    "representations.quaternion_xyzw_to_matrix": (rep.quaternion_xyzw_to_matrix, lambda R: rep.matrix_to_quaternion_xyzw(R)),
     "representations.sixd_to_matrix": (rep.sixd_to_matrix, lambda R: np.concatenate([R[..., :, 0], R[..., :, 1]], -1)),
 }
 for _name in ("euler", "trig", "matrix", "6d", "quaternion", "sarr", "matrix|C", "6d|min"):

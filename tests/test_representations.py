@@ -18,8 +18,8 @@ from sarr_viz.representations import (
     REPRESENTATIONS,
     all_representations,
     get_representation,
-    matrix_to_quaternion,
-    quaternion_to_matrix,
+    matrix_to_quaternion_xyzw,
+    quaternion_xyzw_to_matrix,
 )
 from sarr_viz.sarr import matrix_to_canonical_euler
 
@@ -168,12 +168,12 @@ def test_quaternion_matches_scipy_single_cover():
     extra = Rotation.from_rotvec(np.pi * np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0, -1.0, 0], [1.0, -1.0, 0]]
                                                   / np.linalg.norm([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0, -1.0, 0], [1.0, -1.0, 0]], axis=1, keepdims=True))).as_matrix()
     R = np.concatenate([R, extra, np.eye(3)[None]])
-    q = matrix_to_quaternion(R)
+    q = matrix_to_quaternion_xyzw(R)
     ref = Rotation.from_matrix(R).as_quat(canonical=True)
     assert np.abs(q - ref).max() < 1e-9
     assert (q[:, 3] >= 0).all()
-    assert np.abs(quaternion_to_matrix(q) - R).max() < 1e-9
-    qt = matrix_to_quaternion(torch.tensor(R))
+    assert np.abs(quaternion_xyzw_to_matrix(q) - R).max() < 1e-9
+    qt = matrix_to_quaternion_xyzw(torch.tensor(R))
     assert np.abs(_np(qt) - ref).max() < 1e-9
 
 
