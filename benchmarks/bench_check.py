@@ -96,7 +96,7 @@ def run_cli(step: float, out: str, blas_default: bool) -> tuple[float, float, in
     """``python -m sarr_viz check --all --out OUT`` as a whole process: (wall s, CPU s, exit code)."""
     args = ["check", "--all", "--step", f"{step:g}", "--out", out]
     if blas_default:
-        code = ("import sys, sarr_viz.analysis as a; a.threadpool_limits = None; from sarr_viz.cli import main; "
+        code = ("import sys, sarr_viz.analysis.measurements as a; a.threadpool_limits = None; from sarr_viz.cli import main; "
                 f"sys.exit(main({args!r}))")
         cmd = [sys.executable, "-c", code]
     else:

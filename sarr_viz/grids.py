@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Literal, Sequence
+from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -61,6 +61,7 @@ class RotationGrid:
     periodic: tuple[bool, bool, bool] = (False, False, False)
     blocks: list[tuple[int, tuple[np.ndarray, np.ndarray, np.ndarray]]] = field(default_factory=list)
     _neighbour_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _derived_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __len__(self) -> int:
         return int(self.euler.shape[0])
@@ -82,6 +83,21 @@ class RotationGrid:
         """
         gaps = [float(np.degrees(np.max(np.diff(np.sort(a))))) for _, axes in self.blocks for a in axes if len(a) > 1]
         return max(gaps) if gaps else None
+
+    def derived(self, kind: str, source: np.ndarray, make: Callable[[], Any]) -> Any:
+        """``make()``, once per ``(kind, source)`` on this grid: a value computed from one of the
+        grid's own arrays (such as its cached neighbour pairs) that every measurement repeats.
+
+        The entry holds ``source`` itself, so a key (its ``id``) is never reused by another array
+        while it is cached; the cache lives and dies with the grid.
+        """
+        key = (kind, id(source))
+        hit = self._derived_cache.get(key)
+        if hit is not None and hit[0] is source:
+            return hit[1]
+        value = make()
+        self._derived_cache[key] = (source, value)
+        return value
 
     @cached_property
     def distinct(self) -> np.ndarray:

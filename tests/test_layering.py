@@ -253,7 +253,6 @@ def test_the_switch_finder_finds_each_kind():
 MAX_MODULE_LINES = 800
 SIZE_ALLOWED: dict[str, str] = {
     "sarr_viz.app.session": "split in the explorer work of issue 21",
-    "sarr_viz.analysis": "the split into result / subjects / measurements / report (issue 22 item 4) is not done yet",
     "sarr_viz.groups": "group_from_file's file reading moves up to symmetry (issue 22 item 4) after issue 24's "
                        "group-spec validation lands in groups; the rest is the group maths",
     "sarr_viz.datasets": "the comma-list parsing moves to the spec parsing (issue 22 item 4), not done yet",
