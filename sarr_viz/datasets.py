@@ -72,7 +72,7 @@ from .io.jsonfile import read_json, write_json
 from .mapping import ObjectClass, resolve_object_class
 from .render import RenderError, default_intrinsics, fit_distance, get_renderer
 from .resources import cpu_budget
-from .symmetry import SymmetryClass, SymmetryError
+from .symmetry import SymmetryClass, SymmetryError, join_frames, split_class_list
 
 __all__ = [
     "RenderConfig",
@@ -791,49 +791,6 @@ def render_splits(
     return [render_dataset(out, c, overwrite=overwrite, progress=progress, workers=workers) for c in runs]
 
 
-def _class_list(classes: str) -> list[str]:
-    """``"II,1,1,6,itodd:IX"`` -> ``["II", "1,1,6", "itodd:IX"]`` (three numbers in a row are one kappa)."""
-    names: list[str] = []
-    buf: list[str] = []
-    for tok in _join_frames(t.strip() for t in classes.split(",")):
-        if "@" in tok:  # a group spec with its frame
-            names.append(tok)
-            continue
-        numeric = tok.lower() in ("inf", "infinity") or tok.isdigit()
-        if buf or numeric or tok.lower().startswith(("custom:", "kappa:")):
-            buf.append(tok)
-            if len(buf) == 3:
-                names.append(",".join(buf))
-                buf = []
-            continue
-        names.append(tok)
-    if buf:
-        raise InputError(f"invalid class list {classes!r}: a kappa needs three entries such as 1,1,inf")
-    return names
-
-
-def _join_frames(toks: Iterable[str]) -> list[str]:
-    """Comma-split tokens with the three numbers of a group frame (``O@0.1,0.2,0.3``,
-    ``C4@axis=0,0,1``) joined again to their group; empty tokens dropped."""
-    specs: list[str] = []
-    for tok in (t for t in toks if t):
-        last = specs[-1] if specs else ""
-        frame = last.split("@", 1)[1] if "@" in last else None
-        if frame is not None and _is_float(tok) and frame.count(",") < 2:
-            specs[-1] = f"{last},{tok}"
-            continue
-        specs.append(tok)
-    return specs
-
-
-def _is_float(tok: str) -> bool:
-    try:
-        float(tok)
-    except ValueError:
-        return False
-    return True
-
-
 def parse_group_list(groups: str | Sequence[str]) -> list[str]:
     """``"T,O,I,D6@0.1,0.2,0.3,Cinf"`` -> ``["group:T", "group:O", "group:I", "group:D6@0.1,0.2,0.3",
     "group:Cinf"]``: group specs (a bare ``I`` is the icosahedral group here), the three numbers
@@ -844,7 +801,7 @@ def parse_group_list(groups: str | Sequence[str]) -> list[str]:
         InputError: a token that is no group spec, naming it.
     """
     toks = [t.strip() for t in groups.split(",")] if isinstance(groups, str) else [str(t).strip() for t in groups]
-    specs = _join_frames(toks)
+    specs = join_frames(toks)
     out = []
     for spec in specs:
         if spec.lower() == "detect":
@@ -880,7 +837,7 @@ def parse_objects(classes: Sequence[str] | str | None, meshes: Sequence[str] | N
     Raises:
         InputError: an unknown class or group, a mesh count that does not match, nothing given.
     """
-    names = (_class_list(classes) if isinstance(classes, str) else list(classes)) if classes else []
+    names = (split_class_list(classes) if isinstance(classes, str) else list(classes)) if classes else []
     for n in names:
         _object_class(n)
     names += parse_group_list(groups) if groups else []

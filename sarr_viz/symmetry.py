@@ -15,7 +15,7 @@ from typing import Any, Iterable, Literal, Mapping, Sequence, Union
 
 import numpy as np
 
-from .errors import SymmetryError
+from .errors import InputError, SymmetryError
 from .groups import (
     GROUP_SPEC_FORMS,
     RotationGroup,
@@ -51,6 +51,8 @@ __all__ = [
     "rotation_angle",
     "axis_rotation",
     "group_closure",
+    "split_class_list",
+    "join_frames",
 ]
 
 Kappa = tuple[float, float, float]
@@ -444,3 +446,54 @@ def visual_distance(R1: Any, R2: Any, sym: SymLike) -> Any:
         ``(...)`` distances in [0, pi].  Zero everywhere for a group dense in SO(3).
     """
     return group_distance(R1, R2, resolve_group(sym))
+
+
+# --------------------------------------------------------------------------------------
+# Comma-separated lists of specs (the --classes / --groups options)
+
+
+def split_class_list(classes: str) -> list[str]:
+    """``"II,1,1,6,itodd:IX"`` -> ``["II", "1,1,6", "itodd:IX"]`` (three numbers in a row are one kappa).
+
+    Raises:
+        InputError: a kappa with fewer than three entries, naming the list.
+    """
+    names: list[str] = []
+    buf: list[str] = []
+    for tok in join_frames(t.strip() for t in classes.split(",")):
+        if "@" in tok:  # a group spec with its frame
+            names.append(tok)
+            continue
+        numeric = tok.lower() in ("inf", "infinity") or tok.isdigit()
+        if buf or numeric or tok.lower().startswith(("custom:", "kappa:")):
+            buf.append(tok)
+            if len(buf) == 3:
+                names.append(",".join(buf))
+                buf = []
+            continue
+        names.append(tok)
+    if buf:
+        raise InputError(f"invalid class list {classes!r}: a kappa needs three entries such as 1,1,inf")
+    return names
+
+
+def join_frames(toks: Iterable[str]) -> list[str]:
+    """Comma-split tokens with the three numbers of a group frame (``O@0.1,0.2,0.3``,
+    ``C4@axis=0,0,1``) joined again to their group; empty tokens dropped."""
+    specs: list[str] = []
+    for tok in (t for t in toks if t):
+        last = specs[-1] if specs else ""
+        frame = last.split("@", 1)[1] if "@" in last else None
+        if frame is not None and _is_float(tok) and frame.count(",") < 2:
+            specs[-1] = f"{last},{tok}"
+            continue
+        specs.append(tok)
+    return specs
+
+
+def _is_float(tok: str) -> bool:
+    try:
+        float(tok)
+    except ValueError:
+        return False
+    return True

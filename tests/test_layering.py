@@ -255,7 +255,8 @@ SIZE_ALLOWED: dict[str, str] = {
     "sarr_viz.app.session": "split in the explorer work of issue 21",
     "sarr_viz.groups": "group_from_file's file reading moves up to symmetry (issue 22 item 4) after issue 24's "
                        "group-spec validation lands in groups; the rest is the group maths",
-    "sarr_viz.datasets": "the comma-list parsing moves to the spec parsing (issue 22 item 4), not done yet",
+    "sarr_viz.datasets": "its comma-list parsing moved to symmetry (issue 22 item 4); the renderer's parts "
+                         "(targets, scenes, workers, records) are not split yet",
 }
 
 
