@@ -302,6 +302,16 @@ def test_curves_cli(tmp_path, capsys):
     assert rc == 0, err
     img = _png(tmp_path / "c.png")
     assert img.shape == (420, 540, 3) and len(np.unique(img.reshape(-1, 3), axis=0)) > 50
+    from sarr_viz.plot.curves import _JUMP, plot_curves
+
+    # The options reach the figure: the same bytes as the library call with that class, base
+    # pose, size and dpi (saving is deterministic), and another base pose draws another figure.
+    plot_curves(tmp_path / "lib.png", sym="III", base_deg=(30.0, 0.0, 0.0), size="9x7", dpi=60)
+    assert (tmp_path / "lib.png").read_bytes() == (tmp_path / "c.png").read_bytes()
+    plot_curves(tmp_path / "base0.png", sym="III", size="9x7", dpi=60)
+    assert (tmp_path / "base0.png").read_bytes() != (tmp_path / "c.png").read_bytes()
+    # Class III's plain and canonic trig rows jump somewhere on the three turns: red marks are drawn.
+    assert _colour_present(img, np.array([int(_JUMP[i : i + 2], 16) for i in (1, 3, 5)]), tol=30, min_pixels=5)
 
 
 # --------------------------------------------------------------------------------------
