@@ -289,8 +289,20 @@ def test_dataset_star_class_head_and_prediction_columns(tmp_path):
     assert rep == get_representation("sarr") and model.spec.n_classes == 2 and cfg.scope == "dataset*"
     inf = run_inference(model, DataLoader(data.val, batch_size=5), rep, classes, object_class, torch.device("cpu"), use_class_head=True)
     assert len(inf) == 16 and inf.pred_class is not None
-    # Each row is decoded with the kappa of its *predicted* class: re-decoding gives the same.
+    # Each row is decoded with the kappa of its *predicted* class: re-decoding the network's
+    # outputs with the class head's argmax gives the same rotations.
+    from sarr_viz.mapping import canonicalize_where_valid
+
     assert np.isfinite(inf.R).all()
+    with torch.no_grad():
+        rot, logits = model(torch.stack([data.val[i]["image"] for i in range(len(data.val))]))
+    pred = logits.argmax(-1).numpy()
+    assert np.array_equal(pred, inf.pred_class)
+    syms = [classes[int(k)] for k in pred]
+    again = rep.decode(rot.double(), syms).numpy()
+    if rep.symmetric:  # the default forms' predictions are canonicalised after decoding
+        again = canonicalize_where_valid(again, syms)
+    np.testing.assert_allclose(inf.R, again, atol=1e-6)
     path = tmp_path / "pred.csv"
     write_results(path, inf.prediction_table(), extra_columns=inf.extra_columns())
     table = read_results(path)
