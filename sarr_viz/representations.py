@@ -107,14 +107,12 @@ from ._backend import (
 from ._backend import cat as _cat
 from ._backend import check_rotations as _check_rot
 from ._backend import const_like as _const
-from ._backend import cross as _cross
 from ._backend import floating as _float
 from ._backend import norm as _norm
-from ._backend import rows_at_max as _rows_at_max
 from ._backend import stack as _stack
 from ._backend import swap_last as _swap
 from ._backend import unit as _unit
-from ._backend import where as _where
+from .conversions import _check_last, matrix_to_quaternion_xyzw, quaternion_xyzw_to_matrix, sixd_to_matrix
 from .errors import InputError
 from .groups import RotationGroup, parse_group
 from .mapping import GroupClass, ObjectClass, resolve_object_class
@@ -140,7 +138,6 @@ Form = Literal["default", "canonic", "min", "invariant"]
 Reduction = Literal["sum", "mean", "none"]
 NAMES: tuple[str, ...] = ("euler", "matrix", "6d", "quaternion", "trig", "sarr", "harmonic")
 FORMS: tuple[str, ...] = ("default", "canonic", "min", "invariant")
-_SIZES = {"euler": 3, "matrix": 9, "6d": 6, "quaternion": 4, "trig": 6, "sarr": 6}
 _FORMS_OF: dict[str, tuple[str, ...]] = {n: ("default", "canonic") for n in ("euler", "quaternion", "trig")}
 _FORMS_OF.update({"matrix": ("default", "canonic", "min"), "6d": ("default", "canonic", "min"), "sarr": ("canonic",),
                   "harmonic": ("invariant",)})
@@ -149,78 +146,7 @@ _ALIASES = {"rotation_matrix": "matrix", "rotmat": "matrix", "mat": "matrix", "q
 
 
 # --------------------------------------------------------------------------------------
-# numpy / torch: the shared backend (sarr_viz._backend)
-
-
-def _check_last(x: Any, size: int, what: str) -> None:
-    shape = tuple(x.shape)
-    if len(shape) < 1 or shape[-1] != size:
-        raise ValueError(f"expected (..., {size}) {what}, got shape {shape}")
-
-
-# --------------------------------------------------------------------------------------
-# Conversions
-
-
-def matrix_to_quaternion_xyzw(R: Any) -> Any:
-    """Unit quaternions ``(x, y, z, w)`` (scalar last) on the single cover ``w >= 0``.
-
-    Named by its order (as scipy's ``scalar_first`` names it): pytorch3d's
-    ``matrix_to_quaternion`` is scalar first ``(w, x, y, z)``; this one is scalar last, as
-    scipy's default and roma's ``rotmat_to_unitquat``.
-
-    Args:
-        R: ``(..., 3, 3)`` rotations, numpy or torch.
-
-    Returns:
-        ``(..., 4)``; where ``w == 0`` the first non-zero of ``x, y, z`` is positive (as
-        scipy's ``as_quat(canonical=True)``).  Numerically stable: the largest of the four
-        pivots is used.
-    """
-    _check_rot(R)
-    R = _float(R)
-    r00, r01, r02 = R[..., 0, 0], R[..., 0, 1], R[..., 0, 2]
-    r10, r11, r12 = R[..., 1, 0], R[..., 1, 1], R[..., 1, 2]
-    r20, r21, r22 = R[..., 2, 0], R[..., 2, 1], R[..., 2, 2]
-    # Each row: 4 q_i q (up to a factor) for pivot i in (x, y, z, w).
-    cands = _stack(
-        [
-            _stack([1 + r00 - r11 - r22, r01 + r10, r02 + r20, r21 - r12], -1),
-            _stack([r01 + r10, 1 - r00 + r11 - r22, r12 + r21, r02 - r20], -1),
-            _stack([r02 + r20, r12 + r21, 1 - r00 - r11 + r22, r10 - r01], -1),
-            _stack([r21 - r12, r02 - r20, r10 - r01, 1 + r00 + r11 + r22], -1),
-        ],
-        -2,
-    )
-    diag = _stack([cands[..., i, i] for i in range(4)], -1)
-    q = _unit(_rows_at_max(cands, diag))
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    flip = (w < 0) | ((w == 0) & ((x < 0) | ((x == 0) & ((y < 0) | ((y == 0) & (z < 0))))))
-    return _where(flip[..., None], -q, q)
-
-
-def quaternion_xyzw_to_matrix(q: Any) -> Any:
-    """Rotations from ``(..., 4)`` quaternions ``(x, y, z, w)`` (normalised first) -> ``(..., 3, 3)``."""
-    _check_last(q, 4, "quaternions (x, y, z, w)")
-    q = _unit(_float(q))
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    rows = [
-        _stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        _stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        _stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ]
-    return _stack(rows, -2)
-
-
-def sixd_to_matrix(v: Any) -> Any:
-    """Gram-Schmidt: ``(..., 6)`` = two 3-vectors (first and second column) -> ``(..., 3, 3)``."""
-    _check_last(v, 6, "6d vectors")
-    v = _float(v)
-    a1, a2 = v[..., 0:3], v[..., 3:6]
-    b1 = _unit(a1)
-    b2 = _unit(a2 - (b1 * a2).sum(-1)[..., None] * b1)
-    b3 = _cross(b1, b2)
-    return _stack([b1, b2, b3], -1)  # columns
+# The conversions live in sarr_viz.conversions; the trig encoding of Euler angles
 
 
 def _trig(angles: Any) -> Any:
@@ -397,6 +323,144 @@ def _plain_loss(kind: str, pred: Any, target: Any) -> Any:
 
 
 # --------------------------------------------------------------------------------------
+# One class per representation: what its name means
+
+
+class _Codec:
+    """What one representation name means: its size, how a rotation (or its Euler angles) is
+    encoded, the post-processing of raw outputs, the decoding, the loss kind.  A new
+    representation is one subclass and one line in :data:`_CODECS` (and its forms in ``_FORMS_OF``).
+
+    ``rep`` (the :class:`Representation`) and ``kappa`` are passed to the methods that need the
+    form, the harmonic blocks or the samples' symmetries.
+    """
+
+    size: int | None = None  # None: depends on the groups (harmonic)
+    loss_kind: Literal["cosine", "l1"] = "cosine"
+    from_euler = False  # encoded from the (canonic) Euler angles rather than the matrix
+    label: str | None = None  # the display name where it is not the name with its form suffix
+    per_class_blocks = False  # bound to classes, one output block per class (harmonic)
+
+    def from_angles(self, angles: Any) -> Any:
+        raise AssertionError(type(self).__name__)
+
+    def from_matrix(self, R: Any) -> Any:
+        raise AssertionError(type(self).__name__)
+
+    def encode(self, rep: "Representation", R: Any, kappa: Any) -> Any:
+        """Targets of ``(..., 3, 3)`` float rotations: the rotation's (default, ``|min``) or its
+        canonic rotation's (``|C``) angles or matrix."""
+        if rep.form == "canonic":
+            if self.from_euler:
+                return _per_group(lambda x, c: self.from_angles(matrix_to_canonical_euler(x, _kappa_of(c))), R, kappa, 2)
+            return _per_group(lambda x, c: self.from_matrix(sarr.canonicalize(x, _kappa_of(c))), R, kappa, 2)
+        return self.from_angles(sarr.matrix_to_euler(R)) if self.from_euler else self.from_matrix(R)
+
+    def normalize(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        return out
+
+    def decode(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        raise AssertionError(type(self).__name__)
+
+    def loss(self, rep: "Representation", pred: Any, target: Any, kappa: Any) -> Any:
+        """Per-sample loss of the default and canonic forms."""
+        return _plain_loss(self.loss_kind, pred, target)
+
+
+class _Euler(_Codec):
+    size, loss_kind, from_euler = 3, "l1", True
+
+    def from_angles(self, angles: Any) -> Any:
+        return angles
+
+    def decode(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        return sarr.euler_to_matrix(out)
+
+
+class _Trig(_Codec):
+    size, from_euler = 6, True
+
+    def from_angles(self, angles: Any) -> Any:
+        return _trig(angles)
+
+    def normalize(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        lead = tuple(out.shape[:-1])
+        return _unit(out.reshape(*lead, 2, 3), axis=-2).reshape(*lead, 6)
+
+    def decode(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        pairs = out.reshape(*tuple(out.shape[:-1]), 2, 3)
+        return sarr.euler_to_matrix(namespace(pairs).atan2(pairs[..., 0, :], pairs[..., 1, :]))
+
+
+class _Matrix(_Codec):
+    size = 9
+
+    def from_matrix(self, R: Any) -> Any:
+        return R.reshape(*tuple(R.shape[:-2]), 9)
+
+    def normalize(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        lead = tuple(out.shape[:-1])
+        return _unit(out.reshape(*lead, 3, 3), axis=-2).reshape(*lead, 9)
+
+    def decode(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        return sarr.project_to_so3(out.reshape(*tuple(out.shape[:-1]), 3, 3))
+
+
+class _SixD(_Codec):
+    size = 6
+
+    def from_matrix(self, R: Any) -> Any:
+        return _swap(R[..., :, :2]).reshape(*tuple(R.shape[:-2]), 6)
+
+    def decode(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        return sixd_to_matrix(out)
+
+
+class _Quaternion(_Codec):
+    size = 4
+
+    def from_matrix(self, R: Any) -> Any:
+        return matrix_to_quaternion_xyzw(R)
+
+    def normalize(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        return _unit(out)
+
+    def decode(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        return quaternion_xyzw_to_matrix(out)
+
+
+class _Sarr(_Codec):
+    size, label = 6, "SARR"
+
+    def encode(self, rep: "Representation", R: Any, kappa: Any) -> Any:
+        return _per_group(lambda x, c: sarr.forward(x, _kappa_of(c)).reshape(*x.shape[:-2], 6), R, kappa, 2)
+
+    def normalize(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        return _per_group(lambda x, c: _normalize_sarr(x, _kappa_of(c)), out, kappa, 1)
+
+    def decode(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        return _per_group(lambda x, c: sarr.inverse(x.reshape(*x.shape[:-1], 2, 3), _kappa_of(c)), out, kappa, 1)
+
+
+class _Harmonic(_Codec):
+    per_class_blocks = True
+
+    def loss(self, rep: "Representation", pred: Any, target: Any, kappa: Any) -> Any:
+        return _per_group(lambda p, t, c: _plain_loss("cosine", p[..., rep._block(c)[0]], t[..., rep._block(c)[0]]),
+                          pred, kappa, 1, target)
+
+    def encode(self, rep: "Representation", R: Any, kappa: Any) -> Any:
+        return rep._encode_harmonic(R, kappa)
+
+    def decode(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        return _per_group(lambda x, c: harmonic.decode(x[..., rep._block(c)[0]], rep._block(c)[1]), out, kappa, 1)
+
+
+_CODECS: dict[str, _Codec] = {"euler": _Euler(), "matrix": _Matrix(), "6d": _SixD(), "quaternion": _Quaternion(),
+                              "trig": _Trig(), "sarr": _Sarr(), "harmonic": _Harmonic()}
+
+
+# --------------------------------------------------------------------------------------
 # The representations
 
 
@@ -420,9 +484,14 @@ class Representation:
     blocks: tuple[tuple[str, str], ...] = ()
 
     @property
+    def _codec(self) -> _Codec:
+        return _CODECS[self.name]
+
+    @property
     def size(self) -> int:
-        if self.name != "harmonic":
-            return _SIZES[self.name]
+        size = self._codec.size
+        if size is not None:
+            return size
         if not self.blocks:
             raise InputError("the harmonic representation's size depends on the groups: bind it to the classes first "
                              "(rep.bind(classes)), or give the group (rep.size_for(group))")
@@ -431,13 +500,13 @@ class Representation:
     def size_for(self, sym: Any = None, batch_shape: tuple[int, ...] = ()) -> int:
         """The size for the symmetry ``sym`` (an unbound harmonic: its group's dimension;
         per-sample symmetries of a ``batch_shape`` batch must then share one group)."""
-        if self.name != "harmonic" or self.blocks:
+        if self._codec.size is not None or self.blocks:
             return self.size
         return harmonic.dim(self._single_group(_sample_classes(sym, batch_shape)))
 
     @property
     def loss_kind(self) -> Literal["cosine", "l1"]:
-        return "l1" if self.name == "euler" else "cosine"
+        return self._codec.loss_kind
 
     @property
     def needs_kappa(self) -> bool:
@@ -458,8 +527,8 @@ class Representation:
     @property
     def label(self) -> str:
         """Display name: ``"SARR"``, ``"trig|C"``, ``"6d"``, ``"matrix|min"``, ``"harmonic"``."""
-        if self.name == "sarr":
-            return "SARR"
+        if self._codec.label is not None:
+            return self._codec.label
         return {"canonic": f"{self.name}|C", "min": f"{self.name}|min"}.get(self.form, self.name)
 
     def __str__(self) -> str:
@@ -471,7 +540,7 @@ class Representation:
         Harmonic: one output block per distinct class, in order (a sample's loss and decoding
         use its class's block); every other representation is returned unchanged.
         """
-        if self.name != "harmonic":
+        if not self._codec.per_class_blocks:
             return self
         blocks: dict[str, str] = {}
         for c in classes:
@@ -493,31 +562,7 @@ class Representation:
             ``(..., size)`` targets, same type (and float dtype) as ``R``.
         """
         _check_rot(R)
-        R = _float(R)
-        if self.name == "harmonic":
-            return self._encode_harmonic(R, kappa)
-        if self.name == "sarr":
-            return _per_group(lambda x, c: sarr.forward(x, _kappa_of(c)).reshape(*x.shape[:-2], 6), R, kappa, 2)
-        if self.form == "canonic":
-            if self.name in ("euler", "trig"):
-                return _per_group(lambda x, c: self._from_angles(matrix_to_canonical_euler(x, _kappa_of(c))), R, kappa, 2)
-            return _per_group(lambda x, c: self._from_matrix(sarr.canonicalize(x, _kappa_of(c))), R, kappa, 2)
-        if self.name in ("euler", "trig"):
-            return self._from_angles(sarr.matrix_to_euler(R))
-        return self._from_matrix(R)
-
-    def _from_angles(self, angles: Any) -> Any:
-        return angles if self.name == "euler" else _trig(angles)
-
-    def _from_matrix(self, R: Any) -> Any:
-        lead = tuple(R.shape[:-2])
-        if self.name == "matrix":
-            return R.reshape(*lead, 9)
-        if self.name == "6d":
-            return _swap(R[..., :, :2]).reshape(*lead, 6)
-        if self.name == "quaternion":
-            return matrix_to_quaternion_xyzw(R)
-        raise AssertionError(self.name)
+        return self._codec.encode(self, _float(R), kappa)
 
     # -- harmonic ------------------------------------------------------------------------
     @staticmethod
@@ -561,18 +606,7 @@ class Representation:
         Returns ``(..., size)``.
         """
         _check_last(output, self.size_for(kappa, tuple(output.shape[:-1])), f"{self.label} outputs")
-        out = _float(output)
-        if self.name == "quaternion":
-            return _unit(out)
-        if self.name == "matrix":
-            lead = tuple(out.shape[:-1])
-            return _unit(out.reshape(*lead, 3, 3), axis=-2).reshape(*lead, 9)
-        if self.name == "trig":
-            lead = tuple(out.shape[:-1])
-            return _unit(out.reshape(*lead, 2, 3), axis=-2).reshape(*lead, 6)
-        if self.name == "sarr":
-            return _per_group(lambda x, c: _normalize_sarr(x, _kappa_of(c)), out, kappa, 1)
-        return out
+        return self._codec.normalize(self, _float(output), kappa)
 
     def decode(self, output: Any, kappa: Any = None) -> Any:
         """Rotations from network outputs (normalised first, see :meth:`normalize`).
@@ -587,24 +621,7 @@ class Representation:
             canonic forms and SARR its canonic rotation, for harmonic the member of its class
             nearest the identity (the identity for a group dense in SO(3)).
         """
-        out = self.normalize(output, kappa)
-        lead = tuple(out.shape[:-1])
-        if self.name == "euler":
-            return sarr.euler_to_matrix(out)
-        if self.name == "trig":
-            pairs = out.reshape(*lead, 2, 3)
-            return sarr.euler_to_matrix(namespace(pairs).atan2(pairs[..., 0, :], pairs[..., 1, :]))
-        if self.name == "matrix":
-            return sarr.project_to_so3(out.reshape(*lead, 3, 3))
-        if self.name == "6d":
-            return sixd_to_matrix(out)
-        if self.name == "quaternion":
-            return quaternion_xyzw_to_matrix(out)
-        if self.name == "sarr":
-            return _per_group(lambda x, c: sarr.inverse(x.reshape(*x.shape[:-1], 2, 3), _kappa_of(c)), out, kappa, 1)
-        if self.name == "harmonic":
-            return _per_group(lambda x, c: harmonic.decode(x[..., self._block(c)[0]], self._block(c)[1]), out, kappa, 1)
-        raise AssertionError(self.name)
+        return self._codec.decode(self, self.normalize(output, kappa), kappa)
 
     # -- loss ----------------------------------------------------------------------------
     def loss(self, pred: Any, target: Any, reduction: Reduction = "sum", kappa: Any = None) -> Any:
@@ -627,11 +644,8 @@ class Representation:
         per: Any
         if self.form == "min":
             per = _per_group(lambda p, t, c: _min_cosine(self.name, p, t, c.group()), pred, kappa, 1, target)
-        elif self.name == "harmonic":
-            per = _per_group(lambda p, t, c: _plain_loss("cosine", p[..., self._block(c)[0]], t[..., self._block(c)[0]]),
-                             pred, kappa, 1, target)
         else:
-            per = _plain_loss(self.loss_kind, pred, target)
+            per = self._codec.loss(self, pred, target, kappa)
         if reduction == "none":
             return per
         if reduction == "sum":

@@ -28,6 +28,7 @@ LAYERS: dict[str, int] = {
     "sarr_viz.sarr": 3,
     "sarr_viz.sarr_torch": 3,
     "sarr_viz.harmonic": 3,
+    "sarr_viz.conversions": 3,
     "sarr_viz.grids": 4,
     "sarr_viz.metrics": 4,
     "sarr_viz.colors": 4,
