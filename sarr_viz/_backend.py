@@ -26,6 +26,22 @@ __all__ = [
     "swap_last",
     "where",
     "rows_at_max",
+    "arccos_clipped",
+    "check_rotations",
+    "einsum",
+    "const_like",
+    "complex_of",
+    "take_rows",
+    "amax",
+    "clamp_min",
+    "sqrt_floor",
+    "cosine_similarity",
+    "zeros_like_shape",
+    "to_numpy",
+    "as_scalar",
+    "take_along",
+    "grad_floor",
+    "project_so3",
     "EPS",
 ]
 
@@ -94,6 +110,66 @@ class _Numpy:
         best = np.argmax(score, axis=-1)
         return np.take_along_axis(M, best[..., None, None], axis=-2)[..., 0, :]
 
+    @staticmethod
+    def arccos_clipped(x: np.ndarray) -> np.ndarray:
+        return np.arccos(np.clip(x, -1.0, 1.0))
+
+    einsum = staticmethod(np.einsum)
+
+    @staticmethod
+    def const(value: Any, like: Any) -> Any:
+        return value
+
+    @staticmethod
+    def complex(re: Any, im: Any) -> Any:
+        return re + 1j * im
+
+    @staticmethod
+    def take_rows(x: Any, idx: Any) -> Any:
+        return x[idx]
+
+    @staticmethod
+    def amax(x: np.ndarray, axis: int = -1) -> np.ndarray:
+        return x.max(axis)
+
+    sqrt_floor = staticmethod(np.sqrt)
+
+    @staticmethod
+    def cosine_similarity(a: np.ndarray, b: np.ndarray, eps: float) -> np.ndarray:
+        denom = np.maximum(np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1), eps)
+        return (a * b).sum(-1) / denom
+
+    @staticmethod
+    def zeros(shape: tuple[int, ...], like: Any) -> np.ndarray:
+        return np.zeros(shape, dtype=like.dtype)
+
+    @staticmethod
+    def to_numpy(x: Any) -> np.ndarray:
+        return np.asarray(x)
+
+    @staticmethod
+    def as_scalar(x: Any) -> Any:
+        return float(x)
+
+    @staticmethod
+    def take_along(P: np.ndarray, idx: np.ndarray, axis: int) -> np.ndarray:
+        tail = P.ndim + axis  # idx covers the leading axes
+        sel = idx.reshape(idx.shape + (1,) * (P.ndim - tail))
+        return np.take_along_axis(P, sel, axis=axis).squeeze(axis)
+
+    @staticmethod
+    def grad_floor(x: np.ndarray) -> np.ndarray:
+        return np.maximum(x, 0.0)
+
+    @staticmethod
+    def project_so3(R: Any) -> np.ndarray:
+        a = np.asarray(R)
+        U, _, Vh = np.linalg.svd(np.asarray(a, dtype=np.float64))
+        d = np.sign(np.linalg.det(U @ Vh))
+        U = U.copy()
+        U[..., :, 2] *= d[..., None]
+        return (U @ Vh).astype(a.dtype if a.dtype == np.float32 else np.float64)
+
 
 class _Torch:
     name = "torch"
@@ -103,6 +179,7 @@ class _Torch:
         import torch
 
         self.t = torch
+        self._procrustes: Any = None
 
     def asarray(self, x: Any, like: Any = None) -> Any:
         return self.floating(x)
@@ -179,6 +256,102 @@ class _Torch:
         best = score.argmax(dim=-1)
         return self.t.gather(M, -2, best[..., None, None].expand(*best.shape, 1, M.shape[-1])).squeeze(-2)
 
+    def einsum(self, spec: str, *ops: Any) -> Any:
+        return self.t.einsum(spec, *ops)
+
+    def const(self, value: Any, like: Any) -> Any:
+        return self.t.as_tensor(value, dtype=like.dtype, device=like.device)
+
+    def complex(self, re: Any, im: Any) -> Any:
+        return self.t.complex(re, im)
+
+    def take_rows(self, x: Any, idx: Any) -> Any:
+        return x.index_select(0, self.t.as_tensor(idx, device=x.device))
+
+    @staticmethod
+    def amax(x: Any, axis: int = -1) -> Any:
+        return x.amax(axis)
+
+    def sqrt_floor(self, x: Any) -> Any:
+        return self.t.sqrt(x.clamp_min(1e-30))
+
+    def cosine_similarity(self, a: Any, b: Any, eps: float) -> Any:
+        return self.t.nn.functional.cosine_similarity(a, b, dim=-1, eps=eps)
+
+    def zeros(self, shape: tuple[int, ...], like: Any) -> Any:
+        return self.t.zeros(shape, dtype=like.dtype, device=like.device)
+
+    @staticmethod
+    def to_numpy(x: Any) -> np.ndarray:
+        return x.detach().cpu().numpy()
+
+    @staticmethod
+    def as_scalar(x: Any) -> Any:
+        return x
+
+    @staticmethod
+    def take_along(P: Any, idx: Any, axis: int) -> Any:
+        tail = P.ndim + axis
+        sel = idx.reshape(idx.shape + (1,) * (P.ndim - tail))
+        shape = list(P.shape)
+        shape[axis] = 1
+        return P.gather(axis, sel.expand(*shape)).squeeze(axis)
+
+    def grad_floor(self, x: Any) -> Any:
+        return x.clamp_min(1e-30 if x.dtype == self.t.float64 else 1e-20)
+
+    def arccos_clipped(self, x: Any) -> Any:
+        t = self.t
+        # Double-where: arccos only sees |x| < 1 (its derivative is infinite at +-1), so the
+        # gradient is finite everywhere, 0 where the input is clipped; values as arccos(clip(x)).
+        inside = x.abs() < 1.0
+        safe = t.where(inside, x, t.zeros_like(x))
+        ends = t.where(x > 0, t.zeros_like(x), t.full_like(x, math.pi))
+        return t.where(inside, t.arccos(safe), ends)
+
+    def project_so3(self, R: Any) -> Any:
+        if self._procrustes is None:
+            self._procrustes = _procrustes_function(self.t)
+        return self._procrustes.apply(R)
+
+
+def _procrustes_function(torch: Any) -> Any:
+    """The torch autograd function of :func:`project_so3` (built once, when torch is first used).
+
+    Forward: ``U diag(1, 1, d) V^T`` with ``d = sign det(U V^T)``.  Backward: with the signed
+    singular values ``s' = (s1, s2, d s3)`` the result is the orthogonal polar factor of
+    ``M = U' diag(s') V^T`` (``U' = U diag(1, 1, d)``), whose differential is
+    ``U' Omega V^T`` with ``Omega_ij = (X_ij - X_ji) / (s'_i + s'_j)``, ``X = U'^T dM V``.  Its
+    adjoint for an upstream gradient ``G`` is ``U' A V^T``, ``A_ij = (H_ij - H_ji) / (s'_i + s'_j)``,
+    ``H = U'^T G V``: finite for repeated singular values (an exact rotation, all ``s = 1``),
+    where torch's SVD backward divides by ``s_i^2 - s_j^2 = 0``.  Sums ``|s'_i + s'_j|`` below
+    ``1e-12`` (float64; 1e-6 single precision) are damped to that floor with their sign, as
+    roma's ``special_procrustes`` regularises; there the projection is not unique anyway.
+    """
+
+    class SpecialProcrustes(torch.autograd.Function):
+        @staticmethod
+        def forward(ctx: Any, M: Any) -> Any:
+            U, S, Vh = torch.linalg.svd(M)
+            d = torch.sign(torch.det(U @ Vh))
+            D = torch.ones(M.shape[:-1], dtype=M.dtype, device=M.device)
+            D[..., 2] = d
+            Ud = U * D[..., None, :]
+            ctx.save_for_backward(Ud, S * D, Vh)
+            return Ud @ Vh
+
+        @staticmethod
+        def backward(ctx: Any, G: Any) -> Any:
+            Ud, Sd, Vh = ctx.saved_tensors
+            floor = 1e-12 if Sd.dtype == torch.float64 else 1e-6
+            den = Sd[..., :, None] + Sd[..., None, :]
+            den = torch.where(den.abs() < floor, torch.where(den < 0, -floor, floor), den)
+            H = Ud.transpose(-1, -2) @ G @ Vh.transpose(-1, -2)
+            A = (H - H.transpose(-1, -2)) / den
+            return Ud @ A @ Vh
+
+    return SpecialProcrustes
+
 
 _NP = _Numpy()
 _TORCH: _Torch | None = None
@@ -247,6 +420,99 @@ def swap_last(x: Any) -> Any:
 
 def where(c: Any, a: Any, b: Any) -> Any:
     return namespace(c).where(c, a, b)
+
+
+def check_rotations(R: Any) -> None:
+    """``ValueError`` naming the shape unless ``R`` is ``(..., 3, 3)`` (the one shape check)."""
+    shape = tuple(R.shape)
+    if len(shape) < 2 or shape[-2:] != (3, 3):
+        raise ValueError(f"expected (..., 3, 3) rotation matrices, got shape {shape}")
+
+
+def einsum(spec: str, *ops: Any) -> Any:
+    """``np.einsum`` or ``torch.einsum``, by the first operand (the others must be of its kind)."""
+    return namespace(ops[0]).einsum(spec, *ops)
+
+
+def const_like(value: Any, like: Any) -> Any:
+    """A numpy constant ``value`` as an array of ``like``'s kind (torch: its dtype and device)."""
+    return namespace(like).const(value, like)
+
+
+def complex_of(re: Any, im: Any) -> Any:
+    """The complex array ``re + i im``."""
+    return namespace(re).complex(re, im)
+
+
+def take_rows(x: Any, idx: Any) -> Any:
+    """``x[idx]`` along the first axis for an integer index array ``idx`` (torch: ``index_select``)."""
+    return namespace(x).take_rows(x, idx)
+
+
+def amax(x: Any, axis: int = -1) -> Any:
+    """The largest entry along ``axis`` (the axis dropped)."""
+    return namespace(x).amax(x, axis)
+
+
+def clamp_min(x: Any, lo: float) -> Any:
+    """``max(x, lo)`` elementwise."""
+    return namespace(x).clamp_min(x, lo)
+
+
+def sqrt_floor(x: Any) -> Any:
+    """``sqrt(x)`` of ``x >= 0``; torch floors ``x`` at 1e-30 first, so the gradient stays finite
+    at 0 (numpy: the plain square root)."""
+    return namespace(x).sqrt_floor(x)
+
+
+def cosine_similarity(a: Any, b: Any, eps: float = 1e-8) -> Any:
+    """Cosine of the angle between ``(..., n)`` vectors -> ``(...)``; torch's
+    ``cosine_similarity`` for tensors, ``a.b / max(|a| |b|, eps)`` for numpy."""
+    return namespace(a).cosine_similarity(a, b, eps)
+
+
+def zeros_like_shape(shape: tuple[int, ...], like: Any) -> Any:
+    """Zeros of ``shape`` with ``like``'s kind and dtype (torch: and device)."""
+    return namespace(like).zeros(shape, like)
+
+
+def to_numpy(x: Any) -> np.ndarray:
+    """A numpy array of ``x`` (a tensor is detached and copied to the CPU)."""
+    return namespace(x).to_numpy(x)
+
+
+def as_scalar(x: Any) -> Any:
+    """A 0-d result as the caller's kind expects it: numpy a Python float, torch the 0-d tensor
+    (kept in the graph)."""
+    return namespace(x).as_scalar(x)
+
+
+def take_along(P: Any, idx: Any, axis: int) -> Any:
+    """``P[..., idx, ...]`` per leading index: ``idx`` has the shape of ``P``'s axes before
+    ``axis`` (negative); that axis is dropped.  E.g. ``(..., g, 3, 3), (...)`` -> ``(..., 3, 3)``."""
+    return namespace(P).take_along(P, idx, axis)
+
+
+def grad_floor(x: Any) -> Any:
+    """``x >= 0`` floored for a square root: numpy at 0 (rounding), torch at 1e-30 (float64) or
+    1e-20 (single precision), so the square root's gradient stays finite at 0."""
+    return namespace(x).grad_floor(x)
+
+
+def arccos_clipped(x: Any) -> Any:
+    """``arccos(clip(x, -1, 1))`` with finite torch gradients (0 where ``|x| >= 1``, where the
+    derivative of arccos is infinite); the values are exactly those of the clipped arccos."""
+    return namespace(x).arccos_clipped(x)
+
+
+def project_so3(R: Any) -> Any:
+    """Nearest rotation (SVD, det +1) to each ``(..., 3, 3)`` matrix.
+
+    numpy: computed in float64, float32 stays float32.  torch: the dtype and device are kept
+    and the backward is the damped polar-factor formula of :mod:`sarr_viz._procrustes`, finite
+    at exact rotations (torch's SVD backward is NaN there: repeated singular values).
+    """
+    return namespace(R).project_so3(R)
 
 
 def rows_at_max(M: Any, score: Any) -> Any:
