@@ -478,3 +478,20 @@ def test_plot_recall_bop_curve_passes_through_the_ar_points(rendered, tmp_path):
     r = subprocess.run([sys.executable, "-m", "sarr_viz", "plot", "recall", "--pred", str(pred_path), "--score", "mssd",
                         "--gt", str(pred_path), "--out", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=600)
     assert r.returncode == 2 and "--bop" in r.stderr
+
+
+@pytest.mark.parametrize("diameter", [0, -5.0, "nan", "inf"])
+def test_a_diameter_that_is_not_positive_is_refused(rendered, tmp_path, diameter):
+    """MSSD and VSD divide by the diameter: 0, negative or nan must not score (silently 0 %)."""
+    import shutil
+
+    root, pred_path = rendered
+    broken = tmp_path / "broken"
+    shutil.copytree(root, broken)
+    info_path = broken / "models" / "models_info.json"
+    info = json.loads(info_path.read_text())
+    info["2"]["diameter"] = float(diameter) if isinstance(diameter, str) else diameter
+    info_path.write_text(json.dumps(info))
+    r = _cli("--bop", broken, "--split", "train", "--pred", pred_path, "--no-progress")
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "models_info.json: object 2" in r.stderr and "diameter" in r.stderr and len(r.stderr.strip().splitlines()) == 1

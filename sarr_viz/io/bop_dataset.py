@@ -224,6 +224,8 @@ def read_models_info(path: str | os.PathLike) -> dict[int, dict]:
             raise InputError(f"{where}: needs a diameter (mm)")
         row = dict(entry)
         row["diameter"] = _number(entry["diameter"], "diameter", where)
+        if not (math.isfinite(row["diameter"]) and row["diameter"] > 0):
+            raise InputError(f"{where}: diameter must be a positive number of mm, got {entry['diameter']!r}")
         if "symmetries_discrete" in entry:
             mats = [_numbers(m, 16, "symmetries_discrete entry", where).reshape(4, 4) for m in entry["symmetries_discrete"]]
             row["symmetries_discrete"] = np.stack(mats) if mats else np.zeros((0, 4, 4))
