@@ -249,10 +249,23 @@ def _paste(box: np.ndarray, crop: np.ndarray, win: np.ndarray, shape: tuple[int,
 
 
 def _vsd_chunk(data: BopData, pred: PoseTable, gi: np.ndarray, pi: np.ndarray) -> np.ndarray:
-    """VSD of pairs ``(gi, pi)`` (finite estimates): each pose rendered once, in crops; the
-    error computed on the window holding both renders (no other pixel counts)."""
-    s = data.split
+    """VSD of pairs ``(gi, pi)`` (finite estimates), the pairs of each image size together
+    (one window size per call of :func:`_vsd_one_size`)."""
     depths = _depth_images(data, gi)
+    shapes = np.array([d.shape for d in depths], np.int64).reshape(-1, 2)
+    _, size_of_pair = np.unique(shapes, axis=0, return_inverse=True)
+    out = np.ones((len(gi), len(VSD_TAUS)))
+    for k in np.unique(size_of_pair).tolist():
+        sel = np.flatnonzero(size_of_pair.reshape(-1) == k)
+        out[sel] = _vsd_one_size(data, pred, gi[sel], pi[sel], [depths[j] for j in sel.tolist()])
+    return out
+
+
+def _vsd_one_size(data: BopData, pred: PoseTable, gi: np.ndarray, pi: np.ndarray, depths: list[np.ndarray]) -> np.ndarray:
+    """VSD of pairs ``(gi, pi)`` whose test depth images (``depths``) have one size: each pose
+    rendered once, in crops; the error computed on the window holding both renders (no other
+    pixel counts)."""
+    s = data.split
     size_of = {int(g): (d.shape[1], d.shape[0]) for g, d in zip(gi.tolist(), depths)}
     ug, ug_inv = np.unique(gi, return_inverse=True)
     up, up_inv = np.unique(pi, return_inverse=True)

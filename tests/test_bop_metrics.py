@@ -495,3 +495,42 @@ def test_a_diameter_that_is_not_positive_is_refused(rendered, tmp_path, diameter
     r = _cli("--bop", broken, "--split", "train", "--pred", pred_path, "--no-progress")
     assert r.returncode == 2, r.stdout + r.stderr
     assert "models_info.json: object 2" in r.stderr and "diameter" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+
+def test_vsd_of_a_split_with_two_image_sizes_equals_each_size_alone(tmp_path):
+    """Scenes of different image sizes in one split: each instance's VSD as in its own dataset."""
+    import shutil
+
+    from sarr_viz.bop_eval import bop_scores
+
+    roots = []
+    for size, seed in ((64, 1), (96, 2)):
+        root = tmp_path / f"s{size}"
+        render_dataset(root, RenderConfig(objects=[ObjectSpec("group:O")], space="random", n=4, size=size, seed=seed),
+                       progress=False, workers=1)
+        roots.append(root)
+    both = tmp_path / "both"
+    shutil.copytree(roots[0], both)
+    shutil.copytree(roots[1] / "train" / "000001", both / "train" / "000002")
+
+    def by_gt(data, pred):
+        _, (pairs, errs) = bop_scores(data, pred)
+        return pairs.gt, errs["vsd"]
+
+    preds, alone = [], []
+    for k, root in enumerate(roots):
+        data = load_bop(root, "train")
+        d = data.split
+        R = Rotation.from_rotvec(np.random.default_rng(k).normal(0, 0.1, (len(d), 3))).as_matrix() @ d.R
+        preds.append(PoseTable(scene_id=d.scene_id + k, im_id=d.im_id, obj_id=d.obj_id, R=R, score=np.ones(len(d)), t=d.t + 2.0))
+        gt, e = by_gt(data, PoseTable(scene_id=d.scene_id, im_id=d.im_id, obj_id=d.obj_id, R=R, score=np.ones(len(d)), t=d.t + 2.0))
+        alone.append(e[np.argsort(gt)])
+    joint = PoseTable(**{f: np.concatenate([getattr(p, f) for p in preds]) for f in ("scene_id", "im_id", "obj_id", "R", "score", "t")})
+    data = load_bop(both, "train")
+    gt, e = by_gt(data, joint)
+    for k in (0, 1):
+        mine = np.flatnonzero(data.split.scene_id[gt] == k + 1)
+        got = e[mine][np.argsort(gt[mine])]
+        np.testing.assert_allclose(got, alone[k], atol=1e-12)
+        assert (got < 1).any()
