@@ -38,6 +38,7 @@ from .bop_metrics import (
     VSD_DELTAS_MM,
     VSD_TAUS,
     SymmetrySet,
+    listed_entry,
     mspd,
     mssd,
     vsd,
@@ -48,6 +49,7 @@ from .geometry import load_mesh
 from .io.bop import PoseTable, read_results
 from .io.bop_dataset import SplitIndex, find_models_info, image_path, read_depth, read_models_info, read_split
 from .io.jsonfile import write_json
+from .io.models_info import symmetry_from_entry
 from .mapping import ClassMap
 from .metrics import group_keys
 from .render import get_renderer, projected_boxes, render_depth_crops
@@ -74,7 +76,9 @@ class BopData:
     models_info: dict[int, dict]
     models_dir: Path
     name: str
+    info_path: Path | None = None
     _meshes: dict[int, Any] = field(default_factory=dict, repr=False)
+    _symmetries: dict[int, SymmetrySet] = field(default_factory=dict, repr=False)
 
     def gt_table(self) -> PoseTable:
         """The ground truth as a results table (score = visible fraction, where known)."""
@@ -87,6 +91,20 @@ class BopData:
         if oid not in self._meshes:
             self._meshes[oid] = load_mesh(self.models_dir / f"obj_{oid:06d}.ply")
         return self._meshes[oid]
+
+    def symmetry(self, oid: int) -> SymmetrySet:
+        """An object's symmetries (loaded once), about the fixed point that
+        :func:`~sarr_viz.io.models_info.symmetry_from_entry` finds and checks.
+
+        Raises:
+            InputError: a malformed annotation or one without a common fixed point, naming
+                ``models_info.json`` and the object.
+        """
+        if oid not in self._symmetries:
+            source = str(self.info_path or self.models_dir / "models_info.json")
+            found = symmetry_from_entry(oid, listed_entry(self.models_info[oid]), source)
+            self._symmetries[oid] = SymmetrySet.from_group(found.group, found.centre_mm)
+        return self._symmetries[oid]
 
     @property
     def vsd_delta(self) -> float:
@@ -116,7 +134,10 @@ def load_bop(dataset_dir: str | os.PathLike, split: str = "test", models_info: s
         ply = models_dir / f"obj_{oid:06d}.ply"
         if not ply.is_file():
             raise InputError(f"{ply}: missing (the model of obj_id {oid}; give --models DIR)")
-    return BopData(idx, info, models_dir, Path(idx.root).resolve().name)
+    data = BopData(idx, info, models_dir, Path(idx.root).resolve().name, info_path)
+    for oid in np.unique(idx.obj_id).tolist():
+        data.symmetry(oid)  # a bad annotation fails here, before any scoring
+    return data
 
 
 # --------------------------------------------------------------------------------------
@@ -167,7 +188,7 @@ def _point_errors(data: BopData, pred: PoseTable, p: _Pairs, metric: Metric) -> 
         sel = np.flatnonzero(s.obj_id[p.gt] == oid)
         gi, pi = p.gt[sel], p.pred[sel]
         entry = data.models_info[oid]
-        sym = SymmetrySet.from_bop(entry, f"{data.models_dir / 'models_info.json'}: object {oid}")
+        sym = data.symmetry(oid)
         pts = np.asarray(data.mesh(oid).vertices, np.float64)
         if metric == "mssd":
             e = mssd(pred.R[pi], pred.t[pi], s.R[gi], s.t[gi], pts, sym) / float(entry["diameter"])

@@ -48,6 +48,7 @@ __all__ = [
     "N_SCAN",
     "N_REFINE",
     "SymmetrySet",
+    "listed_entry",
     "hull_points",
     "mssd",
     "mspd",
@@ -108,18 +109,25 @@ class SymmetrySet:
         Raises:
             InputError: a malformed entry, naming ``source`` and the field.
         """
-        plain = dict(entry)  # read_models_info gives arrays; group_from_bop reads lists
-        if isinstance(plain.get("symmetries_discrete"), np.ndarray):
-            plain["symmetries_discrete"] = [m.reshape(16).tolist() for m in plain["symmetries_discrete"]]
-        if plain.get("symmetries_continuous"):
-            plain["symmetries_continuous"] = [{k: np.asarray(v, np.float64).tolist() for k, v in c.items()}
-                                              for c in plain["symmetries_continuous"]]
+        plain = listed_entry(entry)
         return cls.from_group(group_from_bop(plain, source), _fixed_point(plain))
 
     @property
     def n_transforms(self) -> int:
         """``K``: the transforms listed (coset representatives for a continuous axis)."""
         return int(len(self.S))
+
+
+def listed_entry(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """A ``models_info`` entry with its symmetries as JSON lists (``read_models_info`` gives
+    arrays; :func:`~sarr_viz.groups.group_from_bop` reads lists)."""
+    plain = dict(entry)
+    if isinstance(plain.get("symmetries_discrete"), np.ndarray):
+        plain["symmetries_discrete"] = [m.reshape(16).tolist() for m in plain["symmetries_discrete"]]
+    if plain.get("symmetries_continuous"):
+        plain["symmetries_continuous"] = [{k: np.asarray(v, np.float64).tolist() for k, v in c.items()}
+                                          for c in plain["symmetries_continuous"]]
+    return plain
 
 
 def _fixed_point(entry: Mapping[str, Any]) -> np.ndarray:

@@ -534,3 +534,21 @@ def test_vsd_of_a_split_with_two_image_sizes_equals_each_size_alone(tmp_path):
         got = e[mine][np.argsort(gt[mine])]
         np.testing.assert_allclose(got, alone[k], atol=1e-12)
         assert (got < 1).any()
+
+
+def test_symmetries_without_a_common_fixed_point_are_refused(rendered, tmp_path):
+    """One listed [R|t] moved 20 mm: not a point group; BOP would score that transform as
+    listed, a least-squares centre would silently score another one: refused, as models-info does."""
+    import shutil
+
+    root, pred_path = rendered
+    broken = tmp_path / "broken"
+    shutil.copytree(root, broken)
+    info_path = broken / "models" / "models_info.json"
+    info = json.loads(info_path.read_text())
+    oid = next(k for k, v in info.items() if v.get("symmetries_discrete"))
+    info[oid]["symmetries_discrete"][0][3] += 20.0
+    info_path.write_text(json.dumps(info))
+    r = _cli("--bop", broken, "--split", "train", "--pred", pred_path, "--no-progress")
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"models_info.json: object {oid}" in r.stderr and "fixed point" in r.stderr and len(r.stderr.strip().splitlines()) == 1
