@@ -246,9 +246,10 @@ def test_vsd_equals_the_toolkit_with_the_same_renderer(rendered):
     assert 0.0 < ours.mean() < 1.0
 
 
-def _toolkit_ar(tk, data, pred, settings):
+def _toolkit_ar(tk, data, pred, settings, n_top=-1):
     """AR by the toolkit's matching and scoring (pose_matching.match_poses_scene,
-    score.calc_localization_scores) over ``settings``: ``(errors_of(q, g), threshold)`` pairs."""
+    score.calc_localization_scores) over ``settings``: ``(errors_of(q, g), threshold)`` pairs;
+    ``n_top`` -1 (ViVo) or 1 (SiSo), as eval_calc_errors / eval_calc_scores take it."""
     _, _, pose_matching, score = tk
     s = data.split
     recalls = []
@@ -267,13 +268,14 @@ def _toolkit_ar(tk, data, pred, settings):
                 gts = [g for g in in_scene if s.im_id[g] == im and s.obj_id[g] == oid]
                 # eval_calc_errors with n_top = -1: only the inst_count best-scored estimates of a key.
                 same = [r for r in np.flatnonzero((pred.scene_id == sid) & (pred.im_id == im) & (pred.obj_id == oid))]
-                if q not in sorted(same, key=lambda r: -pred.score[r])[: len(gts)]:
+                if q not in sorted(same, key=lambda r: -pred.score[r])[: len(gts) if n_top == -1 else n_top]:
                     continue
                 local = {j: [errors_of(q, g)] for j, g in enumerate(np.flatnonzero((s.scene_id == sid) & (s.im_id == im))) if g in gts}
                 errs.append({"im_id": im, "obj_id": oid, "est_id": int(q), "score": float(pred.score[q]), "errors": local,
                              "gt_visib_fracts": {j: 1.0 for j in local}})
-            matches += pose_matching.match_poses_scene(sid, scene_gt, scene_info, valid, errs, [th], -1)
-        sc = score.calc_localization_scores(np.unique(s.scene_id).tolist(), np.unique(s.obj_id).tolist(), matches, -1, do_print=False)
+            matches += pose_matching.match_poses_scene(sid, scene_gt, scene_info, valid, errs, [th], n_top)
+        sc = score.calc_localization_scores(np.unique(s.scene_id).tolist(), np.unique(s.obj_id).tolist(), matches, n_top,
+                                            do_print=False)
         recalls.append([sc["recall"], *sc["obj_recalls"].values()])
     r = 100.0 * np.mean(recalls, axis=0)
     return float(r[0]), dict(zip(sorted(np.unique(s.obj_id).tolist()), r[1:].tolist()))
@@ -552,3 +554,39 @@ def test_symmetries_without_a_common_fixed_point_are_refused(rendered, tmp_path)
     r = _cli("--bop", broken, "--split", "train", "--pred", pred_path, "--no-progress")
     assert r.returncode == 2, r.stdout + r.stderr
     assert f"models_info.json: object {oid}" in r.stderr and "fixed point" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.may_skip
+def test_siso_scores_match_the_toolkits_scoring_on_crowded_keys(twins):
+    """SiSo (n_top = 1) on two instances per key: AR_MSSD and AR_MSPD of the objects without a
+    continuous axis equal the toolkit's matching and scoring of its own errors."""
+    tk = _toolkit()
+    misc, pose_error, _, _ = tk
+    root, pred_path = twins
+    from sarr_viz.io.bop import read_results
+
+    res = evaluate_bop(root, pred_path, split="train", task="siso")
+    data = load_bop(root, "train")
+    pred = read_results(pred_path)
+    s = data.split
+    discrete = [o for o in data.models_info if data.symmetry(o).axis is None and not data.symmetry(o).so3]
+    syms = {o: misc.get_symmetry_transformations(_listed(data.models_info[o]), 0.01) for o in discrete}
+    pts = {o: np.asarray(data.mesh(o).vertices) for o in discrete}
+
+    def err(metric):
+        def f(q, g):
+            o = int(s.obj_id[g])
+            if o not in syms:
+                return np.inf
+            args = (pred.R[q], pred.t[q][:, None], s.R[g], s.t[g][:, None])
+            if metric == "mssd":
+                return pose_error.mssd(*args, pts[o], syms[o]) / float(data.models_info[o]["diameter"])
+            return pose_error.mspd(*args, s.K[g], pts[o], syms[o]) * 640.0 / 96.0
+        return f
+
+    sc = res.bop["siso"]
+    for m, ths in (("mssd", np.arange(0.05, 0.51, 0.05)), ("mspd", np.arange(5, 51, 5))):
+        _, per_obj = _toolkit_ar(tk, data, pred, [(err(m), th) for th in ths], n_top=1)
+        for o in discrete:
+            assert sc.ar(m, sc.obj_id == o) == pytest.approx(per_obj[o], abs=1e-9), (m, o)
+        assert 0 < np.mean([per_obj[o] for o in discrete]) < 100
