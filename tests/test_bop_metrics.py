@@ -246,9 +246,10 @@ def test_vsd_equals_the_toolkit_with_the_same_renderer(rendered):
     assert 0.0 < ours.mean() < 1.0
 
 
-def _toolkit_ar(tk, data, pred, settings):
+def _toolkit_ar(tk, data, pred, settings, n_top=-1):
     """AR by the toolkit's matching and scoring (pose_matching.match_poses_scene,
-    score.calc_localization_scores) over ``settings``: ``(errors_of(q, g), threshold)`` pairs."""
+    score.calc_localization_scores) over ``settings``: ``(errors_of(q, g), threshold)`` pairs;
+    ``n_top`` -1 (ViVo) or 1 (SiSo), as eval_calc_errors / eval_calc_scores take it."""
     _, _, pose_matching, score = tk
     s = data.split
     recalls = []
@@ -267,13 +268,14 @@ def _toolkit_ar(tk, data, pred, settings):
                 gts = [g for g in in_scene if s.im_id[g] == im and s.obj_id[g] == oid]
                 # eval_calc_errors with n_top = -1: only the inst_count best-scored estimates of a key.
                 same = [r for r in np.flatnonzero((pred.scene_id == sid) & (pred.im_id == im) & (pred.obj_id == oid))]
-                if q not in sorted(same, key=lambda r: -pred.score[r])[: len(gts)]:
+                if q not in sorted(same, key=lambda r: -pred.score[r])[: len(gts) if n_top == -1 else n_top]:
                     continue
                 local = {j: [errors_of(q, g)] for j, g in enumerate(np.flatnonzero((s.scene_id == sid) & (s.im_id == im))) if g in gts}
                 errs.append({"im_id": im, "obj_id": oid, "est_id": int(q), "score": float(pred.score[q]), "errors": local,
                              "gt_visib_fracts": {j: 1.0 for j in local}})
-            matches += pose_matching.match_poses_scene(sid, scene_gt, scene_info, valid, errs, [th], -1)
-        sc = score.calc_localization_scores(np.unique(s.scene_id).tolist(), np.unique(s.obj_id).tolist(), matches, -1, do_print=False)
+            matches += pose_matching.match_poses_scene(sid, scene_gt, scene_info, valid, errs, [th], n_top)
+        sc = score.calc_localization_scores(np.unique(s.scene_id).tolist(), np.unique(s.obj_id).tolist(), matches, n_top,
+                                            do_print=False)
         recalls.append([sc["recall"], *sc["obj_recalls"].values()])
     r = 100.0 * np.mean(recalls, axis=0)
     return float(r[0]), dict(zip(sorted(np.unique(s.obj_id).tolist()), r[1:].tolist()))
@@ -478,3 +480,113 @@ def test_plot_recall_bop_curve_passes_through_the_ar_points(rendered, tmp_path):
     r = subprocess.run([sys.executable, "-m", "sarr_viz", "plot", "recall", "--pred", str(pred_path), "--score", "mssd",
                         "--gt", str(pred_path), "--out", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=600)
     assert r.returncode == 2 and "--bop" in r.stderr
+
+
+@pytest.mark.parametrize("diameter", [0, -5.0, "nan", "inf"])
+def test_a_diameter_that_is_not_positive_is_refused(rendered, tmp_path, diameter):
+    """MSSD and VSD divide by the diameter: 0, negative or nan must not score (silently 0 %)."""
+    import shutil
+
+    root, pred_path = rendered
+    broken = tmp_path / "broken"
+    shutil.copytree(root, broken)
+    info_path = broken / "models" / "models_info.json"
+    info = json.loads(info_path.read_text())
+    info["2"]["diameter"] = float(diameter) if isinstance(diameter, str) else diameter
+    info_path.write_text(json.dumps(info))
+    r = _cli("--bop", broken, "--split", "train", "--pred", pred_path, "--no-progress")
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "models_info.json: object 2" in r.stderr and "diameter" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+
+def test_vsd_of_a_split_with_two_image_sizes_equals_each_size_alone(tmp_path):
+    """Scenes of different image sizes in one split: each instance's VSD as in its own dataset."""
+    import shutil
+
+    from sarr_viz.bop_eval import bop_scores
+
+    roots = []
+    for size, seed in ((64, 1), (96, 2)):
+        root = tmp_path / f"s{size}"
+        render_dataset(root, RenderConfig(objects=[ObjectSpec("group:O")], space="random", n=4, size=size, seed=seed),
+                       progress=False, workers=1)
+        roots.append(root)
+    both = tmp_path / "both"
+    shutil.copytree(roots[0], both)
+    shutil.copytree(roots[1] / "train" / "000001", both / "train" / "000002")
+
+    def by_gt(data, pred):
+        _, (pairs, errs) = bop_scores(data, pred)
+        return pairs.gt, errs["vsd"]
+
+    preds, alone = [], []
+    for k, root in enumerate(roots):
+        data = load_bop(root, "train")
+        d = data.split
+        R = Rotation.from_rotvec(np.random.default_rng(k).normal(0, 0.1, (len(d), 3))).as_matrix() @ d.R
+        preds.append(PoseTable(scene_id=d.scene_id + k, im_id=d.im_id, obj_id=d.obj_id, R=R, score=np.ones(len(d)), t=d.t + 2.0))
+        gt, e = by_gt(data, PoseTable(scene_id=d.scene_id, im_id=d.im_id, obj_id=d.obj_id, R=R, score=np.ones(len(d)), t=d.t + 2.0))
+        alone.append(e[np.argsort(gt)])
+    joint = PoseTable(**{f: np.concatenate([getattr(p, f) for p in preds]) for f in ("scene_id", "im_id", "obj_id", "R", "score", "t")})
+    data = load_bop(both, "train")
+    gt, e = by_gt(data, joint)
+    for k in (0, 1):
+        mine = np.flatnonzero(data.split.scene_id[gt] == k + 1)
+        got = e[mine][np.argsort(gt[mine])]
+        np.testing.assert_allclose(got, alone[k], atol=1e-12)
+        assert (got < 1).any()
+
+
+def test_symmetries_without_a_common_fixed_point_are_refused(rendered, tmp_path):
+    """One listed [R|t] moved 20 mm: not a point group; BOP would score that transform as
+    listed, a least-squares centre would silently score another one: refused, as models-info does."""
+    import shutil
+
+    root, pred_path = rendered
+    broken = tmp_path / "broken"
+    shutil.copytree(root, broken)
+    info_path = broken / "models" / "models_info.json"
+    info = json.loads(info_path.read_text())
+    oid = next(k for k, v in info.items() if v.get("symmetries_discrete"))
+    info[oid]["symmetries_discrete"][0][3] += 20.0
+    info_path.write_text(json.dumps(info))
+    r = _cli("--bop", broken, "--split", "train", "--pred", pred_path, "--no-progress")
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"models_info.json: object {oid}" in r.stderr and "fixed point" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.may_skip
+def test_siso_scores_match_the_toolkits_scoring_on_crowded_keys(twins):
+    """SiSo (n_top = 1) on two instances per key: AR_MSSD and AR_MSPD of the objects without a
+    continuous axis equal the toolkit's matching and scoring of its own errors."""
+    tk = _toolkit()
+    misc, pose_error, _, _ = tk
+    root, pred_path = twins
+    from sarr_viz.io.bop import read_results
+
+    res = evaluate_bop(root, pred_path, split="train", task="siso")
+    data = load_bop(root, "train")
+    pred = read_results(pred_path)
+    s = data.split
+    discrete = [o for o in data.models_info if data.symmetry(o).axis is None and not data.symmetry(o).so3]
+    syms = {o: misc.get_symmetry_transformations(_listed(data.models_info[o]), 0.01) for o in discrete}
+    pts = {o: np.asarray(data.mesh(o).vertices) for o in discrete}
+
+    def err(metric):
+        def f(q, g):
+            o = int(s.obj_id[g])
+            if o not in syms:
+                return np.inf
+            args = (pred.R[q], pred.t[q][:, None], s.R[g], s.t[g][:, None])
+            if metric == "mssd":
+                return pose_error.mssd(*args, pts[o], syms[o]) / float(data.models_info[o]["diameter"])
+            return pose_error.mspd(*args, s.K[g], pts[o], syms[o]) * 640.0 / 96.0
+        return f
+
+    sc = res.bop["siso"]
+    for m, ths in (("mssd", np.arange(0.05, 0.51, 0.05)), ("mspd", np.arange(5, 51, 5))):
+        _, per_obj = _toolkit_ar(tk, data, pred, [(err(m), th) for th in ths], n_top=1)
+        for o in discrete:
+            assert sc.ar(m, sc.obj_id == o) == pytest.approx(per_obj[o], abs=1e-9), (m, o)
+        assert 0 < np.mean([per_obj[o] for o in discrete]) < 100
