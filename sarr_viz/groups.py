@@ -630,8 +630,8 @@ def group_from_bop(entry: Mapping[str, Any], source: str = "<models_info>") -> R
     Raises:
         InputError: a malformed entry, naming ``source`` and the field.
     """
-    discrete = _bop_rotations(entry.get("symmetries_discrete", []) or [], source)
-    axes = _bop_axes(entry.get("symmetries_continuous", []) or [], source)
+    discrete = _bop_rotations(_listed(entry.get("symmetries_discrete")), source)
+    axes = _bop_axes(_listed(entry.get("symmetries_continuous")), source)
     if not axes:
         return group_from_rotations(discrete, tol=1e-2, cap=500) if discrete else named_group("C1")
     u = axes[0]
@@ -647,6 +647,14 @@ def group_from_bop(entry: Mapping[str, Any], source: str = "<models_info>") -> R
     if flip is None:
         return named_group("Cinf", axis=u)
     return RotationGroup("Dinf", None, _dinf_frame(u, _axis_of(flip)), np.stack([np.eye(3), _project(flip)]), u)
+
+
+def _listed(items: Any) -> Any:
+    """A BOP symmetry field as a list: absent or null is empty; an array (as
+    ``io.models_info.read_models_info`` returns) or a tuple lists its rows (``x or []`` fails on arrays)."""
+    if items is None:
+        return []
+    return list(items) if isinstance(items, (np.ndarray, tuple)) else items
 
 
 def _bop_rotations(items: Any, source: str) -> list[np.ndarray]:

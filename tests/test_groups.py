@@ -312,3 +312,20 @@ def test_group_trace_matrix_is_d_g_of_every_pair(spec):
 def test_group_trace_matrix_rejects_bad_shapes():
     with pytest.raises(ValueError, match=r"\(m, 3, 3\)"):
         G.group_trace_matrix(np.eye(3), np.eye(3)[None], G.named_group("C2"))
+
+
+def test_group_from_bop_takes_arrays_as_read_models_info_returns_them():
+    """``symmetries_discrete`` as an (N, 16) array gives the same group as the JSON list."""
+    import numpy as np
+
+    from sarr_viz.groups import group_from_bop, named_group
+
+    turns = [np.eye(4) for _ in range(3)]
+    for k, T in enumerate(turns, start=1):
+        c, s = np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)
+        T[:2, :2] = [[c, -s], [s, c]]
+    rows = np.stack([T.reshape(16) for T in turns])
+    from_list = group_from_bop({"symmetries_discrete": rows.tolist()})
+    from_array = group_from_bop({"symmetries_discrete": rows})
+    assert from_array.order == from_list.order == named_group("C4").order == 4
+    assert group_from_bop({"symmetries_discrete": None}).order == 1
