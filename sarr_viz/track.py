@@ -92,7 +92,11 @@ def _link_frame(t_now: np.ndarray, t_last: np.ndarray, max_distance: float) -> n
     if len(t_last) == 0 or len(t_now) == 0:
         return out
     d = _distances(t_now, t_last)
-    r, c = linear_sum_assignment(np.minimum(d, 1e18))
+    # A missing translation costs more than every finite pairing together, so it is paired only
+    # where it must be; a huge constant (1e18) would swamp the others' millimetres in rounding.
+    finite = np.isfinite(d)
+    big = (float(d[finite].max(initial=0.0)) + 1.0) * (min(d.shape) + 1)
+    r, c = linear_sum_assignment(np.where(finite, d, big))
     ok = d[r, c] <= max_distance
     out[r[ok]] = c[ok]
     return out

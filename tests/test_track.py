@@ -242,3 +242,27 @@ def test_plot_so3_track_draws_raw_and_tracked_paths_headless(tmp_path, capsys):
         assert text in err and err.count("\n") == 1
     assert main(["plot", "so3", "--track", str(src), "--kappa", "II", "--obj", "1", "--out", str(out)]) == 2
     assert "--track needs --scene N and one --obj K" in capsys.readouterr().err
+
+
+def test_a_missing_translation_does_not_spoil_the_others_links():
+    """A row without a translation (an empty ``t``) is left out of the assignment, and the
+    others are paired as they would be without it (minimum total distance)."""
+    from scipy.optimize import linear_sum_assignment
+
+    from sarr_viz.track import _link_frame
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        k, m = rng.integers(2, 6, size=2)
+        t_now, t_last = rng.uniform(0.0, 300.0, (k, 3)), rng.uniform(0.0, 300.0, (m, 3))
+        missing = rng.integers(k)
+        t_now[missing] = np.nan
+        got = _link_frame(t_now, t_last, 1e9)
+        assert got[missing] == -1
+        keep = np.delete(np.arange(k), missing)
+        d = np.linalg.norm(t_now[keep, None] - t_last[None], axis=-1)
+        r, c = linear_sum_assignment(d)
+        cost = sum(np.linalg.norm(t_now[i] - t_last[j]) for i, j in enumerate(got) if j >= 0)
+        assert cost == pytest.approx(d[r, c].sum(), abs=1e-6)
+        # --max-distance inf links every instance, the one without a translation included.
+        assert (_link_frame(t_now, t_last, np.inf) >= 0).sum() == min(k, m)
