@@ -353,6 +353,8 @@ class TrackReport:
         rows: rows written.
         nan_rows: rows without a rotation (passed through, not tracked).
         invalid_rows: non-rotations written as nan (``lenient``).
+        no_t_rows: tracked rows without a translation (each starts its own track unless
+            ``max_distance`` is inf).
         first_invalid: ``"FILE:LINE: why"`` of the first non-rotation ("" if none).
         per_object: one :class:`ObjectTracks` per obj_id, in id order.
         max_distance: the linking threshold used (mm).
@@ -361,6 +363,7 @@ class TrackReport:
     rows: int = 0
     nan_rows: int = 0
     invalid_rows: int = 0
+    no_t_rows: int = 0
     first_invalid: str = ""
     per_object: list[ObjectTracks] = field(default_factory=list)
     max_distance: float = MAX_LINK_MM
@@ -383,6 +386,8 @@ class TrackReport:
             parts.append(f"{self.invalid_rows} not rotations, written as nan (--lenient)")
         if self.nan_rows:
             parts.append(f"{self.nan_rows} nan rotations passed through")
+        if self.no_t_rows and np.isfinite(self.max_distance):
+            parts.append(f"{self.no_t_rows} rows without a translation start their own tracks (--max-distance inf links by frame order)")
         return "; ".join(parts)
 
 
@@ -436,6 +441,7 @@ def track_table(
         rows=len(table),
         nan_rows=int((~check.finite).sum()) - (check.n_invalid if lenient else 0),
         invalid_rows=check.n_invalid if lenient else 0,
+        no_t_rows=int((check.finite & ~np.isfinite(table.t).all(axis=1)).sum()),
         first_invalid=f"{check.first_where}: {check.first_why}" if check.first_where else "",
         per_object=_per_object(table, links, flips, classes),
         max_distance=max_distance,

@@ -266,3 +266,15 @@ def test_a_missing_translation_does_not_spoil_the_others_links():
         assert cost == pytest.approx(d[r, c].sum(), abs=1e-6)
         # --max-distance inf links every instance, the one without a translation included.
         assert (_link_frame(t_now, t_last, np.inf) >= 0).sum() == min(k, m)
+
+
+def test_a_file_without_translations_says_why_nothing_links(tmp_path, capsys):
+    table, _, _, _ = _sequence("tless:II")
+    src = _write(tmp_path, table.replace(t=np.full((len(table), 3), np.nan)))
+    out = tmp_path / "out.csv"
+    assert main(["track", str(src), "--kappa", "II", "--out", str(out)]) == 0
+    summary = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "60 rows in 60 tracks" in summary and "60 rows without a translation start their own tracks (--max-distance inf" in summary
+    assert main(["track", str(src), "--kappa", "II", "--out", str(out), "--max-distance", "inf"]) == 0
+    summary = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "in 2 tracks" in summary and "without a translation" not in summary
