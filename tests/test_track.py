@@ -278,3 +278,23 @@ def test_a_file_without_translations_says_why_nothing_links(tmp_path, capsys):
     assert main(["track", str(src), "--kappa", "II", "--out", str(out), "--max-distance", "inf"]) == 0
     summary = capsys.readouterr().out.strip().splitlines()[-1]
     assert "in 2 tracks" in summary and "without a translation" not in summary
+
+
+def test_a_jump_starts_a_new_track_and_a_missed_frame_does_not():
+    """obj 1 moves 10 mm per frame, then jumps 1 m (a new track, canonic again); obj 2 is not
+    seen in frames 3-5 and comes back near where it was (the same track)."""
+    im = np.r_[np.arange(10), 0, 1, 2, 6, 7]
+    obj = np.r_[np.ones(10, int), np.full(5, 2)]
+    x = np.r_[10.0 * np.arange(7), 1000.0 + 10.0 * np.arange(3), 0.0, 5.0, 10.0, 15.0, 20.0]
+    t = np.stack([x, np.where(obj == 2, 300.0, 0.0), np.full(len(x), 700.0)], axis=1)
+    n = len(im)
+    cls = resolve_object_class("tless:II")
+    R = Rotation.random(n, random_state=4).as_matrix()
+    table = PoseTable(scene_id=np.ones(n, int), im_id=im, obj_id=obj, R=R, t=t)
+    out, links, _ = track_table(table, ClassMap({1: cls, 2: cls}, None, "II"), motion="none")
+    assert links.n_tracks == 3
+    np.testing.assert_array_equal(links.depth, [0, 1, 2, 3, 4, 5, 6, 0, 1, 2, 0, 1, 2, 3, 4])
+    np.testing.assert_array_equal(links.prev[10:], [-1, 10, 11, 12, 13])
+    from sarr_viz.sarr import canonicalize
+
+    np.testing.assert_allclose(out.R[[0, 7, 10]], canonicalize(R[[0, 7, 10]], cls), atol=1e-9)
