@@ -182,8 +182,8 @@ def _frame_motion(
 class _Open:
     """The open tracks of one scene: last row, object and (motion-compensated) translation."""
 
-    row: list[int] = field(default_factory=list)
-    obj: list[int] = field(default_factory=list)
+    row: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    obj: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     t: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
@@ -229,7 +229,7 @@ def link_tracks(
         now = rows[a:b]
         if k == 0 or table.scene_id[now[0]] != table.scene_id[rows[bounds[k - 1]]]:
             opened, step = _Open(), still
-        elif motion == "camera" and opened.row:
+        elif motion == "camera" and len(opened.row):
             step = _frame_motion(table, rows[bounds[k - 1] : a], now, step, max_distance)
             opened.t = opened.t @ step[0].T + step[1]
         _link_objects(table, now, opened, links, max_distance, counter)
@@ -238,24 +238,21 @@ def link_tracks(
 
 def _link_objects(table: PoseTable, now: np.ndarray, opened: _Open, links: Links, max_distance: float, counter: list[int]) -> None:
     """Assign the instances of one frame (``now``) to the open tracks of their object, in place."""
-    objs = np.asarray(opened.obj, dtype=np.int64)
+    objs = opened.obj.copy()
     for oid in np.unique(table.obj_id[now]).tolist():
         mine = now[table.obj_id[now] == oid]
         cand = np.flatnonzero(objs == oid)
         link = _link_frame(table.t[mine], opened.t[cand], max_distance)
-        for i, j in zip(mine.tolist(), link.tolist()):
-            if j < 0:
-                links.track[i] = counter[0]
-                counter[0] += 1
-                opened.row.append(i)
-                opened.obj.append(oid)
-                opened.t = np.vstack([opened.t, table.t[i][None]])
-            else:
-                slot = int(cand[j])
-                p = opened.row[slot]
-                links.track[i], links.prev[i], links.depth[i] = links.track[p], p, links.depth[p] + 1
-                opened.row[slot] = i
-                opened.t[slot] = table.t[i]
+        cont, slots = mine[link >= 0], cand[link[link >= 0]]
+        p = opened.row[slots]
+        links.track[cont], links.prev[cont], links.depth[cont] = links.track[p], p, links.depth[p] + 1
+        opened.row[slots], opened.t[slots] = cont, table.t[cont]
+        new = mine[link < 0]
+        links.track[new] = counter[0] + np.arange(len(new))
+        counter[0] += len(new)
+        opened.row = np.r_[opened.row, new]
+        opened.obj = np.r_[opened.obj, np.full(len(new), oid, np.int64)]
+        opened.t = np.vstack([opened.t, table.t[new]])
 
 
 def _start_poses(R: np.ndarray, cls: ObjectClass) -> np.ndarray:
