@@ -96,8 +96,12 @@ def test_first_pose_of_a_track_is_canonic_or_nearest_identity():
         out, links, _ = track_table(table, cmap, motion="none")
         first = np.flatnonzero(links.depth == 0)
         cls = cmap(1)
-        want = canonicalize(table.R[first], cls) if has_valid_fold(cls) else nearest_member(table.R[first], np.eye(3), cls.group())
-        np.testing.assert_allclose(out.R[first], want, atol=1e-9)
+        if has_valid_fold(cls):
+            np.testing.assert_allclose(out.R[first], canonicalize(table.R[first], cls), atol=1e-9)
+        else:  # the member nearest the identity, by brute force over the (finite) group
+            members = table.R[first][:, None] @ cls.group().elements[None]
+            np.testing.assert_allclose(rotation_error_deg(out.R[first], np.eye(3)), rotation_error_deg(members, np.eye(3)).min(1), atol=1e-6)
+            assert np.degrees(group_distance(out.R[first], table.R[first], cls.group())).max() < 1e-6
 
 
 def _static_scene(n_frames: int = 12, seed: int = 5):
@@ -201,6 +205,13 @@ def test_nearest_member_is_in_the_class_and_as_near_as_d_g_says(spec):
     out = nearest_member(R, ref, group)
     assert np.degrees(group_distance(out, R, group)).max() < 1e-6
     np.testing.assert_allclose(rotation_error_deg(out, ref), np.degrees(group_distance(ref, R, group)), atol=1e-6)
+    # Independently of d_G: no member of the class (all of a finite group, 1,800 turns of an
+    # axis) is nearer ref, also where ref is half a member's turn from R (ties).
+    members = group.sample(n_continuous=1800)
+    g = members[np.random.default_rng(3).integers(0, len(members), 50)]
+    for r in (ref[:50], R[:50] @ Rotation.from_rotvec(Rotation.from_matrix(g).as_rotvec() / 2).as_matrix()):
+        best = rotation_error_deg(r[:, None], R[:50, None] @ members[None]).min(1)
+        assert (rotation_error_deg(nearest_member(R[:50], r, group), r) <= best + 1e-6).all()
     R[3] = np.nan
     assert np.isnan(nearest_member(R, ref, group)[3]).all() and np.isfinite(nearest_member(R, ref, group)[4]).all()
 
