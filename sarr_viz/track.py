@@ -515,10 +515,19 @@ class TrackPath:
 
 
 def track_path(
-    table: PoseTable, class_map: ClassMap, scene_id: int, obj_id: int, max_distance: float = MAX_LINK_MM, motion: Motion = "camera"
+    table: PoseTable,
+    class_map: ClassMap,
+    scene_id: int,
+    obj_id: int,
+    max_distance: float = MAX_LINK_MM,
+    motion: Motion = "camera",
+    precomputed: tuple[PoseTable, Links] | None = None,
 ) -> TrackPath:
     """:func:`track_table` on the whole table (the camera motion needs every object), then the
     rows of one object in one scene (untracked rows, without a rotation, left out).
+
+    ``precomputed``: the ``(table, links)`` :func:`track_table` gave for this table and classes,
+    reused (the explorer tracks a file once, then shows object after object at once).
 
     Raises:
         InputError: the scene or the object is not in the table (naming what is).
@@ -529,7 +538,7 @@ def track_path(
     here = table.scene_id == scene_id
     if obj_id not in table.obj_id[here]:
         raise InputError(f"{table.path or '<table>'}: no obj_id {obj_id} in scene {scene_id}; objects there: {_id_list(np.unique(table.obj_id[here]))}")
-    out, links, _ = track_table(table, class_map, max_distance=max_distance, motion=motion)
+    out, links = precomputed if precomputed is not None else track_table(table, class_map, max_distance=max_distance, motion=motion)[:2]
     rows = np.flatnonzero(here & (table.obj_id == obj_id) & (links.track >= 0))
     rows = rows[np.lexsort((links.track[rows], table.im_id[rows]))]
     pos = np.full(len(table), -1, dtype=np.int64)

@@ -1341,6 +1341,42 @@ def test_track_in_the_sphere_view_follows_the_frame_slider(tmp_path):
         srv.stop()
 
 
+
+def test_track_of_another_object_reuses_the_tracked_file(tmp_path, monkeypatch):
+    """The file is tracked once (seconds on Vidal's T-LESS file): the next object's track shows
+    without linking the file again, and is the one track_path gives from scratch."""
+    from scipy.spatial.transform import Rotation
+
+    from sarr_viz import track
+    from sarr_viz.app.server import ExplorerServer
+    from sarr_viz.io.bop import PoseTable, read_results, write_results
+    from sarr_viz.mapping import ClassMap
+
+    n = 12
+    R = Rotation.random(2 * n, random_state=7).as_matrix()
+    t = np.tile([10.0, 0.0, 700.0], (2 * n, 1)) + np.repeat([[0.0, 0.0, 0.0], [200.0, 0.0, 0.0]], n, axis=0)
+    ids, obj = np.tile(np.arange(n), 2), np.repeat([5, 6], n)
+    write_results(tmp_path / "gt.csv", PoseTable(np.ones(2 * n, int), ids, obj, R, t=t))
+    write_results(tmp_path / "pred.csv", PoseTable(np.ones(2 * n, int), ids, obj, R, score=np.ones(2 * n), t=t))
+    srv = ExplorerServer(port=0, environment_map=False, data_root=tmp_path)
+    try:
+        s = srv.headless_session()
+        s.load_predictions("gt.csv", "pred.csv", dataset="tless")
+        s.show_track(1, 5)
+
+        def no_linking(*args, **kwargs):
+            raise AssertionError("the file was linked again")
+
+        monkeypatch.setattr(track, "link_tracks", no_linking)
+        path = s.show_track(1, 6)
+        monkeypatch.undo()
+        want = track.track_path(read_results(tmp_path / "pred.csv"), ClassMap.from_args(dataset="tless"), 1, 6)
+        np.testing.assert_allclose(path.tracked, want.tracked, atol=1e-9)
+        np.testing.assert_array_equal(path.im_id, want.im_id)
+    finally:
+        srv.stop()
+
+
 # --------------------------------------------------------------------------------------
 # Rough edges found in a real browser (issue 21.4)
 

@@ -41,7 +41,7 @@ from ..mapping import ClassMap, fold_problem
 from ..orbits import direction_inplane, shown_axis
 from ..sarr import canonicalize_euler, euler_to_matrix
 from ..symmetry import SymmetryClass, classes_for_kappa, format_kappa, resolve
-from ..track import TrackPath, track_path
+from ..track import TrackPath, track_path, track_table
 from . import layout as lo
 from .choice import SymChoice, canonic_rotations, check_component, group_name, orbit_elements, parse_typed_group, symmetry_choice
 from .events import Signal
@@ -164,6 +164,7 @@ class Session:
         self.overlay_line_width = 1.5
         self.overlay: Overlay | None = None
         self.track: TrackPath | None = None
+        self._tracked: tuple[Any, tuple, Any] | None = None  # (pred table, classes, track_table's (table, links))
         self.track_frame = 0
         self.planes: list[tuple[int, float]] = []
         self.renderer: str | None = None
@@ -1111,9 +1112,18 @@ class Session:
             ps = self._require_predictions()
             table = ps.result.pred
             cmap = ClassMap({int(o): ps.class_for(int(o)) for o in np.unique(table.obj_id).tolist()}, None, "the loaded classes")
-            self.track = track_path(table, cmap, int(scene_id), int(obj_id))
+            self.track = track_path(table, cmap, int(scene_id), int(obj_id), precomputed=self._tracked_table(table, cmap))
             self.set_view("sphere")
             return self.set_track_frame(len(self.track_frames()) - 1 if frame is None else frame)
+
+    def _tracked_table(self, table: Any, cmap: ClassMap) -> Any:
+        """:func:`sarr_viz.track.track_table` of the loaded predictions, computed once per file
+        and classes (seconds on a large file; every object's track then shows at once)."""
+        key = tuple(sorted((o, cmap(o)) for o in np.unique(table.obj_id).tolist()))
+        if self._tracked is None or self._tracked[0] is not table or self._tracked[1] != key:
+            out, links, _ = track_table(table, cmap)
+            self._tracked = (table, key, (out, links))
+        return self._tracked[2]
 
     def track_frames(self) -> np.ndarray:
         """The im_ids of the shown track's frames, ascending (empty without a track)."""
