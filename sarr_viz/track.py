@@ -83,21 +83,28 @@ def _distances(t_now: np.ndarray, t_last: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(d), d, np.inf)
 
 
-def _link_frame(t_now: np.ndarray, t_last: np.ndarray, max_distance: float) -> np.ndarray:
+def _link_frame(t_now: np.ndarray, t_last: np.ndarray, max_distance: float, same: np.ndarray | None = None) -> np.ndarray:
     """For each of ``k`` instances of one frame, the index of the track it continues among ``m``
-    (``-1``: none near enough), by minimum-cost assignment of translation distances."""
+    (``-1``: none near enough), by minimum-cost assignment of translation distances.
+
+    ``same``: ``(k, m)`` bool, the pairs that may link (one object's instances and tracks); the
+    others are never linked, and the assignment is the one made object by object.
+    """
     from scipy.optimize import linear_sum_assignment
 
     out = np.full(len(t_now), -1, dtype=np.int64)
     if len(t_last) == 0 or len(t_now) == 0:
         return out
     d = _distances(t_now, t_last)
-    # A missing translation costs more than every finite pairing together, so it is paired only
-    # where it must be; a huge constant (1e18) would swamp the others' millimetres in rounding.
-    finite = np.isfinite(d)
-    big = (float(d[finite].max(initial=0.0)) + 1.0) * (min(d.shape) + 1)
-    r, c = linear_sum_assignment(np.where(finite, d, big))
-    ok = d[r, c] <= max_distance
+    allowed = np.ones(d.shape, bool) if same is None else np.asarray(same, bool)
+    # Tiers, each costing more than every pairing of the tier below together: a missing
+    # translation is paired only where it must be, another object's track only where nothing
+    # else is left (a huge constant such as 1e18 would swamp the millimetres in rounding).
+    finite = np.isfinite(d) & allowed
+    missing = (float(d[finite].max(initial=0.0)) + 1.0) * (min(d.shape) + 1)
+    other = (missing + 1.0) * (min(d.shape) + 1)
+    r, c = linear_sum_assignment(np.where(finite, d, np.where(allowed, missing, other)))
+    ok = (d[r, c] <= max_distance) & allowed[r, c]
     out[r[ok]] = c[ok]
     return out
 
@@ -165,13 +172,11 @@ def _frame_motion(
     C, c = guess
     if len(both) >= 3:
         C, c = camera_motion(table.t[[a[o] for o in both]], table.t[[b[o] for o in both]])
+    same = table.obj_id[rows][:, None] == table.obj_id[prev_rows][None, :]
     for _ in range(2):
-        src, dst = [], []
-        for oid in np.intersect1d(table.obj_id[prev_rows], table.obj_id[rows]).tolist():
-            p, q = prev_rows[table.obj_id[prev_rows] == oid], rows[table.obj_id[rows] == oid]
-            link = _link_frame(table.t[q], table.t[p] @ C.T + c, max_distance)
-            src += p[link[link >= 0]].tolist()
-            dst += q[link >= 0].tolist()
+        link = _link_frame(table.t[rows], table.t[prev_rows] @ C.T + c, max_distance, same)
+        by_obj = np.argsort(table.obj_id[rows[link >= 0]], kind="stable")  # pairs in object order
+        src, dst = prev_rows[link[link >= 0]][by_obj], rows[link >= 0][by_obj]
         if len(src) < 3:
             break
         C, c = camera_motion(table.t[src], table.t[dst], inlier_mm=max_distance / 2)
@@ -238,21 +243,18 @@ def link_tracks(
 
 def _link_objects(table: PoseTable, now: np.ndarray, opened: _Open, links: Links, max_distance: float, counter: list[int]) -> None:
     """Assign the instances of one frame (``now``) to the open tracks of their object, in place."""
-    objs = opened.obj.copy()
-    for oid in np.unique(table.obj_id[now]).tolist():
-        mine = now[table.obj_id[now] == oid]
-        cand = np.flatnonzero(objs == oid)
-        link = _link_frame(table.t[mine], opened.t[cand], max_distance)
-        cont, slots = mine[link >= 0], cand[link[link >= 0]]
-        p = opened.row[slots]
-        links.track[cont], links.prev[cont], links.depth[cont] = links.track[p], p, links.depth[p] + 1
-        opened.row[slots], opened.t[slots] = cont, table.t[cont]
-        new = mine[link < 0]
-        links.track[new] = counter[0] + np.arange(len(new))
-        counter[0] += len(new)
-        opened.row = np.r_[opened.row, new]
-        opened.obj = np.r_[opened.obj, np.full(len(new), oid, np.int64)]
-        opened.t = np.vstack([opened.t, table.t[new]])
+    link = _link_frame(table.t[now], opened.t, max_distance, table.obj_id[now][:, None] == opened.obj[None, :])
+    cont, slots = now[link >= 0], link[link >= 0]
+    p = opened.row[slots]
+    links.track[cont], links.prev[cont], links.depth[cont] = links.track[p], p, links.depth[p] + 1
+    opened.row[slots], opened.t[slots] = cont, table.t[cont]
+    new = now[link < 0]
+    new = new[np.argsort(table.obj_id[new], kind="stable")]  # new tracks numbered object by object
+    links.track[new] = counter[0] + np.arange(len(new))
+    counter[0] += len(new)
+    opened.row = np.r_[opened.row, new]
+    opened.obj = np.r_[opened.obj, table.obj_id[new].astype(np.int64)]
+    opened.t = np.vstack([opened.t, table.t[new]])
 
 
 def _start_poses(R: np.ndarray, cls: ObjectClass) -> np.ndarray:
