@@ -309,3 +309,15 @@ def test_a_jump_starts_a_new_track_and_a_missed_frame_does_not():
     from sarr_viz.sarr import canonicalize
 
     np.testing.assert_allclose(out.R[[0, 7, 10]], canonicalize(R[[0, 7, 10]], cls), atol=1e-9)
+
+
+def test_instances_of_different_objects_never_link_even_at_max_distance_inf():
+    n = 6
+    t = np.tile([0.0, 0.0, 700.0], (n, 1))
+    obj = np.array([1, 2, 1, 2, 2, 2])  # frame 2 has obj 2 twice: one continues, one starts
+    table = PoseTable(scene_id=np.ones(n, int), im_id=np.array([0, 1, 2, 2, 2, 3]), obj_id=obj, R=np.tile(np.eye(3), (n, 1, 1)), t=t)
+    for motion in ("none", "camera"):
+        links = link_tracks(table, np.inf, motion=motion)
+        linked = links.prev >= 0
+        assert (obj[linked] == obj[links.prev[linked]]).all()
+        np.testing.assert_array_equal(links.prev, [-1, -1, 0, 1, -1, 3])
