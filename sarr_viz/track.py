@@ -83,17 +83,28 @@ def _distances(t_now: np.ndarray, t_last: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(d), d, np.inf)
 
 
-def _link_frame(t_now: np.ndarray, t_last: np.ndarray, max_distance: float) -> np.ndarray:
+def _link_frame(t_now: np.ndarray, t_last: np.ndarray, max_distance: float, same: np.ndarray | None = None) -> np.ndarray:
     """For each of ``k`` instances of one frame, the index of the track it continues among ``m``
-    (``-1``: none near enough), by minimum-cost assignment of translation distances."""
+    (``-1``: none near enough), by minimum-cost assignment of translation distances.
+
+    ``same``: ``(k, m)`` bool, the pairs that may link (one object's instances and tracks); the
+    others are never linked, and the assignment is the one made object by object.
+    """
     from scipy.optimize import linear_sum_assignment
 
     out = np.full(len(t_now), -1, dtype=np.int64)
     if len(t_last) == 0 or len(t_now) == 0:
         return out
     d = _distances(t_now, t_last)
-    r, c = linear_sum_assignment(np.minimum(d, 1e18))
-    ok = d[r, c] <= max_distance
+    allowed = np.ones(d.shape, bool) if same is None else np.asarray(same, bool)
+    # Tiers, each costing more than every pairing of the tier below together: a missing
+    # translation is paired only where it must be, another object's track only where nothing
+    # else is left (a huge constant such as 1e18 would swamp the millimetres in rounding).
+    finite = np.isfinite(d) & allowed
+    missing = (float(d[finite].max(initial=0.0)) + 1.0) * (min(d.shape) + 1)
+    other = (missing + 1.0) * (min(d.shape) + 1)
+    r, c = linear_sum_assignment(np.where(finite, d, np.where(allowed, missing, other)))
+    ok = (d[r, c] <= max_distance) & allowed[r, c]
     out[r[ok]] = c[ok]
     return out
 
@@ -161,13 +172,11 @@ def _frame_motion(
     C, c = guess
     if len(both) >= 3:
         C, c = camera_motion(table.t[[a[o] for o in both]], table.t[[b[o] for o in both]])
+    same = table.obj_id[rows][:, None] == table.obj_id[prev_rows][None, :]
     for _ in range(2):
-        src, dst = [], []
-        for oid in np.intersect1d(table.obj_id[prev_rows], table.obj_id[rows]).tolist():
-            p, q = prev_rows[table.obj_id[prev_rows] == oid], rows[table.obj_id[rows] == oid]
-            link = _link_frame(table.t[q], table.t[p] @ C.T + c, max_distance)
-            src += p[link[link >= 0]].tolist()
-            dst += q[link >= 0].tolist()
+        link = _link_frame(table.t[rows], table.t[prev_rows] @ C.T + c, max_distance, same)
+        by_obj = np.argsort(table.obj_id[rows[link >= 0]], kind="stable")  # pairs in object order
+        src, dst = prev_rows[link[link >= 0]][by_obj], rows[link >= 0][by_obj]
         if len(src) < 3:
             break
         C, c = camera_motion(table.t[src], table.t[dst], inlier_mm=max_distance / 2)
@@ -178,8 +187,8 @@ def _frame_motion(
 class _Open:
     """The open tracks of one scene: last row, object and (motion-compensated) translation."""
 
-    row: list[int] = field(default_factory=list)
-    obj: list[int] = field(default_factory=list)
+    row: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    obj: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     t: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
@@ -225,7 +234,7 @@ def link_tracks(
         now = rows[a:b]
         if k == 0 or table.scene_id[now[0]] != table.scene_id[rows[bounds[k - 1]]]:
             opened, step = _Open(), still
-        elif motion == "camera" and opened.row:
+        elif motion == "camera" and len(opened.row):
             step = _frame_motion(table, rows[bounds[k - 1] : a], now, step, max_distance)
             opened.t = opened.t @ step[0].T + step[1]
         _link_objects(table, now, opened, links, max_distance, counter)
@@ -234,24 +243,18 @@ def link_tracks(
 
 def _link_objects(table: PoseTable, now: np.ndarray, opened: _Open, links: Links, max_distance: float, counter: list[int]) -> None:
     """Assign the instances of one frame (``now``) to the open tracks of their object, in place."""
-    objs = np.asarray(opened.obj, dtype=np.int64)
-    for oid in np.unique(table.obj_id[now]).tolist():
-        mine = now[table.obj_id[now] == oid]
-        cand = np.flatnonzero(objs == oid)
-        link = _link_frame(table.t[mine], opened.t[cand], max_distance)
-        for i, j in zip(mine.tolist(), link.tolist()):
-            if j < 0:
-                links.track[i] = counter[0]
-                counter[0] += 1
-                opened.row.append(i)
-                opened.obj.append(oid)
-                opened.t = np.vstack([opened.t, table.t[i][None]])
-            else:
-                slot = int(cand[j])
-                p = opened.row[slot]
-                links.track[i], links.prev[i], links.depth[i] = links.track[p], p, links.depth[p] + 1
-                opened.row[slot] = i
-                opened.t[slot] = table.t[i]
+    link = _link_frame(table.t[now], opened.t, max_distance, table.obj_id[now][:, None] == opened.obj[None, :])
+    cont, slots = now[link >= 0], link[link >= 0]
+    p = opened.row[slots]
+    links.track[cont], links.prev[cont], links.depth[cont] = links.track[p], p, links.depth[p] + 1
+    opened.row[slots], opened.t[slots] = cont, table.t[cont]
+    new = now[link < 0]
+    new = new[np.argsort(table.obj_id[new], kind="stable")]  # new tracks numbered object by object
+    links.track[new] = counter[0] + np.arange(len(new))
+    counter[0] += len(new)
+    opened.row = np.r_[opened.row, new]
+    opened.obj = np.r_[opened.obj, table.obj_id[new].astype(np.int64)]
+    opened.t = np.vstack([opened.t, table.t[new]])
 
 
 def _start_poses(R: np.ndarray, cls: ObjectClass) -> np.ndarray:
@@ -349,6 +352,8 @@ class TrackReport:
         rows: rows written.
         nan_rows: rows without a rotation (passed through, not tracked).
         invalid_rows: non-rotations written as nan (``lenient``).
+        no_t_rows: tracked rows without a translation (each starts its own track unless
+            ``max_distance`` is inf).
         first_invalid: ``"FILE:LINE: why"`` of the first non-rotation ("" if none).
         per_object: one :class:`ObjectTracks` per obj_id, in id order.
         max_distance: the linking threshold used (mm).
@@ -357,6 +362,7 @@ class TrackReport:
     rows: int = 0
     nan_rows: int = 0
     invalid_rows: int = 0
+    no_t_rows: int = 0
     first_invalid: str = ""
     per_object: list[ObjectTracks] = field(default_factory=list)
     max_distance: float = MAX_LINK_MM
@@ -379,6 +385,8 @@ class TrackReport:
             parts.append(f"{self.invalid_rows} not rotations, written as nan (--lenient)")
         if self.nan_rows:
             parts.append(f"{self.nan_rows} nan rotations passed through")
+        if self.no_t_rows and np.isfinite(self.max_distance):
+            parts.append(f"{self.no_t_rows} rows without a translation start their own tracks (--max-distance inf links by frame order)")
         return "; ".join(parts)
 
 
@@ -432,6 +440,7 @@ def track_table(
         rows=len(table),
         nan_rows=int((~check.finite).sum()) - (check.n_invalid if lenient else 0),
         invalid_rows=check.n_invalid if lenient else 0,
+        no_t_rows=int((check.finite & ~np.isfinite(table.t).all(axis=1)).sum()),
         first_invalid=f"{check.first_where}: {check.first_why}" if check.first_where else "",
         per_object=_per_object(table, links, flips, classes),
         max_distance=max_distance,
@@ -508,10 +517,19 @@ class TrackPath:
 
 
 def track_path(
-    table: PoseTable, class_map: ClassMap, scene_id: int, obj_id: int, max_distance: float = MAX_LINK_MM, motion: Motion = "camera"
+    table: PoseTable,
+    class_map: ClassMap,
+    scene_id: int,
+    obj_id: int,
+    max_distance: float = MAX_LINK_MM,
+    motion: Motion = "camera",
+    precomputed: tuple[PoseTable, Links] | None = None,
 ) -> TrackPath:
     """:func:`track_table` on the whole table (the camera motion needs every object), then the
     rows of one object in one scene (untracked rows, without a rotation, left out).
+
+    ``precomputed``: the ``(table, links)`` :func:`track_table` gave for this table and classes,
+    reused (the explorer tracks a file once, then shows object after object at once).
 
     Raises:
         InputError: the scene or the object is not in the table (naming what is).
@@ -522,7 +540,7 @@ def track_path(
     here = table.scene_id == scene_id
     if obj_id not in table.obj_id[here]:
         raise InputError(f"{table.path or '<table>'}: no obj_id {obj_id} in scene {scene_id}; objects there: {_id_list(np.unique(table.obj_id[here]))}")
-    out, links, _ = track_table(table, class_map, max_distance=max_distance, motion=motion)
+    out, links = precomputed if precomputed is not None else track_table(table, class_map, max_distance=max_distance, motion=motion)[:2]
     rows = np.flatnonzero(here & (table.obj_id == obj_id) & (links.track >= 0))
     rows = rows[np.lexsort((links.track[rows], table.im_id[rows]))]
     pos = np.full(len(table), -1, dtype=np.int64)

@@ -96,8 +96,12 @@ def test_first_pose_of_a_track_is_canonic_or_nearest_identity():
         out, links, _ = track_table(table, cmap, motion="none")
         first = np.flatnonzero(links.depth == 0)
         cls = cmap(1)
-        want = canonicalize(table.R[first], cls) if has_valid_fold(cls) else nearest_member(table.R[first], np.eye(3), cls.group())
-        np.testing.assert_allclose(out.R[first], want, atol=1e-9)
+        if has_valid_fold(cls):
+            np.testing.assert_allclose(out.R[first], canonicalize(table.R[first], cls), atol=1e-9)
+        else:  # the member nearest the identity, by brute force over the (finite) group
+            members = table.R[first][:, None] @ cls.group().elements[None]
+            np.testing.assert_allclose(rotation_error_deg(out.R[first], np.eye(3)), rotation_error_deg(members, np.eye(3)).min(1), atol=1e-6)
+            assert np.degrees(group_distance(out.R[first], table.R[first], cls.group())).max() < 1e-6
 
 
 def _static_scene(n_frames: int = 12, seed: int = 5):
@@ -201,6 +205,13 @@ def test_nearest_member_is_in_the_class_and_as_near_as_d_g_says(spec):
     out = nearest_member(R, ref, group)
     assert np.degrees(group_distance(out, R, group)).max() < 1e-6
     np.testing.assert_allclose(rotation_error_deg(out, ref), np.degrees(group_distance(ref, R, group)), atol=1e-6)
+    # Independently of d_G: no member of the class (all of a finite group, 1,800 turns of an
+    # axis) is nearer ref, also where ref is half a member's turn from R (ties).
+    members = group.sample(n_continuous=1800)
+    g = members[np.random.default_rng(3).integers(0, len(members), 50)]
+    for r in (ref[:50], R[:50] @ Rotation.from_rotvec(Rotation.from_matrix(g).as_rotvec() / 2).as_matrix()):
+        best = rotation_error_deg(r[:, None], R[:50, None] @ members[None]).min(1)
+        assert (rotation_error_deg(nearest_member(R[:50], r, group), r) <= best + 1e-6).all()
     R[3] = np.nan
     assert np.isnan(nearest_member(R, ref, group)[3]).all() and np.isfinite(nearest_member(R, ref, group)[4]).all()
 
@@ -242,3 +253,71 @@ def test_plot_so3_track_draws_raw_and_tracked_paths_headless(tmp_path, capsys):
         assert text in err and err.count("\n") == 1
     assert main(["plot", "so3", "--track", str(src), "--kappa", "II", "--obj", "1", "--out", str(out)]) == 2
     assert "--track needs --scene N and one --obj K" in capsys.readouterr().err
+
+
+def test_a_missing_translation_does_not_spoil_the_others_links():
+    """A row without a translation (an empty ``t``) is left out of the assignment, and the
+    others are paired as they would be without it (minimum total distance)."""
+    from scipy.optimize import linear_sum_assignment
+
+    from sarr_viz.track import _link_frame
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        k, m = rng.integers(2, 6, size=2)
+        t_now, t_last = rng.uniform(0.0, 300.0, (k, 3)), rng.uniform(0.0, 300.0, (m, 3))
+        missing = rng.integers(k)
+        t_now[missing] = np.nan
+        got = _link_frame(t_now, t_last, 1e9)
+        assert got[missing] == -1
+        keep = np.delete(np.arange(k), missing)
+        d = np.linalg.norm(t_now[keep, None] - t_last[None], axis=-1)
+        r, c = linear_sum_assignment(d)
+        cost = sum(np.linalg.norm(t_now[i] - t_last[j]) for i, j in enumerate(got) if j >= 0)
+        assert cost == pytest.approx(d[r, c].sum(), abs=1e-6)
+        # --max-distance inf links every instance, the one without a translation included.
+        assert (_link_frame(t_now, t_last, np.inf) >= 0).sum() == min(k, m)
+
+
+def test_a_file_without_translations_says_why_nothing_links(tmp_path, capsys):
+    table, _, _, _ = _sequence("tless:II")
+    src = _write(tmp_path, table.replace(t=np.full((len(table), 3), np.nan)))
+    out = tmp_path / "out.csv"
+    assert main(["track", str(src), "--kappa", "II", "--out", str(out)]) == 0
+    summary = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "60 rows in 60 tracks" in summary and "60 rows without a translation start their own tracks (--max-distance inf" in summary
+    assert main(["track", str(src), "--kappa", "II", "--out", str(out), "--max-distance", "inf"]) == 0
+    summary = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "in 2 tracks" in summary and "without a translation" not in summary
+
+
+def test_a_jump_starts_a_new_track_and_a_missed_frame_does_not():
+    """obj 1 moves 10 mm per frame, then jumps 1 m (a new track, canonic again); obj 2 is not
+    seen in frames 3-5 and comes back near where it was (the same track)."""
+    im = np.r_[np.arange(10), 0, 1, 2, 6, 7]
+    obj = np.r_[np.ones(10, int), np.full(5, 2)]
+    x = np.r_[10.0 * np.arange(7), 1000.0 + 10.0 * np.arange(3), 0.0, 5.0, 10.0, 15.0, 20.0]
+    t = np.stack([x, np.where(obj == 2, 300.0, 0.0), np.full(len(x), 700.0)], axis=1)
+    n = len(im)
+    cls = resolve_object_class("tless:II")
+    R = Rotation.random(n, random_state=4).as_matrix()
+    table = PoseTable(scene_id=np.ones(n, int), im_id=im, obj_id=obj, R=R, t=t)
+    out, links, _ = track_table(table, ClassMap({1: cls, 2: cls}, None, "II"), motion="none")
+    assert links.n_tracks == 3
+    np.testing.assert_array_equal(links.depth, [0, 1, 2, 3, 4, 5, 6, 0, 1, 2, 0, 1, 2, 3, 4])
+    np.testing.assert_array_equal(links.prev[10:], [-1, 10, 11, 12, 13])
+    from sarr_viz.sarr import canonicalize
+
+    np.testing.assert_allclose(out.R[[0, 7, 10]], canonicalize(R[[0, 7, 10]], cls), atol=1e-9)
+
+
+def test_instances_of_different_objects_never_link_even_at_max_distance_inf():
+    n = 6
+    t = np.tile([0.0, 0.0, 700.0], (n, 1))
+    obj = np.array([1, 2, 1, 2, 2, 2])  # frame 2 has obj 2 twice: one continues, one starts
+    table = PoseTable(scene_id=np.ones(n, int), im_id=np.array([0, 1, 2, 2, 2, 3]), obj_id=obj, R=np.tile(np.eye(3), (n, 1, 1)), t=t)
+    for motion in ("none", "camera"):
+        links = link_tracks(table, np.inf, motion=motion)
+        linked = links.prev >= 0
+        assert (obj[linked] == obj[links.prev[linked]]).all()
+        np.testing.assert_array_equal(links.prev, [-1, -1, 0, 1, -1, 3])
