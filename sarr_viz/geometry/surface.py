@@ -15,6 +15,8 @@ are decided from one tree query and only the undecided points are refined exactl
 
 from __future__ import annotations
 
+import itertools
+from functools import cached_property
 from typing import Any, Literal
 
 import numpy as np
@@ -27,7 +29,8 @@ _TINY_POINTS = 48
 _SCREEN_POINTS = 500
 _EXACT_POINTS = 20000  # up to this many vertices every reported distance is refined exactly
 _SAMPLE_BUDGET = 10000
-_REFINE_K = 8  # nearest triangle centres searched for the closest surface point
+_REFINE_K = 6  # nearest triangle centres for the first guess of the closest surface point
+_CHUNK = 20000  # points per exact closest-point pass
 
 
 class MeshSurface:
@@ -49,7 +52,8 @@ class MeshSurface:
         self.triangles = self.vertices[self.faces]
         self.radius = float(np.linalg.norm(self.vertices, axis=1).max(initial=0.0))
         self.vtree = cKDTree(self.vertices)
-        self.ctree = cKDTree(self.triangles.mean(axis=1))
+        self.centres = self.triangles.mean(axis=1)
+        self.ctree = cKDTree(self.centres)
         V = len(self.vertices)
         order = np.random.default_rng(0).permutation(V)
         self.all = np.arange(V)
@@ -109,27 +113,104 @@ class MeshSurface:
         return self._closest(P, nearest_sample)[1]
 
     def _closest(self, P: np.ndarray, nearest_sample: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Closest surface points and their distances: the best over the triangles of the 8
-        nearest triangle centres and the triangle of the nearest sample."""
+        """Exact closest surface points and their distances (``(n, 3)``, ``(n,)``).
+
+        A first guess (the best over the triangles of the nearest triangle centres and of the
+        nearest sample) is an attained distance ``d``, so an upper bound; then every triangle
+        whose bounding sphere comes within ``d`` of the point is measured too (the spheres are
+        searched per size class, so a few long slivers do not widen the search for the small
+        triangles), which makes the answer exact whatever the triangle shapes.
+        """
+        pts_out = np.empty_like(P)
+        out = np.empty(len(P))
+        for s in range(0, len(P), _CHUNK):
+            Q = P[s : s + _CHUNK]
+            near = None if self.sample_tri is None else self.sample_tri[nearest_sample[s : s + _CHUNK]]
+            cp, d, reach = self._first_guess(Q, near)
+            pts_out[s : s + _CHUNK], out[s : s + _CHUNK] = self._exact_pass(Q, cp, d, reach)
+        return pts_out, out
+
+    def _first_guess(self, Q: np.ndarray, near: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Closest points over the triangles of the ``k`` nearest centres (and ``near``): an
+        upper bound; also the ``k``-th centre distance (every other centre is at least that far)."""
         from trimesh.triangles import closest_point
 
         k = min(_REFINE_K, len(self.triangles))
-        pts_out = np.empty_like(P)
-        out = np.empty(len(P))
-        for s in range(0, len(P), 20000):
-            Q = P[s : s + 20000]
-            _, tri = self.ctree.query(Q, k=k)
-            tri = tri.reshape(len(Q), k)
-            if self.sample_tri is not None:
-                tri = np.concatenate([tri, self.sample_tri[nearest_sample[s : s + 20000], None]], axis=1)
-            kk = tri.shape[1]
-            pts = np.repeat(Q, kk, axis=0)
-            cp = closest_point(self.triangles[tri.ravel()], pts).reshape(len(Q), kk, 3)
-            dist = np.linalg.norm(cp - Q[:, None], axis=2)
-            best = dist.argmin(axis=1)
-            out[s : s + 20000] = dist[np.arange(len(Q)), best]
-            pts_out[s : s + 20000] = cp[np.arange(len(Q)), best]
-        return pts_out, out
+        dc, tri = self.ctree.query(Q, k=k)
+        tri = tri.reshape(len(Q), k)
+        reach = dc.reshape(len(Q), k)[:, -1] if k < len(self.triangles) else np.full(len(Q), np.inf)
+        if near is not None:
+            tri = np.concatenate([tri, near[:, None]], axis=1)
+        kk = tri.shape[1]
+        cp = closest_point(self.triangles[tri.ravel()], np.repeat(Q, kk, axis=0)).reshape(len(Q), kk, 3)
+        dist = np.linalg.norm(cp - Q[:, None], axis=2)
+        best = dist.argmin(axis=1)
+        rows = np.arange(len(Q))
+        return cp[rows, best], dist[rows, best], reach
+
+    def _exact_pass(self, Q: np.ndarray, cp: np.ndarray, d: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Improve ``(cp, d)`` over every triangle whose bounding sphere is within ``d`` of its
+        point (beyond the ``reach`` of the first guess)."""
+        from trimesh.triangles import closest_point
+
+        pi, ti = self._sphere_pairs(Q, d, reach)
+        if len(pi) == 0:
+            return cp, d
+        c = closest_point(self.triangles[ti], Q[pi])
+        dist = np.linalg.norm(c - Q[pi], axis=1)
+        order = np.lexsort((dist, pi))  # per point, the nearest first
+        pi, dist, c = pi[order], dist[order], c[order]
+        first = np.flatnonzero(np.r_[True, pi[1:] != pi[:-1]])
+        p, best, bc = pi[first], dist[first], c[first]
+        better = best < d[p]
+        cp, d = cp.copy(), d.copy()
+        cp[p[better]], d[p[better]] = bc[better], best[better]
+        return cp, d
+
+    def _sphere_pairs(self, Q: np.ndarray, d: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(point, triangle)`` index pairs with ``|q - centre| - radius <= d`` (a necessary
+        condition for the triangle to hold a point within ``d`` of ``q``).  A size class whose
+        largest radius ``r`` has ``reach - r >= d`` for a point adds nothing for it: its
+        triangles outside the first guess have centres at least ``reach`` away."""
+        pis, tis = [], []
+        slack = d * (1.0 + 1e-9) + 1e-12 * max(self.radius, 1e-300)
+        for tree, members, rmax in self.size_classes:
+            ask = np.flatnonzero(slack + rmax > reach)
+            if len(ask) == 0:
+                continue
+            hits = tree.query_ball_point(Q[ask], slack[ask] + rmax, return_sorted=False)
+            counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+            if counts.sum() == 0:
+                continue
+            flat = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
+            pi = np.repeat(ask, counts)
+            ti = members[flat]
+            keep = np.linalg.norm(Q[pi] - self.centres[ti], axis=1) - self.tri_radius[ti] <= slack[pi]
+            pis.append(pi[keep])
+            tis.append(ti[keep])
+        if not pis:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        return np.concatenate(pis), np.concatenate(tis)
+
+    @cached_property
+    def size_classes(self) -> list[tuple[cKDTree, np.ndarray, float]]:
+        """Triangle centres in trees by bounding-sphere radius (factors of 4 apart): ``(tree,
+        triangle indices, largest radius)`` per class."""
+        r = self.tri_radius
+        if len(r) == 0:
+            return []
+        base = max(float(np.median(r)), 1e-300)
+        cls = np.clip(np.floor(np.log(np.maximum(r, base) / base) / np.log(4.0)), 0, 60).astype(np.int64)
+        out = []
+        for c in np.unique(cls):
+            members = np.flatnonzero(cls == c)
+            out.append((cKDTree(self.centres[members]), members, float(r[members].max())))
+        return out
+
+    @cached_property
+    def tri_radius(self) -> np.ndarray:
+        """``(F,)`` radius of each triangle's bounding sphere about its centre (mm)."""
+        return np.linalg.norm(self.triangles - self.centres[:, None], axis=2).max(axis=1)
 
     def closest(self, P: np.ndarray, metric: Metric) -> np.ndarray:
         """The nearest point of the original mesh to each of ``(n, 3)`` points: on the surface,
