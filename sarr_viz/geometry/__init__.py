@@ -23,6 +23,7 @@ from .primitives import (
     platonic_solid,
     prism,
     pyramid,
+    soccer_ball,
     toothed_rim,
 )
 
@@ -47,6 +48,7 @@ __all__ = [
     "platonic_solid",
     "prism",
     "pyramid",
+    "soccer_ball",
     "surface_centroid",
     "toothed_rim",
 ]

@@ -21,11 +21,14 @@ axis.  Candidates closer than a cluster angle are merged, the first (higher prio
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+from ..groups import axis_angle_rotation
 
 __all__ = [
     "AxisCandidate",
@@ -36,6 +39,9 @@ __all__ = [
     "pair_candidates",
     "cluster_axes",
     "unit",
+    "hemisphere_directions",
+    "circle_directions",
+    "scan_axes",
 ]
 
 InertiaKind = Literal["round", "axial", "distinct"]
@@ -225,3 +231,55 @@ def cluster_axes(cands: list[AxisCandidate], angle: float, keep: list[np.ndarray
         n += 1
         out.append(AxisCandidate(u, c.source, c.weight))
     return out
+
+
+def hemisphere_directions(n: int) -> np.ndarray:
+    """``(n, 3)`` nearly uniform unit vectors on the upper half sphere (a Fibonacci spiral):
+    one per axis, since ``u`` and ``-u`` are one axis; spacing about ``sqrt(2 pi / n)`` rad."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - k / n  # (0, 1]
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    s = np.sqrt(np.clip(1.0 - z * z, 0.0, 1.0))
+    return np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+
+
+def circle_directions(axis: np.ndarray, n: int) -> np.ndarray:
+    """``(n, 3)`` unit vectors perpendicular to ``axis``, evenly over half a turn."""
+    a = unit(axis)
+    b = unit(np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))]))
+    c = np.cross(a, b)
+    t = np.arange(n) * math.pi / n
+    return np.cos(t)[:, None] * b + np.sin(t)[:, None] * c
+
+
+def scan_axes(points: np.ndarray, nearest: Any, dirs: np.ndarray, angle: float, top: int, source: str) -> list[AxisCandidate]:
+    """Directions where a turn by ``angle`` moves ``points`` least: the local minima of the
+    mean squared distance ``mean |nearest(R_u p)|^2`` over the direction set ``dirs``.
+
+    The search does not depend on the pose: it looks at every direction (to the grid's
+    spacing), so an axis is found however the mesh lies; each minimum is only as exact as
+    the grid and is to be refined before its fold is tested.
+
+    Args:
+        points: ``(P, 3)`` points about the centre (a spread of vertices), mm.
+        nearest: ``(Q, 3) -> (Q,)`` distance of each point to the mesh (mm; an upper bound will do).
+        dirs: ``(N, 3)`` unit directions to score (e.g. :func:`hemisphere_directions`).
+        angle: the turn (radians), e.g. ``pi`` for 2-fold axes.
+        top: how many minima to return, best first.
+        source: recorded in each candidate.
+
+    Returns:
+        Up to ``top`` candidates, weight ``1 / (1 + score / median score)``; empty for no ``dirs``.
+    """
+    if len(dirs) == 0 or len(points) == 0:
+        return []
+    R = axis_angle_rotation(dirs, np.full(len(dirs), angle))  # (N, 3, 3)
+    moved = np.einsum("nij,pj->npi", R, points).reshape(-1, 3)
+    score = (np.asarray(nearest(moved)) ** 2).reshape(len(dirs), len(points)).mean(axis=1)
+    k = min(9, 2 * len(dirs))
+    _, nb = cKDTree(np.vstack([dirs, -dirs])).query(dirs, k=k)
+    nb = nb % len(dirs)
+    minima = np.flatnonzero(score <= score[nb].min(axis=1))
+    minima = minima[np.argsort(score[minima], kind="stable")][:top]
+    ref = max(float(np.median(score)), 1e-300)
+    return [AxisCandidate(dirs[i].copy(), source, float(1.0 / (1.0 + score[i] / ref))) for i in minima]

@@ -177,6 +177,7 @@ class SymmetryDetection:
             "axes_tested": int(self.axes_tested),
             "moments": self.moments,
             "exhausted": bool(self.exhausted),
+            "group_complete": not self.exhausted,
             "candidates": self.candidates,
             "seconds": round(self.seconds, 3),
         }
@@ -187,7 +188,7 @@ class SymmetryDetection:
             f"mesh: {self.path or '<mesh>'} ({self.n_vertices} vertices, {self.n_faces} faces, diameter {self.diameter_mm:.3f} mm)",
             f"rule: {self.rule} ({self.metric} Hausdorff distance < {self.tolerance_mm:.4g} mm)",
             self._kappa_line(),  # line 3: "kappa: ...  class: ..." (apps/03 prints it)
-            f"group: {self.group.describe()}",
+            f"group: {self.group.describe()}" + (" -- found so far: the search ran out (see the warning)" if self.exhausted else ""),
         ]
         if self.off_centre:
             c = ", ".join(f"{v:.3f}" for v in self.centre_mm)
@@ -199,7 +200,8 @@ class SymmetryDetection:
         if self.problem:
             lines.append(f"warning: {self.problem}")
         if self.exhausted:
-            lines.append(f"note: stopped after {MAX_TESTED_AXES} candidate axes; the group may be larger")
+            lines.append(f"warning: the search ran out after {MAX_TESTED_AXES} candidate axes: {self.group.type_name} is what it "
+                         f"found so far, not proven to be the whole group (it may be larger); try --tol-mm or a cleaner mesh")
         lines += ["", self._turns_line(), "", "distance per candidate turn about the model axes (mm; * = symmetric: every turn of that order passes):"]
         lines += [f"  {ax}: " + "  ".join(_row_cell(c) for c in self.candidates if c["axis"] == ax) for ax in AXES]
         return "\n".join(lines)

@@ -21,7 +21,7 @@ from scipy.spatial.transform import Rotation
 from ..groups import axis_angle_rotation
 from .surface import MeshSurface, Metric
 
-__all__ = ["AxisFold", "axis_fold", "refine_axis", "CONTINUOUS_TEST_DEG"]
+__all__ = ["AxisFold", "axis_fold", "refine_axis", "fit_axis", "CONTINUOUS_TEST_DEG"]
 
 # Irregular turns (degrees) for the continuous test: none is a multiple of 360/n for any
 # n below ~49, so a discrete symmetry of order <= 36 fails at least one of them.
@@ -258,9 +258,10 @@ def refine_axis(surf: MeshSurface, axis: np.ndarray, angle: float, metric: Metri
 
     Each step turns the screening vertices by ``angle`` about the axis, takes the closest
     mesh points, solves for the rotation that maps the vertices best onto them (Kabsch, about
-    the centre) and keeps its axis, with the angle fixed.  A candidate direction from a noisy
-    hull face is then as good as the mesh allows, and products of refined turns stay within
-    the tolerance.
+    the centre) and keeps its axis, with the angle fixed; :func:`fit_axis` then polishes it
+    (the point-to-point steps stall on nearly round objects).  A candidate direction from a
+    noisy hull face is then as good as the mesh allows, and products of refined turns stay
+    within the tolerance.
 
     Args:
         surf: the mesh about its symmetry centre.
@@ -286,4 +287,60 @@ def refine_axis(surf: MeshSurface, axis: np.ndarray, angle: float, metric: Metri
         u = new
         if step < 1e-9:
             break
+    return fit_axis(surf, u, angle, metric, iters=6)  # point-to-point steps stall on round objects
+
+
+def fit_axis(surf: MeshSurface, axis: np.ndarray, angle: float, metric: Metric, iters: int = 12) -> np.ndarray:
+    """An axis fitted so the turn by ``angle`` about it moves the mesh least (Gauss-Newton).
+
+    Minimises the sum of squared distances from the turned screening vertices to the mesh over
+    the axis direction (two parameters, the angle fixed): each step linearises every distance
+    along its gradient (the unit vector from the closest mesh point to the turned vertex) and
+    keeps the step only if the sum falls (halving it otherwise).  Unlike :func:`refine_axis`'s
+    point-to-point fit it converges on nearly round objects, where closest points slide along
+    the surface; a direction from a coarse scan (a degree or two off) ends up as good as the
+    mesh allows.
+
+    Args:
+        surf: the mesh about its symmetry centre.
+        axis: ``(3,)`` start direction.
+        angle: the turn (radians).
+        metric: ``"surface"`` or ``"vertex"`` (distances to the nearest vertex).
+        iters: at most this many accepted steps.
+
+    Returns:
+        ``(3,)`` unit axis (the start if nothing improved on it).
+    """
+    P = surf.vertices[surf.screen]
+    u = np.asarray(axis, dtype=np.float64) / max(float(np.linalg.norm(axis)), 1e-300)
+
+    def cost(v: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        Q = P @ axis_angle_rotation(v, angle).T
+        C = surf.closest(Q, metric)
+        return float(((Q - C) ** 2).sum()), Q, C
+
+    f, Q, C = cost(u)
+    h = 1e-7
+    for _ in range(iters):
+        t1 = np.cross(u, np.eye(3)[int(np.argmin(np.abs(u)))])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(u, t1)
+        d = np.linalg.norm(Q - C, axis=1)
+        n = np.divide(Q - C, d[:, None], out=np.zeros_like(Q), where=d[:, None] > 1e-12)
+        J = np.stack([np.einsum("pi,pi->p", n, (P @ axis_angle_rotation(unit_vec(u + h * t), angle).T - Q) / h) for t in (t1, t2)], axis=1)
+        step = np.linalg.lstsq(J, -d, rcond=None)[0]
+        improved = False
+        for scale in (1.0, 0.5, 0.25, 0.125):
+            v = unit_vec(u + scale * (step[0] * t1 + step[1] * t2))
+            fv, Qv, Cv = cost(v)
+            if fv < f:
+                u, f, Q, C, improved = v, fv, Qv, Cv, True
+                break
+        if not improved or float(np.linalg.norm(step)) < 1e-9:
+            break
     return u
+
+
+def unit_vec(v: np.ndarray) -> np.ndarray:
+    """``v / |v|`` for one vector."""
+    return v / max(float(np.linalg.norm(v)), 1e-300)

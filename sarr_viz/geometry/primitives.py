@@ -48,6 +48,7 @@ __all__ = [
     "platonic_solid",
     "prism",
     "pyramid",
+    "soccer_ball",
     "generate_primitives",
     "manifest",
 ]
@@ -170,6 +171,35 @@ def platonic_solid(name: str, radius: float = 40.0):
         raise InputError(f"unknown Platonic solid {name!r}; choose tetrahedron, cube, octahedron, dodecahedron or icosahedron")
     v = v / np.linalg.norm(v, axis=1, keepdims=True) * float(radius)
     return _hull_mesh(v)
+
+
+def soccer_ball(radius: float = 40.0, subdivisions: int = 0, inflate: float = 0.0):
+    """A truncated icosahedron (group ``I``, 2-fold axes along x, y, z) -> ``trimesh.Trimesh``.
+
+    Its 60 corners lie a third of the way along the icosahedron's edges; each of the 12
+    pentagons and 20 hexagons is fanned from a centre vertex (raised 1 % so it is a hull
+    vertex), so the triangulation keeps the whole group.  ``subdivisions`` midpoint steps
+    (4x faces each) and ``inflate`` in [0, 1] (vertices pushed that part of the way onto
+    the circumscribed sphere) make a ball with curved panels, as a scanned or modelled one.
+
+    Args:
+        radius: circumradius before inflation, mm.
+        subdivisions: midpoint subdivision steps (180 faces, then 720, 2880, 11520, ...).
+        inflate: 0 (flat panels) .. 1 (every vertex on the sphere).
+    """
+    ico = _hull_mesh(_icosahedron_vertices())
+    v, e = np.asarray(ico.vertices), np.asarray(ico.edges_unique)
+    corners = np.vstack([v[e[:, 0]] * 2 / 3 + v[e[:, 1]] / 3, v[e[:, 0]] / 3 + v[e[:, 1]] * 2 / 3])
+    dirs = np.vstack([v, np.asarray(ico.triangles_center)])
+    dirs = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+    centres = dirs * (corners @ dirs.T).max(axis=0)[:, None] * 1.01
+    mesh = _hull_mesh(np.vstack([corners, centres]))
+    for _ in range(int(subdivisions)):
+        mesh = mesh.subdivide()
+    r = np.linalg.norm(mesh.vertices, axis=1, keepdims=True)
+    pts = mesh.vertices * ((1.0 - inflate) + inflate * r.max() / r)
+    mesh.vertices = pts * float(radius) / float(np.linalg.norm(pts, axis=1).max())
+    return mesh
 
 
 def _polygon(n: int, radius: float, z: float) -> np.ndarray:

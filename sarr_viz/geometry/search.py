@@ -27,8 +27,18 @@ import numpy as np
 
 from ..errors import SymmetryError
 from ..groups import RotationGroup, named_group
-from .candidates import AxisCandidate, cluster_axes, hull_candidates, inertia_shape, pair_candidates, unit
-from .folds import AxisFold, axis_fold
+from .candidates import (
+    AxisCandidate,
+    circle_directions,
+    cluster_axes,
+    hemisphere_directions,
+    hull_candidates,
+    inertia_shape,
+    pair_candidates,
+    scan_axes,
+    unit,
+)
+from .folds import AxisFold, axis_fold, fit_axis
 from .groupfit import closure_tolerance, group_from_turns, new_elements, rotation_text, snap_to_axes
 from .surface import MeshSurface, Metric
 
@@ -36,6 +46,10 @@ __all__ = ["GroupSearch", "SearchResult", "MAX_TESTED_AXES"]
 
 MAX_TESTED_AXES = 300  # candidate axes tested beyond x, y, z
 _NEAR = 0.3  # rad: how far a candidate may be from where the moments say an axis can be
+_SCAN_DIRS = 1500  # directions of the pose-free axis scan (one per axis: ~3.7 deg apart)
+_SCAN_CIRCLE = 720  # directions of the scan perpendicular to a main axis (0.25 deg apart)
+_SCAN_POINTS = 64  # vertices turned per scanned direction
+_SCAN_TOP = 8  # minima kept per scanned turn
 _AXES = "xyz"
 
 
@@ -78,6 +92,7 @@ class GroupSearch:
         self.tau = closure_tolerance(max_fold)
         self.shape = inertia_shape(surf.triangles, moment_tol)
         self._hull: list[AxisCandidate] | None = None
+        self.scan: list[AxisCandidate] = []  # axes from the pose-free scan (:meth:`_scanned`)
 
     # -- the run ---------------------------------------------------------------------------
     def run(self) -> SearchResult:
@@ -112,10 +127,30 @@ class GroupSearch:
             e = shape.unique_axis
             cands = [AxisCandidate(e, "principal axis", 3.0)] + cands
             cands += [c for c in self._hull_candidates() if abs(float(np.dot(c.axis, e))) > math.cos(_NEAR)]
+            cands += self._scanned(circle_directions(e, _SCAN_CIRCLE), (math.pi,))
             cands += self._perpendicular(e, project=False)  # e is only as good as the moments
         else:
+            cands += self._scanned(hemisphere_directions(_SCAN_DIRS), (math.pi, 2 * math.pi / 3))
             cands += self._hull_candidates()
         return cluster_axes(cands, self.cluster, keep=list(np.eye(3)))
+
+    def _scanned(self, dirs: np.ndarray, angles: tuple[float, ...]) -> list[AxisCandidate]:
+        """Axes from a scan of every direction in ``dirs`` (:func:`scan_axes`), each fitted to the
+        mesh: candidates that do not depend on the pose (the hull's and the moments' features
+        can miss a curved object's axes)."""
+        screen = self.surf.screen
+        pts = self.surf.vertices[screen[:: max(1, len(screen) // _SCAN_POINTS)]]
+        stree, cap = self.surf.stree, 0.1 * max(self.surf.radius, 1e-12)
+
+        def nearest(Q: np.ndarray) -> np.ndarray:  # capped: far points cost a tree search and say nothing
+            return np.minimum(stree.query(Q, distance_upper_bound=cap)[0], cap)
+
+        out = []
+        for angle in angles:
+            found = scan_axes(pts, nearest, dirs, angle, _SCAN_TOP, "axis scan")
+            out += [AxisCandidate(fit_axis(self.surf, c.axis, angle, self.metric), c.source, 2.0 + c.weight) for c in found]
+        self.scan = out
+        return out
 
     def _drain(self, queue: list[AxisCandidate]) -> bool:
         """Test candidates in order (derived ones jump the queue); True if the budget ran out."""
@@ -261,6 +296,7 @@ class GroupSearch:
         cands = [AxisCandidate(a, "group axis", 2.0) for a in axes]
         if g.axis is None:
             cands += pair_candidates(axes)
+        cands += self.scan  # the pose-free axes before the hull's features
         if g.kind in ("C", "Cinf") and axes:
             cands += self._perpendicular(axes[0])
         return cluster_axes(cands, self.cluster)
