@@ -9,6 +9,16 @@ Meshes (each with the strict rule and BOP's rule):
   and off-centre (``I``: the whole search, hull candidates, closure, 60 elements checked);
 * the 30-tooth two-sided gear subdivided to 92k faces in a random pose (``D30``).
 
+Issue 25 adds (each also under 10 s):
+
+* rotated cases at ~100k faces: the torus and a soccer ball with curved panels (46k faces)
+  in random rigid motions;
+* ``--pose N``: N random rigid motions (default 20) of every shipped asset and of the
+  meshes of ``tests/test_detect_pose.py`` (soccer balls, a 16-tooth 11k-face gear, a noisy
+  icosphere): one group type and order per mesh, the slowest time;
+* ``--sweep``: ``detect --sweep`` (the group from 1e-5 to 1e-2 of the diameter) on a
+  32-segment UV sphere subdivided to 123k faces (D32 below its faceting error, SO3 above).
+
 ``--old PATH`` also runs the same meshes through the ``detect_symmetry`` of another checkout
 (e.g. ``/work/main``, the per-axis kappa detection before the full-group search) in a
 subprocess, and prints both side by side::
@@ -81,8 +91,11 @@ def meshes() -> list[tuple[str, object, str]]:
     off.apply_translation([4.0, -2.0, 1.0])
     ico = _posed(_subdivide_to(geometry.platonic_solid("icosahedron", 45.0), 80000), 5, 0.0002)
     gear = _posed(_subdivide_to(geometry.toothed_rim(30, two_sided=True), 100000), 6, 0.0)
+    ball = _posed(geometry.soccer_ball(subdivisions=4, inflate=0.5), 7, 0.0)
     return [
         ("torus 400x125", torus, "Dinf"),
+        ("torus 400x125, posed", _posed(torus, 8, 0.0), "Dinf"),
+        ("soccer ball, curved, posed", ball, "I"),
         ("tless_II subdivided", glyph, "C2"),
         ("tless_II subdivided, off-centre", off, "C2"),
         ("icosahedron, noisy, posed", ico, "I"),
@@ -106,12 +119,57 @@ def _old_times(old: str, cases: list[tuple[str, object, str]]) -> dict[str, list
         return {f"{i}|{rule}": raw[f"{paths[i]}|{rule}"] for i in range(len(cases)) for rule in ("strict", "bop")}
 
 
+def pose_runs(n: int) -> None:
+    """``n`` random rigid motions of every shipped asset and the pose-test meshes: one group each?"""
+    import json as _json
+
+    from sarr_viz import geometry
+    from sarr_viz.geometry.detect import detect_symmetry
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from test_detect_pose import BUILT, _moved  # the test's meshes and motions
+
+    manifest = {a["name"]: a for a in _json.loads((geometry.ASSETS_DIR / "manifest.json").read_text())["assets"]}
+    cases = [(k, geometry.load_asset(k), (a["group"]["type"], a["group"]["order"])) for k, a in manifest.items()]
+    cases += [(k, build(), exp) for k, (build, exp) in BUILT.items()]
+    for name, mesh, expected in cases:
+        seen, slowest = set(), 0.0
+        for seed in range(n):
+            t0 = time.perf_counter()
+            g = detect_symmetry(_moved(mesh, 5000 + seed)).group.to_json()
+            slowest = max(slowest, time.perf_counter() - t0)
+            seen.add((g["type"], g["order"]))
+        ok = "one group" if seen == {expected} else f"MISSED: {sorted(map(str, seen))}"
+        print(f"{name:<28} {len(mesh.faces):>6} faces  {n} motions: {ok:<12} (expected {expected[0]})  slowest {slowest:5.2f} s", flush=True)
+
+
+def sweep_run() -> None:
+    import trimesh
+
+    from sarr_viz.geometry.detect import sweep_text, tolerance_sweep
+
+    m = _subdivide_to(trimesh.creation.uv_sphere(radius=40.0, count=[32, 16]), 100000)
+    t0 = time.perf_counter()
+    steps = tolerance_sweep(m)
+    dt = time.perf_counter() - t0
+    print(sweep_text(steps))
+    print(f"sweep, UV sphere 32 segments, {len(m.faces)} faces: {dt:.2f} s  target < 10 s: {'met' if dt < 10 else 'MISSED'}")
+
+
 def main() -> None:
     from sarr_viz.geometry.detect import detect_symmetry
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--old", metavar="PATH", help="another checkout whose detect_symmetry to time on the same meshes")
+    ap.add_argument("--pose", type=int, metavar="N", help="only: N random rigid motions of every asset and pose-test mesh")
+    ap.add_argument("--sweep", action="store_true", help="only: the tolerance sweep of a 123k-face UV sphere")
     args = ap.parse_args()
+    if args.pose:
+        pose_runs(args.pose)
+        return
+    if args.sweep:
+        sweep_run()
+        return
     cases = meshes()
     old = _old_times(args.old, cases) if args.old else {}
     for i, (name, mesh, expected) in enumerate(cases):

@@ -50,6 +50,7 @@ import numpy as np
 from .errors import InputError
 from .geometry import asset_for_group, asset_group, entry_for_mesh, glyph_for_class, load_asset, load_mesh
 from .geometry.detect import detect_symmetry
+from .geometry.mesh import to_mm
 from .grids import make_grid, random_so3
 from .groups import RotationGroup, named_group, same_group
 from .io.atomic import atomic_path, fsync_path
@@ -286,7 +287,7 @@ def group_glyph(cls: ObjectClass | str) -> Any:
 
 def _load_object(spec: ObjectSpec) -> Any:
     if spec.mesh is not None:
-        return load_mesh(spec.mesh)
+        return to_mm(load_mesh(spec.mesh), None, spec.mesh)[0]  # a mesh in metres (implausibly small in mm) read as metres
     return group_glyph(spec.cls)
 
 
@@ -860,7 +861,7 @@ def _detected(mesh: str) -> str:
     """The class spec of a mesh's detected rotation group (``group:SPEC``)."""
     if not Path(mesh).is_file():
         raise InputError(f"{mesh}: mesh file not found")
-    group: RotationGroup = detect_symmetry(mesh).group
+    group: RotationGroup = detect_symmetry(to_mm(load_mesh(mesh), None, mesh)[0]).group
     return f"group:{group.spec()}"
 
 

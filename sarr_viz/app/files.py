@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import load_mesh, surface_centroid
-from ..geometry.mesh import decimate
+from ..geometry.mesh import decimate, to_mm
 
 __all__ = [
     "FileAccess",
@@ -186,12 +186,15 @@ class UploadedMesh:
         display: the same, decimated for drawing (at most ``max_faces`` faces).
         offset_mm: ``(3,)`` where the centroid was before centring (the mesh was moved by
             ``-offset_mm``); zeros when it was already centred.
+        units: the unit the upload was read in (:class:`sarr_viz.geometry.mesh.UnitChoice`:
+            mm, or guessed with a warning when its diameter is implausible in mm).
     """
 
     name: str
     mesh: Any
     display: Any
     offset_mm: np.ndarray
+    units: Any = None
 
     @property
     def recentred(self) -> bool:
@@ -217,7 +220,8 @@ def load_uploaded_mesh(name: str, content: bytes, max_faces: int | None = 20000,
         except InputError as exc:
             # The temporary path means nothing to the user: name the upload instead.
             raise InputError(str(exc).replace(str(path), f"upload {safe}")) from None
+    mesh, units = to_mm(mesh, None, f"upload {safe}")
     offset = np.asarray(surface_centroid(mesh), dtype=np.float64)
     mesh.apply_translation(-offset)
     display = decimate(mesh, max_faces) if max_faces is not None and len(mesh.faces) > max_faces else mesh
-    return UploadedMesh(safe, mesh, display, offset)
+    return UploadedMesh(safe, mesh, display, offset, units)

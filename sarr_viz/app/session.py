@@ -653,6 +653,7 @@ class Session:
             detection, problem = None, None
             try:
                 detection = detect_symmetry(up.mesh)
+                detection.units = up.units.to_json() if up.units is not None else None
             except SarrVizError as exc:
                 problem = str(exc)
             self.uploads[key] = UploadInfo(glyph, up.offset_mm, detection, problem)

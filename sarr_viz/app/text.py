@@ -162,6 +162,9 @@ def upload_markdown(name: str, faces: int, offset_mm: np.ndarray, detection: Any
 def _detection_lines(detection: Any) -> list[str]:
     g = detection.group
     out = [f"detected group **{escape(g.describe())}** — press **Use detected group** to explore it"]
+    units = getattr(detection, "units", None) or {}
+    if units.get("warning"):
+        out.append(f"⚠ {escape(units['warning'])}; distances in mm")
     if detection.kappa_exact:
         cls = f" = {', '.join(detection.classes)}" if detection.classes else " (no shipped class)"
         out.append(f"detected κ = ({detection.kappa_str}){cls}, the whole group — **Use detected κ** explores it with SARR")

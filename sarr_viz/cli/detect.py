@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from ..errors import InputError
 from ..geometry import entry_for_mesh, load_mesh
-from ..geometry.detect import MAX_FOLD, detect_symmetry
+from ..geometry.detect import MAX_FOLD, detect_symmetry, sweep_text, tolerance_sweep
+from ..geometry.mesh import to_mm
 from ..io.atomic import check_writable
 from ..io.models_info import check_models_info, merge_models_info, object_id_from_path, symmetry_from_models_info
 
@@ -41,7 +43,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--metric", choices=("surface", "vertex"), help="distance: vertex-to-surface (strict default) or vertex-to-vertex (BOP)")
     p.add_argument("--max-fold", type=int, default=36, metavar="N", help=f"largest n-fold turn tested per axis, 2 .. {MAX_FOLD} (default 36)")
     p.add_argument("--centre", choices=("auto", "origin", "centroid"), default="auto", help="symmetry centre to test (default: both, report off-centre)")
+    p.add_argument("--units", choices=("mm", "cm", "m"),
+                   help="unit of the mesh's coordinates (default mm, as BOP; when none is given and the diameter is "
+                        "under 5 mm or over 10 m in mm, the unit is guessed with a warning). Distances are reported "
+                        "and --write-models-info written in mm whatever the input unit")
     p.add_argument("--scale", type=float, metavar="S", help="multiply coordinates first (e.g. 1000 for a mesh in metres)")
+    p.add_argument("--sweep", action="store_true",
+                   help="also report the group as a function of the tolerance, from 1e-5 to 1e-2 of the diameter: the "
+                        "thresholds (mm) where it changes and the deviation of each turn that breaks there (in --json: \"sweep\")")
     p.add_argument("--json", action="store_true", help='print one JSON object ("group": {"type", "order", "axes"}, "kappa", "class", ...)')
     p.add_argument("--write-models-info", metavar="FILE.json", help="write or merge this mesh's entry (full group) into a BOP models_info.json")
     p.add_argument("--obj-id", type=int, metavar="ID", help="object id for --write-models-info (default: from obj_NNNNNN in the file name); filter for --models-info")
@@ -73,6 +82,9 @@ def run(args: argparse.Namespace) -> int:
     if args.models_info:
         return _from_models_info(args)
     mesh = load_mesh(args.mesh, scale=args.scale)
+    mesh, units = to_mm(mesh, args.units, str(args.mesh))
+    if units.warning:
+        print(f"warning: {units.warning}", file=sys.stderr)
     det = detect_symmetry(
         mesh,
         rule="bop" if args.bop_rule else "strict",
@@ -82,7 +94,10 @@ def run(args: argparse.Namespace) -> int:
         centre=args.centre,
     )
     det.path = str(args.mesh)
+    det.units = units.to_json()
     record = det.to_dict()
+    if args.sweep:
+        record["sweep"] = tolerance_sweep(mesh, max_fold=args.max_fold, metric=args.metric or ("vertex" if args.bop_rule else "surface"))
     if args.write_models_info:
         oid = args.obj_id if args.obj_id is not None else object_id_from_path(args.mesh)
         assert oid is not None  # checked before the detection
@@ -93,6 +108,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(record))
     else:
         print(det.summary())
+        if args.sweep:
+            print("\n" + sweep_text(record["sweep"]))
         if args.write_models_info:
             print(f"\n{args.write_models_info}: wrote object {record['models_info']['obj_id']} (group {det.group.type_name})")
     return 0

@@ -39,7 +39,7 @@ from ..errors import InputError
 from ..groups import RotationGroup
 from ..io.models_info import KappaView, kappa_view
 from ..symmetry import SymLike, format_kappa, kappa_to_json, resolve
-from .groupfit import stabilizer
+from .groupfit import rotation_text, stabilizer
 from .mesh import load_mesh, mesh_diameter, surface_centroid
 from .search import MAX_TESTED_AXES, GroupSearch, SearchResult
 from .surface import MeshSurface, Metric
@@ -117,6 +117,7 @@ class SymmetryDetection:
     n_faces: int = 0
     path: str | None = None
     seconds: float = 0.0
+    units: dict | None = None  # how the input's unit was read (``geometry.mesh.UnitChoice.to_json``), where known
 
     @cached_property
     def view(self) -> KappaView:
@@ -180,12 +181,14 @@ class SymmetryDetection:
             "group_complete": not self.exhausted,
             "candidates": self.candidates,
             "seconds": round(self.seconds, 3),
+            "units": self.units or {"input": "mm", "to_mm": 1.0, "guessed": False, "warning": None},
         }
 
     def summary(self) -> str:
         """Human-readable report: group, kappa and what it covers, distances per model axis."""
         lines = [
-            f"mesh: {self.path or '<mesh>'} ({self.n_vertices} vertices, {self.n_faces} faces, diameter {self.diameter_mm:.3f} mm)",
+            f"mesh: {self.path or '<mesh>'} ({self.n_vertices} vertices, {self.n_faces} faces, diameter {self.diameter_mm:.3f} mm)"
+            + _units_text(self.units),
             f"rule: {self.rule} ({self.metric} Hausdorff distance < {self.tolerance_mm:.4g} mm)",
             self._kappa_line(),  # line 3: "kappa: ...  class: ..." (apps/03 prints it)
             f"group: {self.group.describe()}" + (" -- found so far: the search ran out (see the warning)" if self.exhausted else ""),
@@ -218,6 +221,14 @@ class SymmetryDetection:
         accepted = "; ".join(f"{t['fold']}-fold about [{', '.join(f'{v:.3g}' for v in t['axis'])}] ({t['source']})" for t in self.turns)
         return (f"axes tested: x, y, z and {self.axes_tested} from the geometry (moments: {self.moments}); "
                 f"generating turns: {accepted or 'none'}")
+
+
+def _units_text(units: dict | None) -> str:
+    """``"; input in m, x 1000 to mm (guessed)"`` where the input was not read as plain mm."""
+    if not units or (units["input"] == "mm" and not units["guessed"]):
+        return ""
+    scale = f", x {units['to_mm']:g} to mm" if units["input"] != "mm" else ""
+    return f"; input in {units['input']}{scale}{' (guessed)' if units['guessed'] else ''}; every distance below in mm"
 
 
 def _row_cell(c: dict) -> str:
@@ -393,3 +404,83 @@ def _p2_violations(group: RotationGroup, R: np.ndarray, cls: Any) -> tuple[int, 
         viol += int((d > 1e-6).sum())
         bad |= d > 1e-6
     return viol, bad
+
+
+SWEEP_RANGE = (1e-5, 1e-2)  # tolerances swept, as fractions of the diameter
+_SWEEP_STEPS = 24  # at most this many groups along one sweep
+
+
+def tolerance_sweep(
+    mesh: Any,
+    lo: float = SWEEP_RANGE[0],
+    hi: float = SWEEP_RANGE[1],
+    max_fold: int = 36,
+    metric: Metric = "surface",
+) -> list[dict]:
+    """The detected group as a function of the tolerance, from ``hi`` down to ``lo`` x diameter.
+
+    A group found at tolerance ``t`` stays the answer for every tolerance from its worst turn's
+    deviation ``d`` up to ``t``, so the sweep detects at ``hi``, measures each turn of the
+    group (exact largest vertex-to-surface distance, :meth:`MeshSurface.max_distance`; a
+    continuous group by 12 turns per coset), and detects again just below ``d``: one detection
+    per group, and the thresholds are the measured deviations, not a grid.
+
+    Args:
+        mesh: ``trimesh.Trimesh`` (mm) or a path.
+        lo, hi: the range swept, as fractions of the diameter (``0 < lo < hi``).
+        max_fold, metric: as :func:`detect_symmetry`.
+
+    Returns:
+        One dict per group, loosest first: ``group`` (type, order, spec), ``from_mm`` /
+        ``to_mm`` (the tolerances it is the answer for; ``from_mm`` is its threshold),
+        ``from_fraction`` / ``to_fraction`` (of the diameter), ``broken``: the turns that fail
+        below the threshold, worst first (up to 6: ``turn`` text and ``deviation_mm``).
+
+    Raises:
+        InputError: a bad range, or what :func:`detect_symmetry` raises.
+    """
+    if not (0 < lo < hi < 1):
+        raise InputError(f"tolerance sweep range must satisfy 0 < lo < hi < 1 (fractions of the diameter), got {lo}, {hi}")
+    if isinstance(mesh, (str, os.PathLike)):
+        mesh = load_mesh(mesh)
+    diameter = mesh_diameter(np.asarray(mesh.vertices, dtype=np.float64))
+    t, floor = hi * diameter, lo * diameter
+    out: list[dict[str, Any]] = []
+    for _ in range(_SWEEP_STEPS):
+        det = detect_symmetry(mesh, tol_mm=t, max_fold=max_fold, metric=metric, centre="centroid")
+        els = [g for g in det.group.sample(12) if float(np.abs(g - np.eye(3)).max()) > 1e-9]
+        surf = MeshSurface(mesh, det.centre_mm)
+        dev = np.array([surf.max_distance(g, surf.all, metric) for g in els])
+        worst = float(dev.max(initial=0.0))
+        order = np.argsort(-dev, kind="stable")
+        step: dict[str, Any] = {"group": {k: det.group.to_json()[k] for k in ("type", "order", "spec")},
+                "from_mm": round(max(min(worst, t), floor), 9), "to_mm": round(t, 9),
+                "from_fraction": round(max(min(worst, t), floor) / diameter, 9), "to_fraction": round(t / diameter, 9),
+                "broken": [{"turn": rotation_text(els[i]), "deviation_mm": round(float(dev[i]), 9)} for i in order[:6] if worst > floor]}
+        again = bool(out) and out[-1]["group"]["type"] == step["group"]["type"] and out[-1]["group"]["order"] == step["group"]["order"]
+        if again:  # the detection's own turns pass below the sampled deviation: the group holds down to here
+            step["to_mm"], step["to_fraction"] = out[-1]["to_mm"], out[-1]["to_fraction"]
+            out[-1] = step
+        else:
+            out.append(step)
+        if worst <= floor or not els:
+            break
+        t = min(worst, t / 1.5) * (1.0 - 1e-6) if again else worst * (1.0 - 1e-6)
+        if t <= floor:
+            break
+    return out
+
+
+def sweep_text(steps: list[dict]) -> str:
+    """The sweep as lines: ``"  1e-05 .. 0.000312 x diameter (0.00081 .. 0.025 mm): D32; breaks at ..."``."""
+    lines = ["group vs tolerance (fractions of the diameter; mm):"]
+    for s in steps:
+        g = s["group"]
+        line = f"  {s['from_fraction']:.3g} .. {s['to_fraction']:.3g} ({s['from_mm']:.4g} .. {s['to_mm']:.4g} mm): {g['type']} (order {g['order']})"
+        if s["broken"]:
+            b = s["broken"][0]
+            line += f"; below {s['from_mm']:.4g} mm it breaks: {b['turn']} deviates by {b['deviation_mm']:.4g} mm"
+            if len(s["broken"]) > 1:
+                line += f" (and {len(s['broken']) - 1} more listed in --json)"
+        lines.append(line)
+    return "\n".join(lines)

@@ -8,8 +8,9 @@ decimated for display.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Literal, Sequence
 
 import numpy as np
 
@@ -17,9 +18,13 @@ from ..errors import InputError
 from ..groups import RotationGroup
 from ..io.models_info import models_info_entry
 
-__all__ = ["load_mesh", "surface_centroid", "mesh_diameter", "entry_for_mesh", "MESH_FORMATS"]
+__all__ = ["load_mesh", "surface_centroid", "mesh_diameter", "entry_for_mesh", "MESH_FORMATS", "Unit", "UNITS_MM", "UnitChoice", "mesh_units", "to_mm"]
 
 MESH_FORMATS = ("ply", "obj", "stl", "glb", "gltf", "off")
+Unit = Literal["mm", "cm", "m"]
+UNITS_MM: dict[str, float] = {"mm": 1.0, "cm": 10.0, "m": 1000.0}  # millimetres per unit
+UNIT_NAMES = {"mm": "millimetres", "cm": "centimetres", "m": "metres"}
+PLAUSIBLE_MM = (5.0, 10000.0)  # an object diameter outside this (mm) is implausible for a pose dataset
 
 
 def load_mesh(
@@ -183,3 +188,74 @@ def entry_for_mesh(mesh: Any, symmetry: RotationGroup | Sequence[float] | None =
     """
     v = np.asarray(mesh.vertices, dtype=np.float64)
     return models_info_entry(v, mesh_diameter(v), symmetry, centre)
+
+
+@dataclass(frozen=True)
+class UnitChoice:
+    """The unit a mesh's coordinates were read in.
+
+    Attributes:
+        unit: ``"mm"``, ``"cm"`` or ``"m"``.
+        to_mm: millimetres per coordinate unit (1, 10, 1000).
+        guessed: the unit was guessed (none given and the diameter implausible in mm).
+        warning: one line when the diameter is implausible for the unit given, or the unit was guessed; else None.
+    """
+
+    unit: str
+    to_mm: float
+    guessed: bool
+    warning: str | None
+
+    def to_json(self) -> dict:
+        return {"input": self.unit, "to_mm": self.to_mm, "guessed": self.guessed, "warning": self.warning}
+
+    @property
+    def label(self) -> str:
+        """E.g. ``"m (x 1000 to mm, guessed)"``."""
+        if self.unit == "mm":
+            return "mm" + (" (guessed)" if self.guessed else "")
+        return f"{self.unit} (x {self.to_mm:g} to mm{', guessed' if self.guessed else ''})"
+
+
+def mesh_units(vertices: Any, unit: str | None = None, name: str = "mesh") -> UnitChoice:
+    """The unit of a mesh's coordinates: the one given, or millimetres unless implausible.
+
+    BOP models are in millimetres, robotics (URDF) meshes usually in metres.  With no unit
+    given, a diameter outside 5 mm .. 10 m read as mm is read in the unit that makes it
+    plausible (metres first, then centimetres), with a one-line warning; a unit given is
+    kept, with a warning when the diameter is implausible for it.
+
+    Args:
+        vertices: ``(V, 3)`` coordinates as stored.
+        unit: ``"mm"``, ``"cm"``, ``"m"`` or None (guess).
+        name: the mesh, for the warning.
+
+    Raises:
+        InputError: an unknown unit.
+    """
+    if unit is not None and unit not in UNITS_MM:
+        raise InputError(f"unknown unit {unit!r}; choose mm, cm or m")
+    d = mesh_diameter(np.asarray(vertices, dtype=np.float64))
+    lo, hi = PLAUSIBLE_MM
+    if unit is not None:
+        dm = d * UNITS_MM[unit]
+        warn = None if lo <= dm <= hi else (f"{name}: diameter {dm:.4g} mm is implausible for an object in {UNIT_NAMES[unit]} "
+                                           f"(expected {lo:g} mm .. {hi / 1000:g} m); check --units")
+        return UnitChoice(unit, UNITS_MM[unit], False, warn)
+    if lo <= d <= hi or d <= 0:
+        return UnitChoice("mm", 1.0, False, None)
+    if d > hi:
+        return UnitChoice("mm", 1.0, True, f"{name}: diameter {d:.4g} mm is implausibly large for millimetres; kept mm (pass --units to choose)")
+    guess = next((u for u in ("m", "cm") if lo <= d * UNITS_MM[u] <= hi), "m")
+    f = UNITS_MM[guess]
+    return UnitChoice(guess, f, True, f"{name}: diameter {d:.4g} is implausible in mm (< {lo:g} mm); read as {UNIT_NAMES[guess]} "
+                                      f"(diameter {d * f:.4g} mm); pass --units mm to keep millimetres")
+
+
+def to_mm(mesh: Any, unit: str | None = None, name: str = "mesh") -> tuple[Any, UnitChoice]:
+    """The mesh in millimetres (a scaled copy where the unit is not mm) and the unit it was read in (:func:`mesh_units`)."""
+    choice = mesh_units(mesh.vertices, unit, name)
+    if choice.to_mm != 1.0:
+        mesh = mesh.copy()
+        mesh.apply_scale(choice.to_mm)
+    return mesh, choice

@@ -108,6 +108,22 @@ class MeshSurface:
             d[rest] = np.minimum(d[rest], self._to_surface(P[rest], j[rest]))
         return float(d.max(initial=0.0))
 
+    def max_distance(self, R: np.ndarray, idx: np.ndarray, metric: Metric) -> float:
+        """The exact largest distance (mm) from ``vertices[idx] @ R.T`` to the mesh.
+
+        Only the points that can hold the largest distance are refined: a point's distance lies
+        between its nearest-sample distance ``d`` and ``d - rho``, so a point whose ``d`` is below
+        the largest ``d - rho`` cannot be the farthest.
+        """
+        P = self.vertices[idx] @ R.T
+        if metric == "vertex":
+            return float(self.vtree.query(P)[0].max(initial=0.0))
+        d, j = self.stree.query(P)
+        if len(d) == 0:
+            return 0.0
+        need = np.flatnonzero(d >= float((d - self.rho).max()))
+        return float(self._to_surface(P[need], j[need]).max())
+
     def _to_surface(self, P: np.ndarray, nearest_sample: np.ndarray) -> np.ndarray:
         """Distance from each point to the surface (see :meth:`_closest`)."""
         return self._closest(P, nearest_sample)[1]
