@@ -23,6 +23,7 @@ from .primitives import (
     platonic_solid,
     prism,
     pyramid,
+    soccer_ball,
     toothed_rim,
 )
 
@@ -48,6 +49,7 @@ __all__ = [
     "platonic_solid",
     "prism",
     "pyramid",
+    "soccer_ball",
     "surface_centroid",
     "toothed_rim",
 ]
