@@ -275,3 +275,19 @@ def test_no_module_over_800_lines(graph):
     assert {m: n for m, n in long.items() if m not in SIZE_ALLOWED} == {}
     # An allow-listed module that shrank below the limit leaves the list.
     assert sorted(m for m in SIZE_ALLOWED if m not in long) == []
+
+
+MAX_FUNCTION_LINES = 80
+
+
+def test_no_function_over_80_lines(graph):
+    """A function that needs a scroll bar wants named steps (docstring included in the count)."""
+    mods, _ = graph
+    long = []
+    for m, p in mods.items():
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > MAX_FUNCTION_LINES:
+                    long.append(f"{m}.{node.name}: {n} lines")
+    assert long == []

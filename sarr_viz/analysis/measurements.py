@@ -523,7 +523,6 @@ def measure(
     """
     t0 = time.perf_counter()
     R = np.asarray(grid.matrices, dtype=np.float64)
-    N = len(R)
     rows = _Rows.of(subject, grid)
     Re = None if subject.euler_frame is None else R @ subject.euler_frame.T
     gimbal = _gimbal_mask(grid, Re, gimbal_deg)
@@ -536,7 +535,7 @@ def measure(
     p2_bad = p2.diff > P2_TOL
     out = ~gimbal
     limit = _p4_limit(subject, Re, out)
-    holds = _holds_on(np.ones(N, dtype=bool), core.p1, p2_bad, core.p3, p4, limit, p6.margin)
+    holds = _holds_on(np.ones(len(R), dtype=bool), core.p1, p2_bad, core.p3, p4, limit, p6.margin)
     holds_out = _holds_on(out, core.p1, p2_bad, core.p3, p4, limit, p6.margin_out)
     findings = Findings(space, holds, holds_out, _p4_bad(p4.jump, p4.lipschitz, limit) & out, p6.bad_pairs, p6.random_bad, R, p4.width_deg)
     expected = subject.explain(findings) if subject.explain else dict.fromkeys(PROPERTIES)
