@@ -21,15 +21,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         description=(
             "Render a dataset of the T-LESS class glyphs (classes I-V, each in its rotation space T / T1) and, for the "
             "groups presets, the solids of the groups T, O, I, D6, Cinf, Dinf at poses uniform on SO(3); train every "
-            "representation (euler, matrix, 6d, quaternion, trig; their canonic |C forms; SARR; for the groups presets "
-            "also matrix|min and 6d|min, trained with the loss minimised over the symmetries, and harmonic) under "
-            "identical settings, predict the test split with each best checkpoint and score SiSo AR_C (canonic ground "
+            "representation (euler, matrix, 6d, quaternion, trig; their canonic |C forms; SARR; matrix|min and 6d|min, "
+            "trained with the loss minimised over the symmetries; harmonic) under identical settings (cpu and the "
+            "groups presets: one rotation output block per class for every representation, as harmonic has; "
+            "--train class_heads=false is the paper's shared output), predict the test split with each best checkpoint and score SiSo AR_C (canonic ground "
             "truth, where a kappa exists), AR_S, the median d_G and the accuracy at 5 / 15 deg per group. SARR and the "
             "|C forms train on the objects that have a kappa. Writes OUT/compare.md, OUT/compare.json and, for several "
             "groups, OUT/compare_recall.png; run it again to resume after an interruption (finished runs are not repeated)."
         ),
         epilog=(
             "examples: sarr-viz compare --preset cpu --out runs/compare; "
+            "sarr-viz compare --preset cpu --representations sarr --train class_heads=false --out runs/compare-shared; "
             "sarr-viz compare --preset groups-cpu --out runs/groups; "
             "sarr-viz compare --preset groups-gpu --seeds 3 --device cuda --out runs/groups-gpu; "
             "sarr-viz compare --representations 'sarr,trig|C,trig' --train epochs=4 --out runs/quick"
@@ -37,13 +39,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder (dataset, runs, compare.md, compare.json)")
     p.add_argument("--preset", choices=("cpu", "paper", "groups-cpu", "groups-gpu"), default="cpu",
-                   help="cpu: the T-LESS classes, 64x64 depth, minutes per representation on 2 cores; paper: 384x384, 40 "
-                        "epochs (GPU); groups-cpu: T-LESS classes and the T, O, I, D6, Cinf, Dinf solids, all 14 "
+                   help="cpu: the T-LESS classes, 64x64 depth, all 14 representations, under 45 min on 2 cores; paper: "
+                        "384x384, 40 epochs, the paper's 11 (GPU); groups-cpu: T-LESS classes and the T, O, I, D6, Cinf, Dinf solids, all 14 "
                         "representations, under 45 min on 2 cores; groups-gpu: the same, larger (GPU) [cpu]")
     p.add_argument("--seeds", type=int, default=1, help="training seeds per representation; the table shows mean ± std [1]")
     p.add_argument("--representations", metavar="LIST",
-                   help="comma-separated subset, e.g. 'sarr,trig|C,harmonic,6d|min' (default: the preset's: the paper's "
-                        "11, or all 14 for the groups presets)")
+                   help="comma-separated subset, e.g. 'sarr,trig|C,harmonic,6d|min' (default: the preset's: all 14, or "
+                        "the paper's 11 for paper)")
     p.add_argument("--scope", choices=("dataset", "dataset*"), default="dataset", help="one network for all classes (dataset*: with a class head) [dataset]")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto", help="where to train [auto]")
     p.add_argument("--train", action="append", type=_key_value, default=[], metavar="KEY=VALUE",

@@ -26,10 +26,13 @@ per representation and seed: a mix of groups, each sample with its own.
 It is resumable: a finished run (``result.json`` with the same settings) is not trained again,
 and an interrupted one resumes from its ``last.pt``.
 
-Presets: ``cpu`` (the T-LESS classes, 64x64 depth, minutes per representation on two CPU
-cores), ``paper`` (384x384, 40 epochs, batch 4: a GPU), ``groups-cpu`` (T-LESS classes and
-the six group solids, every representation, under 45 minutes on two cores) and
-``groups-gpu`` (the same at 128x128 with more data and epochs: a GPU).
+Presets: ``cpu`` (the T-LESS classes, 64x64 depth, every representation, minutes each on two
+CPU cores), ``paper`` (384x384, 40 epochs, batch 4, the paper's 11 with one shared output: a
+GPU), ``groups-cpu`` (T-LESS classes and the six group solids, every representation, under 45
+minutes on two cores) and ``groups-gpu`` (the same at 128x128 with more data and epochs: a
+GPU).  ``cpu`` and the group presets give every representation one rotation output block per
+class (``class_heads``, which harmonic has anyway); ``--train class_heads=false`` is the
+paper's shared output.
 """
 
 from __future__ import annotations
@@ -109,12 +112,16 @@ _GROUPS = ("T", "O", "I", "D6", "Cinf", "Dinf")
 _EVERY = tuple(r.label for r in every_representation())
 
 PRESETS: dict[str, ComparePreset] = {
-    # Two CPU cores: ~2-3 minutes per representation, the 11-row table in about half an hour.
+    # Two CPU cores: ~2-3 minutes per representation, all 14 rows in under 45 minutes.  Every
+    # representation gets one rotation output block per class (class_heads), as harmonic has
+    # anyway, so that the table compares representations, not output structures; the paper's
+    # shared output is `--train class_heads=false`.
     "cpu": ComparePreset(
-        n_train=800, n_val=60, n_test=200, render_size=96,
+        n_train=800, n_val=60, n_test=200, render_size=96, representations=_EVERY,
         # One torch thread: on a shared 2-core machine OpenMP's spinning worker threads
         # collapse under contention (measured 250 vs 107 samples/s with other jobs running).
-        train=dict(input_size=64, epochs=16, batch_size=32, width=16, depth=1, stages=4, workers=0, threads=1),
+        train=dict(input_size=64, epochs=16, batch_size=32, width=16, depth=1, stages=4, workers=0, threads=1,
+                   class_heads=True),
     ),
     # The paper's settings (appendix C.2) on a GPU: 384 input, 40 epochs, batch 4.
     "paper": ComparePreset(
@@ -126,11 +133,12 @@ PRESETS: dict[str, ComparePreset] = {
     "groups-cpu": ComparePreset(
         groups=_GROUPS, n_train=500, n_val=40, n_test=100, render_size=96, representations=_EVERY,
         train=dict(input_size=64, epochs=7, batch_size=32, width=16, depth=1, stages=4, workers=0, threads=1,
-                   best_metric="ar_s"),
+                   best_metric="ar_s", class_heads=True),
     ),
     "groups-gpu": ComparePreset(
         groups=_GROUPS, n_train=3000, n_val=200, n_test=500, render_size=256, representations=_EVERY,
-        train=dict(input_size=128, epochs=40, batch_size=64, width=32, depth=2, stages=4, workers=0, best_metric="ar_s"),
+        train=dict(input_size=128, epochs=40, batch_size=64, width=32, depth=2, stages=4, workers=0, best_metric="ar_s",
+                   class_heads=True),
     ),
 }
 
@@ -250,7 +258,9 @@ def _note(config: Mapping[str, Any], n: int) -> str:
         f"\nSiSo on the rendered test split ({config.get('n_test_instances', '?')} instances); AR_C against the canonic "
         f"ground truth, AR_S on d_G. Every row: the same data, network ({t.get('backbone', 'resnet')} width "
         f"{t.get('width')}, depth {t.get('depth')}), {t.get('input_size')}x{t.get('input_size')} {t.get('modality', 'depth')}, "
-        f"{t.get('epochs')} epochs, batch {t.get('batch_size')}, scope {t.get('scope', 'dataset')}, best.pt by validation "
+        f"{t.get('epochs')} epochs, batch {t.get('batch_size')}, scope {t.get('scope', 'dataset')}, "
+        f"{'one rotation output block per class' if t.get('class_heads') else 'one shared rotation output (harmonic: one block per class)'}, "
+        f"best.pt by validation "
         f"{str(t.get('best_metric', 'ar_c')).upper()}; "
         + (f"mean ± std over {n} seeds." if n > 1 else "one seed.")
         + "\n"
@@ -524,7 +534,7 @@ def compare(
         preset: ``"cpu"``, ``"paper"``, ``"groups-cpu"``, ``"groups-gpu"`` or a :class:`ComparePreset`.
         seeds: training seeds per representation (0..seeds-1); rows report mean ± std.
         representations: labels such as ``["sarr", "trig|C", "harmonic", "6d|min"]`` (default:
-            the preset's; the paper's 11 for ``cpu`` and ``paper``, all 14 for the group presets).
+            the preset's; all 14 for ``cpu`` and the group presets, the paper's 11 for ``paper``).
         scope: ``"dataset"`` (one network for all objects, default) or ``"dataset*"``.
         device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
         train_overrides: extra :class:`~sarr_viz.train.config.TrainConfig` keys for every run.
