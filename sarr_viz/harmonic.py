@@ -18,7 +18,8 @@ Point sets per group (in the group's frame ``F``: the standard set turned by ``F
 the main axis ``F e_z``):
 
 * ``C1``: two components of band 1 at ``F e_x`` and ``F e_y``: the first two columns of
-  ``R F`` (the 6d representation), 6 numbers.
+  ``R F`` (the 6d representation), 6 numbers; with :data:`C1_COLUMNS` ``= 3`` also ``F e_z``
+  (the whole matrix, 9 numbers).
 * ``C_n`` (``n >= 2``): band 1 of the axis point ``a`` (norm :data:`AXIS_WEIGHT`) and band
   ``n`` of a ring of ``n`` points about ``a``, ``2n + 4`` numbers (the ring alone is fixed
   by ``D_n``: the flips about the ring's diameters).  For odd ``n`` one band, ring plus axis
@@ -57,7 +58,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cache
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from scipy.linalg import logm
@@ -69,6 +70,7 @@ from .symmetry import SymLike, resolve_group
 
 __all__ = [
     "AXIS_WEIGHT",
+    "C1_COLUMNS",
     "Component",
     "EmbeddingInfo",
     "component_names",
@@ -84,6 +86,11 @@ __all__ = [
 # injectivity margin (0.3: margin 0.20, 0.5: 0.32, 0.7: 0.45, 0.8: 0.52 but Lipschitz falls
 # towards the margin of the phase about the axis; docs/harmonic.md).
 AXIS_WEIGHT = 0.7
+# C1 (no symmetry): how many columns of ``R F`` the embedding keeps, one band-1 component each:
+# 2 (the 6d representation, 6 numbers) or 3 (the whole matrix, 9 numbers).  Both hold P1, P2,
+# P4 and P6 on SO(3); the choice is measured on the cpu preset's class I (docs/harmonic.md).
+# Set it before the first encode of C1 (plans are cached per value).
+C1_COLUMNS: Literal[2, 3] = 2
 _CHUNK = 32768  # rotations per block in encode/decode (bounds the temporaries)
 # Decoding grid: SO(3) points mapped into one fundamental region, about _GRID_DENSITY / |G| of
 # them (spacing about 8 deg, so the nearest one in embedding space is within ~20 deg), at
@@ -423,7 +430,9 @@ def _components(group: RotationGroup) -> list[Component]:
         return _polyhedral(group)
     n = int(group.n or 1)
     if group.kind == "C" and n == 1:
-        return [Component(1, F[:, 0][None].copy(), np.ones(1)), Component(1, F[:, 1][None].copy(), np.ones(1))]
+        if C1_COLUMNS not in (2, 3):
+            raise ValueError(f"harmonic.C1_COLUMNS must be 2 or 3, got {C1_COLUMNS!r}")
+        return [Component(1, F[:, k][None].copy(), np.ones(1)) for k in range(C1_COLUMNS)]
     if group.kind == "D":
         return [Component(n, none, np.zeros(0), F.copy(), 1.0)]
     return [Component(1, a[None], np.ones(1)), Component(n, none, np.zeros(0), F.copy(), 1.0)]
@@ -469,7 +478,8 @@ _PLANS: dict[tuple, _Plan] = {}
 
 def _group_key(group: RotationGroup) -> tuple:
     axis = None if group.axis is None else tuple(np.round(group.axis, 12))
-    return (group.kind, group.n, tuple(np.round(group.frame, 12).ravel()), axis, len(group.elements))
+    c1 = C1_COLUMNS if group.kind == "C" and group.n == 1 else None
+    return (group.kind, group.n, tuple(np.round(group.frame, 12).ravel()), axis, len(group.elements), c1)
 
 
 def _plan_for(group: SymLike) -> _Plan:
@@ -665,13 +675,20 @@ def _turns_to(a: np.ndarray, b: np.ndarray, perp: np.ndarray) -> np.ndarray:
 def _initial_cyclic(plan: _Plan, y: np.ndarray) -> np.ndarray:
     """Start rotations for ``C_n`` without a grid, ``(B, 3, 3)`` (exact for ``y`` on the image).
 
-    ``C1``: the two band-1 blocks are ``R F e_x``, ``R F e_y`` (Gram-Schmidt).  ``C_n``: the
+    ``C1``: the two band-1 blocks are ``R F e_x``, ``R F e_y`` (Gram-Schmidt); with three, the
+    nearest rotation to the three columns (exact, SVD).  ``C_n``: the
     band-1 block gives the axis ``R a``; a turn ``phi`` about the model axis moves the ring
     block along ``cos(n phi) u + sin(n phi) v`` (``u``, ``v`` two encodings), a linear fit.
     """
     info = plan.info
     F = info.group.frame
     s0, s1 = info.slices[0], info.slices[1]
+    if info.group.n == 1 and len(info.slices) == 3:
+        # Three columns (C1_COLUMNS = 3): the blocks are R F / sqrt(3); the nearest rotation to
+        # that matrix (SVD, det +1) is argmin |h - y| itself (orthogonal Procrustes).
+        U, _, Vt = np.linalg.svd(np.stack([y[:, s][:, [2, 0, 1]] for s in info.slices], 2))
+        U[:, :, 2] *= np.sign(np.linalg.det(U @ Vt))[:, None]
+        return U @ Vt @ F.T
     e1 = _band1_direction(y[:, s0], F[:, 0])
     if info.group.n == 1:
         e2 = _band1_direction(y[:, s1], F[:, 1])

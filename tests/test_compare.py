@@ -129,6 +129,32 @@ def test_bad_input_is_refused_before_rendering(tmp_path, capsys):
     assert "seeds must be >= 1" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("name", ["cpu", "groups-cpu", "groups-gpu"])
+def test_presets_compare_every_representation_with_one_block_per_class(name, tmp_path):
+    """cpu and the group presets: all 14 representations, each with one output block per class
+    (as harmonic has); ``--train class_heads=false`` is the paper's shared output, a run of its own."""
+    from sarr_viz.representations import every_representation
+    from sarr_viz.train.compare import PRESETS, _base_config, _representations, _signature
+
+    preset = PRESETS[name]
+    labels = [r.label for r in _representations(None, preset)]
+    assert labels == [r.label for r in every_representation()] and len(labels) == 14
+    assert {"harmonic", "matrix|min", "6d|min", "SARR"} <= set(labels)
+    heads = _base_config(tmp_path, preset, None, "dataset", "cpu", False)
+    shared = _base_config(tmp_path, preset, {"class_heads": "false"}, "dataset", "cpu", False)
+    assert heads.class_heads and not shared.class_heads
+    sig = [_signature({"preset": name, "train": c.to_dict()}) for c in (heads, shared)]
+    assert sig[0] != sig[1]  # a shared-output run is never reused as a class-head one
+
+
+def test_paper_preset_keeps_the_papers_eleven_with_one_shared_output(tmp_path):
+    from sarr_viz.train.compare import PRESETS, _base_config, _representations
+
+    labels = [r.label for r in _representations(None, PRESETS["paper"])]
+    assert len(labels) == 11 and not {"harmonic", "matrix|min", "6d|min"} & set(labels)
+    assert not _base_config(tmp_path, PRESETS["paper"], None, "dataset", "cpu", False).class_heads
+
+
 def test_train_cli_on_a_dataset_without_the_classes(compared, capsys):
     from sarr_viz.cli import main
 
@@ -162,7 +188,8 @@ def _tiny_groups_preset():
     from sarr_viz.train.compare import ComparePreset
 
     return ComparePreset(classes=("II",), groups=("T", "O", "Cinf"), n_train=12, n_val=4, n_test=6, render_size=32,
-                         train={**TRAIN, "best_metric": "ar_s"}, representations=("trig", "sarr", "6d|min", "harmonic"))
+                         train={**TRAIN, "best_metric": "ar_s", "class_heads": True},
+                         representations=("trig", "sarr", "6d|min", "harmonic"))
 
 
 @pytest.fixture(scope="module")
@@ -188,6 +215,12 @@ def test_groups_compare_rows_per_representation_and_group(compared_groups):
         assert (r["ar_c"] is None) == (r["group"] in ("T", "O"))
     sarr_run = json.loads((out / "runs" / "SARR" / "seed0" / "result.json").read_text())
     assert sarr_run["objects"] == [1, 3, 4]  # the objects with a kappa
+    # As the group presets: one output block per class for every representation.
+    for slug, size in (("SARR", 6), ("6d_min", 6), ("trig", 6)):
+        ckpt = torch.load(out / "runs" / slug / "seed0" / "best.pt", map_location="cpu", weights_only=False)
+        assert ckpt["config"]["class_heads"] is True
+        n_classes = 3 if slug == "SARR" else 4
+        assert ckpt["model_spec"]["out_dim"] == n_classes * size
     md = (out / "compare.md").read_text()
     assert md == res.markdown and "| Representation | tless | T | O | Cinf |" in md
     assert "| **SARR** | " in md and "| – |" in md.split("Median d_G")[0]  # no SARR cell for T

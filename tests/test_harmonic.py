@@ -244,3 +244,56 @@ def test_torch_gradcheck(spec):
     R = np.concatenate([np.eye(3)[None], resolve_group(spec, prefer="group").sample(2)[:2], random_rotations(3, seed=12)])
     Rt = torch.tensor(R, dtype=torch.float64, requires_grad=True)
     assert torch.autograd.gradcheck(lambda x: H.encode(x, spec), (Rt,), eps=1e-6, atol=1e-6)
+
+
+# --------------------------------------------------------------------------------------
+# C1 with three columns (harmonic.C1_COLUMNS = 3: the whole matrix, 9 numbers)
+
+
+@pytest.fixture
+def c1_three_columns(monkeypatch):
+    monkeypatch.setattr(H, "C1_COLUMNS", 3)
+    yield
+    # (the plans are cached per C1_COLUMNS value, so the default's plans stay valid)
+
+
+@pytest.mark.parametrize("spec", ["C1", "C1@0.3,-0.2,1.1", "tless:I", "itodd:I"])
+def test_c1_three_columns_properties(spec, c1_three_columns):
+    """P1, P2, P4, P6 hold with three columns too; the embedding is R F / sqrt(3), 9 numbers."""
+    group = resolve_group(spec, prefer="group")
+    assert H.dim(spec) == 9 and H.embedding_info(spec).bands == (1, 1, 1)
+    R = random_rotations(200, seed=13)
+    h = H.encode(R, spec).reshape(-1, 3, 3)[:, :, [2, 0, 1]]  # block k = Y_1 of column k of R F
+    np.testing.assert_allclose(np.swapaxes(h, 1, 2) * math.sqrt(3.0), R @ group.frame, atol=1e-12)
+    test_properties(spec)
+
+
+def test_c1_three_columns_decode_is_the_nearest_point(c1_three_columns):
+    """Off the image, decode returns argmin_R |h(R) - y| (the orthogonal Procrustes solution,
+    scipy as the oracle), also where two columns' Gram-Schmidt start would be far off."""
+    from scipy.linalg import orthogonal_procrustes
+
+    F = resolve_group("C1@0.3,-0.2,1.1", prefer="group").frame
+    R = random_rotations(300, seed=14)
+    y = H.encode(R, "C1@0.3,-0.2,1.1") + np.random.default_rng(1).normal(size=(300, 9)) * 0.3
+    Rd = H.decode(y, "C1@0.3,-0.2,1.1")
+    M = y.reshape(-1, 3, 3)[:, :, [2, 0, 1]].transpose(0, 2, 1)  # the noisy R F (columns)
+    best = np.stack([orthogonal_procrustes(F.T, m.T)[0].T for m in M])  # argmin |Q F - M| over orthogonal Q
+    proper = np.linalg.det(best) > 0  # where the oracle is a rotation (not a reflection), it is the answer
+    assert proper.sum() > 200
+    np.testing.assert_allclose(Rd[proper], best[proper], atol=1e-7)
+    # Everywhere: no rotation of a dense random set comes closer to y than the decoded one.
+    cand = random_rotations(20_000, seed=16)
+    got = (H.encode(Rd, "C1@0.3,-0.2,1.1") * y).sum(1)
+    assert np.all(got >= (H.encode(cand, "C1@0.3,-0.2,1.1") @ y.T).max(0) - 1e-12)
+
+
+def test_c1_three_columns_torch_and_bad_values(c1_three_columns, monkeypatch):
+    torch = pytest.importorskip("torch")
+    R = random_rotations(50, seed=15)
+    t = H.encode(torch.tensor(R, dtype=torch.float64, requires_grad=True), "tless:I")
+    np.testing.assert_allclose(t.detach().numpy(), H.encode(R, "tless:I"), atol=1e-12)
+    assert torch.autograd.gradcheck(lambda x: H.encode(x, "C1"), (torch.tensor(R[:3], requires_grad=True),), eps=1e-6, atol=1e-6)
+    monkeypatch.setattr(H, "C1_COLUMNS", 4)
+    with pytest.raises(ValueError, match="C1_COLUMNS must be 2 or 3, got 4"):
+        H.encode(R, "C1")

@@ -516,6 +516,15 @@ def _session(out: Path, preset: ComparePreset, base: TrainConfig, config: dict[s
     return _Session(out, root, base, data, _signature(config), device, _row_groups(preset), cmap, gt)
 
 
+def _base_config(out: Path, preset: ComparePreset, train_overrides: Mapping[str, Any] | None, scope: str, device: str,
+                 progress: bool) -> TrainConfig:
+    """The training config every run shares: the preset's keys < ``train_overrides``, validated
+    (unknown keys, bad values) before anything is rendered."""
+    train_keys = {**preset.train, **dict(train_overrides or {}), "scope": scope, "device": device, "progress": progress}
+    return load_config(overrides={**train_keys, "dataset": str(out / "data"), "val_split": "val", "out": str(out / "runs"),
+                                  "classes": ",".join(preset.classes) if not preset.groups else ""})
+
+
 def compare(
     out: str | os.PathLike,
     preset: str | ComparePreset = "cpu",
@@ -552,10 +561,7 @@ def compare(
     _check_args(preset, seeds, scope)
     reps = _representations(representations, preset)
     out = Path(out)
-    train_keys = {**preset.train, **dict(train_overrides or {}), "scope": scope, "device": device, "progress": progress}
-    # Validate the shared settings (unknown keys, bad values) before rendering anything.
-    base = load_config(overrides={**train_keys, "dataset": str(out / "data"), "val_split": "val", "out": str(out / "runs"),
-                                  "classes": ",".join(preset.classes) if not preset.groups else ""})
+    base = _base_config(out, preset, train_overrides, scope, device, progress)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     config = {"preset": preset_name, **preset.to_dict(),
