@@ -472,3 +472,41 @@ def test_train_help_gives_each_default_once():
     assert helps["classes"].endswith("(default: all in the dataset)")
     assert helps["epochs"].endswith("(default: 40)") and "(default: '')" not in " ".join(helps.values())
     sub.format_help()  # no stray % for argparse
+
+
+def test_dataset_star_harmonic_decodes_with_the_predicted_classs_block(tmp_path):
+    """dataset* with harmonic (one output block per class): the class head's prediction picks
+    the block and the group it is decoded with (and the kappa it is canonicalized with), also
+    where the prediction is wrong."""
+    from torch.utils.data import DataLoader
+
+    from sarr_viz import harmonic
+    from sarr_viz.mapping import canonicalize_where_valid
+    from sarr_viz.train.checkpoint import load_checkpoint, model_from_checkpoint
+    from sarr_viz.train.loop import train
+    from sarr_viz.train.predict import run_inference
+
+    data = synth_data(24, 9, classes=("I", "II", "O"))
+    res = train(tiny_config(tmp_path / "r", scope="dataset*", representation="harmonic", epochs=1), data)
+    assert res.history[0]["val_class_acc"] is not None and math.isfinite(res.history[0]["train_loss"])
+    model, rep, classes, object_class, cfg = model_from_checkpoint(load_checkpoint(tmp_path / "r" / "last.pt"))
+    dims = [harmonic.dim(c.group()) for c in classes]
+    assert cfg.scope == "dataset*" and model.spec.n_classes == 3 and model.spec.out_dim == sum(dims) and len(set(dims)) == 3
+    model.eval()
+    batch = next(iter(DataLoader(data.val, batch_size=9)))
+    truth = np.array([classes.index(object_class[int(o)]) for o in batch["obj_id"]])
+    wrong = (truth + 1) % 3  # a class head that always names the class after the true one
+
+    class Forced(torch.nn.Module):
+        def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            return model(x)[0], 9.0 * torch.nn.functional.one_hot(torch.as_tensor(wrong), 3).float()
+
+    inf = run_inference(Forced(), [batch], rep, classes, object_class, torch.device("cpu"), use_class_head=True)
+    assert inf.pred_class is not None and inf.pred_class.tolist() == wrong.tolist()
+    assert inf.gt_class.tolist() == truth.tolist()
+    with torch.no_grad():
+        rot = model(batch["image"])[0].double().numpy()
+    starts = np.cumsum([0, *dims])
+    for i, k in enumerate(wrong):
+        R = harmonic.decode(rot[i, starts[k] : starts[k + 1]], classes[k].group())
+        np.testing.assert_allclose(inf.R[i], canonicalize_where_valid(R[None], [classes[k]])[0], atol=1e-9)
