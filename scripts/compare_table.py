@@ -140,6 +140,10 @@ def table(paths: Sequence[Path], labels: Sequence[str] = (), sort: str | None = 
     if sort:
         rows = sort_rows(rows, sort)
     md = format_markdown(rows, config)
+    for path, suffix in zip(paths[1:], [*labels, *[""] * len(paths)]):
+        cfg = _load(path)["config"]
+        why = suffix or _variant(cfg)
+        md += f"Rows marked ({why}): {path}" + (f", trained with class_heads = {str(cfg['train'].get('class_heads')).lower()}" if not suffix else "") + ".\n"
     return bold_best(md) if bold else md
 
 
