@@ -206,6 +206,7 @@ def browser_controls(url: str, cap: float) -> list[tuple[str, float]]:
         choose,
         dismiss_notifications,
         launch_browser,
+        open_folder,
     )
 
     def until(pred) -> float:
@@ -243,6 +244,8 @@ def browser_controls(url: str, cap: float) -> list[tuple[str, float]]:
         until(settled)
         out.append(("page ready (grid drawn, canvas settled)", min(cap, time.monotonic() - t0)))
         dismiss_notifications(page)
+        for folder in ("Scene view", "Grid and colours", "Glyphs and display", "Check (P2 / P4)"):
+            open_folder(page, folder)  # closed by default (issue 21.4); a no-op on a tree without folders
         out += timed(page, [
             ("component -> c_alpha", lambda: choose(page, "Component", "c_alpha"), 0.01),
             ("class -> tless:IV", lambda: choose(page, "Class", "tless:IV"), 0.01),

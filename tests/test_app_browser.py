@@ -16,7 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sarr_viz.app.screenshot import CHROMIUM, PANEL_LEFT, canvas_changed, choose, dismiss_notifications, launch_browser
+from sarr_viz.app.screenshot import (
+    CHROMIUM,
+    PANEL_LEFT,
+    canvas_changed,
+    choose,
+    dismiss_notifications,
+    launch_browser,
+    open_folder,
+)
 from sarr_viz.app.screenshot import VIEWPORT as VIEW
 from sarr_viz.app.screenshot import canvas_colours as _n_colours
 from sarr_viz.app.screenshot import canvas_image as _shot
@@ -150,6 +158,7 @@ def test_class_dropdown_changes_state_and_canvas(tab):
 
 def test_colormaps_are_not_cyclic_and_the_colour_bar_follows(tab):
     page, session = tab
+    open_folder(page, "Grid and colours")
     page.get_by_label("Colormap").click()
     options = [o.inner_text() for o in page.get_by_role("option").all()]
     page.keyboard.press("Escape")
@@ -192,6 +201,7 @@ def test_second_tab_keeps_its_own_settings(tab, explorer, browser):
         page2.goto(explorer.url)
         other = _wait(lambda: next((s for cid, s in list(explorer.sessions.items()) if cid not in before), None), 60, "the second tab")
         _wait(lambda: other.view.points is not None, 30, "the second tab's grid")
+        open_folder(page2, "Grid and colours")
         choose(page2, "Component", "c_alpha")
         _wait(lambda: other.settings.component == "c_alpha", 10, "the second client's component")
         assert session.settings.component == "s_gamma"
@@ -227,6 +237,7 @@ def test_bad_kappa_shows_a_wrapped_error_and_inf_inf_inf_is_the_sphere(tab):
 def test_front_view_and_reset_camera_buttons(tab):
     page, session = tab
     cam = session.client.camera
+    open_folder(page, "Glyphs and display")
     page.get_by_role("button", name="Front view (α–γ)").click()
 
     def direction() -> np.ndarray:
@@ -246,6 +257,8 @@ def test_front_view_and_reset_camera_buttons(tab):
 
 def test_check_overlay_in_the_browser(tab):
     page, session = tab
+    open_folder(page, "Check (P2 / P4)")
+    open_folder(page, "Grid and colours")
     page.get_by_label("Highlight violations", exact=True).click()
     # tless:II on T: no violations; the canvas says so instead of staying silent.
     _wait(lambda: page.get_by_text("P2 and P4 hold on all 1,296 poses").count() > 0, 60, "the zero-violation note over the canvas")
@@ -265,6 +278,8 @@ def test_check_overlay_in_the_browser(tab):
 
 def test_so3_at_5_warns_first_then_every_control_answers(tab):
     page, session = tab
+    for folder in ("Grid and colours", "Glyphs and display", "Check (P2 / P4)"):
+        open_folder(page, folder)
     choose(page, "Space", "so3")
     _wait(lambda: session.settings.space == "so3", 30, "so3 at its default step")
     choose(page, "Step", "5°")
@@ -338,6 +353,7 @@ def test_upload_detects_the_kappa_and_offers_it(tab, data_root):
     _wait(lambda: session.settings.obj == "upload:prism.ply", 30, "the upload")
     _wait(lambda: page.get_by_text("recentred").count() > 0, 20, "the recentring note")
     assert page.get_by_text("detected κ = (2,2,6)").count() > 0
+    open_folder(page, "Object")
     page.get_by_role("button", name="Use detected κ").click()
     _wait(lambda: session.sym.kappa == (2.0, 2.0, 6.0), 20, "the detected kappa in use")
     # Issue 21.4: the note says where the kappa came from, and that the upload stays the glyph.
@@ -350,6 +366,8 @@ def test_sphere_view_renders_and_a_click_shows_the_orbit(tab):
     """Issue 15.2: the sphere view renders, answers the in-plane slider, and selecting a pose on it
     draws its whole orbit (the cube's 24 poses R·g) as markers and ghost glyphs."""
     page, session = tab
+    open_folder(page, "Scene view")
+    open_folder(page, "Glyphs and display")
     choose(page, "Class", "group:O")
     _wait(lambda: session.settings.sym == "group:O", 15, "the cube group")
     before = _shot(page)
@@ -474,6 +492,7 @@ def test_rough_edges_fold_warning_group_error_and_sphere_selection_in_the_browse
     _wait(lambda: session.error is not None and "Q7" in session.error, 10, "the group error")
     _wait(lambda: page.get_by_text("invalid group 'Q7'").count() > 0, 10, "the group error in the panel")
     assert "FILE.json" not in session.error and page.get_by_text("FILE.json").count() == 0
+    open_folder(page, "Scene view")
     choose(page, "Scene view", "Sphere")
     _wait(lambda: session.sphere is not None and session.settings.view == "sphere", 30, "the sphere view")
     session.guarded(lambda: session.select_direction(5))  # as a click on the sphere does
@@ -493,6 +512,7 @@ def test_p4_failure_names_the_pair_that_gives_l_in_the_browser(tab):
     session.guarded(lambda: session.set_space("so3", 30.0))
     choose(page, "Class", "tless:V")
     _wait(lambda: session.settings.sym == "tless:V", 15, "class V")
+    open_folder(page, "Check (P2 / P4)")
     page.get_by_label("Highlight violations", exact=True).click()
     _wait(lambda: session._check is not None and session.check_running is None, 90, "the check")
     res = session._check
@@ -508,3 +528,25 @@ def test_canvas_notes_show_as_a_status_line_in_the_browser(tab):
     _type_and_apply(page, "Group spec", "T", "Use group")
     _wait(lambda: session.settings.sym == "group:T", 20, "the group T")
     _wait(lambda: page.locator("small", has_text="T has no kappa: points coloured by the harmonic embedding").count() > 0, 20, "the status line")
+
+
+def test_panel_folders_start_closed_but_the_class_and_the_colour_bar_in_the_browser(tab):
+    """Issue 21.4: the View tab's folders start closed except the class one; the colour bar
+    stays readable; a click on a folder's header opens it."""
+    from sarr_viz.app.gui import OPEN_FOLDER
+
+    page, session = tab
+    assert page.get_by_label("Class", exact=True).is_visible()  # in the open folder
+    for label in ("Colormap", "Scene view", "Glyph pose", "Highlight violations"):
+        assert page.get_by_label(label, exact=True).count() == 1 and not page.get_by_label(label, exact=True).is_visible(), label
+    assert page.get_by_text("Use custom κ").first.is_visible() and OPEN_FOLDER == "Symmetry class"
+    bar = page.locator("img").all()
+    assert any(b.is_visible() and b.bounding_box()["width"] > 200 for b in bar)  # the colour bar, outside the folders
+    # The panel's View tab now fits the window: its last control's bottom is above the viewport's.
+    note = page.get_by_text("Check (P2 / P4)", exact=True)
+    assert note.bounding_box()["y"] < VIEW["height"]
+    open_folder(page, "Grid and colours")
+    assert page.get_by_label("Colormap", exact=True).is_visible()
+    choose(page, "Colormap", "viridis")
+    _wait(lambda: session.settings.cmap == "viridis", 10, "the colormap from the opened folder")
+

@@ -28,7 +28,7 @@ from .state import SHOWN_AXES, SPACE_STEPS
 from .text import check_summary, choice_note, escape, orbit_note, upload_markdown, wrap_error
 from .webgl import probe_html
 
-__all__ = ["ExplorerGui", "CLASS_OPTIONS", "VIEW_LABELS", "HELP", "colorbar_for", "error_colorbar", "OVERLAY_COLOR_LABELS"]
+__all__ = ["ExplorerGui", "CLASS_OPTIONS", "OPEN_FOLDER", "VIEW_LABELS", "HELP", "colorbar_for", "error_colorbar", "OVERLAY_COLOR_LABELS"]
 
 CLASS_OPTIONS = (*ALL_CLASSES, *GROUP_OPTIONS)
 VIEW_LABELS = {"euler": "Euler box", "sphere": "Sphere"}
@@ -41,6 +41,8 @@ HELP = (
     "its whole orbit R·g as ghost glyphs."
 )
 MESH_TYPES = "PLY, OBJ, STL, OFF, GLB"
+# The View tab's folders start closed (the panel fits the window) except this one.
+OPEN_FOLDER = "Symmetry class"
 
 
 def _step_label(step: float) -> str:
@@ -106,11 +108,11 @@ class ExplorerGui:
     def _build_view_tab(self) -> None:
         gui, s = self.gui, self.session
         st = s.settings
-        with gui.add_folder("Scene view"):
+        with gui.add_folder("Scene view", expand_by_default=False):
             self.view_kind = gui.add_dropdown("Scene view", list(VIEW_LABELS.values()), initial_value=VIEW_LABELS[st.view], hint="Euler angles, or the sphere of viewing directions")
             self.psi = gui.add_slider("In-plane angle ψ (deg)", 0, 355, 5, float(st.psi), hint="the sphere's poses: rotation about the shown axis's direction")
             self.shown_axis = gui.add_dropdown("Shown axis", list(SHOWN_AXES), initial_value=st.shown_axis, hint="the model axis whose direction the sphere shows (main: the group's)")
-        with gui.add_folder("Symmetry class"):
+        with gui.add_folder(OPEN_FOLDER):  # the only folder open at first: what to explore
             classes = CLASS_OPTIONS if st.sym in CLASS_OPTIONS else (*CLASS_OPTIONS, st.sym)
             self.cls = gui.add_dropdown("Class", classes, initial_value=st.sym, hint="T-LESS, ITODD and primitive classes; group:… any rotation group")
             self.kappa = gui.add_text("Custom κ", "1,1,6", hint="kappa_x,kappa_y,kappa_z: integers >= 1 or inf")
@@ -118,7 +120,7 @@ class ExplorerGui:
             self.group_text = gui.add_text("Group spec", "T@0.1,0.2,0.3", hint="C<n>, D<n>, T, O, I, Cinf, Dinf, SO3, optionally @rx,ry,rz (frame, radians) or @axis=x,y,z")
             self.group_apply = gui.add_button("Use group")
             self.cls_note = gui.add_markdown("")
-        with gui.add_folder("Object"):
+        with gui.add_folder("Object", expand_by_default=False):
             objects = s.model.object_names()
             objects = objects if st.obj in objects else [*objects, st.obj]
             self.obj = gui.add_dropdown("Glyph", objects, initial_value=st.obj, hint="auto: the class's own glyph")
@@ -126,14 +128,12 @@ class ExplorerGui:
             self.use_detected_group = gui.add_button("Use detected group", visible=False, hint="explore the upload with the whole rotation group detected on it")
             self.use_detected = gui.add_button("Use detected κ", visible=False, hint="explore the upload with the kappa detected on it (it is the whole group)")
             self.obj_note = gui.add_markdown("")
-        with gui.add_folder("Grid and colours"):
+        with gui.add_folder("Grid and colours", expand_by_default=False):
             self.space = gui.add_dropdown("Space", list(SPACE_STEPS), initial_value=st.space)
             self.step = gui.add_dropdown("Step", [_step_label(x) for x in SPACE_STEPS[st.space]], initial_value=_step_label(st.step))
             self.component = gui.add_dropdown("Component", list(s.choice.components), initial_value=st.component, hint="SARR (s_…, c_…) or harmonic embedding (h:…) components")
             self.cmap = gui.add_dropdown("Colormap", list(COLORMAPS), initial_value=st.cmap, hint="no cyclic maps: −1 and +1 must differ")
-            self.colorbar = gui.add_image(colorbar_for(st.cmap, st.component), label=None, format="png")
-            self.legend = gui.add_markdown("")
-        with gui.add_folder("Glyphs and display"):
+        with gui.add_folder("Glyphs and display", expand_by_default=False):
             self.sparsity = [gui.add_slider(f"Glyph every n-th {name}", 1, 12, 1, int(v)) for name, v in zip(("α", "β", "γ"), st.sparsity)]
             self.glyph_pose = gui.add_dropdown("Glyph pose", ["raw", "canonic"], initial_value=st.glyph_pose)
             self.toggles: dict[Part, Any] = {
@@ -146,9 +146,12 @@ class ExplorerGui:
             }
             self.reset_cam = gui.add_button("Reset camera")
             self.front_cam = gui.add_button("Front view (α–γ)", hint="flat alpha-gamma view, as the paper's Fig. 2 (sphere: along +y)")
-        with gui.add_folder("Check (P2 / P4)"):
+        with gui.add_folder("Check (P2 / P4)", expand_by_default=False):
             self.check = gui.add_checkbox("Highlight violations", st.check, hint="what `sarr-viz check` finds on this grid")
             self.check_note = gui.add_markdown("")
+        # The colour bar and its legend outside the folders: the colours are read with every folder closed.
+        self.colorbar = gui.add_image(colorbar_for(st.cmap, st.component), label=None, format="png")
+        self.legend = gui.add_markdown("")
         self.renderer_note = gui.add_markdown("")
 
     def _build_predictions_tab(self) -> None:

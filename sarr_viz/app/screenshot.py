@@ -38,6 +38,7 @@ __all__ = [
     "wait_until",
     "wait_until_drawn",
     "choose",
+    "open_folder",
     "take_screenshot",
 ]
 
@@ -95,6 +96,14 @@ def choose(page: Any, label: str, option: str) -> None:
     """Pick ``option`` in the panel's dropdown labelled ``label`` (as a user would)."""
     page.get_by_label(label, exact=True).click()
     page.get_by_role("option", name=option, exact=True).click()
+
+
+def open_folder(page: Any, title: str) -> None:
+    """Open the panel's folder titled ``title`` (a click on its header) unless it is open already."""
+    header = page.locator(f"xpath=//div[contains(@class,'mantine-Paper-root')][text()[normalize-space()='{title}']]").first
+    if header.locator("svg.tabler-icon-chevron-down").count():
+        header.click()
+        header.locator("svg.tabler-icon-chevron-up").wait_for(timeout=5000)
 
 
 def wait_until_drawn(page: Any, timeout: float = 60.0, min_colours: int = 60) -> float:
