@@ -550,3 +550,31 @@ def test_panel_folders_start_closed_but_the_class_and_the_colour_bar_in_the_brow
     choose(page, "Colormap", "viridis")
     _wait(lambda: session.settings.cmap == "viridis", 10, "the colormap from the opened folder")
 
+
+_RECORD_NOTIFICATIONS = """() => {
+  window.__notes = [];
+  new MutationObserver(() => {
+    for (const n of document.querySelectorAll('.mantine-Notification-root')) {
+      if (!window.__notes.includes(n.innerText)) window.__notes.push(n.innerText);
+    }
+  }).observe(document.body, {childList: true, subtree: true, characterData: true});
+}"""
+
+
+def test_busy_notification_while_a_large_grid_draws_in_the_browser(tab):
+    """Issue 21.4: a large grid says "drawing N poses…" (with a spinner) while it draws, and the
+    notice leaves once the grid is on the canvas."""
+    page, session = tab
+    page.evaluate(_RECORD_NOTIFICATIONS)
+    open_folder(page, "Grid and colours")
+    choose(page, "Space", "so3")  # 10° by default: 46,656 poses
+    _wait(lambda: session.settings.space == "so3" and not session.busy, 60, "so3 drawn")
+    seen = _wait(lambda: [t for t in page.evaluate("window.__notes") if "drawing 46,656 poses" in t], 20, "the busy notice")
+    assert len(seen) == 1
+    _wait(lambda: page.locator(".mantine-Notification-root", has_text="drawing").count() == 0, 20, "the busy notice to leave")
+    # A small grid draws without one.
+    page.evaluate("window.__notes = []")
+    choose(page, "Space", "T")
+    _wait(lambda: session.settings.space == "T", 30, "T again")
+    time.sleep(1.0)
+    assert not [t for t in page.evaluate("window.__notes") if "drawing" in t]

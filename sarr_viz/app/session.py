@@ -23,13 +23,14 @@ controls keep answering.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import threading
 import time
 import traceback
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -63,6 +64,8 @@ SOFTWARE_RENDERERS = ("swiftshader", "llvmpipe", "softpipe", "software")
 GHOST_SHARE = 3
 # Ghosts are a little larger than glyphs, so one wraps a glyph at the same pose instead of z-fighting it.
 GHOST_SCALE = 1.15
+# A grid of at least this many poses says "drawing N poses…" while it is drawn (seconds in software WebGL).
+BUSY_POSES = 20_000
 
 
 def is_software_renderer(renderer: str) -> bool:
@@ -117,6 +120,7 @@ class Session:
         self.euler = EulerBoxView(scene)
         self.sphere: SphereView | None = None
         self.timings = Timings()
+        self.busy = False  # a "drawing N poses…" notification is up (see _busy)
         self._init_state()
         self.changed: Signal[str] = Signal("changed")
         self.errored: Signal[str | None] = Signal("errored")
@@ -283,10 +287,34 @@ class Session:
             "/sarr/lights/hemisphere", sky_color=(255, 255, 255), ground_color=(120, 120, 130), intensity=1.6
         )
 
+    @contextlib.contextmanager
+    def _busy(self, n_poses: int, n_drawn: int) -> Iterator[None]:
+        """A "drawing N poses…" notification with a spinner on the client while the body runs,
+        for grids of :data:`BUSY_POSES` poses or more (removed afterwards, also on an error)."""
+        handle = None
+        if self.client is not None and n_poses >= BUSY_POSES:
+            shown = f"{n_poses:,} poses" if n_drawn >= n_poses else f"{n_drawn:,} of {n_poses:,} poses"
+            try:
+                handle = self.client.add_notification("sarr-viz", f"drawing {shown}…", loading=True, with_close_button=False)
+            except Exception:  # a client gone away: nothing to tell
+                handle = None
+        self.busy = handle is not None
+        try:
+            yield
+        finally:
+            self.busy = False
+            if handle is not None:
+                with contextlib.suppress(Exception):
+                    handle.remove()
+
     def _rebuild_all(self) -> None:
         """The Euler box from scratch (a new grid), and what depends on the grid elsewhere."""
         lay = self.layout
         drawn = self.model.drawn(self.settings.space, self.settings.step)
+        with self._busy(len(lay), len(drawn)):
+            self._redraw_grid(lay, drawn)
+
+    def _redraw_grid(self, lay: lo.GridLayout, drawn: np.ndarray) -> None:
         self.planes = self._planes()
         self._check = None
         for part in PARTS:
