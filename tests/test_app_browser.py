@@ -578,3 +578,45 @@ def test_busy_notification_while_a_large_grid_draws_in_the_browser(tab):
     _wait(lambda: session.settings.space == "T", 30, "T again")
     time.sleep(1.0)
     assert not [t for t in page.evaluate("window.__notes") if "drawing" in t]
+
+
+# An axis name's half size on screen (font_screen_scale 1: "γ gamma (deg)" is ~92 x 16 px) and
+# the margin it keeps from the canvas's edges.
+_LABEL_HALF = np.array([50.0, 10.0])
+_EDGE = 8.0
+
+
+def _axis_names_on_screen(session) -> dict[str, np.ndarray]:
+    """Each axis name label's projected box ``[x0, y0, x1, y1]`` in the client's view."""
+    cam = session.client.camera
+    with session.lock:
+        names = {h.name.rsplit("/", 1)[1]: np.asarray(h.position, float) for h in session.euler.axes if h.name.endswith("_name")}
+    out = {}
+    for name, p in names.items():
+        c = _project(cam, p[None])[0]
+        out[name] = np.concatenate([c - _LABEL_HALF, c + _LABEL_HALF])
+    return out
+
+
+def test_axis_names_inside_the_free_canvas_in_the_browser(tab):
+    """Issue 21.4: in the default and the front (α–γ) view of T and of SO(3), every axis name
+    lies inside the canvas the control panel leaves free, clear of its edges."""
+    page, session = tab
+    cam = session.client.camera
+    _wait(lambda: cam.image_width > 0, 5, "the client's camera")
+    open_folder(page, "Glyphs and display")
+    open_folder(page, "Grid and colours")
+    bad = {}
+    for space in ("T", "so3"):
+        if space != session.settings.space:
+            choose(page, "Space", space)
+            _wait(lambda space=space: session.settings.space == space, 60, space)
+        for button in ("Reset camera", "Front view (α–γ)"):
+            page.get_by_role("button", name=button).click()
+            time.sleep(1.5)  # the camera message's round trip
+            for name, box in _axis_names_on_screen(session).items():
+                inside = box[0] >= _EDGE and box[1] >= _EDGE and box[2] <= PANEL_LEFT - _EDGE and box[3] <= VIEW["height"] - _EDGE
+                print(f"\n{space} {button}: {name} {np.round(box).astype(int).tolist()}", end="")
+                if not inside:
+                    bad[(space, button, name)] = np.round(box).astype(int).tolist()
+    assert not bad, bad

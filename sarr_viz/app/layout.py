@@ -34,6 +34,7 @@ __all__ = [
     "matrix_to_wxyz",
     "boundary_planes",
     "box",
+    "AXIS_NAME_PADS",
     "planes_mesh",
     "pick_along_ray",
     "ticks",
@@ -304,6 +305,11 @@ def box(layout: GridLayout, pad_deg: float) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+# An axis's name sits this many box pads (:func:`box_pad`) beyond the axis's end; the front
+# view frames the names too (the alpha name ran under the panel's edge, issue 21.4).
+AXIS_NAME_PADS = 5.0
+
+
 def box_pad(layout: GridLayout) -> float:
     """Half the largest grid spacing (degrees): the margin drawn around the grid."""
     return float(np.max(layout.spacing)) / 2 or 5.0
@@ -454,7 +460,8 @@ def camera_pose(layout: GridLayout, fov: float = 0.9, view: str = "default") -> 
     half = (layout.hi - layout.lo) / 2 * SCENE_UNITS_PER_DEG
     tan = math.tan(fov / 2)
     if view == "front":
-        d = 1.25 * max(half[2], 0.62 * half[0]) / tan + half[1]
+        name = AXIS_NAME_PADS * box_pad(layout) * SCENE_UNITS_PER_DEG  # the gamma name above, the alpha name right
+        d = 1.25 * max(half[2] + name, 0.62 * (half[0] + name)) / tan + half[1]
         direction = np.array([0.0, -1.0, 0.0])
     elif layout.flat[1]:
         d = 1.4 * max(half[2], 0.6 * half[0] + 0.5) / tan

@@ -25,6 +25,7 @@ from scipy.spatial.transform import Rotation
 from ..colors import BOUNDARY_COLOR, CANONIC_COLOR, GT_COLOR, PRED_COLOR
 from ..sarr import matrix_to_euler
 from .layout import (
+    AXIS_NAME_PADS,
     AXIS_NAMES,
     AXIS_SYMBOLS,
     SCENE_UNITS_PER_DEG,
@@ -560,7 +561,7 @@ class EulerBoxView(ViewNodes):
                 )
             )
         p = origin.copy()
-        p[i] = hi[i] + 5 * pad
+        p[i] = hi[i] + AXIS_NAME_PADS * pad
         self.axes.append(
             self.scene.add_label(
                 f"{self.ROOT}/axes/{AXIS_NAMES[i]}_name", f"{AXIS_SYMBOLS[i]} {AXIS_NAMES[i]} (deg)",
