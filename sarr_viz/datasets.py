@@ -50,7 +50,7 @@ import numpy as np
 from .errors import InputError
 from .geometry import asset_for_group, asset_group, check_mesh_path, entry_for_mesh, glyph_for_class, load_asset, load_mesh
 from .geometry.detect import detect_symmetry
-from .geometry.mesh import to_mm
+from .geometry.mesh import mesh_units, to_mm
 from .grids import make_grid, random_so3
 from .groups import RotationGroup, named_group, same_group
 from .io.atomic import atomic_path, fsync_path
@@ -104,13 +104,16 @@ class ObjectSpec:
     Attributes:
         cls: class name, kappa or group (``"II"``, ``"itodd:IX"``, ``"1,1,6"``, ``"group:T"``,
             ``"group:O@0.1,0.2,0.3"``), as :func:`~sarr_viz.mapping.resolve_object_class` reads it.
-        mesh: a mesh file (mm); None for the class's shipped glyph (a group: its solid).
+        mesh: a mesh file (mm unless ``units``); None for the class's shipped glyph (a group: its solid).
         space: rotation space for this object; None for the dataset's.
+        units: the unit of the mesh's coordinates (``"mm"``, ``"cm"``, ``"m"``); None: mm, or
+            guessed where implausible (:func:`~sarr_viz.geometry.mesh.mesh_units`).
     """
 
     cls: str
     mesh: str | None = None
     space: str | None = None
+    units: str | None = None
 
 
 @dataclass
@@ -155,7 +158,8 @@ class RenderConfig:
 
     def to_json(self) -> dict:
         d = asdict(self)
-        d["objects"] = [asdict(o) for o in self.objects]
+        # an object without a unit is stored as before issue 25 (older folders resume)
+        d["objects"] = [{k: v for k, v in asdict(o).items() if k != "units" or v is not None} for o in self.objects]
         return d
 
     def validate(self) -> None:
@@ -291,7 +295,7 @@ def group_glyph(cls: ObjectClass | str) -> Any:
 
 def _load_object(spec: ObjectSpec) -> Any:
     if spec.mesh is not None:
-        return to_mm(load_mesh(spec.mesh), None, spec.mesh)[0]  # a mesh in metres (implausibly small in mm) read as metres
+        return to_mm(load_mesh(spec.mesh), spec.units, spec.mesh)[0]  # none given: metres where implausibly small in mm
     return group_glyph(spec.cls)
 
 
@@ -833,15 +837,15 @@ def parse_group_list(groups: str | Sequence[str]) -> list[str]:
     return out
 
 
-def _detected(mesh: str) -> str:
-    """The class spec of a mesh's detected rotation group (``group:SPEC``)."""
+def _detected(mesh: str, units: str | None = None) -> str:
+    """The class spec of a mesh's detected rotation group (``group:SPEC``), the mesh read in ``units``."""
     check_mesh_path(mesh)
-    group: RotationGroup = detect_symmetry(to_mm(load_mesh(mesh), None, mesh)[0]).group
+    group: RotationGroup = detect_symmetry(to_mm(load_mesh(mesh), units, mesh)[0]).group
     return f"group:{group.spec()}"
 
 
 def parse_objects(classes: Sequence[str] | str | None, meshes: Sequence[str] | None = None,
-                  groups: Sequence[str] | str | None = None) -> list[ObjectSpec]:
+                  groups: Sequence[str] | str | None = None, units: str | None = None) -> list[ObjectSpec]:
     """Objects from class and group lists and optional mesh files (one per object).
 
     Args:
@@ -852,10 +856,17 @@ def parse_objects(classes: Sequence[str] | str | None, meshes: Sequence[str] | N
             (:func:`~sarr_viz.geometry.detect.detect_symmetry`).
         groups: group specs (:func:`parse_group_list`: ``"T,O,I,D6,Cinf,Dinf"``); ``detect``
             takes the group of the object's mesh.
+        units: the unit of every mesh's coordinates (``"mm"``, ``"cm"``, ``"m"``); None: mm,
+            or guessed with a warning where implausible (:func:`~sarr_viz.geometry.mesh.mesh_units`).
 
     Raises:
-        InputError: an unknown class or group, a mesh count that does not match, nothing given.
+        InputError: an unknown class, group or unit, a unit without meshes, a mesh count that
+            does not match, nothing given.
     """
+    if units is not None:
+        mesh_units(np.zeros((1, 3)), units)  # an unknown unit: one line naming it
+        if not meshes:
+            raise InputError(f"--units {units} is the unit of the --mesh files: give --mesh")
     names = (split_class_list(classes) if isinstance(classes, str) else list(classes)) if classes else []
     for n in names:
         _object_class(n)
@@ -869,5 +880,5 @@ def parse_objects(classes: Sequence[str] | str | None, meshes: Sequence[str] | N
         raise InputError(f"give one mesh per object: {len(names)} classes and groups, {len(meshes)} meshes")
     if "detect" in names and not meshes:
         raise InputError("--groups detect finds the group of a mesh: give one --mesh per object")
-    names = [_detected(meshes[i]) if n == "detect" else n for i, n in enumerate(names)]
-    return [ObjectSpec(n, meshes[i] if meshes else None) for i, n in enumerate(names)]
+    names = [_detected(meshes[i], units) if n == "detect" else n for i, n in enumerate(names)]
+    return [ObjectSpec(n, meshes[i] if meshes else None, units=units) for i, n in enumerate(names)]

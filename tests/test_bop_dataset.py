@@ -434,3 +434,61 @@ def test_render_groups_and_a_mesh_with_a_detected_group(tmp_path, egl, capsys):
     rec = json.loads((tmp_path / "mesh" / "classes.json").read_text())["1"]
     assert rec.startswith("group:O@") and same_group(ClassMap.from_args(classes_file=tmp_path / "mesh" / "classes.json")(1).group(),
                                                      cmap(3).group())
+
+
+def test_units_of_render_dataset_meshes_bad_input(tmp_path, capsys):
+    """``render-dataset --units``: the same choices and rule as ``detect --units``; a unit
+    without meshes or an unknown unit is one line, exit 2, before any work."""
+    from sarr_viz.cli import main
+    from sarr_viz.datasets import RenderConfig, parse_objects
+
+    with pytest.raises(InputError, match="unknown unit 'inch'"):
+        parse_objects("II", [str(tmp_path / "a.ply")], units="inch")
+    with pytest.raises(InputError, match="--units m is the unit of the --mesh files"):
+        parse_objects("II", units="m")
+    assert main(["render-dataset", "--classes", "II", "--units", "m", "--out", str(tmp_path / "u")]) == 2
+    assert "--units m is the unit of the --mesh files" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["render-dataset", "--classes", "II", "--mesh", "a.ply", "--units", "inch", "--out", str(tmp_path / "u")])
+    assert exc.value.code == 2 and "invalid choice: 'inch'" in capsys.readouterr().err
+    assert not (tmp_path / "u").exists()
+    # A config without a unit is stored as before (older folders resume); a unit is stored.
+    assert "units" not in RenderConfig(objects=parse_objects("II")).to_json()["objects"][0]
+    mesh = tmp_path / "box.ply"
+    import trimesh
+
+    trimesh.creation.box((0.08, 0.06, 0.04)).export(mesh)
+    assert RenderConfig(objects=parse_objects("II", [str(mesh)], units="m")).to_json()["objects"][0]["units"] == "m"
+
+
+@pytest.mark.render
+def test_render_dataset_reads_a_metre_mesh_with_units(tmp_path, egl, capsys):
+    """A mesh in metres with ``--units m``: detected and written in mm as its millimetre original,
+    no warning; ``--units mm`` on it keeps mm and warns that 0.1 mm is implausible."""
+    from sarr_viz.cli import main
+    from sarr_viz.geometry import load_asset, mesh_diameter
+    from sarr_viz.geometry.detect import detect_symmetry
+    from sarr_viz.groups import same_group
+    from sarr_viz.mapping import ClassMap
+
+    mm = load_asset("tless_II")
+    metre = mm.copy()
+    metre.apply_scale(0.001)
+    path = tmp_path / "part_m.ply"
+    metre.export(path)
+    capsys.readouterr()
+    rc = main(["render-dataset", "--mesh", str(path), "--units", "m", "--n", "2", "--size", "32",
+               "--out", str(tmp_path / "d"), "--no-progress"])
+    out = capsys.readouterr()
+    assert rc == 0 and "warning" not in out.err, out.err
+    group = ClassMap.from_args(classes_file=tmp_path / "d" / "classes.json")(1).group()
+    assert same_group(group, detect_symmetry(mm).group)
+    import trimesh
+
+    model = trimesh.load(tmp_path / "d" / "models" / "obj_000001.ply")
+    assert abs(mesh_diameter(np.asarray(model.vertices)) - mesh_diameter(np.asarray(mm.vertices))) < 1e-3
+    cfg = json.loads((tmp_path / "d" / "train" / "render_config.json").read_text())
+    assert cfg["objects"][0]["units"] == "m"
+    main(["render-dataset", "--mesh", str(path), "--units", "mm", "--n", "2", "--size", "32",
+          "--out", str(tmp_path / "e"), "--no-progress"])
+    assert "implausible for an object in millimetres" in capsys.readouterr().err

@@ -8,6 +8,7 @@ import sys
 import warnings
 from typing import Iterator
 
+from ..geometry.mesh import UNITS_MM
 from ..mapping import ClassMap
 
 
@@ -37,6 +38,13 @@ def add_lenient_arg(p: argparse.ArgumentParser | argparse._ArgumentGroup, effect
         f"read as missing, a malformed t/score/time is ignored, a row with a bad id or field count is dropped; {effect}; "
         "one warning counts each kind and names the first lines",
     )
+
+
+def add_units_arg(p: argparse.ArgumentParser | argparse._ArgumentGroup, what: str) -> None:
+    """``--units mm|cm|m``: the unit of a mesh's coordinates (read by ``geometry.mesh.mesh_units``)."""
+    p.add_argument("--units", choices=tuple(UNITS_MM),
+                   help="unit of the mesh's coordinates (default mm, as BOP; when none is given and the diameter is "
+                        "under 5 mm or over 10 m in mm, the unit is guessed with a warning). " + what)
 
 
 @contextlib.contextmanager

@@ -12,6 +12,7 @@ from ..geometry.detect import MAX_FOLD, detect_symmetry, sweep_text, tolerance_s
 from ..geometry.mesh import to_mm
 from ..io.atomic import check_writable
 from ..io.models_info import check_models_info, merge_models_info, object_id_from_path, symmetry_from_models_info
+from .common import add_units_arg
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,10 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--metric", choices=("surface", "vertex"), help="distance: vertex-to-surface (strict default) or vertex-to-vertex (BOP)")
     p.add_argument("--max-fold", type=int, default=36, metavar="N", help=f"largest n-fold turn tested per axis, 2 .. {MAX_FOLD} (default 36)")
     p.add_argument("--centre", choices=("auto", "origin", "centroid"), default="auto", help="symmetry centre to test (default: both, report off-centre)")
-    p.add_argument("--units", choices=("mm", "cm", "m"),
-                   help="unit of the mesh's coordinates (default mm, as BOP; when none is given and the diameter is "
-                        "under 5 mm or over 10 m in mm, the unit is guessed with a warning). Distances are reported "
-                        "and --write-models-info written in mm whatever the input unit")
+    add_units_arg(p, "Distances are reported and --write-models-info written in mm whatever the input unit")
     p.add_argument("--scale", type=float, metavar="S", help="multiply coordinates first (e.g. 1000 for a mesh in metres)")
     p.add_argument("--sweep", action="store_true",
                    help="also report the group as a function of the tolerance, from 1e-5 to 1e-2 of the diameter: the "

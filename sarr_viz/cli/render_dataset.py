@@ -9,6 +9,7 @@ from pathlib import Path
 from ..datasets import RenderConfig, parse_objects, render_splits
 from ..geometry import load_mesh
 from ..geometry.mesh import mesh_units
+from .common import add_units_arg
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,8 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "frame as T@rx,ry,rz or C4@axis=x,y,z (a bare I is the icosahedral group here), or 'detect' "
                         "(the group of that object's --mesh); recorded in classes.json as group:SPEC")
     p.add_argument("--mesh", action="append", metavar="FILE",
-                   help="mesh file (mm; one under 5 mm across is read as metres, with a warning) for the objects instead of the glyphs; repeat once per object, in order "
+                   help="mesh file (mm unless --units; with no --units, one under 5 mm across is read as metres, with a warning) for the objects instead of the glyphs; repeat once per object, in order "
                         "(classes, then groups); meshes alone: each one's group is detected")
+    add_units_arg(p, "Applies to every --mesh; the dataset (models, depth, poses) is written in mm whatever the input unit")
     p.add_argument("--space", default="auto",
                    help="rotation space: T, T1, T2, so3 (Euler grid), random (uniform on SO(3)) or auto (each class's own: "
                         "T1 for class V, T for T-LESS classes, random otherwise, e.g. for groups) [auto]")
@@ -67,19 +69,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _unit_warnings(meshes: list[str] | None) -> None:
-    """One line on stderr per mesh whose unit is guessed (read as metres or cm: implausibly small in mm)."""
+def _unit_warnings(meshes: list[str] | None, units: str | None) -> None:
+    """One line on stderr per mesh whose unit is guessed, or implausible for the ``--units`` given."""
     for m in meshes or []:
         if Path(m).is_file():
-            w = mesh_units(load_mesh(m).vertices, None, m).warning
+            w = mesh_units(load_mesh(m).vertices, units, m).warning
             if w:
                 print(f"warning: {w}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
-    _unit_warnings(args.mesh)
+    _unit_warnings(args.mesh, args.units)
+    objects = parse_objects(args.classes, args.mesh, args.groups, args.units)
     cfg = RenderConfig(
-        objects=parse_objects(args.classes, args.mesh, args.groups), space=args.space, n=args.n, size=args.size,
+        objects=objects, space=args.space, n=args.n, size=args.size,
         fov_deg=args.fov, fill=args.fill, distance_mm=args.distance, inplane_deg=args.inplane,
         depth_noise_mm=args.noise, occluders=args.occluders, gray=args.gray, seed=args.seed,
         split=args.split, depth_scale=args.depth_scale,
