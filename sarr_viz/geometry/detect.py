@@ -25,6 +25,7 @@ the report says what it covers ("kappa 1,1,3 covers 3 of 12 turns of T").
 
 from __future__ import annotations
 
+import math
 import os
 import time
 import warnings
@@ -35,10 +36,11 @@ from typing import Any, Literal
 import numpy as np
 
 from .. import sarr
-from ..errors import InputError
-from ..groups import RotationGroup
+from ..errors import InputError, SymmetryError
+from ..groups import RotationGroup, axis_angle_rotation, group_from_rotations
 from ..io.models_info import KappaView, kappa_view
 from ..symmetry import SymLike, format_kappa, kappa_to_json, resolve
+from .folds import CONTINUOUS_TEST_DEG
 from .groupfit import rotation_text, stabilizer
 from .mesh import load_mesh, mesh_diameter, surface_centroid
 from .search import MAX_TESTED_AXES, GroupSearch, SearchResult
@@ -324,10 +326,12 @@ def detect_symmetry(
 
 
 def _search(mesh: Any, about: np.ndarray, metric: Metric, tol: float, max_fold: int, diameter: float) -> SearchResult:
-    surf = MeshSurface(mesh, about)
-    # Second moments equal within what the tolerance (and noise below it) can move them.
-    moment_tol = max(0.01, 6.0 * tol / diameter)
-    return GroupSearch(surf, metric, tol, max_fold, moment_tol).run()
+    return GroupSearch(MeshSurface(mesh, about), metric, tol, max_fold, _moment_tol(tol, diameter)).run()
+
+
+def _moment_tol(tol: float, diameter: float) -> float:
+    """Second moments count as equal within what the tolerance (and noise below it) can move them."""
+    return max(0.01, 6.0 * tol / diameter)
 
 
 def mesh_fit(mesh: Any, sym: SymLike, R: np.ndarray, C: np.ndarray | None = None, tol_mm: float | None = None) -> dict:
@@ -422,8 +426,12 @@ def tolerance_sweep(
     A group found at tolerance ``t`` stays the answer for every tolerance from its worst turn's
     deviation ``d`` up to ``t``, so the sweep detects at ``hi``, measures each turn of the
     group (exact largest vertex-to-surface distance, :meth:`MeshSurface.max_distance`; a
-    continuous group by 12 turns per coset), and detects again just below ``d``: one detection
-    per group, and the thresholds are the measured deviations, not a grid.
+    continuous group by 12 turns per coset), and goes on just below ``d``: the thresholds are
+    the measured deviations, not a grid.  Below a finite group's threshold the answer is the
+    subgroup of its turns that still pass (closed and checked, no new detection: every
+    symmetry at a tighter tolerance is one at the looser); only a continuous group (or turns
+    that pass but do not close) is detected again, and where the detection's own turns still
+    pass below a sampled deviation, the tolerance steps down by 1.5x.
 
     Args:
         mesh: ``trimesh.Trimesh`` (mm) or a path.
@@ -445,15 +453,17 @@ def tolerance_sweep(
         mesh = load_mesh(mesh)
     diameter = mesh_diameter(np.asarray(mesh.vertices, dtype=np.float64))
     t, floor = hi * diameter, lo * diameter
+    det = detect_symmetry(mesh, tol_mm=t, max_fold=max_fold, metric=metric, centre="centroid")
+    surf, group = MeshSurface(mesh, det.centre_mm), det.group
+    axes = [np.asarray(a["axis"], dtype=np.float64) for a in det.turns if a["fold"] == "inf"]
+    scans: dict = {}  # one surface and one axis scan for every detection below
     out: list[dict[str, Any]] = []
     for _ in range(_SWEEP_STEPS):
-        det = detect_symmetry(mesh, tol_mm=t, max_fold=max_fold, metric=metric, centre="centroid")
-        els = [g for g in det.group.sample(12) if float(np.abs(g - np.eye(3)).max()) > 1e-9]
-        surf = MeshSurface(mesh, det.centre_mm)
-        dev = np.array([surf.max_distance(g, surf.all, metric) for g in els])
+        els = np.array([g for g in group.sample(12) if float(np.abs(g - np.eye(3)).max()) > 1e-9]).reshape(-1, 3, 3)
+        dev = np.array([surf.max_distance(g, surf.all, metric, below=floor) for g in els])
         worst = float(dev.max(initial=0.0))
         order = np.argsort(-dev, kind="stable")
-        step: dict[str, Any] = {"group": {k: det.group.to_json()[k] for k in ("type", "order", "spec")},
+        step: dict[str, Any] = {"group": {k: group.to_json()[k] for k in ("type", "order", "spec")},
                 "from_mm": round(max(min(worst, t), floor), 9), "to_mm": round(t, 9),
                 "from_fraction": round(max(min(worst, t), floor) / diameter, 9), "to_fraction": round(t / diameter, 9),
                 "broken": [{"turn": rotation_text(els[i]), "deviation_mm": round(float(dev[i]), 9)} for i in order[:6] if worst > floor]}
@@ -463,12 +473,50 @@ def tolerance_sweep(
             out[-1] = step
         else:
             out.append(step)
-        if worst <= floor or not els:
+        if worst <= floor or not len(els):
             break
         t = min(worst, t / 1.5) * (1.0 - 1e-6) if again else worst * (1.0 - 1e-6)
+        if not group.is_finite and _continuous_test_worst(surf, axes, metric) < t:
+            t /= 1.5  # the detection's own turns still pass at t: it would say this group again (skip that detection)
         if t <= floor:
             break
+        sub = _passing_subgroup(els, dev, t) if group.is_finite else None
+        if sub is None:  # detect again (as detect_symmetry about the centroid), reusing the surface and the scan
+            found = GroupSearch(surf, metric, t, int(max_fold), _moment_tol(t, diameter), scans).run()
+            sub, axes = found.group, [a.axis for a in found.accepted if math.isinf(a.fold)]
+        group = sub
     return out
+
+
+def _continuous_test_worst(surf: MeshSurface, axes: list[np.ndarray], metric: Metric) -> float:
+    """The largest exact deviation of the turns the continuous test makes about ``axes`` (the
+    irregular angles, the first three on all vertices, the rest on the screening subset, as
+    :func:`.folds.axis_fold`): above it the detection accepts those axes as continuous again."""
+    worst = 0.0
+    for u in axes:
+        for k, deg in enumerate(CONTINUOUS_TEST_DEG):
+            R = axis_angle_rotation(u, math.radians(deg))
+            worst = max(worst, surf.max_distance(R, surf.all if k < 3 else surf.screen, metric))
+    return worst
+
+
+def _passing_subgroup(els: np.ndarray, dev: np.ndarray, t: float) -> RotationGroup | None:
+    """The group the turns ``els`` (``(m, 3, 3)``, a finite group less its identity) that deviate
+    by at most ``t`` mm generate, when every element of it is among them (a turn is matched to
+    ``els`` within 1e-6); None when they generate a turn that fails (detect again)."""
+    keep = els[dev <= t]
+    try:
+        sub = group_from_rotations(keep, tol=1e-6)
+    except SymmetryError:  # pragma: no cover - a subset of a finite group generates a finite group
+        return None
+    rest = sub.elements[np.abs(sub.elements - np.eye(3)).reshape(len(sub.elements), 9).max(axis=1) > 1e-9]
+    if len(rest) == 0:
+        return sub
+    gap = np.abs(rest[:, None] - els[None]).reshape(len(rest), len(els), 9).max(axis=2)
+    match = gap.argmin(axis=1)
+    if (gap[np.arange(len(rest)), match] > 1e-6).any() or (dev[match] > t).any():
+        return None
+    return sub
 
 
 def sweep_text(steps: list[dict]) -> str:

@@ -75,10 +75,15 @@ class GroupSearch:
         metric, tol: how a turn is judged (mm).
         max_fold: largest n-fold turn tested per axis.
         moment_tol: relative tolerance for equal second moments.
+        scans: fitted axes of earlier pose-free scans of the same surface and metric, by the
+            moments' shape and turn angle (they do not depend on the tolerance): filled and
+            reused, so searches of one mesh at several tolerances scan it once (None: no reuse).
     """
 
-    def __init__(self, surf: MeshSurface, metric: Metric, tol: float, max_fold: int, moment_tol: float) -> None:
+    def __init__(self, surf: MeshSurface, metric: Metric, tol: float, max_fold: int, moment_tol: float,
+                 scans: dict | None = None) -> None:
         self.surf, self.metric, self.tol, self.max_fold = surf, metric, tol, max_fold
+        self.scans = scans
         self.group: RotationGroup = named_group("C1")
         self.accepted: list[AxisFold] = []
         self.exact: list[tuple[np.ndarray, float]] = []
@@ -147,8 +152,15 @@ class GroupSearch:
 
         out = []
         for angle in angles:
+            key = (self.shape.kind, len(dirs), round(angle, 12))
+            if self.scans is not None and key in self.scans:
+                out += self.scans[key]
+                continue
             found = scan_axes(pts, nearest, dirs, angle, _SCAN_TOP, "axis scan")
-            out += [AxisCandidate(fit_axis(self.surf, c.axis, angle, self.metric), c.source, 2.0 + c.weight) for c in found]
+            fitted = [AxisCandidate(fit_axis(self.surf, c.axis, angle, self.metric), c.source, 2.0 + c.weight) for c in found]
+            if self.scans is not None:
+                self.scans[key] = fitted
+            out += fitted
         self.scan = out
         return out
 

@@ -108,12 +108,17 @@ class MeshSurface:
             d[rest] = np.minimum(d[rest], self._to_surface(P[rest], j[rest]))
         return float(d.max(initial=0.0))
 
-    def max_distance(self, R: np.ndarray, idx: np.ndarray, metric: Metric) -> float:
+    def max_distance(self, R: np.ndarray, idx: np.ndarray, metric: Metric, below: float = 0.0) -> float:
         """The exact largest distance (mm) from ``vertices[idx] @ R.T`` to the mesh.
 
         Only the points that can hold the largest distance are refined: a point's distance lies
         between its nearest-sample distance ``d`` and ``d - rho``, so a point whose ``d`` is below
-        the largest ``d - rho`` cannot be the farthest.
+        the largest ``d - rho``, or below the exact largest distance of the 500 points with the
+        largest ``d`` (measured first), cannot be the farthest.
+
+        Args:
+            below: where every ``d`` is at most this (mm), their largest is returned unrefined:
+                an upper bound, for turns that only need to be known to pass ``below``.
         """
         P = self.vertices[idx] @ R.T
         if metric == "vertex":
@@ -121,8 +126,14 @@ class MeshSurface:
         d, j = self.stree.query(P)
         if len(d) == 0:
             return 0.0
-        need = np.flatnonzero(d >= float((d - self.rho).max()))
-        return float(self._to_surface(P[need], j[need]).max())
+        if float(d.max()) <= below:
+            return float(d.max())
+        low = float((d - self.rho).max())
+        if len(d) > 4 * _SCREEN_POINTS:  # the exact figure of the farthest-looking points bounds the rest from below
+            sub = np.argpartition(-d, _SCREEN_POINTS)[:_SCREEN_POINTS]
+            low = max(low, float(self._to_surface(P[sub], j[sub]).max()))
+        need = np.flatnonzero(d >= low)
+        return float(self._to_surface(P[need], j[need]).max(initial=low))
 
     def _to_surface(self, P: np.ndarray, nearest_sample: np.ndarray) -> np.ndarray:
         """Distance from each point to the surface (see :meth:`_closest`)."""
