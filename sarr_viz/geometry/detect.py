@@ -460,7 +460,7 @@ def tolerance_sweep(
     out: list[dict[str, Any]] = []
     for _ in range(_SWEEP_STEPS):
         els = np.array([g for g in group.sample(12) if float(np.abs(g - np.eye(3)).max()) > 1e-9]).reshape(-1, 3, 3)
-        dev = np.array([surf.max_distance(g, surf.all, metric, below=floor) for g in els])
+        dev = _turn_deviations(surf, els, metric, floor, exact_all=group.is_finite)
         worst = float(dev.max(initial=0.0))
         order = np.argsort(-dev, kind="stable")
         step: dict[str, Any] = {"group": {k: group.to_json()[k] for k in ("type", "order", "spec")},
@@ -486,6 +486,20 @@ def tolerance_sweep(
             sub, axes = found.group, [a.axis for a in found.accepted if math.isinf(a.fold)]
         group = sub
     return out
+
+
+def _turn_deviations(surf: MeshSurface, els: np.ndarray, metric: Metric, floor: float, exact_all: bool) -> np.ndarray:
+    """``(m,)`` largest deviation (mm) of each turn of ``els`` (``(m, 3, 3)``), exact on all
+    vertices (figures up to ``floor`` may be upper bounds).  With ``exact_all`` False (the
+    sampled turns of a continuous group, where only the worst few matter) every turn is
+    measured on the 500-vertex screening subset and the 6 worst of those on all vertices; the
+    rest keep their subset figure (a lower bound)."""
+    if exact_all or len(surf.screen) == len(surf.all):
+        return np.array([surf.max_distance(g, surf.all, metric, below=floor) for g in els])
+    dev = np.array([surf.max_distance(g, surf.screen, metric) for g in els])
+    top = np.argsort(-dev, kind="stable")[:6]
+    dev[top] = [surf.max_distance(els[i], surf.all, metric, below=floor) for i in top]
+    return dev
 
 
 def _continuous_test_worst(surf: MeshSurface, axes: list[np.ndarray], metric: Metric) -> float:
