@@ -36,7 +36,7 @@ from ..symmetry import SymmetryClass, resolve
 from .state import Glyph, glyph_from_mesh
 from .text import read_report_markdown
 
-__all__ = ["Instance", "PredictionSet", "Overlay", "load_prediction_set", "FILTER_ALL", "OVERLAY_CAP"]
+__all__ = ["Instance", "PredictionSet", "Overlay", "load_prediction_set", "FILTER_ALL", "OVERLAY_CAP", "check_overlay_args"]
 
 FILTER_ALL = "all"
 
@@ -130,6 +130,20 @@ class Overlay:
         if len(self) < self.total:
             return f"showing {len(self):,} of {self.total:,} instances (a fixed sample)"
         return f"showing all {self.total:,} instances"
+
+
+def check_overlay_args(error_range: tuple[float, float], cap: int) -> tuple[float, float]:
+    """The overlay's error range ``(lo, hi)`` in degrees, after checking it and the cap.
+
+    Raises:
+        InputError: an empty or inverted range, or one outside 0..180; a cap below 1.
+    """
+    lo, hi = (float(v) for v in error_range)
+    if not (0.0 <= lo <= hi <= 180.0):
+        raise InputError(f"error range must satisfy 0 <= low <= high <= 180 degrees, got {lo:g}..{hi:g}")
+    if int(cap) < 1:
+        raise InputError(f"the overlay cap must be at least 1 instance, got {cap}")
+    return lo, hi
 
 
 @dataclass
@@ -237,13 +251,6 @@ class PredictionSet:
             + ("" if not self.notes else "\n\n" + read_report_markdown(self.notes))
         )
 
-    def cloud(self, which: str = FILTER_ALL) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The filtered instances for the overlay: canonic GT ``(K, 3, 3)``, prediction
-        ``(K, 3, 3)`` (identity where none), ``ok`` ``(K,)`` and the error ``e`` ``(K,)`` degrees."""
-        k = self.filtered(which)
-        gt_R, pred_R, ok = self._pairs(k)
-        return gt_R, pred_R, ok, np.asarray(self.task.error_deg[k], np.float64)
-
     def _pairs(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Canonic GT and prediction ``(K, 3, 3)`` (identity where none) and ``ok`` of positions ``k``."""
         t = self.task
@@ -271,11 +278,7 @@ class PredictionSet:
         Raises:
             InputError: an unknown filter, an empty or inverted range, a cap below 1.
         """
-        lo, hi = (float(v) for v in error_range)
-        if not (0.0 <= lo <= hi <= 180.0):
-            raise InputError(f"error range must satisfy 0 <= low <= high <= 180 degrees, got {lo:g}..{hi:g}")
-        if int(cap) < 1:
-            raise InputError(f"the overlay cap must be at least 1 instance, got {cap}")
+        lo, hi = check_overlay_args(error_range, cap)
         color_by = "dG" if color_by == "dG" and self.has_dg else "e"
         t = self.task
         pos = self.filtered(which)
@@ -294,10 +297,6 @@ class PredictionSet:
     def has_dg(self) -> bool:
         """Whether ``d_G`` is known (the objects' classes were given)."""
         return self.task.visual_error_deg is not None
-
-    def cloud_objects(self, which: str = FILTER_ALL) -> np.ndarray:
-        """``(K,)`` the object id of each instance of :meth:`cloud`, in the same order."""
-        return np.asarray(self.task.obj_id[self.filtered(which)], np.int64)
 
     def mesh_for(self, obj_id: int, model: Any) -> Glyph:
         """The mesh of an object: ``models/obj_XXXXXX.ply`` if given, else a glyph."""

@@ -49,7 +49,7 @@ from .events import Signal
 from .files import load_uploaded_mesh
 from .inspect import PoseInfo, choice_pose_info, depth_image, explain_violation, pose_inset, side_by_side
 from .model import Model, PoseSet
-from .predictions import OVERLAY_CAP, ColorBy, Instance, Overlay, PredictionSet, load_prediction_set
+from .predictions import OVERLAY_CAP, ColorBy, Instance, Overlay, PredictionSet, check_overlay_args, load_prediction_set
 from .scene import NEUTRAL_GLYPH, P2_COLOR, P4_COLOR, PARTS, SELECT_COLOR, EulerBoxView, OverlayStyle, Part, ViewNodes, fade
 from .sphere import sphere_camera
 from .sphereview import SphereView
@@ -1098,7 +1098,7 @@ class Session:
                 if v is not None and not low <= float(v) <= high:
                     raise InputError(f"overlay {name} must lie in {low:g}..{high:g}, got {v}")
             if self.predictions is not None and (error_range is not None or cap is not None):
-                self.predictions.overlay(self.prediction_filter, error_range=error_range or self.overlay_range, cap=cap or self.overlay_cap)  # checks
+                check_overlay_args(error_range or self.overlay_range, cap or self.overlay_cap)
             self.overlay_color = color_by or self.overlay_color
             self.overlay_range = tuple(float(v) for v in error_range) if error_range is not None else self.overlay_range  # type: ignore[assignment]
             self.overlay_cap = int(cap) if cap is not None else self.overlay_cap
@@ -1185,10 +1185,9 @@ class Session:
         a, b, _ = shown_axis(path.group, self.settings.shown_axis)
         self.sphere.show_track(path.raw, path.tracked, path.prev, path.im_id <= now, path.im_id == now, a, b)
 
-    def _instance_axes(self, ps: PredictionSet, obj: np.ndarray | None = None) -> np.ndarray:
-        """``(K, 3)`` the shown model axis of each instance of objects ``obj`` (default: the
-        filtered list): its class's main axis (or the axis chosen for the sphere view)."""
-        obj = ps.cloud_objects(self.prediction_filter) if obj is None else obj
+    def _instance_axes(self, ps: PredictionSet, obj: np.ndarray) -> np.ndarray:
+        """``(K, 3)`` the shown model axis of each instance of objects ``obj``: its class's
+        main axis (or the axis chosen for the sphere view)."""
         axes: dict[int, np.ndarray] = {}
         for o in np.unique(obj).tolist():
             axes[o] = shown_axis(ps.class_for(o).group(), self.settings.shown_axis)[0]
