@@ -193,6 +193,7 @@ class ExplorerGui:
         self.overlay_lines = gui.add_slider("Line width", min=0.5, max=6.0, step=0.5, initial_value=s.overlay_line_width)
         lo, hi = ERROR_RANGE_DEG
         self.overlay_bar = gui.add_image(error_colorbar("d_G"), label=None, format="png")
+        self._bar_sent = "d_G"  # the colour bar's error (viser encodes a PNG on every assignment)
         self.pred_legend = gui.add_markdown(
             f"All instances: canonic GT green, prediction blue, the line between them coloured by the error "
             f"({ERROR_CMAP}: dark {lo:g}° → yellow ≥ {hi:g}°; the shortest way in the Euler box, a great-circle arc on the sphere); "
@@ -509,7 +510,10 @@ class ExplorerGui:
         shown = ov.color_by if ov is not None else s.overlay_color
         if self.overlay_color.value != OVERLAY_COLOR_LABELS[shown]:
             self.overlay_color.value = OVERLAY_COLOR_LABELS[shown]
-            self.overlay_bar.image = error_colorbar("d_G" if shown == "dG" else "e")
+        bar = "d_G" if shown == "dG" else "e"
+        if bar != self._bar_sent:  # also when the user picked the colouring (the dropdown already shows it)
+            self.overlay_bar.image = error_colorbar(bar)
+            self._bar_sent = bar
         self.overlay_cap.value = s.overlay_cap
         self.overlay_range.value = s.overlay_range
         if ov is None:
