@@ -19,6 +19,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..groups import axis_angle_rotation
+from .candidates import unit
 from .surface import MeshSurface, Metric
 
 __all__ = ["AxisFold", "axis_fold", "refine_axis", "fit_axis", "CONTINUOUS_TEST_DEG"]
@@ -327,11 +328,11 @@ def fit_axis(surf: MeshSurface, axis: np.ndarray, angle: float, metric: Metric, 
         t2 = np.cross(u, t1)
         d = np.linalg.norm(Q - C, axis=1)
         n = np.divide(Q - C, d[:, None], out=np.zeros_like(Q), where=d[:, None] > 1e-12)
-        J = np.stack([np.einsum("pi,pi->p", n, (P @ axis_angle_rotation(unit_vec(u + h * t), angle).T - Q) / h) for t in (t1, t2)], axis=1)
+        J = np.stack([np.einsum("pi,pi->p", n, (P @ axis_angle_rotation(unit(u + h * t), angle).T - Q) / h) for t in (t1, t2)], axis=1)
         step = np.linalg.lstsq(J, -d, rcond=None)[0]
         improved = False
         for scale in (1.0, 0.5, 0.25, 0.125):
-            v = unit_vec(u + scale * (step[0] * t1 + step[1] * t2))
+            v = unit(u + scale * (step[0] * t1 + step[1] * t2))
             fv, Qv, Cv = cost(v)
             if fv < f:
                 u, f, Q, C, improved = v, fv, Qv, Cv, True
@@ -339,8 +340,3 @@ def fit_axis(surf: MeshSurface, axis: np.ndarray, angle: float, metric: Metric, 
         if not improved or float(np.linalg.norm(step)) < 1e-9:
             break
     return u
-
-
-def unit_vec(v: np.ndarray) -> np.ndarray:
-    """``v / |v|`` for one vector."""
-    return v / max(float(np.linalg.norm(v)), 1e-300)
