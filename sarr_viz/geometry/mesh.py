@@ -227,13 +227,6 @@ class UnitChoice:
     def to_json(self) -> dict:
         return {"input": self.unit, "to_mm": self.to_mm, "guessed": self.guessed, "warning": self.warning}
 
-    @property
-    def label(self) -> str:
-        """E.g. ``"m (x 1000 to mm, guessed)"``."""
-        if self.unit == "mm":
-            return "mm" + (" (guessed)" if self.guessed else "")
-        return f"{self.unit} (x {self.to_mm:g} to mm{', guessed' if self.guessed else ''})"
-
 
 def mesh_units(vertices: Any, unit: str | None = None, name: str = "mesh") -> UnitChoice:
     """The unit of a mesh's coordinates: the one given, or millimetres unless implausible.
