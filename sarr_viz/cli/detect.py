@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     det.units = units.to_json()
     record = det.to_dict()
     if args.sweep:
-        record["sweep"] = tolerance_sweep(mesh, max_fold=args.max_fold, metric=args.metric or ("vertex" if args.bop_rule else "surface"))
+        record["sweep"] = tolerance_sweep(mesh, max_fold=args.max_fold, metric=det.metric)  # the detection's own default
     if args.write_models_info:
         oid = args.obj_id if args.obj_id is not None else object_id_from_path(args.mesh)
         assert oid is not None  # checked before the detection

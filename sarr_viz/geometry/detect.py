@@ -106,7 +106,7 @@ class SymmetryDetection:
     centre_mm: np.ndarray
     centroid_mm: np.ndarray
     rule: str
-    metric: str
+    metric: Metric
     tolerance_mm: float
     diameter_mm: float
     candidates: list[dict] = field(default_factory=list)
