@@ -889,7 +889,7 @@ def validate_group_elements(elements: Any, source: str) -> np.ndarray:
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
             raise SymmetryError(f"{source}: elements[{k}] {why}: {np.round(mats[k], 6).tolist()}")
-    return np.stack([_project(m) for m in mats])
+    return _project(mats)  # batched
 
 
 def group_from_elements(elements: Any, source: str) -> RotationGroup:
