@@ -432,7 +432,7 @@ def track_table(
     _check_distance(max_distance)
     classes = table_classes(table, class_map)
     check = check_rotations(table, "missing" if lenient else "raise", hint="use --lenient to write it as nan")
-    links = link_tracks(table.replace(R=check.R), max_distance, valid=check.finite, motion=motion)
+    links = link_tracks(table, max_distance, valid=check.finite, motion=motion)  # R is not read where valid is given
     row_classes = [classes[int(o)] for o in table.obj_id.tolist()]
     out = track_rotations(check.R, links, row_classes)
     flips = (count_flips(check.R, links, row_classes), count_flips(out, links, row_classes))
