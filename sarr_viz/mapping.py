@@ -25,7 +25,6 @@ from typing import Any, Literal, Mapping, Sequence, Union
 
 import numpy as np
 
-from .analysis import P1_TOL_DEG
 from .errors import InputError
 from .grids import random_so3
 from .groups import RotationGroup, is_group_spec, parse_group
@@ -46,6 +45,7 @@ from .symmetry import (
     resolve_group,
     visual_distance,
 )
+from .symmetry import IDENTICAL_TOL_DEG as P1_TOL_DEG
 
 __all__ = [
     "GroupClass",

@@ -128,6 +128,7 @@ __all__ = [
     "all_representations",
     "group_representations",
     "every_representation",
+    "checked_representations",
     "matrix_to_quaternion_xyzw",
     "quaternion_xyzw_to_matrix",
     "sixd_to_matrix",
@@ -340,6 +341,15 @@ class _Codec:
     from_euler = False  # encoded from the (canonic) Euler angles rather than the matrix
     label: str | None = None  # the display name where it is not the name with its form suffix
     per_class_blocks = False  # bound to classes, one output block per class (harmonic)
+    checked = False  # measured by ``sarr-viz check`` (sarr_viz.analysis)
+    components: tuple[str, ...] = ()  # the output components' names (() where the group decides)
+
+    def component_names(self, rep: "Representation", group: RotationGroup) -> tuple[str, ...]:
+        return self.components
+
+    def lipschitz(self, rep: "Representation", group: RotationGroup) -> float | None:
+        """A bound on ``|encode(R1) - encode(R2)| / angle(R1, R2)`` that holds everywhere, or None."""
+        return None
 
     def from_angles(self, angles: Any) -> Any:
         raise AssertionError(type(self).__name__)
@@ -368,7 +378,7 @@ class _Codec:
 
 
 class _Euler(_Codec):
-    size, loss_kind, from_euler = 3, "l1", True
+    size, loss_kind, from_euler, components = 3, "l1", True, ("alpha", "beta", "gamma")
 
     def from_angles(self, angles: Any) -> Any:
         return angles
@@ -378,7 +388,7 @@ class _Euler(_Codec):
 
 
 class _Trig(_Codec):
-    size, from_euler = 6, True
+    size, from_euler, components = 6, True, sarr.COMPONENTS
 
     def from_angles(self, angles: Any) -> Any:
         return _trig(angles)
@@ -393,7 +403,7 @@ class _Trig(_Codec):
 
 
 class _Matrix(_Codec):
-    size = 9
+    size, components = 9, tuple(f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
 
     def from_matrix(self, R: Any) -> Any:
         return R.reshape(*tuple(R.shape[:-2]), 9)
@@ -407,7 +417,7 @@ class _Matrix(_Codec):
 
 
 class _SixD(_Codec):
-    size = 6
+    size, components = 6, tuple(f"r{i}{j}" for j in (1, 2) for i in (1, 2, 3))  # the first two columns
 
     def from_matrix(self, R: Any) -> Any:
         return _swap(R[..., :, :2]).reshape(*tuple(R.shape[:-2]), 6)
@@ -417,7 +427,7 @@ class _SixD(_Codec):
 
 
 class _Quaternion(_Codec):
-    size = 4
+    size, components = 4, ("x", "y", "z", "w")
 
     def from_matrix(self, R: Any) -> Any:
         return matrix_to_quaternion_xyzw(R)
@@ -430,7 +440,7 @@ class _Quaternion(_Codec):
 
 
 class _Sarr(_Codec):
-    size, label = 6, "SARR"
+    size, label, checked, components = 6, "SARR", True, sarr.COMPONENTS
 
     def encode(self, rep: "Representation", R: Any, kappa: Any) -> Any:
         return _per_group(lambda x, c: sarr.forward(x, _kappa_of(c)).reshape(*x.shape[:-2], 6), R, kappa, 2)
@@ -443,7 +453,14 @@ class _Sarr(_Codec):
 
 
 class _Harmonic(_Codec):
-    per_class_blocks = True
+    per_class_blocks = checked = True
+
+    def component_names(self, rep: "Representation", group: RotationGroup) -> tuple[str, ...]:
+        return tuple(harmonic.embedding_info(group).names)
+
+    def lipschitz(self, rep: "Representation", group: RotationGroup) -> float | None:
+        # The norm of a rotation generator on band l is l (with |h| = 1): the largest band bounds it.
+        return float(max(harmonic.embedding_info(group).bands, default=0))
 
     def loss(self, rep: "Representation", pred: Any, target: Any, kappa: Any) -> Any:
         return _per_group(lambda p, t, c: _plain_loss("cosine", p[..., rep._block(c)[0]], t[..., rep._block(c)[0]]),
@@ -533,6 +550,20 @@ class Representation:
 
     def __str__(self) -> str:
         return self.label
+
+    @property
+    def per_class_blocks(self) -> bool:
+        """One output block per class once bound (harmonic), not one network head per class."""
+        return self._codec.per_class_blocks
+
+    def components(self, sym: Any) -> tuple[str, ...]:
+        """The names of the ``encode`` output components for the symmetry ``sym`` (one class or group)."""
+        return self._codec.component_names(self, self._single_group(_sample_classes(sym, ())))
+
+    def lipschitz(self, sym: Any) -> float | None:
+        """A bound on ``|encode(R1) - encode(R2)| / angle(R1, R2)`` (radians) for ``sym`` that holds
+        everywhere (harmonic: its largest band), or None (none known, or a jump: SARR at gimbal lock)."""
+        return self._codec.lipschitz(self, self._single_group(_sample_classes(sym, ())))
 
     def bind(self, classes: Sequence[Any]) -> "Representation":
         """This representation for a network trained on ``classes`` (kappa, class or group specs).
@@ -686,6 +717,11 @@ def all_representations() -> list[Representation]:
 def group_representations() -> list[Representation]:
     """What works for every group (SPEC §9): ``matrix|min``, ``6d|min`` and ``harmonic``."""
     return [REPRESENTATIONS[("matrix", "min")], REPRESENTATIONS[("6d", "min")], REPRESENTATIONS[("harmonic", "invariant")]]
+
+
+def checked_representations() -> tuple[str, ...]:
+    """The names ``sarr-viz check`` measures (``sarr``, ``harmonic``): the codecs marked ``checked``."""
+    return tuple(n for n in NAMES if _CODECS[n].checked)
 
 
 def every_representation() -> list[Representation]:

@@ -433,6 +433,11 @@ def resolve_group(value: SymLike, prefer: Literal["class", "group"] = "class") -
     return resolve(value).group()
 
 
+# Poses whose d_G (degrees) is at most this count as visually identical: the tolerance of P1
+# (sarr_viz.analysis.P1_TOL_DEG) and of the fold check (sarr_viz.mapping.check_fold).
+IDENTICAL_TOL_DEG = 1e-3
+
+
 def visual_distance(R1: Any, R2: Any, sym: SymLike) -> Any:
     """``d_G(R1, R2) = min_{g in G} angle(R1, R2 @ g)`` in radians, batched over ``...``.
 
