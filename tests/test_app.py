@@ -567,14 +567,14 @@ def test_check_overlay_matches_oracle(session, sym, space, step):
     p2_app[session.violations("p2")] = True
     p4_app = np.zeros(len(session.layout), bool)
     p4_app[session.violations("p4")] = True
-    p2, p4_sure, p4_maybe = _oracle_masks(sym, space, step, res.lipschitz_limit, np.asarray(res.gimbal))
+    p2, p4_sure, p4_maybe = _oracle_masks(sym, space, step, res.p4.lipschitz_limit, np.asarray(res.gimbal))
     np.testing.assert_array_equal(p2_app, p2)
     assert counts["p2"] == int(p2.sum()) and counts["n"] == len(p2)
     # P4: every pose the oracle finds clearly over the limit is marked (unless P2 already
     # marks it or it is at gimbal lock), and nothing is marked that the oracle finds clearly under.
     sure = p4_sure & ~p2 & ~np.asarray(res.gimbal)
     assert np.all(p4_app[sure]), np.flatnonzero(sure & ~p4_app)[:5]
-    small_turn_jumps = np.asarray(res.jump)  # the check's own jump test (1e-6 rad turns)
+    small_turn_jumps = np.asarray(res.p4.jump)  # the check's own jump test (1e-6 rad turns)
     only_p4 = p4_app & ~p2
     assert np.all(p4_maybe[only_p4] | small_turn_jumps[only_p4])
 
@@ -618,7 +618,7 @@ def test_inspect_names_the_lipschitz_value_where_p4_fails(session):
     assert len(p4)
     i = int(p4[0])
     session.select(i)
-    assert "P4 fails" in session.why and f"{res.lipschitz[i]:.3g}" in session.why and f"{res.lipschitz_limit:.3g}" in session.why
+    assert "P4 fails" in session.why and f"{res.p4.lipschitz[i]:.3g}" in session.why and f"{res.p4.lipschitz_limit:.3g}" in session.why
 
 
 def test_check_runs_in_the_background_for_browser_clients(server):
@@ -1451,16 +1451,16 @@ def test_inspect_names_the_pair_that_gives_l_where_p4_fails(session):
     session.set_check(True)
     res = session._check
     p4 = session.violations("p4")
-    pairs = [int(i) for i in p4 if res.p4_partner[int(i)] >= 0]
+    pairs = [int(i) for i in p4 if res.p4.partner[int(i)] >= 0]
     assert pairs
     i = pairs[0]
-    j = int(res.p4_partner[i])
+    j = int(res.p4.partner[i])
     session.select(i)
     assert f"L comes from the pair with grid pose #{j} " in session.why
     e = res.grid.euler
     gap = np.linalg.norm(forward_from_euler(e[j], "tless:V") - forward_from_euler(e[i], "tless:V"))
     d = float(visual_distance(res.grid.matrices[i], res.grid.matrices[j], "tless:V"))
-    np.testing.assert_allclose(gap / d, res.lipschitz[i], rtol=1e-6)  # that pair's ratio is L
+    np.testing.assert_allclose(gap / d, res.p4.lipschitz[i], rtol=1e-6)  # that pair's ratio is L
 
 
 def test_canvas_notes_also_show_as_a_status_line_in_the_panel(session, panel):

@@ -516,10 +516,10 @@ def test_p4_failure_names_the_pair_that_gives_l_in_the_browser(tab):
     page.get_by_label("Highlight violations", exact=True).click()
     _wait(lambda: session._check is not None and session.check_running is None, 90, "the check")
     res = session._check
-    i = next(int(k) for k in session.violations("p4") if res.p4_partner[int(k)] >= 0)
+    i = next(int(k) for k in session.violations("p4") if res.p4.partner[int(k)] >= 0)
     session.guarded(lambda: session.select(i))
     page.get_by_role("tab", name="Inspect").click()
-    _wait(lambda: page.get_by_text(f"L comes from the pair with grid pose #{int(res.p4_partner[i])}", exact=False).count() > 0, 20, "the pair in Inspect")
+    _wait(lambda: page.get_by_text(f"L comes from the pair with grid pose #{int(res.p4.partner[i])}", exact=False).count() > 0, 20, "the pair in Inspect")
 
 
 def test_canvas_notes_show_as_a_status_line_in_the_browser(tab):

@@ -37,6 +37,11 @@ from .result import (
     P6_TOL,
     PROPERTIES,
     CheckResult,
+    P1Part,
+    P2Part,
+    P3Part,
+    P4Part,
+    P6Part,
 )
 from .subjects import Findings, Rotations, Subject, _star_pairs
 
@@ -146,16 +151,7 @@ def _p2_grid(S: np.ndarray, pairs: np.ndarray, diff: np.ndarray, max_worst: int)
     return int(bad.sum()), [(float(dpair[k]), int(pairs[k, 0]), int(pairs[k, 1])) for k in top if bad[k]]
 
 
-@dataclass
-class _P2:
-    diff: np.ndarray
-    violations: int
-    checked: int
-    grid_pairs: int
-    worst: list[dict]
-
-
-def _measure_p2(subject: Subject, grid: RotationGrid, rows: _Rows, S: np.ndarray, max_worst: int) -> _P2:
+def _measure_p2(subject: Subject, grid: RotationGrid, rows: _Rows, S: np.ndarray, max_worst: int) -> P2Part:
     R = grid.matrices
     diff_rows, violations, checked, per_g = _p2_group(subject, R[rows.idx], S[rows.idx], max_worst)
     diff = diff_rows[rows.back]
@@ -184,7 +180,7 @@ def _measure_p2(subject: Subject, grid: RotationGrid, rows: _Rows, S: np.ndarray
     ]
     # Up to max_worst of each kind (R @ g twins, twin grid poses), worst first.
     worst.sort(key=lambda r: -r["diff"])
-    return _P2(diff, violations + v_grid, checked + len(pairs), len(pairs), worst)
+    return P2Part(diff, diff > P2_TOL, violations + v_grid, checked + len(pairs), len(pairs), worst)
 
 
 def _pose(eul: np.ndarray, i: int) -> list[float]:
@@ -410,10 +406,10 @@ def _p4_limit(subject: Subject, Re: Rotations | None, out: np.ndarray) -> float:
     return subject.lipschitz_slack * subject.lipschitz_scale / max(cmin, 1e-3)
 
 
-def _holds_on(mask: np.ndarray, p1: np.ndarray, p2_bad: np.ndarray, p3: np.ndarray, p4: _P4, limit: float, p6_margin: float) -> dict[str, bool]:
+def _holds_on(mask: np.ndarray, p1: np.ndarray, p2: P2Part, p3: np.ndarray, p4: _P4, limit: float, p6_margin: float) -> dict[str, bool]:
     return {
         "P1": bool(p1[mask].max(initial=0.0) <= P1_TOL_DEG),
-        "P2": bool(not p2_bad[mask].any()),
+        "P2": bool(not p2.bad[mask].any()),
         "P3": bool(p3[mask].max(initial=0.0) <= P3_TOL_DEG),
         "P4": not bool(_p4_bad(p4.jump, p4.lipschitz, limit)[mask].any()),
         "P6": _p6_holds(p6_margin),
@@ -460,6 +456,15 @@ def _p4_worst(grid: RotationGrid, p4: _P4, gimbal: np.ndarray, max_worst: int) -
             rec["partner_euler_deg"] = _pose(eul, j)
         out.append(rec)
     return out
+
+
+def _p4_part(grid: RotationGrid, p4: _P4, gimbal: np.ndarray, limit: float, max_worst: int) -> P4Part:
+    """The result's P4 part: the per-pose estimates, their summary over and at gimbal lock, the worst poses."""
+    lip_max, quantiles, lip_gmax = _lipschitz_summary(p4.lipschitz, gimbal)
+    return P4Part(
+        lipschitz=p4.lipschitz, lipschitz_max=lip_max, lipschitz_quantiles=quantiles, lipschitz_gimbal_max=lip_gmax,
+        lipschitz_limit=limit, jump=p4.jump, partner=p4.partner, pairs=p4.pairs, worst=_p4_worst(grid, p4, gimbal, max_worst),
+    )
 
 
 @dataclass
@@ -532,50 +537,25 @@ def measure(
         p2 = _measure_p2(subject, grid, rows, core.S, max_worst)
         p4 = _measure_p4(subject, grid, rows, core.S, h_deg)
         p6 = _measure_p6(subject, grid, rows, core.S, p4, gimbal, p6_grid_pairs, p6_random_pairs, max_worst)
-    p2_bad = p2.diff > P2_TOL
     out = ~gimbal
     limit = _p4_limit(subject, Re, out)
-    holds = _holds_on(np.ones(len(R), dtype=bool), core.p1, p2_bad, core.p3, p4, limit, p6.margin)
-    holds_out = _holds_on(out, core.p1, p2_bad, core.p3, p4, limit, p6.margin_out)
+    holds = _holds_on(np.ones(len(R), dtype=bool), core.p1, p2, core.p3, p4, limit, p6.margin)
+    holds_out = _holds_on(out, core.p1, p2, core.p3, p4, limit, p6.margin_out)
     findings = Findings(space, holds, holds_out, _p4_bad(p4.jump, p4.lipschitz, limit) & out, p6.bad_pairs, p6.random_bad, R, p4.width_deg)
     expected = subject.explain(findings) if subject.explain else dict.fromkeys(PROPERTIES)
-    lip_max, quantiles, lip_gmax = _lipschitz_summary(p4.lipschitz, gimbal)
     return CheckResult(
         sym=sym,
         space=space,
         grid=grid,
-        p1_deg=core.p1,
-        p1_max_deg=float(core.p1.max(initial=0.0)),
-        p2_diff=p2.diff,
-        p2_bad=p2_bad,
-        p2_violations=p2.violations,
-        p2_pairs_checked=p2.checked,
-        p2_grid_pairs=p2.grid_pairs,
-        p2_worst=p2.worst,
-        p3_deg=core.p3,
-        p3_max_deg=float(core.p3.max(initial=0.0)),
-        lipschitz=p4.lipschitz,
-        lipschitz_max=lip_max,
-        lipschitz_quantiles=quantiles,
-        lipschitz_gimbal_max=lip_gmax,
-        lipschitz_limit=limit,
-        jump=p4.jump,
+        p1=P1Part(core.p1, float(core.p1.max(initial=0.0))),
+        p2=p2,
+        p3=P3Part(core.p3, float(core.p3.max(initial=0.0)), core.p3_same_class),
+        p4=_p4_part(grid, p4, gimbal, limit, max_worst),
+        p6=P6Part(p6.margin, p6.margin_out, p6.by_source, p6.pairs, p6.bad, p6.worst),
         gimbal=gimbal,
         holds=holds,
         holds_outside_gimbal=holds_out,
         expected=expected,
-        p4_worst=_p4_worst(grid, p4, gimbal, max_worst),
-        p4_pairs=p4.pairs,
-        p4_partner=p4.partner,
-        p3_same_class=core.p3_same_class,
         representation=subject.name,
-        p6_margin=p6.margin,
-        p6_margin_outside_gimbal=p6.margin_out,
-        p6_sources=p6.by_source,
-        p6_pairs=p6.pairs,
-        p6_bad=p6.bad,
-        p6_worst=p6.worst,
         seconds=time.perf_counter() - t0,
     )
-
-

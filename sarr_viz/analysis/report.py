@@ -20,6 +20,7 @@ from ..errors import InputError
 from ..geometry.detect import mesh_fit
 from ..grids import RotationGrid, make_grid
 from ..groups import RotationGroup, parse_group
+from ..representations import get_representation
 from ..symmetry import (
     ALL_CLASSES,
     SymLike,
@@ -69,16 +70,22 @@ def _harmonic_target(sym: SymLike) -> SymmetryClass | RotationGroup:
 
 def _subject_for(sym: SymLike, representation: str, frame_change: bool, n_continuous: int) -> tuple[SymmetryClass | RotationGroup, Subject, bool]:
     """The row's class or group, the :class:`Subject` measured and whether SARR's frame change applies."""
-    if representation == "harmonic":
+    if representation not in REPRESENTATIONS:
+        raise InputError(f"unknown representation {representation!r}; expected one of {', '.join(REPRESENTATIONS)}")
+    if not _per_kappa(representation):
         if frame_change:
             raise InputError("frame_change applies to SARR only (the harmonic embedding needs no frame change)")
         target = _harmonic_target(sym)
         return target, harmonic_subject(target, n_continuous=n_continuous), False
-    if representation != "sarr":
-        raise InputError(f"unknown representation {representation!r}; expected one of {', '.join(REPRESENTATIONS)}")
     cls = resolve(sym)
     changed = frame_change and sarr.frame_change_for(cls) is not None
     return cls, sarr_subject(cls, frame_change=changed, n_continuous=n_continuous), changed
+
+
+def _per_kappa(representation: str) -> bool:
+    """Whether the representation is one kappa class's (SARR; its rows are per class, with frame change and mesh mode)
+    rather than any group's (harmonic: rows with one group share a measurement)."""
+    return get_representation(representation).needs_kappa
 
 
 def check(
@@ -129,7 +136,7 @@ def check(
         InputError: ``mesh`` or ``frame_change`` with the harmonic embedding.
     """
     t0 = time.perf_counter()
-    if mesh is not None and representation != "sarr":
+    if mesh is not None and not _per_kappa(representation):
         raise InputError("mesh mode judges SARR's canonic poses; use representation 'sarr' with a mesh")
     target, subject, changed = _subject_for(sym, representation, frame_change, n_continuous)
     g_ = grid if grid is not None else make_grid(space, step=step, n=n, seed=seed)
@@ -174,10 +181,11 @@ def _check_all_jobs(
             raise InputError(f"unknown representation {rep!r}; expected one of {', '.join(REPRESENTATIONS)}")
     items = list(classes) if classes is not None else list(ALL_CLASSES.values())
     jobs = [(rep, c, s) for rep in representations for c in items for s in spaces]
-    if "harmonic" in representations:
+    group_reps = [rep for rep in representations if not _per_kappa(rep)]
+    if group_reps:
         so3 = [s for s in spaces if s.lower().startswith("so")]
         gs = named_groups() if groups is None else [resolve_group(g, prefer="group") for g in groups]
-        jobs += [("harmonic", g, s) for g in gs for s in so3]
+        jobs += [(rep, g, s) for rep in group_reps for g in gs for s in so3]
     return jobs
 
 
@@ -215,16 +223,17 @@ def check_all(
         st = step if s.lower().startswith("so") else None
         if s not in grids:
             grids[s] = make_grid(s, step=st, n=kwargs.get("n", 5000), seed=kwargs.get("seed", 0))
-        if rep == "harmonic":
+        per_kappa = _per_kappa(rep)
+        if not per_kappa:
             target = _harmonic_target(target)
             key = ((target.group() if isinstance(target, SymmetryClass) else target).spec(), s)
             if key in done:
                 out.append(_shared(done[key], target))
                 continue
-        fc = kwargs.get("frame_change", False) if rep == "sarr" else False
+        fc = kwargs.get("frame_change", False) if per_kappa else False
         res = check(target, s, step=st, grid=grids[s], representation=rep, frame_change=fc, **opts)
         res.space = s
-        if rep == "harmonic":
+        if not per_kappa:
             done[key] = res
         out.append(res)
     return out
@@ -246,13 +255,13 @@ def _table_row(r: CheckResult, with_mesh: bool) -> list[str]:
         r.group.type_name,
         r.space,
         str(len(r.grid)),
-        f"{r.p1_max_deg:.3g}",
-        str(r.p2_violations),
-        f"{r.p3_max_deg:.3g}",
-        _fmt(r.lipschitz_max, "const"),
-        f"{r.lipschitz_limit:.3g}",
-        _fmt(r.lipschitz_gimbal_max),
-        _fmt(r.p6_margin, "n/a"),
+        f"{r.p1.max_deg:.3g}",
+        str(r.p2.violations),
+        f"{r.p3.max_deg:.3g}",
+        _fmt(r.p4.lipschitz_max, "const"),
+        f"{r.p4.lipschitz_limit:.3g}",
+        _fmt(r.p4.lipschitz_gimbal_max),
+        _fmt(r.p6.margin, "n/a"),
     ]
     row += [_MARK[r.status(p)] for p in PROPERTIES]
     if with_mesh:
@@ -263,13 +272,13 @@ def _table_row(r: CheckResult, with_mesh: bool) -> list[str]:
 def _table_notes(results: Sequence[CheckResult]) -> list[str]:
     by_reason: dict[str, list[str]] = {}
     for r in results:
-        name = r.label if r.representation == "sarr" else f"{r.representation} {r.label}"
+        name = r.label if r.representation == REPRESENTATIONS[0] else f"{r.representation} {r.label}"  # SARR's rows unprefixed
         for p in PROPERTIES:
             if not r.holds[p] and r.expected.get(p):
                 by_reason.setdefault(str(r.expected[p]), []).append(f"{name} {r.space} {p}")
     notes = [f"* {reason}: {', '.join(where)}" for reason, where in by_reason.items()]
     ties = [f"{r.representation} {r.label} {r.space}" for r in results if not r.holds["P3"] and not r.expected.get("P3")
-            and r.p3_same_class == int((r.p3_deg > P3_TOL_DEG).sum())]
+            and r.p3.same_class == int((r.p3.deg > P3_TOL_DEG).sum())]
     if ties:
         notes.append(
             "! P3 (unexpected) where C(C(R)) is, at every failing pose, another member of C(R)'s own class (d_G = 0): the "
@@ -312,13 +321,13 @@ def violation_masks(result: CheckResult) -> tuple[np.ndarray, np.ndarray]:
 
     Returns:
         ``p2``: the poses whose SARR differs from that of a visually identical pose
-        (``result.p2_bad``).  ``p4``: the poses where the jump test finds a discontinuity
-        or the local Lipschitz estimate is infinite or above ``result.lipschitz_limit``;
+        (``result.p2.bad``).  ``p4``: the poses where the jump test finds a discontinuity
+        or the local Lipschitz estimate is infinite or above ``result.p4.lipschitz_limit``;
         poses at gimbal lock (``result.gimbal``, where every Euler-based representation
         is discontinuous) are left out of ``p4`` and counted apart by the caller.
     """
-    p2 = np.asarray(result.p2_bad, dtype=bool)
-    jump = np.asarray(result.jump, dtype=bool)
-    lip = np.asarray(result.lipschitz, dtype=np.float64)
-    p4 = _p4_bad(jump, lip, result.lipschitz_limit) & ~np.asarray(result.gimbal, dtype=bool)
+    p2 = np.asarray(result.p2.bad, dtype=bool)
+    jump = np.asarray(result.p4.jump, dtype=bool)
+    lip = np.asarray(result.p4.lipschitz, dtype=np.float64)
+    p4 = _p4_bad(jump, lip, result.p4.lipschitz_limit) & ~np.asarray(result.gimbal, dtype=bool)
     return p2, p4

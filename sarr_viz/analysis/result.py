@@ -16,14 +16,16 @@ except ImportError:  # pragma: no cover - then BLAS keeps its own thread count
 from ..grids import RotationGrid
 from ..groups import RotationGroup
 from ..io.jsonfile import to_jsonable
+from ..representations import checked_representations
 from ..symmetry import (
+    IDENTICAL_TOL_DEG,
     Kappa,
     SymmetryClass,
     kappa_to_json,
 )
 
 PROPERTIES = ("P1", "P2", "P3", "P4", "P6")
-REPRESENTATIONS = ("sarr", "harmonic")
+REPRESENTATIONS = checked_representations()  # the codecs marked checked: ("sarr", "harmonic")
 DEFAULT_SPACES = ("T", "so3")
 # The groups `check --all` measures the harmonic embedding for (on the SO(3) grid), each
 # aligned and in the frames of random_frames().
@@ -31,7 +33,7 @@ NAMED_GROUPS = (*(f"C{n}" for n in range(2, 13)), *(f"D{n}" for n in range(2, 13
 FRAME_SEED = 2026  # the seed of random_frames()
 
 # Tolerances: poses closer than these count as equal.
-P1_TOL_DEG = 1e-3
+P1_TOL_DEG = IDENTICAL_TOL_DEG
 P3_TOL_DEG = 1e-3
 P2_TOL = 1e-6  # max abs difference of representation components
 JUMP_H = 1e-6  # rad, the step of the jump test
@@ -53,6 +55,154 @@ NU_REASON = (
 )
 
 
+@dataclass(frozen=True, eq=False)
+class P1Part:
+    """P1 (equivalence) as measured.
+
+    Attributes:
+        deg: ``(N,)`` per pose, ``d_G(R, canonicalize(R))`` in degrees.
+        max_deg: its maximum.
+    """
+
+    deg: np.ndarray
+    max_deg: float
+
+    def summary(self) -> dict[str, Any]:
+        """The figures of ``to_dict()["P1"]`` (without ``holds``)."""
+        return {"max_deg": self.max_deg}
+
+
+@dataclass(frozen=True, eq=False)
+class P2Part:
+    """P2 (uniqueness) as measured.
+
+    Attributes:
+        diff: ``(N,)`` per pose, the largest difference of the values to any visually identical pose.
+        bad: ``(N,)`` per pose, ``diff > P2_TOL``.
+        violations: number of (pose, g) and (pose, pose) pairs with differing values.
+        pairs_checked: how many such pairs were compared.
+        grid_pairs: how many of them pair a grid pose with the first grid pose that looks
+            identical to it (found geometrically; one pair per pose that has a twin).
+        worst: the worst pairs, up to ``max_worst`` of each kind (``partner`` is ``"R @ g"``
+            or ``"grid pose"``), as dicts with poses in degrees and the difference.
+    """
+
+    diff: np.ndarray
+    bad: np.ndarray
+    violations: int
+    pairs_checked: int
+    grid_pairs: int
+    worst: list[dict]
+
+    def summary(self, gimbal: np.ndarray) -> dict[str, Any]:
+        """The figures of ``to_dict()["P2"]`` (without ``holds``); ``gimbal``: ``(N,)`` the gimbal poses."""
+        return {
+            "violations": int(self.violations),
+            "pairs_checked": int(self.pairs_checked),
+            "grid_pairs": int(self.grid_pairs),
+            "bad_poses": int(self.bad.sum()),
+            "bad_poses_gimbal": int((self.bad & gimbal).sum()),
+            "max_diff": float(self.diff.max()) if len(self.diff) else 0.0,
+            "worst": self.worst,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class P3Part:
+    """P3 (idempotence) as measured.
+
+    Attributes:
+        deg: ``(N,)`` per pose, ``angle(C(C(R)), C(R))`` in degrees.
+        max_deg: its maximum.
+        same_class: how many poses failing P3 have ``C(C(R))`` looking identical to ``C(R)``
+            (``d_G = 0``): another member of the same class, i.e. the representative is not unique
+            there (a tie), not a wrong decoding.
+    """
+
+    deg: np.ndarray
+    max_deg: float
+    same_class: int = 0
+
+    def summary(self) -> dict[str, Any]:
+        """The figures of ``to_dict()["P3"]`` (without ``holds``)."""
+        return {"max_deg": self.max_deg, "bad_poses": int((self.deg > P3_TOL_DEG).sum()), "same_class_poses": int(self.same_class)}
+
+
+@dataclass(frozen=True, eq=False)
+class P4Part:
+    """P4 (continuity) as measured.
+
+    Attributes:
+        lipschitz: ``(N,)`` per pose, the local Lipschitz estimate w.r.t. ``d_G`` (nan where undefined).
+        lipschitz_max: its max over non-gimbal poses; ``lipschitz_quantiles`` its 50/90/99 %.
+        lipschitz_gimbal_max: the max over gimbal poses (nan if none).
+        lipschitz_limit: the bound P4 is held to (SARR: largest finite kappa x slack / cos beta;
+            harmonic: the largest band, the embedding's Lipschitz bound).
+        jump: ``(N,)`` per pose, a discontinuity found by the jump test.
+        partner: ``(N,)`` per pose, the grid pose of the pair that gives its Lipschitz estimate
+            (-1 where a small turn gives it).
+        pairs: how many pairs of neighbouring grid rotations were compared.
+        worst: the poses with the largest Lipschitz estimate (non-gimbal first), each with
+            the neighbour it was measured against where that was a grid pose.
+    """
+
+    lipschitz: np.ndarray
+    lipschitz_max: float
+    lipschitz_quantiles: dict[str, float]
+    lipschitz_gimbal_max: float
+    lipschitz_limit: float
+    jump: np.ndarray
+    partner: np.ndarray
+    pairs: int = 0
+    worst: list[dict] = field(default_factory=list)
+
+    def summary(self, gimbal: np.ndarray, largest_finite_kappa: int | None) -> dict[str, Any]:
+        """The figures of ``to_dict()["P4"]`` (without ``holds``); ``gimbal``: ``(N,)`` the gimbal poses."""
+        return {
+            "lipschitz_max": self.lipschitz_max,
+            "lipschitz_quantiles": self.lipschitz_quantiles,
+            "lipschitz_limit": self.lipschitz_limit,
+            "largest_finite_kappa": largest_finite_kappa,
+            "neighbour_pairs": int(self.pairs),
+            "jumps": int((self.jump & ~gimbal).sum()),
+            "jumps_gimbal": int((self.jump & gimbal).sum()),
+            "lipschitz_gimbal_max": self.lipschitz_gimbal_max,
+            "worst": self.worst,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class P6Part:
+    """P6 (injectivity) as measured.
+
+    Attributes:
+        margin: the injectivity margin (``d_G`` in radians; nan where no pair of poses looks
+            different, e.g. ``SO3``); ``margin_outside_gimbal`` without gimbal poses.
+        by_source: the margin per source (``neighbours``, ``grid_pairs``, ``collisions``, ``random``).
+        pairs: how many pairs each source compared.
+        bad: ``(N,)`` per pose, in a grid pair whose ratio is at most ``P6_TOL``.
+        worst: the pairs with the smallest ratios.
+    """
+
+    margin: float
+    margin_outside_gimbal: float
+    by_source: dict[str, float]
+    pairs: dict[str, int]
+    bad: np.ndarray
+    worst: list[dict] = field(default_factory=list)
+
+    def summary(self) -> dict[str, Any]:
+        """The figures of ``to_dict()["P6"]`` (without ``holds``)."""
+        return {
+            "margin": self.margin,
+            "margin_outside_gimbal": self.margin_outside_gimbal,
+            "by_source": self.by_source,
+            "pairs": self.pairs,
+            "bad_poses": int(self.bad.sum()),
+            "worst": self.worst,
+        }
+
+
 @dataclass
 class CheckResult:
     """P1-P4 and P6 measured on one grid for one representation of one class or group.
@@ -63,45 +213,17 @@ class CheckResult:
         sym: the class (:class:`SymmetryClass`) or group (:class:`~sarr_viz.groups.RotationGroup`) checked.
         space: the space's name as asked (``"T"``, ``"so3"``, ...).
         grid: the rotation grid.
-        p1_deg: ``d_G(R, canonicalize(R))`` per pose, degrees.
-        p1_max_deg: its maximum.
-        p2_diff: per pose, the largest difference of the values to any visually identical pose.
-        p2_bad: per pose, ``p2_diff > P2_TOL``.
-        p2_violations: number of (pose, g) and (pose, pose) pairs with differing values.
-        p2_pairs_checked: how many such pairs were compared.
-        p2_grid_pairs: how many of them pair a grid pose with the first grid pose that looks
-            identical to it (found geometrically; one pair per pose that has a twin).
-        p2_worst: the worst pairs, up to ``max_worst`` of each kind (``partner`` is ``"R @ g"``
-            or ``"grid pose"``), as dicts with poses in degrees and the difference.
-        p3_deg: per pose, ``angle(C(C(R)), C(R))`` degrees; ``p3_max_deg`` its maximum.
-        p3_same_class: how many poses failing P3 have ``C(C(R))`` looking identical to ``C(R)``
-            (``d_G = 0``): another member of the same class, i.e. the representative is not unique
-            there (a tie), not a wrong decoding.
-        lipschitz: per pose local Lipschitz estimate w.r.t. ``d_G`` (nan where undefined).
-        lipschitz_max: max over non-gimbal poses; ``lipschitz_quantiles`` 50/90/99 %.
-        lipschitz_gimbal_max: max over gimbal poses (nan if none).
-        lipschitz_limit: the bound P4 is held to (SARR: largest finite kappa x slack / cos beta;
-            harmonic: the largest band, the embedding's Lipschitz bound).
-        jump: per pose, a discontinuity found by the jump test.
+        p1, p2, p3, p4, p6: what each property's measurement found (:class:`P1Part`, :class:`P2Part`,
+            :class:`P3Part`, :class:`P4Part`, :class:`P6Part`).
         gimbal: per pose, at or next to gimbal lock.
         holds: property -> whether it holds on the whole grid.
         holds_outside_gimbal: the same with gimbal poses left out.
         expected: property -> why its failure is expected (SPEC §3/§4), or None.
-        p4_worst: the poses with the largest Lipschitz estimate (non-gimbal first), each with
-            the neighbour it was measured against where that was a grid pose.
-        p4_pairs: how many pairs of neighbouring grid rotations P4 compared.
         mesh_report: with ``mesh``: the geometry's verdict (``kappa_mesh``, ``p1_max_mm``,
             ``p2_violations``, ``fits``, ``why``); ``holds`` then also has ``P1_mesh``/``P2_mesh``.
         mesh_p1_mm: with ``mesh``: per pose, how far (mm) the canonic pose looks from ``R``.
+        frame_change: SARR measured in the frame of its frame change (SPEC §3).
         representation: ``"sarr"`` or ``"harmonic"`` (the :class:`Subject`'s name).
-        p4_partner: per pose, the grid pose of the pair that gives its Lipschitz estimate
-            (-1 where a small turn gives it); None for a result built without it.
-        p6_margin: the injectivity margin (``d_G`` in radians; nan where no pair of poses looks
-            different, e.g. ``SO3``); ``p6_margin_outside_gimbal`` without gimbal poses.
-        p6_sources: the margin per source (``neighbours``, ``grid_pairs``, ``collisions``, ``random``).
-        p6_pairs: how many pairs each source compared.
-        p6_bad: per pose, in a grid pair whose ratio is at most ``P6_TOL``.
-        p6_worst: the pairs with the smallest ratios.
         shared_with: in :func:`check_all`, the row whose measurement this one repeats (the same
             group and embedding on the same grid), else None.
         seconds: wall time of the check.
@@ -110,40 +232,19 @@ class CheckResult:
     sym: SymmetryClass | RotationGroup
     space: str
     grid: RotationGrid
-    p1_deg: np.ndarray
-    p1_max_deg: float
-    p2_diff: np.ndarray
-    p2_bad: np.ndarray
-    p2_violations: int
-    p2_pairs_checked: int
-    p2_grid_pairs: int
-    p2_worst: list[dict]
-    p3_deg: np.ndarray
-    p3_max_deg: float
-    lipschitz: np.ndarray
-    lipschitz_max: float
-    lipschitz_quantiles: dict[str, float]
-    lipschitz_gimbal_max: float
-    lipschitz_limit: float
-    jump: np.ndarray
+    p1: P1Part
+    p2: P2Part
+    p3: P3Part
+    p4: P4Part
+    p6: P6Part
     gimbal: np.ndarray
     holds: dict[str, bool]
     holds_outside_gimbal: dict[str, bool]
     expected: dict[str, str | None]
-    p4_worst: list[dict] = field(default_factory=list)
-    p4_pairs: int = 0
-    p3_same_class: int = 0
     mesh_report: dict | None = None
     mesh_p1_mm: np.ndarray | None = None
     frame_change: bool = False
     representation: str = "sarr"
-    p4_partner: np.ndarray | None = None
-    p6_margin: float = math.nan
-    p6_margin_outside_gimbal: float = math.nan
-    p6_sources: dict[str, float] = field(default_factory=dict)
-    p6_pairs: dict[str, int] = field(default_factory=dict)
-    p6_bad: np.ndarray | None = None
-    p6_worst: list[dict] = field(default_factory=list)
     shared_with: str | None = None
     seconds: float = 0.0
 
@@ -195,44 +296,11 @@ class CheckResult:
             "grid": self.grid.name,
             "frame_change": self.frame_change,
             "poses": len(self.grid),
-            "P1": {"max_deg": self.p1_max_deg, "holds": self.holds["P1"]},
-            "P2": {
-                "violations": int(self.p2_violations),
-                "pairs_checked": int(self.p2_pairs_checked),
-                "grid_pairs": int(self.p2_grid_pairs),
-                "bad_poses": int(self.p2_bad.sum()),
-                "bad_poses_gimbal": int((self.p2_bad & self.gimbal).sum()),
-                "max_diff": float(self.p2_diff.max()) if len(self.p2_diff) else 0.0,
-                "worst": self.p2_worst,
-                "holds": self.holds["P2"],
-            },
-            "P3": {
-                "max_deg": self.p3_max_deg,
-                "bad_poses": int((self.p3_deg > P3_TOL_DEG).sum()),
-                "same_class_poses": int(self.p3_same_class),
-                "holds": self.holds["P3"],
-            },
-            "P4": {
-                "lipschitz_max": self.lipschitz_max,
-                "lipschitz_quantiles": self.lipschitz_quantiles,
-                "lipschitz_limit": self.lipschitz_limit,
-                "largest_finite_kappa": _largest_finite(kappa) if kappa is not None else None,
-                "neighbour_pairs": int(self.p4_pairs),
-                "jumps": int((self.jump & ~self.gimbal).sum()),
-                "jumps_gimbal": int((self.jump & self.gimbal).sum()),
-                "lipschitz_gimbal_max": self.lipschitz_gimbal_max,
-                "worst": self.p4_worst,
-                "holds": self.holds["P4"],
-            },
-            "P6": {
-                "margin": self.p6_margin,
-                "margin_outside_gimbal": self.p6_margin_outside_gimbal,
-                "by_source": self.p6_sources,
-                "pairs": self.p6_pairs,
-                "bad_poses": int(self.p6_bad.sum()) if self.p6_bad is not None else 0,
-                "worst": self.p6_worst,
-                "holds": self.holds["P6"],
-            },
+            "P1": {**self.p1.summary(), "holds": self.holds["P1"]},
+            "P2": {**self.p2.summary(self.gimbal), "holds": self.holds["P2"]},
+            "P3": {**self.p3.summary(), "holds": self.holds["P3"]},
+            "P4": {**self.p4.summary(self.gimbal, _largest_finite(kappa) if kappa is not None else None), "holds": self.holds["P4"]},
+            "P6": {**self.p6.summary(), "holds": self.holds["P6"]},
             "gimbal_poses": int(self.gimbal.sum()),
             "holds": dict(self.holds),
             "holds_outside_gimbal": dict(self.holds_outside_gimbal),
@@ -250,15 +318,14 @@ class CheckResult:
     def _per_pose(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             "euler_deg": np.round(self.grid.euler_deg, 6),
-            "p1_deg": self.p1_deg,
-            "p2_bad": self.p2_bad,
-            "p3_deg": self.p3_deg,
-            "lipschitz": self.lipschitz,
-            "jump": self.jump,
+            "p1_deg": self.p1.deg,
+            "p2_bad": self.p2.bad,
+            "p3_deg": self.p3.deg,
+            "lipschitz": self.p4.lipschitz,
+            "jump": self.p4.jump,
             "gimbal": self.gimbal,
+            "p6_bad": self.p6.bad,
         }
-        if self.p6_bad is not None:
-            out["p6_bad"] = self.p6_bad
         if self.mesh_p1_mm is not None:
             out["mesh_p1_mm"] = self.mesh_p1_mm
         return out

@@ -14,9 +14,10 @@ try:  # optional: BLAS on one thread while measuring (see _one_blas_thread)
 except ImportError:  # pragma: no cover - then BLAS keeps its own thread count
     threadpool_limits = None
 
-from .. import harmonic, sarr
+from .. import sarr
 from ..grids import RotationGrid
 from ..groups import RotationGroup, axis_angle_rotation, group_distance
+from ..representations import get_representation
 from ..symmetry import (
     Kappa,
     SymLike,
@@ -141,15 +142,14 @@ def sarr_subject(sym: SymLike, frame_change: bool = False, n_continuous: int = 1
     fc = sarr.frame_change_for(cls) if frame_change else None
     F = fc.F if fc is not None else np.eye(3)
     sym_f = fc.after if fc is not None else cls
+    rep = get_representation("sarr")  # the trainer's: sarr.forward, looked up at call time (tests swap it)
 
     def encode(R: Rotations) -> np.ndarray:
-        # sarr.forward is looked up at call time (tests swap it for broken representations).
-        M = R if fc is None else R @ F.T
-        return np.asarray(sarr.forward(M, sym_f)).reshape(*R.shape[:-2], 6)
+        return np.asarray(rep.encode(R if fc is None else R @ F.T, sym_f))
 
     G = cls.group()
     return Subject(
-        name="sarr",
+        name=rep.name,
         encode=encode,
         canonicalize=lambda R: sarr.canonicalize(R, cls, frame_change=fc is not None),
         distance=lambda R1, R2: visual_distance(R1, R2, cls),
@@ -180,25 +180,25 @@ def harmonic_subject(group: SymLike, n_continuous: int = 12, p2_per_pose: int = 
         p2_per_pose: P2 turns each pose by this many of the group's elements (round-robin).
     """
     G = resolve_group(group, prefer="group")
-    bands = harmonic.embedding_info(G).bands
+    rep = get_representation("harmonic")  # the trainer's: harmonic.encode, looked up at call time (tests swap it)
 
     def encode(R: Rotations) -> np.ndarray:
-        return np.asarray(harmonic.encode(R, G))  # looked up at call time (tests swap it)
+        return np.asarray(rep.encode(R, G))
 
     def decode(y: np.ndarray) -> Rotations:
-        return np.asarray(harmonic.decode(y, G))
+        return np.asarray(rep.decode(y, G))
 
     def twins(grid: RotationGrid) -> np.ndarray:
         return np.zeros((0, 2), dtype=np.int64) if G.is_finite else _visually_identical_pairs(grid, G)
 
     return Subject(
-        name="harmonic",
+        name=rep.name,
         encode=encode,
         canonicalize=lambda R: decode(encode(R)),
         distance=lambda R1, R2: group_distance(R1, R2, G),
         group_elements=_group_samples(G, n_continuous),
         identical_pairs=twins,
-        lipschitz_scale=float(max(bands, default=0)),
+        lipschitz_scale=rep.lipschitz(G) or 0.0,
         lipschitz_slack=1.0 + 1e-6,
         identity_radius=0.5 * float(rotation_angle(G.elements[1:]).min()) if G.is_finite and len(G.elements) > 1 else 0.0,
         euler_frame=None,

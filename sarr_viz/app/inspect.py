@@ -178,29 +178,17 @@ def _p2_reason(R: np.ndarray, euler: np.ndarray, index: int, d_deg: np.ndarray, 
 
 def _p4_reason(result: CheckResult, euler: np.ndarray, index: int, d_deg: np.ndarray, step_deg: float, sym: Any) -> str:
     """Why pose ``index`` fails P4: its Lipschitz estimate, the limit, the steepest neighbour."""
-    L = float(result.lipschitz[index])
-    text = f"**P4 fails**: local Lipschitz estimate L = **{L:.3g}**, above the limit {result.lipschitz_limit:.3g}"
-    if bool(result.jump[index]):
+    L = float(result.p4.lipschitz[index])
+    text = f"**P4 fails**: local Lipschitz estimate L = **{L:.3g}**, above the limit {result.p4.lipschitz_limit:.3g}"
+    if bool(result.p4.jump[index]):
         text += " (a jump: SARR changes by more than 1e-3 under a 1e-6 rad turn)"
-    partner = -1 if result.p4_partner is None else int(result.p4_partner[index])
+    partner = int(result.p4.partner[index])
     if partner >= 0:  # the pair the check took L from (not another neighbour)
         j = partner
         gap_j = float(np.linalg.norm(forward_from_euler(euler[j], sym) - forward_from_euler(euler[index], sym))) if result.representation == "sarr" else math.nan
         shown = f"|ΔSARR| = {gap_j:.3f}, " if math.isfinite(gap_j) else ""
         return text + f"; L comes from the pair with grid pose #{j} {_angles(np.degrees(euler[j]))}: d_G = {d_deg[j]:.2f}°, {shown}ratio {L:.3g}"
-    if result.p4_partner is not None:
-        return text + "; L comes from a small turn at this pose (the check's 1e-6 rad turns), not from a grid neighbour"
-    near = np.flatnonzero((d_deg > TWIN_DEG) & (d_deg <= 1.5 * step_deg))
-    if len(near):
-        gap = np.linalg.norm((forward_from_euler(euler[near], sym) - forward_from_euler(euler[index], sym)).reshape(len(near), 6), axis=1)
-        ratio = gap / np.radians(d_deg[near])
-        k = int(np.argmax(ratio))
-        j = int(near[k])
-        text += (
-            f"; steepest grid neighbour #{j} {_angles(np.degrees(euler[j]))}: d_G = {d_deg[j]:.1f}°, "
-            f"|ΔSARR| = {gap[k]:.3f}, ratio {ratio[k]:.3g}"
-        )
-    return text
+    return text + "; L comes from a small turn at this pose (the check's 1e-6 rad turns), not from a grid neighbour"
 
 
 def explain_violation(result: CheckResult, index: int, step_deg: float) -> str | None:
@@ -208,8 +196,7 @@ def explain_violation(result: CheckResult, index: int, step_deg: float) -> str |
 
     P2: the grid pose (or the pose ``R @ g`` off the grid) that looks identical (``d_G``
     below 1e-4 deg) but has the most different SARR.  P4: the local Lipschitz estimate
-    and limit of the check, and the grid neighbour (``d_G`` up to 1.5 steps) with the
-    largest ``|SARR(R) - SARR(R')| / d_G(R, R')``.  Gimbal-lock poses are named as such.
+    and limit of the check, and the pair it comes from (a grid neighbour or a small turn).  Gimbal-lock poses are named as such.
 
     Args:
         result: the check of the grid (``result.grid`` holds the poses).

@@ -7,13 +7,14 @@ import json
 import sys
 from typing import Any
 
-from ..analysis import DEFAULT_SPACES, check, check_all, format_table
+from ..analysis import DEFAULT_SPACES, REPRESENTATIONS, check, check_all, format_table
 from ..errors import InputError
 from ..geometry.detect import detect_symmetry
 from ..io.jsonfile import write_json
+from ..representations import get_representation
 from ..symmetry import resolve_group
 
-REPRS = ("sarr", "harmonic")
+REPRS = REPRESENTATIONS  # the codecs sarr-viz check measures
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -73,7 +74,7 @@ def _target(args: argparse.Namespace, rep: str) -> Any:
     """The class, kappa or group the flags name (a kappa detected from --mesh when none is given)."""
     if args.group is not None:
         group = resolve_group(args.group, prefer="group")
-        if rep == "sarr" and group.exact_kappa() is None:
+        if get_representation(rep).needs_kappa and group.exact_kappa() is None:
             raise InputError(
                 f"--group {args.group}: {group.type_name} (order {group.to_json()['order']}) has no per-axis kappa, "
                 "so SARR cannot express it; use --repr harmonic"
@@ -104,9 +105,10 @@ def _results(args: argparse.Namespace) -> list:
             representations=(args.repr,) if args.repr else REPRS,
         )
     rep = args.repr or "sarr"
-    if rep == "harmonic" and args.mesh:
-        raise InputError("--mesh judges SARR's canonic poses against the geometry; it does not apply to --repr harmonic")
-    if rep == "harmonic" and args.frame_change:
+    per_kappa = get_representation(rep).needs_kappa  # SARR: one kappa class; harmonic: any group
+    if not per_kappa and args.mesh:
+        raise InputError(f"--mesh judges SARR's canonic poses against the geometry; it does not apply to --repr {rep}")
+    if not per_kappa and args.frame_change:
         raise InputError("--frame-change applies to SARR; the harmonic embedding needs no frame change")
     target = _target(args, rep)
     spaces = tuple(args.space) if args.space else (("so3",) if args.group is not None else ("T",))

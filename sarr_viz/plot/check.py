@@ -43,11 +43,11 @@ def _fmt(x: float) -> str:
 def _summary(res: Any) -> str:
     q = res.status
     parts = [
-        f"P1 max {_fmt(res.p1_max_deg)}° ({q('P1')})",
-        f"P2 {res.p2_violations} of {res.p2_pairs_checked} pairs differ ({q('P2')})",
-        f"P3 max {_fmt(res.p3_max_deg)}° ({q('P3')})",
-        f"P4 L max {_fmt(res.lipschitz_max)} vs bound {_fmt(res.lipschitz_limit)}, "
-        f"{int((res.jump & ~res.gimbal).sum())} jumps off gimbal lock ({q('P4')})",
+        f"P1 max {_fmt(res.p1.max_deg)}° ({q('P1')})",
+        f"P2 {res.p2.violations} of {res.p2.pairs_checked} pairs differ ({q('P2')})",
+        f"P3 max {_fmt(res.p3.max_deg)}° ({q('P3')})",
+        f"P4 L max {_fmt(res.p4.lipschitz_max)} vs bound {_fmt(res.p4.lipschitz_limit)}, "
+        f"{int((res.p4.jump & ~res.gimbal).sum())} jumps off gimbal lock ({q('P4')})",
     ]
     return "  ·  ".join(parts[:3]) + "\n" + parts[3]
 
@@ -113,9 +113,9 @@ def _lipschitz_norm(res: Any) -> Any:
     """The log colour scale of the local Lipschitz estimates, wide enough to show the P4 bound."""
     from matplotlib.colors import LogNorm
 
-    L = np.asarray(res.lipschitz, dtype=np.float64)
+    L = np.asarray(res.p4.lipschitz, dtype=np.float64)
     finite = L[np.isfinite(L) & (L > 0)]
-    vmax = max(float(finite.max()) if finite.size else 1.0, res.lipschitz_limit * 1.5 if math.isfinite(res.lipschitz_limit) else 1.0)
+    vmax = max(float(finite.max()) if finite.size else 1.0, res.p4.lipschitz_limit * 1.5 if math.isfinite(res.p4.lipschitz_limit) else 1.0)
     vmin = max(min(float(finite.min()) if finite.size else 0.1, 0.5), vmax * 1e-3)
     return LogNorm(vmin=vmin, vmax=vmax)
 
@@ -138,7 +138,7 @@ def _lipschitz_colorbar(fig: Any, axes: list[Any], norm: Any, limit: float) -> N
 def _p2_panel(ax: Any, res: Any, panel: EulerPanel, s: float) -> None:
     """Green where SARR is unique, red where it is not, grey at gimbal lock."""
     idx = panel.index
-    bad, gim = np.asarray(res.p2_bad)[idx], np.asarray(res.gimbal)[idx]
+    bad, gim = np.asarray(res.p2.bad)[idx], np.asarray(res.gimbal)[idx]
     colors = np.where(bad, _BAD, np.where(gim, _GIMBAL, _OK))
     ax.scatter(panel.x, panel.y, s=s, c=list(colors), linewidths=0, zorder=2)
 
@@ -146,8 +146,8 @@ def _p2_panel(ax: Any, res: Any, panel: EulerPanel, s: float) -> None:
 def _p4_panel(ax: Any, res: Any, panel: EulerPanel, s: float, norm: Any) -> None:
     """The local Lipschitz estimate per pose, gimbal lock ringed grey, jumps crossed red."""
     idx = panel.index
-    L = np.asarray(res.lipschitz, dtype=np.float64)[idx]
-    gim, jump = np.asarray(res.gimbal)[idx], np.asarray(res.jump)[idx]
+    L = np.asarray(res.p4.lipschitz, dtype=np.float64)[idx]
+    gim, jump = np.asarray(res.gimbal)[idx], np.asarray(res.p4.jump)[idx]
     c = get_cmap("viridis")(norm(np.where(np.isfinite(L) & (L > 0), L, norm.vmin)))
     c[~np.isfinite(L)] = (1.0, 1.0, 1.0, 1.0)
     ax.scatter(panel.x, panel.y, s=s, c=c, linewidths=0, zorder=2)
@@ -160,7 +160,7 @@ def _p4_panel(ax: Any, res: Any, panel: EulerPanel, s: float, norm: Any) -> None
 def _check_legend(fig: Any, res: Any, drawn: list[str], so3: bool) -> None:
     from matplotlib.lines import Line2D
 
-    n_bad, n_gim, n_jump = int(res.p2_bad.sum()), int(res.gimbal.sum()), int(res.jump.sum())
+    n_bad, n_gim, n_jump = int(res.p2.bad.sum()), int(res.gimbal.sum()), int(res.p4.jump.sum())
     handles = [
         Line2D([], [], ls="", marker="o", mfc=_OK, mec="none", ms=6),
         Line2D([], [], ls="", marker="o", mfc=_BAD, mec="none", ms=6),
@@ -191,7 +191,7 @@ def _draw(res: Any, panels: list[EulerPanel], so3: bool, size: Any, dpi: float) 
     where = f"SO(3) (Euler grid every {grid.name.split('@')[-1]}°)" if so3 else f"{grid.name} ({len(grid)} poses)"
     fig.suptitle(f"Where SARR holds for {class_title(cls)} on {where}\n{_summary(res)}", fontsize=10)
     norm = _lipschitz_norm(res)
-    _lipschitz_colorbar(fig, list(axes[1]) if so3 else [axes[1, 0]], norm, res.lipschitz_limit)
+    _lipschitz_colorbar(fig, list(axes[1]) if so3 else [axes[1, 0]], norm, res.p4.lipschitz_limit)
     fig.get_layout_engine().execute(fig)
     drawn: list[str] = []
     for j, panel in enumerate(panels):

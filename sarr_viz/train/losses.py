@@ -51,7 +51,7 @@ def batch_classes(obj_ids: Iterable[int], object_class: Mapping[int, ObjectClass
 def uses_class_heads(rep: Any, class_heads: bool) -> bool:
     """Whether the network has one rotation output block per class (``class_heads``; harmonic
     always has, one block per class of its own size: see ``Representation.bind``)."""
-    return bool(class_heads) and rep.name != "harmonic"
+    return bool(class_heads) and not rep.per_class_blocks
 
 
 def class_outputs(rot: torch.Tensor, idx: np.ndarray, n_classes: int, per_class: bool) -> torch.Tensor:
