@@ -703,6 +703,31 @@ def test_sphere_figure_and_a_registered_representation(tmp_path, capsys):
         unregister_representation("axis_z")
 
 
+def test_every_training_representation_is_drawable(tmp_path):
+    """The figures draw the trainer's representations through their one class: a quaternion is
+    scipy's (x, y, z, w) up to sign, a canonic form needs a kappa, and the sphere map takes it."""
+    from scipy.spatial.transform import Rotation
+
+    from sarr_viz.plot.representation import representation
+    from sarr_viz.errors import SymmetryError
+    from sarr_viz.plot.so3 import plot_sphere
+
+    R = Rotation.random(50, random_state=3).as_matrix()
+    q = representation("quaternion", "II")
+    assert q.components == ("x", "y", "z", "w")
+    ref = Rotation.from_matrix(R).as_quat()
+    np.testing.assert_allclose(np.abs(np.einsum("ni,ni->n", q.encode(R), ref)), 1.0, atol=1e-12)
+    assert representation("SARR", "II").title == "SARR" and representation("sarr|C", "II").canonic_angles is not None
+    trig = representation("trig|C", "II")  # sin/cos of the canonic angles: kappa_z = 2 folds gamma into [0, 180)
+    g = np.radians(np.arange(0.0, 360.0, 7.0))
+    Rz = Rotation.from_euler("z", g[:, None]).as_matrix()
+    np.testing.assert_allclose(trig.encode(Rz)[:, trig.index("s_gamma")], np.sin(np.mod(g, np.pi)), atol=1e-9)
+    with pytest.raises(SymmetryError):
+        representation("trig|C", "T")  # no kappa expresses T
+    out = plot_sphere(tmp_path / "q.png", sym="II", repr_name="quaternion", component="w", step=10.0, dpi=40)
+    assert out.is_file() and _png(out).shape[0] > 0
+
+
 def test_euler_figures_take_a_group_that_a_kappa_expresses(tmp_path, capsys):
     from sarr_viz.plot.panels import resolve_class
 

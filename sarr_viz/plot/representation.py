@@ -2,9 +2,13 @@
 
 A :class:`Representation` is an ``encode`` function with its component names and display
 labels, a colour range, and optionally the canonic angles whose jumps are its symmetry
-boundaries.  :func:`register_representation` adds a factory ``group -> Representation`` under
-a name; ``"sarr"`` (:func:`sarr_representation`, kappa classes only) and ``"harmonic"``
-(:func:`harmonic_representation`, every group) ship here.  The sphere map
+boundaries.  The encoding, the component names and the Lipschitz bound are the trainer's
+(:mod:`sarr_viz.representations`, one class per representation): ``"sarr"``
+(:func:`sarr_representation`, kappa classes only) and ``"harmonic"``
+(:func:`harmonic_representation`, every group) add how the figures label and colour them, and
+every other trainer representation is drawn as it is (:func:`codec_representation`:
+``representation("quaternion", "II")``, ``"trig|C"``).  :func:`register_representation` adds a
+factory ``group -> Representation`` under a name (``--repr NAME``).  The sphere map
 (:mod:`sarr_viz.plot.sphere`), the Euler-angle figures (:mod:`sarr_viz.plot.panels`) and the
 curves (:mod:`sarr_viz.plot.curves`) all draw through it.
 
@@ -24,7 +28,9 @@ from .. import harmonic
 from ..colors import COMPONENT_LABELS
 from ..errors import InputError, SymmetryError
 from ..groups import RotationGroup
-from ..sarr import COMPONENTS, forward, gimbal_axis, matrix_to_canonical_euler, matrix_to_euler
+from ..representations import NAMES, get_representation
+from ..representations import Representation as TrainedRepresentation
+from ..sarr import gimbal_axis, matrix_to_canonical_euler, matrix_to_euler
 from ..symmetry import SymLike, SymmetryClass, resolve, resolve_group
 
 __all__ = [
@@ -36,6 +42,7 @@ __all__ = [
     "representation",
     "sarr_representation",
     "harmonic_representation",
+    "codec_representation",
     "default_component",
     "pick_component",
     "value_range",
@@ -127,15 +134,40 @@ def representation_names() -> tuple[str, ...]:
 
 
 def representation(name: str, group: RotationGroup | SymLike) -> Representation:
-    """Build a registered representation for a group.
+    """Build a registered representation (or any of the trainer's, :func:`codec_representation`) for a group.
 
     Raises:
         InputError: an unknown name.
         SymmetryError: a group the representation cannot express (SARR: a group without a kappa).
     """
-    if name not in _REGISTRY:
-        raise InputError(f"unknown representation {name!r}; choose from {', '.join(_REGISTRY)}")
-    return _REGISTRY[name](group)
+    if name in _REGISTRY:
+        return _REGISTRY[name](group)
+    try:
+        trained = get_representation(name)
+    except InputError:
+        raise InputError(f"unknown representation {name!r}; choose from {', '.join(_REGISTRY)} "
+                         f"(or a training representation: {', '.join(NAMES)}, with |C or |min)") from None
+    if trained.name in _REGISTRY and trained is get_representation(trained.name):  # an alias: "SARR", "sarr|C"
+        return _REGISTRY[trained.name](group)
+    return codec_representation(trained, group)
+
+
+def codec_representation(rep: str | TrainedRepresentation, group: RotationGroup | SymLike) -> Representation:
+    """Any of the trainer's representations (:func:`sarr_viz.representations.get_representation`) as the
+    figures draw it: its ``encode`` for the group (a kappa class where it needs one: SARR, ``|C`` forms),
+    its component names (as labels), a colour range symmetric about 0, its Lipschitz bound.
+
+    Raises:
+        SymmetryError: a form that needs a kappa and a group without one.
+    """
+    r = get_representation(rep)
+    g = resolve_group(group, prefer="group")
+    sym: SymmetryClass | RotationGroup = resolve(g) if r.needs_kappa else g
+    names = r.components(sym)
+    return Representation(
+        name=r.label, title=r.label, components=names, labels=names,
+        encode=lambda R: np.asarray(r.encode(R, sym)), lipschitz=r.lipschitz(sym),
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -183,12 +215,14 @@ def sarr_representation(group: RotationGroup | SymLike) -> Representation:
     """
     cls = resolve(group)
     gimbal = gimbal_axis(cls.kappa)
+    rep = get_representation("sarr")  # the trainer's
+    names = rep.components(cls)
     return Representation(
-        name="sarr",
-        title="SARR",
-        components=COMPONENTS,
-        labels=tuple(COMPONENT_LABELS[c] for c in COMPONENTS),
-        encode=lambda R: np.asarray(forward(R, cls)).reshape(*np.shape(R)[:-2], 6),
+        name=rep.name,
+        title=rep.label,
+        components=names,
+        labels=tuple(COMPONENT_LABELS[c] for c in names),
+        encode=lambda R: np.asarray(rep.encode(R, cls)),
         value_range=(-1.0, 1.0),
         canonic_angles=(lambda R: np.asarray(matrix_to_canonical_euler(R, cls)), lambda R: np.asarray(matrix_to_euler(R, gimbal=gimbal))),
         default=default_component(cls),
@@ -207,22 +241,23 @@ def harmonic_representation(group: RotationGroup | SymLike) -> Representation:
     :class:`~sarr_viz.errors.SymmetryError`).
     """
     g = resolve_group(group, prefer="group")
+    rep = get_representation("harmonic")  # the trainer's
     info = harmonic.embedding_info(g)
-    names = tuple(info.names)
+    names = rep.components(g)
     if not names:
         raise SymmetryError(f"group {g.spec()} (SO3) has no harmonic components: every pose looks the same")
     top = int(np.argmax(info.bands))  # the first block of the highest band
     start = info.slices[top].start if info.slices else 0
     return Representation(
-        name="harmonic",
+        name=rep.name,
         title="harmonic embedding",
         components=names,
         labels=tuple(f"$h_{{{n.replace(' ', ',')}}}$" for n in names),
-        encode=lambda R: np.asarray(harmonic.encode(R, g)),
+        encode=lambda R: np.asarray(rep.encode(R, g)),
         value_range=None,
         canonic_angles=None,
         default=names[start or 0],
-        lipschitz=float(max(info.bands)),
+        lipschitz=rep.lipschitz(g),
     )
 
 
