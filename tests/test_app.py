@@ -610,15 +610,31 @@ def test_check_keeps_sarr_colours_explains_failures_and_notes_zero(session, pane
 
 
 def test_inspect_names_the_lipschitz_value_where_p4_fails(session):
-    session.set_space("so3", 30.0)
-    session.set_class("tless:V")  # the class-V fold: discontinuous at alpha = 0/180 deg on SO(3)
+    """The Inspect text of a P4 failure names the pair it comes from and its ratio |dSARR| / d_G.
+
+    Derived by hand (SPEC §3) for class V (kappa 1,2,1) on T at the T1/T2 seam: the pose
+    (5, 0, g) and its neighbour (355, 0, g), which the fold takes to (175, 0, 180 - g).  Their
+    SARR differ only in c_alpha (cos 5 vs cos 175) and c_gamma (cos g vs -cos g), and d_G is the
+    10 deg turn about x between them (the group's other element, Ry(pi), is farther), so
+    L = 2 sqrt(cos^2 5deg + cos^2 g) / (10 deg in radians).
+    """
+    import re
+
+    session.set_space("T", 5.0)
+    session.set_class("tless:V")  # the class-V fold: T crosses alpha = 0 at the T1/T2 seam
     session.set_check(True)
-    res = session._check
-    p4 = session.violations("p4")
-    assert len(p4)
-    i = int(p4[0])
-    session.select(i)
-    assert "P4 fails" in session.why and f"{res.p4.lipschitz[i]:.3g}" in session.why and f"{res.p4.lipschitz_limit:.3g}" in session.why
+    euler = session._check.grid.euler_deg
+    p4 = set(int(k) for k in session.violations("p4"))
+    for g in (0.0, 40.0, 90.0, 155.0):
+        i = int(np.flatnonzero(np.all(np.isclose(euler, (5.0, 0.0, g)), axis=1))[0])
+        expected = 2.0 * math.hypot(math.cos(math.radians(5.0)), math.cos(math.radians(g))) / math.radians(10.0)
+        assert i in p4
+        session.select(i)
+        m = re.search(r"L = \*\*([0-9.e+-]+)\*\*, above the limit ([0-9.e+-]+).*pair with grid pose #(\d+)", session.why)
+        assert m and "P4 fails" in session.why, session.why
+        assert m.group(1) == f"{expected:.3g}" and f"ratio {expected:.3g}" in session.why
+        np.testing.assert_allclose(euler[int(m.group(3))], (355.0, 0.0, g))  # the neighbour across the seam
+        assert float(m.group(2)) == 3.0 < expected  # the limit: slack 1.5 x kappa_y 2 / cos(beta = 0)
 
 
 def test_check_runs_in_the_background_for_browser_clients(server):
