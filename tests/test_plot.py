@@ -708,8 +708,8 @@ def test_every_training_representation_is_drawable(tmp_path):
     scipy's (x, y, z, w) up to sign, a canonic form needs a kappa, and the sphere map takes it."""
     from scipy.spatial.transform import Rotation
 
-    from sarr_viz.plot.representation import representation
     from sarr_viz.errors import SymmetryError
+    from sarr_viz.plot.representation import representation
     from sarr_viz.plot.so3 import plot_sphere
 
     R = Rotation.random(50, random_state=3).as_matrix()

@@ -33,7 +33,7 @@ from ..groups import RotationGroup
 from ..sarr import COMPONENTS
 from ..sarr import symmetry_boundaries as sarr_symmetry_boundaries
 from ..symmetry import SymLike, SymmetryClass, format_kappa, resolve, resolve_group
-from .representation import Representation, default_component, is_constant, representation, value_range
+from .representation import Representation, default_component, is_constant, needs_kappa, representation, value_range
 
 __all__ = [
     "ComponentChoice",
@@ -183,7 +183,7 @@ def euler_subject(
             to ``--repr harmonic`` and ``sarr-viz plot so3``); a group the representation
             cannot express (the harmonic embedding of ``SO3``).
     """
-    if repr_name == "sarr" or group is None:
+    if needs_kappa(repr_name) or group is None:  # SARR: a kappa class (the codec says so)
         cls = resolve_class(sym, kappa, group, harmonic_hint=True)
         g = resolve_group(group, prefer="group") if group is not None else cls.group()
         return _subject(cls, g, repr_name, class_title(cls))

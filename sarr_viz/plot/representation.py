@@ -43,6 +43,7 @@ __all__ = [
     "sarr_representation",
     "harmonic_representation",
     "codec_representation",
+    "needs_kappa",
     "default_component",
     "pick_component",
     "value_range",
@@ -150,6 +151,15 @@ def representation(name: str, group: RotationGroup | SymLike) -> Representation:
     if trained.name in _REGISTRY and trained is get_representation(trained.name):  # an alias: "SARR", "sarr|C"
         return _REGISTRY[trained.name](group)
     return codec_representation(trained, group)
+
+
+def needs_kappa(name: str) -> bool:
+    """Whether the representation ``name`` is one kappa class's (SARR, a trainer ``|C`` form: its codec
+    says so); False for one that takes any group, and for a registered representation the trainer does not know."""
+    try:
+        return get_representation(name).needs_kappa
+    except InputError:
+        return False
 
 
 def codec_representation(rep: str | TrainedRepresentation, group: RotationGroup | SymLike) -> Representation:
