@@ -470,6 +470,8 @@ class _Harmonic(_Codec):
         return rep._encode_harmonic(R, kappa)
 
     def decode(self, rep: "Representation", out: Any, kappa: Any) -> Any:
+        if not rep.blocks and isinstance(kappa, RotationGroup):
+            return harmonic.decode(out, kappa)  # the group as given
         return _per_group(lambda x, c: harmonic.decode(x[..., rep._block(c)[0]], rep._block(c)[1]), out, kappa, 1)
 
 
@@ -558,12 +560,12 @@ class Representation:
 
     def components(self, sym: Any) -> tuple[str, ...]:
         """The names of the ``encode`` output components for the symmetry ``sym`` (one class or group)."""
-        return self._codec.component_names(self, self._single_group(_sample_classes(sym, ())))
+        return self._codec.component_names(self, self._one_group(sym))
 
     def lipschitz(self, sym: Any) -> float | None:
         """A bound on ``|encode(R1) - encode(R2)| / angle(R1, R2)`` (radians) for ``sym`` that holds
         everywhere (harmonic: its largest band), or None (none known, or a jump: SARR at gimbal lock)."""
-        return self._codec.lipschitz(self, self._single_group(_sample_classes(sym, ())))
+        return self._codec.lipschitz(self, self._one_group(sym))
 
     def bind(self, classes: Sequence[Any]) -> "Representation":
         """This representation for a network trained on ``classes`` (kappa, class or group specs).
@@ -597,6 +599,12 @@ class Representation:
 
     # -- harmonic ------------------------------------------------------------------------
     @staticmethod
+    def _one_group(sym: Any) -> RotationGroup:
+        """The group of one symmetry; a :class:`~sarr_viz.groups.RotationGroup` as given (the order of its
+        elements decides the last digits of a harmonic decode), not its class's group."""
+        return sym if isinstance(sym, RotationGroup) else Representation._single_group(_sample_classes(sym, ()))
+
+    @staticmethod
     def _single_group(classes: list[tuple[ObjectClass, Any]]) -> RotationGroup:
         if len(classes) > 1:
             raise InputError("harmonic: samples of several groups need one output block each: bind the representation "
@@ -617,7 +625,7 @@ class Representation:
         lead = tuple(R.shape[:-2])
         classes = _sample_classes(sym, lead)
         if not self.blocks:
-            return harmonic.encode(R, self._single_group(classes))
+            return harmonic.encode(R, sym if isinstance(sym, RotationGroup) else self._single_group(classes))
         out = zeros_like_shape((*lead, self.size), R)
         for c, idx in classes:
             sl, g = self._block(c)
