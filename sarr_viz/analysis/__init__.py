@@ -25,7 +25,8 @@ Poses at or next to gimbal lock (``beta = +-90 deg``, where any Euler-based repr
 discontinuous) are masked in ``gimbal`` and reported separately.  Per-pose arrays are
 aligned with ``result.grid.euler`` so plots and the web app can colour violations.
 
-The package's parts: :mod:`.result` (tolerances, :class:`CheckResult`), :mod:`.subjects`
+The package's parts: :mod:`.result` (tolerances, :class:`CheckResult` and its per-property parts
+:class:`P1Part` ... :class:`P6Part`), :mod:`.subjects`
 (:class:`Subject` and the SARR / harmonic subjects), :mod:`.measurements` (:func:`measure`)
 and :mod:`.report` (:func:`check`, :func:`check_all`, the table, the violation masks).
 """
@@ -55,11 +56,21 @@ from .result import (
     PROPERTIES,
     REPRESENTATIONS,
     CheckResult,
+    P1Part,
+    P2Part,
+    P3Part,
+    P4Part,
+    P6Part,
 )
 from .subjects import Findings, Subject, harmonic_subject, sarr_subject
 
 __all__ = [
     "CheckResult",
+    "P1Part",
+    "P2Part",
+    "P3Part",
+    "P4Part",
+    "P6Part",
     "Findings",
     "Subject",
     "sarr_subject",
