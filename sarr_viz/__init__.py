@@ -19,7 +19,7 @@ __version__ = "0.1.0"
 
 from .errors import InputError, SarrVizError, SymmetryError
 from .grids import RotationGrid, make_grid, random_so3, so3_grid, tless_grid
-from .groups import RotationGroup, identify_group, named_group, parse_group
+from .groups import RotationGroup, identify_group, named_group
 from .sarr import (
     COMPONENTS,
     canonicalize,
@@ -41,6 +41,7 @@ from .symmetry import (
     SymmetryClass,
     class_for_object,
     get_class,
+    parse_group,
     parse_kappa,
     resolve,
     resolve_group,

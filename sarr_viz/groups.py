@@ -31,7 +31,6 @@ import os
 import re
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 from typing import Any, Literal, Mapping, Sequence
 
 import numpy as np
@@ -51,7 +50,6 @@ from ._backend import (
     where,
 )
 from .errors import InputError, SarrVizWarning, SymmetryError
-from .io.jsonfile import read_json  # a base utility (errors and atomic writes only), not the BOP layer
 
 __all__ = [
     "GroupKind",
@@ -65,13 +63,13 @@ __all__ = [
     "group_from_kappa",
     "group_from_rotations",
     "group_from_bop",
-    "group_from_file",
     "group_from_elements",
     "validate_group_elements",
     "identify_group",
     "same_group",
     "parse_group",
     "is_group_spec",
+    "group_file_path",
     "group_distance",
     "group_trace_matrix",
     "nearest_to_identity",
@@ -809,8 +807,8 @@ def is_group_spec(text: str) -> bool:
     return True
 
 
-def parse_group(spec: str | RotationGroup, base_dir: str | os.PathLike | None = None) -> RotationGroup:
-    """Turn a group spec into a :class:`RotationGroup`.
+def parse_group(spec: str | RotationGroup) -> RotationGroup:
+    """Turn a group spec's text into a :class:`RotationGroup` (no file is read here).
 
     Accepted (the one syntax; in ``group`` arguments a bare ``I`` is the icosahedral group):
 
@@ -818,22 +816,22 @@ def parse_group(spec: str | RotationGroup, base_dir: str | os.PathLike | None = 
       standard frame;
     * ``NAME@rx,ry,rz``: with the frame given as a rotation vector in radians;
     * ``NAME@axis=x,y,z``: with the main axis given (the smallest rotation taking z to it);
-    * ``group:NAME...``: the same, explicitly (needed for ``I`` where a class is also meant);
-    * ``group:FILE.json``: a JSON object with ``"group"`` (a spec, or ``{"type", "frame"}`` as
-      ``detect --json`` writes), or ``"elements"`` (a list of 3x3 or 9-number rotations), or
-      BOP ``symmetries_discrete`` / ``symmetries_continuous``.
+    * ``group:NAME...``: the same, explicitly (needed for ``I`` where a class is also meant).
+
+    ``group:FILE.json`` is read a layer up, by :func:`sarr_viz.symmetry.parse_group` (the one
+    every command and ``sarr_viz.parse_group`` use); this pure group maths reads no files.
 
     Raises:
-        SymmetryError: naming the value and the accepted forms.
+        SymmetryError: naming the value and the accepted forms; for ``group:FILE.json``, that
+            files are read by :func:`sarr_viz.symmetry.parse_group`.
     """
     if isinstance(spec, RotationGroup):
         return spec
     text = str(spec).strip()
     if text.lower().startswith("group:"):
         body = text[6:].strip()
-        if body.lower().endswith(".json") or os.sep in body or "/" in body:
-            path = Path(body) if base_dir is None or Path(body).is_absolute() else Path(base_dir) / body
-            return group_from_file(path)
+        if group_file_path(text):
+            raise SymmetryError(f"group {spec!r} names a file: read it with sarr_viz.symmetry.parse_group, not sarr_viz.groups")
         text = body
     name, at, frame_text = text.partition("@")
     frame_text = frame_text.strip()
@@ -844,6 +842,15 @@ def parse_group(spec: str | RotationGroup, base_dir: str | os.PathLike | None = 
     if frame_text.lower().startswith("axis="):
         return named_group(name, axis=_three_numbers(frame_text[5:], spec))
     return named_group(name, frame=np.array(_three_numbers(frame_text, spec)))
+
+
+def group_file_path(spec: str) -> str | None:
+    """The file a ``group:FILE.json`` spec names (``FILE.json``), or None for every other spec."""
+    text = str(spec).strip()
+    if not text.lower().startswith("group:"):
+        return None
+    body = text[6:].strip()
+    return body if body.lower().endswith(".json") or os.sep in body or "/" in body else None
 
 
 def _three_numbers(text: str, spec: object) -> list[float]:
@@ -917,31 +924,6 @@ def group_from_elements(elements: Any, source: str) -> RotationGroup:
             stacklevel=2,
         )
     return group
-
-
-def group_from_file(path: str | os.PathLike) -> RotationGroup:
-    """Read a group from a JSON file (the forms :func:`parse_group` lists for ``group:FILE``)."""
-    data = read_json(path)
-    src = str(path)
-    if not isinstance(data, Mapping):
-        raise SymmetryError(f"{src}: expected a JSON object with 'group', 'elements' or BOP symmetries")
-    if "group" in data:
-        g = data["group"]
-        if isinstance(g, str):
-            return parse_group(g)
-        if isinstance(g, Mapping) and "spec" in g:
-            return parse_group(str(g["spec"]))
-        if isinstance(g, Mapping) and "type" in g:
-            return named_group(str(g["type"]), frame=g.get("frame"), axis=g.get("axis"))
-        raise SymmetryError(f"{src}: 'group' must be a spec string or an object with 'type' (and 'frame')")
-    if "elements" in data:
-        return group_from_elements(data["elements"], src)
-    if "symmetries_discrete" in data or "symmetries_continuous" in data:
-        try:
-            return group_from_bop(data, source=src)
-        except InputError as exc:
-            raise SymmetryError(str(exc)) from None
-    raise SymmetryError(f"{src}: expected a JSON object with 'group', 'elements' or BOP symmetries")
 
 
 # --------------------------------------------------------------------------------------

@@ -28,7 +28,7 @@ import numpy as np
 from .analysis import P1_TOL_DEG
 from .errors import InputError
 from .grids import random_so3
-from .groups import RotationGroup, is_group_spec, parse_group
+from .groups import RotationGroup, is_group_spec
 from .io.atomic import check_writable
 from .io.bop import PoseTable, filter_targets, read_results, read_targets, write_results
 from .io.jsonfile import read_json
@@ -41,6 +41,7 @@ from .symmetry import (
     class_from_group,
     known_failure,
     load_class_map,
+    parse_group,
     parse_kappa,
     resolve,
     resolve_group,
@@ -93,7 +94,7 @@ class GroupClass:
 
     Attributes:
         name: ``"group:"`` + the group's spec (``"group:T"``, ``"group:O@0.1,0.2,0.3"``).
-        spec: the spec :func:`~sarr_viz.groups.parse_group` reads.
+        spec: the spec :func:`~sarr_viz.symmetry.parse_group` reads.
         space: default rotation space (``"so3"``).
         description: one line for humans (type, order, axes).
         object_ids: dataset object ids of this class (usually empty).

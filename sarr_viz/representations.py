@@ -114,10 +114,10 @@ from ._backend import swap_last as _swap
 from ._backend import unit as _unit
 from .conversions import _check_last, matrix_to_quaternion_xyzw, quaternion_xyzw_to_matrix, sixd_to_matrix
 from .errors import InputError
-from .groups import RotationGroup, parse_group
+from .groups import RotationGroup
 from .mapping import GroupClass, ObjectClass, resolve_object_class
 from .sarr import matrix_to_canonical_euler
-from .symmetry import Kappa, SymmetryClass, SymmetryError
+from .symmetry import Kappa, SymmetryClass, SymmetryError, parse_group
 
 __all__ = [
     "NAMES",

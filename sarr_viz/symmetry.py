@@ -10,6 +10,7 @@ right: ``R`` and ``R @ g`` look identical.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Literal, Mapping, Sequence, Union
 
@@ -22,11 +23,16 @@ from .groups import (
     axis_rotation,
     group_closure,
     group_distance,
+    group_file_path,
+    group_from_bop,
+    group_from_elements,
     group_from_kappa,
     is_group_spec,
-    parse_group,
+    named_group,
     rotation_angle,
 )
+from .groups import parse_group as _parse_group_text
+from .io.jsonfile import read_json
 
 __all__ = [
     "Kappa",
@@ -47,6 +53,8 @@ __all__ = [
     "SymmetryGroup",
     "symmetry_group",
     "resolve_group",
+    "parse_group",
+    "group_from_file",
     "visual_distance",
     "rotation_angle",
     "axis_rotation",
@@ -406,7 +414,7 @@ def resolve_group(value: SymLike, prefer: Literal["class", "group"] = "class") -
     Accepted: a ``RotationGroup``; a ``SymmetryClass``; a kappa (tuple or ``"1,1,inf"``); a
     class name (``"II"``, ``"itodd:IX"``, ``"CUBE"``); a group spec (``"O"``, ``"D6"``,
     ``"T@0.1,0.2,0.3"``, ``"C4@axis=1,0,0"``, ``"group:FILE.json"``, see
-    :func:`~sarr_viz.groups.parse_group`).
+    :func:`parse_group`).
 
     Args:
         prefer: which reading wins for a text that is both a class and a group name (only
@@ -431,6 +439,62 @@ def resolve_group(value: SymLike, prefer: Literal["class", "group"] = "class") -
                 return parse_group(text)
             raise SymmetryError(f"invalid symmetry {value!r}: expected {ACCEPTED_FORMS}") from None
     return resolve(value).group()
+
+
+def parse_group(spec: str | RotationGroup, base_dir: str | os.PathLike | None = None) -> RotationGroup:
+    """Turn a group spec into a :class:`~sarr_viz.groups.RotationGroup`, reading ``group:FILE.json``.
+
+    The text forms are :func:`sarr_viz.groups.parse_group`'s (``NAME[@FRAME]``, ``group:NAME``);
+    ``group:FILE.json`` is read here by :func:`group_from_file` (relative to ``base_dir`` when
+    given, else to the working folder).
+
+    Raises:
+        SymmetryError: naming the value and the accepted forms, or the file and what is wrong in it.
+    """
+    if not isinstance(spec, RotationGroup) and (body := group_file_path(str(spec))) is not None:
+        path = body if base_dir is None or os.path.isabs(body) else os.path.join(base_dir, body)
+        return group_from_file(path)
+    return _parse_group_text(spec)
+
+
+def group_from_file(path: str | os.PathLike) -> RotationGroup:
+    """Read a group from a JSON file: an object with ``"group"`` (a spec's text, or
+    ``{"type", "frame"}`` as ``detect --json`` writes), or ``"elements"`` (a list of 3x3 or
+    9-number rotations, see :func:`~sarr_viz.groups.group_from_elements`), or BOP
+    ``symmetries_discrete`` / ``symmetries_continuous``.
+
+    Raises:
+        SymmetryError: naming the file and what is wrong in it (a missing or unreadable file
+            raises the :class:`~sarr_viz.errors.InputError` of :func:`~sarr_viz.io.jsonfile.read_json`).
+    """
+    data = read_json(path)
+    src = str(path)
+    if not isinstance(data, Mapping):
+        raise SymmetryError(f"{src}: expected a JSON object with 'group', 'elements' or BOP symmetries")
+    try:
+        if "group" in data:
+            return _file_group_entry(data["group"], src)
+        if "elements" in data:
+            return group_from_elements(data["elements"], src)
+        if "symmetries_discrete" in data or "symmetries_continuous" in data:
+            return group_from_bop(data, source=src)
+    except InputError as exc:
+        raise SymmetryError(str(exc)) from None
+    raise SymmetryError(f"{src}: expected a JSON object with 'group', 'elements' or BOP symmetries")
+
+
+def _file_group_entry(g: object, src: str) -> RotationGroup:
+    """A group file's ``"group"`` entry: a spec's text (no further file) or ``{"type", "frame"}``."""
+    try:
+        if isinstance(g, str):
+            return _parse_group_text(g)
+        if isinstance(g, Mapping) and "spec" in g:
+            return _parse_group_text(str(g["spec"]))
+        if isinstance(g, Mapping) and "type" in g:
+            return named_group(str(g["type"]), frame=g.get("frame"), axis=g.get("axis"))
+    except SymmetryError as exc:
+        raise SymmetryError(f"{src}: 'group': {exc}") from None
+    raise SymmetryError(f"{src}: 'group' must be a spec string or an object with 'type' (and 'frame')")
 
 
 def visual_distance(R1: Any, R2: Any, sym: SymLike) -> Any:

@@ -230,18 +230,35 @@ def test_bad_group_specs_name_the_value(bad):
 def test_group_files(tmp_path):
     p = tmp_path / "g.json"
     p.write_text(json.dumps({"group": "D6@0,0,0.5"}))
-    assert G.parse_group(f"group:{p}").type_name == "D6"
+    assert S.parse_group(f"group:{p}").type_name == "D6"
     p.write_text(json.dumps({"group": G.named_group("T", frame=[0.3, 0.1, 0.0]).to_json()}))
-    assert G.same_group(G.parse_group(f"group:{p}"), G.named_group("T", frame=[0.3, 0.1, 0.0]))
+    assert G.same_group(S.parse_group(f"group:{p}"), G.named_group("T", frame=[0.3, 0.1, 0.0]))
     p.write_text(json.dumps({"elements": Rotation.create_group("O").as_matrix().reshape(-1, 9).tolist()}))
-    assert G.parse_group(f"group:{p}").type_name == "O"
+    assert S.parse_group(f"group:{p}").type_name == "O"
     p.write_text(json.dumps({"symmetries_continuous": [{"axis": [0, 0, 1], "offset": [0, 0, 0]}]}))
-    assert G.parse_group(f"group:{p}").type_name == "Cinf"
+    assert S.parse_group(f"group:{p}").type_name == "Cinf"
     p.write_text("[1, 2]")
     with pytest.raises(SymmetryError, match="g.json"):
-        G.parse_group(f"group:{p}")
+        S.parse_group(f"group:{p}")
     with pytest.raises(InputError, match="no such file"):
-        G.parse_group(f"group:{tmp_path / 'missing.json'}")
+        S.parse_group(f"group:{tmp_path / 'missing.json'}")
+    p.write_text(json.dumps({"group": "O@1,nan,0"}))  # a bad spec inside the file names the file
+    with pytest.raises(SymmetryError, match=r"g.json: 'group': invalid group"):
+        S.parse_group(f"group:{p}")
+    p.write_text(json.dumps({"group": f"group:{p}"}))  # a file naming a file (here itself) is refused, not followed
+    with pytest.raises(SymmetryError, match="names a file"):
+        S.parse_group(f"group:{p}")
+
+
+def test_the_group_maths_reads_no_file_but_names_where_files_are_read(tmp_path):
+    p = tmp_path / "g.json"
+    p.write_text(json.dumps({"group": "D6"}))
+    with pytest.raises(SymmetryError, match="sarr_viz.symmetry.parse_group"):
+        G.parse_group(f"group:{p}")
+    assert G.parse_group("group:I").order == 60  # a named group after group: is text, not a file
+    assert S.resolve_group(f"group:{p}").type_name == "D6" and S.resolve(f"group:{p}").kappa == (2.0, 2.0, 6.0)
+    import sarr_viz
+    assert sarr_viz.parse_group is S.parse_group  # the public one reads files
 
 
 @pytest.mark.parametrize("name", ["C3", "D2", "D5", "T", "O", "I", "Cinf", "Dinf"])

@@ -160,6 +160,12 @@ def test_imports_go_downward_only(package_graph):
     assert upward == []
 
 
+def test_the_group_maths_reads_no_files(package_graph):
+    """``groups`` (layer 1) imports nothing of ``io``: group files are read a layer up, in ``symmetry``."""
+    assert sorted(t for t in package_graph["sarr_viz.groups"] if t.startswith("sarr_viz.io")) == []
+    assert "open(" not in (PKG / "groups.py").read_text(encoding="utf-8")
+
+
 def test_the_cycle_finder_finds_a_cycle():
     """The oracle itself: a two-module loop and a three-module loop are reported."""
     edges = {"a": {"b"}, "b": {"a"}, "c": {"d"}, "d": {"e"}, "e": {"c"}, "f": set()}
@@ -262,8 +268,8 @@ SIZE_ALLOWED: dict[str, str] = {
                          "parallel; to split into reading/matching, scoring and the result table",
     "sarr_viz.io.bop": "grew with the authors' reading rules (issue 19) and the inf/nan checks (issue 24); "
                        "the column parser and the CSV writer are to split",
-    "sarr_viz.groups": "group_from_file's file reading moves up to symmetry (issue 22 item 4) after issue 24's "
-                       "group-spec validation lands in groups; the rest is the group maths",
+    "sarr_viz.groups": "the group maths (construction, identification, BOP symmetries, d_G; no file I/O since "
+                       "group_from_file moved up to symmetry); to split into construction and d_G",
     "sarr_viz.datasets": "its comma-list parsing moved to symmetry (issue 22 item 4); the renderer's parts "
                          "(targets, scenes, workers, records) are not split yet",
 }

@@ -27,9 +27,9 @@ import numpy as np
 
 from .. import harmonic
 from ..errors import InputError, SymmetryError
-from ..groups import RotationGroup, nearest_to_identity, parse_group
+from ..groups import RotationGroup, nearest_to_identity
 from ..sarr import COMPONENTS, canonicalize
-from ..symmetry import Kappa, SymmetryClass, resolve
+from ..symmetry import Kappa, SymmetryClass, parse_group, resolve
 
 __all__ = [
     "GROUP_PREFIX",

@@ -23,8 +23,7 @@ from typing import Any, Callable, Sequence, TextIO
 
 from ..errors import InputError
 from ..geometry import ASSETS_DIR
-from ..groups import parse_group
-from ..symmetry import resolve
+from ..symmetry import parse_group, resolve
 from .choice import check_component, group_name, is_group_name, symmetry_choice
 from .files import FileAccess
 from .gui import ExplorerGui, colorbar_for

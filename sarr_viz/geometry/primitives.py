@@ -26,10 +26,10 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InputError, SymmetryError
-from ..groups import RotationGroup, group_from_kappa, named_group, parse_group, same_group
+from ..groups import RotationGroup, group_from_kappa, named_group, same_group
 from ..io.atomic import atomic_write_bytes, atomic_write_text
 from ..io.jsonfile import read_json
-from ..symmetry import SymLike, format_kappa, kappa_to_json, parse_kappa, resolve
+from ..symmetry import SymLike, format_kappa, kappa_to_json, parse_group, parse_kappa, resolve
 from .mesh import load_mesh, surface_centroid
 
 __all__ = [
