@@ -112,16 +112,39 @@ def axis_angle_rotation(axis: Any, angle: Any) -> np.ndarray:
     return Rotation.from_rotvec(u * np.asarray(angle, dtype=np.float64)[..., None]).as_matrix()
 
 
-def rotation_angle(R: np.ndarray) -> np.ndarray:
-    """Rotation angle of ``(..., 3, 3)`` matrices in radians, in [0, pi], numerically stable.
+def rotation_angle(R: Any) -> Any:
+    """Rotation angle of ``(..., 3, 3)`` matrices in radians, in [0, pi]: the one angle formula.
 
-    Uses ``2 asin(|R - I|_F / sqrt(8))``, exact near 0 where ``arccos`` of the trace is not.
+    ``atan2(sin, cos)`` of the full angle: ``sin = |vee(R - R^T)| / 2`` (the skew part's axial
+    vector) and ``cos = (tr R - 1) / 2``.  Both are read from entries of ``R`` without
+    cancellation where it matters, so the angle is exact to rounding (about 1e-16 rad, as
+    scipy's ``Rotation.magnitude``) at 0, at pi and between.  The half-angle forms lose digits
+    near pi: ``2 asin(|R - I|_F / sqrt 8)`` up to 5e-8 rad, ``2 atan2(|R - I|_F / sqrt 8,
+    sqrt(1 + tr R) / 2)`` up to 2e-8 (the rounding of ``1 + tr R`` is under a square root);
+    ``arccos((tr R - 1) / 2)`` loses half the digits near 0.  ``d_G`` takes the angle of its
+    chosen product with it.
+
+    Args:
+        R: ``(..., 3, 3)`` rotations (any matrix gives a value in [0, pi]; nan entries give
+            nan).  numpy (any dtype; computed and returned in float64) or a torch tensor (its
+            floating dtype and device kept, integers as float64): a tensor comes back, with
+            finite gradients at 0 and pi (the norm's square root is floored above 0).
+
+    Returns:
+        ``(...)`` angles in [0, pi], numpy float64 or a tensor like ``R``.
+
+    Raises:
+        ValueError: naming the shape, unless ``(..., 3, 3)``.
     """
-    R = np.asarray(R, dtype=np.float64)
-    if R.shape[-2:] != (3, 3):
-        raise ValueError(f"expected (..., 3, 3) rotations, got shape {R.shape}")
-    d = np.linalg.norm((R - np.eye(3)).reshape(*R.shape[:-2], 9), axis=-1)
-    return 2.0 * np.arcsin(np.clip(d / math.sqrt(8.0), 0.0, 1.0))
+    ns = namespace(R)
+    R = ns.asarray(R)
+    if tuple(R.shape[-2:]) != (3, 3):
+        raise ValueError(f"expected (..., 3, 3) rotations, got shape {tuple(R.shape)}")
+    sx, sy, sz = R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]
+    # torch: floored above 0 inside the square root, so gradients stay finite at 0 and pi.
+    sin2 = ns.sqrt(grad_floor(sx * sx + sy * sy + sz * sz))  # 2 sin(angle)
+    cos2 = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0  # 2 cos(angle)
+    return ns.atan2(sin2, cos2)
 
 
 def _project(m: np.ndarray) -> np.ndarray:
@@ -936,8 +959,8 @@ def group_distance(R1: Any, R2: Any, group: RotationGroup) -> Any:
     Finite groups take the element with the largest ``tr(R1^T R2 g)``; a continuous axis
     ``u`` has a closed form per coset representative ``h``: with ``N = R1^T R2 h`` the best
     turn about ``u`` is by ``phi = atan2(tr(N [u]x), tr N - u.N.u)``.  The angle of the chosen
-    product ``P`` is then taken in the stable form ``2 atan2(|P - I|_F / sqrt 8, sqrt(1 + tr P) / 2)``,
-    exact near 0 (where ``arccos`` of the trace loses half the digits).
+    product ``P`` is then taken by :func:`rotation_angle` (``atan2`` of the full angle's sine
+    and cosine, exact to rounding near 0 and pi).
 
     Args:
         R1, R2: ``(..., 3, 3)`` rotations (broadcast against each other); numpy arrays or
@@ -955,9 +978,9 @@ def group_distance(R1: Any, R2: Any, group: RotationGroup) -> Any:
     R2 = np.asarray(R2, dtype=np.float64)
     if group.is_so3:
         return np.zeros(np.broadcast_shapes(R1.shape, R2.shape)[:-2])
-    with np.errstate(over="ignore", invalid="ignore"):  # garbage in (huge entries) gives pi, not a warning
+    with np.errstate(over="ignore", invalid="ignore"):  # garbage in (huge entries) gives an angle, not a warning
         M = np.einsum("...ji,...jk->...ik", R1, R2)
-        return _stable_angle(np, _closest_product(np, M, group, group.elements))
+        return rotation_angle(_closest_product(np, M, group, group.elements))
 
 
 def group_trace_matrix(R1: np.ndarray, R2: np.ndarray, group: RotationGroup) -> np.ndarray:
@@ -1096,16 +1119,6 @@ def _closest_product(xp: Any, M: Any, group: RotationGroup, els: Any) -> Any:
     return _take(xp, P, _pick(xp, best, P))
 
 
-def _stable_angle(xp: Any, P: Any) -> Any:
-    """Rotation angle of ``(..., 3, 3)``: ``2 atan2(|P - I|_F / sqrt 8, sqrt(1 + tr P) / 2)``."""
-    ns = namespace(P)
-    sq = ((P - const_like(np.eye(3), P)) ** 2).sum(-1).sum(-1)
-    tr1 = 1.0 + P[..., 0, 0] + P[..., 1, 1] + P[..., 2, 2]
-    # torch: floored above 0 inside the square roots, so gradients stay finite at d = 0 and pi.
-    sq, tr1 = grad_floor(sq), grad_floor(tr1)
-    return 2.0 * ns.atan2(ns.sqrt(sq / 8.0), ns.sqrt(ns.clip(tr1, 0.0, 4.0)) / 2.0)
-
-
 def _group_distance_torch(R1: Any, R2: Any, group: RotationGroup) -> Any:
     import torch
 
@@ -1117,4 +1130,4 @@ def _group_distance_torch(R1: Any, R2: Any, group: RotationGroup) -> Any:
         return R1[..., 0, 0] * 0.0 + R2[..., 0, 0] * 0.0  # zeros that keep the graph
     M = torch.einsum("...ji,...jk->...ik", R1, R2)
     els = torch.as_tensor(group.elements, dtype=dtype, device=ref.device)
-    return _stable_angle(torch, _closest_product(torch, M, group, els))
+    return rotation_angle(_closest_product(torch, M, group, els))

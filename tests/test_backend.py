@@ -3,6 +3,8 @@ written on it: the same numbers from either kind, and the caller's kind back (is
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -69,6 +71,8 @@ PUBLIC = {
     "harmonic.encode D5": lambda R: harmonic.encode(R, "D5"),
     "harmonic.real_sph_harm": lambda R: harmonic.real_sph_harm(4, R[..., 0]),
     "matrix_to_quaternion_xyzw": rep.matrix_to_quaternion_xyzw,
+    "rotation_angle": groups.rotation_angle,
+    "rotation_angle of relative rotations": lambda R: groups.rotation_angle(R @ R[_REV]),
 }
 for _name in ("euler", "trig", "matrix", "6d", "quaternion", "sarr", "trig|C", "matrix|min", "6d|min"):
     _r = rep.get_representation(_name)
@@ -82,3 +86,35 @@ def test_public_map_gives_the_same_numbers_for_numpy_and_torch(name):
     out_t = PUBLIC[name](torch.tensor(R))
     assert isinstance(out_np, np.ndarray) and isinstance(out_t, torch.Tensor)
     np.testing.assert_allclose(out_t.numpy(), out_np, rtol=1e-9, atol=1e-9)
+
+
+def test_rotation_angle_is_one_formula_for_numpy_and_torch():
+    """``sarr_viz.rotation_angle`` (the one angle formula, which ``d_G`` also uses): a tensor in
+    gives a tensor out (float32 kept, on its device), agreeing with numpy and scipy; the shape
+    check names the shape."""
+    from scipy.spatial.transform import Rotation
+
+    import sarr_viz
+
+    assert sarr_viz.rotation_angle is groups.rotation_angle
+    Rs = random_rotations(20000, 9)
+    ref = Rotation.from_matrix(Rs).magnitude()
+    got = sarr_viz.rotation_angle(Rs)
+    assert got.dtype == np.float64 and np.abs(got - ref).max() < 1e-11
+    t32 = sarr_viz.rotation_angle(torch.tensor(Rs, dtype=torch.float32))
+    assert t32.dtype == torch.float32 and np.abs(t32.numpy() - ref).max() < 1e-3
+    assert sarr_viz.rotation_angle(torch.eye(3, dtype=torch.int64)).dtype == torch.float64
+    np.testing.assert_allclose(sarr_viz.rotation_angle(np.eye(3).tolist()), 0.0, atol=0.0)
+    with pytest.raises(ValueError, match=r"\(\.\.\., 3, 3\) rotations, got shape \(4, 3\)"):
+        sarr_viz.rotation_angle(torch.zeros(4, 3))
+
+
+def test_rotation_angle_is_exact_near_0_and_pi():
+    """The atan2 form keeps every digit at both ends, where arccos of the trace (near 0) and the
+    former ``2 asin(|R - I| / sqrt 8)`` (near pi) lose half of them."""
+    from scipy.spatial.transform import Rotation
+
+    axes = random_rotations(200, 4)[:, :, 0]
+    for theta in (1e-7, 1e-3, math.pi - 1e-3, math.pi - 1e-6, math.pi):
+        Rs = Rotation.from_rotvec(axes * theta).as_matrix()
+        np.testing.assert_allclose(groups.rotation_angle(Rs), theta, rtol=2e-9 if theta < 1 else 0, atol=4e-15 if theta < 1 else 2e-15)

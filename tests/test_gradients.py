@@ -60,6 +60,7 @@ MAPS = {
     "sarr.inverse II": (lambda X: sarr.inverse(X, "II"), lambda R: sarr.forward(R, "II")),
     "sarr.inverse V": (lambda X: sarr.inverse(X, "V"), lambda R: sarr.forward(R, "V")),
     "sarr.inverse_to_euler": (lambda X: sarr.inverse_to_euler(X, (2, 2, 4)), lambda R: sarr.forward(R, (2, 2, 4))),
+    "groups.rotation_angle": (groups.rotation_angle, lambda R: R),
     "groups.group_distance O": (lambda R: groups.group_distance(R, torch.eye(3, dtype=R.dtype), _O), lambda R: R),
     "groups.group_distance C4": (lambda R: groups.group_distance(R, torch.eye(3, dtype=R.dtype), _C4), lambda R: R),
     "harmonic.encode O": (lambda R: harmonic.encode(R, "O"), lambda R: R),
