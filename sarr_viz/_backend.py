@@ -509,8 +509,8 @@ def project_so3(R: Any) -> Any:
     """Nearest rotation (SVD, det +1) to each ``(..., 3, 3)`` matrix.
 
     numpy: computed in float64, float32 stays float32.  torch: the dtype and device are kept
-    and the backward is the damped polar-factor formula of :mod:`sarr_viz._procrustes`, finite
-    at exact rotations (torch's SVD backward is NaN there: repeated singular values).
+    and the backward is the damped polar-factor formula of :func:`_procrustes_function` (in this
+    module), finite at exact rotations (torch's SVD backward is NaN there: repeated singular values).
     """
     return namespace(R).project_so3(R)
 

@@ -125,8 +125,9 @@ def rotation_angle(R: Any) -> Any:
     chosen product with it.
 
     Args:
-        R: ``(..., 3, 3)`` rotations (any matrix gives a value in [0, pi]; nan entries give
-            nan).  numpy (any dtype; computed and returned in float64) or a torch tensor (its
+        R: ``(..., 3, 3)`` rotations (any matrix gives a value in [0, pi]: off SO(3) it reads
+            the turn of the skew part and the trace, not the symmetric deviation that
+            ``|R - I|_F`` would also count; nan entries give nan).  numpy (any dtype; computed and returned in float64) or a torch tensor (its
             floating dtype and device kept, integers as float64): a tensor comes back, with
             finite gradients at 0 and pi (the norm's square root is floored above 0).
 
@@ -1014,11 +1015,10 @@ def group_trace_matrix(R1: np.ndarray, R2: np.ndarray, group: RotationGroup) -> 
     if group.axis is None:
         return (a9 @ Bh.reshape(g * n, 9).T).reshape(len(A), g, n).max(axis=1)
     u = np.asarray(group.axis, dtype=np.float64)
-    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    W = np.stack([np.eye(3), np.outer(u, u), ux])  # tr N, u.N.u, tr(N [u]x) as <R1, R2 h W>
+    W = np.stack([np.eye(3), np.outer(u, u), skew(u)])  # tr N, u.N.u, tr(N [u]x) as <R1, R2 h W>
     f = (a9 @ (Bh[None] @ W[:, None, None]).reshape(3 * g * n, 9).T).reshape(len(A), 3, g, n)
     tr, uu, sk = f[:, 0], f[:, 1], f[:, 2]
-    return (uu + np.sqrt((tr - uu) ** 2 + sk**2)).max(axis=1)
+    return axis_best_trace(uu, tr - uu, sk).max(axis=1)
 
 
 def nearest_to_identity(R: np.ndarray, group: RotationGroup) -> np.ndarray:
@@ -1054,9 +1054,7 @@ def nearest_member(R: np.ndarray, ref: np.ndarray, group: RotationGroup) -> np.n
         out[ok] = ref[ok]
         return out
     M = np.swapaxes(ref[ok], -1, -2) @ R[ok]
-    U, _, Vt = np.linalg.svd(np.swapaxes(M, -1, -2) @ nearest_to_identity(M, group))
-    U[..., :, 2] *= np.sign(np.linalg.det(U @ Vt))[..., None]
-    out[ok] = R[ok] @ (U @ Vt)
+    out[ok] = R[ok] @ project_so3(np.swapaxes(M, -1, -2) @ nearest_to_identity(M, group))
     return out
 
 
@@ -1066,7 +1064,7 @@ def nearest_member(R: np.ndarray, ref: np.ndarray, group: RotationGroup) -> np.n
 _TIE_WEIGHTS = np.array([[0.31, -0.73, 0.17], [0.59, 0.11, -0.41], [-0.23, 0.67, 0.05]])
 
 
-def _pick(xp: Any, tr: Any, P: Any) -> Any:
+def _pick(tr: Any, P: Any) -> Any:
     """Of candidate products ``P (..., g, 3, 3)`` with traces ``tr (..., g)``: the largest trace,
     ties within rounding broken by ``_TIE_WEIGHTS``.  Returns the index ``(...)``."""
     tol = 1e-5 if is_single_precision(namespace(P), P) else 1e-9
@@ -1077,11 +1075,6 @@ def _tie_pick_np(tr: np.ndarray, sec: np.ndarray, tol: float) -> np.ndarray:
     """The index of the largest trace ``tr (..., g)``, ties within ``tol`` broken by the
     largest tie-break value ``sec (..., g)`` (numpy or torch)."""
     return where(tr >= amax(tr, -1)[..., None] - tol, sec, -math.inf).argmax(-1)
-
-
-def _take(xp: Any, P: Any, idx: Any) -> Any:
-    """``P[..., idx, :, :]`` per leading index: ``(..., g, 3, 3), (...) -> (..., 3, 3)``."""
-    return take_along(P, idx, -3)
 
 
 def _closest_product_np(M: np.ndarray, els: np.ndarray) -> np.ndarray:
@@ -1100,23 +1093,52 @@ def _closest_product(xp: Any, M: Any, group: RotationGroup, els: Any) -> Any:
     if group.axis is None:
         if xp is np:
             return _closest_product_np(M, els)
-        P = xp.einsum("...ij,gjk->...gik", M, els)
+        P = einsum("...ij,gjk->...gik", M, els)
         tr = P[..., 0, 0] + P[..., 1, 1] + P[..., 2, 2]
-        return _take(xp, P, _pick(xp, tr, P))
-    u = group.axis
-    K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    K, uu, eye = (const_like(x, M) for x in (K, np.outer(u, u), np.eye(3)))
-    ns = namespace(M)
+        return take_along(P, _pick(tr, P), -3)
     N = einsum("...ij,hjk->...hik", M, els)
-    along = einsum("...ij,ij->...", N, uu)  # u.N.u
-    a = N[..., 0, 0] + N[..., 1, 1] + N[..., 2, 2] - along
-    b = einsum("...ij,ji->...", N, K)  # tr(N [u]x)
+    along, a, b = axis_trace_terms(N, group.axis)
     # tr(N turn(u, phi)) = along + a cos phi + b sin phi, largest at phi = atan2(b, a).
-    best = along + sqrt_floor(a**2 + b**2)
-    phi = ns.atan2(b, a)
+    phi = namespace(M).atan2(b, a)
+    P = N @ _turns_about(group.axis, phi)  # the best member of each coset
+    return take_along(P, _pick(axis_best_trace(along, a, b), P), -3)
+
+
+def skew(u: Any) -> np.ndarray:
+    """``[u]x``, the cross-product matrix of a 3-vector (``[u]x v = u x v``): ``(3,) -> (3, 3)``."""
+    u = np.asarray(u, dtype=np.float64)
+    return np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+
+
+def axis_trace_terms(N: Any, u: Any) -> tuple[Any, Any, Any]:
+    """The continuous-axis closed form's parts: ``tr(N turn(u, phi)) = along + a cos phi + b sin phi``.
+
+    Args:
+        N: ``(..., 3, 3)`` matrices (numpy or torch).
+        u: the unit axis, ``(3,)`` numpy.
+
+    Returns:
+        ``(along, a, b)``, each ``(...)``: ``u.N.u``, ``tr N - u.N.u`` and ``tr(N [u]x)``.
+    """
+    uu, K = const_like(np.outer(u, u), N), const_like(skew(u), N)
+    along = einsum("...ij,ij->...", N, uu)
+    return along, N[..., 0, 0] + N[..., 1, 1] + N[..., 2, 2] - along, einsum("...ij,ji->...", N, K)
+
+
+def axis_best_trace(along: Any, a: Any, b: Any) -> Any:
+    """``max_phi tr(N turn(u, phi)) = along + sqrt(a^2 + b^2)`` of :func:`axis_trace_terms`' parts
+    (torch: the square root floored, so the gradient stays finite where ``a = b = 0``)."""
+    return along + sqrt_floor(a**2 + b**2)
+
+
+def _turns_about(u: Any, phi: Any) -> Any:
+    """The turns by ``phi`` radians about the unit axis ``u (3,)``, Rodrigues' formula
+    ``cos phi I + sin phi [u]x + (1 - cos phi) u u^T``: ``(...) -> (..., 3, 3)`` (numpy or torch,
+    like ``phi``)."""
+    ns = namespace(phi)
+    K, uu, eye = (const_like(x, phi) for x in (skew(u), np.outer(u, u), np.eye(3)))
     c, s = ns.cos(phi)[..., None, None], ns.sin(phi)[..., None, None]
-    P = N @ (c * eye + s * K + (1.0 - c) * uu)  # the best member of each coset
-    return _take(xp, P, _pick(xp, best, P))
+    return c * eye + s * K + (1.0 - c) * uu
 
 
 def _group_distance_torch(R1: Any, R2: Any, group: RotationGroup) -> Any:

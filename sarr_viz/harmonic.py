@@ -66,7 +66,7 @@ from scipy.spatial.transform import Rotation
 
 from ._backend import cat as _concat
 from ._backend import check_rotations as _check_rot
-from ._backend import complex_of, const_like, einsum, is_tensor, namespace
+from ._backend import complex_of, const_like, einsum, is_tensor, namespace, project_so3
 from ._backend import stack as _stack
 from .groups import RotationGroup, group_distance, nearest_to_identity
 from .symmetry import SymLike, resolve_group
@@ -642,9 +642,7 @@ def _initial_cyclic(plan: _Plan, y: np.ndarray) -> np.ndarray:
     if info.group.n == 1 and len(info.slices) == 3:
         # Three columns (C1_COLUMNS = 3): the blocks are R F / sqrt(3); the nearest rotation to
         # that matrix (SVD, det +1) is argmin |h - y| itself (orthogonal Procrustes).
-        U, _, Vt = np.linalg.svd(np.stack([y[:, s][:, [2, 0, 1]] for s in info.slices], 2))
-        U[:, :, 2] *= np.sign(np.linalg.det(U @ Vt))[:, None]
-        return U @ Vt @ F.T
+        return project_so3(np.stack([y[:, s][:, [2, 0, 1]] for s in info.slices], 2)) @ F.T
     e1 = _band1_direction(y[:, s0], F[:, 0])
     if info.group.n == 1:
         e2 = _band1_direction(y[:, s1], F[:, 1])

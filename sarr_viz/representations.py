@@ -99,7 +99,6 @@ from ._backend import (
     cosine_similarity,
     einsum,
     namespace,
-    sqrt_floor,
     take_rows,
     to_numpy,
     zeros_like_shape,
@@ -114,7 +113,7 @@ from ._backend import swap_last as _swap
 from ._backend import unit as _unit
 from .conversions import _check_last, matrix_to_quaternion_xyzw, quaternion_xyzw_to_matrix, sixd_to_matrix
 from .errors import InputError
-from .groups import RotationGroup
+from .groups import RotationGroup, axis_best_trace, axis_trace_terms
 from .mapping import GroupClass, ObjectClass, resolve_object_class
 from .sarr import matrix_to_canonical_euler
 from .symmetry import Kappa, SymmetryClass, SymmetryError, parse_group
@@ -262,25 +261,15 @@ def _best_trace(M: Any, group: RotationGroup) -> Any:
     """``max_{g in G} tr(M g)`` of ``(..., 3, 3)`` matrices -> ``(...)``, exactly.
 
     Finite groups: every element (one batched product).  A continuous axis ``u`` with coset
-    representatives ``h``: ``max_phi tr(N turn(u, phi)) = u.N.u + sqrt(a^2 + b^2)`` with
-    ``N = M h``, ``a = tr N - u.N.u``, ``b = tr(N [u]x)`` (the maximisation ``d_G`` makes, here
-    the value alone: no angle, so the gradient stays finite where ``a = b = 0``).
+    representatives ``h``: the closed form of :func:`~sarr_viz.groups.axis_best_trace` on
+    ``N = M h`` (the maximisation ``d_G`` makes, here the value alone: no angle, so the
+    gradient stays finite where the turn is undetermined).
     """
-    u = group.axis
-    consts: list[Any] = [group.elements]
-    if u is not None:
-        consts += [np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]]), np.outer(u, u)]
-    consts = [_const(c, M) for c in consts]
-    if u is None:
-        best = einsum("...ij,gji->...g", M, consts[0])
-    else:
-        els, K, uu = consts
-        N = einsum("...ij,hjk->...hik", M, els)
-        along = einsum("...hij,ij->...h", N, uu)
-        a = N[..., 0, 0] + N[..., 1, 1] + N[..., 2, 2] - along
-        b = einsum("...hij,ji->...h", N, K)
-        best = along + sqrt_floor(a * a + b * b)
-    return amax(best, -1)
+    els = _const(group.elements, M)
+    if group.axis is None:
+        return amax(einsum("...ij,gji->...g", M, els), -1)
+    N = einsum("...ij,hjk->...hik", M, els)
+    return amax(axis_best_trace(*axis_trace_terms(N, group.axis)), -1)
 
 
 def _min_cosine(name: str, pred: Any, target: Any, group: RotationGroup) -> Any:

@@ -346,3 +346,28 @@ def test_group_from_bop_takes_arrays_as_read_models_info_returns_them():
     from_array = group_from_bop({"symmetries_discrete": rows})
     assert from_array.order == from_list.order == named_group("C4").order == 4
     assert group_from_bop({"symmetries_discrete": None}).order == 1
+
+
+@pytest.mark.parametrize("spec", ["Cinf", "Dinf@0.3,0.2,0.1", "Cinf@axis=1,2,3"])
+def test_the_continuous_axis_closed_form_is_the_best_turn(spec):
+    """The one closed form (``axis_trace_terms`` / ``axis_best_trace``) that d_G, the trace matrix
+    and the min-over-symmetries loss share: the largest trace over a fine scan of turns, reached
+    by the turn d_G picks; ``[u]x v = u x v``."""
+    from sarr_viz import representations as rep
+
+    g = S.resolve_group(spec, prefer="group")
+    u = g.axis
+    M = np.random.default_rng(8).normal(size=(50, 3, 3))
+    along, a, b = G.axis_trace_terms(M, u)
+    best = G.axis_best_trace(along, a, b)
+    phi = np.linspace(-np.pi, np.pi, 7201)
+    scanned = np.einsum("nij,pji->np", M, G.axis_angle_rotation(np.broadcast_to(u, (len(phi), 3)), phi)).max(axis=1)
+    assert np.all(best >= scanned - 1e-12) and np.abs(best - scanned).max() < 1e-5
+    np.testing.assert_allclose(np.trace(M @ G._turns_about(u, np.arctan2(b, a)), axis1=1, axis2=2), best, atol=1e-12)
+    v = np.random.default_rng(9).normal(size=3)
+    np.testing.assert_allclose(G.skew(u) @ v, np.cross(u, v), atol=1e-15)
+    # the loss's best trace is the trace of d_G's chosen member, numpy and torch alike
+    chosen = np.trace(G.nearest_to_identity(M, g), axis1=-2, axis2=-1)
+    np.testing.assert_allclose(rep._best_trace(M, g), chosen, atol=1e-12)
+    torch = pytest.importorskip("torch")
+    np.testing.assert_allclose(rep._best_trace(torch.tensor(M), g).numpy(), chosen, atol=1e-12)
