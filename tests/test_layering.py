@@ -36,6 +36,10 @@ LAYERS: dict[str, int] = {
     "sarr_viz.colors": 4,
     "sarr_viz.orbits": 4,
     "sarr_viz.io": 5,
+    "sarr_viz.io.bop": 5,
+    "sarr_viz.io.bop_table": 5,
+    "sarr_viz.io.bop_write": 5,
+    "sarr_viz.io.bop_targets": 5,
     "sarr_viz.render": 5,
     "sarr_viz.geometry": 6,
     "sarr_viz.analysis": 7,
@@ -266,8 +270,6 @@ SIZE_ALLOWED: dict[str, str] = {
     "sarr_viz.app.session": "not split yet: issue 21's explorer work added the overlay and track panels first",
     "sarr_viz.evaluate": "grew with --as-published, --project and AR_G (issue 19) and ViVo at scale (issue 24) in "
                          "parallel; to split into reading/matching, scoring and the result table",
-    "sarr_viz.io.bop": "grew with the authors' reading rules (issue 19) and the inf/nan checks (issue 24); "
-                       "the column parser and the CSV writer are to split",
     "sarr_viz.groups": "the group maths (construction, identification, BOP symmetries, d_G; no file I/O since "
                        "group_from_file moved up to symmetry); to split into construction and d_G",
     "sarr_viz.datasets": "its comma-list parsing moved to symmetry (issue 22 item 4); the renderer's parts "

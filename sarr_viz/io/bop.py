@@ -25,6 +25,12 @@ A strict read can still let through what its caller does not use: ``unused=("t",
 "time")`` counts a malformed value of those columns in the report (and the warning) instead
 of refusing the file.  ``scalar_r="identity"`` reads a one-number ``R`` as the identity, as
 the authors' evaluation code does (``sarr-viz eval --as-published``).
+
+This module is the reader; the table types (:class:`PoseTable`, :class:`ReadReport`,
+:class:`BopReadWarning`, the column names) live in :mod:`sarr_viz.io.bop_table`, the writer
+(:func:`write_results`) in :mod:`sarr_viz.io.bop_write` and the BOP targets
+(:func:`read_targets`, :func:`filter_targets`) in :mod:`sarr_viz.io.bop_targets`; all are
+re-exported here (``from sarr_viz.io.bop import PoseTable, write_results`` as before).
 """
 
 from __future__ import annotations
@@ -34,16 +40,26 @@ import io
 import math
 import os
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from itertools import compress, repeat
 from pathlib import Path
-from typing import Callable, Iterable, Literal, Mapping, Sequence
+from typing import Callable, Iterable, Literal, Sequence
 
 import numpy as np
 
 from ..errors import InputError
-from .atomic import atomic_path, read_input_bytes
-from .jsonfile import read_json
+from .atomic import read_input_bytes
+from .bop_table import (
+    _INT64,
+    ID_COLUMNS,
+    REQUIRED_COLUMNS,
+    STANDARD_COLUMNS,
+    BopReadWarning,
+    PoseTable,
+    ReadReport,
+)
+from .bop_targets import filter_targets, read_targets
+from .bop_write import write_results
 
 __all__ = [
     "PoseTable",
@@ -56,195 +72,6 @@ __all__ = [
     "REQUIRED_COLUMNS",
     "STANDARD_COLUMNS",
 ]
-
-STANDARD_COLUMNS = ("scene_id", "im_id", "obj_id", "score", "R", "t", "time")
-REQUIRED_COLUMNS = ("scene_id", "im_id", "obj_id", "R")
-ID_COLUMNS = ("scene_id", "im_id", "obj_id")
-_INT64 = np.iinfo(np.int64)
-REPORT_LINES = 5  # line numbers kept (and shown) per kind of problem
-
-
-class BopReadWarning(UserWarning):
-    """The one summary warning of a lenient read (what was ignored or dropped, where)."""
-
-
-# What a lenient read does with each kind of problem (the summary's words).
-_KIND_TEXT = {
-    "fields": "rows with the wrong number of fields dropped",
-    "id": "rows with a malformed scene_id/im_id/obj_id dropped",
-    "R": "malformed R read as missing (scored 180 deg)",
-    "t": "malformed t ignored",
-    "score": "malformed score ignored",
-    "time": "malformed time ignored",
-    "R1": "one-number R read as the identity",
-}
-
-
-@dataclass
-class ReadReport:
-    """What :func:`read_results` let through (``lenient=True``), by kind of problem.
-
-    Attributes:
-        path: the file read.
-        lenient: whether the read was lenient (a strict read raises instead of counting).
-        headerless: the file had no header row and was read in BOP column order.
-        counts: rows per kind: ``"fields"`` and ``"id"`` (rows dropped), ``"R"`` (read as
-            missing), ``"t"``, ``"score"``, ``"time"`` (ignored).
-        lines: the first :data:`REPORT_LINES` 1-based line numbers of each kind.
-    """
-
-    path: str = ""
-    lenient: bool = False
-    headerless: bool = False
-    counts: dict[str, int] = field(default_factory=dict)
-    lines: dict[str, list[int]] = field(default_factory=dict)
-
-    def add(self, kind: str, lines: Iterable[int]) -> None:
-        """Count the rows on ``lines`` (1-based, file order) as problems of ``kind``."""
-        got = sorted(int(v) for v in lines)
-        if not got:
-            return
-        self.counts[kind] = self.counts.get(kind, 0) + len(got)
-        self.lines[kind] = sorted(self.lines.get(kind, []) + got)[:REPORT_LINES]
-
-    @property
-    def total(self) -> int:
-        """Rows counted over all kinds (a row with two problems counts twice)."""
-        return sum(self.counts.values())
-
-    @property
-    def dropped(self) -> int:
-        """Rows left out of the table."""
-        return self.counts.get("fields", 0) + self.counts.get("id", 0)
-
-    @property
-    def clean(self) -> bool:
-        return not self.headerless and self.total == 0
-
-    def summary(self) -> str:
-        """One line: ``"FILE: read leniently: 2 malformed R read as missing (scored 180 deg; lines 4, 9); ..."``."""
-        parts = ["no header row: read in BOP column order"] if self.headerless else []
-        for kind, text in _KIND_TEXT.items():
-            n = self.counts.get(kind, 0)
-            if n:
-                shown = ", ".join(str(v) for v in self.lines[kind])
-                more = ", ..." if n > len(self.lines[kind]) else ""
-                parts.append(f"{n} {text} (line{'s' if n > 1 else ''} {shown}{more})")
-        how = "read leniently" if self.lenient else "read"
-        return f"{self.path or '<table>'}: {how}: " + ("; ".join(parts) if parts else "nothing to report")
-
-
-@dataclass(init=False)
-class PoseTable:
-    """Poses of a BOP results file, one row per pose, in file order.
-
-    Attributes:
-        scene_id, im_id, obj_id: ``(N,)`` int64.
-        score: ``(N,)`` float64, nan where empty.
-        R: ``(N, 3, 3)`` float64 model-to-camera rotations; nan rows where the file says nan.
-        t: ``(N, 3)`` float64 translations in mm; nan where empty.
-        time: ``(N,)`` float64 seconds per image, -1 where unknown or empty.
-        extra: extra columns (name -> list of N strings), in file order.
-        columns: the header as read (standard and extra column names, file order).
-        lines: ``(N,)`` int64, the 1-based line on which each row starts.
-        path: where the table came from ("" if built in memory).
-        read_report: what a lenient read counted (None for a table built in memory).
-    """
-
-    scene_id: np.ndarray
-    im_id: np.ndarray
-    obj_id: np.ndarray
-    R: np.ndarray
-    score: np.ndarray
-    t: np.ndarray
-    time: np.ndarray
-    extra: dict[str, list[str]]
-    columns: list[str]
-    lines: np.ndarray
-    path: str
-    read_report: ReadReport | None
-
-    def __init__(
-        self,
-        scene_id: np.ndarray | Sequence[int],
-        im_id: np.ndarray | Sequence[int],
-        obj_id: np.ndarray | Sequence[int],
-        R: np.ndarray,
-        score: np.ndarray | Sequence[float] | None = None,
-        t: np.ndarray | None = None,
-        time: np.ndarray | Sequence[float] | None = None,
-        extra: dict[str, list[str]] | None = None,
-        columns: Sequence[str] | None = None,
-        lines: np.ndarray | Sequence[int] | None = None,
-        path: str = "",
-        read_report: ReadReport | None = None,
-    ) -> None:
-        n = len(scene_id)
-        self.scene_id = np.asarray(scene_id, dtype=np.int64)
-        self.im_id = np.asarray(im_id, dtype=np.int64)
-        self.obj_id = np.asarray(obj_id, dtype=np.int64)
-        self.R = np.asarray(R, dtype=np.float64).reshape(n, 3, 3)
-        self.score = np.full(n, np.nan) if score is None else np.asarray(score, dtype=np.float64)
-        self.t = np.full((n, 3), np.nan) if t is None else np.asarray(t, dtype=np.float64).reshape(n, 3)
-        self.time = np.full(n, -1.0) if time is None else np.asarray(time, dtype=np.float64)
-        self.extra = {} if extra is None else extra
-        self.columns = list(STANDARD_COLUMNS) if columns is None else list(columns)
-        self.lines = np.arange(2, n + 2, dtype=np.int64) if lines is None else np.asarray(lines, dtype=np.int64)
-        self.path = path
-        self.read_report = read_report
-        for name, values in self.extra.items():
-            if len(values) != n:
-                raise ValueError(f"extra column {name!r} has {len(values)} values for {n} rows")
-
-    def __len__(self) -> int:
-        return int(self.scene_id.shape[0])
-
-    def keys(self) -> np.ndarray:
-        """``(N, 3)`` int64 rows ``(scene_id, im_id, obj_id)``."""
-        return np.stack([self.scene_id, self.im_id, self.obj_id], axis=1)
-
-    def subset(self, idx: np.ndarray | Sequence[int] | slice) -> PoseTable:
-        """Rows selected by an index array, boolean mask or slice (a new table)."""
-        if isinstance(idx, slice):
-            sel = np.arange(len(self))[idx]
-        else:
-            sel = np.asarray(idx)
-            if sel.dtype == bool:
-                sel = np.flatnonzero(sel)
-        return self.replace(
-            scene_id=self.scene_id[sel],
-            im_id=self.im_id[sel],
-            obj_id=self.obj_id[sel],
-            R=self.R[sel],
-            score=self.score[sel],
-            t=self.t[sel],
-            time=self.time[sel],
-            extra={k: [v[i] for i in sel] for k, v in self.extra.items()},
-            lines=self.lines[sel],
-        )
-
-    def replace(self, **changes: object) -> PoseTable:
-        """A copy with some fields replaced (e.g. ``R=canonic``)."""
-        fields = dict(
-            scene_id=self.scene_id,
-            im_id=self.im_id,
-            obj_id=self.obj_id,
-            R=self.R,
-            score=self.score,
-            t=self.t,
-            time=self.time,
-            extra={k: list(v) for k, v in self.extra.items()},
-            columns=list(self.columns),
-            lines=self.lines,
-            path=self.path,
-            read_report=self.read_report,
-        )
-        fields.update(changes)
-        return PoseTable(**fields)  # type: ignore[arg-type]
-
-    def where(self, i: int) -> str:
-        """``"FILE:LINE"`` of row ``i`` for error messages."""
-        return f"{self.path or '<table>'}:{int(self.lines[i])}"
 
 
 # --------------------------------------------------------------------------------------
@@ -711,120 +538,3 @@ def _ignore_unused(cols: _Columns, lines: np.ndarray, report: ReadReport, unused
         cols.bad[name] = []
     if cols.bad["R1"]:
         report.add("R1", lines[[i for i, _ in cols.bad["R1"]]].tolist())
-
-
-# --------------------------------------------------------------------------------------
-# Writing
-
-
-def _fmt(v: float) -> str:
-    # Shortest text that reads back as the same float: nothing is lost in a round trip.
-    if not math.isfinite(v):
-        return repr(v)  # nan, inf, -inf
-    if v == int(v) and abs(v) < 1e15:
-        return str(int(v))
-    return repr(v)
-
-
-def _fmt_vec(vals: np.ndarray) -> str:
-    return " ".join(_fmt(v) for v in vals.tolist())
-
-
-def _column_texts(table: PoseTable, name: str, added: Mapping[str, Sequence[object]]) -> list[str]:
-    """The N texts of one output column."""
-    if name in added:
-        return [_fmt(float(v)) if isinstance(v, (float, np.floating)) else str(v) for v in added[name]]
-    if name in ID_COLUMNS:
-        return [str(v) for v in getattr(table, name).tolist()]
-    if name in ("score", "time"):
-        return [_fmt(v) for v in getattr(table, name).tolist()]
-    if name == "R":
-        return [_fmt_vec(r) for r in table.R.reshape(len(table), 9)]
-    if name == "t":
-        empty = np.isnan(table.t).all(axis=1).tolist()
-        return ["" if e else _fmt_vec(v) for e, v in zip(empty, table.t)]
-    return [str(v) for v in table.extra[name]]
-
-
-def write_results(
-    path: str | os.PathLike,
-    table: PoseTable,
-    extra_columns: Mapping[str, Sequence[object]] | None = None,
-) -> None:
-    """Write ``table`` as a BOP results CSV, atomically (temp file, then rename).
-
-    The header keeps the table's column order (standard columns always present), then any
-    ``extra_columns`` (name -> N values).  Line endings are ``\\n``; an empty ``t`` stays empty.
-    """
-    n = len(table)
-    cols = list(table.columns)
-    for c in STANDARD_COLUMNS:
-        if c not in cols:
-            cols.append(c)
-    added = dict(extra_columns or {})
-    for name, values in added.items():
-        if len(values) != n:
-            raise ValueError(f"extra column {name!r} has {len(values)} values for {n} rows")
-        if name not in cols:
-            cols.append(name)
-    texts = [_column_texts(table, c, added) for c in cols]
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh, lineterminator="\n")
-            w.writerow(cols)
-            w.writerows(zip(*texts))
-
-
-# --------------------------------------------------------------------------------------
-# BOP targets
-
-
-def read_targets(path: str | os.PathLike) -> list[tuple[int, int, int, int]]:
-    """BOP ``test_targets_*.json``: ``[(scene_id, im_id, obj_id, inst_count), ...]``."""
-    p = Path(path)
-    data = read_json(p)
-    if not isinstance(data, list):
-        raise InputError(f"{p}: expected a JSON list of {{scene_id, im_id, obj_id, inst_count}} objects")
-    out = []
-    for i, item in enumerate(data):
-        try:
-            vals = (int(item["scene_id"]), int(item["im_id"]), int(item["obj_id"]), int(item.get("inst_count", 1)))
-        except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
-            raise InputError(f"{p}: target #{i} lacks scene_id/im_id/obj_id: {str(item)[:80]}") from None
-        if not all(_INT64.min <= v <= _INT64.max for v in vals):
-            raise InputError(f"{p}: target #{i} has an id beyond a 64-bit integer: {str(item)[:80]}")
-        out.append(vals)
-    return out
-
-
-def filter_targets(
-    table: PoseTable,
-    targets: Iterable[tuple[int, int, int, int]],
-    order: str = "file",
-) -> PoseTable:
-    """Keep the rows that BOP-19 targets count: per (scene_id, im_id, obj_id) target, the
-    first ``inst_count`` rows in file order (``order="file"``, as for ground truth; this
-    reproduces the authors' canonic T-LESS file) or the ``inst_count`` highest-scoring rows
-    (``order="score"``, as BOP does for predictions).  File order is kept in the output.
-    """
-    limit = {(s, i, o): n for s, i, o, n in targets}
-    keys = table.keys()
-    if order not in ("file", "score"):
-        raise ValueError(f"order must be 'file' or 'score', got {order!r}")
-    idx = np.arange(len(table))
-    if order == "score":
-        # Stable sort by descending score (nan last), then take the first n per key.
-        sc = np.where(np.isnan(table.score), -np.inf, table.score)
-        idx = idx[np.argsort(-sc, kind="stable")]
-    taken: dict[tuple[int, int, int], int] = {}
-    keep = np.zeros(len(table), dtype=bool)
-    for i in idx:
-        k = (int(keys[i, 0]), int(keys[i, 1]), int(keys[i, 2]))
-        n = limit.get(k)
-        if n is None:
-            continue
-        c = taken.get(k, 0)
-        if c < n:
-            taken[k] = c + 1
-            keep[i] = True
-    return table.subset(keep)
