@@ -45,6 +45,9 @@ LAYERS: dict[str, int] = {
     "sarr_viz.analysis": 7,
     "sarr_viz.mapping": 7,
     "sarr_viz.evaluate": 7,
+    "sarr_viz.evaluate.inputs": 7,
+    "sarr_viz.evaluate.result": 7,
+    "sarr_viz.evaluate.scoring": 7,
     "sarr_viz.bop_eval": 7,
     "sarr_viz.track": 7,
     "sarr_viz.representations": 7,
@@ -268,8 +271,6 @@ def test_the_switch_finder_finds_each_kind():
 MAX_MODULE_LINES = 800
 SIZE_ALLOWED: dict[str, str] = {
     "sarr_viz.app.session": "not split yet: issue 21's explorer work added the overlay and track panels first",
-    "sarr_viz.evaluate": "grew with --as-published, --project and AR_G (issue 19) and ViVo at scale (issue 24) in "
-                         "parallel; to split into reading/matching, scoring and the result table",
     "sarr_viz.groups": "the group maths (construction, identification, BOP symmetries, d_G; no file I/O since "
                        "group_from_file moved up to symmetry); to split into construction and d_G",
     "sarr_viz.datasets": "its comma-list parsing moved to symmetry (issue 22 item 4); the renderer's parts "
