@@ -3,8 +3,9 @@
 Pure numpy on arrays (no files); :mod:`sarr_viz.evaluate` applies them to BOP tables.
 
 * ``e(R_pred, R_gt)``: the angle of ``R_pred R_gt^T`` in degrees, in [0, 180] (paper eq. 11),
-  computed as ``2 asin(|R_pred - R_gt|_F / sqrt(8))``, which equals the ``arccos`` of the
-  trace for rotations but keeps full precision near 0 and 180 deg.  Missing or non-finite
+  computed by :func:`~sarr_viz.groups.rotation_angle` (the one angle formula, ``atan2`` of the
+  angle's sine and cosine), which equals the ``arccos`` of the trace for rotations but keeps
+  full precision near 0 and 180 deg.  Missing or non-finite
   rotations give :data:`MISSING_ERROR_DEG` (180 deg).
 * AR = 100 x the mean over :data:`THRESHOLDS_DEG` of the recall ``mean(e < th)``.  AR_C uses
   ``e`` against the canonic ground truth; AR_S uses the visual distance ``d_G`` of the
@@ -16,13 +17,12 @@ Pure numpy on arrays (no files); :mod:`sarr_viz.evaluate` applies them to BOP ta
 
 from __future__ import annotations
 
-import math
 from typing import Callable, Literal, Sequence, overload
 
 import numpy as np
 
 from .resources import one_blas_thread
-from .symmetry import SymLike, visual_distance
+from .symmetry import SymLike, rotation_angle, visual_distance
 
 __all__ = [
     "THRESHOLDS_DEG",
@@ -62,11 +62,10 @@ def rotation_error_deg(R_pred: np.ndarray, R_gt: np.ndarray) -> np.ndarray:
         ``(...)`` float64 errors in [0, 180]; 180 wherever either rotation is not finite.
     """
     A, B = _check_rotations(R_pred, R_gt)
-    diff = (A - B).reshape(*np.broadcast_shapes(A.shape, B.shape)[:-2], 9)
-    # |A - B|_F^2 = 6 - 2 tr(A B^T) = 8 sin^2(e / 2) for rotations.
-    half = np.sqrt(np.einsum("...i,...i->...", diff, diff)) / math.sqrt(8.0)
-    err = np.degrees(2.0 * np.arcsin(np.minimum(half, 1.0)))
-    return np.where(np.isfinite(err), err, MISSING_ERROR_DEG)
+    finite = np.isfinite(A).all(axis=(-1, -2)) & np.isfinite(B).all(axis=(-1, -2))
+    with np.errstate(invalid="ignore", over="ignore"):
+        err = np.degrees(rotation_angle(np.einsum("...ij,...kj->...ik", A, B)))  # the angle of R_pred R_gt^T
+    return np.where(finite & np.isfinite(err), err, MISSING_ERROR_DEG)
 
 
 def trace_error_deg(R_pred: np.ndarray, R_gt: np.ndarray) -> np.ndarray:

@@ -246,3 +246,20 @@ def test_assignment_from_cost_blocks_is_the_pairwise_one():
     got, got_cost = assign_min_cost(gt_group, pred_group, 4, pair, return_cost=True, block_cost=block)
     assert np.array_equal(got, ref) and np.array_equal(got_cost, ref_cost)
     assert (got[gt_group == 1] >= 0).sum() == 60  # 70 instances, 60 predictions
+
+
+def test_rotation_error_is_the_one_angle_formula_exact_near_0_and_180():
+    """``e`` is ``groups.rotation_angle`` of ``R_pred R_gt^T``: scipy's magnitude to 1e-12 deg for
+    random pairs and for pairs 1e-7 deg from 0 and from 180 deg (the former ``2 asin(|A - B| / sqrt 8)``
+    was off by up to 2e-8 deg there)."""
+    from sarr_viz.groups import rotation_angle
+
+    A = Rotation.random(5000, random_state=3)
+    axes = Rotation.random(5000, random_state=4).as_matrix()[:, :, 0]
+    for step in (None, 1e-7, 180.0 - 1e-7):
+        turn = Rotation.random(5000, random_state=5) if step is None else Rotation.from_rotvec(axes * np.radians(step))
+        B = turn.inv() * A  # R_pred R_gt^T = turn
+        ref = np.degrees((A * B.inv()).magnitude())
+        e = rotation_error_deg(A.as_matrix(), B.as_matrix())
+        assert np.abs(e - ref).max() < 1e-12, step
+        np.testing.assert_allclose(e, np.degrees(rotation_angle(A.as_matrix() @ np.swapaxes(B.as_matrix(), 1, 2))), atol=1e-12)
