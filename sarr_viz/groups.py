@@ -31,7 +31,6 @@ import os
 import re
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 from typing import Any, Literal, Mapping, Sequence
 
 import numpy as np
@@ -51,7 +50,6 @@ from ._backend import (
     where,
 )
 from .errors import InputError, SarrVizWarning, SymmetryError
-from .io.jsonfile import read_json  # a base utility (errors and atomic writes only), not the BOP layer
 
 __all__ = [
     "GroupKind",
@@ -65,13 +63,13 @@ __all__ = [
     "group_from_kappa",
     "group_from_rotations",
     "group_from_bop",
-    "group_from_file",
     "group_from_elements",
     "validate_group_elements",
     "identify_group",
     "same_group",
     "parse_group",
     "is_group_spec",
+    "group_file_path",
     "group_distance",
     "group_trace_matrix",
     "nearest_to_identity",
@@ -114,16 +112,40 @@ def axis_angle_rotation(axis: Any, angle: Any) -> np.ndarray:
     return Rotation.from_rotvec(u * np.asarray(angle, dtype=np.float64)[..., None]).as_matrix()
 
 
-def rotation_angle(R: np.ndarray) -> np.ndarray:
-    """Rotation angle of ``(..., 3, 3)`` matrices in radians, in [0, pi], numerically stable.
+def rotation_angle(R: Any) -> Any:
+    """Rotation angle of ``(..., 3, 3)`` matrices in radians, in [0, pi]: the one angle formula.
 
-    Uses ``2 asin(|R - I|_F / sqrt(8))``, exact near 0 where ``arccos`` of the trace is not.
+    ``atan2(sin, cos)`` of the full angle: ``sin = |vee(R - R^T)| / 2`` (the skew part's axial
+    vector) and ``cos = (tr R - 1) / 2``.  Both are read from entries of ``R`` without
+    cancellation where it matters, so the angle is exact to rounding (about 1e-16 rad, as
+    scipy's ``Rotation.magnitude``) at 0, at pi and between.  The half-angle forms lose digits
+    near pi: ``2 asin(|R - I|_F / sqrt 8)`` up to 5e-8 rad, ``2 atan2(|R - I|_F / sqrt 8,
+    sqrt(1 + tr R) / 2)`` up to 2e-8 (the rounding of ``1 + tr R`` is under a square root);
+    ``arccos((tr R - 1) / 2)`` loses half the digits near 0.  ``d_G`` takes the angle of its
+    chosen product with it.
+
+    Args:
+        R: ``(..., 3, 3)`` rotations (any matrix gives a value in [0, pi]: off SO(3) it reads
+            the turn of the skew part and the trace, not the symmetric deviation that
+            ``|R - I|_F`` would also count; nan entries give nan).  numpy (any dtype; computed and returned in float64) or a torch tensor (its
+            floating dtype and device kept, integers as float64): a tensor comes back, with
+            finite gradients at 0 and pi (the norm's square root is floored above 0).
+
+    Returns:
+        ``(...)`` angles in [0, pi], numpy float64 or a tensor like ``R``.
+
+    Raises:
+        ValueError: naming the shape, unless ``(..., 3, 3)``.
     """
-    R = np.asarray(R, dtype=np.float64)
-    if R.shape[-2:] != (3, 3):
-        raise ValueError(f"expected (..., 3, 3) rotations, got shape {R.shape}")
-    d = np.linalg.norm((R - np.eye(3)).reshape(*R.shape[:-2], 9), axis=-1)
-    return 2.0 * np.arcsin(np.clip(d / math.sqrt(8.0), 0.0, 1.0))
+    ns = namespace(R)
+    R = ns.asarray(R)
+    if tuple(R.shape[-2:]) != (3, 3):
+        raise ValueError(f"expected (..., 3, 3) rotations, got shape {tuple(R.shape)}")
+    sx, sy, sz = R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]
+    # torch: floored above 0 inside the square root, so gradients stay finite at 0 and pi.
+    sin2 = ns.sqrt(grad_floor(sx * sx + sy * sy + sz * sz))  # 2 sin(angle)
+    cos2 = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0  # 2 cos(angle)
+    return ns.atan2(sin2, cos2)
 
 
 def _project(m: np.ndarray) -> np.ndarray:
@@ -809,8 +831,8 @@ def is_group_spec(text: str) -> bool:
     return True
 
 
-def parse_group(spec: str | RotationGroup, base_dir: str | os.PathLike | None = None) -> RotationGroup:
-    """Turn a group spec into a :class:`RotationGroup`.
+def parse_group(spec: str | RotationGroup) -> RotationGroup:
+    """Turn a group spec's text into a :class:`RotationGroup` (no file is read here).
 
     Accepted (the one syntax; in ``group`` arguments a bare ``I`` is the icosahedral group):
 
@@ -818,22 +840,22 @@ def parse_group(spec: str | RotationGroup, base_dir: str | os.PathLike | None = 
       standard frame;
     * ``NAME@rx,ry,rz``: with the frame given as a rotation vector in radians;
     * ``NAME@axis=x,y,z``: with the main axis given (the smallest rotation taking z to it);
-    * ``group:NAME...``: the same, explicitly (needed for ``I`` where a class is also meant);
-    * ``group:FILE.json``: a JSON object with ``"group"`` (a spec, or ``{"type", "frame"}`` as
-      ``detect --json`` writes), or ``"elements"`` (a list of 3x3 or 9-number rotations), or
-      BOP ``symmetries_discrete`` / ``symmetries_continuous``.
+    * ``group:NAME...``: the same, explicitly (needed for ``I`` where a class is also meant).
+
+    ``group:FILE.json`` is read a layer up, by :func:`sarr_viz.symmetry.parse_group` (the one
+    every command and ``sarr_viz.parse_group`` use); this pure group maths reads no files.
 
     Raises:
-        SymmetryError: naming the value and the accepted forms.
+        SymmetryError: naming the value and the accepted forms; for ``group:FILE.json``, that
+            files are read by :func:`sarr_viz.symmetry.parse_group`.
     """
     if isinstance(spec, RotationGroup):
         return spec
     text = str(spec).strip()
     if text.lower().startswith("group:"):
         body = text[6:].strip()
-        if body.lower().endswith(".json") or os.sep in body or "/" in body:
-            path = Path(body) if base_dir is None or Path(body).is_absolute() else Path(base_dir) / body
-            return group_from_file(path)
+        if group_file_path(text):
+            raise SymmetryError(f"group {spec!r} names a file: read it with sarr_viz.symmetry.parse_group, not sarr_viz.groups")
         text = body
     name, at, frame_text = text.partition("@")
     frame_text = frame_text.strip()
@@ -844,6 +866,15 @@ def parse_group(spec: str | RotationGroup, base_dir: str | os.PathLike | None = 
     if frame_text.lower().startswith("axis="):
         return named_group(name, axis=_three_numbers(frame_text[5:], spec))
     return named_group(name, frame=np.array(_three_numbers(frame_text, spec)))
+
+
+def group_file_path(spec: str) -> str | None:
+    """The file a ``group:FILE.json`` spec names (``FILE.json``), or None for every other spec."""
+    text = str(spec).strip()
+    if not text.lower().startswith("group:"):
+        return None
+    body = text[6:].strip()
+    return body if body.lower().endswith(".json") or os.sep in body or "/" in body else None
 
 
 def _three_numbers(text: str, spec: object) -> list[float]:
@@ -919,31 +950,6 @@ def group_from_elements(elements: Any, source: str) -> RotationGroup:
     return group
 
 
-def group_from_file(path: str | os.PathLike) -> RotationGroup:
-    """Read a group from a JSON file (the forms :func:`parse_group` lists for ``group:FILE``)."""
-    data = read_json(path)
-    src = str(path)
-    if not isinstance(data, Mapping):
-        raise SymmetryError(f"{src}: expected a JSON object with 'group', 'elements' or BOP symmetries")
-    if "group" in data:
-        g = data["group"]
-        if isinstance(g, str):
-            return parse_group(g)
-        if isinstance(g, Mapping) and "spec" in g:
-            return parse_group(str(g["spec"]))
-        if isinstance(g, Mapping) and "type" in g:
-            return named_group(str(g["type"]), frame=g.get("frame"), axis=g.get("axis"))
-        raise SymmetryError(f"{src}: 'group' must be a spec string or an object with 'type' (and 'frame')")
-    if "elements" in data:
-        return group_from_elements(data["elements"], src)
-    if "symmetries_discrete" in data or "symmetries_continuous" in data:
-        try:
-            return group_from_bop(data, source=src)
-        except InputError as exc:
-            raise SymmetryError(str(exc)) from None
-    raise SymmetryError(f"{src}: expected a JSON object with 'group', 'elements' or BOP symmetries")
-
-
 # --------------------------------------------------------------------------------------
 # The visual distance d_G
 
@@ -954,8 +960,8 @@ def group_distance(R1: Any, R2: Any, group: RotationGroup) -> Any:
     Finite groups take the element with the largest ``tr(R1^T R2 g)``; a continuous axis
     ``u`` has a closed form per coset representative ``h``: with ``N = R1^T R2 h`` the best
     turn about ``u`` is by ``phi = atan2(tr(N [u]x), tr N - u.N.u)``.  The angle of the chosen
-    product ``P`` is then taken in the stable form ``2 atan2(|P - I|_F / sqrt 8, sqrt(1 + tr P) / 2)``,
-    exact near 0 (where ``arccos`` of the trace loses half the digits).
+    product ``P`` is then taken by :func:`rotation_angle` (``atan2`` of the full angle's sine
+    and cosine, exact to rounding near 0 and pi).
 
     Args:
         R1, R2: ``(..., 3, 3)`` rotations (broadcast against each other); numpy arrays or
@@ -973,9 +979,9 @@ def group_distance(R1: Any, R2: Any, group: RotationGroup) -> Any:
     R2 = np.asarray(R2, dtype=np.float64)
     if group.is_so3:
         return np.zeros(np.broadcast_shapes(R1.shape, R2.shape)[:-2])
-    with np.errstate(over="ignore", invalid="ignore"):  # garbage in (huge entries) gives pi, not a warning
+    with np.errstate(over="ignore", invalid="ignore"):  # garbage in (huge entries) gives an angle, not a warning
         M = np.einsum("...ji,...jk->...ik", R1, R2)
-        return _stable_angle(np, _closest_product(np, M, group, group.elements))
+        return rotation_angle(_closest_product(np, M, group, group.elements))
 
 
 def group_trace_matrix(R1: np.ndarray, R2: np.ndarray, group: RotationGroup) -> np.ndarray:
@@ -1009,11 +1015,10 @@ def group_trace_matrix(R1: np.ndarray, R2: np.ndarray, group: RotationGroup) -> 
     if group.axis is None:
         return (a9 @ Bh.reshape(g * n, 9).T).reshape(len(A), g, n).max(axis=1)
     u = np.asarray(group.axis, dtype=np.float64)
-    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    W = np.stack([np.eye(3), np.outer(u, u), ux])  # tr N, u.N.u, tr(N [u]x) as <R1, R2 h W>
+    W = np.stack([np.eye(3), np.outer(u, u), skew(u)])  # tr N, u.N.u, tr(N [u]x) as <R1, R2 h W>
     f = (a9 @ (Bh[None] @ W[:, None, None]).reshape(3 * g * n, 9).T).reshape(len(A), 3, g, n)
     tr, uu, sk = f[:, 0], f[:, 1], f[:, 2]
-    return (uu + np.sqrt((tr - uu) ** 2 + sk**2)).max(axis=1)
+    return axis_best_trace(uu, tr - uu, sk).max(axis=1)
 
 
 def nearest_to_identity(R: np.ndarray, group: RotationGroup) -> np.ndarray:
@@ -1049,9 +1054,7 @@ def nearest_member(R: np.ndarray, ref: np.ndarray, group: RotationGroup) -> np.n
         out[ok] = ref[ok]
         return out
     M = np.swapaxes(ref[ok], -1, -2) @ R[ok]
-    U, _, Vt = np.linalg.svd(np.swapaxes(M, -1, -2) @ nearest_to_identity(M, group))
-    U[..., :, 2] *= np.sign(np.linalg.det(U @ Vt))[..., None]
-    out[ok] = R[ok] @ (U @ Vt)
+    out[ok] = R[ok] @ project_so3(np.swapaxes(M, -1, -2) @ nearest_to_identity(M, group))
     return out
 
 
@@ -1061,7 +1064,7 @@ def nearest_member(R: np.ndarray, ref: np.ndarray, group: RotationGroup) -> np.n
 _TIE_WEIGHTS = np.array([[0.31, -0.73, 0.17], [0.59, 0.11, -0.41], [-0.23, 0.67, 0.05]])
 
 
-def _pick(xp: Any, tr: Any, P: Any) -> Any:
+def _pick(tr: Any, P: Any) -> Any:
     """Of candidate products ``P (..., g, 3, 3)`` with traces ``tr (..., g)``: the largest trace,
     ties within rounding broken by ``_TIE_WEIGHTS``.  Returns the index ``(...)``."""
     tol = 1e-5 if is_single_precision(namespace(P), P) else 1e-9
@@ -1072,11 +1075,6 @@ def _tie_pick_np(tr: np.ndarray, sec: np.ndarray, tol: float) -> np.ndarray:
     """The index of the largest trace ``tr (..., g)``, ties within ``tol`` broken by the
     largest tie-break value ``sec (..., g)`` (numpy or torch)."""
     return where(tr >= amax(tr, -1)[..., None] - tol, sec, -math.inf).argmax(-1)
-
-
-def _take(xp: Any, P: Any, idx: Any) -> Any:
-    """``P[..., idx, :, :]`` per leading index: ``(..., g, 3, 3), (...) -> (..., 3, 3)``."""
-    return take_along(P, idx, -3)
 
 
 def _closest_product_np(M: np.ndarray, els: np.ndarray) -> np.ndarray:
@@ -1095,33 +1093,52 @@ def _closest_product(xp: Any, M: Any, group: RotationGroup, els: Any) -> Any:
     if group.axis is None:
         if xp is np:
             return _closest_product_np(M, els)
-        P = xp.einsum("...ij,gjk->...gik", M, els)
+        P = einsum("...ij,gjk->...gik", M, els)
         tr = P[..., 0, 0] + P[..., 1, 1] + P[..., 2, 2]
-        return _take(xp, P, _pick(xp, tr, P))
-    u = group.axis
-    K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    K, uu, eye = (const_like(x, M) for x in (K, np.outer(u, u), np.eye(3)))
-    ns = namespace(M)
+        return take_along(P, _pick(tr, P), -3)
     N = einsum("...ij,hjk->...hik", M, els)
-    along = einsum("...ij,ij->...", N, uu)  # u.N.u
-    a = N[..., 0, 0] + N[..., 1, 1] + N[..., 2, 2] - along
-    b = einsum("...ij,ji->...", N, K)  # tr(N [u]x)
+    along, a, b = axis_trace_terms(N, group.axis)
     # tr(N turn(u, phi)) = along + a cos phi + b sin phi, largest at phi = atan2(b, a).
-    best = along + sqrt_floor(a**2 + b**2)
-    phi = ns.atan2(b, a)
+    phi = namespace(M).atan2(b, a)
+    P = N @ _turns_about(group.axis, phi)  # the best member of each coset
+    return take_along(P, _pick(axis_best_trace(along, a, b), P), -3)
+
+
+def skew(u: Any) -> np.ndarray:
+    """``[u]x``, the cross-product matrix of a 3-vector (``[u]x v = u x v``): ``(3,) -> (3, 3)``."""
+    u = np.asarray(u, dtype=np.float64)
+    return np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+
+
+def axis_trace_terms(N: Any, u: Any) -> tuple[Any, Any, Any]:
+    """The continuous-axis closed form's parts: ``tr(N turn(u, phi)) = along + a cos phi + b sin phi``.
+
+    Args:
+        N: ``(..., 3, 3)`` matrices (numpy or torch).
+        u: the unit axis, ``(3,)`` numpy.
+
+    Returns:
+        ``(along, a, b)``, each ``(...)``: ``u.N.u``, ``tr N - u.N.u`` and ``tr(N [u]x)``.
+    """
+    uu, K = const_like(np.outer(u, u), N), const_like(skew(u), N)
+    along = einsum("...ij,ij->...", N, uu)
+    return along, N[..., 0, 0] + N[..., 1, 1] + N[..., 2, 2] - along, einsum("...ij,ji->...", N, K)
+
+
+def axis_best_trace(along: Any, a: Any, b: Any) -> Any:
+    """``max_phi tr(N turn(u, phi)) = along + sqrt(a^2 + b^2)`` of :func:`axis_trace_terms`' parts
+    (torch: the square root floored, so the gradient stays finite where ``a = b = 0``)."""
+    return along + sqrt_floor(a**2 + b**2)
+
+
+def _turns_about(u: Any, phi: Any) -> Any:
+    """The turns by ``phi`` radians about the unit axis ``u (3,)``, Rodrigues' formula
+    ``cos phi I + sin phi [u]x + (1 - cos phi) u u^T``: ``(...) -> (..., 3, 3)`` (numpy or torch,
+    like ``phi``)."""
+    ns = namespace(phi)
+    K, uu, eye = (const_like(x, phi) for x in (skew(u), np.outer(u, u), np.eye(3)))
     c, s = ns.cos(phi)[..., None, None], ns.sin(phi)[..., None, None]
-    P = N @ (c * eye + s * K + (1.0 - c) * uu)  # the best member of each coset
-    return _take(xp, P, _pick(xp, best, P))
-
-
-def _stable_angle(xp: Any, P: Any) -> Any:
-    """Rotation angle of ``(..., 3, 3)``: ``2 atan2(|P - I|_F / sqrt 8, sqrt(1 + tr P) / 2)``."""
-    ns = namespace(P)
-    sq = ((P - const_like(np.eye(3), P)) ** 2).sum(-1).sum(-1)
-    tr1 = 1.0 + P[..., 0, 0] + P[..., 1, 1] + P[..., 2, 2]
-    # torch: floored above 0 inside the square roots, so gradients stay finite at d = 0 and pi.
-    sq, tr1 = grad_floor(sq), grad_floor(tr1)
-    return 2.0 * ns.atan2(ns.sqrt(sq / 8.0), ns.sqrt(ns.clip(tr1, 0.0, 4.0)) / 2.0)
+    return c * eye + s * K + (1.0 - c) * uu
 
 
 def _group_distance_torch(R1: Any, R2: Any, group: RotationGroup) -> Any:
@@ -1135,4 +1152,4 @@ def _group_distance_torch(R1: Any, R2: Any, group: RotationGroup) -> Any:
         return R1[..., 0, 0] * 0.0 + R2[..., 0, 0] * 0.0  # zeros that keep the graph
     M = torch.einsum("...ji,...jk->...ik", R1, R2)
     els = torch.as_tensor(group.elements, dtype=dtype, device=ref.device)
-    return _stable_angle(torch, _closest_product(torch, M, group, els))
+    return rotation_angle(_closest_product(torch, M, group, els))

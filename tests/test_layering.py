@@ -36,11 +36,18 @@ LAYERS: dict[str, int] = {
     "sarr_viz.colors": 4,
     "sarr_viz.orbits": 4,
     "sarr_viz.io": 5,
+    "sarr_viz.io.bop": 5,
+    "sarr_viz.io.bop_table": 5,
+    "sarr_viz.io.bop_write": 5,
+    "sarr_viz.io.bop_targets": 5,
     "sarr_viz.render": 5,
     "sarr_viz.geometry": 6,
     "sarr_viz.analysis": 7,
     "sarr_viz.mapping": 7,
     "sarr_viz.evaluate": 7,
+    "sarr_viz.evaluate.inputs": 7,
+    "sarr_viz.evaluate.result": 7,
+    "sarr_viz.evaluate.scoring": 7,
     "sarr_viz.bop_eval": 7,
     "sarr_viz.track": 7,
     "sarr_viz.representations": 7,
@@ -160,6 +167,12 @@ def test_imports_go_downward_only(package_graph):
     assert upward == []
 
 
+def test_the_group_maths_reads_no_files(package_graph):
+    """``groups`` (layer 1) imports nothing of ``io``: group files are read a layer up, in ``symmetry``."""
+    assert sorted(t for t in package_graph["sarr_viz.groups"] if t.startswith("sarr_viz.io")) == []
+    assert "open(" not in (PKG / "groups.py").read_text(encoding="utf-8")
+
+
 def test_the_cycle_finder_finds_a_cycle():
     """The oracle itself: a two-module loop and a three-module loop are reported."""
     edges = {"a": {"b"}, "b": {"a"}, "c": {"d"}, "d": {"e"}, "e": {"c"}, "f": set()}
@@ -258,12 +271,8 @@ def test_the_switch_finder_finds_each_kind():
 MAX_MODULE_LINES = 800
 SIZE_ALLOWED: dict[str, str] = {
     "sarr_viz.app.session": "not split yet: issue 21's explorer work added the overlay and track panels first",
-    "sarr_viz.evaluate": "grew with --as-published, --project and AR_G (issue 19) and ViVo at scale (issue 24) in "
-                         "parallel; to split into reading/matching, scoring and the result table",
-    "sarr_viz.io.bop": "grew with the authors' reading rules (issue 19) and the inf/nan checks (issue 24); "
-                       "the column parser and the CSV writer are to split",
-    "sarr_viz.groups": "group_from_file's file reading moves up to symmetry (issue 22 item 4) after issue 24's "
-                       "group-spec validation lands in groups; the rest is the group maths",
+    "sarr_viz.groups": "the group maths (construction, identification, BOP symmetries, d_G; no file I/O since "
+                       "group_from_file moved up to symmetry); to split into construction and d_G",
     "sarr_viz.datasets": "its comma-list parsing moved to symmetry (issue 22 item 4); the renderer's parts "
                          "(targets, scenes, workers, records) are not split yet",
 }
