@@ -54,7 +54,8 @@ from .mapping import ClassMap
 from .metrics import group_keys
 from .render import get_renderer, projected_boxes, render_depth_crops
 
-__all__ = ["BopData", "BopScores", "BopEvalResult", "load_bop", "bop_scores", "evaluate_bop", "bop_match", "METRICS"]
+__all__ = ["BopData", "BopScores", "BopEvalResult", "load_bop", "bop_scores", "evaluate_bop", "bop_match", "METRICS",
+           "check_vsd_delta", "pair_point_errors", "pair_vsd"]
 
 Metric = Literal["vsd", "mssd", "mspd"]
 METRICS: tuple[Metric, ...] = ("vsd", "mssd", "mspd")
@@ -70,6 +71,7 @@ class BopData:
         models_info: ``{obj_id: entry}`` of ``models_info.json`` (diameter, symmetries).
         models_dir: the folder of ``obj_<id:06d>.ply``.
         name: the dataset's name (the root folder's), which picks the VSD delta.
+        delta_mm: a VSD delta (mm) that overrides the one the name picks, or None.
     """
 
     split: SplitIndex
@@ -77,6 +79,7 @@ class BopData:
     models_dir: Path
     name: str
     info_path: Path | None = None
+    delta_mm: float | None = None
     _meshes: dict[int, Any] = field(default_factory=dict, repr=False)
     _symmetries: dict[int, SymmetrySet] = field(default_factory=dict, repr=False)
 
@@ -106,20 +109,46 @@ class BopData:
             self._symmetries[oid] = SymmetrySet.from_group(found.group, found.centre_mm)
         return self._symmetries[oid]
 
+    def diameters(self, rows: np.ndarray) -> np.ndarray:
+        """``(P,)`` the diameter (mm, ``models_info.json``) of the object of each ground-truth row."""
+        oids, inv = np.unique(self.split.obj_id[np.asarray(rows, np.int64)], return_inverse=True)
+        return np.array([float(self.models_info[int(o)]["diameter"]) for o in oids.tolist()], np.float64)[inv.reshape(-1)]
+
     @property
     def vsd_delta(self) -> float:
-        """BOP-19's VSD tolerance for this dataset (mm; 15 for a dataset BOP does not list)."""
+        """The VSD tolerance (mm): :attr:`delta_mm` where given, else BOP-19's for this dataset
+        (15 for a dataset BOP does not list)."""
+        if self.delta_mm is not None:
+            return float(self.delta_mm)
         return VSD_DELTAS_MM.get(self.name.split("_")[0].lower(), VSD_DELTA_DEFAULT_MM)
 
 
+def check_vsd_delta(value: Any) -> float:
+    """A VSD delta (mm) given by the user: a positive finite number.
+
+    Raises:
+        InputError: anything else, naming the value.
+    """
+    try:
+        delta = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"--vsd-delta {value}: not a number (a tolerance in mm, e.g. 15)") from None
+    if not (math.isfinite(delta) and delta > 0):
+        raise InputError(f"--vsd-delta {value}: must be a positive finite tolerance in mm (e.g. 15)")
+    return delta
+
+
 def load_bop(dataset_dir: str | os.PathLike, split: str = "test", models_info: str | os.PathLike | None = None,
-             models: str | os.PathLike | None = None) -> BopData:
+             models: str | os.PathLike | None = None, vsd_delta: float | None = None) -> BopData:
     """Read a BOP split and check that every object has its model and ``models_info`` entry.
+
+    ``vsd_delta`` (mm, positive finite) overrides the VSD delta the dataset's name picks.
 
     Raises:
         InputError: a missing split, camera file, ``models_info.json`` or model file (one line
-            naming the file).
+            naming the file); a ``vsd_delta`` that is not a positive finite number.
     """
+    delta = None if vsd_delta is None else check_vsd_delta(vsd_delta)
     idx = read_split(dataset_dir, split)
     info_path = Path(models_info) if models_info is not None else find_models_info(idx.root)
     if info_path is None:
@@ -134,7 +163,7 @@ def load_bop(dataset_dir: str | os.PathLike, split: str = "test", models_info: s
         ply = models_dir / f"obj_{oid:06d}.ply"
         if not ply.is_file():
             raise InputError(f"{ply}: missing (the model of obj_id {oid}; give --models DIR)")
-    data = BopData(idx, info, models_dir, Path(idx.root).resolve().name, info_path)
+    data = BopData(idx, info, models_dir, Path(idx.root).resolve().name, info_path, delta)
     for oid in np.unique(idx.obj_id).tolist():
         data.symmetry(oid)  # a bad annotation fails here, before any scoring
     return data
@@ -180,22 +209,39 @@ def _pairs(gt_group: np.ndarray, pred: PoseTable, pred_group: np.ndarray, n_grou
 # Errors of the pairs (normalised as BOP thresholds them)
 
 
-def _point_errors(data: BopData, pred: PoseTable, p: _Pairs, metric: Metric) -> np.ndarray:
-    """``(P,)`` MSSD / diameter or MSPD x 640 / width of every pair."""
+def pair_point_errors(data: BopData, pred: PoseTable, gi: np.ndarray, pi: np.ndarray, metric: Metric) -> np.ndarray:
+    """MSSD or MSPD of estimates ``pred[pi]`` against ground-truth instances ``data.split[gi]``.
+
+    Args:
+        data: the split (models, symmetries, cameras).
+        pred: the estimates (``R``, ``t`` in mm).
+        gi, pi: ``(P,)`` ground-truth rows of ``data.split`` and estimate rows of ``pred``.
+        metric: ``"mssd"`` or ``"mspd"``.
+
+    Returns:
+        ``(P,)`` MSSD in mm or MSPD in px of the instance's own image (not normalised);
+        nan where a pose is not finite.
+    """
     s = data.split
-    out = np.full(len(p.gt), np.inf)
-    for oid in np.unique(s.obj_id[p.gt]).tolist():
-        sel = np.flatnonzero(s.obj_id[p.gt] == oid)
-        gi, pi = p.gt[sel], p.pred[sel]
-        entry = data.models_info[oid]
+    gi, pi = np.asarray(gi, np.int64), np.asarray(pi, np.int64)
+    out = np.full(len(gi), np.nan)
+    for oid in np.unique(s.obj_id[gi]).tolist():
+        sel = np.flatnonzero(s.obj_id[gi] == oid)
+        g, q = gi[sel], pi[sel]
         sym = data.symmetry(oid)
         pts = np.asarray(data.mesh(oid).vertices, np.float64)
         if metric == "mssd":
-            e = mssd(pred.R[pi], pred.t[pi], s.R[gi], s.t[gi], pts, sym) / float(entry["diameter"])
+            out[sel] = mssd(pred.R[q], pred.t[q], s.R[g], s.t[g], pts, sym)
         else:
-            e = mspd(pred.R[pi], pred.t[pi], s.R[gi], s.t[gi], s.K[gi], pts, sym) * (640.0 / _image_width(data, gi))
-        out[sel] = np.where(np.isfinite(e), e, np.inf)
+            out[sel] = mspd(pred.R[q], pred.t[q], s.R[g], s.t[g], s.K[g], pts, sym)
     return out
+
+
+def _point_errors(data: BopData, pred: PoseTable, p: _Pairs, metric: Metric) -> np.ndarray:
+    """``(P,)`` MSSD / diameter or MSPD x 640 / width of every pair (inf where not finite)."""
+    e = pair_point_errors(data, pred, p.gt, p.pred, metric)
+    e = e / data.diameters(p.gt) if metric == "mssd" else e * (640.0 / _image_width(data, p.gt))
+    return np.where(np.isfinite(e), e, np.inf)
 
 
 def _image_width(data: BopData, gi: np.ndarray) -> np.ndarray:
@@ -309,8 +355,7 @@ def _vsd_one_size(data: BopData, pred: PoseTable, gi: np.ndarray, pi: np.ndarray
     K = s.K[gi].copy()
     K[:, 0, 2] -= win[:, 0]
     K[:, 1, 2] -= win[:, 1]
-    diam = np.array([float(data.models_info[int(o)]["diameter"]) for o in s.obj_id[gi]])
-    return vsd(test, d_est, d_gt, K, data.vsd_delta, diam)
+    return vsd(test, d_est, d_gt, K, data.vsd_delta, data.diameters(gi))
 
 
 def _vsd_errors(data: BopData, pred: PoseTable, p: _Pairs, progress: bool) -> np.ndarray:
@@ -330,6 +375,13 @@ def _vsd_errors(data: BopData, pred: PoseTable, p: _Pairs, progress: bool) -> np
             out[sel] = _vsd_chunk(data, pred, p.gt[sel], p.pred[sel])
             bar.update(len(chunk))
     return out
+
+
+def pair_vsd(data: BopData, pred: PoseTable, gi: np.ndarray, pi: np.ndarray, progress: bool = False) -> np.ndarray:
+    """``(P, len(VSD_TAUS))`` VSD of estimates ``pred[pi]`` against ground-truth rows ``gi`` (each
+    pose rendered once; 1 where an estimate is not finite)."""
+    gi, pi = np.asarray(gi, np.int64), np.asarray(pi, np.int64)
+    return _vsd_errors(data, pred, _Pairs(gi, pi, np.zeros(len(gi), np.int64)), progress)
 
 
 # --------------------------------------------------------------------------------------
@@ -541,7 +593,7 @@ class BopEvalResult:
 
 def evaluate_bop(dataset_dir: str | os.PathLike, pred: TableLike, split: str = "test", class_map: Any = None,
                  models_info: str | os.PathLike | None = None, models: str | os.PathLike | None = None,
-                 progress: bool = False, **kwargs: Any) -> BopEvalResult:
+                 progress: bool = False, vsd_delta: float | None = None, **kwargs: Any) -> BopEvalResult:
     """AR_C / AR_S (:func:`~sarr_viz.evaluate.evaluate`, the split's ``scene_gt.json`` as ground
     truth) and AR_VSD, AR_MSSD, AR_MSPD, AR_BOP for each task.
 
@@ -553,6 +605,8 @@ def evaluate_bop(dataset_dir: str | os.PathLike, pred: TableLike, split: str = "
             has one).
         models_info, models: override ``<root>/models/models_info.json`` and its folder.
         progress: a progress bar for VSD's renders.
+        vsd_delta: the VSD delta in mm (default: BOP-19's for the dataset's folder name, 15
+            for a name BOP does not list).
         kwargs: passed to :func:`~sarr_viz.evaluate.evaluate` (``task``, ``strict``, ``lenient``...).
 
     Raises:
@@ -561,7 +615,7 @@ def evaluate_bop(dataset_dir: str | os.PathLike, pred: TableLike, split: str = "
     """
     if kwargs.get("targets") is not None:
         raise InputError("--targets does not combine with --bop: every instance of the split is a target")
-    data = load_bop(dataset_dir, split, models_info, models)
+    data = load_bop(dataset_dir, split, models_info, models, vsd_delta)
     if class_map is None and (Path(data.split.root) / "classes.json").is_file():
         class_map = ClassMap.from_args(classes_file=Path(data.split.root) / "classes.json")
     pred_t = pred if isinstance(pred, PoseTable) else read_results(pred, lenient=bool(kwargs.get("lenient", False)))

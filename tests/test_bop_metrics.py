@@ -590,3 +590,109 @@ def test_siso_scores_match_the_toolkits_scoring_on_crowded_keys(twins):
         for o in discrete:
             assert sc.ar(m, sc.obj_id == o) == pytest.approx(per_obj[o], abs=1e-9), (m, o)
         assert 0 < np.mean([per_obj[o] for o in discrete]) < 100
+
+
+# --------------------------------------------------------------------------------------
+# The explorer's predictions panel with BOP's errors (serve --pred P.csv --bop DIR)
+
+
+@pytest.mark.may_skip
+def test_predictions_panel_shows_bop_errors_of_each_match(rendered):
+    """``--bop DIR``: the split is the ground truth; each instance's MSSD / MSPD is the
+    toolkit's of that (instance, matched estimate) pair (discrete groups equal, the cylinder
+    not above it), so is its VSD (same renderer), and the panel says them."""
+    pytest.importorskip("viser")
+    misc, pose_error, _, _ = _toolkit()
+    from sarr_viz.app.predictions import load_prediction_set
+    from sarr_viz.app.server import ExplorerServer
+    from sarr_viz.io.bop import read_results
+
+    root, pred_path = rendered
+    ps = load_prediction_set(None, pred_path, bop=root, split="train", vsd=True)
+    data = load_bop(root, "train")
+    s, pred = data.split, read_results(pred_path)
+    t = ps.task
+    assert len(t) == len(s) and ps.bop is not None and ps.models == data.models_dir
+    np.testing.assert_array_equal(t.gt_index, np.arange(len(s)))  # the split's rows, in order
+    assert (t.pred_index >= 0).all()
+    # The toolkit's errors of each match.
+    for k in range(len(t)):
+        g, q = int(t.gt_index[k]), int(t.pred_index[k])
+        o = int(s.obj_id[g])
+        entry = _listed(data.models_info[o])
+        syms = misc.get_symmetry_transformations(entry, 0.01)
+        pts = np.asarray(data.mesh(o).vertices)
+        args = (pred.R[q], pred.t[q][:, None], s.R[g], s.t[g][:, None])
+        want = (pose_error.mssd(*args, pts, syms), pose_error.mspd(*args, s.K[g], pts, syms))
+        got = (ps.bop.mssd_mm[k], ps.bop.mspd_px[k])
+        if entry.get("symmetries_continuous"):
+            assert all(gv <= wv * (1 + 1e-9) + 1e-9 for gv, wv in zip(got, want)), (o, got, want)
+        else:
+            np.testing.assert_allclose(got, want, rtol=1e-6)
+    # VSD at tau 0.2: the toolkit's vsd of the pair with our renderer (single renders; ours
+    # come from one atlas pass, which may move an edge pixel).
+    from sarr_viz.io.bop_dataset import image_path, read_depth
+
+    adapter = _Adapter(data, 96, 96)
+    for k in range(len(t)):
+        g, q = int(t.gt_index[k]), int(t.pred_index[k])
+        depth = read_depth(image_path(s.scene_dir(g), "depth", int(s.im_id[g])), float(s.depth_scale[g]))
+        o = int(s.obj_id[g])
+        want = pose_error.vsd(pred.R[q], pred.t[q][:, None], s.R[g], s.t[g][:, None], depth, s.K[g], 15.0, [0.2], True,
+                              float(data.models_info[o]["diameter"]), adapter, o, "step")[0]
+        assert ps.bop.vsd[k] == pytest.approx(want, abs=2e-3), (k, ps.bop.vsd[k], want)
+    # The panel: the selected instance's e, d_G and BOP errors; the summary names the source.
+    srv = ExplorerServer(port=0, environment_map=False, data_root=root.parent)
+    try:
+        sess = srv.headless_session()
+        panel = srv.panel(sess)
+        sess.show_prediction_set(ps)
+        inst = sess.select_instance(3)
+        k = int(ps.filtered("all")[3])
+        text = panel.pred_note.content
+        assert f"MSSD = **{ps.bop.mssd_mm[k]:.2f} mm**" in text and f"MSPD = **{ps.bop.mspd_px[k]:.2f} px**" in text
+        assert f"VSD (τ 0.2) = **{ps.bop.vsd[k]:.3f}**" in text and f"{inst.error_deg:.2f}°" in text
+        assert "BOP errors of each match (MSSD, MSPD, VSD)" in text and "split train" in text
+    finally:
+        srv.stop()
+
+
+def test_predictions_panel_bop_options_are_checked(rendered, tmp_path):
+    from sarr_viz.app.predictions import load_prediction_set
+    from sarr_viz.app.server import serve_from_options
+
+    root, pred_path = rendered
+    ps = load_prediction_set(None, pred_path, bop=root, split="train")
+    assert ps.bop is not None and ps.bop.vsd is None  # VSD only when asked
+    assert "VSD" not in ps.instance(0).markdown() and "MSSD = " in ps.instance(0).markdown()
+    for kwargs, msg in [
+        (dict(gt=str(pred_path), pred=str(pred_path), bop=str(root)), "--gt and --bop exclude each other"),
+        (dict(bop=str(root)), "--bop needs --pred"),
+        (dict(gt=str(pred_path), pred=str(pred_path), dataset="tless", vsd=True), "--vsd needs --bop"),
+    ]:
+        with pytest.raises(InputError, match=msg):
+            serve_from_options(port=0, block=False, **kwargs)
+    with pytest.raises(InputError, match="split 'nope'|nope"):
+        load_prediction_set(None, pred_path, bop=root, split="nope")
+
+
+def test_vsd_delta_overrides_the_datasets_and_is_checked(rendered, tmp_path, capsys):
+    """``--vsd-delta MM``: VSD with that tolerance (a smaller delta hides more of the model
+    behind the occluders, so AR_VSD changes; MSSD/MSPD do not); bad values are one line, exit 2."""
+    from .conftest import run_cli
+
+    root, pred_path = rendered
+    out = tmp_path / "d.json"
+    code, _, err = run_cli(["eval", "--bop", str(root), "--split", "train", "--pred", str(pred_path), "--task", "vivo",
+                            "--vsd-delta", "0.01", "--json", str(out), "--no-progress"], capsys)
+    assert code == 0, err
+    got = json.loads(out.read_text())["vivo"]
+    default = evaluate_bop(root, pred_path, split="train", task="vivo").bop["vivo"]
+    assert load_bop(root, "train").vsd_delta == 15.0 and load_bop(root, "train", vsd_delta="0.01").vsd_delta == 0.01
+    assert got["ar_vsd"] != pytest.approx(default.ar("vsd"), abs=1e-6)
+    assert got["ar_mssd"] == pytest.approx(default.ar("mssd")) and got["ar_mspd"] == pytest.approx(default.ar("mspd"))
+    for bad in ("0", "-5", "nan", "inf", "abc"):
+        code, _, err = run_cli(["eval", "--bop", str(root), "--split", "train", "--pred", str(pred_path), "--vsd-delta", bad], capsys)
+        assert code == 2 and f"--vsd-delta {bad}" in err and len(err.strip().splitlines()) == 1, (bad, err)
+    code, _, err = run_cli(["eval", "--gt", str(pred_path), "--pred", str(pred_path), "--vsd-delta", "5"], capsys)
+    assert code == 2 and "--vsd-delta needs --bop" in err

@@ -13,6 +13,10 @@ A lenient load (``lenient=True``: :func:`sarr_viz.io.bop.read_results` and
 column order, scores malformed rotations 180 deg, ignores malformed ``t``/``score``/``time``
 and drops malformed rows; what it let through is kept in :attr:`PredictionSet.notes` and
 shown in the panel.
+
+With a BOP dataset folder (``bop=DIR``, :mod:`sarr_viz.app.bop_errors`) the ground truth is
+the split's ``scene_gt.json`` and each instance also shows BOP's errors of its matched pair:
+MSSD (mm), MSPD (px) and, with ``vsd=True``, VSD.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from ..geometry import load_mesh
 from ..io.bop import BopReadWarning, filter_targets, read_results, read_targets
 from ..mapping import ClassMap
 from ..symmetry import SymmetryClass, resolve
+from .bop_errors import InstanceBopErrors, instance_bop_errors, load_bop_ground_truth
 from .state import Glyph, glyph_from_mesh
 from .text import read_report_markdown
 
@@ -53,6 +58,8 @@ class Instance:
         error_deg: ``e`` against the canonic ground truth (180 where no prediction).
         visual_error_deg: ``d_G`` under the object's symmetry, degrees.
         R_gt, R_gt_canonic, R_pred: ``(3, 3)``; ``R_pred`` is nan where nothing matched.
+        bop: BOP's errors of the pair (:meth:`~sarr_viz.app.bop_errors.InstanceBopErrors.values`),
+            or None where they were not computed.
     """
 
     rank: int
@@ -66,6 +73,7 @@ class Instance:
     R_gt: np.ndarray
     R_gt_canonic: np.ndarray
     R_pred: np.ndarray
+    bop: dict[str, float] | None = None
 
     @property
     def has_prediction(self) -> bool:
@@ -88,7 +96,8 @@ class Instance:
             f"**scene {self.scene_id}, image {self.im_id}, object {self.obj_id}** "
             f"(class `{self.class_name}`, ground-truth line {self.gt_line})\n\n"
             f"e (vs canonic GT) = **{self.error_deg:.2f}°**{pred}; d_G (symmetry-aware) = **{vis}**\n\n"
-            "green: ground truth · orange: canonic ground truth · blue: prediction"
+            + ("" if self.bop is None else InstanceBopErrors.markdown(self.bop) + "\n\n")
+            + "green: ground truth · orange: canonic ground truth · blue: prediction"
         )
 
 
@@ -156,6 +165,7 @@ class PredictionSet:
         order: ``(K,)`` instance positions in ``task``, largest error first.
         R_gt_raw: ``(G, 3, 3)`` the ground-truth rotations as read (rows of ``result.gt``).
         models: a BOP models folder for the meshes; ``glyph`` an asset to draw otherwise.
+        bop: BOP's errors of every instance (``bop=DIR``), or None.
         lenient: whether the files were read leniently; ``notes``: what was let through or
             warned about (each file's :meth:`~sarr_viz.io.bop.ReadReport.summary`, then the
             scoring's warnings).
@@ -172,6 +182,7 @@ class PredictionSet:
     targets_path: Path | None = None
     lenient: bool = False
     notes: list[str] = field(default_factory=list)
+    bop: InstanceBopErrors | None = None
     _meshes: dict = field(default_factory=dict)
     _orders: dict = field(default_factory=dict)
 
@@ -230,6 +241,7 @@ class PredictionSet:
             R_gt=self.R_gt_raw[gi],
             R_gt_canonic=self.result.gt.R[gi],
             R_pred=np.asarray(R_pred, np.float64),
+            bop=None if self.bop is None else self.bop.values(k),
         )
 
     def labels(self, around: int = 0, which: str = FILTER_ALL, window: int = 200) -> list[str]:
@@ -248,6 +260,8 @@ class PredictionSet:
             f"{t.n_missing:,} without a prediction. AR_C **{t.ar_c:.1f}**"
             + (f", AR_S **{ar_s:.1f}**" if ar_s is not None else "")
             + f"; mean e {t.mean_error_deg:.1f}°. Sorted by e, largest first.{targets}{shown}"
+            + ("" if self.bop is None else f" BOP errors of each match ({'MSSD, MSPD, VSD' if self.bop.vsd is not None else 'MSSD, MSPD'}) "
+               f"from `{self.bop.source}`.")
             + ("" if not self.notes else "\n\n" + read_report_markdown(self.notes))
         )
 
@@ -326,7 +340,7 @@ class PredictionSet:
 
 
 def load_prediction_set(
-    gt: str | os.PathLike,
+    gt: str | os.PathLike | None,
     pred: str | os.PathLike,
     dataset: str | None = None,
     classes: str | os.PathLike | None = None,
@@ -334,11 +348,14 @@ def load_prediction_set(
     glyph: str | None = None,
     targets: str | os.PathLike | None = None,
     lenient: bool = False,
+    bop: str | os.PathLike | None = None,
+    split: str = "test",
+    vsd: bool = False,
 ) -> PredictionSet:
     """Read, canonicalize and score a ground truth and a prediction file (BOP CSV).
 
     Args:
-        gt, pred: results CSVs (``scene_id,im_id,obj_id,score,R,t,time``).
+        gt, pred: results CSVs (``scene_id,im_id,obj_id,score,R,t,time``); ``gt`` None with ``bop``.
         dataset: ``"tless"`` or ``"itodd"`` (object classes), or None with ``classes``.
         classes: a JSON class map ``{obj_id: class or kappa}``.
         models: a BOP ``models`` folder (``obj_XXXXXX.ply``) for the meshes.
@@ -347,23 +364,42 @@ def load_prediction_set(
             lists (the first ``inst_count`` rows per key, in file order).
         lenient: read what can be read and score the rest 180 deg (module docstring); the
             set's ``notes`` say what was let through, with files and lines.
+        bop: a BOP dataset folder: the ground truth is its ``split``'s ``scene_gt.json`` (no
+            ``gt``), the classes default to its ``classes.json``, the meshes to its models, and
+            each instance gets MSSD and MSPD (and VSD with ``vsd``) of its matched prediction.
+        split: the split folder of ``bop``.
+        vsd: with ``bop``, also VSD (renders each pose once).
 
     Raises:
-        InputError: unreadable files (file and line named), unknown object ids.
+        InputError: unreadable files (file and line named), unknown object ids; ``gt`` and
+            ``bop`` both or neither given; ``targets`` or ``vsd`` with ``bop`` / without it.
     """
+    data, gt_table = None, None
+    if bop is not None:
+        if gt is not None or targets is not None:
+            raise InputError("--bop takes the ground truth from the split's scene_gt.json: no --gt or --targets with it")
+        data, gt_table, bop_classes = load_bop_ground_truth(bop, split)
+        classes = classes if classes is not None or dataset is not None else bop_classes
+        models = models if models is not None else data.models_dir
+    elif gt is None:
+        raise InputError("give the ground truth: a ground-truth CSV, or a BOP dataset folder (--bop DIR)")
+    elif vsd:
+        raise InputError("VSD needs a BOP dataset folder (--bop DIR): its depth images and models")
     if dataset is None and classes is None:
         raise InputError("choose the objects' classes: a dataset (tless, itodd) or a class map JSON")
     cmap = ClassMap.from_args(dataset=dataset, classes_file=classes)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BopReadWarning)  # summarised in the set's notes instead
-        gt_table = read_results(gt, lenient=lenient)
+        if gt_table is None:
+            gt_table = read_results(gt, lenient=lenient)  # type: ignore[arg-type]
         pred_table = read_results(pred, lenient=lenient)
     if targets is not None:
         gt_table = filter_targets(gt_table, read_targets(targets), order="file")
     result = evaluate(gt_table, pred_table, cmap, task="vivo", canonicalize_gt=True, lenient=lenient)
     task = result["vivo"]
+    errors = None if data is None else instance_bop_errors(data, task.gt_index, task.pred_index, result.pred, vsd)
     return PredictionSet(
-        gt_path=Path(gt),
+        gt_path=Path(gt) if gt is not None else Path(data.split.split_dir),  # type: ignore[union-attr]
         pred_path=Path(pred),
         result=result,
         task=task,
@@ -374,4 +410,5 @@ def load_prediction_set(
         targets_path=Path(targets) if targets else None,
         lenient=lenient,
         notes=list(result.warnings),
+        bop=errors,
     )

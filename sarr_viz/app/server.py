@@ -185,9 +185,11 @@ class ExplorerServer:
         session.on_scene_click(event.ray_origin, event.ray_direction)
 
     def preload_predictions(
-        self, gt: str, pred: str, dataset: str | None = None, classes: str | None = None, models: str | None = None, targets: str | None = None
+        self, gt: str | None, pred: str, dataset: str | None = None, classes: str | None = None, models: str | None = None,
+        targets: str | None = None, bop: str | None = None, split: str = "test", vsd: bool = False,
     ) -> None:
-        """Open these files in the predictions panel of every client (checked now)."""
+        """Open these files in the predictions panel of every client (checked now); with ``bop``
+        the ground truth is that dataset's split and the panel shows BOP's errors."""
         files = self.model.files
         paths = [Path(p).resolve() for p in (gt, pred, classes, targets) if p]
         for p in paths:
@@ -203,10 +205,11 @@ class ExplorerServer:
                 files.roots.append(mdir)
         # Score once now: a bad file is a start-up error, and each tab reuses the result.
         self.preloaded = load_prediction_set(
-            files.resolve(str(Path(gt).resolve())), files.resolve(str(Path(pred).resolve())), dataset=dataset,
+            files.resolve(str(Path(gt).resolve())) if gt else None, files.resolve(str(Path(pred).resolve())), dataset=dataset,
             classes=files.resolve(str(Path(classes).resolve())) if classes else None,
             models=Path(models).resolve() if models else None,
             targets=files.resolve(str(Path(targets).resolve())) if targets else None,
+            bop=Path(bop).resolve() if bop else None, split=split, vsd=vsd,
         )
 
     def wait_for_session(self, timeout: float = 30.0, count: int = 1) -> list[Session]:
@@ -348,6 +351,16 @@ def initial_settings(
     return ViewSettings(sym=name, space=space, step=st, component=component, sparsity=default_sparsity(space, st), view=view)
 
 
+def _check_bop_options(gt: str | None, pred: str | None, bop: str | None, vsd: bool) -> None:
+    """``--bop DIR`` replaces ``--gt`` and needs ``--pred``; ``--vsd`` needs ``--bop``."""
+    if bop is not None and gt is not None:
+        raise InputError("--gt and --bop exclude each other: with --bop the split's scene_gt.json is the ground truth")
+    if bop is not None and pred is None:
+        raise InputError("--bop needs --pred PRED.csv (the predictions to show)")
+    if vsd and bop is None:
+        raise InputError("--vsd needs --bop DATASET_DIR (VSD reads its depth images and models)")
+
+
 def serve_from_options(
     host: str = "127.0.0.1",
     port: int = 8080,
@@ -367,10 +380,14 @@ def serve_from_options(
     targets: str | None = None,
     point_budget: int | None = None,
     view: str = "euler",
+    bop: str | None = None,
+    split: str = "test",
+    vsd: bool = False,
 ) -> ExplorerServer:
     """What ``sarr-viz serve`` does: validate the options, start, print the ready line, wait."""
     settings = initial_settings(sym, space, step, component, view)
-    if (gt is None) != (pred is None):
+    _check_bop_options(gt, pred, bop, vsd)
+    if bop is None and (gt is None) != (pred is None):
         raise InputError("--gt and --pred go together")
     if gt is not None and dataset is None and classes is None:
         raise InputError("--gt/--pred need the objects' classes: --dataset tless|itodd or --classes FILE.json")
@@ -378,9 +395,10 @@ def serve_from_options(
         raise InputError("--targets needs --gt and --pred")
     budget = DEFAULT_POINT_BUDGET if point_budget is None else point_budget
     server = ExplorerServer(host, port, meshes, data_root, environment_map, settings, point_budget=budget)
-    if gt is not None:
+    if gt is not None or bop is not None:
         try:
-            server.preload_predictions(gt, pred, dataset=dataset, classes=classes, models=models, targets=targets)  # type: ignore[arg-type]
+            server.preload_predictions(gt, pred, dataset=dataset, classes=classes, models=models, targets=targets,  # type: ignore[arg-type]
+                                       bop=bop, split=split, vsd=vsd)
         except Exception:
             server.stop()
             raise

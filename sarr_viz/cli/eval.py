@@ -105,6 +105,8 @@ def _add_bop_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--models-info", metavar="FILE.json", help="models_info.json instead of DATASET_DIR/models/models_info.json")
     g.add_argument("--models", metavar="DIR", help="the folder of obj_<id:06d>.ply (default: the folder of models_info.json)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar while rendering for VSD")
+    g.add_argument("--vsd-delta", metavar="MM", help="VSD's visibility tolerance delta in mm (a positive number), instead of "
+                   "BOP-19's for the dataset folder's name (itodd 5, the other BOP datasets and unknown names 15)")
 
 
 def _run_bop(args: argparse.Namespace, cmap: Any, options: dict[str, Any]) -> Any:
@@ -113,7 +115,7 @@ def _run_bop(args: argparse.Namespace, cmap: Any, options: dict[str, Any]) -> An
     if args.gt:
         raise InputError("--gt and --bop exclude each other: with --bop the split's scene_gt.json is the ground truth")
     return evaluate_bop(args.bop, args.pred, split=args.split, class_map=cmap, models_info=args.models_info,
-                        models=args.models, progress=not args.no_progress, **options)
+                        models=args.models, progress=not args.no_progress, vsd_delta=args.vsd_delta, **options)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -126,6 +128,8 @@ def run(args: argparse.Namespace) -> int:
                    as_published=args.as_published, project=args.project, grouped_primitives=args.grouped_primitives)
     if not args.gt and not args.bop:
         raise InputError("give the ground truth: --gt GT.csv, or --bop DATASET_DIR (its split's scene_gt.json)")
+    if args.vsd_delta is not None and not args.bop:
+        raise InputError("--vsd-delta needs --bop DATASET_DIR (it is VSD's tolerance)")
     with print_warnings("eval"):
         result = _run_bop(args, cmap, options) if args.bop else evaluate(args.gt, args.pred, cmap, **options)
     for w in result.warnings:

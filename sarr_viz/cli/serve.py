@@ -43,7 +43,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
         epilog=(
             "examples: sarr-viz serve   |   sarr-viz serve --class itodd:IX --space so3 --mesh part.ply   |   "
-            "sarr-viz serve --data-root ../data --gt gt.csv --pred pred.csv --dataset tless"
+            "sarr-viz serve --data-root ../data --gt gt.csv --pred pred.csv --dataset tless   |   "
+            "sarr-viz serve --pred pred.csv --bop data/solids --split train --vsd (BOP's MSSD, MSPD, VSD per instance)"
         ),
     )
     p.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; 0.0.0.0 exposes it to the network)")
@@ -64,6 +65,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--classes", metavar="FILE.json", help="class map of the objects in --gt/--pred (instead of --dataset)")
     p.add_argument("--models", metavar="DIR", help="BOP models folder (obj_XXXXXX.ply) for the predictions panel")
     p.add_argument("--targets", metavar="JSON", help="BOP test_targets_*.json: score only the ground-truth instances it lists")
+    p.add_argument(
+        "--bop", metavar="DATASET_DIR",
+        help="a BOP dataset folder instead of --gt: its split's scene_gt.json is the ground truth (classes from its classes.json "
+        "unless --dataset/--classes, meshes from its models/), and each instance also shows BOP's MSSD (mm) and MSPD (px) "
+        "of its matched prediction (--pred needs translations)",
+    )
+    p.add_argument("--split", default="test", help="the split folder of --bop (default test; train for a rendered dataset)")
+    p.add_argument("--vsd", action="store_true", help="with --bop, also VSD (tau 0.2) per instance: renders each pose once, slower")
     p.add_argument(
         "--point-budget", type=_positive_int, default=None, metavar="N",
         help="most grid points sent to one browser (default 100000); larger grids send the faces of the Euler box",
@@ -94,5 +103,8 @@ def run(args: argparse.Namespace) -> int:
         targets=args.targets,
         point_budget=args.point_budget,
         view=args.view,
+        bop=args.bop,
+        split=args.split,
+        vsd=args.vsd,
     )
     return 0
