@@ -70,14 +70,14 @@ def _load(root: Path, pred_path: Path):
 
 
 def child_ours_points(root: Path, pred_path: Path) -> np.ndarray:
-    from sarr_viz.bop_metrics import SymmetrySet, mspd, mssd
+    from sarr_viz.bop_metrics import mspd, mssd
 
     data, pred = _load(root, pred_path)
     s = data.split
     out = np.zeros((len(s), 2))
     for oid in np.unique(s.obj_id).tolist():
         i = np.flatnonzero(s.obj_id == oid)
-        sym = SymmetrySet.from_bop(data.models_info[oid])
+        sym = data.symmetry(oid)  # as eval --bop: made once per object (load_bop checks them all)
         pts = np.asarray(data.mesh(oid).vertices, np.float64)
         out[i, 0] = mssd(pred.R[i], pred.t[i], s.R[i], s.t[i], pts, sym)
         out[i, 1] = mspd(pred.R[i], pred.t[i], s.R[i], s.t[i], s.K[i], pts, sym)

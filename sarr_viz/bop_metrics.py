@@ -75,6 +75,7 @@ N_REFINE = 2
 """Scan minima refined by golden-section search."""
 _GOLDEN_STEPS = 32
 _CHUNK = 1 << 21  # floats per temporary
+_SCAN_CHUNK = 1 << 16  # floats per temporary of a continuous axis's scan (kept in cache: ~3x faster)
 
 
 @dataclass(frozen=True)
@@ -175,8 +176,9 @@ def _poses(R_e: Any, t_e: Any, R_g: Any, t_g: Any) -> tuple[np.ndarray, ...]:
     return (np.broadcast_to(Re, (*n, 3, 3)), np.broadcast_to(te, (*n, 3)), np.broadcast_to(Rg, (*n, 3, 3)), np.broadcast_to(tg, (*n, 3)))
 
 
-def _chunks(n: int, per_item: int) -> list[slice]:
-    step = max(1, _CHUNK // max(per_item, 1))
+def _chunks(n: int, per_item: int, budget: int = _CHUNK) -> list[slice]:
+    """Slices of ``n`` items, each about ``budget`` floats of ``per_item`` each."""
+    step = max(1, budget // max(per_item, 1))
     return [slice(i, min(i + step, n)) for i in range(0, n, step)]
 
 
@@ -245,8 +247,14 @@ def _mssd_chunk(Re: np.ndarray, te: np.ndarray, Rg: np.ndarray, tg: np.ndarray, 
     B = -2.0 * (az - ua[:, None] * uz[None])
     C = -2.0 * np.einsum("inc,knc->ikn", a, cross)
 
+    buf = np.empty((2, *A.shape))
+
     def f(phi: np.ndarray) -> np.ndarray:
-        return (A + B * np.cos(phi)[..., None] + C * np.sin(phi)[..., None]).max(axis=-1)
+        # A + B cos + C sin, in place (the same operations in the same order: the same bits).
+        out = np.multiply(B, np.cos(phi)[..., None], out=buf[0])
+        np.add(A, out, out=out)
+        out += np.multiply(C, np.sin(phi)[..., None], out=buf[1])
+        return out.max(axis=-1)
 
     # The angle minimising the sum of squares: exact where a pure turn matches the model.
     guess = np.arctan2(-C.sum(axis=-1), -B.sum(axis=-1))[None]
@@ -272,10 +280,18 @@ def mssd(R_e: Any, t_e: Any, R_g: Any, t_g: Any, points: Any, sym: SymmetrySet, 
         pts = hull_points(pts)
     out = np.full(len(Re), np.nan)
     ok = np.flatnonzero(np.isfinite(Re).all(axis=(1, 2)) & np.isfinite(te).all(axis=1) & np.isfinite(Rg).all(axis=(1, 2)) & np.isfinite(tg).all(axis=1))
-    for s in _chunks(len(ok), 3 * sym.n_transforms * len(pts)):
+    for s in _chunks(len(ok), 3 * sym.n_transforms * len(pts), _SCAN_CHUNK if sym.axis is not None else _CHUNK):
         i = ok[s]
         out[i] = _mssd_chunk(Re[i], te[i], Rg[i], tg[i], pts, sym)
     return out
+
+
+def _turned(Q: list[np.ndarray], j: int, co: np.ndarray, si: np.ndarray, out: np.ndarray, tmp: np.ndarray) -> np.ndarray:
+    """``Q[0][j] + co * Q[1][j] + si * Q[2][j]`` into ``out`` (``tmp``: scratch of its shape)."""
+    np.multiply(co, Q[1][j], out=out)
+    np.add(Q[0][j], out, out=out)
+    np.multiply(si, Q[2][j], out=tmp)
+    return np.add(out, tmp, out=out)
 
 
 def _project(P: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -307,12 +323,20 @@ def _mspd_chunk(Re: np.ndarray, te: np.ndarray, Rg: np.ndarray, tg: np.ndarray, 
     Q = [np.moveaxis(np.einsum("iab,knb->ikna", KR, v) + w, -1, 0).copy()
          for v, w in ((z_par, np.einsum("iab,ib->ia", K, base[:, 0, 0])[:, None, None]), (z - z_par, 0.0), (np.cross(u, z), 0.0))]
     ex, ey = (np.ascontiguousarray(p_est[..., j])[:, None] for j in (0, 1))
+    buf = np.empty((4, *Q[0].shape[1:]))
 
     def f(phi: np.ndarray) -> np.ndarray:
+        # (ex - qx / qz)^2 + (ey - qy / qz)^2 with q = Q0 + cos Q1 + sin Q2, in place (the
+        # same operations in the same order as the plain expression: the same bits).
         co, si = np.cos(phi)[..., None], np.sin(phi)[..., None]
-        qx, qy, qz = (Q[0][j] + co * Q[1][j] + si * Q[2][j] for j in range(3))
-        dx, dy = ex - qx / qz, ey - qy / qz
-        return (dx * dx + dy * dy).max(axis=-1)
+        qz = _turned(Q, 2, co, si, buf[0], buf[1])
+        d = []
+        for j, e in ((0, ex), (1, ey)):
+            q = _turned(Q, j, co, si, buf[2 + j], buf[1])
+            np.divide(q, qz, out=q)
+            np.subtract(e, q, out=q)
+            d.append(np.multiply(q, q, out=q))
+        return np.add(d[0], d[1], out=d[0]).max(axis=-1)
 
     # Closed-form guess: the angle best aligning the 3-D points (MSSD's sum of squares).
     a = np.einsum("iba,inb->ina", Rg, np.einsum("iab,nb->ina", Re, pts) + te[:, None] - tg[:, None]) - c
@@ -343,7 +367,7 @@ def mspd(R_e: Any, t_e: Any, R_g: Any, t_g: Any, K: Any, points: Any, sym: Symme
     pts = np.asarray(points, np.float64).reshape(-1, 3)
     out = np.full(len(Re), np.nan)
     ok = np.flatnonzero(np.isfinite(Re).all(axis=(1, 2)) & np.isfinite(te).all(axis=1) & np.isfinite(Rg).all(axis=(1, 2)) & np.isfinite(tg).all(axis=1))
-    for s in _chunks(len(ok), 9 * sym.n_transforms * len(pts)):
+    for s in _chunks(len(ok), 9 * sym.n_transforms * len(pts), _SCAN_CHUNK if sym.axis is not None else _CHUNK):
         i = ok[s]
         with np.errstate(invalid="ignore", over="ignore"):
             out[i] = _mspd_chunk(Re[i], te[i], Rg[i], tg[i], Ks[i], pts, sym)
