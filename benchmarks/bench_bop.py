@@ -10,12 +10,18 @@ tetrahedron T, class II glyph, asymmetric C1; ``--n`` images each, noisy predict
 * VSD of every instance >= 3x faster than ``pose_error.vsd`` per instance with the same
   renderer (ours, through an adapter with ``render_object``), both reading the depth images.
 
+``--estimates K`` gives every instance ``K`` noisy estimates for MSSD + MSPD (both sides score
+all ``K x instances`` pairs, as ``eval --bop`` scores every kept estimate against the instances
+of its key): the per-pair work grows, the per-process cost (interpreter, imports, reading)
+does not.  ``--kinds points`` times MSSD + MSPD only; ``--keep-dataset`` reuses the split in
+``--out``.
+
 Each side runs as its own child process (``python benchmarks/bench_bop.py --child SIDE``:
 imports, reading the dataset and the errors), alternately, best of ``--runs``; wall and CPU
 time of the child.  The children save their errors and the parent checks that they agree
 (discrete objects equal, the cylinder's ours <= the toolkit's).
 
-    python benchmarks/bench_bop.py [--n 170] [--size 128] [--runs 3] [--out /tmp/bench_bop] [--in-process-only]
+    python benchmarks/bench_bop.py [--n 170] [--size 128] [--runs 3] [--estimates 1] [--out /tmp/bench_bop] [--in-process-only]
 
 Also prints both sides' in-process CPU time with the imports warm (the whole-process figures
 add the interpreter's start and the imports, about 1-1.5 s per child).
@@ -40,7 +46,10 @@ REF = REPO.parent / "shared" / "reference"
 SPECS = ["group:O", "group:Dinf", "group:D6", "group:T", "II", "group:C1"]
 
 
-def make_dataset(out: Path, n: int, size: int) -> tuple[Path, Path]:
+def make_dataset(out: Path, n: int, size: int, estimates: int = 1, keep: bool = False) -> tuple[Path, Path]:
+    """The rendered split and a prediction file with ``estimates`` noisy estimates per
+    instance (row ``r`` estimates instance ``r % len(split)``); ``keep``: reuse a split
+    already rendered there (made with the same ``n`` and ``size``)."""
     from scipy.spatial.transform import Rotation
 
     from sarr_viz.datasets import ObjectSpec, RenderConfig, render_dataset
@@ -48,14 +57,19 @@ def make_dataset(out: Path, n: int, size: int) -> tuple[Path, Path]:
     from sarr_viz.io.bop_dataset import read_split
 
     root = out / "solids"
-    cfg = RenderConfig(objects=[ObjectSpec(s) for s in SPECS], space="random", n=n, size=size, occluders=2, seed=3)
-    render_dataset(root, cfg, progress=False, overwrite=True)
+    if keep and (root / "train").is_dir():
+        print(f"reusing {root} (--keep-dataset)")
+    else:
+        render_dataset(root, RenderConfig(objects=[ObjectSpec(s) for s in SPECS], space="random", n=n, size=size, occluders=2, seed=3),
+                       progress=False, overwrite=True)
     s = read_split(root, "train")
     rng = np.random.default_rng(0)
-    R = Rotation.from_rotvec(rng.normal(0, 0.1, (len(s), 3))).as_matrix() @ s.R
-    pred = out / "pred.csv"
-    write_results(pred, PoseTable(scene_id=s.scene_id, im_id=s.im_id, obj_id=s.obj_id, R=R, score=np.ones(len(s)),
-                                  t=s.t + rng.normal(0, 3.0, (len(s), 3))))
+    m = len(s) * estimates
+    R = Rotation.from_rotvec(rng.normal(0, 0.1, (m, 3))).as_matrix() @ np.tile(s.R, (estimates, 1, 1))
+    pred = out / f"pred_{estimates}.csv"
+    write_results(pred, PoseTable(scene_id=np.tile(s.scene_id, estimates), im_id=np.tile(s.im_id, estimates),
+                                  obj_id=np.tile(s.obj_id, estimates), R=R, score=np.ones(m),
+                                  t=np.tile(s.t, (estimates, 1)) + rng.normal(0, 3.0, (m, 3))))
     return root, pred
 
 
@@ -65,22 +79,24 @@ def _load(root: Path, pred_path: Path):
 
     data = load_bop(root, "train")
     pred = read_results(pred_path)
-    assert (pred.obj_id == data.split.obj_id).all() and (pred.im_id == data.split.im_id).all()
-    return data, pred
+    gt = np.arange(len(pred)) % len(data.split)  # the instance of each estimate
+    assert (pred.obj_id == data.split.obj_id[gt]).all() and (pred.im_id == data.split.im_id[gt]).all()
+    return data, pred, gt
 
 
 def child_ours_points(root: Path, pred_path: Path) -> np.ndarray:
     from sarr_viz.bop_metrics import mspd, mssd
 
-    data, pred = _load(root, pred_path)
+    data, pred, gt = _load(root, pred_path)
     s = data.split
-    out = np.zeros((len(s), 2))
+    out = np.zeros((len(pred), 2))
     for oid in np.unique(s.obj_id).tolist():
-        i = np.flatnonzero(s.obj_id == oid)
+        i = np.flatnonzero(pred.obj_id == oid)
+        g = gt[i]
         sym = data.symmetry(oid)  # as eval --bop: made once per object (load_bop checks them all)
         pts = np.asarray(data.mesh(oid).vertices, np.float64)
-        out[i, 0] = mssd(pred.R[i], pred.t[i], s.R[i], s.t[i], pts, sym)
-        out[i, 1] = mspd(pred.R[i], pred.t[i], s.R[i], s.t[i], s.K[i], pts, sym)
+        out[i, 0] = mssd(pred.R[i], pred.t[i], s.R[g], s.t[g], pts, sym)
+        out[i, 1] = mspd(pred.R[i], pred.t[i], s.R[g], s.t[g], s.K[g], pts, sym)
     return out
 
 
@@ -100,16 +116,17 @@ def _plain(entry: dict) -> dict:
 
 def child_toolkit_points(root: Path, pred_path: Path) -> np.ndarray:
     misc, pose_error = _toolkit()
-    data, pred = _load(root, pred_path)
+    data, pred, gt = _load(root, pred_path)
     s = data.split
     syms = {o: misc.get_symmetry_transformations(_plain(e), 0.01) for o, e in data.models_info.items()}
     pts = {o: np.asarray(data.mesh(o).vertices, np.float64) for o in data.models_info}
-    out = np.zeros((len(s), 2))
-    for i in range(len(s)):
-        o = int(s.obj_id[i])
-        args = (pred.R[i], pred.t[i][:, None], s.R[i], s.t[i][:, None])
+    out = np.zeros((len(pred), 2))
+    for i in range(len(pred)):
+        g = int(gt[i])
+        o = int(s.obj_id[g])
+        args = (pred.R[i], pred.t[i][:, None], s.R[g], s.t[g][:, None])
         out[i, 0] = pose_error.mssd(*args, pts[o], syms[o])
-        out[i, 1] = pose_error.mspd(*args, s.K[i], pts[o], syms[o])
+        out[i, 1] = pose_error.mspd(*args, s.K[g], pts[o], syms[o])
     return out
 
 
@@ -117,7 +134,8 @@ def child_ours_vsd(root: Path, pred_path: Path) -> np.ndarray:
     from sarr_viz.bop_eval import _pairs, _vsd_errors
     from sarr_viz.metrics import group_keys
 
-    data, pred = _load(root, pred_path)
+    data, pred, _ = _load(root, pred_path)
+    pred = pred.subset(np.arange(len(data.split)))  # VSD: the first estimate of each instance
     s = data.split
     g, p, n = group_keys(np.stack([s.scene_id, s.im_id, s.obj_id], 1), pred.keys())
     pairs = _pairs(g, pred, p, n, "vivo")
@@ -132,7 +150,7 @@ def child_toolkit_vsd(root: Path, pred_path: Path) -> np.ndarray:
     from sarr_viz.io.bop_dataset import image_path, read_depth
     from sarr_viz.render import get_renderer
 
-    data, pred = _load(root, pred_path)
+    data, pred, _ = _load(root, pred_path)
     s = data.split
 
     class Adapter:
@@ -165,10 +183,10 @@ def run_child(side: str, root: Path, pred: Path, out: Path) -> tuple[float, floa
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def in_process(root: Path, pred: Path, runs: int) -> None:
+def in_process(root: Path, pred: Path, runs: int, kinds: list[str]) -> None:
     """Both sides in this process, imports warm (reading the dataset and the errors; the
     whole-process figures add interpreter start and imports): best CPU time of ``runs``."""
-    for kind in ("points", "vsd"):
+    for kind in kinds:
         best = {}
         for side in (f"toolkit-{kind}", f"ours-{kind}"):
             CHILDREN[side](root, pred)  # warm: imports, the renderer's context
@@ -187,22 +205,31 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=170, help="images (instances) per object [170: 1020 in all]")
     ap.add_argument("--size", type=int, default=128)
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--estimates", type=int, default=1,
+                    help="estimates per instance for MSSD + MSPD (both sides score every (estimate, instance) pair, as "
+                    "eval --bop does for ViVo's kept estimates); VSD uses the first [1]")
     ap.add_argument("--out", type=Path, default=Path("/tmp/bench_bop"))
     ap.add_argument("--child", choices=sorted(CHILDREN))
     ap.add_argument("--root", type=Path)
-    ap.add_argument("--pred", type=Path)
+    ap.add_argument("--pred", type=Path)  # (--child)
     ap.add_argument("--in-process-only", action="store_true", help="only the in-process timings (imports warm)")
+    ap.add_argument("--no-in-process", action="store_true", help="only the whole-process timings")
+    ap.add_argument("--kinds", default="points,vsd", help="what to time: points (MSSD + MSPD), vsd, or both [points,vsd]")
+    ap.add_argument("--keep-dataset", action="store_true", help="reuse the split already rendered in --out (same --n, --size)")
     args = ap.parse_args()
     if args.child:
         np.save(args.out / f"{args.child}.npy", CHILDREN[args.child](args.root, args.pred))
         return
     args.out.mkdir(parents=True, exist_ok=True)
-    root, pred = make_dataset(args.out, args.n, args.size)
-    print(f"dataset: {len(SPECS) * args.n} instances, {args.size}x{args.size} px; load {os.getloadavg()}")
-    in_process(root, pred, args.runs)
+    root, pred = make_dataset(args.out, args.n, args.size, args.estimates, args.keep_dataset)
+    print(f"dataset: {len(SPECS) * args.n} instances, {args.size}x{args.size} px, {args.estimates} estimate(s) each "
+          f"({len(SPECS) * args.n * args.estimates} pairs for MSSD + MSPD); load {os.getloadavg()}")
+    kinds = [k for k in ("points", "vsd") if k in args.kinds.split(",")]
+    if not args.no_in_process:
+        in_process(root, pred, args.runs, kinds)
     if args.in_process_only:
         return
-    for kind in ("points", "vsd"):
+    for kind in kinds:
         best: dict[str, tuple[float, float]] = {}
         for _ in range(args.runs):
             for side in (f"toolkit-{kind}", f"ours-{kind}"):

@@ -75,7 +75,7 @@ N_REFINE = 2
 """Scan minima refined by golden-section search."""
 _GOLDEN_STEPS = 32
 _CHUNK = 1 << 21  # floats per temporary
-_SCAN_CHUNK = 1 << 16  # floats per temporary of a continuous axis's scan (kept in cache: ~3x faster)
+_SCAN_CHUNK = 1 << 18  # floats per temporary of a continuous axis's scan (measured best: 1.5-3x faster than 2M)
 
 
 @dataclass(frozen=True)

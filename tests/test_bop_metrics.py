@@ -674,6 +674,12 @@ def test_predictions_panel_bop_options_are_checked(rendered, tmp_path):
             serve_from_options(port=0, block=False, **kwargs)
     with pytest.raises(InputError, match="split 'nope'|nope"):
         load_prediction_set(None, pred_path, bop=root, split="nope")
+    pytest.importorskip("viser")
+    srv = serve_from_options(port=0, block=False, pred=str(pred_path), bop=str(root), split="train")  # what serve --bop runs
+    try:
+        assert srv.preloaded.bop is not None and len(srv.preloaded) == len(ps) and srv.preloaded.models is not None
+    finally:
+        srv.stop()
 
 
 def test_vsd_delta_overrides_the_datasets_and_is_checked(rendered, tmp_path, capsys):
