@@ -47,6 +47,14 @@ LAYERS: dict[str, int] = {
     "sarr_viz.datasets": 8,
     "sarr_viz.plot": 9,
     "sarr_viz.app": 9,
+    # the session's parts (issue 22): its shared state, then the collaborators, then the facade
+    "sarr_viz.app.sessionstate": 9,
+    "sarr_viz.app.camera": 9,
+    "sarr_viz.app.checkoverlay": 9,
+    "sarr_viz.app.selection": 9,
+    "sarr_viz.app.predpanel": 9,
+    "sarr_viz.app.controls": 9,
+    "sarr_viz.app.session": 9,
     "sarr_viz.train": 9,
     "sarr_viz.cli": 10,
 }
@@ -160,6 +168,18 @@ def test_imports_go_downward_only(package_graph):
     assert upward == []
 
 
+# The session's parts, lowest first: each imports only those before it (the shared state
+# knows no collaborator; a collaborator reaches a later one only through a callback).
+SESSION_PARTS = ["sessionstate", "camera", "checkoverlay", "selection", "predpanel", "controls", "session"]
+
+
+def test_the_session_parts_import_in_order(graph):
+    _, edges = graph
+    parts = [f"sarr_viz.app.{p}" for p in SESSION_PARTS]
+    later = [f"{m} imports {t}" for i, m in enumerate(parts) for t in sorted(edges[m]) if t in parts[i + 1:]]
+    assert later == []
+
+
 def test_the_cycle_finder_finds_a_cycle():
     """The oracle itself: a two-module loop and a three-module loop are reported."""
     edges = {"a": {"b"}, "b": {"a"}, "c": {"d"}, "d": {"e"}, "e": {"c"}, "f": set()}
@@ -257,7 +277,6 @@ def test_the_switch_finder_finds_each_kind():
 # ---------------------------------------------------------------- module size
 MAX_MODULE_LINES = 800
 SIZE_ALLOWED: dict[str, str] = {
-    "sarr_viz.app.session": "not split yet: issue 21's explorer work added the overlay and track panels first",
     "sarr_viz.evaluate": "grew with --as-published, --project and AR_G (issue 19) and ViVo at scale (issue 24) in "
                          "parallel; to split into reading/matching, scoring and the result table",
     "sarr_viz.io.bop": "grew with the authors' reading rules (issue 19) and the inf/nan checks (issue 24); "

@@ -11,8 +11,10 @@ Modules, lowest first (each imports only those before it): :mod:`.state` (settin
 caches), :mod:`.events` (callback lists), :mod:`.files` (what the browser may read),
 :mod:`.layout` (pure placement maths of the Euler box), :mod:`.scene` (views: the viser
 nodes), :mod:`.text` (wording), :mod:`.inspect` (one pose: values, images, why it fails),
-:mod:`.model` (what sessions share), :mod:`.predictions`, :mod:`.session` (per-client state
-and API; notifies listeners), :mod:`.webgl`, :mod:`.gui` (the panel, subscribes to a
+:mod:`.model` (what sessions share), :mod:`.predictions`, the session's parts
+(:mod:`.sessionstate` the shared state, :mod:`.camera`, :mod:`.checkoverlay`,
+:mod:`.selection`, :mod:`.predpanel`, :mod:`.controls`), :mod:`.session` (per-client state
+and API, a facade over those parts; notifies listeners), :mod:`.webgl`, :mod:`.gui` (the panel, subscribes to a
 session), :mod:`.server` (start/stop, one session and panel per browser tab).
 """
 
