@@ -1363,6 +1363,8 @@ def test_track_of_another_object_reuses_the_tracked_file(tmp_path, monkeypatch):
         s = srv.headless_session()
         s.load_predictions("gt.csv", "pred.csv", dataset="tless")
         s.show_track(1, 5)
+        frames = s.track_frames()
+        assert s.track_frames() is frames  # once per track: the panel asks on every sync
 
         def no_linking(*args, **kwargs):
             raise AssertionError("the file was linked again")
@@ -1373,6 +1375,9 @@ def test_track_of_another_object_reuses_the_tracked_file(tmp_path, monkeypatch):
         want = track.track_path(read_results(tmp_path / "pred.csv"), ClassMap.from_args(dataset="tless"), 1, 6)
         np.testing.assert_allclose(path.tracked, want.tracked, atol=1e-9)
         np.testing.assert_array_equal(path.im_id, want.im_id)
+        np.testing.assert_array_equal(s.track_frames(), np.unique(want.im_id))  # the new track's own frames
+        s.clear_track()
+        assert len(s.track_frames()) == 0
     finally:
         srv.stop()
 

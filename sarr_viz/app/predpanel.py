@@ -5,7 +5,7 @@
 ``prediction_selected``, ``prediction_message``), the "all instances" overlay (``show_all``,
 ``overlay`` and its settings ``overlay_color``, ``overlay_range``, ``overlay_cap``,
 ``overlay_point_scale``, ``overlay_line_width``) and the track shown (``track``,
-``track_frame``, the file's linked table ``tracked``).  Selecting an
+``track_frame``, the file's linked table ``tracked`` and the track's frames).  Selecting an
 instance writes the inspect panel's inset (:class:`~sarr_viz.app.selection.Selection`).
 """
 
@@ -56,6 +56,7 @@ class PredictionsPanel:
         self.track: TrackPath | None = None
         self.tracked: tuple[Any, tuple, Any] | None = None  # (pred table, classes, track_table's (table, links))
         self.track_frame = 0
+        self._frames: tuple[TrackPath, np.ndarray] | None = None  # (track, its im_ids): see track_frames
 
     def load_predictions(
         self,
@@ -237,8 +238,13 @@ class PredictionsPanel:
         return self.tracked[2]
 
     def track_frames(self) -> np.ndarray:
-        """The im_ids of the shown track's frames, ascending (empty without a track)."""
-        return np.unique(self.track.im_id) if self.track is not None else np.zeros(0, np.int64)
+        """The im_ids of the shown track's frames, ascending (empty without a track); computed
+        once per track (the panel asks on every sync)."""
+        if self.track is None:
+            return np.zeros(0, np.int64)
+        if self._frames is None or self._frames[0] is not self.track:
+            self._frames = (self.track, np.unique(self.track.im_id))
+        return self._frames[1]
 
     def set_track_frame(self, frame: int) -> TrackPath:
         """Draw the shown track up to frame index ``frame`` (clamped to the frames), that
