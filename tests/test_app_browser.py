@@ -405,7 +405,9 @@ def test_sphere_view_renders_and_a_click_shows_the_orbit(tab):
     _wait(lambda: session.info is not None and session.orbit_shown == 24, 15, "the clicked pose's orbit")
     assert session.info.label.startswith(f"sphere direction #{k},") and session.selected is None  # the point clicked
     np.testing.assert_allclose(session.info.R, sph.poses[k], atol=1e-12)
-    assert {h.name.rsplit("/", 1)[1] for h in sph.orbit} == {"ghosts", "markers", "spokes"}
+    # orbit_shown is set before the ghosts, markers and spokes are drawn: wait for the nodes too.
+    _wait(lambda: {h.name.rsplit("/", 1)[1] for h in sph.orbit} == {"ghosts", "markers", "spokes"}, 10,
+          "the orbit's ghosts, markers and spokes")
     _wait(lambda: canvas_changed(before, _shot(page), 0.002), 20, "the orbit on the canvas", 0.2)
     page.get_by_role("tab", name="Inspect").click()
     _wait(lambda: page.get_by_text("|G| = 24", exact=False).count() > 0, 10, "|G| in Inspect")
