@@ -116,6 +116,18 @@ def test_predict_cli_dataset_star_columns(compared, tmp_path):
     assert all(0 < s <= 1 for s in t.score.tolist())  # the predicted class's probability
 
 
+def test_jobs_train_in_processes_with_the_same_numbers(compared, tmp_path_factory):
+    """``jobs=2``: each representation in its own process, every run's figures as trained one at a time."""
+    _, res = compared
+    out, par = _run_compare(tmp_path_factory, "cmp_jobs", preset=_tiny_preset(), seeds=1, representations=["sarr", "trig|C"],
+                            jobs=2)
+    assert sorted(p.parent.parent.name for p in out.glob("runs/*/seed0/result.json")) == ["SARR", "trig_C"]
+    for a, b in zip(res.rows, par.rows, strict=True):
+        assert a["label"] == b["label"]
+        assert b["seeds"][0]["ar_c"] == a["seeds"][0]["ar_c"] and b["seeds"][0]["ar_s"] == a["seeds"][0]["ar_s"]
+    assert json.loads((out / "compare.json").read_text())["rows"] == par.rows  # written once, by the parent
+
+
 def test_bad_input_is_refused_before_rendering(tmp_path, capsys):
     from sarr_viz.cli import main
     from sarr_viz.train.compare import compare

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .common import positive_int
+
 
 def _key_value(text: str) -> tuple[str, str]:
     if "=" not in text:
@@ -48,6 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the paper's 11 for paper)")
     p.add_argument("--scope", choices=("dataset", "dataset*"), default="dataset", help="one network for all classes (dataset*: with a class head) [dataset]")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto", help="where to train [auto]")
+    p.add_argument("--jobs", type=positive_int, default=1, metavar="N",
+                   help="representations trained at once, each in its own process, with the same numbers as one at a "
+                        "time (the cpu presets use one torch thread per process: --jobs 2 on two cores) [1]")
     p.add_argument("--train", action="append", type=_key_value, default=[], metavar="KEY=VALUE",
                    help="override a training config key for every run (e.g. epochs=8); repeatable")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -61,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     reps = [r.strip() for r in args.representations.split(",") if r.strip()] if args.representations else None
     try:
         res = compare(args.out, preset=args.preset, seeds=args.seeds, representations=reps, scope=args.scope,
-                      device=args.device, train_overrides=dict(args.train), progress=not args.no_progress)
+                      device=args.device, train_overrides=dict(args.train), progress=not args.no_progress,
+                      jobs=args.jobs)
     except TrainingInterrupted as exc:
         print(f"sarr-viz compare: {exc}", file=sys.stderr)
         return exc.exit_code

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..app import serve_from_options
+from .common import positive_int
 
 
 def _port(text: str) -> int:
@@ -15,16 +16,6 @@ def _port(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not a port number (an integer in 0..65535)") from None
     if not 0 <= value <= 65535:
         raise argparse.ArgumentTypeError(f"{value} is outside 0..65535")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be at least 1")
     return value
 
 
@@ -65,7 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--models", metavar="DIR", help="BOP models folder (obj_XXXXXX.ply) for the predictions panel")
     p.add_argument("--targets", metavar="JSON", help="BOP test_targets_*.json: score only the ground-truth instances it lists")
     p.add_argument(
-        "--point-budget", type=_positive_int, default=None, metavar="N",
+        "--point-budget", type=positive_int, default=None, metavar="N",
         help="most grid points sent to one browser (default 100000); larger grids send the faces of the Euler box",
     )
     p.add_argument(

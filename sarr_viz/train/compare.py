@@ -503,14 +503,15 @@ def _check_args(preset: ComparePreset, seeds: int, scope: str) -> None:
 
 
 def _session(out: Path, preset: ComparePreset, base: TrainConfig, config: dict[str, Any], device: str,
-             progress: bool, render_seed: int) -> _Session:
-    """Render (or reuse) the dataset, preprocess it once, write the test ground truth."""
-    root = _render(out, preset, render_seed, progress)
+             progress: bool, render_seed: int, rendered: bool = False) -> _Session:
+    """Render (or reuse) the dataset, preprocess it once, write the test ground truth
+    (``rendered``: a worker process's, where the parent did both and only reading is safe)."""
+    root = out / "data" if rendered else _render(out, preset, render_seed, progress)
     data = train_data_from_config(base)
     if preset.cache:
         data = cache_in_memory(data, progress=progress)
     cmap = ClassMap.from_args(classes_file=root / "classes.json")
-    gt = _write_ground_truth(root, out / "gt_test.csv", cmap)
+    gt = read_results(out / "gt_test.csv") if rendered else _write_ground_truth(root, out / "gt_test.csv", cmap)
     config.update({"dataset": str(root), "n_train_instances": dataset_len(data.train),
                    "n_val_instances": dataset_len(data.val) if data.val is not None else 0, "n_test_instances": len(gt)})
     return _Session(out, root, base, data, _signature(config), device, _row_groups(preset), cmap, gt)
@@ -535,6 +536,8 @@ def compare(
     train_overrides: Mapping[str, Any] | None = None,
     progress: bool = True,
     render_seed: int = 0,
+    jobs: int = 1,
+    _worker: bool = False,
 ) -> CompareResult:
     """Train, predict and score every representation; write ``compare.md`` and ``compare.json``.
 
@@ -549,6 +552,10 @@ def compare(
         train_overrides: extra :class:`~sarr_viz.train.config.TrainConfig` keys for every run.
         progress: progress bars.
         render_seed: seed of the rendered dataset.
+        jobs: representations trained at once, each in its own process (every run's numbers are
+            the same as with ``jobs=1``: each process trains one representation's seeds in
+            order). Each process uses the preset's ``threads`` torch threads (``cpu``: one, so
+            ``jobs=2`` on two cores).
 
     Returns:
         :class:`CompareResult` (rows: representation x row group, representations in order:
@@ -557,8 +564,11 @@ def compare(
     Raises:
         InputError: unknown preset, representation, class, group or config key (before anything runs).
     """
+    preset_arg = preset
     preset_name, preset = _preset(preset)
     _check_args(preset, seeds, scope)
+    if jobs < 1:
+        raise InputError(f"jobs must be >= 1, got {jobs}")
     reps = _representations(representations, preset)
     out = Path(out)
     base = _base_config(out, preset, train_overrides, scope, device, progress)
@@ -567,13 +577,19 @@ def compare(
     config = {"preset": preset_name, **preset.to_dict(),
               "train": {k: v for k, v in base.to_dict().items() if k not in _NOT_SETTINGS},
               "seeds": list(range(seeds)), "representations": [r.label for r in reps]}
-    session = _session(out, preset, base, config, device, progress, render_seed)
+    session = _session(out, preset, base, config, device, progress, render_seed, rendered=_worker)
     session.total = len(reps) * seeds
+    if jobs > 1:
+        _train_in_processes(session, reps, seeds, jobs, dict(out=out, preset=preset_arg, seeds=seeds, scope=scope,
+                                                           device=device, train_overrides=train_overrides,
+                                                           render_seed=render_seed))
     results = _by_seed(session, reps, seeds)
     rows = [row for rep in reps for row in _rows(rep, results[rep.label], preset.classes)]
     config["seconds"] = time.perf_counter() - t_start  # this invocation (finished runs are reused)
     config["train_seconds_total"] = sum(r["train_seconds"] for recs in results.values() for r in recs)
     md = format_markdown(rows, config)
+    if _worker:  # a process of jobs > 1: the parent writes the tables of every representation
+        return CompareResult(out, rows, config, md)
     write_json(out / "compare.json", {"rows": rows, "config": config})
     atomic_write_text(out / "compare.md", md)
     if len({r["group"] for r in rows}) > 1:
@@ -588,3 +604,32 @@ def _by_seed(session: _Session, reps: Sequence[Representation], seeds: int) -> d
         for rep in reps:
             results[rep.label].append(_run_one(session, rep, seed))
     return results
+
+
+def _unfinished(session: _Session, reps: Sequence[Representation], seeds: int) -> list[Representation]:
+    """The representations with a seed whose ``result.json`` is not there yet."""
+    return [r for r in reps
+            if any(not (session.out / "runs" / run_slug(r.label) / f"seed{k}" / "result.json").is_file() for k in range(seeds))]
+
+
+def _train_one_representation(kwargs: dict[str, Any], label: str) -> None:
+    """A worker process: every seed of one representation (no tables; the parent writes them)."""
+    compare(**kwargs, representations=[label], progress=False, jobs=1, _worker=True)
+
+
+def _train_in_processes(session: _Session, reps: Sequence[Representation], seeds: int, jobs: int,
+                        kwargs: dict[str, Any]) -> None:
+    """Train the unfinished representations ``jobs`` at a time, each in a fresh (spawned) process;
+    the parent then finds every run finished and only scores and tabulates."""
+    todo = _unfinished(session, reps, seeds)
+    if len(todo) < 2:
+        return  # nothing to share out: the parent trains it itself
+    import concurrent.futures
+    import multiprocessing
+
+    print(f"sarr-viz compare: training {len(todo)} representations, {min(jobs, len(todo))} at a time", file=sys.stderr)
+    ctx = multiprocessing.get_context("spawn")  # a fork would inherit torch's thread pools
+    with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as pool:
+        futures = [pool.submit(_train_one_representation, kwargs, r.label) for r in todo]
+        for f in concurrent.futures.as_completed(futures):
+            f.result()  # the first failure stops the comparison with its own error
