@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..app import serve_from_options
+from .common import positive_int
 
 
 def _port(text: str) -> int:
@@ -15,16 +16,6 @@ def _port(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not a port number (an integer in 0..65535)") from None
     if not 0 <= value <= 65535:
         raise argparse.ArgumentTypeError(f"{value} is outside 0..65535")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be at least 1")
     return value
 
 
@@ -74,7 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", default="test", help="the split folder of --bop (default test; train for a rendered dataset)")
     p.add_argument("--vsd", action="store_true", help="with --bop, also VSD (tau 0.2) per instance: renders each pose once, slower")
     p.add_argument(
-        "--point-budget", type=_positive_int, default=None, metavar="N",
+        "--point-budget", type=positive_int, default=None, metavar="N",
         help="most grid points sent to one browser (default 100000); larger grids send the faces of the Euler box",
     )
     p.add_argument(
