@@ -665,6 +665,22 @@ def test_object_choice_upload_detection_and_bad_upload(session, panel):
     assert "32 MiB" in panel.upload.hint
 
 
+def test_upload_panel_plots_the_group_against_the_tolerance(session, panel):
+    """The upload record carries ``detect --sweep``'s steps and the Object panel shows them as a plot."""
+    session.upload_mesh("prism.ply", _hex_prism_bytes())
+    up = session.upload_info()
+    assert up.sweep, "no sweep on the upload"
+    strict = up.detection.tolerance_mm
+    holding = [s for s in up.sweep if s["from_mm"] <= strict <= s["to_mm"]]
+    assert holding and holding[0]["group"]["type"] == up.detection.group.type_name  # the sweep agrees with the detection
+    assert panel.sweep_plot.visible and panel.sweep_note.visible
+    img = np.asarray(panel.sweep_plot.image)
+    assert img.shape == (190, 320, 3) and img.dtype == np.uint8 and (img < 128).any()  # drawn, not blank
+    assert all(s["group"]["type"] in panel.sweep_note.content for s in up.sweep)
+    session.set_object("CUBOID")
+    assert not panel.sweep_plot.visible  # a shipped glyph has no sweep
+
+
 # --------------------------------------------------------------------------------------
 # Predictions
 

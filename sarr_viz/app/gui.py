@@ -25,6 +25,7 @@ from .predictions import ColorBy, Instance, PredictionSet
 from .scene import Part
 from .session import Session, is_software_renderer
 from .state import SHOWN_AXES, SPACE_STEPS
+from .sweepplot import sweep_caption, sweep_image
 from .text import check_summary, choice_note, escape, orbit_note, upload_markdown, wrap_error
 from .webgl import probe_html
 
@@ -128,6 +129,8 @@ class ExplorerGui:
             self.use_detected_group = gui.add_button("Use detected group", visible=False, hint="explore the upload with the whole rotation group detected on it")
             self.use_detected = gui.add_button("Use detected κ", visible=False, hint="explore the upload with the kappa detected on it (it is the whole group)")
             self.obj_note = gui.add_markdown("")
+            self.sweep_plot = gui.add_image(np.full((8, 16, 3), 255, np.uint8), label=None, format="png", visible=False)
+            self.sweep_note = gui.add_markdown("", visible=False)
         with gui.add_folder("Grid and colours", expand_by_default=False):
             self.space = gui.add_dropdown("Space", list(SPACE_STEPS), initial_value=st.space)
             self.step = gui.add_dropdown("Step", [_step_label(x) for x in SPACE_STEPS[st.space]], initial_value=_step_label(st.step))
@@ -423,6 +426,16 @@ class ExplorerGui:
             )
         elif g is not None:
             self.obj_note.content = f"`{g.name}` — {len(g.faces)} faces, radius {g.radius:.1f} mm ({escape(g.source)})"
+        self._sync_sweep(up)
+
+    def _sync_sweep(self, up: Any) -> None:
+        """The upload's group vs tolerance plot (``app.sweepplot``), drawn once per upload."""
+        steps = up.sweep if up is not None else None
+        self.sweep_plot.visible = self.sweep_note.visible = bool(steps)
+        if steps and getattr(self, "_sweep_shown", None) is not steps:
+            self.sweep_plot.image = sweep_image(steps)
+            self.sweep_note.content = "Group vs tolerance (`detect --sweep`): " + escape(sweep_caption(steps))
+            self._sweep_shown = steps
 
     def _sync_grid(self) -> None:
         s = self.session

@@ -37,7 +37,7 @@ import numpy as np
 from ..analysis import CheckResult, violation_masks
 from ..colors import CANONIC_COLOR, COLORMAPS, ERROR_CMAP, ERROR_RANGE_DEG, angle_to_rgb, check_signed_cmap, values_to_rgb
 from ..errors import InputError, SarrVizError, SymmetryError
-from ..geometry.detect import SymmetryDetection, detect_symmetry
+from ..geometry.detect import SymmetryDetection, detect_symmetry, tolerance_sweep
 from ..mapping import ClassMap, fold_problem
 from ..orbits import direction_inplane, shown_axis
 from ..sarr import canonicalize_euler, euler_to_matrix
@@ -82,6 +82,7 @@ class UploadInfo:
     offset_mm: np.ndarray
     detection: SymmetryDetection | None
     detection_error: str | None
+    sweep: list[dict] | None = None  # the group vs the tolerance (``geometry.detect.tolerance_sweep``), where detected
 
 
 class Session:
@@ -692,18 +693,20 @@ class Session:
 
     def upload_mesh(self, name: str, content: bytes) -> str:
         """Validate, load, centre and select an uploaded mesh and detect its symmetry group
-        (:func:`sarr_viz.geometry.detect.detect_symmetry`); returns its object key."""
+        (:func:`sarr_viz.geometry.detect.detect_symmetry`) and its group vs the tolerance
+        (``tolerance_sweep``, the panel's plot); returns its object key."""
         with self.lock:
             up = load_uploaded_mesh(name, content)
             key = f"upload:{up.name}"
             glyph = glyph_from_mesh(key, up.display, f"upload {up.name}")
-            detection, problem = None, None
+            detection, problem, sweep = None, None, None
             try:
                 detection = detect_symmetry(up.mesh)
                 detection.units = up.units.to_json() if up.units is not None else None
+                sweep = tolerance_sweep(up.mesh)
             except SarrVizError as exc:
                 problem = str(exc)
-            self.uploads[key] = UploadInfo(glyph, up.offset_mm, detection, problem)
+            self.uploads[key] = UploadInfo(glyph, up.offset_mm, detection, problem, sweep)
             self.option_added.emit(("object", key))
             self.settings = self.settings.with_(obj="")  # force the rebuild even on re-upload
             self.set_object(key)
