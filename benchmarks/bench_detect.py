@@ -15,7 +15,8 @@ Issue 25 adds (each also under 10 s):
   in random rigid motions;
 * ``--pose N``: N random rigid motions (default 20) of every shipped asset and of the
   meshes of ``tests/test_detect_pose.py`` (soccer balls, a 16-tooth 11k-face gear, a noisy
-  icosphere): one group type and order per mesh, the slowest time;
+  icosphere): one group type and order per mesh, the slowest time; ``--pose N --bop-rule``
+  the same under BOP's rule, each mesh's expected group being its own unmoved one;
 * ``--sweep``: ``detect --sweep`` (the group from 1e-5 to 1e-2 of the diameter) on a
   32-segment UV sphere subdivided to 123k faces (D32 below its faceting error, SO3 above).
 
@@ -119,8 +120,11 @@ def _old_times(old: str, cases: list[tuple[str, object, str]]) -> dict[str, list
         return {f"{i}|{rule}": raw[f"{paths[i]}|{rule}"] for i in range(len(cases)) for rule in ("strict", "bop")}
 
 
-def pose_runs(n: int) -> None:
-    """``n`` random rigid motions of every shipped asset and the pose-test meshes: one group each?"""
+def pose_runs(n: int, rule: str = "strict") -> None:
+    """``n`` random rigid motions of every shipped asset and the pose-test meshes: one group each?
+
+    With ``rule="bop"`` (15 mm floor) no group is stated for a mesh: the expected one is what
+    the mesh as given (unmoved) gets under that rule."""
     import json as _json
 
     from sarr_viz import geometry
@@ -134,13 +138,17 @@ def pose_runs(n: int) -> None:
     cases += [(k, build(), exp) for k, (build, exp) in BUILT.items()]
     for name, mesh, expected in cases:
         seen, slowest = set(), 0.0
+        if rule == "bop":
+            g = detect_symmetry(mesh, rule="bop").group.to_json()
+            expected = (g["type"], g["order"])
         for seed in range(n):
             t0 = time.perf_counter()
-            g = detect_symmetry(_moved(mesh, 5000 + seed)).group.to_json()
+            g = detect_symmetry(_moved(mesh, 5000 + seed), rule=rule).group.to_json()  # type: ignore[arg-type]
             slowest = max(slowest, time.perf_counter() - t0)
             seen.add((g["type"], g["order"]))
         ok = "one group" if seen == {expected} else f"MISSED: {sorted(map(str, seen))}"
-        print(f"{name:<28} {len(mesh.faces):>6} faces  {n} motions: {ok:<12} (expected {expected[0]})  slowest {slowest:5.2f} s", flush=True)
+        print(f"{name:<28} {len(mesh.faces):>6} faces  {n} motions, {rule}: {ok:<12} (expected {expected[0]})  "
+              f"slowest {slowest:5.2f} s", flush=True)
 
 
 def sweep_run() -> None:
@@ -163,9 +171,11 @@ def main() -> None:
     ap.add_argument("--old", metavar="PATH", help="another checkout whose detect_symmetry to time on the same meshes")
     ap.add_argument("--pose", type=int, metavar="N", help="only: N random rigid motions of every asset and pose-test mesh")
     ap.add_argument("--sweep", action="store_true", help="only: the tolerance sweep of a 123k-face UV sphere")
+    ap.add_argument("--bop-rule", action="store_true",
+                    help="with --pose: BOP's rule (15 mm floor); each mesh's expected group is its own unmoved one")
     args = ap.parse_args()
     if args.pose:
-        pose_runs(args.pose)
+        pose_runs(args.pose, "bop" if args.bop_rule else "strict")
         return
     if args.sweep:
         sweep_run()

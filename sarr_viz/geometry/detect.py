@@ -7,7 +7,9 @@ is below the tolerance (:mod:`.surface`):
   point of the original triangles, both turn directions), tolerance ``0.2 %`` of the
   diameter; faceted continuous surfaces pass, a detail of a millimetre does not.
 * ``rule="bop"``: BOP's rule (SPEC §6): vertex-to-vertex Hausdorff distance below
-  ``max(15 mm, 0.1 x diameter)``.
+  ``max(15 mm, 0.1 x diameter)``.  At such a loose tolerance turns about axes near the true
+  ones pass too, so the search starts from the strict rule's group (its axes come from the
+  geometry alone) and grows it: the answer does not depend on the pose.
 
 Candidate axes come from the geometry (principal axes, convex-hull vertices, edge midpoints
 and face centres, cross products and bisectors of axes found), not only x, y, z; each is
@@ -59,6 +61,7 @@ __all__ = [
 Rule = Literal["strict", "bop"]
 AXES = "xyz"
 STRICT_FRACTION = 0.002
+LOOSE_FRACTION = 0.01  # above this fraction of the diameter a search is seeded with the strict one's turns
 MAX_FOLD = 360  # the largest n-fold turn a C_n / D_n group may have (groups' limit)
 
 
@@ -326,7 +329,17 @@ def detect_symmetry(
 
 
 def _search(mesh: Any, about: np.ndarray, metric: Metric, tol: float, max_fold: int, diameter: float) -> SearchResult:
-    return GroupSearch(MeshSurface(mesh, about), metric, tol, max_fold, _moment_tol(tol, diameter)).run()
+    """The group search.  A loose tolerance (over 1 % of the diameter, as BOP's 15 mm floor) passes
+    turns about many axes near the true ones, and whichever passes first would decide the group
+    (that depends on the pose): it is seeded with the strict search's turns
+    (:class:`.search.GroupSearch` ``seed``), so it grows the mesh's exact group."""
+    surf = MeshSurface(mesh, about)
+    strict = strict_tolerance(diameter)
+    if tol <= LOOSE_FRACTION * diameter:
+        return GroupSearch(surf, metric, tol, max_fold, _moment_tol(tol, diameter)).run()
+    tight = GroupSearch(surf, "surface", strict, max_fold, _moment_tol(strict, diameter))
+    seed = tight.run().accepted  # they generate a group the mesh has, even where the search noted a problem
+    return GroupSearch(surf, metric, tol, max_fold, _moment_tol(tol, diameter), seed=seed, prescan=tight.scan).run()
 
 
 def _moment_tol(tol: float, diameter: float) -> float:

@@ -78,12 +78,23 @@ class GroupSearch:
         scans: fitted axes of earlier pose-free scans of the same surface and metric, by the
             moments' shape and turn angle (they do not depend on the tolerance): filled and
             reused, so searches of one mesh at several tolerances scan it once (None: no reuse).
+        seed: the generating turns of the group found at a tighter tolerance (for a loose one
+            such as BOP's 15 mm floor): tested first, each for the highest fold (a multiple of
+            its own) or a continuous turn, before the model's axes and any other candidate.
+            A loose tolerance passes turns about many axes near the true ones, and the first
+            accepted decides which group the search grows; the seed's axes come from the
+            geometry alone, so the answer does not depend on the pose (None: no seed).
+        prescan: the fitted axes of that tighter search's pose-free scan (its ``scan``), used
+            instead of scanning again (None: scan).
     """
 
     def __init__(self, surf: MeshSurface, metric: Metric, tol: float, max_fold: int, moment_tol: float,
-                 scans: dict | None = None) -> None:
+                 scans: dict | None = None, seed: list[AxisFold] | None = None,
+                 prescan: list[AxisCandidate] | None = None) -> None:
         self.surf, self.metric, self.tol, self.max_fold = surf, metric, tol, max_fold
         self.scans = scans
+        self.seed = list(seed or [])
+        self.prescan = prescan
         self.group: RotationGroup = named_group("C1")
         self.accepted: list[AxisFold] = []
         self.exact: list[tuple[np.ndarray, float]] = []
@@ -102,6 +113,7 @@ class GroupSearch:
     # -- the run ---------------------------------------------------------------------------
     def run(self) -> SearchResult:
         self._coordinate_axes()
+        self._seeded()
         exhausted = False if self._maximal() else self._drain(self._initial_candidates())
         self._final_check()
         return SearchResult(self.group, self.accepted, self.rows, self.problem, self.n_tested, self.shape.kind, exhausted)
@@ -114,6 +126,8 @@ class GroupSearch:
             self.tested.append(e)
             if r.fold > 1:
                 self.exact.append((e, r.fold))
+        if self.seed:  # the seed's axes first; the model's axes then join as candidates (:meth:`_seeded`)
+            return
         for i in range(3):  # consider after all three are known, so snapping sees every exact axis
             fold = next((f for e, f in self.exact if e[i] == 1.0), 1.0)
             if fold > 1:
@@ -121,6 +135,31 @@ class GroupSearch:
         # Record the real distances of the accepted coordinate turns.
         for a in self.accepted:
             a.distance_mm = max((r["distance_mm"] for r in self.rows if r["axis"] == a.source and r["symmetric"]), default=0.0)
+
+    def _seeded(self) -> None:
+        """The seed's axes, each tested at this tolerance for a continuous turn or a multiple of
+        its own fold, considered highest fold first (then smallest distance: an order the pose
+        does not change); a higher fold that does not combine with the group so far falls back
+        to the seed's own, which does.  Then the model's axes that passed a turn, where the
+        group so far leaves room for them."""
+        if not self.seed:
+            return
+        found = []
+        for s in self.seed:
+            multiple = 1 if math.isinf(s.fold) else int(s.fold)
+            r = axis_fold(self.surf, s.axis, self.metric, self.tol, self.max_fold, source=s.source + " (seed)",
+                          multiple_of=multiple)
+            found.append((r if r.fold > 1 else AxisFold(r.axis, s.fold, s.distance_mm, r.source), s))
+            self.tested.append(unit(s.axis))
+        for r, s in sorted(found, key=lambda p: (-p[0].fold, p[0].distance_mm)):
+            before = self.problem
+            if not self._consider(r) and r.fold != s.fold:
+                self.problem = before
+                self._consider(AxisFold(r.axis, s.fold, s.distance_mm, r.source))
+        for e, fold in self.exact:
+            u = unit(e)
+            if not self._maximal() and self._could_extend(u):
+                self._consider(AxisFold(u, fold, 0.0, _AXES[int(np.argmax(np.abs(u)))]))
 
     def _initial_candidates(self) -> list[AxisCandidate]:
         shape, V = self.shape, self.shape.vectors
@@ -143,6 +182,9 @@ class GroupSearch:
         """Axes from a scan of every direction in ``dirs`` (:func:`scan_axes`), each fitted to the
         mesh: candidates that do not depend on the pose (the hull's and the moments' features
         can miss a curved object's axes)."""
+        if self.prescan is not None:
+            self.scan = list(self.prescan)
+            return self.scan
         screen = self.surf.screen
         pts = self.surf.vertices[screen[:: max(1, len(screen) // _SCAN_POINTS)]]
         stree, cap = self.surf.stree, 0.1 * max(self.surf.radius, 1e-12)
