@@ -22,7 +22,7 @@ import numpy as np
 
 from ..colors import COLORMAPS, check_signed_cmap
 from ..errors import InputError, SarrVizError
-from ..geometry.detect import SymmetryDetection, detect_symmetry
+from ..geometry.detect import SymmetryDetection, detect_symmetry, tolerance_sweep
 from ..mapping import fold_problem
 from ..orbits import shown_axis
 from ..symmetry import SymmetryClass, classes_for_kappa, format_kappa, resolve
@@ -362,18 +362,20 @@ class ViewControls:
 
     def upload_mesh(self, name: str, content: bytes) -> str:
         """Validate, load, centre and select an uploaded mesh and detect its symmetry group
-        (:func:`sarr_viz.geometry.detect.detect_symmetry`); returns its object key."""
+        (:func:`sarr_viz.geometry.detect.detect_symmetry`) and its group vs the tolerance
+        (``tolerance_sweep``, the panel's plot); returns its object key."""
         with self.s.lock:
             up = load_uploaded_mesh(name, content)
             key = f"upload:{up.name}"
             glyph = glyph_from_mesh(key, up.display, f"upload {up.name}")
-            detection, problem = None, None
+            detection, problem, sweep = None, None, None
             try:
                 detection = detect_symmetry(up.mesh)
                 detection.units = up.units.to_json() if up.units is not None else None
+                sweep = tolerance_sweep(up.mesh)
             except SarrVizError as exc:
                 problem = str(exc)
-            self.s.uploads[key] = UploadInfo(glyph, up.offset_mm, detection, problem)
+            self.s.uploads[key] = UploadInfo(glyph, up.offset_mm, detection, problem, sweep)
             self.s.option_added.emit(("object", key))
             self.s.settings = self.s.settings.with_(obj="")  # force the rebuild even on re-upload
             self.set_object(key)

@@ -44,6 +44,7 @@ class UploadInfo:
     offset_mm: np.ndarray
     detection: SymmetryDetection | None
     detection_error: str | None
+    sweep: list[dict] | None = None  # the group vs the tolerance (``geometry.detect.tolerance_sweep``), where detected
 
 
 class SessionState:
