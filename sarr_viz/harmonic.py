@@ -17,9 +17,9 @@ margins are measured (``docs/harmonic.md``).
 Point sets per group (in the group's frame ``F``: the standard set turned by ``F``; ``a`` is
 the main axis ``F e_z``):
 
-* ``C1``: two components of band 1 at ``F e_x`` and ``F e_y``: the first two columns of
-  ``R F`` (the 6d representation), 6 numbers; with :data:`C1_COLUMNS` ``= 3`` also ``F e_z``
-  (the whole matrix, 9 numbers).
+* ``C1``: three components of band 1 at ``F e_x``, ``F e_y``, ``F e_z``: the columns of
+  ``R F`` (the whole matrix), 9 numbers; with :data:`C1_COLUMNS` ``= 2`` only the first two
+  (the 6d representation, 6 numbers; the default before issue 23).
 * ``C_n`` (``n >= 2``): band 1 of the axis point ``a`` (norm :data:`AXIS_WEIGHT`) and band
   ``n`` of a ring of ``n`` points about ``a``, ``2n + 4`` numbers (the ring alone is fixed
   by ``D_n``: the flips about the ring's diameters).  For odd ``n`` one band, ring plus axis
@@ -90,10 +90,11 @@ __all__ = [
 # towards the margin of the phase about the axis; docs/harmonic.md).
 AXIS_WEIGHT = 0.7
 # C1 (no symmetry): how many columns of ``R F`` the embedding keeps, one band-1 component each:
-# 2 (the 6d representation, 6 numbers) or 3 (the whole matrix, 9 numbers).  Both hold P1, P2,
-# P4 and P6 on SO(3); the choice is measured on the cpu preset's class I (docs/harmonic.md).
-# Set it before the first encode of C1 (plans are cached per value).
-C1_COLUMNS: Literal[2, 3] = 2
+# 3 (the whole matrix, 9 numbers) or 2 (the 6d representation, 6 numbers).  Both hold P1, P2,
+# P4 and P6 on SO(3); 3 was measured better on the cpu preset (AR_C 63.6 +- 1.1 against
+# 59.4 +- 1.9 over 3 seeds, class I 30.5 against 21.4: docs/harmonic.md).  Set it before the
+# first encode of C1 (plans are cached per value); checkpoints and compare runs record it.
+C1_COLUMNS: Literal[2, 3] = 3
 _CHUNK = 32768  # rotations per block in encode/decode (bounds the temporaries)
 # Decoding grid: SO(3) points mapped into one fundamental region, about _GRID_DENSITY / |G| of
 # them (spacing about 8 deg, so the nearest one in embedding space is within ~20 deg), at

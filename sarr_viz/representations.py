@@ -291,9 +291,13 @@ def _min_cosine(name: str, pred: Any, target: Any, group: RotationGroup) -> Any:
     return 1.0 - _best_trace(M, group) / clamp_min(denom, 1e-8)
 
 
-@lru_cache(maxsize=64)
 def _layout(blocks: tuple[tuple[str, str], ...]) -> dict[str, tuple[slice, RotationGroup]]:
     """Class name -> (its slice of the harmonic output, its group), blocks side by side."""
+    return _layout_for(blocks, harmonic.C1_COLUMNS)  # the C1 blocks' size follows the setting
+
+
+@lru_cache(maxsize=64)
+def _layout_for(blocks: tuple[tuple[str, str], ...], c1_columns: int) -> dict[str, tuple[slice, RotationGroup]]:
     out, start = {}, 0
     for name, spec in blocks:
         g = parse_group(spec)
@@ -339,6 +343,10 @@ class _Codec:
     def lipschitz(self, rep: "Representation", group: RotationGroup) -> float | None:
         """A bound on ``|encode(R1) - encode(R2)| / angle(R1, R2)`` that holds everywhere, or None."""
         return None
+
+    def settings(self) -> dict[str, Any]:
+        """Module settings that change what this representation computes (recorded with runs)."""
+        return {}
 
     def from_angles(self, angles: Any) -> Any:
         raise AssertionError(type(self).__name__)
@@ -451,6 +459,9 @@ class _Harmonic(_Codec):
         # The norm of a rotation generator on band l is l (with |h| = 1): the largest band bounds it.
         return float(max(harmonic.embedding_info(group).bands, default=0))
 
+    def settings(self) -> dict[str, Any]:
+        return {"harmonic_c1_columns": int(harmonic.C1_COLUMNS)}  # C1's size and numbers
+
     def loss(self, rep: "Representation", pred: Any, target: Any, kappa: Any) -> Any:
         return _per_group(lambda p, t, c: _plain_loss("cosine", p[..., rep._block(c)[0]], t[..., rep._block(c)[0]]),
                           pred, kappa, 1, target)
@@ -555,6 +566,12 @@ class Representation:
         """A bound on ``|encode(R1) - encode(R2)| / angle(R1, R2)`` (radians) for ``sym`` that holds
         everywhere (harmonic: its largest band), or None (none known, or a jump: SARR at gimbal lock)."""
         return self._codec.lipschitz(self, self._one_group(sym))
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        """The module settings that change this representation's numbers (harmonic:
+        ``{"harmonic_c1_columns": 3}``; ``{}`` for the others): runs and checkpoints record them."""
+        return self._codec.settings()
 
     def bind(self, classes: Sequence[Any]) -> "Representation":
         """This representation for a network trained on ``classes`` (kappa, class or group specs).

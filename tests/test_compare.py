@@ -98,6 +98,21 @@ def test_compare_resumes_without_retraining(compared):
         compare(out, preset=_tiny_preset(), seeds=1, representations=["sarr"], train_overrides={"epochs": 2}, progress=False)
 
 
+def test_a_harmonic_run_records_its_c1_columns(monkeypatch):
+    """harmonic's runs carry its C1 setting in their signature (the other rows' do not change),
+    so a run made with two C1 columns is not reused as today's three."""
+    from sarr_viz import harmonic
+    from sarr_viz.representations import get_representation
+    from sarr_viz.train.compare import _run_signature
+
+    monkeypatch.setattr(harmonic, "C1_COLUMNS", 2)
+    two = _run_signature("base", get_representation("harmonic"))
+    monkeypatch.setattr(harmonic, "C1_COLUMNS", 3)
+    three = _run_signature("base", get_representation("harmonic"))
+    assert two != three and "harmonic_c1_columns" in three
+    assert _run_signature("base", get_representation("sarr")) == "base"
+
+
 def test_predict_cli_dataset_star_columns(compared, tmp_path):
     from sarr_viz.cli import main
     from sarr_viz.io.bop import read_results

@@ -23,7 +23,7 @@ _FRAMES = Rotation.random(3, random_state=11).as_rotvec()
 FRAMED = [f"{g}@{','.join(f'{v:.6f}' for v in f)}" for g in NAMED for f in _FRAMES]
 CLASSES = sorted(ALL_CLASSES)
 ALL_CASES = ["C1", "C1@0.3,-0.2,1.1", *NAMED, *FRAMED, *CLASSES]
-EXPECTED_DIM = {"C": lambda n: 6 if n == 1 else 2 * n + 4, "D": lambda n: 2 * n + 1}
+EXPECTED_DIM = {"C": lambda n: 9 if n == 1 else 2 * n + 4, "D": lambda n: 2 * n + 1}
 FIXED_DIM = {"T": 7, "O": 9, "I": 13, "Cinf": 3, "Dinf": 5, "SO3": 0}
 
 
@@ -201,7 +201,7 @@ def test_shapes_and_errors():
     with pytest.raises(SymmetryError):
         H.encode(np.eye(3), "Q7")
     # prefer="group": a bare I is the icosahedral group here, and kappa/class specs work too.
-    assert H.dim("I") == 13 and H.dim("tless:I") == 6 and H.dim("1,1,inf") == 3 and H.dim("CUBE") == 9
+    assert H.dim("I") == 13 and H.dim("tless:I") == 9 and H.dim("1,1,inf") == 3 and H.dim("CUBE") == 9
 
 
 def test_import_does_not_import_torch():
@@ -249,7 +249,8 @@ def test_torch_gradcheck(spec):
 
 
 # --------------------------------------------------------------------------------------
-# C1 with three columns (harmonic.C1_COLUMNS = 3: the whole matrix, 9 numbers)
+# C1 with three columns (harmonic.C1_COLUMNS = 3, the default: the whole matrix, 9 numbers)
+# and with two (C1_COLUMNS = 2: the 6d representation, the default before issue 23)
 
 
 @pytest.fixture
@@ -268,6 +269,21 @@ def test_c1_three_columns_properties(spec, c1_three_columns):
     h = H.encode(R, spec).reshape(-1, 3, 3)[:, :, [2, 0, 1]]  # block k = Y_1 of column k of R F
     np.testing.assert_allclose(np.swapaxes(h, 1, 2) * math.sqrt(3.0), R @ group.frame, atol=1e-12)
     test_properties(spec)
+
+
+@pytest.mark.parametrize("spec", ["C1", "C1@0.3,-0.2,1.1", "tless:I"])
+def test_c1_two_columns_properties(spec, monkeypatch):
+    """The two-column form (6 numbers: the first two columns of R F / sqrt(2)) still holds P1,
+    P2, P4, P6, and its plans do not leak into the default's."""
+    group = resolve_group(spec, prefer="group")
+    monkeypatch.setattr(H, "C1_COLUMNS", 2)
+    assert H.dim(spec) == 6 and H.embedding_info(spec).bands == (1, 1)
+    R = random_rotations(200, seed=17)
+    h = H.encode(R, spec).reshape(-1, 2, 3)[:, :, [2, 0, 1]]
+    np.testing.assert_allclose(np.swapaxes(h, 1, 2) * math.sqrt(2.0), (R @ group.frame)[:, :, :2], atol=1e-12)
+    test_properties(spec)
+    monkeypatch.setattr(H, "C1_COLUMNS", 3)
+    assert H.dim(spec) == 9
 
 
 def test_c1_three_columns_decode_is_the_nearest_point(c1_three_columns):

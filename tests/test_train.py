@@ -392,6 +392,29 @@ def test_one_network_on_a_mix_of_groups(tmp_path, name):
         assert class_from_record(class_to_record(c)) == c
 
 
+def test_a_harmonic_checkpoint_records_its_c1_columns(tmp_path, monkeypatch):
+    """A harmonic network on class I (C1) records how many C1 columns it was trained with; under
+    the other setting the checkpoint is refused in one line naming the setting, also one written
+    before the setting was recorded (told by its model's output size), and loads with it."""
+    from sarr_viz import harmonic
+    from sarr_viz.train.checkpoint import load_checkpoint, model_from_checkpoint
+    from sarr_viz.train.loop import train
+
+    monkeypatch.setattr(harmonic, "C1_COLUMNS", 2)
+    train(tiny_config(tmp_path / "r", epochs=1, representation="harmonic"), synth_data(16, 8, classes=("I", "II")))
+    ckpt = load_checkpoint(tmp_path / "r" / "last.pt")
+    assert ckpt["representation_settings"] == {"harmonic_c1_columns": 2}
+    model, rep, *_ = model_from_checkpoint(ckpt)
+    assert model.spec.out_dim == rep.size == 6 + harmonic.dim("C2")
+    monkeypatch.setattr(harmonic, "C1_COLUMNS", 3)
+    old = {k: v for k, v in ckpt.items() if k != "representation_settings"}  # as written before issue 23
+    for c in (ckpt, old):
+        with pytest.raises(InputError, match=r"last\.pt: trained with harmonic_c1_columns = 2, today 3; set sarr_viz\.harmonic\.C1_COLUMNS = 2"):
+            model_from_checkpoint({**c, "path": str(tmp_path / "r" / "last.pt")})
+    monkeypatch.setattr(harmonic, "C1_COLUMNS", 2)
+    assert model_from_checkpoint(old)[1].size == 6 + harmonic.dim("C2")
+
+
 @pytest.mark.parametrize("name", ["6d|min", "sarr"])
 def test_class_heads_give_each_class_its_own_outputs(tmp_path, name):
     """class_heads: one rotation block per class; a sample's loss and decoding read its class's block."""
@@ -498,7 +521,7 @@ def test_dataset_star_harmonic_decodes_with_the_predicted_classs_block(tmp_path)
     from sarr_viz.train.loop import train
     from sarr_viz.train.predict import run_inference
 
-    data = synth_data(24, 9, classes=("I", "II", "O"))
+    data = synth_data(24, 9, classes=("I", "II", "T"))
     res = train(tiny_config(tmp_path / "r", scope="dataset*", representation="harmonic", epochs=1), data)
     assert res.history[0]["val_class_acc"] is not None and math.isfinite(res.history[0]["train_loss"])
     model, rep, classes, object_class, cfg = model_from_checkpoint(load_checkpoint(tmp_path / "r" / "last.pt"))

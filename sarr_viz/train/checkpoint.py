@@ -164,10 +164,33 @@ def class_from_record(rec: Mapping[str, Any]) -> ObjectClass:
 
 
 def representation_from_checkpoint(ckpt: Mapping[str, Any]) -> Representation:
-    """The checkpoint's representation, with the output blocks it was trained with (harmonic)."""
+    """The checkpoint's representation, with the output blocks it was trained with (harmonic).
+
+    Raises:
+        InputError: the checkpoint was trained with other module settings of the representation
+            (harmonic's C1 columns: a checkpoint from before issue 23 has two, where the recorded
+            model's output size says so), naming the setting to change.
+    """
     rep = get_representation(ckpt["representation"])
     blocks = ckpt.get("representation_blocks") or ()
-    return Representation(rep.name, rep.form, tuple((str(n), str(g)) for n, g in blocks)) if blocks else rep
+    rep = Representation(rep.name, rep.form, tuple((str(n), str(g)) for n, g in blocks)) if blocks else rep
+    _check_settings(ckpt, rep)
+    return rep
+
+
+def _check_settings(ckpt: Mapping[str, Any], rep: Representation) -> None:
+    """The representation's module settings now against those the checkpoint was trained with."""
+    where = ckpt.get("path", "checkpoint")
+    saved = ckpt.get("representation_settings")
+    if saved is None and rep.settings and rep.blocks:  # written before settings were recorded
+        out_dim = int((ckpt.get("model_spec") or {}).get("out_dim", rep.size))
+        if out_dim != rep.size and rep.settings.get("harmonic_c1_columns") == 3:
+            saved = {**rep.settings, "harmonic_c1_columns": 2}  # the only setting there was: C1's two columns
+    for key, value in (saved or {}).items():
+        if rep.settings.get(key) != value:
+            raise InputError(
+                f"{where}: trained with {key} = {value}, today {rep.settings.get(key)}; set "
+                f"sarr_viz.harmonic.C1_COLUMNS = {value} before loading it (Python), or train again")
 
 
 def model_from_checkpoint(ckpt: Mapping[str, Any]) -> tuple[PoseRegressor, Any, tuple[ObjectClass, ...], dict[int, ObjectClass], TrainConfig]:

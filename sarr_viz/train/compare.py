@@ -365,6 +365,12 @@ def _signature(config: Mapping[str, Any]) -> str:
     return json.dumps(sig, sort_keys=True, default=str)
 
 
+def _run_signature(signature: str, rep: Representation) -> str:
+    """One representation's run signature: the comparison's, plus the module settings that
+    change its numbers (harmonic's C1 columns), so a run made with others is not reused."""
+    return f"{signature} {json.dumps(rep.settings, sort_keys=True)}" if rep.settings else signature
+
+
 @dataclass
 class _Session:
     """What every run of one comparison shares."""
@@ -432,9 +438,10 @@ def _run_one(s: _Session, rep: Representation, seed: int) -> dict[str, Any]:
     """Train, predict and score one representation with one seed (or reuse its ``result.json``)."""
     run_dir = s.out / "runs" / run_slug(rep.label) / f"seed{seed}"
     res_path = run_dir / "result.json"
+    signature = _run_signature(s.signature, rep)
     if res_path.is_file():
         prev = read_json(res_path)
-        if prev.get("signature") == s.signature:
+        if prev.get("signature") == signature:
             # Scored again from the kept predictions: a fix in the metrics applies without training again.
             pred_csv = run_dir / "pred_test.csv"
             rec = {**prev, **_evaluate(s, pred_csv, prev["objects"])} if pred_csv.is_file() else prev
@@ -460,7 +467,7 @@ def _run_one(s: _Session, rep: Representation, seed: int) -> dict[str, Any]:
             progress=False, threads=s.base.threads)
     scores = _evaluate(s, pred_csv, objects)
     rec = {"representation": rep.name, "form": rep.form, "label": rep.label, "seed": seed, **scores,
-           "objects": objects, "train_seconds": t_train, "signature": s.signature}
+           "objects": objects, "train_seconds": t_train, "signature": signature}
     run_dir.mkdir(parents=True, exist_ok=True)
     write_json(res_path, rec)
     figs = ", ".join(f"{g} {v['ar_s']:.1f}" for g, v in scores["groups"].items())

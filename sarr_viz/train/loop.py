@@ -390,6 +390,7 @@ class _Run:
             "config": self.cfg.to_dict(),
             "representation": self.rep.label,
             "representation_blocks": [list(b) for b in self.rep.blocks],
+            "representation_settings": self.rep.settings,
             "model_spec": self.spec.to_dict(),
             "classes": [class_to_record(c) for c in self.data.classes],
             "object_class": {str(k): class_to_record(v) for k, v in self.data.object_class.items()},
