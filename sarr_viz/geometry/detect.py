@@ -489,7 +489,7 @@ def tolerance_sweep(
         if worst <= floor or not len(els):
             break
         t = min(worst, t / 1.5) * (1.0 - 1e-6) if again else worst * (1.0 - 1e-6)
-        if not group.is_finite and _continuous_test_worst(surf, axes, metric) < t:
+        if not group.is_finite and _continuous_test_below(surf, axes, metric, t):
             t /= 1.5  # the detection's own turns still pass at t: it would say this group again (skip that detection)
         if t <= floor:
             break
@@ -515,16 +515,23 @@ def _turn_deviations(surf: MeshSurface, els: np.ndarray, metric: Metric, floor: 
     return dev
 
 
-def _continuous_test_worst(surf: MeshSurface, axes: list[np.ndarray], metric: Metric) -> float:
-    """The largest exact deviation of the turns the continuous test makes about ``axes`` (the
-    irregular angles, the first three on all vertices, the rest on the screening subset, as
-    :func:`.folds.axis_fold`): above it the detection accepts those axes as continuous again."""
-    worst = 0.0
-    for u in axes:
-        for k, deg in enumerate(CONTINUOUS_TEST_DEG):
-            R = axis_angle_rotation(u, math.radians(deg))
-            worst = max(worst, surf.max_distance(R, surf.all if k < 3 else surf.screen, metric))
-    return worst
+def _continuous_test_below(surf: MeshSurface, axes: list[np.ndarray], metric: Metric, t: float) -> bool:
+    """Whether every turn the continuous test makes about ``axes`` deviates by less than ``t`` mm
+    (exactly; the irregular angles, the first three on all vertices, the rest on the screening
+    subset, as :func:`.folds.axis_fold`): then the detection at ``t`` accepts those axes as
+    continuous again.
+
+    Every turn is tried on the subset first (its exact figure there bounds the all-vertex one
+    from below, so a failing turn is found cheaply), and each measure stops at the first point
+    known to be ``t`` off.
+
+    Returns:
+        True when the largest deviation is below ``t``.
+    """
+    turns = [(axis_angle_rotation(u, math.radians(deg)), k < 3) for u in axes for k, deg in enumerate(CONTINUOUS_TEST_DEG)]
+    if any(surf.max_distance(R, surf.screen, metric, stop=t) >= t for R, _ in turns):
+        return False
+    return not any(surf.max_distance(R, surf.all, metric, stop=t) >= t for R, on_all in turns if on_all)
 
 
 def _passing_subgroup(els: np.ndarray, dev: np.ndarray, t: float) -> RotationGroup | None:

@@ -31,6 +31,9 @@ _EXACT_POINTS = 20000  # up to this many vertices every reported distance is ref
 _SAMPLE_BUDGET = 10000
 _REFINE_K = 6  # nearest triangle centres for the first guess of the closest surface point
 _CHUNK = 20000  # points per exact closest-point pass
+_CELL = 1e-6  # grid spacing (of the radius) for matching turned vertices to vertices
+_COINCIDE = 1e-9  # a turned vertex this close (of the radius) to a vertex has found its nearest sample
+_NEAR_TURN = 1e-9  # turns this close (Frobenius) share a remembered figure, as a bound
 
 
 class MeshSurface:
@@ -63,6 +66,7 @@ class MeshSurface:
         samples, sample_tri, self.rho = _surface_samples(self.triangles, self.vertices, self.faces)
         self.sample_tri = sample_tri
         self.stree = self.vtree if samples is None else cKDTree(samples, balanced_tree=False, compact_nodes=False)
+        self._memory: dict[str, tuple[list[np.ndarray], list[float]]] = {}  # see :meth:`_remember`
 
     def distance(self, R: np.ndarray, idx: np.ndarray, metric: Metric, tol: float, quick: bool = False,
                  exact: bool = False) -> float:
@@ -85,16 +89,20 @@ class MeshSurface:
                 surely off by more than ``tol``, without refining (for rejecting candidates).
             exact: exact figures for passing turns (for the report's table).
         """
+        floor = 1e-9 if exact and self.exact else tol
+        known = self._known_max(R, idx, metric)
+        if known is not None and (metric == "vertex" or known <= floor):  # queried before: nothing to refine
+            return known
         P = self.vertices[idx] @ R.T
         if metric == "vertex":
-            d, _ = self.vtree.query(P)
-            return float(d.max(initial=0.0))
-        d, j = self.stree.query(P)
+            d, _ = self._nearest(P, self.vtree)
+            return self._remember(R, idx, metric, float(d.max(initial=0.0)))
+        d, j = self._nearest(P, self.stree)
+        self._remember(R, idx, metric, float(d.max(initial=0.0)))
         if quick:
             low = float((d - self.rho).max(initial=0.0))
             if low > tol:
                 return low
-        floor = 1e-9 if exact and self.exact else tol
         need = np.flatnonzero(d > floor)
         if len(need) == 0:
             return float(d.max(initial=0.0))
@@ -102,13 +110,15 @@ class MeshSurface:
         head, rest = need[:64], need[64:]
         d[head] = np.minimum(d[head], self._to_surface(P[head], j[head]))
         worst_head = float(d[head].max())
-        if worst_head > tol:
-            return worst_head
-        if len(rest):
-            d[rest] = np.minimum(d[rest], self._to_surface(P[rest], j[rest]))
-        return float(d.max(initial=0.0))
+        if worst_head > tol or len(rest) == 0:
+            return float(d.max(initial=0.0)) if worst_head <= tol else worst_head
+        # The rest only matter where they can beat the largest figure so far (each point's
+        # figure is min(d, exact distance); see :meth:`_largest`).
+        settled = float(np.delete(d, rest).max(initial=0.0))
+        return self._largest(P[rest], j[rest], d[rest], settled)
 
-    def max_distance(self, R: np.ndarray, idx: np.ndarray, metric: Metric, below: float = 0.0) -> float:
+    def max_distance(self, R: np.ndarray, idx: np.ndarray, metric: Metric, below: float = 0.0,
+                     stop: float = np.inf) -> float:
         """The exact largest distance (mm) from ``vertices[idx] @ R.T`` to the mesh.
 
         Only the points that can hold the largest distance are refined: a point's distance lies
@@ -119,21 +129,121 @@ class MeshSurface:
         Args:
             below: where every ``d`` is at most this (mm), their largest is returned unrefined:
                 an upper bound, for turns that only need to be known to pass ``below``.
+            stop: return as soon as some point is known to be at least this far (the figure is
+                then a lower bound, at least ``stop``), for turns that only need to be known to fail.
         """
+        known = self._known_max(R, idx, metric)
+        if known is not None and (metric == "vertex" or known <= below):  # queried before: the figure is known
+            return known
         P = self.vertices[idx] @ R.T
         if metric == "vertex":
-            return float(self.vtree.query(P)[0].max(initial=0.0))
-        d, j = self.stree.query(P)
+            return self._remember(R, idx, metric, float(self._nearest(P, self.vtree)[0].max(initial=0.0)))
+        d, j = self._nearest(P, self.stree)
         if len(d) == 0:
             return 0.0
-        if float(d.max()) <= below:
+        if self._remember(R, idx, metric, float(d.max())) <= below:
             return float(d.max())
         low = float((d - self.rho).max())
+        if low >= stop:
+            return low
         if len(d) > 4 * _SCREEN_POINTS:  # the exact figure of the farthest-looking points bounds the rest from below
             sub = np.argpartition(-d, _SCREEN_POINTS)[:_SCREEN_POINTS]
             low = max(low, float(self._to_surface(P[sub], j[sub]).max()))
         need = np.flatnonzero(d >= low)
-        return float(self._to_surface(P[need], j[need]).max(initial=low))
+        return self._largest(P[need], j[need], np.full(len(need), np.inf), low, stop)
+
+    def _nearest(self, P: np.ndarray, tree: cKDTree) -> tuple[np.ndarray, np.ndarray]:
+        """``tree.query(P)`` (the tree's samples begin with the vertices): a point that lands on a
+        vertex (within 1e-9 of the radius, as every vertex under a symmetry does) is matched by
+        its grid cell instead of a tree search; the others are searched.
+
+        Returns:
+            ``(d, j)``: each point's distance to its nearest sample and that sample's index.
+        """
+        if len(P) < 4 * _SCREEN_POINTS or self.radius <= 0:
+            return tree.query(P)
+        keys, verts, q = self._vertex_cells
+        pk = _cell_keys(P, q)
+        v = verts[np.minimum(np.searchsorted(keys, pk), len(keys) - 1)]
+        d = np.sqrt(((P - self.vertices[v]) ** 2).sum(axis=1))
+        miss = np.flatnonzero((_cell_keys(self.vertices[v], q) != pk) | (d > _COINCIDE * self.radius))
+        if len(miss):
+            d[miss], v[miss] = tree.query(P[miss])
+        return d, v
+
+    @cached_property
+    def _vertex_cells(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """The vertices by grid cell (a 1e-6-of-the-radius grid): ``(sorted cell keys, the vertex
+        of each, cell size)``."""
+        q = _CELL * self.radius
+        keys = _cell_keys(self.vertices, q)
+        order = np.argsort(keys, kind="stable")
+        return keys[order], order, q
+
+    def _known_max(self, R: np.ndarray, idx: np.ndarray, metric: Metric) -> float | None:
+        """The largest nearest-sample distance over all vertices of the turn ``R``, or an upper
+        bound of it, from a turn queried before (None if none is near enough).
+
+        The same turn gives the figure itself.  For the surface metric a turn ``R0`` within
+        ``e = |R - R0|`` (Frobenius, at most 1e-9) of ``R`` gives the bound ``d0 + e radius``:
+        each turned vertex moves by at most ``e |p|`` (a group element found by closure repeats
+        a turn measured about the same axis up to rounding).
+
+        Returns:
+            The figure or bound (mm), or None.
+        """
+        if idx is not self.all or metric not in self._memory:
+            return None
+        Rs, ds = self._memory[metric]
+        gap = np.sqrt(((np.asarray(Rs) - R) ** 2).sum(axis=(1, 2)))
+        i = int(np.argmin(gap))
+        if gap[i] == 0.0:
+            return ds[i]
+        if metric == "surface" and gap[i] <= _NEAR_TURN:
+            return ds[i] + float(gap[i]) * self.radius
+        return None
+
+    def _remember(self, R: np.ndarray, idx: np.ndarray, metric: Metric, d_max: float) -> float:
+        """Keep a turn's largest nearest-sample distance over all vertices (a sweep measures a
+        detection's own group elements again, and a detection's final check repeats its axes'
+        turns); returns ``d_max``."""
+        if idx is self.all:
+            Rs, ds = self._memory.setdefault(metric, ([], []))
+            Rs.append(np.array(R, dtype=np.float64))
+            ds.append(d_max)
+        return d_max
+
+    def _largest(self, P: np.ndarray, nearest_sample: np.ndarray, upper: np.ndarray, low: float,
+                 stop: float = np.inf) -> float:
+        """``max(low, largest min(upper, exact distance))`` over the points, exact.
+
+        Each point's first guess (:meth:`_first_guess`) is an attained distance, so a bound of
+        its exact one from above: only the points whose bound exceeds the largest exact figure
+        so far get the exact pass, the largest bounds first (on a finely faceted mesh the guess
+        is nearly always the answer, so few do).
+
+        Args:
+            upper: a known upper bound of each point's figure (it is also the figure where smaller).
+            low: a figure already reached.
+            stop: return as soon as a figure of at least this is reached (then a lower bound).
+        """
+        best = low
+        for s in range(0, len(P), _CHUNK):
+            Q, up = P[s : s + _CHUNK], upper[s : s + _CHUNK]
+            near = None if self.sample_tri is None else self.sample_tri[nearest_sample[s : s + _CHUNK]]
+            cp, g, reach = self._first_guess(Q, near)
+            u = np.minimum(g, up)
+            order = np.argsort(-u, kind="stable")
+            start, size = 0, 256
+            while start < len(order) and best < stop:
+                blk = order[start : start + size]
+                blk = blk[u[blk] > best]
+                if len(blk) == 0:
+                    break
+                e = self._exact_pass(Q[blk], cp[blk], g[blk], reach[blk])[1]
+                best = max(best, float(np.minimum(e, up[blk]).max()))
+                start, size = start + size, 4 * size
+        return best
 
     def _to_surface(self, P: np.ndarray, nearest_sample: np.ndarray) -> np.ndarray:
         """Distance from each point to the surface (see :meth:`_closest`)."""
@@ -275,6 +385,14 @@ def _surface_samples(triangles: np.ndarray, vertices: np.ndarray, faces: np.ndar
         tri_of.append(np.repeat(sel, len(w)))
     rho = float(np.max(edges / m))
     return np.concatenate(pts), np.concatenate(tri_of), rho
+
+
+def _cell_keys(P: np.ndarray, q: float) -> np.ndarray:
+    """One int64 per point naming its cell of a grid of spacing ``q`` (21 bits an axis: the
+    points lie within ``2**20 q`` of the centre, as every turned vertex does for ``q`` 1e-6 of
+    the radius)."""
+    c = np.clip(np.floor(P / q).astype(np.int64) + (1 << 20), 0, (1 << 21) - 1)
+    return (c[:, 0] << 42) | (c[:, 1] << 21) | c[:, 2]
 
 
 def _vertex_triangles(faces: np.ndarray, n_vertices: int) -> np.ndarray:
