@@ -217,10 +217,11 @@ class MeshSurface:
                  stop: float = np.inf) -> float:
         """``max(low, largest min(upper, exact distance))`` over the points, exact.
 
-        Each point's first guess (:meth:`_first_guess`) is an attained distance, so a bound of
-        its exact one from above: only the points whose bound exceeds the largest exact figure
-        so far get the exact pass, the largest bounds first (on a finely faceted mesh the guess
-        is nearly always the answer, so few do).
+        A point's distance to one nearby triangle (:meth:`_beyond`) and its first guess
+        (:meth:`_first_guess`) are attained distances, so bounds of its exact one from above:
+        only the points whose bound exceeds the largest exact figure so far get the first guess
+        and then the exact pass, the largest bounds first (on a finely faceted mesh the guess is
+        nearly always the answer, so few do).
 
         Args:
             upper: a known upper bound of each point's figure (it is also the figure where smaller).
@@ -229,8 +230,11 @@ class MeshSurface:
         """
         best = low
         for s in range(0, len(P), _CHUNK):
-            Q, up = P[s : s + _CHUNK], upper[s : s + _CHUNK]
-            near = None if self.sample_tri is None else self.sample_tri[nearest_sample[s : s + _CHUNK]]
+            keep = s + self._beyond(P[s : s + _CHUNK], upper[s : s + _CHUNK], best)
+            if len(keep) == 0 or best >= stop:
+                continue
+            Q, up = P[keep], upper[keep]
+            near = None if self.sample_tri is None else self.sample_tri[nearest_sample[keep]]
             cp, g, reach = self._first_guess(Q, near)
             u = np.minimum(g, up)
             order = np.argsort(-u, kind="stable")
@@ -266,6 +270,19 @@ class MeshSurface:
             cp, d, reach = self._first_guess(Q, near)
             pts_out[s : s + _CHUNK], out[s : s + _CHUNK] = self._exact_pass(Q, cp, d, reach)
         return pts_out, out
+
+    def _beyond(self, Q: np.ndarray, upper: np.ndarray, best: float) -> np.ndarray:
+        """Indices of the points that can be farther than ``best`` from the surface: a cheap
+        attained distance (to the triangle of the nearest triangle centre), and ``upper``,
+        bound each point's distance from above (most points of a turn that misses by a little
+        are settled by it, before the costlier first guess)."""
+        if len(Q) == 0:
+            return np.zeros(0, dtype=np.int64)
+        from trimesh.triangles import closest_point
+
+        _, tri = self.ctree.query(Q)
+        bound = np.minimum(upper, np.linalg.norm(closest_point(self.triangles[tri], Q) - Q, axis=1))
+        return np.flatnonzero(bound > best)
 
     def _first_guess(self, Q: np.ndarray, near: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closest points over the triangles of the ``k`` nearest centres (and ``near``): an
