@@ -11,6 +11,13 @@ the surface metric the mesh is also sampled densely (a barycentric grid on each 
 triangle, with a known covering radius ``rho``): the distance ``d`` to the nearest sample is
 an upper bound of the distance to the surface and ``d - rho`` a lower bound, so most turns
 are decided from one tree query and only the undecided points are refined exactly.
+
+The largest distance of a turn is found without refining most points: each point's distance
+to one nearby triangle, then its first guess, bound it from above, so only points that can
+beat the largest exact figure so far are refined.  Over all vertices, a turned vertex that
+lands on a vertex (a symmetry) is matched by its grid cell rather than a tree search, and
+each turn's largest nearest-sample distance is remembered (a sweep and a detection's final
+check measure the same turns again).
 """
 
 from __future__ import annotations
@@ -78,7 +85,8 @@ class MeshSurface:
         of up to 20,000 vertices (then every point farther than 1e-9 mm from a sample is
         refined and passing figures are exact).  The 64 points farthest from any sample are
         refined first: if one of them is more than ``tol`` off, the turn fails at once and
-        that distance is returned.
+        that distance is returned.  A turn of all vertices within 1e-9 of one measured before
+        passes on that one's remembered figure where it settles the turn (:meth:`_known_max`).
 
         Args:
             R: ``(3, 3)`` turn about the centre.
@@ -128,7 +136,8 @@ class MeshSurface:
 
         Args:
             below: where every ``d`` is at most this (mm), their largest is returned unrefined:
-                an upper bound, for turns that only need to be known to pass ``below``.
+                an upper bound, for turns that only need to be known to pass ``below``
+                (also from a remembered turn, :meth:`_known_max`).
             stop: return as soon as some point is known to be at least this far (the figure is
                 then a lower bound, at least ``stop``), for turns that only need to be known to fail.
         """
@@ -173,8 +182,11 @@ class MeshSurface:
 
     @cached_property
     def _vertex_cells(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """The vertices by grid cell (a 1e-6-of-the-radius grid): ``(sorted cell keys, the vertex
-        of each, cell size)``."""
+        """The vertices by grid cell (a 1e-6-of-the-radius grid).
+
+        Returns:
+            ``(sorted cell keys, the vertex of each, cell size)``.
+        """
         q = _CELL * self.radius
         keys = _cell_keys(self.vertices, q)
         order = np.argsort(keys, kind="stable")
@@ -206,7 +218,15 @@ class MeshSurface:
     def _remember(self, R: np.ndarray, idx: np.ndarray, metric: Metric, d_max: float) -> float:
         """Keep a turn's largest nearest-sample distance over all vertices (a sweep measures a
         detection's own group elements again, and a detection's final check repeats its axes'
-        turns); returns ``d_max``."""
+        turns).
+
+        Args:
+            R, idx, metric: the turn and points measured (kept only for all vertices).
+            d_max: their largest nearest-sample distance (mm).
+
+        Returns:
+            ``d_max``.
+        """
         if idx is self.all:
             Rs, ds = self._memory.setdefault(metric, ([], []))
             Rs.append(np.array(R, dtype=np.float64))
@@ -227,6 +247,9 @@ class MeshSurface:
             upper: a known upper bound of each point's figure (it is also the figure where smaller).
             low: a figure already reached.
             stop: return as soon as a figure of at least this is reached (then a lower bound).
+
+        Returns:
+            The figure (mm).
         """
         best = low
         for s in range(0, len(P), _CHUNK):
@@ -275,7 +298,14 @@ class MeshSurface:
         """Indices of the points that can be farther than ``best`` from the surface: a cheap
         attained distance (to the triangle of the nearest triangle centre), and ``upper``,
         bound each point's distance from above (most points of a turn that misses by a little
-        are settled by it, before the costlier first guess)."""
+        are settled by it, before the costlier first guess).
+
+        Args:
+            Q: ``(n, 3)`` points; upper: ``(n,)`` known upper bounds; best: a figure already reached.
+
+        Returns:
+            Indices into ``Q``.
+        """
         if len(Q) == 0:
             return np.zeros(0, dtype=np.int64)
         from trimesh.triangles import closest_point
@@ -407,7 +437,11 @@ def _surface_samples(triangles: np.ndarray, vertices: np.ndarray, faces: np.ndar
 def _cell_keys(P: np.ndarray, q: float) -> np.ndarray:
     """One int64 per point naming its cell of a grid of spacing ``q`` (21 bits an axis: the
     points lie within ``2**20 q`` of the centre, as every turned vertex does for ``q`` 1e-6 of
-    the radius)."""
+    the radius).
+
+    Returns:
+        ``(n,)`` int64 keys.
+    """
     c = np.clip(np.floor(P / q).astype(np.int64) + (1 << 20), 0, (1 << 21) - 1)
     return (c[:, 0] << 42) | (c[:, 1] << 21) | c[:, 2]
 
