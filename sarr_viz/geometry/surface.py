@@ -171,14 +171,25 @@ class MeshSurface:
         """
         if len(P) < 4 * _SCREEN_POINTS or self.radius <= 0:
             return tree.query(P)
+        if len(self._cell_match(P[:64])[2]):  # not a symmetry (a noisy mesh, a test turn): search the tree
+            return tree.query(P)
+        d, v, miss = self._cell_match(P)
+        if len(miss):
+            d[miss], v[miss] = tree.query(P[miss])
+        return d, v
+
+    def _cell_match(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Turned points matched to vertices by grid cell (:meth:`_nearest`).
+
+        Returns:
+            ``(d, v, misses)``: each point's distance to the vertex found in its cell, that
+            vertex, and the indices of the points with none within 1e-9 of the radius.
+        """
         keys, verts, q = self._vertex_cells
         pk = _cell_keys(P, q)
         v = verts[np.minimum(np.searchsorted(keys, pk), len(keys) - 1)]
         d = np.sqrt(((P - self.vertices[v]) ** 2).sum(axis=1))
-        miss = np.flatnonzero((_cell_keys(self.vertices[v], q) != pk) | (d > _COINCIDE * self.radius))
-        if len(miss):
-            d[miss], v[miss] = tree.query(P[miss])
-        return d, v
+        return d, v, np.flatnonzero((_cell_keys(self.vertices[v], q) != pk) | (d > _COINCIDE * self.radius))
 
     @cached_property
     def _vertex_cells(self) -> tuple[np.ndarray, np.ndarray, float]:
