@@ -43,6 +43,16 @@ def _wait(pred, timeout: float, what: str, interval: float = 0.1):
         time.sleep(interval)
 
 
+def _steady_camera(camera, timeout: float = 10.0) -> None:
+    """Wait until the client's camera has stopped moving (two reads 0.3 s apart agree)."""
+    def still() -> bool:
+        a = np.asarray(camera.position, float).copy()
+        time.sleep(0.3)
+        return bool(np.allclose(a, np.asarray(camera.position, float), atol=1e-6))
+
+    _wait(still, timeout, "the camera to settle")
+
+
 def _project(camera, points: np.ndarray) -> np.ndarray:
     """Pixel coordinates of scene points in the client's view (pinhole, vertical fov)."""
     pos = np.asarray(camera.position, float)
@@ -394,17 +404,29 @@ def test_sphere_view_renders_and_a_click_shows_the_orbit(tab):
     cam = session.client.camera
     _wait(lambda: cam.image_width > 0, 5, "the client's camera")
     lay = sph.layout
-    towards = np.asarray(cam.position, float) / np.linalg.norm(cam.position)
-    front = np.flatnonzero(lay.directions @ towards > 0.8)
-    px = _project(cam, lay.positions[front])
-    mid = _project(cam, np.zeros((1, 3)))[0]
-    k = front[np.argmin(np.linalg.norm(px - mid, axis=1))]
-    click = _project(cam, lay.positions[[k]])[0]
     before = _shot(page)
-    page.mouse.click(float(click[0]), float(click[1]))
-    _wait(lambda: session.info is not None and session.orbit_shown == 24, 15, "the clicked pose's orbit")
-    assert session.info.label.startswith(f"sphere direction #{k},") and session.selected is None  # the point clicked
-    np.testing.assert_allclose(session.info.R, sph.poses[k], atol=1e-12)
+    # Click the front direction nearest the centre of the view.  The server's copy of the client's
+    # camera can lag the view under load (the click's own ray comes from the client), so a click
+    # that selects another direction is tried again from the settled camera, at most 3 times.
+    for attempt in range(3):
+        _steady_camera(cam)
+        towards = np.asarray(cam.position, float) / np.linalg.norm(cam.position)
+        front = np.flatnonzero(lay.directions @ towards > 0.8)
+        px = _project(cam, lay.positions[front])
+        mid = _project(cam, np.zeros((1, 3)))[0]
+        k = int(front[np.argmin(np.linalg.norm(px - mid, axis=1))])
+        click = _project(cam, lay.positions[[k]])[0]
+        page.mouse.click(float(click[0]), float(click[1]))
+        _wait(lambda: session.info is not None and session.orbit_shown == 24, 15, "the clicked pose's orbit")
+        try:
+            _wait(lambda k=k: session.info.label.startswith(f"sphere direction #{k},"), 3, f"direction #{k} selected")
+            break
+        except AssertionError:
+            if attempt == 2:
+                raise AssertionError(f"3 clicks on direction #{k} selected {session.info.label!r}") from None
+    picked = k
+    assert session.selected is None  # a sphere direction, not a grid pose
+    np.testing.assert_allclose(session.info.R, sph.poses[picked], atol=1e-12)
     # orbit_shown is set before the ghosts, markers and spokes are drawn: wait for the nodes too.
     _wait(lambda: {h.name.rsplit("/", 1)[1] for h in sph.orbit} == {"ghosts", "markers", "spokes"}, 10,
           "the orbit's ghosts, markers and spokes")
