@@ -40,6 +40,7 @@ _REFINE_K = 6  # nearest triangle centres for the first guess of the closest sur
 _CHUNK = 20000  # points per exact closest-point pass
 _CELL = 1e-6  # grid spacing (of the radius) for matching turned vertices to vertices
 _COINCIDE = 1e-9  # a turned vertex this close (of the radius) to a vertex has found its nearest sample
+_GATE_MISSES = 48  # of 64 turned points without a vertex in their cell: the turn goes straight to the tree
 _NEAR_TURN = 1e-9  # turns this close (Frobenius) share a remembered figure, as a bound
 
 
@@ -171,7 +172,9 @@ class MeshSurface:
         """
         if len(P) < 4 * _SCREEN_POINTS or self.radius <= 0:
             return tree.query(P)
-        if len(self._cell_match(P[:64])[2]):  # not a symmetry (a noisy mesh, a test turn): search the tree
+        # Most of 64 points miss: not a symmetry (a noisy mesh, a test turn), search the tree.  A
+        # symmetry's misses are scattered (a few per 64), so they alone go to the tree below.
+        if len(self._cell_match(P[:64])[2]) > _GATE_MISSES:
             return tree.query(P)
         d, v, miss = self._cell_match(P)
         if len(miss):
@@ -453,7 +456,9 @@ def _cell_keys(P: np.ndarray, q: float) -> np.ndarray:
     Returns:
         ``(n,)`` int64 keys.
     """
-    c = np.clip(np.floor(P / q).astype(np.int64) + (1 << 20), 0, (1 << 21) - 1)
+    # Cells centred on the grid points: a coordinate of exactly 0 (many a mesh's vertices lie on
+    # the coordinate planes) is then mid-cell, not on a border a turn's rounding crosses.
+    c = np.clip(np.floor(P / q + 0.5).astype(np.int64) + (1 << 20), 0, (1 << 21) - 1)
     return (c[:, 0] << 42) | (c[:, 1] << 21) | c[:, 2]
 
 
