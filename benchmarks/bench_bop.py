@@ -130,11 +130,18 @@ def child_toolkit_points(root: Path, pred_path: Path) -> np.ndarray:
     return out
 
 
+# VSD of every (estimate, instance) pair, as for MSSD + MSPD (``--vsd-all``), instead of the first
+# estimate of each instance; an environment variable so that the child processes see it too.
+_VSD_ALL_ENV = "BENCH_BOP_VSD_ALL"
+
+
 def child_ours_vsd(root: Path, pred_path: Path) -> np.ndarray:
-    from sarr_viz.bop_eval import _pairs, _vsd_errors
+    from sarr_viz.bop_eval import _pairs, _vsd_errors, pair_vsd
     from sarr_viz.metrics import group_keys
 
-    data, pred, _ = _load(root, pred_path)
+    data, pred, gt = _load(root, pred_path)
+    if os.environ.get(_VSD_ALL_ENV) == "1":
+        return pair_vsd(data, pred, np.asarray(gt, np.int64), np.arange(len(pred)))
     pred = pred.subset(np.arange(len(data.split)))  # VSD: the first estimate of each instance
     s = data.split
     g, p, n = group_keys(np.stack([s.scene_id, s.im_id, s.obj_id], 1), pred.keys())
@@ -150,7 +157,7 @@ def child_toolkit_vsd(root: Path, pred_path: Path) -> np.ndarray:
     from sarr_viz.io.bop_dataset import image_path, read_depth
     from sarr_viz.render import get_renderer
 
-    data, pred, _ = _load(root, pred_path)
+    data, pred, gt = _load(root, pred_path)
     s = data.split
 
     class Adapter:
@@ -158,13 +165,18 @@ def child_toolkit_vsd(root: Path, pred_path: Path) -> np.ndarray:
             K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
             return {"depth": ren.render_depth(data.mesh(int(obj_id)), R, np.asarray(t).reshape(3), K)}
 
-    out = np.zeros((len(s), 10))
     adapter = Adapter()
-    for i in range(len(s)):
-        depth = read_depth(image_path(s.scene_dir(i), "depth", int(s.im_id[i])), float(s.depth_scale[i]))
+    every = os.environ.get(_VSD_ALL_ENV) == "1"
+    pairs = [(i, int(gt[i])) for i in range(len(pred))] if every else [(i, i) for i in range(len(s))]
+    out = np.zeros((len(pairs), 10))
+    depths: dict[int, np.ndarray] = {}  # each test depth image read once (as BOP's scripts do)
+    for k, (i, g) in enumerate(pairs):
+        if g not in depths:
+            depths[g] = read_depth(image_path(s.scene_dir(g), "depth", int(s.im_id[g])), float(s.depth_scale[g]))
+        depth = depths[g]
         ren = get_renderer(depth.shape[1], depth.shape[0])
-        o = int(s.obj_id[i])
-        out[i] = pose_error.vsd(pred.R[i], pred.t[i][:, None], s.R[i], s.t[i][:, None], depth, s.K[i], 15.0, list(VSD_TAUS), True,
+        o = int(s.obj_id[g])
+        out[k] = pose_error.vsd(pred.R[i], pred.t[i][:, None], s.R[g], s.t[g][:, None], depth, s.K[g], 15.0, list(VSD_TAUS), True,
                                 float(data.models_info[o]["diameter"]), adapter, o, "step")
     return out
 
@@ -215,8 +227,12 @@ def main() -> None:
     ap.add_argument("--in-process-only", action="store_true", help="only the in-process timings (imports warm)")
     ap.add_argument("--no-in-process", action="store_true", help="only the whole-process timings")
     ap.add_argument("--kinds", default="points,vsd", help="what to time: points (MSSD + MSPD), vsd, or both [points,vsd]")
+    ap.add_argument("--vsd-all", action="store_true", help="VSD of every (estimate, instance) pair, as for MSSD + MSPD, "
+                    "instead of the first estimate of each instance (with --estimates K > 1)")
     ap.add_argument("--keep-dataset", action="store_true", help="reuse the split already rendered in --out (same --n, --size)")
     args = ap.parse_args()
+    if args.vsd_all:
+        os.environ[_VSD_ALL_ENV] = "1"
     if args.child:
         np.save(args.out / f"{args.child}.npy", CHILDREN[args.child](args.root, args.pred))
         return

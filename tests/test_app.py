@@ -907,8 +907,10 @@ def test_cli_serve_prints_ready_line_and_stops_on_ctrl_c():
         with socket.create_connection(("127.0.0.1", port), timeout=15):
             pass
         proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=60)
-        assert code == 0, (code, proc.stderr.read()[-2000:])
+        # communicate() drains both pipes while waiting (a full pipe would block the server's
+        # shutdown); the margin is for a loaded 2-core machine, where the stop was seen past 60 s.
+        _, err = proc.communicate(timeout=180)
+        assert proc.returncode == 0, (proc.returncode, err[-2000:])
     finally:
         if proc.poll() is None:
             proc.kill()
