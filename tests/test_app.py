@@ -897,9 +897,12 @@ def _free_port() -> int:
 @pytest.mark.slow
 def test_cli_serve_prints_ready_line_and_stops_on_ctrl_c():
     port = _free_port()
+    # Ctrl-C as in a terminal: the child gets SIGINT's default action even where this test runs in
+    # a background job (a shell starts those with SIGINT ignored, and Python then keeps it ignored).
     proc = subprocess.Popen(
         [sys.executable, "-m", "sarr_viz", "serve", "--port", str(port), "--no-envmap"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         line = proc.stdout.readline()
@@ -907,9 +910,7 @@ def test_cli_serve_prints_ready_line_and_stops_on_ctrl_c():
         with socket.create_connection(("127.0.0.1", port), timeout=15):
             pass
         proc.send_signal(signal.SIGINT)
-        # communicate() drains both pipes while waiting (a full pipe would block the server's
-        # shutdown); the margin is for a loaded 2-core machine, where the stop was seen past 60 s.
-        _, err = proc.communicate(timeout=180)
+        _, err = proc.communicate(timeout=60)  # drains both pipes while it waits (a full pipe would block)
         assert proc.returncode == 0, (proc.returncode, err[-2000:])
     finally:
         if proc.poll() is None:
