@@ -338,8 +338,11 @@ def _vsd_one_size(data: BopData, pred: PoseTable, gi: np.ndarray, pi: np.ndarray
     up, up_inv = np.unique(pi, return_inverse=True)
     sizes_p = np.array([size_of[int(gi[np.flatnonzero(pi == q)[0]])] for q in up.tolist()], np.int64).reshape(-1, 2)
     first_gt_of_p = np.array([gi[np.flatnonzero(pi == q)[0]] for q in up.tolist()], np.int64)
-    gbox, gcrop = _render_poses(data, s.obj_id[ug], s.R[ug], s.t[ug], s.K[ug], np.array([size_of[int(g)] for g in ug.tolist()]))
-    pbox, pcrop = _render_poses(data, pred.obj_id[up], pred.R[up], pred.t[up], s.K[first_gt_of_p], sizes_p)
+    # The ground truths' and the estimates' renders together: one atlas pass for both.
+    box, crop = _render_poses(data, np.r_[s.obj_id[ug], pred.obj_id[up]], np.concatenate([s.R[ug], pred.R[up]]),
+                              np.concatenate([s.t[ug], pred.t[up]]), np.concatenate([s.K[ug], s.K[first_gt_of_p]]),
+                              np.concatenate([np.array([size_of[int(g)] for g in ug.tolist()], np.int64).reshape(-1, 2), sizes_p]))
+    gbox, gcrop, pbox, pcrop = box[:len(ug)], crop[:len(ug)], box[len(ug):], crop[len(ug):]
     a, b = gbox[ug_inv.reshape(-1)], pbox[up_inv.reshape(-1)]
     seen = np.all(b[:, 2:] > b[:, :2], axis=1)[:, None]  # an estimate seen in its image
     lo = np.minimum(a[:, :2], np.where(seen, b[:, :2], a[:, :2]))

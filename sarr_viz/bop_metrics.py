@@ -76,6 +76,7 @@ N_REFINE = 2
 _GOLDEN_STEPS = 32
 _CHUNK = 1 << 21  # floats per temporary
 _SCAN_CHUNK = 1 << 18  # floats per temporary of a continuous axis's scan (measured best: 1.5-3x faster than 2M)
+_VSD_CHUNK = 1 << 19  # floats per temporary of VSD, a few images (measured: 2M made the 5,100-pair benchmark ~1.3x slower)
 
 
 @dataclass(frozen=True)
@@ -393,10 +394,36 @@ def depth_to_distance(depth: np.ndarray, K: Any) -> np.ndarray:
     return np.sqrt((ex * d) ** 2 + (ey * d) ** 2 + d.astype(np.float64) ** 2)
 
 
+def _pixel_rays(K: np.ndarray, shape: tuple[int, int], row: np.ndarray, iy: np.ndarray, ix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``x / z`` and ``y / z`` of the rays through pixels ``(row, iy, ix)`` (as :func:`depth_to_distance` has them).
+
+    Args:
+        K: ``(I, 3, 3)`` intrinsics.
+        shape: ``(H, W)`` of the images.
+        row, iy, ix: ``(M,)`` the image, row and column of each pixel.
+
+    Returns:
+        ``(ex, ey)``, each ``(M,)`` float64: per image a table over the columns (rows), then a
+        look-up (the same values as :func:`depth_to_distance`'s, fewer operations).
+    """
+    H, W = shape
+    ex = (np.arange(W) - K[:, 0, 2, None]) / K[:, 0, 0, None]
+    ey = (np.arange(H) - K[:, 1, 2, None]) / K[:, 1, 1, None]
+    return ex.reshape(-1)[row * W + ix], ey.reshape(-1)[row * H + iy]
+
+
+def _pixel_distances(depth: np.ndarray, flat: np.ndarray, ex: np.ndarray, ey: np.ndarray) -> np.ndarray:
+    """:func:`depth_to_distance` at some pixels only: ``(M,)`` float64 distances (mm) of the
+    pixels at ``flat`` (indices into ``depth`` raveled), whose rays are ``ex``, ``ey``
+    (:func:`_pixel_rays`); the same operations, pixel by pixel, so the same values."""
+    d = depth.reshape(-1)[flat]
+    return np.sqrt((ex * d) ** 2 + (ey * d) ** 2 + d.astype(np.float64) ** 2)
+
+
 def _visible(d_test: np.ndarray, d_model: np.ndarray, delta: float) -> np.ndarray:
     """BOP-19 visibility: the model is seen where it is not behind the scene by more than
     ``delta`` or where the scene has no depth (compared in float32, as the toolkit does)."""
-    diff = d_model.astype(np.float32) - d_test.astype(np.float32)
+    diff = d_model.astype(np.float32) - d_test.astype(np.float32, copy=False)  # (d_test may come as float32)
     return ((diff <= delta) | (d_test == 0)) & (d_model > 0)
 
 
@@ -430,27 +457,32 @@ def vsd(depth_test: Any, depth_est: Any, depth_gt: Any, K: Any, delta: float, di
     diam = np.broadcast_to(np.asarray(diameter, np.float64), (n,))
     th = np.asarray(taus, np.float64)
     out = np.ones((n, len(th)))
-    for s in _chunks(n, 8 * dt.shape[1] * dt.shape[2]):
-        dist_t, dist_g, dist_e = (depth_to_distance(x[s], Ks[s]) for x in (dt, dg, de))
-        vis_g = _visible(dist_t, dist_g, delta)
-        vis_e = _visible(dist_t, dist_e, delta) | (vis_g & (dist_e > 0))
+    for s in _chunks(n, 8 * dt.shape[1] * dt.shape[2], _VSD_CHUNK):
+        # Only pixels where a model is rendered can be visible (or cost anything): their
+        # distances, 1-D, with the same operations per pixel as on whole images.
+        flat = np.flatnonzero((de[s] > 0) | (dg[s] > 0))
+        row, iy, ix = np.unravel_index(flat, de[s].shape)
+        ex, ey = _pixel_rays(Ks[s], de.shape[1:], row, iy, ix)
+        dist_t, dist_g, dist_e = (_pixel_distances(np.ascontiguousarray(x[s]), flat, ex, ey) for x in (dt, dg, de))
+        t32 = dist_t.astype(np.float32)  # once for both visibility tests (the same comparisons)
+        vis_g = _visible(t32, dist_g, delta)
+        vis_e = _visible(t32, dist_e, delta) | (vis_g & (dist_e > 0))
         inter = vis_g & vis_e
-        union = (vis_g | vis_e).sum(axis=(1, 2))
-        comp = union - inter.sum(axis=(1, 2))
-        dists = np.abs(dist_g - dist_e)
-        if normalized_by_diameter:
-            dists = dists / diam[s, None, None]
-        row, iy, ix = np.nonzero(inter)
-        d = dists[row, iy, ix]
+        m = s.stop - s.start
+        union = np.bincount(row[vis_g | vis_e], minlength=m)
+        comp = union - np.bincount(row[inter], minlength=m)
+        dists = np.abs(dist_g[inter] - dist_e[inter])
+        row = row[inter]
+        d = dists / diam[s][row] if normalized_by_diameter else dists
         costs: np.ndarray
         if cost == "step":
             # How many taus each pixel's distance reaches (d >= tau), then per tau the pixels
             # reaching it: a histogram per instance, summed from the top.
             reach = np.searchsorted(th, d, side="right")
-            hist = np.bincount(row * (len(th) + 1) + reach, minlength=len(dists) * (len(th) + 1)).reshape(len(dists), -1)
+            hist = np.bincount(row * (len(th) + 1) + reach, minlength=m * (len(th) + 1)).reshape(m, -1)
             costs = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1][:, 1:]
         else:
-            costs = np.zeros((len(dists), len(th)))
+            costs = np.zeros((m, len(th)))
             np.add.at(costs, row, np.minimum(d[:, None] / th, 1.0))
         with np.errstate(invalid="ignore", divide="ignore"):
             e = (costs + comp[:, None]) / union[:, None]

@@ -62,6 +62,8 @@ INSTALL_HINT = (
 # scene expressed in BOP camera coordinates, the pyrender camera pose is this flip.
 _CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
 _MESH_CACHE_SIZE = 64
+_PYRENDER_SAMPLES = 4  # pyrender's multisampling (its main framebuffer)
+_ROWS_STEP = 256  # atlas framebuffers grow in steps of this many rows (each new size reallocates)
 
 
 class RenderError(SarrVizError, RuntimeError):
@@ -178,6 +180,81 @@ def _skip_pyrender_viewer() -> None:
     sys.modules.setdefault("pyrender.viewer", stub)
 
 
+def _planes(items: Sequence[tuple[Any, np.ndarray, Any]]) -> tuple[float, float]:
+    """Near and far planes (mm) hugging the meshes of a pass: depth-buffer precision where it matters."""
+    near, far = math.inf, 0.0
+    for mesh, pose, _ in items:
+        r = _mesh_radius(mesh)
+        z = float(pose[2, 3])
+        near, far = min(near, z - 1.01 * r), max(far, z + 1.01 * r)
+    far = max(far, 2.0)
+    return min(max(near, far * 1e-4, 1e-3), far * 0.5), far
+
+
+def _sample_position() -> tuple[float, float] | None:
+    """Where sample 0 of a pixel with pyrender's samples lies (GL window coordinates), asked of
+    the current context on a small framebuffer made for the question; None if GL cannot say."""
+    from OpenGL import GL
+
+    try:
+        buf, fb = GL.glGenRenderbuffers(1), GL.glGenFramebuffers(1)
+        GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, buf)
+        GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, _PYRENDER_SAMPLES, GL.GL_DEPTH_COMPONENT24, 8, 8)
+        GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, fb)
+        GL.glFramebufferRenderbuffer(GL.GL_DRAW_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT, GL.GL_RENDERBUFFER, buf)
+        pos = np.zeros(2, np.float32)
+        GL.glGetMultisamplefv(GL.GL_SAMPLE_POSITION, 0, pos)
+        GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, 0)
+        GL.glDeleteFramebuffers(1, [fb])
+        GL.glDeleteRenderbuffers(1, [buf])
+        return float(pos[0]), float(pos[1])
+    except Exception:  # an old GL without the query
+        return None
+
+
+def _set_samples(inner: Any, samples: int) -> None:
+    """Give pyrender's multisample framebuffer (colour and depth) ``samples`` samples (0: one, plain)."""
+    from OpenGL import GL
+
+    w, h = inner._main_fb_dims
+    for buf, fmt in ((inner._main_cb_ms, GL.GL_RGBA), (inner._main_db_ms, GL.GL_DEPTH_COMPONENT24)):
+        GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, buf)
+        GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, samples, fmt, w, h)
+
+
+def _read_raw_depth(framebuffer: int, width: int, height: int, rows: int) -> np.ndarray:
+    """``(rows, width)`` float32 depth buffer of the top ``rows`` rows of a single-sampled
+    ``width x height`` framebuffer, rows bottom to top (GL's order)."""
+    from OpenGL import GL
+
+    rows = min(rows, height)
+    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, framebuffer)
+    buf = GL.glReadPixels(0, height - rows, width, rows, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
+    return np.frombuffer(buf, np.float32).reshape(rows, width)
+
+
+def _linear_depth(raw: np.ndarray, near: float, far: float) -> np.ndarray:
+    """Window depth in [0, 1] -> camera z (mm), 0 where the background shows.
+
+    pyrender's conversion (its ``_read_main_framebuffer``), the same float32 operations in
+    the same order, so a crop converted here equals the same pixels converted by pyrender.
+
+    Args:
+        raw: ``(h, w)`` float32 depth buffer values (1 = background).
+        near, far: the pass's planes (mm).
+
+    Returns:
+        ``(h, w)`` float32 z in mm (a new array).
+    """
+    z = np.multiply(raw, 2.0, dtype=np.float32)  # in place from here: fewer passes, the same values
+    z -= 1.0
+    z *= far - near
+    np.subtract(far + near, z, out=z)
+    np.divide(2.0 * near * far, z, out=z)
+    z[raw == 1.0] = 0.0
+    return z
+
+
 class _Backend:
     """The process-wide pyrender state: one OffscreenRenderer, one scene, a mesh cache."""
 
@@ -192,6 +269,12 @@ class _Backend:
         self._light_node: Any = None
         self._cache: "OrderedDict[tuple, _Entry]" = OrderedDict()
         self._error: RenderError | None = None
+        # Depth-only atlas passes render single-sampled and read the raw depth buffer
+        # (:meth:`render_raw_depth`); every other pass keeps pyrender's 4x multisampling.
+        self._samples = _PYRENDER_SAMPLES  # the samples of pyrender's framebuffer now
+        self._want_samples = _PYRENDER_SAMPLES
+        self._sample0: tuple[float, float] | None = None
+        self._raw_rows = 0  # the rows a raw pass reads back
 
     # -- set-up --------------------------------------------------------------------------
     def _import(self) -> Any:
@@ -220,6 +303,8 @@ class _Backend:
             )
             raise self._error from exc
         self._pyrender = pyrender
+        self._hook(self._renderer._renderer)
+        self._sample0 = _sample_position()  # the context is current after OffscreenRenderer()
         self._release()
         self._scene = pyrender.Scene(bg_color=np.zeros(4), ambient_light=np.zeros(3))
         self._camera = pyrender.IntrinsicsCamera(fx=100.0, fy=100.0, cx=64.0, cy=64.0, znear=1.0, zfar=1000.0)
@@ -227,6 +312,30 @@ class _Backend:
         light = pyrender.DirectionalLight(color=np.ones(3), intensity=0.0)
         # A head-light: attached at the camera, shining along its view direction.
         self._light_node = self._scene.add(light, pose=_CV_TO_GL)
+
+    def _hook(self, inner: Any) -> None:
+        """Wrap two methods of pyrender's renderer ``inner`` (on the instance): its framebuffer set-up,
+        to give the framebuffer the samples the pass wants, and its read-back, to hand single-sampled
+        passes the raw depth buffer (no multisample resolve, no colour blit, no conversion of the
+        whole atlas: :func:`render_depth_crops` converts only its crops)."""
+        configure, read = inner._configure_main_framebuffer, inner._read_main_framebuffer
+
+        def configure_samples() -> None:
+            if inner._main_fb is None or inner._main_fb_dims != (inner.viewport_width, inner.viewport_height):
+                configure()  # pyrender (re)creates its framebuffers with 4 samples
+                self._samples = _PYRENDER_SAMPLES
+            if self._samples != self._want_samples:
+                _set_samples(inner, self._want_samples)
+                self._samples = self._want_samples
+
+        def read_raw(scene: Any, flags: Any) -> Any:
+            if self._want_samples != 0:
+                return read(scene, flags)
+            width, height = inner._main_fb_dims
+            return _read_raw_depth(inner._main_fb_ms, width, height, self._raw_rows)
+
+        inner._configure_main_framebuffer = configure_samples
+        inner._read_main_framebuffer = read_raw
 
     def _release(self) -> None:
         """Make the GL context not current, so that the next call may come from another thread.
@@ -321,6 +430,28 @@ class _Backend:
             for node, pose in zip(entry.nodes, poses):
                 self._scene.set_pose(node, pose)
 
+    def _place_instanced(self, items: Sequence[tuple[Any, np.ndarray, Any]]) -> list[Any]:
+        """Show ``items`` (mesh, 4x4 pose, _) as one instanced node per mesh (hiding every other
+        mesh); returns the nodes, which are for one pass (the caller removes them).
+
+        One draw call per mesh, not per item: pyrender's per-node Python work (~0.2 ms) dominated
+        passes of many small crops.  The node's pose is the identity and each instance's matrix
+        the item's pose: the shader's product is the same as for a node at that pose.
+        """
+        pyrender = self._pyrender
+        groups: dict[int, tuple[_Entry, list[np.ndarray]]] = {}
+        for mesh, pose, _ in items:
+            entry = self._entry(mesh, None, False)
+            groups.setdefault(id(entry), (entry, []))[1].append(pose)
+        for entry in self._cache.values():
+            entry.mesh.is_visible = False
+        nodes = []
+        for entry, poses in groups.values():
+            prims = [pyrender.Primitive(positions=p.positions, indices=p.indices, material=p.material, mode=p.mode,
+                                        poses=np.stack(poses)) for p in entry.mesh.primitives]
+            nodes.append(self._scene.add(pyrender.Mesh(prims)))
+        return nodes
+
     # -- rendering -----------------------------------------------------------------------
     def _set_camera(self, K: np.ndarray, near: float, far: float) -> None:
         cam = self._camera
@@ -343,15 +474,7 @@ class _Backend:
     ) -> Any:
         with self.lock:
             self.ensure(width, height)
-            # Near/far planes hugging the meshes: depth-buffer precision where it matters.
-            near, far = math.inf, 0.0
-            for mesh, pose, _ in items:
-                r = _mesh_radius(mesh)
-                z = float(pose[2, 3])
-                near, far = min(near, z - 1.01 * r), max(far, z + 1.01 * r)
-            far = max(far, 2.0)
-            near = min(max(near, far * 1e-4, 1e-3), far * 0.5)
-            self._set_camera(K, near, far)
+            self._set_camera(K, *_planes(items))
             self._place(items, smooth)
             pyrender = self._pyrender
             flags = pyrender.RenderFlags.DEPTH_ONLY if depth_only else pyrender.RenderFlags.RGBA
@@ -359,12 +482,53 @@ class _Backend:
                 self._light_node.light.intensity = float(light)
                 self._scene.ambient_light = np.full(3, float(ambient))
                 self._scene.bg_color = np.array([*background[:3], 1.0], dtype=np.float64)
+            return self._draw(flags, _PYRENDER_SAMPLES)
+
+    def render_raw_depth(self, width: int, rows: int, K: np.ndarray,
+                         items: Sequence[tuple[Any, np.ndarray, tuple[float, ...] | None]]) -> tuple[np.ndarray, float, float]:
+        """One single-sampled depth-only pass of the top ``rows`` rows of a ``width``-wide image.
+
+        The framebuffer keeps the largest height asked for at this width, in steps of
+        :data:`_ROWS_STEP` rows (a new size makes pyrender reallocate its framebuffers); only
+        the top ``rows`` are read back.
+
+        Returns:
+            ``(raw, near, far)``: ``(rows, width)`` float32 window depth in [0, 1]
+            (1 = background), rows top to bottom (a view: convert with :func:`_linear_depth`),
+            and the pass's near and far planes (mm).
+        """
+        with self.lock:
+            fb_width, fb_height = getattr(getattr(self._renderer, "_renderer", None), "_main_fb_dims", (0, 0))
+            tall = int(fb_height or 0) if fb_width == width else 0  # the framebuffer's height, not the last viewport's
+            self.ensure(width, max(-(-rows // _ROWS_STEP) * _ROWS_STEP, tall))
+            self._raw_rows = rows
+            near, far = _planes(items)
+            self._set_camera(K, near, far)
+            nodes = self._place_instanced(items)
             try:
-                return self._renderer.render(self._scene, flags=flags)
-            except Exception as exc:
-                raise RenderError(f"offscreen rendering failed ({type(exc).__name__}: {exc}); {INSTALL_HINT}") from exc
+                raw = self._draw(self._pyrender.RenderFlags.DEPTH_ONLY, 0)
             finally:
-                self._release()
+                for node in nodes:  # pyrender frees their GL buffers at the next render
+                    self._scene.remove_node(node)
+            return raw[::-1], near, far
+
+    def sample0(self, width: int, height: int) -> tuple[float, float]:
+        """Where a multisampled pass samples the depth it reads back: a pixel's first sample, GL
+        window coordinates, y up ((0.375, 0.125) in Mesa's 4x pattern; else the pixel centre)."""
+        with self.lock:
+            self.ensure(width, height)
+            return self._sample0 if self._sample0 is not None else (0.5, 0.5)
+
+    def _draw(self, flags: Any, samples: int) -> Any:
+        """pyrender's render of the scene as placed, into a framebuffer of ``samples`` samples."""
+        self._want_samples = samples
+        try:
+            return self._renderer.render(self._scene, flags=flags)
+        except Exception as exc:
+            raise RenderError(f"offscreen rendering failed ({type(exc).__name__}: {exc}); {INSTALL_HINT}") from exc
+        finally:
+            self._want_samples = _PYRENDER_SAMPLES
+            self._release()
 
 
 def projected_boxes(vertices: Any, R: Any, t_mm: Any, K: Any, width: int, height: int, pad: int = 2,
@@ -423,10 +587,10 @@ def render_depth_crops(items: Sequence[tuple[Any, Any, Any, Any, Sequence[int]]]
     Each item's crop ``[x0, y0, x1, y1]`` of its own image is laid out in one large image
     (an atlas), and its camera-frame points ``p`` are mapped by the affine map that keeps
     ``z`` and moves its pixels there (``x' = (fx x + (cx - x0 + X - cx') z) / fx'``, the same
-    for y), so one pass renders all of them; the depth buffer holds the true ``z``.  A crop
-    must hold the item's whole projection, also where it leaves the image
-    (:func:`projected_boxes` with ``clip=False``), or its pixels show in a neighbour's.  The values equal :meth:`Renderer.render_depth`'s inside the crop up
-    to rounding (the near and far planes span all items of a pass).
+    for y), so one pass renders all of them (one instanced draw per mesh, single-sampled, the
+    crops shifted onto the sample a multisampled render reads back: :func:`_atlas_pose`).  A
+    crop must hold the item's whole projection (:func:`projected_boxes`, ``clip=False``), or its
+    pixels show in a neighbour's.  Values equal :meth:`Renderer.render_depth`'s up to rounding.
 
     Args:
         items: ``(mesh, R, t_mm, K, box)`` per object.
@@ -449,21 +613,40 @@ def render_depth_crops(items: Sequence[tuple[Any, Any, Any, Any, Sequence[int]]]
         ah = int(max(y + sizes[k, 1] for k, (x, y) in zip(batch, pos.tolist())))
         # Few distinct atlas sizes: a new size reallocates the renderer's framebuffers.
         aw, ah = max_side if len(todo) > len(batch) or aw > max_side // 2 else aw, min(max_side, -(-ah // 32) * 32)
-        Ka = np.array([[1000.0, 0.0, 0.0], [0.0, 1000.0, 0.0], [0.0, 0.0, 1.0]])
-        placed = []
-        for k, (X, Y) in zip(batch, pos.tolist()):
-            mesh, R, t, K, _ = items[k]
-            Kk = _check_K(K)
-            A = np.eye(4)
-            A[0, 0], A[0, 1], A[0, 2] = Kk[0, 0] / Ka[0, 0], Kk[0, 1] / Ka[0, 0], (Kk[0, 2] - boxes[k, 0] + X - Ka[0, 2]) / Ka[0, 0]
-            A[1, 1], A[1, 2] = Kk[1, 1] / Ka[1, 1], (Kk[1, 2] - boxes[k, 1] + Y - Ka[1, 2]) / Ka[1, 1]
-            placed.append((mesh, A @ _pose_matrix(R, t), None))
-        depth = np.asarray(_BACKEND.render(int(aw), int(ah), Ka, placed, depth_only=True), np.float32)
+        sample0 = _BACKEND.sample0(int(aw), int(ah))
+        placed = [(items[k][0], _atlas_pose(items[k], boxes[k], X, Y, sample0), None) for k, (X, Y) in zip(batch, pos.tolist())]
+        raw, near, far = _BACKEND.render_raw_depth(int(aw), int(ah), _ATLAS_K, placed)
         for k, (X, Y) in zip(batch, pos.tolist()):
             w, h = sizes[k].tolist()
-            out[k] = np.ascontiguousarray(depth[Y:Y + h, X:X + w])
+            out[k] = _linear_depth(raw[Y:Y + h, X:X + w], near, far)
         todo = [k for k in todo if k not in set(batch)]
     return out
+
+
+_ATLAS_K = np.array([[1000.0, 0.0, 0.0], [0.0, 1000.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _atlas_pose(item: tuple[Any, Any, Any, Any, Any], box: np.ndarray, X: int, Y: int, sample0: tuple[float, float]) -> np.ndarray:
+    """The 4x4 map (pose, then the affine map that keeps z) putting an item's crop at ``(X, Y)`` of the atlas.
+
+    The atlas pass is single-sampled (a pixel sees its centre) while a multisampled render
+    reads back the depth of the pixel's first sample (``sample0``, GL window coordinates,
+    y up): the crop is shifted by the difference, so that both see the same points and give
+    the same silhouettes.
+
+    Args:
+        item: ``(mesh, R, t_mm, K, box)``.
+        box: ``(4,)`` the crop ``[x0, y0, x1, y1]`` in the item's image.
+        X, Y: the crop's place in the atlas (px).
+        sample0: the sample position (:meth:`_Backend.sample0`).
+    """
+    _, R, t, K, _ = item
+    Kk, Ka = _check_K(K), _ATLAS_K
+    dx, dy = 0.5 - sample0[0], sample0[1] - 0.5  # image coordinates, y down
+    A = np.eye(4)
+    A[0, 0], A[0, 1], A[0, 2] = Kk[0, 0] / Ka[0, 0], Kk[0, 1] / Ka[0, 0], (Kk[0, 2] + dx - box[0] + X - Ka[0, 2]) / Ka[0, 0]
+    A[1, 1], A[1, 2] = Kk[1, 1] / Ka[1, 1], (Kk[1, 2] + dy - box[1] + Y - Ka[1, 2]) / Ka[1, 1]
+    return A @ _pose_matrix(R, t)
 
 
 _BACKEND = _Backend()

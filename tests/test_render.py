@@ -171,6 +171,24 @@ def test_sizes_and_intrinsics_reuse_one_renderer(rnd):
     assert render._BACKEND._renderer is not None
 
 
+def test_atlas_passes_leave_other_renders_as_they_were(rnd):
+    """An atlas pass (single-sampled, raw depth read back) in the framebuffer of a render of its
+    size, then that render and one of another size: both give what they gave before
+    (pyrender's multisampling and read-back come back), and the crop has their silhouette."""
+    mesh = _l_shape()
+    R = euler_to_matrix(np.array([0.3, -0.5, 1.1]))
+    t = [4.0, -3.0, 260.0]
+    before = rnd.render_depth(mesh, R, t)
+    tall = get_renderer(128, 256)  # the atlas of one 128 x 128 crop renders at this size
+    tall_before = tall.render_depth(mesh, R, t)
+    crop = render.render_depth_crops([(mesh, R, t, rnd.K, (0, 0, 128, 128))])[0]
+    assert np.array_equal(tall.render_depth(mesh, R, t), tall_before)
+    assert np.array_equal(rnd.render_depth(mesh, R, t), before)
+    assert int(((crop > 0) != (before > 0)).sum()) <= 2
+    both = (crop > 0) & (before > 0)
+    assert np.abs(crop[both] - before[both]).max() < 5e-2
+
+
 def test_thread_safety(rnd):
     meshes = [trimesh.creation.box((20.0 + 5 * i, 20.0, 20.0)) for i in range(4)]
     R = random_rotations(8, seed=11)
