@@ -285,6 +285,28 @@ def detect_symmetry(
     Raises:
         InputError: bad tolerance, rule, centre or max_fold, or an unreadable mesh file.
     """
+    return _detection(mesh, rule, tol_mm, max_fold, metric, centre)[0]
+
+
+def _detection(
+    mesh: Any,
+    rule: Rule,
+    tol_mm: float | None,
+    max_fold: int,
+    metric: Metric | None,
+    centre: Literal["auto", "origin", "centroid"],
+    diameter: float | None = None,
+) -> tuple[SymmetryDetection, MeshSurface]:
+    """:func:`detect_symmetry`, and the :class:`MeshSurface` it searched (about ``about``: the
+    centroid, or the origin for ``centre="origin"``), so that a sweep measures on it again
+    (its trees and remembered turns) instead of building another.
+
+    Args:
+        diameter: the mesh's diameter where the caller has it already (None: computed).
+
+    Returns:
+        ``(detection, surface)``.
+    """
     t0 = time.perf_counter()
     _check_options(rule, max_fold, centre)
     path = None
@@ -292,20 +314,21 @@ def detect_symmetry(
         path = str(mesh)
         mesh = load_mesh(mesh)
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
-    diameter = mesh_diameter(vertices)
+    diameter = mesh_diameter(vertices) if diameter is None else diameter
     if diameter <= 0:
         raise InputError(f"{path or 'mesh'}: all vertices coincide (diameter 0)")
     tol = _tolerance(rule, tol_mm, diameter)
     met: Metric = metric or ("vertex" if rule == "bop" else "surface")
     centroid = surface_centroid(mesh)
     about = np.zeros(3) if centre == "origin" else centroid
-    found = _search(mesh, about, met, tol, int(max_fold), diameter)
+    surf = MeshSurface(mesh, about)
+    found = _search(surf, met, tol, int(max_fold), diameter)
     at_origin, off, used = found.group, False, about
     if centre == "auto":
         at_origin = stabilizer(found.group, -about, tol)
         off = at_origin.order < found.group.order or at_origin.kind != found.group.kind
         used = about if off else np.zeros(3)
-    return SymmetryDetection(
+    det = SymmetryDetection(
         group=found.group,
         group_at_origin=at_origin,
         off_centre=off,
@@ -326,14 +349,15 @@ def detect_symmetry(
         path=path,
         seconds=time.perf_counter() - t0,
     )
+    return det, surf
 
 
-def _search(mesh: Any, about: np.ndarray, metric: Metric, tol: float, max_fold: int, diameter: float) -> SearchResult:
-    """The group search.  A loose tolerance (over 1 % of the diameter, as BOP's 15 mm floor) passes
-    turns about many axes near the true ones, and whichever passes first would decide the group
-    (that depends on the pose): it is seeded with the strict search's turns
-    (:class:`.search.GroupSearch` ``seed``), so it grows the mesh's exact group."""
-    surf = MeshSurface(mesh, about)
+def _search(surf: MeshSurface, metric: Metric, tol: float, max_fold: int, diameter: float) -> SearchResult:
+    """The group search on ``surf`` (the mesh about the centre searched).  A loose tolerance (over
+    1 % of the diameter, as BOP's 15 mm floor) passes turns about many axes near the true ones,
+    and whichever passes first would decide the group (that depends on the pose): it is seeded
+    with the strict search's turns (:class:`.search.GroupSearch` ``seed``), so it grows the
+    mesh's exact group."""
     strict = strict_tolerance(diameter)
     if tol <= LOOSE_FRACTION * diameter:
         return GroupSearch(surf, metric, tol, max_fold, _moment_tol(tol, diameter)).run()
@@ -466,8 +490,9 @@ def tolerance_sweep(
         mesh = load_mesh(mesh)
     diameter = mesh_diameter(np.asarray(mesh.vertices, dtype=np.float64))
     t, floor = hi * diameter, lo * diameter
-    det = detect_symmetry(mesh, tol_mm=t, max_fold=max_fold, metric=metric, centre="centroid")
-    surf, group = MeshSurface(mesh, det.centre_mm), det.group
+    # The detection's surface (about the centroid, as centre_mm) serves every measure below.
+    det, surf = _detection(mesh, "strict", t, max_fold, metric, "centroid", diameter)
+    group = det.group
     axes = [np.asarray(a["axis"], dtype=np.float64) for a in det.turns if a["fold"] == "inf"]
     scans: dict = {}  # one surface and one axis scan for every detection below
     out: list[dict[str, Any]] = []

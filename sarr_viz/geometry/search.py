@@ -109,6 +109,7 @@ class GroupSearch:
         self.shape = inertia_shape(surf.triangles, moment_tol)
         self._hull: list[AxisCandidate] | None = None
         self.scan: list[AxisCandidate] = []  # axes from the pose-free scan (:meth:`_scanned`)
+        self._axes_of: tuple[RotationGroup, list[tuple[np.ndarray, float]]] | None = None  # see :meth:`_group_axes`
 
     # -- the run ---------------------------------------------------------------------------
     def run(self) -> SearchResult:
@@ -277,10 +278,21 @@ class GroupSearch:
                 return 2, self.group.axis is not None, 1
         if self.group.axis is not None:
             return 2, True, 1
-        for a, f in self.group.rotation_axes():
+        for a, f in self._group_axes():
             if abs(float(np.dot(a, u))) > math.cos(self.parallel):
                 return self.max_fold, True, int(f)
         return self.max_fold, True, 1
+
+    def _group_axes(self) -> list[tuple[np.ndarray, float]]:
+        """``self.group.rotation_axes()``, worked out once per group (every candidate asks; a
+        finite group's axes cost a rotation-vector per element).
+
+        Returns:
+            ``(axis, fold)`` pairs, highest fold first.
+        """
+        if self._axes_of is None or self._axes_of[0] is not self.group:
+            self._axes_of = (self.group, self.group.rotation_axes())
+        return self._axes_of[1]
 
     # -- growing the group -----------------------------------------------------------------
     def _consider(self, r: AxisFold) -> bool:
@@ -309,7 +321,7 @@ class GroupSearch:
         return True
 
     def _already_has(self, r: AxisFold) -> bool:
-        for a, f in self.group.rotation_axes():
+        for a, f in self._group_axes():
             if abs(float(np.dot(a, r.axis))) > math.cos(self.parallel):
                 return math.isinf(f) or (not math.isinf(r.fold) and int(f) % int(r.fold) == 0)
         if self.group.is_so3:

@@ -17,14 +17,16 @@ to one nearby triangle, then its first guess, bound it from above, so only point
 beat the largest exact figure so far are refined.  Over all vertices, a turned vertex that
 lands on a vertex (a symmetry) is matched by its grid cell rather than a tree search, and
 each turn's largest nearest-sample distance is remembered (a sweep and a detection's final
-check measure the same turns again).
+check measure the same turns again), as are the last 16 turns' nearest samples.  The exact
+pass takes its candidate triangles from the 16 nearest triangle centres wherever those hold
+them all (one k-nearest query instead of a sphere search), with the same answers.
 """
 
 from __future__ import annotations
 
 import itertools
 from functools import cached_property
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -37,11 +39,14 @@ _SCREEN_POINTS = 500
 _EXACT_POINTS = 20000  # up to this many vertices every reported distance is refined exactly
 _SAMPLE_BUDGET = 10000
 _REFINE_K = 6  # nearest triangle centres for the first guess of the closest surface point
+_RING_K = 16  # centres fetched per point: the first guess's 6, then the exact pass's candidates
+_RING_POINTS = 128  # from this many points at once the exact pass asks the 16 nearest centres first
 _CHUNK = 20000  # points per exact closest-point pass
 _CELL = 1e-6  # grid spacing (of the radius) for matching turned vertices to vertices
 _COINCIDE = 1e-9  # a turned vertex this close (of the radius) to a vertex has found its nearest sample
 _GATE_MISSES = 48  # of 64 turned points without a vertex in their cell: the turn goes straight to the tree
 _NEAR_TURN = 1e-9  # turns this close (Frobenius) share a remembered figure, as a bound
+_RECENT_TURNS = 16  # all-vertex nearest-sample answers kept, the latest used
 
 
 class MeshSurface:
@@ -75,6 +80,7 @@ class MeshSurface:
         self.sample_tri = sample_tri
         self.stree = self.vtree if samples is None else cKDTree(samples, balanced_tree=False, compact_nodes=False)
         self._memory: dict[str, tuple[list[np.ndarray], list[float]]] = {}  # see :meth:`_remember`
+        self._recent: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}  # see :meth:`_turn_nearest`
 
     def distance(self, R: np.ndarray, idx: np.ndarray, metric: Metric, tol: float, quick: bool = False,
                  exact: bool = False) -> float:
@@ -106,7 +112,7 @@ class MeshSurface:
         if metric == "vertex":
             d, _ = self._nearest(P, self.vtree)
             return self._remember(R, idx, metric, float(d.max(initial=0.0)))
-        d, j = self._nearest(P, self.stree)
+        d, j = self._turn_nearest(R, idx, P)
         self._remember(R, idx, metric, float(d.max(initial=0.0)))
         if quick:
             low = float((d - self.rho).max(initial=0.0))
@@ -148,7 +154,7 @@ class MeshSurface:
         P = self.vertices[idx] @ R.T
         if metric == "vertex":
             return self._remember(R, idx, metric, float(self._nearest(P, self.vtree)[0].max(initial=0.0)))
-        d, j = self._nearest(P, self.stree)
+        d, j = self._turn_nearest(R, idx, P)
         if len(d) == 0:
             return 0.0
         if self._remember(R, idx, metric, float(d.max())) <= below:
@@ -161,6 +167,25 @@ class MeshSurface:
             low = max(low, float(self._to_surface(P[sub], j[sub]).max()))
         need = np.flatnonzero(d >= low)
         return self._largest(P[need], j[need], np.full(len(need), np.inf), low, stop)
+
+    def _turn_nearest(self, R: np.ndarray, idx: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_nearest` of ``P = vertices[idx] @ R.T`` in the sample tree; over all vertices
+        the last 16 turns' answers are kept (a sweep measures its first detection's turns again,
+        at another tolerance, and the same turn gives the same answer).
+
+        Returns:
+            ``(d, j)`` (copies: callers refine ``d`` in place).
+        """
+        if idx is not self.all:
+            return self._nearest(P, self.stree)
+        key = np.ascontiguousarray(R, dtype=np.float64).tobytes()
+        hit = self._recent.pop(key, None)
+        if hit is None:
+            hit = self._nearest(P, self.stree)
+            if len(self._recent) >= _RECENT_TURNS:
+                self._recent.pop(next(iter(self._recent)))  # the oldest
+        self._recent[key] = hit
+        return hit[0].copy(), hit[1].copy()
 
     def _nearest(self, P: np.ndarray, tree: cKDTree) -> tuple[np.ndarray, np.ndarray]:
         """``tree.query(P)`` (the tree's samples begin with the vertices): a point that lands on a
@@ -190,9 +215,10 @@ class MeshSurface:
         """
         keys, verts, q = self._vertex_cells
         pk = _cell_keys(P, q)
-        v = verts[np.minimum(np.searchsorted(keys, pk), len(keys) - 1)]
+        at = np.minimum(np.searchsorted(keys, pk), len(keys) - 1)
+        v = verts[at]
         d = np.sqrt(((P - self.vertices[v]) ** 2).sum(axis=1))
-        return d, v, np.flatnonzero((_cell_keys(self.vertices[v], q) != pk) | (d > _COINCIDE * self.radius))
+        return d, v, np.flatnonzero((keys[at] != pk) | (d > _COINCIDE * self.radius))  # keys[at]: the cell of v
 
     @cached_property
     def _vertex_cells(self) -> tuple[np.ndarray, np.ndarray, float]:
@@ -272,8 +298,8 @@ class MeshSurface:
                 continue
             Q, up = P[keep], upper[keep]
             near = None if self.sample_tri is None else self.sample_tri[nearest_sample[keep]]
-            cp, g, reach = self._first_guess(Q, near)
-            u = np.minimum(g, up)
+            guess = self._first_guess(Q, near)
+            u = np.minimum(guess.d, up)
             order = np.argsort(-u, kind="stable")
             start, size = 0, 256
             while start < len(order) and best < stop:
@@ -281,7 +307,7 @@ class MeshSurface:
                 blk = blk[u[blk] > best]
                 if len(blk) == 0:
                     break
-                e = self._exact_pass(Q[blk], cp[blk], g[blk], reach[blk])[1]
+                e = self._exact_pass(Q[blk], guess.take(blk))[1]
                 best = max(best, float(np.minimum(e, up[blk]).max()))
                 start, size = start + size, 4 * size
         return best
@@ -304,8 +330,7 @@ class MeshSurface:
         for s in range(0, len(P), _CHUNK):
             Q = P[s : s + _CHUNK]
             near = None if self.sample_tri is None else self.sample_tri[nearest_sample[s : s + _CHUNK]]
-            cp, d, reach = self._first_guess(Q, near)
-            pts_out[s : s + _CHUNK], out[s : s + _CHUNK] = self._exact_pass(Q, cp, d, reach)
+            pts_out[s : s + _CHUNK], out[s : s + _CHUNK] = self._exact_pass(Q, self._first_guess(Q, near, ring=True))
         return pts_out, out
 
     def _beyond(self, Q: np.ndarray, upper: np.ndarray, best: float) -> np.ndarray:
@@ -328,42 +353,139 @@ class MeshSurface:
         bound = np.minimum(upper, np.linalg.norm(closest_point(self.triangles[tri], Q) - Q, axis=1))
         return np.flatnonzero(bound > best)
 
-    def _first_guess(self, Q: np.ndarray, near: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _first_guess(self, Q: np.ndarray, near: np.ndarray | None, ring: bool = False) -> _Guess:
         """Closest points over the triangles of the ``k`` nearest centres (and ``near``): an
-        upper bound; also the ``k``-th centre distance (every other centre is at least that far)."""
+        upper bound.
+
+        With ``ring`` (every point goes on to the exact pass) and 128 points or more, one query
+        fetches the 16 nearest centres, for the exact pass too (:meth:`_ring_pairs`); their first
+        ``k`` are a ``k``-query's unless two of the first ``k + 1`` distances tie (then which
+        comes first may differ): those points are queried for ``k`` alone.
+
+        Returns:
+            :class:`_Guess`.
+        """
         from trimesh.triangles import closest_point
 
-        k = min(_REFINE_K, len(self.triangles))
-        dc, tri = self.ctree.query(Q, k=k)
-        tri = tri.reshape(len(Q), k)
-        reach = dc.reshape(len(Q), k)[:, -1] if k < len(self.triangles) else np.full(len(Q), np.inf)
+        n, F = len(Q), len(self.triangles)
+        k = min(_REFINE_K, F)
+        K = min(_RING_K, F) if ring and n >= _RING_POINTS else k
+        dc, tri = self.ctree.query(Q, k=K)
+        dc, tri = dc.reshape(n, K), tri.reshape(n, K)
+        fetched = None
+        if K > k:
+            fetched = (dc.copy(), tri.copy())
+            tied = np.flatnonzero((np.diff(dc[:, : k + 1], axis=1) == 0).any(axis=1))
+            if len(tied):
+                dk, tk = self.ctree.query(Q[tied], k=k)
+                dc[tied, :k], tri[tied, :k] = dk.reshape(-1, k), tk.reshape(-1, k)
+        reach = dc[:, k - 1].copy() if k < F else np.full(n, np.inf)
+        tri = tri[:, :k]
         if near is not None:
             tri = np.concatenate([tri, near[:, None]], axis=1)
         kk = tri.shape[1]
-        cp = closest_point(self.triangles[tri.ravel()], np.repeat(Q, kk, axis=0)).reshape(len(Q), kk, 3)
+        cp = closest_point(self.triangles[tri.ravel()], np.repeat(Q, kk, axis=0)).reshape(n, kk, 3)
         dist = np.linalg.norm(cp - Q[:, None], axis=2)
         best = dist.argmin(axis=1)
-        rows = np.arange(len(Q))
-        return cp[rows, best], dist[rows, best], reach
+        rows = np.arange(n)
+        return _Guess(cp[rows, best], dist[rows, best], reach, tri, fetched)
 
-    def _exact_pass(self, Q: np.ndarray, cp: np.ndarray, d: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Improve ``(cp, d)`` over every triangle whose bounding sphere is within ``d`` of its
-        point (beyond the ``reach`` of the first guess)."""
+    def _exact_pass(self, Q: np.ndarray, guess: _Guess) -> tuple[np.ndarray, np.ndarray]:
+        """Improve the first guess over every triangle whose bounding sphere is within ``d`` of its
+        point (beyond the ``reach`` of the first guess): exact closest points and distances.
+
+        For 128 points or more the candidates come from the 16 nearest centres where those hold
+        all of them (the 16th farther than ``d`` plus the largest triangle radius: one k-nearest
+        query, cheaper than the spheres' search), else from :meth:`_sphere_pairs`.  Both give the
+        same candidates and so the same answer (the nearest, where strictly nearer than ``d``)
+        wherever the nearest is unique; where two tie, the spheres' order decides, as it always
+        did, so those points search the spheres.
+        """
+        slack = self._slack(guess.d)
+        covered = np.zeros(len(Q), dtype=bool)
+        cp, d, tied = guess.cp, guess.d, np.zeros(0, dtype=np.int64)
+        if len(Q) >= _RING_POINTS:
+            pi, ti, covered = self._ring_pairs(Q, guess, slack)  # the guess's own 16, or a query now
+            cp, d, tied = self._improve(Q, guess.cp, guess.d, pi, ti, guess.tried)
+        ball = np.union1d(np.flatnonzero(~covered), tied)
+        if len(ball) == len(Q):
+            pi, ti = self._sphere_pairs(Q, guess.d, guess.reach)
+            return self._improve(Q, guess.cp, guess.d, pi, ti, guess.tried)[:2]
+        if len(ball):
+            g = guess.take(ball)
+            pi, ti = self._sphere_pairs(Q[ball], g.d, g.reach)
+            cp[ball], d[ball] = self._improve(Q[ball], g.cp, g.d, pi, ti, g.tried)[:2]
+        return cp, d
+
+    def _improve(self, Q: np.ndarray, cp: np.ndarray, d: np.ndarray, pi: np.ndarray, ti: np.ndarray,
+                 tried: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(cp, d)`` (copies) improved over the candidate ``(point, triangle)`` pairs: per point the
+        nearest candidate (the first of equals, in the pairs' order) where strictly nearer than ``d``.
+
+        The first guess's own triangles (``tried``, per point) are not measured again: ``d`` is
+        already their smallest distance, so the answer is the same (about nine in ten of a fine
+        mesh's sphere candidates are such repeats).
+
+        Returns:
+            ``(cp, d, tied)``: ``tied`` the points improved where two candidates tie for nearest.
+        """
         from trimesh.triangles import closest_point
 
-        pi, ti = self._sphere_pairs(Q, d, reach)
+        cp, d = cp.copy(), d.copy()
+        fresh = ~(tried[pi] == ti[:, None]).any(axis=1)
+        pi, ti = pi[fresh], ti[fresh]
         if len(pi) == 0:
-            return cp, d
+            return cp, d, np.zeros(0, dtype=np.int64)
         c = closest_point(self.triangles[ti], Q[pi])
         dist = np.linalg.norm(c - Q[pi], axis=1)
         order = np.lexsort((dist, pi))  # per point, the nearest first
         pi, dist, c = pi[order], dist[order], c[order]
         first = np.flatnonzero(np.r_[True, pi[1:] != pi[:-1]])
         p, best, bc = pi[first], dist[first], c[first]
+        nxt = np.minimum(first + 1, len(pi) - 1)
+        tie = (nxt > first) & (pi[nxt] == p) & (dist[nxt] == best)
         better = best < d[p]
-        cp, d = cp.copy(), d.copy()
         cp[p[better]], d[p[better]] = bc[better], best[better]
-        return cp, d
+        return cp, d, p[better & tie]
+
+    def _ring_pairs(self, Q: np.ndarray, guess: _Guess, slack: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The candidate pairs of :meth:`_sphere_pairs` from the 16 nearest centres, for the points
+        whose candidates all lie among them (every centre not fetched is farther than ``d`` plus
+        the largest triangle radius, or every triangle was fetched).
+
+        Returns:
+            ``(point, triangle, covered)``: index arrays, and which points they cover.
+        """
+        n, F = len(Q), len(self.triangles)
+        K = min(_RING_K, F)
+        if guess.fetched is not None:
+            dc, tri = guess.fetched
+        else:
+            dc, tri = self.ctree.query(Q, k=K)
+            dc, tri = dc.reshape(n, K), tri.reshape(n, K)
+        covered = np.ones(n, dtype=bool) if K == F else dc[:, -1] > (slack + self._largest_radius) * (1.0 + 1e-9)
+        rows = np.flatnonzero(covered)
+        pi, ti = np.repeat(rows, K), tri[rows].ravel()
+        keep = np.linalg.norm(Q[pi] - self.centres[ti], axis=1) - self.tri_radius[ti] <= slack[pi]
+        keep &= slack[pi] + self._class_radius[ti] > guess.reach[pi]  # a size class the spheres' search asks
+        return pi[keep], ti[keep], covered
+
+    def _slack(self, d: np.ndarray) -> np.ndarray:
+        """``d`` widened by rounding's reach, for the sphere tests."""
+        return d * (1.0 + 1e-9) + 1e-12 * max(self.radius, 1e-300)
+
+    @cached_property
+    def _class_radius(self) -> np.ndarray:
+        """``(F,)`` the largest bounding-sphere radius of each triangle's size class."""
+        out = np.zeros(len(self.triangles))
+        for _, members, rmax in self.size_classes:
+            out[members] = rmax
+        return out
+
+    @cached_property
+    def _largest_radius(self) -> float:
+        """The largest bounding-sphere radius of any triangle (mm)."""
+        return float(self.tri_radius.max(initial=0.0))
 
     def _sphere_pairs(self, Q: np.ndarray, d: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(point, triangle)`` index pairs with ``|q - centre| - radius <= d`` (a necessary
@@ -371,13 +493,13 @@ class MeshSurface:
         largest radius ``r`` has ``reach - r >= d`` for a point adds nothing for it: its
         triangles outside the first guess have centres at least ``reach`` away."""
         pis, tis = [], []
-        slack = d * (1.0 + 1e-9) + 1e-12 * max(self.radius, 1e-300)
+        slack = self._slack(d)
         for tree, members, rmax in self.size_classes:
             ask = np.flatnonzero(slack + rmax > reach)
             if len(ask) == 0:
                 continue
             hits = tree.query_ball_point(Q[ask], slack[ask] + rmax, return_sorted=False)
-            counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+            counts = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
             if counts.sum() == 0:
                 continue
             flat = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
@@ -417,6 +539,29 @@ class MeshSurface:
             return self.vertices[self.vtree.query(P)[1]]
         _, j = self.stree.query(P)
         return self._closest(P, j)[0]
+
+
+class _Guess(NamedTuple):
+    """A first guess of the closest surface points (:meth:`MeshSurface._first_guess`), per point.
+
+    Attributes:
+        cp, d: the closest point and distance so far (an upper bound).
+        reach: the ``k``-th nearest centre's distance (every other centre is at least that far).
+        tried: ``(n, k)`` or ``(n, k + 1)`` the triangles measured.
+        fetched: ``((n, 16), (n, 16))`` the 16 nearest centres' distances and triangles, where
+            the first guess's query fetched them (:meth:`MeshSurface._ring_pairs`).
+    """
+
+    cp: np.ndarray
+    d: np.ndarray
+    reach: np.ndarray
+    tried: np.ndarray
+    fetched: tuple[np.ndarray, np.ndarray] | None = None
+
+    def take(self, idx: np.ndarray) -> _Guess:
+        """The guess of the points ``idx``."""
+        fetched = None if self.fetched is None else (self.fetched[0][idx], self.fetched[1][idx])
+        return _Guess(self.cp[idx], self.d[idx], self.reach[idx], self.tried[idx], fetched)
 
 
 def _surface_samples(triangles: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None, float]:
