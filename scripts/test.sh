@@ -1,13 +1,29 @@
 #!/usr/bin/env bash
 # Set up everything (see scripts/setup.sh --dev), lint and type-check, then run the whole test suite.
-# Extra arguments go to pytest, e.g. `bash scripts/test.sh -m "not browser"`.
+# With no arguments the suite runs in two parts: every test but the real-browser ones in one
+# pytest-xdist worker per core (each test file on one worker, so its module fixtures, e.g. one
+# trained model, are made once), then the browser tests alone in one process (their software
+# WebGL draws on the CPU, and they wait for what the canvas shows: sharing the two cores with
+# another worker made them time out). Arguments run one plain
+# pytest with them instead, e.g. `bash scripts/test.sh -m "not browser"` or `... -n 2 tests/x.py`.
+# SARR_TEST_PYTEST_ONLY=1 skips setup, ruff and mypy (benchmarks/bench_tests.py times the rest).
 # With CI set (.ci/run sets CI=true), a skipped test marked `required` fails the run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh --dev
 export PYOPENGL_PLATFORM=egl MPLBACKEND=Agg
-echo "test: ruff (lint, import order, complexity) on sarr_viz, tests, apps, benchmarks, scripts"
-.venv/bin/ruff check sarr_viz tests apps benchmarks scripts
-echo "test: mypy on sarr_viz"
-.venv/bin/mypy
-exec .venv/bin/python -m pytest -q -rs "$@"
+if [ "${SARR_TEST_PYTEST_ONLY:-0}" != 1 ]; then
+  bash scripts/setup.sh --dev
+  echo "test: ruff (lint, import order, complexity) on sarr_viz, tests, apps, benchmarks, scripts"
+  .venv/bin/ruff check sarr_viz tests apps benchmarks scripts
+  echo "test: mypy on sarr_viz"
+  .venv/bin/mypy
+fi
+if [ "$#" -gt 0 ]; then
+  exec .venv/bin/python -m pytest -q -rs "$@"
+fi
+echo "test: pytest, all but the browser tests, one worker per core"
+rc=0
+.venv/bin/python -m pytest -q -rs -n auto --dist loadfile -m "not browser" || rc=$?
+echo "test: pytest, the browser tests"
+.venv/bin/python -m pytest -q -rs -m browser || rc=$((rc ? rc : $?))
+exit "$rc"
