@@ -48,13 +48,13 @@ def _env() -> dict[str, str]:
     return env
 
 
-def collect_ids(tree: Path) -> set[str]:
-    """Node ids of every test ``tree`` collects."""
+def collect_ids(tree: Path) -> list[str]:
+    """Node ids of every test ``tree`` collects, in collection order."""
     out = subprocess.run(
         [str(tree / ".venv/bin/python"), "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider"],
         cwd=tree, env=_env(), capture_output=True, text=True, check=False,
     ).stdout
-    return {line.strip() for line in out.splitlines() if "::" in line}
+    return [line.strip() for line in out.splitlines() if "::" in line]
 
 
 def run_suite(tree: Path, ids: list[str] | None) -> tuple[float, float, str]:
@@ -68,7 +68,7 @@ def run_suite(tree: Path, ids: list[str] | None) -> tuple[float, float, str]:
     with tempfile.TemporaryDirectory() as tmp:
         listing = Path(tmp) / "ids.txt"
         if ids is not None:
-            listing.write_text("\n".join(sorted(ids)) + "\n")
+            listing.write_text("\n".join(ids) + "\n")  # in collection order: a module's tests share its fixtures
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         for run in pytest_commands(tree):
@@ -101,7 +101,8 @@ def main() -> None:
     ids = None
     if args.same_tests:
         theirs, ours = collect_ids(other), collect_ids(HERE)
-        ids = sorted(theirs & ours)
+        known = set(theirs)
+        ids = [i for i in ours if i in known]
         print(f"same tests: {len(ids)} of the other's {len(theirs)} node ids exist here (here: {len(ours)} in all)")
     for name, tree in (("other", other), ("here", HERE)):
         print(f"{name}: {tree}: " + "; then ".join("pytest " + " ".join(run) for run in pytest_commands(tree)))

@@ -4,6 +4,7 @@ render -> train -> predict -> the CSV ``sarr-viz eval`` scores -> compare.json /
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -273,13 +274,15 @@ def test_groups_compare_scores_agree_with_eval(compared_groups, tmp_path):
     assert siso["acc15"] == pytest.approx(row["acc15"]) and siso["ar_c"] is None
 
 
-def test_a_resumed_compare_scores_the_kept_predictions_again(compared_groups):
+def test_a_resumed_compare_scores_the_kept_predictions_again(compared_groups, tmp_path):
     """Resuming scores each finished run from its pred_test.csv (a metric fix applies without
     training): perfect predictions written there give AR_S 100 and nothing is trained again."""
     from sarr_viz.io.bop import read_results, write_results
     from sarr_viz.train.compare import compare
 
-    out, res = compared_groups
+    shared, res = compared_groups
+    out = tmp_path / "cmpg"  # a copy: the module's other tests read the fixture's folder as compare left it
+    shutil.copytree(shared, out)
     run = out / "runs" / "trig" / "seed0"
     stamp = (run / "best.pt").stat().st_mtime_ns
     gt = read_results(out / "gt_test.csv")
