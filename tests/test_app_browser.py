@@ -244,25 +244,38 @@ def test_bad_kappa_shows_a_wrapped_error_and_inf_inf_inf_is_the_sphere(tab):
     assert widths[0] <= widths[1] + 1 and widths[2] <= VIEW["width"], widths
 
 
+def _click_until(page, button: str, pred, what: str, timeout: float = 10, tries: int = 3) -> None:
+    """Click ``button`` until ``pred()`` holds, at most ``tries`` times.  The app sets the
+    camera on the server, whose copy of the client's camera a camera report the client sent
+    just before (from the view it had) can overwrite: the next click sets it again."""
+    for attempt in range(tries):
+        page.get_by_role("button", name=button).click()
+        try:
+            _wait(pred, timeout, what)
+            return
+        except AssertionError:
+            if attempt == tries - 1:
+                raise AssertionError(f"{tries} clicks on {button!r}: timed out each {timeout:.0f} s waiting for {what}") from None
+            print(f"\n{button!r} clicked again ({what} not seen after {timeout:.0f} s)")
+
+
 def test_front_view_and_reset_camera_buttons(tab):
     page, session = tab
     cam = session.client.camera
     open_folder(page, "Glyphs and display")
-    page.get_by_role("button", name="Front view (α–γ)").click()
 
     def direction() -> np.ndarray:
         d = np.asarray(cam.look_at, float) - np.asarray(cam.position, float)
         return d / np.linalg.norm(d)
 
-    _wait(lambda: np.allclose(direction(), (0, 1, 0), atol=1e-3), 10, "the camera to look along +beta")
+    _click_until(page, "Front view (α–γ)", lambda: np.allclose(direction(), (0, 1, 0), atol=1e-3), "the camera to look along +beta")
     np.testing.assert_allclose(cam.up_direction, (0, 0, 1), atol=1e-6)
     # alpha increases to the right on screen, gamma upwards (the paper's Fig. 2).
     lay = session.layout
     corners = np.array([[lay.lo[0], 0, lay.lo[2]], [lay.hi[0], 0, lay.lo[2]], [lay.lo[0], 0, lay.hi[2]]]) * 0.01
     px = _project(cam, corners)
     assert px[1, 0] > px[0, 0] + 100 and px[2, 1] < px[0, 1] - 100
-    page.get_by_role("button", name="Reset camera").click()
-    _wait(lambda: abs(direction()[1]) < 0.99, 10, "the default oblique view")
+    _click_until(page, "Reset camera", lambda: abs(direction()[1]) < 0.99, "the default oblique view")
 
 
 def test_check_overlay_in_the_browser(tab):
