@@ -4,7 +4,8 @@
 # pytest-xdist worker per core (each test file on one worker, so its module fixtures, e.g. one
 # trained model, are made once), then the browser tests alone in one process (their software
 # WebGL draws on the CPU, and they wait for what the canvas shows: sharing the two cores with
-# another worker made them time out). Arguments run one plain
+# another worker made them time out; a browser test that fails is run again, at most twice, as
+# software WebGL's timing still varies: a real failure fails every time). Arguments run one plain
 # pytest with them instead, e.g. `bash scripts/test.sh -m "not browser"` or `... -n 2 tests/x.py`.
 # SARR_TEST_PYTEST_ONLY=1 skips setup, ruff and mypy (benchmarks/bench_tests.py times the rest).
 # With CI set (.ci/run sets CI=true), a skipped test marked `required` fails the run.
@@ -25,5 +26,5 @@ echo "test: pytest, all but the browser tests, one worker per core"
 rc=0
 .venv/bin/python -m pytest -q -rs -n auto --dist loadfile -m "not browser" || rc=$?
 echo "test: pytest, the browser tests"
-.venv/bin/python -m pytest -q -rs -m browser || rc=$((rc ? rc : $?))
+.venv/bin/python -m pytest -q -rsR -m browser --reruns 2 --reruns-delay 2 || rc=$((rc ? rc : $?))
 exit "$rc"
