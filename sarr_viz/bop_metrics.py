@@ -391,6 +391,12 @@ def depth_to_distance(depth: np.ndarray, K: Any) -> np.ndarray:
     fx, fy, cx, cy = Ks[..., 0, 0], Ks[..., 1, 1], Ks[..., 0, 2], Ks[..., 1, 2]
     ex = ((np.arange(W) - np.asarray(cx)[..., None]) / np.asarray(fx)[..., None])[..., None, :]
     ey = ((np.arange(H) - np.asarray(cy)[..., None]) / np.asarray(fy)[..., None])[..., :, None]
+    return _ray_distance(ex, ey, d)
+
+
+def _ray_distance(ex: np.ndarray, ey: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Distance (mm, float64) from the camera centre of depth ``d`` along rays ``(ex, ey, 1)``:
+    the one formula of :func:`depth_to_distance` and :func:`_pixel_distances` (broadcast)."""
     return np.sqrt((ex * d) ** 2 + (ey * d) ** 2 + d.astype(np.float64) ** 2)
 
 
@@ -416,8 +422,7 @@ def _pixel_distances(depth: np.ndarray, flat: np.ndarray, ex: np.ndarray, ey: np
     """:func:`depth_to_distance` at some pixels only: ``(M,)`` float64 distances (mm) of the
     pixels at ``flat`` (indices into ``depth`` raveled), whose rays are ``ex``, ``ey``
     (:func:`_pixel_rays`); the same operations, pixel by pixel, so the same values."""
-    d = depth.reshape(-1)[flat]
-    return np.sqrt((ex * d) ** 2 + (ey * d) ** 2 + d.astype(np.float64) ** 2)
+    return _ray_distance(ex, ey, depth.reshape(-1)[flat])
 
 
 def _visible(d_test: np.ndarray, d_model: np.ndarray, delta: float) -> np.ndarray:
