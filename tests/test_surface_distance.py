@@ -95,3 +95,44 @@ def test_half_turn_of_a_sliver_mesh_is_decided_by_the_exact_distance():
     m.apply_transform(np.vstack([np.hstack([Rotation.random(random_state=4).as_matrix(), [[5.0], [-3.0], [2.0]]]), [0, 0, 0, 1]]))
     det = detect_symmetry(m, tol_mm=1e-3)
     assert det.group.type_name == "D2"
+
+
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_pruning_never_drops_a_triangle_within_reach(seed):
+    """The exact pass drops a (point, triangle) pair only where the triangle cannot hold a point
+    within the reach asked: checked at the reach of the pair's own exact distance, on ordinary
+    triangles and on needles (third corner 0 to 1e-9 mm off the line) whose computed normal is
+    off by up to tens of degrees, with points near their ends and middles."""
+    rng = np.random.default_rng(seed)
+    n = 600
+    a = rng.uniform(-50, 50, (n, 3))
+    b = a + rng.normal(0, 30, (n, 3))
+    off = np.where((np.arange(n) % 3 == 0)[:, None], rng.normal(0, 10, (n, 3)), rng.normal(0, 1, (n, 3)) * (10.0 ** rng.integers(-16, -9, n))[:, None])
+    c = a + rng.uniform(0, 1, (n, 1)) * (b - a) + off * (np.arange(n) % 5 != 1)[:, None]
+    m = trimesh.Trimesh(np.concatenate([a, b, c]), np.arange(3 * n).reshape(3, n).T, process=False)
+    surf = MeshSurface(m, np.zeros(3))
+    w = rng.dirichlet([0.3, 0.3, 0.3], n)
+    Q = np.einsum("nk,nkx->nx", w, surf.triangles) + rng.normal(0, 1, (n, 3)) * (10.0 ** rng.integers(-6, 1, n))[:, None]
+    pi, ti = np.arange(n), np.arange(n)
+    d = np.linalg.norm(closest_point(surf.triangles, Q) - Q, axis=1)
+    assert surf._may_hold(Q, pi, ti, surf._slack(d)).all()
+    assert not surf._may_hold(Q, pi, ti, 0.5 * d - 1e-6).all()  # and it does prune
+
+
+def test_needles_and_zero_area_triangles_are_measured_exactly():
+    """A mesh of needles alone (corners 1e-13 mm off a line, or on it; almost no area) is measured
+    exactly, and its surface samples stay within budget (their spacing came from the area alone:
+    it asked for 750 TiB)."""
+    rng = np.random.default_rng(5)
+    n = 200
+    a = rng.uniform(-50, 50, (n, 3))
+    b = a + rng.normal(0, 30, (n, 3))
+    c = a + rng.uniform(0.2, 0.8, (n, 1)) * (b - a) + rng.normal(0, 1e-13, (n, 3)) * (np.arange(n) % 2)[:, None]
+    m = trimesh.Trimesh(np.concatenate([a, b, c]), np.arange(3 * n).reshape(3, n).T, process=False)
+    P = np.vstack([a + rng.normal(0, s, a.shape) for s in (1e-6, 0.01, 1.0)] + [(a + b) / 2 + rng.normal(0, 0.01, a.shape)])
+    surf = MeshSurface(m, np.zeros(3))
+    assert surf.sample_tri is not None and len(surf.sample_tri) <= 80 * 10000  # about 64 budgets
+    np.testing.assert_allclose(_distances(m, P), _brute_force(m, P), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(surf.closest(P, "surface") - P, axis=1), _brute_force(m, P), rtol=1e-9, atol=1e-9)

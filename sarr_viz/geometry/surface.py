@@ -466,13 +466,45 @@ class MeshSurface:
         covered = np.ones(n, dtype=bool) if K == F else dc[:, -1] > (slack + self._largest_radius) * (1.0 + 1e-9)
         rows = np.flatnonzero(covered)
         pi, ti = np.repeat(rows, K), tri[rows].ravel()
-        keep = np.linalg.norm(Q[pi] - self.centres[ti], axis=1) - self.tri_radius[ti] <= slack[pi]
-        keep &= slack[pi] + self._class_radius[ti] > guess.reach[pi]  # a size class the spheres' search asks
+        keep = slack[pi] + self._class_radius[ti] > guess.reach[pi]  # a size class the spheres' search asks
+        pi, ti = pi[keep], ti[keep]
+        keep = self._may_hold(Q, pi, ti, slack)
         return pi[keep], ti[keep], covered
+
+    def _may_hold(self, Q: np.ndarray, pi: np.ndarray, ti: np.ndarray, slack: np.ndarray) -> np.ndarray:
+        """Which ``(point, triangle)`` pairs may hold a triangle point within ``slack`` of the point
+        (``(m,)`` bool): those whose bounding sphere and plane both come that near.  A triangle is
+        no nearer than its plane less its corners' own rounding off it, and a cone's long slivers
+        pass the sphere test for much of the mesh."""
+        q = Q[pi]
+        keep = np.linalg.norm(q - self.centres[ti], axis=1) - self.tri_radius[ti] <= slack[pi]
+        plane = np.abs(np.einsum("pi,pi->p", q, self._unit_normals[ti]) - self._plane_offsets[ti])
+        return keep & (plane - self._plane_thickness[ti] <= slack[pi])
 
     def _slack(self, d: np.ndarray) -> np.ndarray:
         """``d`` widened by rounding's reach, for the sphere tests."""
         return d * (1.0 + 1e-9) + 1e-12 * max(self.radius, 1e-300)
+
+    @cached_property
+    def _unit_normals(self) -> np.ndarray:
+        """``(F, 3)`` unit normal of each triangle (zero for a degenerate one: its plane test
+        then passes every point)."""
+        n = np.cross(self.triangles[:, 1] - self.triangles[:, 0], self.triangles[:, 2] - self.triangles[:, 0])
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+
+    @cached_property
+    def _plane_offsets(self) -> np.ndarray:
+        """``(F,)`` each triangle's plane offset along its unit normal (the centre's), mm."""
+        return np.einsum("fi,fi->f", self._unit_normals, self.centres)
+
+    @cached_property
+    def _plane_thickness(self) -> np.ndarray:
+        """``(F,)`` the largest distance of a triangle's corners from its computed plane, mm: for
+        any unit vector, a point's plane distance less this bounds its distance to the triangle
+        from below, however rounded the normal of a near-degenerate triangle is."""
+        off = np.einsum("fki,fi->fk", self.triangles, self._unit_normals) - self._plane_offsets[:, None]
+        return np.abs(off).max(axis=1)
 
     @cached_property
     def _class_radius(self) -> np.ndarray:
@@ -505,7 +537,7 @@ class MeshSurface:
             flat = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=int(counts.sum()))
             pi = np.repeat(ask, counts)
             ti = members[flat]
-            keep = np.linalg.norm(Q[pi] - self.centres[ti], axis=1) - self.tri_radius[ti] <= slack[pi]
+            keep = self._may_hold(Q, pi, ti, slack)
             pis.append(pi[keep])
             tis.append(ti[keep])
         if not pis:
@@ -576,6 +608,10 @@ def _surface_samples(triangles: np.ndarray, vertices: np.ndarray, faces: np.ndar
     edges = np.linalg.norm(triangles - np.roll(triangles, 1, axis=1), axis=2).max(axis=1)
     area = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
     s = float(np.sqrt(2.0 * area.sum() / _SAMPLE_BUDGET)) if area.sum() > 0 else 0.0
+    # A triangle gets about (edge / s)^2 / 2 points whatever its area: needles and zero-area
+    # triangles with long edges would ask for billions, so about 64 budgets at most (slivers
+    # up to 1:128 are spaced by their area alone).
+    s = max(s, float(np.sqrt((edges**2).sum() / (128.0 * _SAMPLE_BUDGET))))
     if s <= 0 or edges.max(initial=0.0) <= s:
         return None, None, float(edges.max(initial=0.0))
     m = np.maximum(1, np.ceil(edges / s)).astype(np.int64)
