@@ -1,8 +1,9 @@
 """Benchmark: the test suite's wall time under CI, this checkout against another (issue 22).
 
-Each checkout runs the pytest commands of its own ``scripts/test.sh`` (what ``.ci/run`` runs
-after setup, ruff and mypy; with ``CI=true``) in its own ``.venv``, one after the other on the
-same machine, and the wall and CPU times (of pytest and all its children) are printed side by
+Each checkout runs the pytest part of its own ``scripts/test.sh`` (what ``.ci/run`` runs after
+setup, ruff and mypy; with ``CI=true``) in its own ``.venv``, one after the other on the same
+machine: the script itself where it can skip the rest and take a list of node ids
+(``SARR_TEST_PYTEST_ONLY=1``, ``SARR_TEST_IDS=FILE``), else the pytest lines read from it, and the wall and CPU times (of pytest and all its children) are printed side by
 side. ``--same-tests`` runs here only the tests that the other checkout has too (by node id,
 from ``pytest --collect-only``): the same suite measured before and after a change that also
 added tests. ``--repeat N`` alternates the two N times (other first).
@@ -20,6 +21,7 @@ import os
 import re
 import resource
 import shlex
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -40,6 +42,16 @@ def pytest_commands(tree: Path) -> list[list[str]]:
     if fixed:
         return fixed
     return [[a for a in lines[0] if a != "$@"]] if lines else [["-q", "-rs"]]
+
+
+_SUMMARY = re.compile(r"^\S.* (passed|failed|error|errors|no tests ran)\b.* in [0-9.]+s")
+
+
+def runs_itself(tree: Path) -> bool:
+    """Whether ``tree``'s ``scripts/test.sh`` can run just its pytest part on a list of node ids
+    (``SARR_TEST_PYTEST_ONLY`` and ``SARR_TEST_IDS``): then it is run as it is."""
+    script = tree / "scripts" / "test.sh"
+    return script.is_file() and "SARR_TEST_IDS" in script.read_text() and "SARR_TEST_PYTEST_ONLY" in script.read_text()
 
 
 def _env() -> dict[str, str]:
@@ -69,9 +81,14 @@ def run_suite(tree: Path, ids: list[str] | None) -> tuple[float, float, str]:
         listing = Path(tmp) / "ids.txt"
         if ids is not None:
             listing.write_text("\n".join(ids) + "\n")  # in collection order: a module's tests share its fixtures
+        _clear_byte_code(tree)
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        for run in pytest_commands(tree):
+        if runs_itself(tree):  # the script itself, as CI runs it (but setup, ruff and mypy)
+            env = dict(_env(), SARR_TEST_PYTEST_ONLY="1", **({"SARR_TEST_IDS": str(listing)} if ids is not None else {}))
+            proc = subprocess.run(["bash", "scripts/test.sh"], cwd=tree, env=env, capture_output=True, text=True, check=False)
+            summaries = [line for line in proc.stdout.splitlines() if _SUMMARY.search(line)] or [f"(no summary; rc {proc.returncode})"]
+        for run in [] if runs_itself(tree) else pytest_commands(tree):
             args = [str(tree / ".venv/bin/python"), "-m", "pytest", *run, "-p", "no:cacheprovider"]
             if ids is not None:
                 args.append(f"@{listing}")
@@ -82,6 +99,13 @@ def run_suite(tree: Path, ids: list[str] | None) -> tuple[float, float, str]:
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return wall, cpu, " | ".join(summaries)
+
+
+def _clear_byte_code(tree: Path) -> None:
+    """Remove the checkout's own ``__pycache__`` folders (not its ``.venv``'s): each run starts as
+    CI's fresh clone does."""
+    for cache in [p for top in ("sarr_viz", "tests", "apps", "benchmarks", "scripts") for p in (tree / top).rglob("__pycache__")]:
+        shutil.rmtree(cache, ignore_errors=True)
 
 
 def _load() -> str:
@@ -105,7 +129,8 @@ def main() -> None:
         ids = [i for i in ours if i in known]
         print(f"same tests: {len(ids)} of the other's {len(theirs)} node ids exist here (here: {len(ours)} in all)")
     for name, tree in (("other", other), ("here", HERE)):
-        print(f"{name}: {tree}: " + "; then ".join("pytest " + " ".join(run) for run in pytest_commands(tree)))
+        how = "SARR_TEST_PYTEST_ONLY=1 bash scripts/test.sh" if runs_itself(tree) else "; then ".join("pytest " + " ".join(run) for run in pytest_commands(tree))
+        print(f"{name}: {tree}: {how}")
     runs = [("other", other, None), ("here", HERE, None)] + ([("here, same tests", HERE, ids)] if ids is not None else [])
     walls: dict[str, list[float]] = {name: [] for name, _, _ in runs}
     for i in range(args.repeat):

@@ -12,6 +12,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export PYOPENGL_PLATFORM=egl MPLBACKEND=Agg
+# Byte-code caches on (some machines set PYTHONDONTWRITEBYTECODE): without them every pytest
+# process rewrites the asserts of all test modules again (~5 s) and every CLI subprocess a test
+# starts compiles sarr_viz again (~0.2 s).
+unset PYTHONDONTWRITEBYTECODE
 if [ "${SARR_TEST_PYTEST_ONLY:-0}" != 1 ]; then
   bash scripts/setup.sh --dev
   echo "test: ruff (lint, import order, complexity) on sarr_viz, tests, apps, benchmarks, scripts"
@@ -22,9 +26,22 @@ fi
 if [ "$#" -gt 0 ]; then
   exec .venv/bin/python -m pytest -q -rs "$@"
 fi
+# Only the files that hold browser tests are collected for them (collecting all takes ~9 s).
+mapfile -t browser_files < <(grep -l -E "mark\.browser" tests/test_*.py)
+select=() browser_select=("${browser_files[@]}")
+# SARR_TEST_IDS=FILE runs only the node ids listed in FILE (benchmarks/bench_tests.py --same-tests).
+if [ -n "${SARR_TEST_IDS:-}" ]; then
+  browser_ids="$(mktemp)"
+  trap 'rm -f "$browser_ids"' EXIT
+  grep -F -f <(printf '%s::\n' "${browser_files[@]}") "$SARR_TEST_IDS" > "$browser_ids" || true
+  select=("@$SARR_TEST_IDS") browser_select=()
+  if [ -s "$browser_ids" ]; then browser_select=("@$browser_ids"); fi
+fi
 echo "test: pytest, all but the browser tests, one worker per core"
 rc=0
-.venv/bin/python -m pytest -q -rs -n auto --dist loadfile -m "not browser" || rc=$?
-echo "test: pytest, the browser tests"
-.venv/bin/python -m pytest -q -rsR -m browser --reruns 2 --reruns-delay 2 || rc=$((rc ? rc : $?))
+.venv/bin/python -m pytest -q -rs -n auto --dist loadfile -m "not browser" "${select[@]}" || rc=$?
+if [ "${#browser_select[@]}" -gt 0 ]; then
+  echo "test: pytest, the browser tests"
+  .venv/bin/python -m pytest -q -rsR -m browser --reruns 2 --reruns-delay 2 "${browser_select[@]}" || rc=$((rc ? rc : $?))
+fi
 exit "$rc"
