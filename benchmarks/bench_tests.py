@@ -3,8 +3,8 @@
 Each checkout runs the pytest part of its own ``scripts/test.sh`` (what ``.ci/run`` runs after
 setup, ruff and mypy; with ``CI=true``) in its own ``.venv``, one after the other on the same
 machine: the script itself where it can skip the rest and take a list of node ids
-(``SARR_TEST_PYTEST_ONLY=1``, ``SARR_TEST_IDS=FILE``), else the pytest lines read from it, and the wall and CPU times (of pytest and all its children) are printed side by
-side. ``--same-tests`` runs here only the tests that the other checkout has too (by node id,
+(``SARR_TEST_PYTEST_ONLY=1``, ``SARR_TEST_IDS=FILE``), else the pytest lines read from it. The
+wall and CPU times (of pytest and all its children) are printed side by side. ``--same-tests`` runs here only the tests that the other checkout has too (by node id,
 from ``pytest --collect-only``): the same suite measured before and after a change that also
 added tests. ``--repeat N`` alternates the two N times (other first).
 
@@ -51,7 +51,8 @@ def runs_itself(tree: Path) -> bool:
     """Whether ``tree``'s ``scripts/test.sh`` can run just its pytest part on a list of node ids
     (``SARR_TEST_PYTEST_ONLY`` and ``SARR_TEST_IDS``): then it is run as it is."""
     script = tree / "scripts" / "test.sh"
-    return script.is_file() and "SARR_TEST_IDS" in script.read_text() and "SARR_TEST_PYTEST_ONLY" in script.read_text()
+    text = script.read_text() if script.is_file() else ""
+    return "SARR_TEST_IDS" in text and "SARR_TEST_PYTEST_ONLY" in text
 
 
 def _env() -> dict[str, str]:
@@ -88,13 +89,14 @@ def run_suite(tree: Path, ids: list[str] | None) -> tuple[float, float, str]:
             env = dict(_env(), SARR_TEST_PYTEST_ONLY="1", **({"SARR_TEST_IDS": str(listing)} if ids is not None else {}))
             proc = subprocess.run(["bash", "scripts/test.sh"], cwd=tree, env=env, capture_output=True, text=True, check=False)
             summaries = [line for line in proc.stdout.splitlines() if _SUMMARY.search(line)] or [f"(no summary; rc {proc.returncode})"]
-        for run in [] if runs_itself(tree) else pytest_commands(tree):
-            args = [str(tree / ".venv/bin/python"), "-m", "pytest", *run, "-p", "no:cacheprovider"]
-            if ids is not None:
-                args.append(f"@{listing}")
-            proc = subprocess.run(args, cwd=tree, env=_env(), capture_output=True, text=True, check=False)
-            lines = [line for line in proc.stdout.splitlines() if line.strip()]
-            summaries.append(lines[-1] if lines else f"(no output; rc {proc.returncode})")
+        else:
+            for run in pytest_commands(tree):
+                args = [str(tree / ".venv/bin/python"), "-m", "pytest", *run, "-p", "no:cacheprovider"]
+                if ids is not None:
+                    args.append(f"@{listing}")
+                proc = subprocess.run(args, cwd=tree, env=_env(), capture_output=True, text=True, check=False)
+                lines = [line for line in proc.stdout.splitlines() if line.strip()]
+                summaries.append(lines[-1] if lines else f"(no output; rc {proc.returncode})")
         wall = time.perf_counter() - t0
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)

@@ -97,8 +97,6 @@ def test_half_turn_of_a_sliver_mesh_is_decided_by_the_exact_distance():
     assert det.group.type_name == "D2"
 
 
-
-
 @pytest.mark.parametrize("seed", [0, 1])
 def test_pruning_never_drops_a_triangle_within_reach(seed):
     """The exact pass drops a (point, triangle) pair only where the triangle cannot hold a point
@@ -134,5 +132,6 @@ def test_needles_and_zero_area_triangles_are_measured_exactly():
     P = np.vstack([a + rng.normal(0, s, a.shape) for s in (1e-6, 0.01, 1.0)] + [(a + b) / 2 + rng.normal(0, 0.01, a.shape)])
     surf = MeshSurface(m, np.zeros(3))
     assert surf.sample_tri is not None and len(surf.sample_tri) <= 80 * 10000  # about 64 budgets
-    np.testing.assert_allclose(_distances(m, P), _brute_force(m, P), rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(np.linalg.norm(surf.closest(P, "surface") - P, axis=1), _brute_force(m, P), rtol=1e-9, atol=1e-9)
+    ref = _brute_force(m, P)
+    np.testing.assert_allclose(_distances(m, P), ref, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(surf.closest(P, "surface") - P, axis=1), ref, rtol=1e-9, atol=1e-9)

@@ -297,9 +297,9 @@ def _detection(
     centre: Literal["auto", "origin", "centroid"],
     diameter: float | None = None,
 ) -> tuple[SymmetryDetection, MeshSurface]:
-    """:func:`detect_symmetry`, and the :class:`MeshSurface` it searched (about the centre
-    the search used: the centroid, or the origin for ``centre="origin"``), so that a sweep measures on it again
-    (its trees and remembered turns) instead of building another.
+    """:func:`detect_symmetry`, and the :class:`MeshSurface` it searched (about the centre the
+    search used: the centroid, or the origin for ``centre="origin"``), so that a sweep measures
+    on it again (its trees and remembered turns) instead of building another.
 
     Args:
         diameter: the mesh's diameter where the caller has it already (None: computed).

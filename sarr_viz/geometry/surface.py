@@ -482,7 +482,7 @@ class MeshSurface:
         return keep & (plane - self._plane_thickness[ti] <= slack[pi])
 
     def _slack(self, d: np.ndarray) -> np.ndarray:
-        """``d`` widened by rounding's reach, for the sphere tests."""
+        """``d`` widened by rounding's reach, for the sphere and plane tests."""
         return d * (1.0 + 1e-9) + 1e-12 * max(self.radius, 1e-300)
 
     @cached_property
